@@ -1,0 +1,52 @@
+"""The ``conformap`` command: one module per subcommand, each with ``add_args`` and ``run``.
+
+Only :func:`main` turns a :class:`~conformap.ConformapError` into one line on
+stderr and exit code 2; library code never prints or exits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from .._exceptions import ConformapError
+from . import check, demo, map
+
+__all__ = ["main"]
+
+SUBCOMMANDS = {"map": map, "check": check, "demo": demo}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="conformap",
+        description="Conformal maps of closed genus-0 triangle surfaces onto the unit sphere.",
+    )
+    parser.add_argument("--version", action="version", version=f"conformap {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, mod in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__)
+        mod.add_args(p)
+        p.set_defaults(func=mod.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit code (0 ok, 1 invalid mesh for ``check``, 2 unusable input)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ConformapError as exc:
+        print(f"conformap {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:  # bad option values that only the library can judge (e.g. puncture out of range)
+        print(f"conformap {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"conformap {args.command}: interrupted; no output written", file=sys.stderr)
+        return 130

@@ -1,0 +1,56 @@
+"""Shared pieces of the subcommands: progress lines and the map report."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from typing import Any
+
+from ..sphere import SphereMap
+
+
+class Progress:
+    """Stage lines on stderr (``[  0.12s] solving``) when enabled."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+
+    def __call__(self, msg: str) -> None:
+        if self.enabled:
+            print(f"[{time.perf_counter() - self.t0:7.2f}s] {msg}", file=sys.stderr, flush=True)
+
+
+def map_report(m: SphereMap, notes: list[str] | None = None) -> dict[str, Any]:
+    """Everything ``conformap map`` reports, as JSON-ready values."""
+    d = m.to_dict()
+    d["distortion"] = m.distortion()
+    d["notes"] = list(notes or [])
+    if m.inward:
+        d["notes"].append("input faces point inward: each face was reversed for the map; output keeps your faces")
+    return d
+
+
+def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(rep, indent=2))
+        return
+    dist, solver = rep["distortion"], rep["solver"]
+    its = "" if solver["method"] == "direct" else f", {'+'.join(map(str, solver['iterations']))} iterations"
+    lines = [
+        f"vertices:          {rep['vertices']}",
+        f"faces:             {rep['faces']}",
+        f"orientation:       {rep['orientation']}",
+        f"puncture face:     {rep['puncture_face']}",
+        f"solver:            {solver['method']}{its}, relative residual {max(solver['relative_residuals']):.1e}",
+        f"solve time:        {solver['factor_seconds'] + solver['solve_seconds']:.3f} s "
+        f"(total {rep['timings']['total']:.3f} s)",
+        f"degree:            {dist['degree']:+.6f}",
+        f"flipped triangles: {dist['flipped']}",
+        f"angle distortion:  mean {dist['angle_mean']:.2f}, p99 {dist['angle_p99']:.2f}, "
+        f"max {dist['angle_max']:.2f} degrees",
+        f"area distortion:   mean |log area ratio| {dist['log_area_mean_abs']:.3f}, p99 {dist['log_area_p99_abs']:.3f}",
+    ]
+    lines += [f"note:              {n}" for n in rep["notes"]]
+    print("\n".join(lines))

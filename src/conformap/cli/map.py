@@ -1,0 +1,58 @@
+"""Map a closed genus-0 triangle mesh onto the unit sphere and report the map's distortion."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from .._exceptions import MeshWriteError
+from ..io import FORMATS, format_of, read_mesh, write_mesh
+from ..solve import SOLVERS
+from ..sphere import SphereMapper
+from ._report import Progress, map_report, print_map_report
+
+HELP = "map a mesh to the sphere"
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)})")
+    p.add_argument("-o", "--output", help="write the sphere mesh here, same vertex order; format from the suffix")
+    p.add_argument("--solver", choices=SOLVERS, default="direct", help="linear solver (default: direct)")
+    p.add_argument("--puncture", type=int, metavar="FACE", help="face index that goes to the north pole")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+
+
+def check_output(output: str | None, input_path: str) -> None:
+    """Fail before any work if the output can't be written or would overwrite the input."""
+    if output is None:
+        return
+    try:
+        format_of(output)
+    except Exception as exc:
+        raise MeshWriteError(str(exc)) from None
+    out = Path(output)
+    if out.exists() and Path(input_path).exists() and os.path.samefile(out, input_path):
+        raise MeshWriteError(f"{output}: refusing to overwrite the input mesh; choose another output name")
+    if not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise MeshWriteError(f"{output}: folder {out.parent} does not exist")
+
+
+def run(args: argparse.Namespace) -> int:
+    check_output(args.output, args.input)
+    progress = Progress(args.verbose)
+    progress(f"reading {args.input}")
+    mf = read_mesh(args.input)
+    progress(f"validating {len(mf.V)} vertices, {len(mf.F)} faces; building and factorising D")
+    mapper = SphereMapper(mf.V, mf.F, solver=args.solver)
+    progress(f"solving ({args.solver})")
+    m = mapper.map(args.puncture)
+    progress("measuring distortion")
+    rep = map_report(m, mf.notes)
+    if args.output:
+        progress(f"writing {args.output}")
+        write_mesh(args.output, m.S, mf.F, point_data={"lon": m.lon, "lat": m.lat})
+        rep["output"] = str(args.output)
+    print_map_report(rep, args.json)
+    return 0

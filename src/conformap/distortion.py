@@ -1,0 +1,176 @@
+"""Measures of how far a map to the sphere is from bijective and conformal.
+
+All functions take plain arrays: the input surface ``V``, its image ``S`` on the
+unit sphere (same vertex order) and the faces ``F`` oriented as the map used them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .mesh import face_areas
+
+__all__ = [
+    "corner_angles",
+    "solid_angles",
+    "degree",
+    "flipped_faces",
+    "angle_distortion",
+    "log_area_ratio",
+    "distortion_summary",
+]
+
+
+def corner_angles(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Interior angle at every corner of every triangle.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    A : (m, 3) float array, radians; ``A[f, k]`` is the angle at ``F[f, k]``.
+        Rows of a non-degenerate triangle sum to pi.
+    """
+    V = np.asarray(V, dtype=float)
+    F = np.asarray(F)
+    out = np.empty(F.shape, dtype=float)
+    for k in range(3):
+        p = V[F[:, k]]
+        u = V[F[:, (k + 1) % 3]] - p
+        w = V[F[:, (k + 2) % 3]] - p
+        out[:, k] = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
+    return out
+
+
+def solid_angles(S: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Signed area of each spherical triangle (its solid angle seen from the centre).
+
+    Uses Van Oosterom and Strackee's formula
+    ``tan(omega / 2) = det(a, b, c) / (1 + a.b + b.c + c.a)`` for unit vectors.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    F : (m, 3) int array
+
+    Returns
+    -------
+    omega : (m,) float array in (-2 pi, 2 pi); positive for a triangle that keeps its
+        orientation (counter-clockwise seen from outside the sphere).
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.octahedron()
+    >>> print(f"{solid_angles(V, F).sum() / (4 * np.pi):.6f}")
+    1.000000
+    """
+    S = np.asarray(S, dtype=float)
+    F = np.asarray(F)
+    a, b, c = S[F[:, 0]], S[F[:, 1]], S[F[:, 2]]
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = 1.0 + np.einsum("ij,ij->i", a, b) + np.einsum("ij,ij->i", b, c) + np.einsum("ij,ij->i", c, a)
+    return 2.0 * np.arctan2(det, den)
+
+
+def degree(S: np.ndarray, F: np.ndarray) -> float:
+    """Degree of the map: total signed spherical area over ``4 pi``.
+
+    +1 for an orientation-preserving cover of the sphere, -1 for a mirror image;
+    close to an integer for any closed mesh.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    F : (m, 3) int array
+
+    Returns
+    -------
+    d : float
+    """
+    return float(solid_angles(S, F).sum() / (4.0 * np.pi))
+
+
+def flipped_faces(S: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Indices of triangles whose signed spherical area is not positive (flipped or collapsed).
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    F : (m, 3) int array
+
+    Returns
+    -------
+    idx : (k,) int array
+    """
+    return np.flatnonzero(solid_angles(S, F) <= 0.0)
+
+
+def angle_distortion(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Per-corner angle error in degrees between each input triangle and its chord triangle on the sphere.
+
+    Parameters
+    ----------
+    V : (n, 3) float array, the input surface
+    S : (n, 3) float array, its image on the sphere
+    F : (m, 3) int array
+
+    Returns
+    -------
+    err : (m, 3) float array, ``|angle_S - angle_V|`` in degrees
+    """
+    return np.degrees(np.abs(corner_angles(S, F) - corner_angles(V, F)))
+
+
+def log_area_ratio(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Natural log of each triangle's share of the sphere's area over its share of the input's.
+
+    Both areas are of flat triangles, each normalised by its mesh's total, so the
+    measure ignores the global scale: 0 means the map keeps the triangle's share of area.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    S : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    r : (m,) float array; ``-inf`` where the image triangle has collapsed
+    """
+    a_in = face_areas(V, F)
+    a_out = face_areas(S, F)
+    with np.errstate(divide="ignore"):
+        return np.log(a_out / a_out.sum()) - np.log(a_in / a_in.sum())
+
+
+def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
+    """All distortion figures the reports print, as plain floats.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    S : (n, 3) float array on the unit sphere
+    F : (m, 3) int array, oriented as the map used them
+
+    Returns
+    -------
+    summary : dict
+        ``degree``, ``flipped`` (count), ``angle_mean``, ``angle_p99``, ``angle_max``
+        (degrees), ``log_area_mean_abs``, ``log_area_p99_abs``, ``max_radius_error``.
+    """
+    ang = angle_distortion(V, S, F)
+    la = np.abs(log_area_ratio(V, S, F))
+    return {
+        "degree": degree(S, F),
+        "flipped": int(flipped_faces(S, F).size),
+        "angle_mean": float(ang.mean()),
+        "angle_p99": float(np.percentile(ang, 99)),
+        "angle_max": float(ang.max()),
+        "log_area_mean_abs": float(la.mean()),
+        "log_area_p99_abs": float(np.percentile(la, 99)),
+        "max_radius_error": float(np.abs(np.linalg.norm(S, axis=1) - 1.0).max()),
+    }

@@ -1,0 +1,216 @@
+"""Solving ``D x = f`` for the singular cotangent matrix, on the complement of the constants.
+
+``D`` is symmetric positive semi-definite with the constant vector as its kernel
+(paper section 3.3), so ``D x = f`` is solvable exactly when ``sum(f) == 0`` and
+the solution is unique up to a constant. Two methods:
+
+``"direct"`` (default)
+    Ground one vertex (fix ``x_g = 0``): the remaining ``(n-1) x (n-1)`` block is
+    symmetric positive definite. It is factorised once with SuperLU in symmetric
+    mode and the factorisation is reused for every right-hand side. The dropped
+    equation holds automatically because the rows of ``D`` and ``f`` sum to zero.
+``"cg"``
+    Conjugate gradients on the full singular system, as in the paper, with a
+    Jacobi (diagonal) preconditioner; for a consistent right-hand side every
+    iterate's residual stays in the range of ``D``.
+
+Either way the solution returned has zero mean, i.e. lies in ``H^perp``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+from . import _tol
+from ._exceptions import SolverError
+
+__all__ = ["SolveInfo", "LaplacianSolver", "solve_laplacian", "SOLVERS"]
+
+SOLVERS = ("direct", "cg")
+
+
+@dataclass
+class SolveInfo:
+    """Diagnostics of the solves made by a :class:`LaplacianSolver`.
+
+    Attributes
+    ----------
+    method : str
+        ``"direct"`` or ``"cg"``.
+    iterations : list of int
+        CG iterations per right-hand side (0 for the direct method).
+    residuals : list of float
+        Relative residual ``||D x - f|| / ||f||`` per right-hand side.
+    factor_seconds : float
+        Time spent factorising (direct) or building the preconditioner (cg).
+    solve_seconds : float
+        Time spent in the solves themselves.
+    """
+
+    method: str
+    iterations: list[int] = field(default_factory=list)
+    residuals: list[float] = field(default_factory=list)
+    factor_seconds: float = 0.0
+    solve_seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "iterations": [int(i) for i in self.iterations],
+            "relative_residuals": [float(r) for r in self.residuals],
+            "factor_seconds": self.factor_seconds,
+            "solve_seconds": self.solve_seconds,
+        }
+
+
+class LaplacianSolver:
+    """Solve ``D x = f`` repeatedly for one cotangent matrix ``D``.
+
+    The factorisation (or preconditioner) is computed once in the constructor
+    and reused by every :meth:`solve`.
+
+    Parameters
+    ----------
+    D : (n, n) scipy.sparse matrix
+        Symmetric positive semi-definite, rows summing to zero, kernel = constants.
+    method : {"direct", "cg"}
+    rtol : float
+        Relative residual at which CG stops.
+    maxiter : int, optional
+        CG iteration limit (default ``10 * n``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from conformap import gallery, cotangent_laplacian
+    >>> V, F = gallery.icosphere(2)
+    >>> D = cotangent_laplacian(V, F)
+    >>> f = np.zeros(len(V)); f[0], f[1] = 1.0, -1.0
+    >>> s = LaplacianSolver(D)
+    >>> x = s.solve(f)
+    >>> print(f"{np.linalg.norm(D @ x - f) / np.linalg.norm(f):.0e}")  # doctest: +SKIP
+    2e-16
+    >>> bool(s.info.residuals[0] < 1e-12)
+    True
+    """
+
+    def __init__(
+        self, D: sp.spmatrix, method: str = "direct", *, rtol: float = _tol.CG_RTOL, maxiter: int | None = None
+    ):
+        if method not in SOLVERS:
+            raise ValueError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
+        self.D = sp.csr_matrix(D)
+        n = self.D.shape[0]
+        self.method = method
+        self.rtol = rtol
+        self.maxiter = maxiter if maxiter is not None else 10 * n
+        self.info = SolveInfo(method)
+        t0 = time.perf_counter()
+        if method == "direct":
+            # Ground the vertex with the largest diagonal: any choice is exact, this one
+            # keeps the pivots of the reduced block well away from zero.
+            self._ground = int(np.argmax(self.D.diagonal()))
+            keep = np.ones(n, bool)
+            keep[self._ground] = False
+            self._keep = keep
+            A = self.D[keep][:, keep].tocsr()
+            # SuperLU's minimum-degree ordering breaks ties by input order, and some orders
+            # (e.g. an icosphere's) make it slow; a bandwidth-reducing pre-order makes the
+            # cost depend on the mesh, not on how its vertices happen to be numbered.
+            self._perm = reverse_cuthill_mckee(A, symmetric_mode=True)
+            A = A[self._perm][:, self._perm].tocsc()
+            try:
+                self._lu = spla.splu(
+                    A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+                )
+            except RuntimeError as exc:  # "Factor is exactly singular"
+                raise SolverError(f"factorising the cotangent matrix failed: {exc}") from None
+        else:
+            d = self.D.diagonal()
+            if np.any(d <= 0):
+                raise SolverError(f"cotangent matrix has {int(np.sum(d <= 0))} non-positive diagonal entries")
+            self._Minv = sp.diags(1.0 / d)
+        self.info.factor_seconds = time.perf_counter() - t0
+
+    def solve(self, f: np.ndarray) -> np.ndarray:
+        """Solve ``D x = f`` for one right-hand side.
+
+        Parameters
+        ----------
+        f : (n,) float array
+            Must sum to zero (up to rounding); it is projected onto ``H^perp`` first.
+
+        Returns
+        -------
+        x : (n,) float array with zero mean
+
+        Raises
+        ------
+        SolverError
+            On NaN, non-convergence, or a relative residual above ``1e-6``.
+        """
+        f = np.asarray(f, dtype=float)
+        f = f - f.mean()
+        fn = np.linalg.norm(f)
+        t0 = time.perf_counter()
+        its = 0
+        if fn == 0:
+            x = np.zeros_like(f)
+        elif self.method == "direct":
+            x = np.zeros_like(f)
+            xk = np.empty(len(f) - 1)
+            xk[self._perm] = self._lu.solve(f[self._keep][self._perm])
+            x[self._keep] = xk
+        else:
+            count = [0]
+
+            def cb(_xk: np.ndarray) -> None:
+                count[0] += 1
+
+            x, flag = spla.cg(self.D, f, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._Minv, callback=cb)
+            its = count[0]
+            if flag > 0:
+                res = np.linalg.norm(self.D @ x - f) / fn
+                raise SolverError(
+                    f"conjugate gradients did not converge in {its} iterations "
+                    f"(relative residual {res:.2e}, asked for {self.rtol:.0e}); try --solver direct"
+                )
+        x = x - x.mean()
+        self.info.solve_seconds += time.perf_counter() - t0
+        if not np.all(np.isfinite(x)):
+            raise SolverError(f"{self.method} solve produced {int(np.sum(~np.isfinite(x)))} non-finite values")
+        res = float(np.linalg.norm(self.D @ x - f) / fn) if fn else 0.0
+        if res > _tol.SOLVE_FAIL_RTOL:
+            raise SolverError(f"{self.method} solve is inaccurate: relative residual {res:.2e}")
+        self.info.iterations.append(its)
+        self.info.residuals.append(res)
+        return x
+
+
+def solve_laplacian(D: sp.spmatrix, f: np.ndarray, method: str = "direct", **kwargs) -> tuple[np.ndarray, SolveInfo]:
+    """One-call form of :class:`LaplacianSolver`: solve ``D x = f`` on ``H^perp``.
+
+    Parameters
+    ----------
+    D : (n, n) scipy.sparse matrix
+    f : (n,) or (n, k) float array, columns summing to zero
+    method : {"direct", "cg"}
+    **kwargs
+        Passed to :class:`LaplacianSolver`.
+
+    Returns
+    -------
+    x : array of the same shape as ``f``, columns with zero mean
+    info : SolveInfo
+    """
+    s = LaplacianSolver(D, method, **kwargs)
+    f = np.asarray(f, dtype=float)
+    if f.ndim == 1:
+        return s.solve(f), s.info
+    return np.stack([s.solve(f[:, k]) for k in range(f.shape[1])], axis=1), s.info

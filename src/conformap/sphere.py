@@ -1,0 +1,421 @@
+"""The conformal map of a closed genus-0 surface onto the unit sphere (paper section 3).
+
+Steps, each a function here: the puncture right-hand side ``a - ib`` of section 3.2
+(:func:`puncture_rhs`), the two solves of section 3.3 (:mod:`conformap.solve`),
+the inverse stereographic projection of section 3.4 (:func:`inverse_stereographic`)
+and spherical coordinates (:func:`spherical_coordinates`). :class:`SphereMapper`
+keeps the factorised matrix so several punctures cost one factorisation;
+:func:`sphere_map` is the one-call form.
+
+Two things differ from the paper taken literally:
+
+* **Orientation.** With ``z = x + iy`` from ``Dx = a``, ``Dy = -b`` the map
+  ``w -> z`` is holomorphic, but the projection ``(2x, 2y, r^2 - 1) / (1 + r^2)``
+  reverses orientation (at the south pole it sends the plane's ``x, y`` frame to
+  an inward-facing one), so the composite has degree -1 and textures come out
+  mirrored. conformap uses the conjugate ``z = x - iy``, which gives degree +1.
+* **Translation and scale.** The planar solution is fixed only up to
+  ``z -> s (z - c)``. conformap takes ``c`` as the area-weighted mean of ``z``
+  and ``s`` so that the area-weighted median of ``|z - c|`` is 1: half of the
+  surface's area lands in each hemisphere. For a round sphere both choices are
+  those of the exact stereographic projection, so the map is then a rotation.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .distortion import distortion_summary
+from .laplacian import cotangent_laplacian
+from .mesh import MeshReport, check_mesh, vertex_areas
+from .solve import LaplacianSolver, SolveInfo
+
+__all__ = [
+    "SphereMap",
+    "SphereMapper",
+    "sphere_map",
+    "puncture_rhs",
+    "default_puncture",
+    "inverse_stereographic",
+    "spherical_coordinates",
+    "normalize_planar",
+]
+
+METHODS = ("paper",)
+
+
+def puncture_rhs(V: np.ndarray, F: np.ndarray, face: int) -> tuple[np.ndarray, np.ndarray]:
+    """The vectors ``a`` and ``b`` of section 3.2 for a puncture in triangle ``face``.
+
+    For the triangle ``ABC = F[face]``, ``u`` runs along ``AB`` and ``v`` towards
+    ``C``; ``a_Q`` and ``b_Q`` are the ``u`` and ``v`` derivatives of the hat
+    function of vertex ``Q`` on that triangle (zero off it). They do not depend on
+    where in the triangle the puncture lies.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    face : int
+        Index of the punctured triangle.
+
+    Returns
+    -------
+    a, b : (n,) float arrays, each summing to zero
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    >>> a, b = puncture_rhs(V, np.array([[0, 1, 2]]), 0)
+    >>> a.tolist(), (b + 0.0).tolist()  # + 0.0 turns -0.0 into 0.0
+    ([-1.0, 1.0, 0.0], [-1.0, 0.0, 1.0])
+    """
+    V = np.asarray(V, dtype=float)
+    iA, iB, iC = (int(i) for i in np.asarray(F)[face])
+    A, B, C = V[iA], V[iB], V[iC]
+    AB = B - A
+    lab = np.linalg.norm(AB)
+    theta = np.dot(C - A, AB) / (lab * lab)
+    E = A + theta * AB  # foot of the altitude from C
+    lce = np.linalg.norm(C - E)
+    a = np.zeros(len(V))
+    b = np.zeros(len(V))
+    # a_Q - i b_Q from the table of section 3.2.
+    a[iA], b[iA] = -1.0 / lab, -(1.0 - theta) / lce
+    a[iB], b[iB] = 1.0 / lab, -theta / lce
+    a[iC], b[iC] = 0.0, 1.0 / lce
+    return a, b
+
+
+def default_puncture(V: np.ndarray, F: np.ndarray) -> int:
+    """The triangle conformap punctures when none is given.
+
+    The discrete solution is least accurate next to the puncture, where it
+    approximates a pole, so the puncture goes in the largest well-shaped triangle
+    whose neighbours are also well shaped: the face maximising its area times the
+    smallest shape quality ``4 sqrt(3) A / (l1^2 + l2^2 + l3^2)`` over its vertices'
+    one-rings. Ties go to the lowest index, so the choice is deterministic.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    face : int
+    """
+    V = np.asarray(V, dtype=float)
+    F = np.asarray(F)
+    P0, P1, P2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(P1 - P0, P2 - P0), axis=1)
+    l2 = ((P1 - P0) ** 2).sum(1) + ((P2 - P1) ** 2).sum(1) + ((P0 - P2) ** 2).sum(1)
+    q = 4.0 * np.sqrt(3.0) * area / l2
+    vq = np.full(len(V), np.inf)
+    np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
+    ring_q = vq[F].min(axis=1)
+    return int(np.argmax(area * ring_q))
+
+
+def inverse_stereographic(z: np.ndarray) -> np.ndarray:
+    """Send points of the plane to the unit sphere (paper section 3.4).
+
+    ``x + iy -> (2x, 2y, r^2 - 1) / (1 + r^2)``: 0 goes to the south pole, infinity
+    to the north pole, the unit circle to the equator.
+
+    Parameters
+    ----------
+    z : (n,) complex array
+
+    Returns
+    -------
+    S : (n, 3) float array of unit vectors
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> inverse_stereographic(np.array([0, 1, 1j])).round(12).tolist()
+    [[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    """
+    z = np.asarray(z, dtype=complex)
+    x, y = z.real, z.imag
+    r2 = x * x + y * y
+    S = np.stack([2 * x, 2 * y, r2 - 1.0], axis=1) / (1.0 + r2)[:, None]
+    # One more normalisation takes the radius error from a few ulps to at most one.
+    return S / np.linalg.norm(S, axis=1, keepdims=True)
+
+
+def spherical_coordinates(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Longitude and latitude of points on the unit sphere.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+
+    Returns
+    -------
+    lon : (n,) float array, radians in (-pi, pi], ``atan2(y, x)``
+    lat : (n,) float array, radians in [-pi/2, pi/2], ``asin(z)``; +pi/2 at the north pole
+    """
+    S = np.asarray(S, dtype=float)
+    lon = np.arctan2(S[:, 1], S[:, 0])
+    lat = np.arcsin(np.clip(S[:, 2], -1.0, 1.0))
+    return lon, lat
+
+
+def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, complex, float]:
+    """Translate and scale planar coordinates so half the weight lies inside the unit circle.
+
+    Parameters
+    ----------
+    z : (n,) complex array
+    weights : (n,) positive float array (vertex areas)
+
+    Returns
+    -------
+    z_norm : (n,) complex array, ``(z - c) / s``
+    c : complex, the weighted mean of ``z``
+    s : float, the weighted median of ``|z - c|``
+    """
+    w = np.asarray(weights, dtype=float)
+    c = complex(np.sum(w * z) / np.sum(w))
+    r = np.abs(z - c)
+    order = np.argsort(r)
+    cw = np.cumsum(w[order])
+    s = float(r[order][np.searchsorted(cw, 0.5 * cw[-1])])
+    return (z - c) / s, c, s
+
+
+@dataclass
+class SphereMap:
+    """The result of :func:`sphere_map`: a map of the input's vertices onto the unit sphere.
+
+    Attributes
+    ----------
+    S : (n, 3) float array
+        Image of each input vertex on the unit sphere, in the input's vertex order.
+    lon, lat : (n,) float arrays
+        Spherical coordinates of ``S`` in radians.
+    z : (n,) complex array
+        Normalised planar coordinates before the projection (``S`` is their inverse
+        stereographic image; the puncture's vertices have the largest ``|z|``).
+    V : (n, 3) float array
+        The input vertices.
+    F : (m, 3) int array
+        Faces as the map used them: the input's, or the input's with each face
+        reversed when the input was oriented inward.
+    inward : bool
+        Whether the input's faces pointed inward (and were reversed for the map).
+    puncture_face : int
+        Triangle of ``F`` holding the puncture, which maps to the north pole.
+    puncture_point : (3,) float array
+        The puncture (the triangle's centroid).
+    center, scale : complex, float
+        The normalisation ``z = (z_raw - center) / scale``.
+    method : str
+    solve : SolveInfo
+        Solver, iterations, relative residuals.
+    timings : dict of str to float
+        Seconds per stage.
+    report : MeshReport
+        Validation report of the input.
+    """
+
+    S: np.ndarray
+    lon: np.ndarray
+    lat: np.ndarray
+    z: np.ndarray
+    V: np.ndarray
+    F: np.ndarray
+    inward: bool
+    puncture_face: int
+    puncture_point: np.ndarray
+    center: complex
+    scale: float
+    method: str
+    solve: SolveInfo
+    timings: dict[str, float] = field(default_factory=dict)
+    report: MeshReport | None = None
+
+    def distortion(self) -> dict[str, float]:
+        """Distortion figures of this map; see :func:`conformap.distortion.distortion_summary`."""
+        return distortion_summary(self.V, self.S, self.F)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Report as plain JSON-ready values (no per-vertex arrays)."""
+        return {
+            "vertices": int(len(self.V)),
+            "faces": int(len(self.F)),
+            "method": self.method,
+            "orientation": "inward (faces reversed for the map)" if self.inward else "outward",
+            "puncture_face": int(self.puncture_face),
+            "puncture_point": [float(x) for x in self.puncture_point],
+            "center": [self.center.real, self.center.imag],
+            "scale": self.scale,
+            "solver": self.solve.to_dict(),
+            "timings": dict(self.timings),
+        }
+
+
+class SphereMapper:
+    """Precompute everything a sphere map of one mesh needs; map with any puncture.
+
+    Validation, the cotangent matrix and its factorisation happen once, in the
+    constructor; each :meth:`map` then costs two triangular solves.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+        A closed, manifold, connected genus-0 triangle mesh, oriented consistently
+        (inward is fine: it is detected and handled).
+    solver : {"direct", "cg"}
+        See :mod:`conformap.solve`.
+    rtol : float, optional
+        CG stopping tolerance.
+
+    Raises
+    ------
+    MeshError
+        The subclass naming the first problem with the mesh (see :func:`conformap.validate`).
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> mapper = SphereMapper(*gallery.icosphere(2))
+    >>> m1, m2 = mapper.map(puncture=0), mapper.map(puncture=100)
+    >>> m1.distortion()["flipped"], m2.distortion()["flipped"]
+    (0, 0)
+    """
+
+    def __init__(self, V: Any, F: Any, *, solver: str = "direct", rtol: float | None = None):
+        t0 = time.perf_counter()
+        self.V, self.F_input, self.report = check_mesh(V, F)
+        t1 = time.perf_counter()
+        self.inward = bool(self.report.inward)
+        self.F = self.F_input[:, [0, 2, 1]] if self.inward else self.F_input
+        self.D = cotangent_laplacian(self.V, self.F)
+        t2 = time.perf_counter()
+        kw = {} if rtol is None else {"rtol": rtol}
+        self.solver = LaplacianSolver(self.D, solver, **kw)
+        t3 = time.perf_counter()
+        self._areas = vertex_areas(self.V, self.F)
+        self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
+
+    def map(
+        self, puncture: int | None = None, *, method: str = "paper", literal_orientation: bool = False
+    ) -> SphereMap:
+        """Map the surface to the sphere with the puncture in triangle ``puncture``.
+
+        Parameters
+        ----------
+        puncture : int, optional
+            Face index; default :func:`default_puncture`.
+        method : {"paper"}
+            The paper's finite-element map.
+        literal_orientation : bool
+            Use the paper's ``z = x + iy`` verbatim, which mirrors the map (degree -1).
+            Only for comparison with the paper; never what you want for a texture.
+
+        Returns
+        -------
+        SphereMap
+        """
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        m = len(self.F)
+        if puncture is None:
+            face = default_puncture(self.V, self.F)
+        else:
+            face = int(puncture)
+            if not 0 <= face < m:
+                raise ValueError(f"puncture face {puncture} is out of range: the mesh has {m} faces (0..{m - 1})")
+        t0 = time.perf_counter()
+        a, b = puncture_rhs(self.V, self.F, face)
+        s = self.solver
+        s.info = SolveInfo(s.method, factor_seconds=s.info.factor_seconds)
+        x = s.solve(a)
+        y = s.solve(-b)  # the paper's Dy = -b, so that D z = a - ib
+        t1 = time.perf_counter()
+        z = x + 1j * y if literal_orientation else x - 1j * y
+        z, c, scale = normalize_planar(z, self._areas)
+        S = inverse_stereographic(z)
+        lon, lat = spherical_coordinates(S)
+        t2 = time.perf_counter()
+        timings = dict(self.timings, solve=t1 - t0, project=t2 - t1)
+        timings["total"] = sum(timings.values())
+        return SphereMap(
+            S=S,
+            lon=lon,
+            lat=lat,
+            z=z,
+            V=self.V,
+            F=self.F,
+            inward=self.inward,
+            puncture_face=face,
+            puncture_point=self.V[self.F[face]].mean(axis=0),
+            center=c,
+            scale=scale,
+            method=method,
+            solve=s.info,
+            timings=timings,
+            report=self.report,
+        )
+
+
+def sphere_map(
+    V: Any,
+    F: Any,
+    *,
+    puncture: int | None = None,
+    solver: str = "direct",
+    method: str = "paper",
+) -> SphereMap:
+    """Conformally map a closed genus-0 triangle mesh onto the unit sphere.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+        Vertex positions.
+    F : (m, 3) int array
+        Consistently oriented triangles (outward or inward).
+    puncture : int, optional
+        Triangle that goes to the north pole; default :func:`default_puncture`.
+    solver : {"direct", "cg"}
+        Sparse factorisation reused for both solves (default) or the paper's
+        conjugate gradients.
+    method : {"paper"}
+        The paper's map, orientation corrected (degree +1).
+
+    Returns
+    -------
+    SphereMap
+        ``.S`` (n, 3) on the unit sphere in the input's vertex order, ``.lon``,
+        ``.lat``, diagnostics and timings.
+
+    Raises
+    ------
+    MeshError
+        If the mesh is not a closed, manifold, connected genus-0 triangle mesh;
+        the subclass names the problem.
+    SolverError
+        If a solve fails.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from conformap import gallery, sphere_map
+    >>> V, F = gallery.bumpy_sphere(3)
+    >>> m = sphere_map(V, F)
+    >>> bool(np.allclose(np.linalg.norm(m.S, axis=1), 1.0, atol=1e-12))
+    True
+    >>> d = m.distortion()
+    >>> round(d["degree"], 9), d["flipped"]
+    (1.0, 0)
+    """
+    return SphereMapper(V, F, solver=solver).map(puncture, method=method)

@@ -1,0 +1,42 @@
+"""Shared helpers: where the meshes are, and small mesh builders for bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(__file__).resolve().parent / "data"
+SHARED = ROOT.parent / "shared" / "meshes"
+
+#: The valid meshes of shared/meshes and the invalid ones with the error each must raise.
+SHARED_VALID = [
+    "armadillo", "brain_lh_white_fsaverage5", "brain_rh_white_pycortex_S1", "bumpy_cube", "bunny_closed",
+    "cheburashka", "cube", "david_choi", "decimated_knight", "decimated_max", "elephant", "fandisk", "homer",
+    "screwdriver", "spot", "vaselion_choi",
+]  # fmt: skip
+SHARED_SMOOTH = ["spot", "bumpy_cube", "david_choi", "elephant", "fandisk", "brain_lh_white_fsaverage5", "cube"]
+SHARED_INVALID = {
+    "bunny_open": "NotClosedError",
+    "cow_nonmanifold_vertex": "NonManifoldVertexError",
+    "rocker_arm_genus1": "GenusError",
+}
+
+
+def shared_mesh(name: str) -> Path:
+    """Path of a mesh in ../shared/meshes, skipping the test when the folder is absent."""
+    p = SHARED / f"{name}.obj"
+    if not p.exists():
+        pytest.skip(f"{p} not found: ../shared/meshes is only beside a developer's or CI's checkout")
+    return p
+
+
+def rotation(seed: int = 0) -> np.ndarray:
+    """A random proper rotation matrix."""
+    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] = -q[:, 0]
+    return q

@@ -1,0 +1,125 @@
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from _common import DATA
+from conformap import gallery, read_mesh, write_mesh
+from conformap.cli import main
+
+
+@pytest.fixture
+def spot(tmp_path):
+    p = tmp_path / "spot.obj"
+    shutil.copy(DATA / "spot.obj", p)
+    return p
+
+
+@pytest.fixture
+def torus(tmp_path):
+    return write_mesh(tmp_path / "torus.obj", *gallery.torus())
+
+
+def test_map_writes_the_sphere_in_input_order(spot, tmp_path, capsys):
+    out = tmp_path / "spot_sphere.ply"
+    assert main(["map", str(spot), "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    for key in (
+        "vertices:          2930",
+        "degree:            +1.000000",
+        "flipped triangles: 0",
+        "angle distortion",
+        "area distortion",
+        "solve time",
+    ):
+        assert key in text
+    S = read_mesh(out)
+    np.testing.assert_array_equal(S.F, read_mesh(spot).F)
+    assert np.abs(np.linalg.norm(S.V, axis=1) - 1).max() < 1e-12
+
+
+def test_map_json_report(spot, capsys):
+    assert main(["map", str(spot), "--json", "--solver", "cg", "--puncture", "10"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["puncture_face"] == 10 and rep["solver"]["method"] == "cg"
+    assert rep["distortion"]["flipped"] == 0 and abs(rep["distortion"]["degree"] - 1) < 1e-9
+    assert {"angle_mean", "angle_p99", "angle_max", "log_area_mean_abs"} <= set(rep["distortion"])
+
+
+def test_map_rejects_invalid_mesh_and_writes_nothing(torus, tmp_path, capsys):
+    out = tmp_path / "out.obj"
+    assert main(["map", str(torus), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GenusError" in err and "genus 1" in err and "Traceback" not in err
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["torus.obj"]
+
+
+def test_failed_map_keeps_an_existing_output(torus, tmp_path):
+    out = tmp_path / "out.obj"
+    out.write_text("keep me\n")
+    assert main(["map", str(torus), "-o", str(out)]) == 2
+    assert out.read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["map", "{spot}", "--puncture", "99999"], "out of range"),
+        (["map", "{spot}", "-o", "{tmp}/x.xyz"], "unknown mesh format"),
+        (["map", "{spot}", "-o", "{spot}"], "refusing to overwrite the input"),
+        (["map", "{spot}", "-o", "{tmp}/no/such/dir/x.obj"], "does not exist"),
+        (["map", "{tmp}/missing.obj"], "no such file"),
+    ],
+)
+def test_user_mistakes_are_one_line_and_exit_2(argv, msg, spot, tmp_path, capsys):
+    argv = [a.format(spot=spot, tmp=tmp_path) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert msg in err and err.count("\n") == 1
+    assert spot.read_bytes() == (DATA / "spot.obj").read_bytes()
+
+
+def test_check_exit_codes(spot, torus, tmp_path, capsys):
+    assert main(["check", str(spot)]) == 0
+    assert "valid:           yes" in capsys.readouterr().out
+    assert main(["check", str(torus)]) == 1
+    out = capsys.readouterr().out
+    assert "GenusError" in out and "genus:           1" in out
+    garbage = tmp_path / "g.ply"
+    garbage.write_bytes(b"\x00\x01garbage")
+    assert main(["check", str(garbage)]) == 2
+    assert "MeshReadError" in capsys.readouterr().err
+    quad = tmp_path / "q.obj"
+    quad.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n")
+    assert main(["check", str(quad)]) == 1
+    assert "NotTriangleMeshError" in capsys.readouterr().out
+
+
+def test_check_json(torus, capsys):
+    assert main(["check", str(torus), "--json"]) == 1
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["valid"] is False and rep["genus"] == 1 and rep["problems"][0]["error"] == "GenusError"
+
+
+def test_demo(tmp_path, capsys):
+    out = tmp_path / "demo.obj"
+    assert main(["demo", "--subdivisions", "3", "-o", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["distortion"]["flipped"] == 0 and out.exists()
+
+
+def test_verbose_progress_goes_to_stderr(spot, capsys):
+    assert main(["map", str(spot), "-v", "--json"]) == 0
+    cap = capsys.readouterr()
+    json.loads(cap.out)  # stdout stays pure JSON
+    assert "solving" in cap.err
+
+
+def test_python_dash_m(spot):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "conformap", "check", str(spot)], capture_output=True, text=True)
+    assert r.returncode == 0 and "valid" in r.stdout

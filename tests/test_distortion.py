@@ -1,0 +1,60 @@
+import numpy as np
+import pytest
+
+from conformap import gallery
+from conformap.distortion import (
+    angle_distortion,
+    corner_angles,
+    degree,
+    distortion_summary,
+    flipped_faces,
+    log_area_ratio,
+    solid_angles,
+)
+
+
+def test_octant_triangle_has_solid_angle_pi_over_2():
+    S = np.eye(3)
+    assert solid_angles(S, np.array([[0, 1, 2]]))[0] == pytest.approx(np.pi / 2)
+    assert solid_angles(S, np.array([[0, 2, 1]]))[0] == pytest.approx(-np.pi / 2)
+
+
+def test_degree_of_identity_and_mirror():
+    V, F = gallery.icosphere(2)
+    assert degree(V, F) == pytest.approx(1.0, abs=1e-12)
+    assert degree(V * [1, 1, -1], F) == pytest.approx(-1.0, abs=1e-12)
+    assert flipped_faces(V * [1, 1, -1], F).size == len(F)
+
+
+def test_flipped_faces_finds_a_folded_vertex():
+    V, F = gallery.icosphere(2)
+    S = V.copy()
+    # push vertex 0 past one of its neighbours: part of its fan folds over
+    nbr = [v for v in F[np.any(F == 0, axis=1)].ravel() if v != 0][0]
+    S[0] = 2.0 * S[nbr] - S[0]
+    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    bad = flipped_faces(S, F)
+    assert 0 < bad.size and np.all(np.any(F[bad] == 0, axis=1))
+
+
+def test_corner_angles_sum_to_pi():
+    V, F = gallery.bumpy_sphere(2)
+    np.testing.assert_allclose(corner_angles(V, F).sum(1), np.pi, atol=1e-12)
+
+
+def test_similarity_has_no_distortion():
+    V, F = gallery.bumpy_sphere(2)
+    W = V * 2.5
+    assert angle_distortion(V, W, F).max() < 1e-10
+    assert np.abs(log_area_ratio(V, W, F)).max() < 1e-12
+
+
+def test_summary_measures_a_known_stretch():
+    V, F = gallery.icosphere(3)
+    W = V * [2.0, 1.0, 1.0]
+    s = distortion_summary(W, V, F)
+    assert s["degree"] == pytest.approx(1.0)
+    assert s["flipped"] == 0
+    assert 1.0 < s["angle_mean"] < 30.0 and s["angle_max"] >= s["angle_p99"] >= s["angle_mean"]
+    assert s["log_area_mean_abs"] > 0.01
+    assert s["max_radius_error"] < 1e-15

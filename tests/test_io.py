@@ -1,0 +1,128 @@
+import os
+
+import numpy as np
+import pytest
+
+import conformap.io as cio
+from _common import DATA
+from conformap import MeshReadError, MeshWriteError, NotTriangleMeshError, gallery, read_mesh, write_mesh
+
+
+@pytest.fixture
+def mesh():
+    V, F = gallery.bumpy_sphere(2)
+    perm = np.random.default_rng(1).permutation(len(V))  # vertex order with no pattern to it
+    return V[perm], np.argsort(perm)[F]
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".off"])
+def test_round_trip_keeps_order_and_values(tmp_path, mesh, suffix):
+    V, F = mesh
+    V0, F0 = V.copy(), F.copy()
+    p = write_mesh(tmp_path / f"m{suffix}", V, F)
+    back = read_mesh(p)
+    np.testing.assert_array_equal(back.V, V)  # text formats use repr, binary PLY doubles: exact
+    np.testing.assert_array_equal(back.F, F)
+    assert back.vertex_map is None and back.notes == []
+    np.testing.assert_array_equal(V, V0)
+    np.testing.assert_array_equal(F, F0)
+
+
+def test_stl_merges_corners_and_returns_the_map(tmp_path, mesh):
+    V, F = mesh
+    p = write_mesh(tmp_path / "m.stl", V, F)
+    back = read_mesh(p)
+    assert len(back.V) == len(V) and len(back.F) == len(F)
+    assert back.vertex_map.shape == (3 * len(F),)
+    # vertices are numbered by first appearance among the stored corners
+    first = back.vertex_map[np.sort(np.unique(back.vertex_map, return_index=True)[1])]
+    np.testing.assert_array_equal(first, np.arange(len(back.V)))
+    # each stored corner sits where its original vertex was (STL is float32 here)
+    np.testing.assert_allclose(back.V[back.vertex_map], V[F.ravel()], atol=1e-6)
+    assert "merged" in back.notes[0]
+
+
+def test_ply_keeps_per_vertex_data(tmp_path, mesh):
+    V, F = mesh
+    lon = np.linspace(-1, 1, len(V))
+    write_mesh(tmp_path / "m.ply", V, F, point_data={"lon": lon})
+    import meshio
+
+    np.testing.assert_array_equal(meshio.read(tmp_path / "m.ply").point_data["lon"], lon)
+
+
+def test_outputs_open_in_trimesh(tmp_path, mesh):
+    trimesh = pytest.importorskip("trimesh")
+    V, F = mesh
+    for suffix in (".obj", ".ply", ".off", ".stl"):
+        p = write_mesh(tmp_path / f"m{suffix}", V, F)
+        t = trimesh.load(p, process=False, force="mesh")
+        assert len(t.faces) == len(F)
+        if suffix != ".stl":
+            np.testing.assert_allclose(t.vertices, V, atol=1e-12)
+
+
+def test_reads_the_shipped_spot():
+    mf = read_mesh(DATA / "spot.obj")
+    assert mf.V.shape == (2930, 3) and mf.F.shape == (5856, 3) and mf.format == "obj"
+
+
+def test_read_errors(tmp_path):
+    with pytest.raises(MeshReadError, match="no such file"):
+        read_mesh(tmp_path / "missing.obj")
+    with pytest.raises(MeshReadError, match="unknown mesh format '.xyz'"):
+        read_mesh(tmp_path / "a.xyz")
+    (tmp_path / "folder.obj").mkdir()
+    with pytest.raises(MeshReadError, match="not a regular file"):
+        read_mesh(tmp_path / "folder.obj")
+    bad = tmp_path / "bad.off"
+    bad.write_text("this is not an OFF file\n")
+    with pytest.raises(MeshReadError, match="cannot read as OFF"):
+        read_mesh(bad)
+    binary = tmp_path / "bad.ply"
+    binary.write_bytes(os.urandom(200))
+    with pytest.raises(MeshReadError, match="cannot read as PLY"):
+        read_mesh(binary)
+
+
+def test_quads_are_not_a_triangle_mesh(tmp_path):
+    p = tmp_path / "quad.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n")
+    with pytest.raises(NotTriangleMeshError, match="1 quad cells"):
+        read_mesh(p)
+
+
+def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, mesh, monkeypatch):
+    V, F = mesh
+    target = tmp_path / "out.obj"
+    target.write_text("precious\n")
+    import meshio
+
+    def half_write(path, m, **kw):
+        with open(path, "w") as fh:
+            fh.write("v 0 0 0\n")  # a partial file ...
+        raise OSError("disk full")  # ... then the failure
+
+    monkeypatch.setattr(meshio.obj, "write", half_write)
+    with pytest.raises(MeshWriteError, match="disk full"):
+        write_mesh(target, V, F)
+    assert target.read_text() == "precious\n"
+    assert sorted(os.listdir(tmp_path)) == ["out.obj"]
+
+
+def test_write_errors(tmp_path, mesh):
+    V, F = mesh
+    with pytest.raises(MeshWriteError, match="unknown mesh format"):
+        write_mesh(tmp_path / "out.abc", V, F)
+    with pytest.raises(MeshWriteError, match="does not exist"):
+        write_mesh(tmp_path / "nope" / "out.obj", V, F)
+
+
+def test_written_file_has_normal_permissions(tmp_path, mesh):
+    p = write_mesh(tmp_path / "m.obj", *mesh)
+    assert os.stat(p).st_mode & 0o044  # readable by others (mkstemp alone would give 0600)
+
+
+def test_registry_drives_format_detection():
+    assert set(cio.FORMATS) == {".obj", ".ply", ".off", ".stl"}
+    assert cio.format_of("A/B.OBJ") == "obj"

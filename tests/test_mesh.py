@@ -1,0 +1,174 @@
+import numpy as np
+import pytest
+
+import conformap
+from conformap import (
+    DegenerateFaceError,
+    DisconnectedError,
+    DuplicateFaceError,
+    FaceIndexError,
+    GenusError,
+    MeshError,
+    NonFiniteCoordinatesError,
+    NonManifoldEdgeError,
+    NonManifoldVertexError,
+    NotClosedError,
+    NotTriangleMeshError,
+    OrientationError,
+    UnreferencedVertexError,
+    gallery,
+    sphere_map,
+    validate,
+)
+from conformap.mesh import edges, signed_volume
+
+
+def octa():
+    V, F = gallery.octahedron()
+    return V.copy(), F.copy()
+
+
+def bad_meshes():
+    """(name, V, F, error class, regex the message must match)."""
+    out = []
+    V, F = octa()
+    out.append(("flat V", V[:, :2], F, NotTriangleMeshError, r"vertices should have shape \(n, 3\).*\(6, 2\)"))
+    out.append(("quads", V, np.array([[0, 1, 2, 3]]), NotTriangleMeshError, r"shape \(m, 3\).*\(1, 4\)"))
+    out.append(("float faces", V, F + 0.5, NotTriangleMeshError, "integer vertex indices"))
+    out.append(("no faces", V, np.zeros((0, 3), int), NotTriangleMeshError, "m > 0"))
+    Vn = V.copy()
+    Vn[[2, 4]] = np.nan
+    out.append(
+        ("nan", Vn, F, NonFiniteCoordinatesError, r"2 vertices have NaN or infinite coordinates \(first: 2, 4\)")
+    )
+    Fo = F.copy()
+    Fo[3, 1] = 6
+    out.append(("out of range", V, Fo, FaceIndexError, r"1 faces use vertex indices outside 0..5 \(first faces: 3;"))
+    Fr = F.copy()
+    Fr[5] = [1, 1, 2]
+    out.append(
+        (
+            "repeated index",
+            V,
+            Fr,
+            FaceIndexError,
+            r"1 faces repeat a vertex index \(first faces: 5; face 5 is \[1, 1, 2\]",
+        )
+    )
+    Vd = V.copy()
+    Vd[4] = (V[0] + V[2]) / 2  # face (0, 2, 4) becomes a segment
+    out.append(("zero area", Vd, F, DegenerateFaceError, r"1 faces have zero area \(first: 0\)"))
+    out.append(
+        (
+            "duplicate",
+            V,
+            np.concatenate([F, F[[2]]]),
+            DuplicateFaceError,
+            r"1 faces .* \(first: 8; face 8 duplicates face 2\)",
+        )
+    )
+    out.append(
+        (
+            "fin",
+            np.concatenate([V, [[2.0, 2, 2]]]),
+            np.concatenate([F, [[0, 2, 6]]]),
+            NonManifoldEdgeError,
+            r"1 edges are shared by more than two faces \(first: 0-2\)",
+        )
+    )
+    out.append(("hole", V, F[1:], NotClosedError, r"mesh has 3 boundary edges in 1 loop\(s\) \(first: 0-2, 0-4, 2-4\)"))
+    Vt, Ft = gallery.tetrahedron()
+    # two tetrahedra touching at vertex 0; the second is a point reflection, so its faces are reversed
+    Vb = np.concatenate([Vt, 2 * Vt[0] - Vt[1:]])
+    Fb = np.concatenate([Ft, np.where(Ft == 0, 0, Ft + 3)[:, ::-1]])
+    out.append(("bowtie", Vb, Fb, NonManifoldVertexError, r"1 vertices are pinched.*\(first: 0; vertex 0 has 2 fans\)"))
+    Ff = F.copy()
+    Ff[4] = Ff[4, ::-1]
+    out.append(("one face flipped", V, Ff, OrientationError, r"3 edges are used twice in the same direction"))
+    out.append(
+        (
+            "extra vertex",
+            np.concatenate([V, [[9.0, 9, 9]]]),
+            F,
+            UnreferencedVertexError,
+            r"1 vertices belong to no face \(first: 6\)",
+        )
+    )
+    out.append(("two spheres", *gallery.two_spheres(), DisconnectedError, r"mesh has 2 connected components"))
+    out.append(("torus", *gallery.torus(), GenusError, r"surface has genus 1 \(Euler characteristic 0, expected 2\)"))
+    return out
+
+
+BAD = bad_meshes()
+
+
+@pytest.mark.parametrize("name, V, F, err, msg", BAD, ids=[b[0] for b in BAD])
+def test_each_problem_has_its_error(name, V, F, err, msg):
+    rep = validate(V, F)
+    assert not rep.valid
+    assert rep.problems[0].error is err
+    assert issubclass(err, MeshError) and issubclass(err, ValueError)
+    with pytest.raises(err, match=msg):
+        sphere_map(V, F)
+
+
+@pytest.mark.parametrize("name, V, F, err, msg", BAD, ids=[b[0] for b in BAD])
+def test_validation_leaves_input_untouched(name, V, F, err, msg):
+    V0, F0 = np.array(V, copy=True), np.array(F, copy=True)
+    validate(V, F)
+    np.testing.assert_array_equal(np.asarray(V), V0)
+    np.testing.assert_array_equal(np.asarray(F), F0)
+
+
+def test_every_problem_is_listed_not_just_the_first():
+    V, F = gallery.octahedron()
+    V = np.concatenate([V, [[9.0, 9, 9]]])
+    rep = validate(V, F[1:])  # a hole and an unreferenced vertex
+    assert [p.error for p in rep.problems] == [NotClosedError, UnreferencedVertexError]
+    with pytest.raises(NotClosedError, match="and 1 more problem"):
+        rep.raise_first()
+    d = rep.to_dict()
+    assert d["valid"] is False and d["problems"][0]["first"] == [[0, 2], [0, 4], [2, 4]]
+
+
+def test_topology_of_valid_meshes():
+    for V, F in (gallery.tetrahedron(), gallery.icosphere(2), gallery.bumpy_sphere(2)):
+        rep = validate(V, F)
+        assert rep.valid, rep.format()
+        assert rep.euler_characteristic == 2 and rep.genus == 0 and rep.n_components == 1
+        assert rep.n_boundary_edges == 0 and rep.inward is False
+        assert rep.n_edges == 3 * len(F) // 2
+    rep = validate(V, F[:, ::-1])
+    assert rep.valid and rep.inward is True
+    assert "inward" in rep.format()
+
+
+def test_genus_is_counted():
+    # a torus with more handles: glue two tori? simpler: the genus of a torus is 1 at any resolution
+    for nm in (12, 30):
+        rep = validate(*gallery.torus(n_major=nm, n_minor=8))
+        assert rep.genus == 1 and rep.euler_characteristic == 0
+
+
+def test_near_degenerate_but_valid_faces_are_accepted():
+    # LaPy rejects triangles with area below an absolute 1e-8; scale must not matter here.
+    V, F = gallery.icosphere(2)
+    rep = validate(V * 1e-6, F)
+    assert rep.valid
+    m = sphere_map(V * 1e-6, F)
+    assert m.distortion()["flipped"] == 0
+
+
+def test_edges_and_signed_volume():
+    V, F = gallery.octahedron()
+    E, he, count = edges(F)
+    assert len(E) == 12 and np.all(count == 2)
+    np.testing.assert_array_equal(E[he].min(1), np.minimum(F.ravel(), np.roll(F, -1, 1).ravel()))
+    assert signed_volume(V, F) == pytest.approx(4 / 3)
+    assert signed_volume(V, F[:, ::-1]) == pytest.approx(-4 / 3)
+
+
+def test_exception_hierarchy():
+    assert issubclass(conformap.MeshReadError, conformap.ConformapError)
+    assert issubclass(conformap.SolverError, RuntimeError)
+    assert issubclass(conformap.MissingDependencyError, ImportError)

@@ -1,0 +1,49 @@
+"""Acceptance on the real meshes of ../shared/meshes (skipped where that folder is absent)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from _common import SHARED_INVALID, SHARED_SMOOTH, SHARED_VALID, shared_mesh
+from conformap import SphereMapper, read_mesh
+from conformap.cli import main
+from conformap.distortion import degree, flipped_faces
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", SHARED_VALID)
+def test_valid_mesh_maps_with_degree_one(name):
+    mf = read_mesh(shared_mesh(name))
+    mapper = SphereMapper(mf.V, mf.F)
+    m = mapper.map()
+    assert not m.inward
+    assert degree(m.S, m.F) == pytest.approx(1.0, abs=1e-6)
+    assert np.abs(np.linalg.norm(m.S, axis=1) - 1.0).max() < 1e-12
+    assert m.S.shape == mf.V.shape and np.array_equal(m.F, mf.F)
+    flips = flipped_faces(m.S, m.F)
+    d = m.distortion()
+    assert d["flipped"] == flips.size  # reported honestly
+    if name in SHARED_SMOOTH:
+        assert flips.size == 0
+    assert max(m.solve.residuals) < 1e-10
+    # vertex order: the image of a vertex does not depend on where it sits in the file
+    perm = np.random.default_rng(0).permutation(len(mf.V))
+    m2 = SphereMapper(mf.V[perm], np.argsort(perm)[mf.F]).map(m.puncture_face)
+    np.testing.assert_allclose(m2.S, m.S[perm], atol=1e-8)
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name, error", sorted(SHARED_INVALID.items()))
+def test_invalid_mesh_is_rejected_by_map_and_check(name, error, tmp_path, capsys):
+    path = shared_mesh(f"invalid/{name}")
+    out = tmp_path / "out.obj"
+    assert main(["map", str(path), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"error: {error}:" in err and err.count("\n") == 1
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+    assert main(["check", str(path)]) == 1
+    problems = [ln.strip() for ln in capsys.readouterr().out.splitlines() if ln.startswith("  ")]
+    assert problems[0].startswith(f"{error}: ")  # same diagnosis as map, listed first
+    assert main(["check", str(path), "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["problems"][0]["error"] == error

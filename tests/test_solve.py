@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+
+from _common import DATA
+from conformap import LaplacianSolver, SolverError, cotangent_laplacian, gallery, read_mesh, sphere_map
+from conformap.solve import solve_laplacian
+
+
+def _rhs(n, seed=0):
+    f = np.random.default_rng(seed).normal(size=n)
+    return f - f.mean()
+
+
+@pytest.mark.parametrize("method", ["direct", "cg"])
+def test_relative_residual_and_zero_mean(method):
+    V, F = gallery.bumpy_sphere(3)
+    D = cotangent_laplacian(V, F)
+    f = _rhs(len(V))
+    x, info = solve_laplacian(D, f, method)
+    assert np.linalg.norm(D @ x - f) / np.linalg.norm(f) < 1e-10
+    assert info.residuals[0] < 1e-10
+    assert abs(x.mean()) < 1e-12
+    if method == "cg":
+        assert info.iterations[0] > 0
+
+
+def test_factorisation_is_reused_for_several_right_hand_sides():
+    V, F = gallery.icosphere(3)
+    D = cotangent_laplacian(V, F)
+    s = LaplacianSolver(D)
+    lu = s._lu
+    X = [s.solve(_rhs(len(V), k)) for k in range(3)]
+    assert s._lu is lu and len(s.info.residuals) == 3
+    assert not np.allclose(X[0], X[1])
+
+
+def test_right_hand_side_is_projected_onto_the_complement_of_constants():
+    V, F = gallery.icosphere(2)
+    D = cotangent_laplacian(V, F)
+    f = _rhs(len(V))
+    x1 = LaplacianSolver(D).solve(f)
+    x2 = LaplacianSolver(D).solve(f + 3.0)  # constant part is not in the range of D
+    np.testing.assert_allclose(x1, x2, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "mesh",
+    ["octahedron", "icosphere", "bumpy_sphere", "ellipsoid", "spot"],
+)
+def test_cg_and_direct_agree(mesh):
+    if mesh == "spot":
+        mf = read_mesh(DATA / "spot.obj")
+        V, F = mf.V, mf.F
+    else:
+        V, F = getattr(gallery, mesh)()
+    a = sphere_map(V, F, solver="direct")
+    b = sphere_map(V, F, solver="cg")
+    assert np.abs(a.S - b.S).max() < 1e-8
+    assert np.abs(a.z - b.z).max() / np.abs(a.z).max() < 1e-8
+    assert max(b.solve.residuals) < 1e-11 and max(a.solve.residuals) < 1e-11
+
+
+def test_cg_that_cannot_converge_raises():
+    V, F = gallery.bumpy_sphere(3)
+    D = cotangent_laplacian(V, F)
+    with pytest.raises(SolverError, match="did not converge in"):
+        LaplacianSolver(D, "cg", maxiter=3).solve(_rhs(len(V)))
+
+
+def test_unknown_solver_is_a_value_error():
+    V, F = gallery.octahedron()
+    with pytest.raises(ValueError, match="unknown solver 'lu'"):
+        LaplacianSolver(cotangent_laplacian(V, F), "lu")

@@ -1,0 +1,175 @@
+import numpy as np
+import pytest
+
+from _common import rotation
+from conformap import SphereMapper, gallery, sphere_map
+from conformap.distortion import degree, flipped_faces, solid_angles
+from conformap.mesh import vertex_areas
+from conformap.sphere import default_puncture, inverse_stereographic, puncture_rhs, spherical_coordinates
+
+
+def test_puncture_rhs_on_the_papers_right_triangle():
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]])
+    a, b = puncture_rhs(V, np.array([[0, 1, 2]]), 0)
+    # theta = 0, |B - A| = |C - E| = 1: a - ib = (-1 + i, 1, -i, 0)
+    np.testing.assert_allclose(a, [-1, 1, 0, 0])
+    np.testing.assert_allclose(b, [-1, 0, 1, 0])
+
+
+def test_puncture_rhs_is_the_gradient_of_the_hat_functions():
+    # Independent formula: grad phi_Q = n x (opposite edge, counter-clockwise) / (2 area).
+    rng = np.random.default_rng(3)
+    V = rng.normal(size=(3, 3))
+    A, B, C = V
+    n = np.cross(B - A, C - A)
+    area2 = np.linalg.norm(n)
+    n /= area2
+    grads = [np.cross(n, C - B) / area2, np.cross(n, A - C) / area2, np.cross(n, B - A) / area2]
+    u = (B - A) / np.linalg.norm(B - A)
+    v = np.cross(n, u)  # in the plane, towards C
+    assert np.dot(v, C - A) > 0
+    a, b = puncture_rhs(V, np.array([[0, 1, 2]]), 0)
+    np.testing.assert_allclose(a, [g @ u for g in grads], atol=1e-12)
+    np.testing.assert_allclose(b, [g @ v for g in grads], atol=1e-12)
+    assert abs(a.sum()) < 1e-12 and abs(b.sum()) < 1e-12
+
+
+def test_inverse_stereographic_by_hand():
+    S = inverse_stereographic(np.array([0, 1, 1j, -1, 1e8 + 1e8j, 2]))
+    np.testing.assert_allclose(S[:4], [[0, 0, -1], [1, 0, 0], [0, 1, 0], [-1, 0, 0]], atol=1e-15)
+    assert S[4, 2] > 1 - 1e-15  # far away -> north pole
+    np.testing.assert_allclose(S[5], [4 / 5, 0, 3 / 5], atol=1e-15)
+    np.testing.assert_allclose(np.linalg.norm(S, axis=1), 1.0, atol=1e-15)
+
+
+def test_spherical_coordinates_by_hand():
+    lon, lat = spherical_coordinates(np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, -1], [-1, 0, 0]]))
+    np.testing.assert_allclose(lon[[0, 1, 4]], [0, np.pi / 2, np.pi])
+    np.testing.assert_allclose(lat, [0, 0, np.pi / 2, -np.pi / 2, 0])
+
+
+@pytest.mark.parametrize("make", [gallery.tetrahedron, gallery.octahedron, gallery.icosphere, gallery.bumpy_sphere])
+def test_degree_plus_one_where_the_literal_paper_gives_minus_one(make):
+    V, F = make()
+    mapper = SphereMapper(V, F)
+    m = mapper.map()
+    assert degree(m.S, m.F) == pytest.approx(1.0, abs=1e-9)
+    assert flipped_faces(m.S, m.F).size == 0
+    lit = mapper.map(literal_orientation=True)
+    assert degree(lit.S, lit.F) == pytest.approx(-1.0, abs=1e-9)
+
+
+def test_vertices_on_the_unit_sphere():
+    V, F = gallery.bumpy_sphere(4)
+    m = sphere_map(V, F)
+    assert np.abs(np.linalg.norm(m.S, axis=1) - 1).max() < 1e-12
+    np.testing.assert_allclose(np.sin(m.lat), m.S[:, 2], atol=1e-12)
+
+
+def test_octahedron_keeps_its_symmetry():
+    V, F = gallery.octahedron()
+    m = sphere_map(V, F, puncture=0)  # face (+x, +y, +z)
+    # the three puncture vertices land at one latitude, the other three at another
+    top, bottom = m.lat[F[0]], m.lat[[1, 3, 5]]
+    assert np.ptp(top) < 1e-12 and np.ptp(bottom) < 1e-12
+    assert top[0] > 0 > bottom[0]
+
+
+def test_round_sphere_maps_to_itself_up_to_a_rotation():
+    V, F = gallery.icosphere(4)
+    m = sphere_map(V, F)
+    # best rotation (Kabsch) from V to S
+    U, _, Wt = np.linalg.svd(m.S.T @ V)
+    R = U @ np.diag([1, 1, np.linalg.det(U @ Wt)]) @ Wt
+    assert np.abs(V @ R.T - m.S).max() < 0.05
+
+
+def test_angle_error_converges_at_first_order_on_the_sphere():
+    # The literal method's error sits around the puncture and shrinks like the edge length.
+    err = [sphere_map(*gallery.icosphere(k)).distortion()["angle_mean"] for k in (3, 4, 5)]
+    assert err[2] < 1.5
+    assert err[0] / err[1] > 1.6 and err[1] / err[2] > 1.6
+
+
+def test_puncture_goes_to_the_north_pole():
+    V, F = gallery.bumpy_sphere(3)
+    face = 123
+    m = sphere_map(V, F, puncture=face)
+    a, b, c = m.S[F[face]]
+    north = np.array([0, 0, 1.0])
+    # the pole is inside the image of the punctured triangle
+    for p, q in ((a, b), (b, c), (c, a)):
+        assert np.dot(north, np.cross(p, q)) > 0
+    assert m.puncture_face == face
+    np.testing.assert_allclose(m.puncture_point, V[F[face]].mean(0))
+
+
+def test_scale_puts_half_the_area_in_each_hemisphere():
+    V, F = gallery.ellipsoid((1.0, 0.6, 0.3), 4)
+    m = sphere_map(V, F)
+    w = vertex_areas(V, F)
+    south = w[m.S[:, 2] < 0].sum() / w.sum()
+    assert abs(south - 0.5) < 2 * w.max() / w.sum()
+
+
+def test_vertex_order_is_kept():
+    V, F = gallery.bumpy_sphere(3)
+    perm = np.random.default_rng(0).permutation(len(V))
+    inv = np.argsort(perm)
+    V2, F2 = V[perm], inv[F]  # same surface, vertices renumbered
+    m, m2 = sphere_map(V, F, puncture=7), sphere_map(V2, F2, puncture=7)
+    np.testing.assert_allclose(m2.S, m.S[perm], atol=1e-10)
+    assert default_puncture(V, F) == default_puncture(V2, F2)
+
+
+def test_rigid_motion_does_not_change_the_map():
+    V, F = gallery.bumpy_sphere(3)
+    m = sphere_map(V, F)
+    m2 = sphere_map(V @ rotation(1).T * 3.0 + [1, 2, 3], F)
+    assert m2.puncture_face == m.puncture_face
+    np.testing.assert_allclose(m2.S, m.S, atol=1e-9)
+
+
+def test_inward_faces_are_handled_and_said():
+    V, F = gallery.bumpy_sphere(3)
+    out = sphere_map(V, F, puncture=5)
+    inw = sphere_map(V, F[:, ::-1], puncture=5)
+    assert inw.inward and not out.inward
+    np.testing.assert_array_equal(inw.F, F[:, ::-1][:, [0, 2, 1]])
+    assert degree(inw.S, inw.F) == pytest.approx(1.0, abs=1e-9)
+    assert solid_angles(inw.S, F[:, ::-1]).sum() == pytest.approx(-4 * np.pi)  # on the user's faces
+    # same map up to a rotation about the polar axis (the triangle's corners are labelled differently)
+    np.testing.assert_allclose(inw.lat, out.lat, atol=1e-10)
+    assert "inward" in inw.to_dict()["orientation"]
+
+
+def test_one_factorisation_serves_several_punctures():
+    V, F = gallery.bumpy_sphere(3)
+    mapper = SphereMapper(V, F)
+    maps = [mapper.map(p) for p in (0, 50, 500)]
+    assert all(m.distortion()["flipped"] == 0 for m in maps)
+    assert not np.allclose(maps[0].S, maps[1].S)
+
+
+def test_bad_puncture_and_method():
+    V, F = gallery.octahedron()
+    with pytest.raises(ValueError, match="puncture face 8 is out of range: the mesh has 8 faces"):
+        sphere_map(V, F, puncture=8)
+    with pytest.raises(ValueError, match="unknown method"):
+        sphere_map(V, F, method="magic")
+
+
+def test_input_arrays_are_not_modified():
+    V, F = gallery.bumpy_sphere(2)
+    V0, F0 = V.copy(), F.copy()
+    sphere_map(V, F[:, ::-1])
+    np.testing.assert_array_equal(V, V0)
+    np.testing.assert_array_equal(F, F0)
+
+
+def test_result_reports_diagnostics():
+    V, F = gallery.icosphere(2)
+    d = sphere_map(V, F, solver="cg").to_dict()
+    assert d["solver"]["method"] == "cg" and min(d["solver"]["iterations"]) > 0
+    assert max(d["solver"]["relative_residuals"]) < 1e-11
+    assert {"validate", "laplacian", "factor", "solve", "project", "total"} <= set(d["timings"])
