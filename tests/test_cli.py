@@ -123,3 +123,22 @@ def test_python_dash_m(spot):
 
     r = subprocess.run([sys.executable, "-m", "conformap", "check", str(spot)], capture_output=True, text=True)
     assert r.returncode == 0 and "valid" in r.stdout
+
+
+def test_inward_input_is_mapped_and_said(tmp_path, capsys):
+    V, F = gallery.bumpy_sphere(2)
+    src = write_mesh(tmp_path / "inward.off", V, F[:, ::-1])
+    out = tmp_path / "s.off"
+    assert main(["map", str(src), "-o", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["orientation"].startswith("inward") and any("inward" in n for n in rep["notes"])
+    assert abs(rep["distortion"]["degree"] - 1) < 1e-9 and rep["distortion"]["flipped"] == 0
+    np.testing.assert_array_equal(read_mesh(out).F, F[:, ::-1])  # the user's faces, untouched
+    assert main(["check", str(src)]) == 0
+    assert "inward" in capsys.readouterr().out
+
+
+def test_stl_input_says_it_merged(tmp_path, capsys):
+    src = write_mesh(tmp_path / "m.stl", *gallery.icosphere(2))
+    assert main(["map", str(src)]) == 0
+    assert "merged 960 triangle corners into 162 vertices" in capsys.readouterr().out

@@ -27,6 +27,9 @@ def test_valid_mesh_maps_with_degree_one(name):
     if name in SHARED_SMOOTH:
         assert flips.size == 0
     assert max(m.solve.residuals) < 1e-10
+    # the paper's conjugate gradients give the same map
+    mc = SphereMapper(mf.V, mf.F, solver="cg").map(m.puncture_face)
+    assert np.abs(mc.S - m.S).max() < 1e-8
     # vertex order: the image of a vertex does not depend on where it sits in the file
     perm = np.random.default_rng(0).permutation(len(mf.V))
     m2 = SphereMapper(mf.V[perm], np.argsort(perm)[mf.F]).map(m.puncture_face)

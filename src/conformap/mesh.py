@@ -377,16 +377,21 @@ def validate(V: Any, F: Any) -> MeshReport:
                 )
             )
 
+    # Duplicate faces: sort each face's indices, then the faces (lexsort is far faster
+    # than np.unique(axis=0)); a face equal to its predecessor in that order is a repeat.
     Fs = np.sort(F, axis=1)
-    _, first_idx, inv, cnt = np.unique(Fs, axis=0, return_index=True, return_inverse=True, return_counts=True)
-    inv = inv.ravel()
-    dup = np.flatnonzero((cnt[inv] > 1) & (first_idx[inv] != np.arange(m)))
+    order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
+    same = np.all(Fs[order[1:]] == Fs[order[:-1]], axis=1)
+    group_start = np.maximum.accumulate(np.where(np.concatenate([[True], ~same]), np.arange(m), 0))
+    first_of = np.empty(m, np.int64)
+    first_of[order] = order[group_start]  # earliest face with the same vertices
+    dup = np.flatnonzero(first_of != np.arange(m))
     if dup.size:
         probs.append(
             Problem(
                 DuplicateFaceError,
                 f"{dup.size} faces repeat the vertices of an earlier face (first: {_fmt(_first(dup))}; "
-                f"face {dup[0]} duplicates face {first_idx[inv[dup[0]]]})",
+                f"face {dup[0]} duplicates face {first_of[dup[0]]})",
                 dup.size,
                 _first(dup),
             )
@@ -456,8 +461,8 @@ def validate(V: Any, F: Any) -> MeshReport:
         (np.ones(2 * len(two)), (np.concatenate([a1, b1]), np.concatenate([ra, rb]))), shape=(3 * m, 3 * m)
     )
     _, corner_lab = connected_components(g, directed=False)
-    fans = np.unique(np.stack([he_src, corner_lab], axis=1), axis=0)
-    nfans = np.bincount(fans[:, 0], minlength=n)
+    fans = np.unique(he_src * np.int64(3 * m) + corner_lab)  # distinct (vertex, fan) pairs
+    nfans = np.bincount(fans // (3 * m), minlength=n)
     pinched = np.flatnonzero(nfans > 1)
     if pinched.size:
         probs.append(

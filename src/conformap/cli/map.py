@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 from .._exceptions import MeshWriteError
@@ -21,7 +22,9 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", choices=SOLVERS, default="direct", help="linear solver (default: direct)")
     p.add_argument("--puncture", type=int, metavar="FACE", help="face index that goes to the north pole")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+    p.add_argument(
+        "-v", "--verbose", action="store_true", help="print progress on stderr (default when it is a terminal)"
+    )
 
 
 def check_output(output: str | None, input_path: str) -> None:
@@ -41,7 +44,7 @@ def check_output(output: str | None, input_path: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_output(args.output, args.input)
-    progress = Progress(args.verbose)
+    progress = Progress(args.verbose or sys.stderr.isatty())
     progress(f"reading {args.input}")
     mf = read_mesh(args.input)
     progress(f"validating {len(mf.V)} vertices, {len(mf.F)} faces; building and factorising D")
