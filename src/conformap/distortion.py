@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mesh import face_areas
+from .mesh import corner_products, face_areas
 
 __all__ = [
     "corner_angles",
@@ -34,15 +34,8 @@ def corner_angles(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     A : (m, 3) float array, radians; ``A[f, k]`` is the angle at ``F[f, k]``.
         Rows of a non-degenerate triangle sum to pi.
     """
-    V = np.asarray(V, dtype=float)
-    F = np.asarray(F)
-    out = np.empty(F.shape, dtype=float)
-    for k in range(3):
-        p = V[F[:, k]]
-        u = V[F[:, (k + 1) % 3]] - p
-        w = V[F[:, (k + 2) % 3]] - p
-        out[:, k] = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
-    return out
+    dot, cross = corner_products(V, F)
+    return np.arctan2(cross, dot)
 
 
 def solid_angles(S: np.ndarray, F: np.ndarray) -> np.ndarray:

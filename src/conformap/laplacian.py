@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .mesh import corner_products
+
 __all__ = ["cotangents", "cotangent_laplacian"]
 
 
@@ -29,16 +31,8 @@ def cotangents(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     >>> np.round(cotangents(V, np.array([[0, 1, 2]])), 12).tolist()
     [[0.0, 1.0, 1.0]]
     """
-    V = np.asarray(V, dtype=float)
-    F = np.asarray(F)
-    C = np.empty(F.shape, dtype=float)
-    for k in range(3):
-        p = V[F[:, k]]
-        u = V[F[:, (k + 1) % 3]] - p
-        w = V[F[:, (k + 2) % 3]] - p
-        # cot = cos / sin = (u . w) / |u x w|: exact for any angle, no arccos.
-        C[:, k] = np.einsum("ij,ij->i", u, w) / np.linalg.norm(np.cross(u, w), axis=1)
-    return C
+    dot, cross = corner_products(V, F)
+    return dot / cross  # cos / sin: exact for any angle, no arccos
 
 
 def cotangent_laplacian(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:

@@ -38,7 +38,10 @@ __all__ = [
     "validate",
     "check_mesh",
     "edges",
+    "edge_vectors",
+    "corner_products",
     "face_areas",
+    "shape_quality",
     "vertex_areas",
     "signed_volume",
 ]
@@ -236,6 +239,44 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return E, he_edge.ravel(), count
 
 
+def edge_vectors(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """The edge opposite each corner, oriented along the face.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    Ev : (m, 3, 3) float array
+        ``Ev[f, k] = V[F[f, k+2]] - V[F[f, k+1]]`` (indices mod 3).
+    """
+    P = np.asarray(V, dtype=float)[np.asarray(F)]  # (m, 3, 3): corner positions
+    return np.roll(P, -2, axis=1) - np.roll(P, -1, axis=1)
+
+
+def corner_products(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dot and cross-product norm of the two edges leaving each corner.
+
+    With ``u, w`` the edges from corner ``k`` to the next and the previous corner,
+    the angle there is ``atan2(|u x w|, u . w)`` and its cotangent ``u . w / |u x w|``.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    dot, cross : (m, 3) float arrays
+    """
+    Ev = edge_vectors(V, F)
+    u = -np.roll(Ev, -2, axis=1)  # corner k -> k+1 is minus the edge opposite k+2
+    w = np.roll(Ev, -1, axis=1)  # corner k -> k+2 is the edge opposite k+1
+    return np.einsum("ijk,ijk->ij", u, w), np.linalg.norm(np.cross(u, w), axis=2)
+
+
 def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Areas of the triangles.
 
@@ -248,10 +289,25 @@ def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     -------
     A : (m,) float array
     """
-    V = np.asarray(V, dtype=float)
-    F = np.asarray(F)
-    c = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    return 0.5 * np.linalg.norm(c, axis=1)
+    Ev = edge_vectors(V, F)
+    return 0.5 * np.linalg.norm(np.cross(Ev[:, 0], Ev[:, 1]), axis=1)
+
+
+def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Triangle shape quality ``4 sqrt(3) A / (l1^2 + l2^2 + l3^2)``: 1 equilateral, 0 degenerate.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    q : (m,) float array in [0, 1]
+    """
+    Ev = edge_vectors(V, F)
+    area2 = np.linalg.norm(np.cross(Ev[:, 0], Ev[:, 1]), axis=1)
+    return 2.0 * np.sqrt(3.0) * area2 / (Ev**2).sum(axis=(1, 2))
 
 
 def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -362,10 +418,9 @@ def validate(V: Any, F: Any) -> MeshReport:
         return rep  # nothing below is meaningful with indices out of range
 
     if not bad_rows.size:
-        P0, P1, P2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-        dbl = np.linalg.norm(np.cross(P1 - P0, P2 - P0), axis=1)
-        longest2 = np.max(np.stack([((P1 - P0) ** 2).sum(1), ((P2 - P1) ** 2).sum(1), ((P0 - P2) ** 2).sum(1)]), axis=0)
-        degen = np.flatnonzero(dbl <= _tol.DEGENERATE_AREA_EPS * longest2)
+        Ev = edge_vectors(V, F)
+        dbl = np.linalg.norm(np.cross(Ev[:, 0], Ev[:, 1]), axis=1)
+        degen = np.flatnonzero(dbl <= _tol.DEGENERATE_AREA_EPS * (Ev**2).sum(axis=2).max(axis=1))
         degen = np.setdiff1d(degen, rep_idx)  # repeated indices already reported
         if degen.size:
             probs.append(

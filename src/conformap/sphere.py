@@ -31,7 +31,7 @@ import numpy as np
 
 from .distortion import distortion_summary
 from .laplacian import cotangent_laplacian
-from .mesh import MeshReport, check_mesh, vertex_areas
+from .mesh import MeshReport, check_mesh, face_areas, shape_quality, vertex_areas
 from .solve import LaplacianSolver, SolveInfo
 
 __all__ = [
@@ -110,16 +110,12 @@ def default_puncture(V: np.ndarray, F: np.ndarray) -> int:
     -------
     face : int
     """
-    V = np.asarray(V, dtype=float)
     F = np.asarray(F)
-    P0, P1, P2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    area = 0.5 * np.linalg.norm(np.cross(P1 - P0, P2 - P0), axis=1)
-    l2 = ((P1 - P0) ** 2).sum(1) + ((P2 - P1) ** 2).sum(1) + ((P0 - P2) ** 2).sum(1)
-    q = 4.0 * np.sqrt(3.0) * area / l2
+    q = shape_quality(V, F)
     vq = np.full(len(V), np.inf)
     np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
     ring_q = vq[F].min(axis=1)
-    return int(np.argmax(area * ring_q))
+    return int(np.argmax(face_areas(V, F) * ring_q))
 
 
 def inverse_stereographic(z: np.ndarray) -> np.ndarray:

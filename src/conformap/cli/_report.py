@@ -27,6 +27,11 @@ def map_report(m: SphereMap, notes: list[str] | None = None) -> dict[str, Any]:
     d = m.to_dict()
     d["distortion"] = m.distortion()
     d["notes"] = list(notes or [])
+    if d["distortion"]["flipped"]:
+        d["notes"].append(
+            f"{d['distortion']['flipped']} triangles are flipped or collapsed (signed spherical area <= 0): "
+            "the paper's method crowds long protrusions into tiny regions; another --puncture may help"
+        )
     if m.inward:
         d["notes"].append("input faces point inward: each face was reversed for the map; output keeps your faces")
     return d
