@@ -1,0 +1,237 @@
+"""Moebius transformations: the conformal maps of the sphere onto itself.
+
+A Moebius transformation ``z -> (a z + b) / (c z + d)`` is stored as its 2 x 2
+complex matrix ``M = [[a, b], [c, d]]`` (``det M != 0``); composing maps is
+multiplying matrices. Points of the sphere are carried in homogeneous
+coordinates ``(p : q)`` of the extended plane (``z = p / q``, the north pole is
+``(1 : 0)``), so the poles and points near them need no special case and lose no
+precision. The plane is identified with the sphere by the projection of
+:func:`conformap.sphere.inverse_stereographic`: 0 is the south pole, infinity the north.
+
+Any map to the sphere composed with one of these is still conformal; choosing
+one is how poles and normalisation are set (paper, section 4 and Figure 5).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "mobius_apply",
+    "mobius_compose",
+    "mobius_inverse",
+    "mobius_from_points",
+    "sphere_to_homogeneous",
+    "homogeneous_to_sphere",
+    "mobius_apply_sphere",
+    "rotation_mobius",
+]
+
+
+def _check(M: np.ndarray) -> np.ndarray:
+    M = np.asarray(M, dtype=complex)
+    if M.shape != (2, 2):
+        raise ValueError(f"a Moebius matrix has shape (2, 2), shape is {M.shape}")
+    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    if abs(det) <= 1e-300 * max(1.0, np.abs(M).max() ** 2):
+        raise ValueError(f"Moebius matrix is singular (determinant {det})")
+    return M
+
+
+def mobius_compose(*Ms: np.ndarray) -> np.ndarray:
+    """The matrix of ``M1 o M2 o ...`` (``M2`` applied first), scaled to determinant 1.
+
+    Parameters
+    ----------
+    *Ms : (2, 2) complex arrays
+
+    Returns
+    -------
+    M : (2, 2) complex array
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> shift = np.array([[1, 2], [0, 1]])  # z + 2
+    >>> double = np.array([[2, 0], [0, 1]])  # 2 z
+    >>> complex(mobius_apply(mobius_compose(shift, double), 1.0))  # 2 * 1 + 2
+    (4+0j)
+    """
+    out = np.eye(2, dtype=complex)
+    for M in Ms:
+        out = out @ _check(M)
+    return out / np.sqrt(out[0, 0] * out[1, 1] - out[0, 1] * out[1, 0])
+
+
+def mobius_inverse(M: np.ndarray) -> np.ndarray:
+    """The inverse transformation.
+
+    Parameters
+    ----------
+    M : (2, 2) complex array
+
+    Returns
+    -------
+    M_inv : (2, 2) complex array, with ``mobius_compose(M, M_inv)`` the identity
+    """
+    M = _check(M)
+    return np.array([[M[1, 1], -M[0, 1]], [-M[1, 0], M[0, 0]]])
+
+
+def mobius_apply(M: np.ndarray, z: np.ndarray | complex) -> np.ndarray:
+    """Apply a Moebius transformation to points of the extended plane.
+
+    Parameters
+    ----------
+    M : (2, 2) complex array
+    z : complex or (n,) complex array; ``np.inf`` stands for the point at infinity
+
+    Returns
+    -------
+    w : complex array of the shape of ``z``; ``inf`` (complex) where the image is infinity
+    """
+    M = _check(M)
+    z = np.asarray(z, dtype=complex)
+    inf = np.isinf(z)
+    zf = np.where(inf, 0, z)
+    p = np.where(inf, M[0, 0], M[0, 0] * zf + M[0, 1])
+    q = np.where(inf, M[1, 0], M[1, 0] * zf + M[1, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(q == 0, complex(np.inf, 0), p / np.where(q == 0, 1, q))
+
+
+def mobius_from_points(z: tuple, w: tuple) -> np.ndarray:
+    """The unique Moebius transformation sending three distinct points to three distinct points.
+
+    Parameters
+    ----------
+    z : 3 complex numbers (``np.inf`` allowed)
+    w : 3 complex numbers (``np.inf`` allowed), the images of ``z`` in order
+
+    Returns
+    -------
+    M : (2, 2) complex array with ``mobius_apply(M, z[k]) == w[k]``
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> M = mobius_from_points((1, 1j, -1), (0, 1, np.inf))
+    >>> np.round(mobius_apply(M, np.array([1, 1j, -1])), 12).tolist()
+    [0j, (1+0j), (inf+0j)]
+    """
+
+    def to_standard(p: tuple) -> np.ndarray:
+        # The map sending p0 -> 0, p1 -> 1, p2 -> inf (the cross-ratio), with infinities handled.
+        a, b, c = (complex(x) for x in p)
+        ia, ib, ic = (np.isinf(x) for x in (a, b, c))
+        if ia:
+            return np.array([[0, b - c], [1, -c]])  # (b - c) / (z - c)
+        if ib:
+            return np.array([[1, -a], [1, -c]])  # (z - a) / (z - c)
+        if ic:
+            return np.array([[1, -a], [0, b - a]])  # (z - a) / (b - a)
+        return np.array([[b - c, -a * (b - c)], [b - a, -c * (b - a)]])
+
+    for name, p in (("z", z), ("w", w)):
+        pts = [complex(x) for x in p]
+        if len(pts) != 3:
+            raise ValueError(f"{name} must hold 3 points, it holds {len(pts)}")
+        for i in range(3):
+            for j in range(i + 1, 3):
+                same = (np.isinf(pts[i]) and np.isinf(pts[j])) or pts[i] == pts[j]
+                if same:
+                    raise ValueError(f"the three points of {name} must be distinct; {name}[{i}] == {name}[{j}]")
+    return mobius_compose(mobius_inverse(to_standard(w)), to_standard(z))
+
+
+def sphere_to_homogeneous(S: np.ndarray) -> np.ndarray:
+    """Homogeneous plane coordinates ``(p, q)`` of points on the unit sphere.
+
+    ``p / q = (x + iy) / (1 - z)`` is the stereographic projection from the north
+    pole; of its two equivalent forms the one with the larger denominator is used,
+    so both poles are exact.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+
+    Returns
+    -------
+    H : (n, 2) complex array
+    """
+    S = np.asarray(S, dtype=float)
+    x, y, z = S[:, 0], S[:, 1], S[:, 2]
+    south = z <= 0
+    # (x + iy) / (1 - z) == (1 + z) / (x - iy) on the sphere
+    p = np.where(south, x + 1j * y, 1 + z)
+    q = np.where(south, 1 - z, x - 1j * y)
+    return np.stack([p, q], axis=1)
+
+
+def homogeneous_to_sphere(H: np.ndarray) -> np.ndarray:
+    """Points of the unit sphere from homogeneous plane coordinates (inverse of :func:`sphere_to_homogeneous`).
+
+    Parameters
+    ----------
+    H : (n, 2) complex array, no row all zero
+
+    Returns
+    -------
+    S : (n, 3) float array of unit vectors
+    """
+    H = np.asarray(H, dtype=complex)
+    s = np.abs(H).max(axis=1, keepdims=True)  # rescale: avoids overflow for far-out points
+    p, q = (H / s).T
+    pq = p * np.conj(q)
+    pp, qq = np.abs(p) ** 2, np.abs(q) ** 2
+    S = np.stack([2 * pq.real, 2 * pq.imag, pp - qq], axis=1) / (pp + qq)[:, None]
+    return S / np.linalg.norm(S, axis=1, keepdims=True)
+
+
+def mobius_apply_sphere(M: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """Apply a Moebius transformation to points on the unit sphere.
+
+    Parameters
+    ----------
+    M : (2, 2) complex array
+    S : (n, 3) float array of unit vectors
+
+    Returns
+    -------
+    S2 : (n, 3) float array of unit vectors
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> M = np.array([[0, 1], [1, 0]])  # z -> 1/z swaps the poles
+    >>> mobius_apply_sphere(M, np.array([[0.0, 0, 1], [0, 0, -1]])).round(12).tolist()
+    [[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]
+    """
+    M = _check(M)
+    return homogeneous_to_sphere(sphere_to_homogeneous(S) @ M.T)
+
+
+def rotation_mobius(R: np.ndarray) -> np.ndarray:
+    """The Moebius matrix of a rotation of the sphere (an element of SU(2)).
+
+    Parameters
+    ----------
+    R : (3, 3) float array, a proper rotation
+
+    Returns
+    -------
+    M : (2, 2) complex array with ``mobius_apply_sphere(M, S) == S @ R.T``
+    """
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-10) or np.linalg.det(R) < 0:
+        raise ValueError("R must be a proper 3 x 3 rotation matrix")
+    # Send three points to their rotated images: the poles and a point on the equator.
+    P = np.array([[0.0, 0, 1], [0, 0, -1], [1, 0, 0]])
+    return mobius_from_points(tuple(_plane(P)), tuple(_plane(P @ R.T)))
+
+
+def _plane(S: np.ndarray) -> np.ndarray:
+    """Stereographic coordinates of sphere points, ``inf`` at the north pole."""
+    p, q = sphere_to_homogeneous(S).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(q == 0, complex(np.inf, 0), p / np.where(q == 0, 1, q))

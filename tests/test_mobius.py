@@ -1,0 +1,99 @@
+import numpy as np
+import pytest
+
+from _common import rotation
+from conformap import gallery
+from conformap.distortion import angle_distortion, degree, flipped_faces, log_area_ratio
+from conformap.mobius import (
+    homogeneous_to_sphere,
+    mobius_apply,
+    mobius_apply_sphere,
+    mobius_compose,
+    mobius_from_points,
+    mobius_inverse,
+    rotation_mobius,
+    sphere_to_homogeneous,
+)
+from conformap.sphere import inverse_stereographic
+
+M1 = np.array([[1 + 2j, 0.5], [0.3j, 2 - 1j]])
+M2 = np.array([[0.2, 1], [-1, 3j]])
+
+
+def points(n=50, seed=0):
+    r = np.random.default_rng(seed)
+    return r.normal(size=n) + 1j * r.normal(size=n)
+
+
+def test_compose_is_apply_in_sequence():
+    z = points()
+    np.testing.assert_allclose(mobius_apply(mobius_compose(M1, M2), z), mobius_apply(M1, mobius_apply(M2, z)))
+
+
+def test_inverse_undoes():
+    z = points()
+    np.testing.assert_allclose(mobius_apply(mobius_inverse(M1), mobius_apply(M1, z)), z, atol=1e-12)
+    I = mobius_compose(M1, mobius_inverse(M1))
+    np.testing.assert_allclose(I / I[0, 0], np.eye(2), atol=1e-14)
+
+
+@pytest.mark.parametrize(
+    "z, w",
+    [
+        ((1, 1j, -1), (0, 1, np.inf)),
+        ((np.inf, 0, 1), (2, 3j, -4)),
+        ((0, np.inf, 5 + 1j), (np.inf, 0, 1)),
+        ((0.1, 0.2, 0.3), (7, 8, 9)),
+    ],
+)
+def test_three_points_to_three(z, w):
+    M = mobius_from_points(z, w)
+    got = mobius_apply(M, np.array(z, dtype=complex))
+    for g, e in zip(got, w, strict=True):
+        if np.isinf(e):
+            assert np.isinf(g)
+        else:
+            assert abs(g - e) < 1e-12 * max(1, abs(e))
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="must be distinct"):
+        mobius_from_points((1, 1, 2), (0, 1, 2))
+    with pytest.raises(ValueError, match="must be distinct"):
+        mobius_from_points((1, 2, 3), (np.inf, 1, np.inf))
+    with pytest.raises(ValueError, match="singular"):
+        mobius_apply(np.array([[1, 2], [2, 4]]), 1.0)
+    with pytest.raises(ValueError, match=r"shape \(2, 2\)"):
+        mobius_apply(np.eye(3), 1.0)
+
+
+def test_homogeneous_round_trip_is_exact_at_the_poles():
+    S, _ = gallery.icosphere(3)
+    S = np.concatenate([S, [[0, 0, 1.0], [0, 0, -1.0]]])
+    np.testing.assert_allclose(homogeneous_to_sphere(sphere_to_homogeneous(S)), S, atol=1e-15)
+
+
+def test_sphere_action_matches_plane_action():
+    z = points()
+    np.testing.assert_allclose(
+        mobius_apply_sphere(M1, inverse_stereographic(z)), inverse_stereographic(mobius_apply(M1, z)), atol=1e-12
+    )
+
+
+def test_rotation_matrix_round_trip():
+    R = rotation(4)
+    S, _ = gallery.icosphere(2)
+    np.testing.assert_allclose(mobius_apply_sphere(rotation_mobius(R), S), S @ R.T, atol=1e-12)
+    with pytest.raises(ValueError, match="rotation"):
+        rotation_mobius(-R)
+
+
+def test_moebius_keeps_a_fine_mesh_bijective_and_conformal():
+    S, F = gallery.icosphere(5)
+    M = mobius_from_points((0, 1, np.inf), (0, 1.5 + 0.5j, np.inf))  # a dilation and twist about the poles
+    T = mobius_apply_sphere(M, S)
+    assert np.abs(np.linalg.norm(T, axis=1) - 1).max() < 1e-15
+    assert degree(T, F) == pytest.approx(1.0) and flipped_faces(T, F).size == 0
+    # angles of small triangles are kept up to the mesh resolution, areas are not
+    assert angle_distortion(S, T, F).mean() < 0.5
+    assert np.abs(log_area_ratio(S, T, F)).mean() > 0.2
