@@ -142,3 +142,13 @@ def test_stl_input_says_it_merged(tmp_path, capsys):
     src = write_mesh(tmp_path / "m.stl", *gallery.icosphere(2))
     assert main(["map", str(src)]) == 0
     assert "merged 960 triangle corners into 162 vertices" in capsys.readouterr().out
+
+
+def test_map_with_poles(spot, tmp_path, capsys):
+    out = tmp_path / "s.ply"
+    assert main(["map", str(spot), "-o", str(out), "--north", "0", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["poles"]["north"] == 0 and rep["distortion"]["flipped"] == 0
+    np.testing.assert_allclose(read_mesh(out).V[0], [0, 0, 1], atol=1e-12)
+    assert main(["map", str(spot), "--north", "0"]) == 0
+    assert "poles:             north 0, south" in capsys.readouterr().out

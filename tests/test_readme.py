@@ -34,6 +34,7 @@ def test_python_examples_run(workdir, capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "True" and out[1] == "1.0 0"
     assert out[3].startswith("surface has genus 1")
+    assert out[4].startswith("[0. 0. 1.]")
     assert (workdir / "spot_sphere.ply").exists()
 
 

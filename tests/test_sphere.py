@@ -173,3 +173,44 @@ def test_result_reports_diagnostics():
     assert d["solver"]["method"] == "cg" and min(d["solver"]["iterations"]) > 0
     assert max(d["solver"]["relative_residuals"]) < 1e-11
     assert {"validate", "laplacian", "factor", "solve", "project", "total"} <= set(d["timings"])
+
+
+def test_chosen_north_pole_lands_on_the_pole():
+    V, F = gallery.ellipsoid((2.0, 1.0, 0.7), 4)
+    north = int(np.argmax(V[:, 0]))
+    m = sphere_map(V, F, north=north)
+    n, s, mer = m.poles
+    assert n == north
+    np.testing.assert_allclose(m.S[north], [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(m.S[s], [0, 0, -1], atol=1e-12)
+    assert abs(m.lon[mer]) < 1e-12 and m.S[mer, 0] > 0
+    # the default south pole is the far tip, the meridian vertex a tip of the middle axis
+    assert s == int(np.argmin(V[:, 0]))
+    assert abs(V[mer, 1]) == pytest.approx(1.0)
+    d = m.distortion()
+    assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0)
+    assert np.abs(np.linalg.norm(m.S, axis=1) - 1).max() < 1e-12
+
+
+def test_same_poles_same_coordinates_for_a_moved_copy():
+    V, F = gallery.bumpy_sphere(3)
+    a = sphere_map(V, F, north=10)
+    b = sphere_map(V @ rotation(2).T * 0.1 - 5.0, F, north=10)
+    assert a.poles == b.poles
+    np.testing.assert_allclose(b.S, a.S, atol=1e-8)
+    off_pole = np.setdiff1d(np.arange(len(V)), a.poles[:2])  # longitude is undefined at the poles
+    np.testing.assert_allclose(b.lon[off_pole], a.lon[off_pole], atol=1e-8)
+    np.testing.assert_allclose(b.lat, a.lat, atol=1e-8)
+
+
+def test_explicit_poles_and_their_errors():
+    V, F = gallery.bumpy_sphere(2)
+    m = sphere_map(V, F, north=3, south=7, meridian=11)
+    assert m.poles == (3, 7, 11)
+    np.testing.assert_allclose(m.S[[3, 7]], [[0, 0, 1], [0, 0, -1]], atol=1e-12)
+    with pytest.raises(ValueError, match="north vertex 9999 is out of range"):
+        sphere_map(V, F, north=9999)
+    with pytest.raises(ValueError, match="three different vertices"):
+        sphere_map(V, F, north=3, south=3)
+    with pytest.raises(ValueError, match="need a north pole"):
+        sphere_map(V, F, south=3)

@@ -44,6 +44,7 @@ __all__ = [
     "shape_quality",
     "vertex_areas",
     "signed_volume",
+    "edge_path_distances",
 ]
 
 #: How many offending indices a message names.
@@ -324,6 +325,31 @@ def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     A = face_areas(V, F)
     return np.bincount(np.asarray(F).ravel(), weights=np.repeat(A / 3.0, 3), minlength=len(V))
+
+
+def edge_path_distances(V: np.ndarray, F: np.ndarray, source: int) -> np.ndarray:
+    """Shortest-path distance along mesh edges from one vertex to every vertex.
+
+    An upper bound on the geodesic distance that converges to it as the mesh is
+    refined; enough to pick far-apart poles.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    source : int
+
+    Returns
+    -------
+    d : (n,) float array (``inf`` for vertices not connected to ``source``)
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    E, _, _ = edges(F)
+    w = np.linalg.norm(np.asarray(V, dtype=float)[E[:, 0]] - np.asarray(V, dtype=float)[E[:, 1]], axis=1)
+    n = len(V)
+    g = sp.coo_matrix((w, (E[:, 0], E[:, 1])), shape=(n, n)).tocsr()
+    return dijkstra(g, directed=False, indices=int(source))
 
 
 def signed_volume(V: np.ndarray, F: np.ndarray) -> float:

@@ -25,6 +25,7 @@ __all__ = [
     "homogeneous_to_sphere",
     "mobius_apply_sphere",
     "rotation_mobius",
+    "pole_normalization",
 ]
 
 
@@ -235,3 +236,49 @@ def _plane(S: np.ndarray) -> np.ndarray:
     p, q = sphere_to_homogeneous(S).T
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(q == 0, complex(np.inf, 0), p / np.where(q == 0, 1, q))
+
+
+def pole_normalization(
+    S: np.ndarray, north: int, south: int, meridian: int, weights: np.ndarray | None = None
+) -> np.ndarray:
+    """The Moebius transformation putting chosen vertices at the poles and on the prime meridian.
+
+    Vertex ``north`` goes to ``(0, 0, 1)``, ``south`` to ``(0, 0, -1)`` and
+    ``meridian`` to longitude 0. These fix the map up to a dilation about the
+    poles, which is chosen so that half of ``weights`` (e.g. vertex areas) lies in
+    each hemisphere.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    north, south, meridian : int
+        Three distinct vertex indices.
+    weights : (n,) float array, optional
+        Default: equal weights.
+
+    Returns
+    -------
+    M : (2, 2) complex array; apply it with :func:`mobius_apply_sphere`
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> S, F = gallery.icosphere(2)
+    >>> M = pole_normalization(S, 5, 40, 80)
+    >>> T = mobius_apply_sphere(M, S)
+    >>> (T[5].round(12) + 0.0).tolist(), (T[40].round(12) + 0.0).tolist()
+    ([0.0, 0.0, 1.0], [0.0, 0.0, -1.0])
+    """
+    idx = [int(north), int(south), int(meridian)]
+    if len(set(idx)) != 3:
+        raise ValueError(f"north, south and meridian must be three different vertices, got {idx}")
+    S = np.asarray(S, dtype=float)
+    M1 = mobius_from_points(tuple(_plane(S[idx])), (np.inf, 0, 1))
+    w = np.abs(_plane(mobius_apply_sphere(M1, S)))
+    wt = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
+    order = np.argsort(w)
+    cw = np.cumsum(wt[order])
+    s = float(w[order][np.searchsorted(cw, 0.5 * cw[-1])])
+    if not np.isfinite(s) or s <= 0:
+        s = 1.0  # degenerate weights; keep the three-point map
+    return mobius_compose(np.array([[1, 0], [0, s]]), M1)

@@ -31,7 +31,8 @@ import numpy as np
 
 from .distortion import distortion_summary
 from .laplacian import cotangent_laplacian
-from .mesh import MeshReport, check_mesh, face_areas, shape_quality, vertex_areas
+from .mesh import MeshReport, check_mesh, edge_path_distances, face_areas, shape_quality, vertex_areas
+from .mobius import mobius_apply_sphere, pole_normalization
 from .solve import LaplacianSolver, SolveInfo
 
 __all__ = [
@@ -41,6 +42,7 @@ __all__ = [
     "puncture_rhs",
     "default_puncture",
     "inverse_stereographic",
+    "stereographic",
     "spherical_coordinates",
     "normalize_planar",
 ]
@@ -146,6 +148,24 @@ def inverse_stereographic(z: np.ndarray) -> np.ndarray:
     return S / np.linalg.norm(S, axis=1, keepdims=True)
 
 
+def stereographic(S: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`inverse_stereographic`: sphere points to the plane, ``inf`` at the north pole.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+
+    Returns
+    -------
+    z : (n,) complex array
+    """
+    S = np.asarray(S, dtype=float)
+    d = 1.0 - S[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = (S[:, 0] + 1j * S[:, 1]) / d
+    return np.where(d <= 0, complex(np.inf, 0), z)
+
+
 def spherical_coordinates(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Longitude and latitude of points on the unit sphere.
 
@@ -220,6 +240,9 @@ class SphereMap:
         Seconds per stage.
     report : MeshReport
         Validation report of the input.
+    poles : (north, south, meridian) vertex indices, or None
+        Set when the map was normalised to chosen poles (then ``z`` is the
+        stereographic coordinate of ``S``, ``inf`` at the north pole).
     """
 
     S: np.ndarray
@@ -237,6 +260,7 @@ class SphereMap:
     solve: SolveInfo
     timings: dict[str, float] = field(default_factory=dict)
     report: MeshReport | None = None
+    poles: tuple[int, int, int] | None = None
 
     def distortion(self) -> dict[str, float]:
         """Distortion figures of this map; see :func:`conformap.distortion.distortion_summary`."""
@@ -251,6 +275,7 @@ class SphereMap:
             "orientation": "inward (faces reversed for the map)" if self.inward else "outward",
             "puncture_face": int(self.puncture_face),
             "puncture_point": [float(x) for x in self.puncture_point],
+            "poles": None if self.poles is None else dict(zip(("north", "south", "meridian"), self.poles, strict=True)),
             "center": [self.center.real, self.center.imag],
             "scale": self.scale,
             "solver": self.solve.to_dict(),
@@ -304,7 +329,14 @@ class SphereMapper:
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(
-        self, puncture: int | None = None, *, method: str = "paper", literal_orientation: bool = False
+        self,
+        puncture: int | None = None,
+        *,
+        method: str = "paper",
+        north: int | None = None,
+        south: int | None = None,
+        meridian: int | None = None,
+        literal_orientation: bool = False,
     ) -> SphereMap:
         """Map the surface to the sphere with the puncture in triangle ``puncture``.
 
@@ -314,6 +346,13 @@ class SphereMapper:
             Face index; default :func:`default_puncture`.
         method : {"paper"}
             The paper's finite-element map.
+        north, south, meridian : int, optional
+            Vertex indices for the north pole, the south pole and a point of the prime
+            meridian (longitude 0), applied by a Moebius transformation (paper,
+            Figure 5). With ``north`` alone, ``south`` defaults to the vertex farthest
+            from it along the surface and ``meridian`` to the vertex farthest from
+            both; the dilation about the axis puts half the area in each hemisphere.
+            Two users choosing the same north pole get the same coordinates.
         literal_orientation : bool
             Use the paper's ``z = x + iy`` verbatim, which mirrors the map (degree -1).
             Only for comparison with the paper; never what you want for a texture.
@@ -324,8 +363,17 @@ class SphereMapper:
         """
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-        m = len(self.F)
-        if puncture is None:
+        m, n = len(self.F), len(self.V)
+        for name, v in (("north", north), ("south", south), ("meridian", meridian)):
+            if v is not None and not 0 <= int(v) < n:
+                raise ValueError(f"{name} vertex {v} is out of range: the mesh has {n} vertices (0..{n - 1})")
+        if north is None and (south is not None or meridian is not None):
+            raise ValueError("south and meridian need a north pole: give north too")
+        if puncture is None and north is not None:
+            # Puncture next to the chosen north pole: the solution's error stays at the pole.
+            ring = np.flatnonzero(np.any(self.F == int(north), axis=1))
+            face = int(ring[np.argmax(face_areas(self.V, self.F[ring]) * shape_quality(self.V, self.F[ring]))])
+        elif puncture is None:
             face = default_puncture(self.V, self.F)
         else:
             face = int(puncture)
@@ -341,6 +389,19 @@ class SphereMapper:
         z = x + 1j * y if literal_orientation else x - 1j * y
         z, c, scale = normalize_planar(z, self._areas)
         S = inverse_stereographic(z)
+        if north is not None:
+            north = int(north)
+            if south is None or meridian is None:
+                dn = edge_path_distances(self.V, self.F, north)
+                south = int(np.argmax(dn)) if south is None else int(south)
+                if meridian is None:
+                    ds = edge_path_distances(self.V, self.F, south)
+                    score = np.minimum(dn, ds)
+                    score[[north, south]] = -1.0
+                    meridian = int(np.argmax(score))
+            M = pole_normalization(S, north, int(south), int(meridian), self._areas)
+            S = mobius_apply_sphere(M, S)
+            z = stereographic(S)
         lon, lat = spherical_coordinates(S)
         t2 = time.perf_counter()
         timings = dict(self.timings, solve=t1 - t0, project=t2 - t1)
@@ -361,6 +422,7 @@ class SphereMapper:
             solve=s.info,
             timings=timings,
             report=self.report,
+            poles=None if north is None else (north, int(south), int(meridian)),
         )
 
 
@@ -371,6 +433,9 @@ def sphere_map(
     puncture: int | None = None,
     solver: str = "direct",
     method: str = "paper",
+    north: int | None = None,
+    south: int | None = None,
+    meridian: int | None = None,
 ) -> SphereMap:
     """Conformally map a closed genus-0 triangle mesh onto the unit sphere.
 
@@ -387,6 +452,8 @@ def sphere_map(
         conjugate gradients.
     method : {"paper"}
         The paper's map, orientation corrected (degree +1).
+    north, south, meridian : int, optional
+        Vertices for the poles and the prime meridian; see :meth:`SphereMapper.map`.
 
     Returns
     -------
@@ -414,4 +481,4 @@ def sphere_map(
     >>> round(d["degree"], 9), d["flipped"]
     (1.0, 0)
     """
-    return SphereMapper(V, F, solver=solver).map(puncture, method=method)
+    return SphereMapper(V, F, solver=solver).map(puncture, method=method, north=north, south=south, meridian=meridian)

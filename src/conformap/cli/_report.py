@@ -48,6 +48,14 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         f"faces:             {rep['faces']}",
         f"orientation:       {rep['orientation']}",
         f"puncture face:     {rep['puncture_face']}",
+        *(
+            [
+                f"poles:             north {rep['poles']['north']}, south {rep['poles']['south']}, "
+                f"meridian {rep['poles']['meridian']}"
+            ]
+            if rep["poles"]
+            else []
+        ),
         f"solver:            {solver['method']}{its}, relative residual {max(solver['relative_residuals']):.1e}",
         f"solve time:        {solver['factor_seconds'] + solver['solve_seconds']:.3f} s "
         f"(total {rep['timings']['total']:.3f} s)",

@@ -21,6 +21,9 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", help="write the sphere mesh here, same vertex order; format from the suffix")
     p.add_argument("--solver", choices=SOLVERS, default="direct", help="linear solver (default: direct)")
     p.add_argument("--puncture", type=int, metavar="FACE", help="face index that goes to the north pole")
+    p.add_argument("--north", type=int, metavar="V", help="vertex index that goes to the north pole (0, 0, 1)")
+    p.add_argument("--south", type=int, metavar="V", help="vertex for the south pole (default: farthest from --north)")
+    p.add_argument("--meridian", type=int, metavar="V", help="vertex put on longitude 0 (default: farthest from both)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument(
         "-v", "--verbose", action="store_true", help="print progress on stderr (default when it is a terminal)"
@@ -50,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     progress(f"validating {len(mf.V)} vertices, {len(mf.F)} faces; building and factorising D")
     mapper = SphereMapper(mf.V, mf.F, solver=args.solver)
     progress(f"solving ({args.solver})")
-    m = mapper.map(args.puncture)
+    m = mapper.map(args.puncture, north=args.north, south=args.south, meridian=args.meridian)
     progress("measuring distortion")
     rep = map_report(m, mf.notes)
     if args.output:
