@@ -13,6 +13,7 @@ from conformap.mobius import (
     mobius_inverse,
     rotation_mobius,
     sphere_to_homogeneous,
+    sphere_to_plane,
 )
 from conformap.sphere import inverse_stereographic
 
@@ -97,3 +98,9 @@ def test_moebius_keeps_a_fine_mesh_bijective_and_conformal():
     # angles of small triangles are kept up to the mesh resolution, areas are not
     assert angle_distortion(S, T, F).mean() < 0.5
     assert np.abs(log_area_ratio(S, T, F)).mean() > 0.2
+
+
+def test_sphere_to_plane_inverts_the_projection():
+    z = np.concatenate([points(), [0, 1e-9, 1e9 + 1j]])
+    np.testing.assert_allclose(sphere_to_plane(inverse_stereographic(z)), z, rtol=1e-12, atol=1e-20)
+    assert np.isinf(sphere_to_plane(np.array([[0, 0, 1.0]]))[0])

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._numeric import weighted_median
+
 __all__ = [
     "mobius_apply",
     "mobius_compose",
@@ -26,6 +28,7 @@ __all__ = [
     "mobius_apply_sphere",
     "rotation_mobius",
     "pole_normalization",
+    "sphere_to_plane",
 ]
 
 
@@ -97,6 +100,11 @@ def mobius_apply(M: np.ndarray, z: np.ndarray | complex) -> np.ndarray:
     zf = np.where(inf, 0, z)
     p = np.where(inf, M[0, 0], M[0, 0] * zf + M[0, 1])
     q = np.where(inf, M[1, 0], M[1, 0] * zf + M[1, 1])
+    return _ratio(p, q)
+
+
+def _ratio(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``p / q`` for homogeneous coordinates, complex ``inf`` where ``q == 0``."""
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(q == 0, complex(np.inf, 0), p / np.where(q == 0, 1, q))
 
@@ -228,14 +236,25 @@ def rotation_mobius(R: np.ndarray) -> np.ndarray:
         raise ValueError("R must be a proper 3 x 3 rotation matrix")
     # Send three points to their rotated images: the poles and a point on the equator.
     P = np.array([[0.0, 0, 1], [0, 0, -1], [1, 0, 0]])
-    return mobius_from_points(tuple(_plane(P)), tuple(_plane(P @ R.T)))
+    return mobius_from_points(tuple(sphere_to_plane(P)), tuple(sphere_to_plane(P @ R.T)))
 
 
-def _plane(S: np.ndarray) -> np.ndarray:
-    """Stereographic coordinates of sphere points, ``inf`` at the north pole."""
+def sphere_to_plane(S: np.ndarray) -> np.ndarray:
+    """Stereographic coordinates of sphere points: ``(x + iy) / (1 - z)``, ``inf`` at the north pole.
+
+    Computed through :func:`sphere_to_homogeneous`, so points near either pole keep
+    full relative precision. Inverse of :func:`conformap.sphere.inverse_stereographic`.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+
+    Returns
+    -------
+    z : (n,) complex array
+    """
     p, q = sphere_to_homogeneous(S).T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(q == 0, complex(np.inf, 0), p / np.where(q == 0, 1, q))
+    return _ratio(p, q)
 
 
 def pole_normalization(
@@ -273,12 +292,8 @@ def pole_normalization(
     if len(set(idx)) != 3:
         raise ValueError(f"north, south and meridian must be three different vertices, got {idx}")
     S = np.asarray(S, dtype=float)
-    M1 = mobius_from_points(tuple(_plane(S[idx])), (np.inf, 0, 1))
-    w = np.abs(_plane(mobius_apply_sphere(M1, S)))
-    wt = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
-    order = np.argsort(w)
-    cw = np.cumsum(wt[order])
-    s = float(w[order][np.searchsorted(cw, 0.5 * cw[-1])])
+    M1 = mobius_from_points(tuple(sphere_to_plane(S[idx])), (np.inf, 0, 1))
+    s = weighted_median(np.abs(sphere_to_plane(mobius_apply_sphere(M1, S))), weights)
     if not np.isfinite(s) or s <= 0:
         s = 1.0  # degenerate weights; keep the three-point map
     return mobius_compose(np.array([[1, 0], [0, s]]), M1)

@@ -29,10 +29,11 @@ from typing import Any
 
 import numpy as np
 
+from ._numeric import weighted_median
 from .distortion import distortion_summary
 from .laplacian import cotangent_laplacian
 from .mesh import MeshReport, check_mesh, edge_path_distances, face_areas, shape_quality, vertex_areas
-from .mobius import mobius_apply_sphere, pole_normalization
+from .mobius import mobius_apply_sphere, pole_normalization, sphere_to_plane
 from .solve import LaplacianSolver, SolveInfo
 
 __all__ = [
@@ -42,7 +43,6 @@ __all__ = [
     "puncture_rhs",
     "default_puncture",
     "inverse_stereographic",
-    "stereographic",
     "spherical_coordinates",
     "normalize_planar",
 ]
@@ -148,24 +148,6 @@ def inverse_stereographic(z: np.ndarray) -> np.ndarray:
     return S / np.linalg.norm(S, axis=1, keepdims=True)
 
 
-def stereographic(S: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`inverse_stereographic`: sphere points to the plane, ``inf`` at the north pole.
-
-    Parameters
-    ----------
-    S : (n, 3) float array of unit vectors
-
-    Returns
-    -------
-    z : (n,) complex array
-    """
-    S = np.asarray(S, dtype=float)
-    d = 1.0 - S[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = (S[:, 0] + 1j * S[:, 1]) / d
-    return np.where(d <= 0, complex(np.inf, 0), z)
-
-
 def spherical_coordinates(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Longitude and latitude of points on the unit sphere.
 
@@ -200,10 +182,7 @@ def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, co
     """
     w = np.asarray(weights, dtype=float)
     c = complex(np.sum(w * z) / np.sum(w))
-    r = np.abs(z - c)
-    order = np.argsort(r)
-    cw = np.cumsum(w[order])
-    s = float(r[order][np.searchsorted(cw, 0.5 * cw[-1])])
+    s = weighted_median(np.abs(z - c), w)
     return (z - c) / s, c, s
 
 
@@ -401,7 +380,7 @@ class SphereMapper:
                     meridian = int(np.argmax(score))
             M = pole_normalization(S, north, int(south), int(meridian), self._areas)
             S = mobius_apply_sphere(M, S)
-            z = stereographic(S)
+            z = sphere_to_plane(S)
         lon, lat = spherical_coordinates(S)
         t2 = time.perf_counter()
         timings = dict(self.timings, solve=t1 - t0, project=t2 - t1)
