@@ -257,6 +257,11 @@ def edge_vectors(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return np.roll(P, -2, axis=1) - np.roll(P, -1, axis=1)
 
 
+def _double_areas(Ev: np.ndarray) -> np.ndarray:
+    """Twice the triangle areas, from :func:`edge_vectors` output (m, 3, 3)."""
+    return np.linalg.norm(np.cross(Ev[:, 0], Ev[:, 1]), axis=1)
+
+
 def corner_products(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Dot and cross-product norm of the two edges leaving each corner.
 
@@ -291,7 +296,7 @@ def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     A : (m,) float array
     """
     Ev = edge_vectors(V, F)
-    return 0.5 * np.linalg.norm(np.cross(Ev[:, 0], Ev[:, 1]), axis=1)
+    return 0.5 * _double_areas(Ev)
 
 
 def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -307,8 +312,7 @@ def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     q : (m,) float array in [0, 1]
     """
     Ev = edge_vectors(V, F)
-    area2 = np.linalg.norm(np.cross(Ev[:, 0], Ev[:, 1]), axis=1)
-    return 2.0 * np.sqrt(3.0) * area2 / (Ev**2).sum(axis=(1, 2))
+    return 2.0 * np.sqrt(3.0) * _double_areas(Ev) / (Ev**2).sum(axis=(1, 2))
 
 
 def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -445,7 +449,7 @@ def validate(V: Any, F: Any) -> MeshReport:
 
     if not bad_rows.size:
         Ev = edge_vectors(V, F)
-        dbl = np.linalg.norm(np.cross(Ev[:, 0], Ev[:, 1]), axis=1)
+        dbl = _double_areas(Ev)
         degen = np.flatnonzero(dbl <= _tol.DEGENERATE_AREA_EPS * (Ev**2).sum(axis=2).max(axis=1))
         degen = np.setdiff1d(degen, rep_idx)  # repeated indices already reported
         if degen.size:
