@@ -24,16 +24,31 @@ def test_valid_mesh_maps_with_degree_one(name):
     flips = flipped_faces(m.S, m.F)
     d = m.distortion()
     assert d["flipped"] == flips.size  # reported honestly
-    if name in SHARED_SMOOTH:
-        assert flips.size == 0
+    assert flips.size == 0  # the default method is bijective on every valid mesh
+    assert d["angle_max"] < 100.0
     assert max(m.solve.residuals) < 1e-10
-    # the paper's conjugate gradients give the same map
-    mc = SphereMapper(mf.V, mf.F, solver="cg").map(m.puncture_face)
-    assert np.abs(mc.S - m.S).max() < 1e-8
+    # the paper's map alone: the same with the paper's conjugate gradients
+    p = mapper.map(method="paper")
+    if name in SHARED_SMOOTH:
+        assert flipped_faces(p.S, p.F).size == 0
+    assert d["angle_mean"] < p.distortion()["angle_mean"]
+    mc = SphereMapper(mf.V, mf.F, solver="cg").map(p.puncture_face, method="paper")
+    assert np.abs(mc.S - p.S).max() < 1e-8
     # vertex order: the image of a vertex does not depend on where it sits in the file
     perm = np.random.default_rng(0).permutation(len(mf.V))
-    m2 = SphereMapper(mf.V[perm], np.argsort(perm)[mf.F]).map(m.puncture_face)
-    np.testing.assert_allclose(m2.S, m.S[perm], atol=1e-8)
+    m2 = SphereMapper(mf.V[perm], np.argsort(perm)[mf.F]).map(p.puncture_face, method="paper")
+    np.testing.assert_allclose(m2.S, p.S[perm], atol=1e-8)
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", ["cheburashka", "decimated_max", "decimated_knight", "spot", "screwdriver"])
+def test_area_normalisation_stays_bijective_and_lowers_log_area(name):
+    mf = read_mesh(shared_mesh(name))
+    mapper = SphereMapper(mf.V, mf.F)
+    m, a = mapper.map(), mapper.map(normalize="area")
+    da = a.distortion()
+    assert da["flipped"] == 0 and da["degree"] == pytest.approx(1.0, abs=1e-6)
+    assert da["log_area_mean_abs"] <= m.distortion()["log_area_mean_abs"] + 1e-9
 
 
 @pytest.mark.shared

@@ -53,8 +53,8 @@ def test_cg_and_direct_agree(mesh):
         V, F = mf.V, mf.F
     else:
         V, F = getattr(gallery, mesh)()
-    a = sphere_map(V, F, solver="direct")
-    b = sphere_map(V, F, solver="cg")
+    a = sphere_map(V, F, solver="direct", method="paper")
+    b = sphere_map(V, F, solver="cg", method="paper")
     assert np.abs(a.S - b.S).max() < 1e-8
     assert np.abs(a.z - b.z).max() / np.abs(a.z).max() < 1e-8
     assert max(b.solve.residuals) < 1e-11 and max(a.solve.residuals) < 1e-11

@@ -55,7 +55,7 @@ def test_degree_plus_one_where_the_literal_paper_gives_minus_one(make):
     m = mapper.map()
     assert degree(m.S, m.F) == pytest.approx(1.0, abs=1e-9)
     assert flipped_faces(m.S, m.F).size == 0
-    lit = mapper.map(literal_orientation=True)
+    lit = mapper.map(method="paper", literal_orientation=True)
     assert degree(lit.S, lit.F) == pytest.approx(-1.0, abs=1e-9)
 
 
@@ -68,7 +68,7 @@ def test_vertices_on_the_unit_sphere():
 
 def test_octahedron_keeps_its_symmetry():
     V, F = gallery.octahedron()
-    m = sphere_map(V, F, puncture=0)  # face (+x, +y, +z)
+    m = sphere_map(V, F, puncture=0, method="paper")  # face (+x, +y, +z)
     # the three puncture vertices land at one latitude, the other three at another
     top, bottom = m.lat[F[0]], m.lat[[1, 3, 5]]
     assert np.ptp(top) < 1e-12 and np.ptp(bottom) < 1e-12
@@ -77,7 +77,7 @@ def test_octahedron_keeps_its_symmetry():
 
 def test_round_sphere_maps_to_itself_up_to_a_rotation():
     V, F = gallery.icosphere(4)
-    m = sphere_map(V, F)
+    m = sphere_map(V, F, method="paper")
     # best rotation (Kabsch) from V to S
     U, _, Wt = np.linalg.svd(m.S.T @ V)
     R = U @ np.diag([1, 1, np.linalg.det(U @ Wt)]) @ Wt
@@ -86,7 +86,7 @@ def test_round_sphere_maps_to_itself_up_to_a_rotation():
 
 def test_angle_error_converges_at_first_order_on_the_sphere():
     # The literal method's error sits around the puncture and shrinks like the edge length.
-    err = [sphere_map(*gallery.icosphere(k)).distortion()["angle_mean"] for k in (3, 4, 5)]
+    err = [sphere_map(*gallery.icosphere(k), method="paper").distortion()["angle_mean"] for k in (3, 4, 5)]
     assert err[2] < 1.5
     assert err[0] / err[1] > 1.6 and err[1] / err[2] > 1.6
 
@@ -94,7 +94,7 @@ def test_angle_error_converges_at_first_order_on_the_sphere():
 def test_puncture_goes_to_the_north_pole():
     V, F = gallery.bumpy_sphere(3)
     face = 123
-    m = sphere_map(V, F, puncture=face)
+    m = sphere_map(V, F, puncture=face, method="paper")
     a, b, c = m.S[F[face]]
     north = np.array([0, 0, 1.0])
     # the pole is inside the image of the punctured triangle
@@ -117,17 +117,18 @@ def test_vertex_order_is_kept():
     perm = np.random.default_rng(0).permutation(len(V))
     inv = np.argsort(perm)
     V2, F2 = V[perm], inv[F]  # same surface, vertices renumbered
-    m, m2 = sphere_map(V, F, puncture=7), sphere_map(V2, F2, puncture=7)
+    m, m2 = sphere_map(V, F, puncture=7, method="paper"), sphere_map(V2, F2, puncture=7, method="paper")
     np.testing.assert_allclose(m2.S, m.S[perm], atol=1e-10)
     assert default_puncture(V, F) == default_puncture(V2, F2)
 
 
 def test_rigid_motion_does_not_change_the_map():
     V, F = gallery.bumpy_sphere(3)
-    m = sphere_map(V, F)
-    m2 = sphere_map(V @ rotation(1).T * 3.0 + [1, 2, 3], F)
-    assert m2.puncture_face == m.puncture_face
-    np.testing.assert_allclose(m2.S, m.S, atol=1e-9)
+    for method, tol in (("paper", 1e-9), ("conformal", 1e-6)):
+        m = sphere_map(V, F, method=method)
+        m2 = sphere_map(V @ rotation(1).T * 3.0 + [1, 2, 3], F, method=method)
+        assert m2.puncture_face == m.puncture_face
+        np.testing.assert_allclose(m2.S, m.S, atol=tol)
 
 
 def test_inward_faces_are_handled_and_said():

@@ -64,7 +64,9 @@ def solid_angles(S: np.ndarray, F: np.ndarray) -> np.ndarray:
     S = np.asarray(S, dtype=float)
     F = np.asarray(F)
     a, b, c = S[F[:, 0]], S[F[:, 1]], S[F[:, 2]]
-    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    # det(a, b, c) = a . ((b - a) x (c - a)); the edge differences are exact for nearby
+    # points, so tiny triangles (crowded regions) keep their sign where a . (b x c) loses it.
+    det = np.einsum("ij,ij->i", a, np.cross(b - a, c - a))
     den = 1.0 + np.einsum("ij,ij->i", a, b) + np.einsum("ij,ij->i", b, c) + np.einsum("ij,ij->i", c, a)
     return 2.0 * np.arctan2(det, den)
 

@@ -15,6 +15,7 @@ one is how poles and normalisation are set (paper, section 4 and Figure 5).
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import minimize, minimize_scalar
 
 from ._numeric import weighted_median
 
@@ -29,6 +30,8 @@ __all__ = [
     "rotation_mobius",
     "pole_normalization",
     "sphere_to_plane",
+    "area_normalization",
+    "log_area_objective",
 ]
 
 
@@ -297,3 +300,90 @@ def pole_normalization(
     if not np.isfinite(s) or s <= 0:
         s = 1.0  # degenerate weights; keep the three-point map
     return mobius_compose(np.array([[1, 0], [0, s]]), M1)
+
+
+def _chord_areas(S: np.ndarray, F: np.ndarray) -> np.ndarray:
+    a = S[F[:, 0]]
+    return 0.5 * np.linalg.norm(np.cross(S[F[:, 1]] - a, S[F[:, 2]] - a), axis=1)
+
+
+def log_area_objective(S: np.ndarray, F: np.ndarray, areas: np.ndarray) -> float:
+    """Mean ``|log|`` of each triangle's share of the sphere's area over its share of the input's.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    F : (m, 3) int array
+    areas : (m,) float array, the input's triangle areas
+
+    Returns
+    -------
+    value : float; ``inf`` if a triangle collapsed
+    """
+    a = _chord_areas(S, F)
+    with np.errstate(divide="ignore"):
+        r = np.log(a / a.sum()) - np.log(areas / areas.sum())
+    return float(np.mean(np.abs(r)))
+
+
+def _dilation(t: float) -> np.ndarray:
+    return np.array([[np.exp(t), 0], [0, 1.0]], dtype=complex)
+
+
+def area_normalization(
+    S: np.ndarray, F: np.ndarray, areas: np.ndarray, *, fix_poles: bool = False
+) -> tuple[np.ndarray, float, float]:
+    """The Moebius transformation that best balances area, keeping the map conformal.
+
+    Every Moebius transformation is a rotation (which changes no area) after an
+    affine map ``z -> e^t z + b`` of the stereographic plane, so the search runs
+    over those three real parameters (only ``t`` with ``fix_poles``, which keeps 0
+    and infinity, i.e. both poles, in place), minimising :func:`log_area_objective`
+    with Nelder-Mead from the identity.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    F : (m, 3) int array
+    areas : (m,) float array, the input surface's triangle areas
+    fix_poles : bool
+        Only dilate about the poles.
+
+    Returns
+    -------
+    M : (2, 2) complex array; apply with :func:`mobius_apply_sphere`
+    before, after : float
+        The objective at the identity and at ``M``.
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> S, F = gallery.icosphere(2)
+    >>> A = _chord_areas(S, F)
+    >>> M0 = np.array([[3.0, 0.5], [0, 1]])  # squeeze the sphere towards the north pole
+    >>> M, before, after = area_normalization(mobius_apply_sphere(M0, S), F, A)
+    >>> bool(before > 0.5 and after < 1e-3)
+    True
+    """
+    S = np.asarray(S, dtype=float)
+    F = np.asarray(F)
+    H = sphere_to_homogeneous(S)
+
+    def build(x: np.ndarray) -> np.ndarray:
+        return _dilation(x[0]) if fix_poles else np.array([[np.exp(x[0]), x[1] + 1j * x[2]], [0, 1.0]])
+
+    def objective(x: np.ndarray) -> float:
+        value = log_area_objective(homogeneous_to_sphere(H @ build(np.atleast_1d(x)).T), F, areas)
+        return value if np.isfinite(value) else 1e300
+
+    before = objective(np.zeros(1 if fix_poles else 3))
+    if fix_poles:
+        res = minimize_scalar(lambda t: objective(np.array([t])), bracket=(-1.0, 1.0), tol=1e-6)
+        x = np.array([res.x])
+    else:
+        res = minimize(objective, np.zeros(3), method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-9})
+        x = res.x
+    after = objective(x)
+    if not after < before:
+        return np.eye(2, dtype=complex), before, before
+    return build(x), before, after

@@ -30,10 +30,11 @@ from typing import Any
 import numpy as np
 
 from ._numeric import weighted_median
-from .distortion import distortion_summary
+from .distortion import distortion_summary, flipped_faces
 from .laplacian import cotangent_laplacian
 from .mesh import MeshReport, check_mesh, edge_path_distances, face_areas, shape_quality, vertex_areas
-from .mobius import mobius_apply_sphere, pole_normalization, sphere_to_plane
+from .mobius import area_normalization, mobius_apply_sphere, pole_normalization, sphere_to_plane
+from .refine import RefineInfo, RepairInfo, refine_angles, repair_flips
 from .solve import LaplacianSolver, SolveInfo
 
 __all__ = [
@@ -47,7 +48,8 @@ __all__ = [
     "normalize_planar",
 ]
 
-METHODS = ("paper",)
+METHODS = ("conformal", "paper")
+NORMALIZE = ("median", "area")
 
 
 def puncture_rhs(V: np.ndarray, F: np.ndarray, face: int) -> tuple[np.ndarray, np.ndarray]:
@@ -222,6 +224,13 @@ class SphereMap:
     poles : (north, south, meridian) vertex indices, or None
         Set when the map was normalised to chosen poles (then ``z`` is the
         stereographic coordinate of ``S``, ``inf`` at the north pole).
+    normalize : str
+        ``"median"`` (half the area in each hemisphere) or ``"area"`` (the Moebius
+        transformation minimising the mean ``|log area ratio|``).
+    steps : list of str
+        What was done beyond the paper's recipe (flip repair, refinement, normalisation), in order.
+    repair, refine : RepairInfo, RefineInfo or None
+        Details of those steps.
     """
 
     S: np.ndarray
@@ -240,6 +249,10 @@ class SphereMap:
     timings: dict[str, float] = field(default_factory=dict)
     report: MeshReport | None = None
     poles: tuple[int, int, int] | None = None
+    normalize: str = "median"
+    steps: list[str] = field(default_factory=list)
+    repair: RepairInfo | None = None
+    refine: RefineInfo | None = None
 
     def distortion(self) -> dict[str, float]:
         """Distortion figures of this map; see :func:`conformap.distortion.distortion_summary`."""
@@ -257,6 +270,8 @@ class SphereMap:
             "poles": None if self.poles is None else dict(zip(("north", "south", "meridian"), self.poles, strict=True)),
             "center": [self.center.real, self.center.imag],
             "scale": self.scale,
+            "normalize": self.normalize,
+            "steps": list(self.steps),
             "solver": self.solve.to_dict(),
             "timings": dict(self.timings),
         }
@@ -311,10 +326,12 @@ class SphereMapper:
         self,
         puncture: int | None = None,
         *,
-        method: str = "paper",
+        method: str = "conformal",
+        normalize: str = "median",
         north: int | None = None,
         south: int | None = None,
         meridian: int | None = None,
+        refine_iterations: int = 100,
         literal_orientation: bool = False,
     ) -> SphereMap:
         """Map the surface to the sphere with the puncture in triangle ``puncture``.
@@ -323,18 +340,29 @@ class SphereMapper:
         ----------
         puncture : int, optional
             Face index; default :func:`default_puncture`.
-        method : {"paper"}
-            The paper's finite-element map.
+        method : {"conformal", "paper"}
+            ``"conformal"`` (default): the paper's map, then any flipped triangles
+            repaired (:func:`conformap.refine.repair_flips`) and the corner-angle
+            error minimised on the sphere without flipping any triangle
+            (:func:`conformap.refine.refine_angles`); this removes the distortion
+            next to the puncture. ``"paper"``: the paper's finite-element map alone.
+        normalize : {"median", "area"}
+            The Moebius normalisation: ``"median"`` puts half the area in each
+            hemisphere; ``"area"`` minimises the mean ``|log area ratio|``
+            (:func:`conformap.mobius.area_normalization`). With poles, only the
+            dilation about the poles is chosen.
         north, south, meridian : int, optional
             Vertex indices for the north pole, the south pole and a point of the prime
             meridian (longitude 0), applied by a Moebius transformation (paper,
             Figure 5). With ``north`` alone, ``south`` defaults to the vertex farthest
             from it along the surface and ``meridian`` to the vertex farthest from
-            both; the dilation about the axis puts half the area in each hemisphere.
-            Two users choosing the same north pole get the same coordinates.
+            both. Two users choosing the same north pole get the same coordinates.
+        refine_iterations : int
+            Most refinement steps of the ``"conformal"`` method.
         literal_orientation : bool
             Use the paper's ``z = x + iy`` verbatim, which mirrors the map (degree -1).
-            Only for comparison with the paper; never what you want for a texture.
+            Only for comparison with the paper; never what you want for a texture
+            (only with ``method="paper"``).
 
         Returns
         -------
@@ -342,6 +370,10 @@ class SphereMapper:
         """
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        if normalize not in NORMALIZE:
+            raise ValueError(f"unknown normalize {normalize!r}; choose one of {', '.join(NORMALIZE)}")
+        if literal_orientation and method != "paper":
+            raise ValueError("literal_orientation is only for method='paper'")
         m, n = len(self.F), len(self.V)
         for name, v in (("north", north), ("south", south), ("meridian", meridian)):
             if v is not None and not 0 <= int(v) < n:
@@ -368,6 +400,13 @@ class SphereMapper:
         z = x + 1j * y if literal_orientation else x - 1j * y
         z, c, scale = normalize_planar(z, self._areas)
         S = inverse_stereographic(z)
+        steps: list[str] = []
+        repair = refine = None
+        t2 = time.perf_counter()
+        S_paper = S
+        if method == "conformal":
+            S, steps, repair, refine = self._improve(S, refine_iterations)
+        t3 = time.perf_counter()
         if north is not None:
             north = int(north)
             if south is None or meridian is None:
@@ -378,12 +417,36 @@ class SphereMapper:
                     score = np.minimum(dn, ds)
                     score[[north, south]] = -1.0
                     meridian = int(np.argmax(score))
-            M = pole_normalization(S, north, int(south), int(meridian), self._areas)
+            S = mobius_apply_sphere(pole_normalization(S, north, int(south), int(meridian), self._areas), S)
+            steps.append(f"poles: north {north}, south {south}, meridian {meridian} (Moebius)")
+        elif method == "conformal":
+            # The energy is blind to rotations and nearly so to other Moebius maps, so the
+            # refinement drifts along them: recentre, then turn about the axis back onto the
+            # paper's map, so that the result depends on the surface alone.
+            zz, _, _ = normalize_planar(sphere_to_plane(S), self._areas)
+            z0 = sphere_to_plane(S_paper)
+            w = self._areas / (1.0 + np.abs(z0) ** 2) / (1.0 + np.abs(zz) ** 2)
+            turn = np.sum(w * z0 * np.conj(zz))
+            S = inverse_stereographic(zz * (turn / abs(turn) if abs(turn) > 0 else 1.0))
+        if normalize == "area":
+            M, before, after = area_normalization(S, self.F, face_areas(self.V, self.F), fix_poles=north is not None)
             S = mobius_apply_sphere(M, S)
+            steps.append(f"area normalisation: mean |log area ratio| {before:.4g} -> {after:.4g} (Moebius)")
+        if method == "conformal" and flipped_faces(S, self.F).size:
+            # A Moebius map keeps the map conformal but, in crowded regions, rounding can fold a
+            # tiny triangle: untangle it locally (the poles, far from it, stay where they are).
+            S, fix = repair_flips(self.V, self.F, S)
+            steps.append(
+                f"flip repair after normalisation: {fix.flipped_before} -> {fix.flipped_after} flipped triangles "
+                f"({fix.patch_vertices} vertices re-solved)"
+            )
+            if fix.flipped_after:
+                steps.append(f"WARNING: {fix.flipped_after} triangles are still flipped")
+        if north is not None or normalize == "area" or method == "conformal":
             z = sphere_to_plane(S)
         lon, lat = spherical_coordinates(S)
-        t2 = time.perf_counter()
-        timings = dict(self.timings, solve=t1 - t0, project=t2 - t1)
+        t4 = time.perf_counter()
+        timings = dict(self.timings, solve=t1 - t0, refine=t3 - t2, project=(t2 - t1) + (t4 - t3))
         timings["total"] = sum(timings.values())
         return SphereMap(
             S=S,
@@ -402,7 +465,31 @@ class SphereMapper:
             timings=timings,
             report=self.report,
             poles=None if north is None else (north, int(south), int(meridian)),
+            normalize=normalize,
+            steps=steps,
+            repair=repair,
+            refine=refine,
         )
+
+    def _improve(self, S: np.ndarray, iterations: int):
+        """Repair flips, then refine angles; the steps are reported, never silent."""
+        steps: list[str] = []
+        repair = None
+        if flipped_faces(S, self.F).size:
+            S, repair = repair_flips(self.V, self.F, S)
+            steps.append(
+                f"flip repair: {repair.flipped_before} -> {repair.flipped_after} flipped triangles "
+                f"({repair.patch_vertices} vertices re-solved, {repair.rings} rings)"
+            )
+        if repair is not None and repair.flipped_after:
+            steps.append("refinement skipped: the map still has flipped triangles")
+            return S, steps, repair, None
+        S, refine = refine_angles(self.V, self.F, S, iterations=iterations)
+        steps.append(
+            f"angle refinement: {refine.iterations} steps, energy {refine.energy_start:.4g} -> "
+            f"{refine.energy_end:.4g} ({refine.stopped})"
+        )
+        return S, steps, repair, refine
 
 
 def sphere_map(
@@ -411,7 +498,8 @@ def sphere_map(
     *,
     puncture: int | None = None,
     solver: str = "direct",
-    method: str = "paper",
+    method: str = "conformal",
+    normalize: str = "median",
     north: int | None = None,
     south: int | None = None,
     meridian: int | None = None,
@@ -429,8 +517,12 @@ def sphere_map(
     solver : {"direct", "cg"}
         Sparse factorisation reused for both solves (default) or the paper's
         conjugate gradients.
-    method : {"paper"}
-        The paper's map, orientation corrected (degree +1).
+    method : {"conformal", "paper"}
+        ``"conformal"`` (default): the paper's map with flips repaired and the
+        angle error minimised on the sphere; ``"paper"``: the paper's map alone,
+        orientation corrected (degree +1). See :meth:`SphereMapper.map`.
+    normalize : {"median", "area"}
+        Moebius normalisation: half the area per hemisphere, or least area distortion.
     north, south, meridian : int, optional
         Vertices for the poles and the prime meridian; see :meth:`SphereMapper.map`.
 
@@ -460,4 +552,6 @@ def sphere_map(
     >>> round(d["degree"], 9), d["flipped"]
     (1.0, 0)
     """
-    return SphereMapper(V, F, solver=solver).map(puncture, method=method, north=north, south=south, meridian=meridian)
+    return SphereMapper(V, F, solver=solver).map(
+        puncture, method=method, normalize=normalize, north=north, south=south, meridian=meridian
+    )

@@ -30,7 +30,8 @@ def map_report(m: SphereMap, notes: list[str] | None = None) -> dict[str, Any]:
     if d["distortion"]["flipped"]:
         d["notes"].append(
             f"{d['distortion']['flipped']} triangles are flipped or collapsed (signed spherical area <= 0): "
-            "the paper's method crowds long protrusions into tiny regions; another --puncture may help"
+            "the paper's method folds triangles where cotangent weights are negative or protrusions crowd; "
+            "the default --method conformal repairs them"
         )
     if m.inward:
         d["notes"].append("input faces point inward: each face was reversed for the map; output keeps your faces")
@@ -47,6 +48,7 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         f"vertices:          {rep['vertices']}",
         f"faces:             {rep['faces']}",
         f"orientation:       {rep['orientation']}",
+        f"method:            {rep['method']}, normalize {rep['normalize']}",
         f"puncture face:     {rep['puncture_face']}",
         *(
             [
@@ -65,5 +67,6 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         f"max {dist['angle_max']:.2f} degrees",
         f"area distortion:   mean |log area ratio| {dist['log_area_mean_abs']:.3f}, p99 {dist['log_area_p99_abs']:.3f}",
     ]
+    lines += [f"step:              {st}" for st in rep["steps"]]
     lines += [f"note:              {n}" for n in rep["notes"]]
     print("\n".join(lines))

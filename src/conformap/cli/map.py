@@ -10,7 +10,7 @@ from pathlib import Path
 from .._exceptions import MeshWriteError
 from ..io import FORMATS, format_of, read_mesh, write_mesh
 from ..solve import SOLVERS
-from ..sphere import SphereMapper
+from ..sphere import METHODS, NORMALIZE, SphereMapper
 from ._report import Progress, map_report, print_map_report
 
 HELP = "map a mesh to the sphere"
@@ -19,6 +19,18 @@ HELP = "map a mesh to the sphere"
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)})")
     p.add_argument("-o", "--output", help="write the sphere mesh here, same vertex order; format from the suffix")
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="conformal",
+        help="conformal: paper's map + flip repair + angle refinement (default); paper: the paper's map alone",
+    )
+    p.add_argument(
+        "--normalize",
+        choices=NORMALIZE,
+        default="median",
+        help="Moebius normalisation: half the area per hemisphere (median, default) or least area distortion (area)",
+    )
     p.add_argument("--solver", choices=SOLVERS, default="direct", help="linear solver (default: direct)")
     p.add_argument("--puncture", type=int, metavar="FACE", help="face index that goes to the north pole")
     p.add_argument("--north", type=int, metavar="V", help="vertex index that goes to the north pole (0, 0, 1)")
@@ -52,8 +64,15 @@ def run(args: argparse.Namespace) -> int:
     mf = read_mesh(args.input)
     progress(f"validating {len(mf.V)} vertices, {len(mf.F)} faces; building and factorising D")
     mapper = SphereMapper(mf.V, mf.F, solver=args.solver)
-    progress(f"solving ({args.solver})")
-    m = mapper.map(args.puncture, north=args.north, south=args.south, meridian=args.meridian)
+    progress(f"solving ({args.solver}), method {args.method}, normalize {args.normalize}")
+    m = mapper.map(
+        args.puncture,
+        method=args.method,
+        normalize=args.normalize,
+        north=args.north,
+        south=args.south,
+        meridian=args.meridian,
+    )
     progress("measuring distortion")
     rep = map_report(m, mf.notes)
     if args.output:

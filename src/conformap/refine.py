@@ -1,0 +1,359 @@
+"""Improve a bijective map to the sphere: repair flipped triangles, then lower the angle error.
+
+The paper's harmonic map is conformal only in the limit of fine meshes: next to the
+puncture, and wherever triangles are obtuse (negative cotangent weights), its
+corner angles can be tens of degrees off, and a few triangles may fold over.
+Two steps fix that, both working on the sphere positions directly:
+
+* :func:`repair_flips` untangles folded triangles by re-solving a small patch
+  around them with positive (clamped cotangent) weights, which by Tutte's theorem
+  cannot fold, growing the patch until no triangle is flipped.
+* :func:`refine_angles` then minimises the corner-angle error of the chord triangles,
+  ``sum (theta' - theta)^2 (1 + (theta' - theta)^2 / tau^2)``, over the vertex
+  positions on the unit sphere. Each step is preconditioned by a cotangent
+  Laplacian scaled by the image size, and the line search refuses any step that
+  would flip a triangle, so a bijective start stays bijective.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from .distortion import corner_angles, flipped_faces
+from .laplacian import cotangents
+from .mobius import sphere_to_plane
+
+__all__ = ["RefineInfo", "RepairInfo", "refine_angles", "repair_flips", "angle_energy"]
+
+#: Corner errors beyond this many radians are penalised quartically (keeps the worst corner down).
+TAU = 0.2
+#: Cotangent weights are clamped to at least this in the repair patch and the preconditioner.
+WEIGHT_FLOOR = 1e-3
+
+
+@dataclass
+class RefineInfo:
+    """What :func:`refine_angles` did.
+
+    Attributes
+    ----------
+    iterations : int
+    energy_start, energy_end : float
+        The angle energy before and after (radians squared, summed over corners).
+    stopped : str
+        ``"converged"``, ``"iterations"`` (the budget ran out) or ``"line search"``
+        (no step lowered the energy without flipping a triangle).
+    seconds : float
+    """
+
+    iterations: int
+    energy_start: float
+    energy_end: float
+    stopped: str
+    seconds: float
+
+
+@dataclass
+class RepairInfo:
+    """What :func:`repair_flips` did.
+
+    Attributes
+    ----------
+    flipped_before, flipped_after : int
+        Flipped triangles before and after.
+    rings : int
+        Size of the last patch tried, in edge rings around the flipped triangles.
+    patch_vertices : int
+        Vertices re-solved in the last patch.
+    seconds : float
+    """
+
+    flipped_before: int
+    flipped_after: int
+    rings: int
+    patch_vertices: int
+    seconds: float
+
+
+def _corner_terms(P: np.ndarray, F: np.ndarray):
+    """Edge vectors, chord-triangle normals, twice the areas and orientation determinants."""
+    p = [P[F[:, k]] for k in range(3)]
+    cross = np.cross(p[1] - p[0], p[2] - p[0])
+    det = np.einsum("ij,ij->i", cross, p[0])  # = det(p0, p1, p2), from exact edge differences
+    c2 = np.linalg.norm(cross, axis=1)
+    normal = cross / np.maximum(c2, np.finfo(float).tiny)[:, None]
+    return p, normal, c2, det
+
+
+def angle_energy(
+    P: np.ndarray, F: np.ndarray, theta0: np.ndarray, tau: float = TAU, gradient: bool = False
+) -> tuple[float, np.ndarray | None, np.ndarray, np.ndarray]:
+    """The refinement's objective: corner-angle error of the chord triangles.
+
+    Parameters
+    ----------
+    P : (n, 3) float array of unit vectors
+    F : (m, 3) int array
+    theta0 : (m, 3) float array
+        Target corner angles (those of the input surface), radians.
+    tau : float
+        Errors larger than ``tau`` radians are penalised quartically.
+    gradient : bool
+        Also return the gradient with respect to ``P``.
+
+    Returns
+    -------
+    E : float
+        ``sum e^2 (1 + e^2 / tau^2)`` over corners, ``e`` the angle error.
+    G : (n, 3) float array or None
+    det : (m,) float array
+        ``det(p0, p1, p2)`` per face, positive for a triangle that keeps its orientation.
+    area2 : (m,) float array
+        Twice the area of each chord triangle.
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> S, F = gallery.icosphere(1)
+    >>> E, _, det, _ = angle_energy(S, F, corner_angles(S, F))
+    >>> bool(E < 1e-20), bool((det > 0).all())
+    (True, True)
+    """
+    p, normal, c2, det = _corner_terms(P, F)
+    E = 0.0
+    grads = [np.zeros_like(p[0]) for _ in range(3)] if gradient else None
+    for k in range(3):
+        i, j, l = k, (k + 1) % 3, (k + 2) % 3
+        u, v = p[j] - p[i], p[l] - p[i]
+        e = np.arctan2(c2, np.einsum("ij,ij->i", u, v)) - theta0[:, k]
+        e2 = e * e
+        E += float(np.sum(e2 + e2 * e2 / tau**2))
+        if gradient:
+            de = (2.0 * e + 4.0 * e * e2 / tau**2)[:, None]
+            # d(angle at i)/d p_j is -(n x u)/|u|^2, d/d p_l is (n x v)/|v|^2 (in-plane rotations).
+            gj = -de * np.cross(normal, u) / np.einsum("ij,ij->i", u, u)[:, None]
+            gl = de * np.cross(normal, v) / np.einsum("ij,ij->i", v, v)[:, None]
+            grads[i] -= gj + gl
+            grads[j] += gj
+            grads[l] += gl
+    G = None
+    if gradient:
+        idx = F.T.ravel()
+        stacked = np.concatenate(grads)
+        G = np.stack([np.bincount(idx, stacked[:, d], len(P)) for d in range(3)], axis=1)
+    return E, G, det, c2
+
+
+def _edge_weight_matrix(F: np.ndarray, w: np.ndarray, n: int) -> sp.csr_matrix:
+    """Symmetric Laplacian with weight ``w[f, k]`` on the edge opposite corner ``k`` of face ``f``."""
+    i = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
+    j = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
+    W = sp.coo_matrix((w.T.ravel(), (i, j)), shape=(n, n)).tocsr()
+    W = W + W.T
+    return (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+
+
+def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
+    # The energy's Hessian scales like the mesh Laplacian divided by the image's triangle size.
+    w = np.maximum(cot, 0.05) / np.maximum(area2, np.finfo(float).tiny)[:, None]
+    K = _edge_weight_matrix(F, w, n)
+    K = K + sp.diags(1e-8 * K.diagonal())
+    return sla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+
+
+def _tangent(X: np.ndarray, P: np.ndarray) -> np.ndarray:
+    return X - np.einsum("ij,ij->i", X, P)[:, None] * P
+
+
+def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """Remove from a tangent field its part along the six infinitesimal Moebius motions.
+
+    Rotations ``p x e`` and conformal dilations ``e - (e . p) p`` change the energy
+    not at all or only a little; stepping along them would make the result drift
+    with rounding, so the steps stay orthogonal to them.
+    """
+    fields = [np.cross(P, e) for e in np.eye(3)] + [_tangent(np.broadcast_to(e, P.shape), P) for e in np.eye(3)]
+    Q, _ = np.linalg.qr(np.stack([f.ravel() for f in fields], axis=1))
+    x = X.ravel()
+    return (x - Q @ (Q.T @ x)).reshape(X.shape)
+
+
+def refine_angles(
+    V: np.ndarray,
+    F: np.ndarray,
+    S: np.ndarray,
+    *,
+    iterations: int = 40,
+    tau: float = TAU,
+    rtol: float = 1e-5,
+    refactor_every: int = 5,
+) -> tuple[np.ndarray, RefineInfo]:
+    """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
+
+    Parameters
+    ----------
+    V : (n, 3) float array, the input surface
+    F : (m, 3) int array, outward oriented
+    S : (n, 3) float array of unit vectors with no flipped triangle
+    iterations : int
+        Most preconditioned descent steps.
+    tau : float
+        See :func:`angle_energy`.
+    rtol : float
+        Stop when a step lowers the energy by less than this fraction.
+    refactor_every : int
+        Steps between refactorisations of the preconditioner.
+
+    Returns
+    -------
+    S2 : (n, 3) float array of unit vectors, no flipped triangle
+    info : RefineInfo
+
+    Raises
+    ------
+    ValueError
+        If ``S`` has flipped triangles (repair them first with :func:`repair_flips`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from conformap import gallery, sphere_map
+    >>> from conformap.distortion import angle_distortion
+    >>> V, F = gallery.bumpy_sphere(2)
+    >>> m = sphere_map(V, F, method="paper")
+    >>> S2, info = refine_angles(m.V, m.F, m.S)
+    >>> bool(angle_distortion(V, S2, F).mean() < 0.5 * angle_distortion(V, m.S, F).mean())
+    True
+    >>> info.energy_end < info.energy_start
+    True
+    """
+    t0 = time.perf_counter()
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    P = np.array(S, dtype=float)
+    theta0 = corner_angles(V, F)
+    cot = cotangents(V, F)
+    E, G, det, area2 = angle_energy(P, F, theta0, tau, gradient=True)
+    if np.any(det <= 0):
+        raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
+    E0, step, stopped, it = E, 1.0, "iterations", 0
+    lu = None
+    for it in range(1, iterations + 1):
+        if lu is None or (it - 1) % refactor_every == 0:
+            lu = _preconditioner(F, cot, area2, len(P))
+        G = _tangent(G, P)
+        d = _mobius_free(_tangent(-lu.solve(G), P), P)
+        slope = float(np.sum(G * d))
+        if slope >= 0:
+            stopped = "converged"
+            break
+        step = min(1.0, 4.0 * step)
+        while True:
+            Q = P + step * d
+            Q /= np.linalg.norm(Q, axis=1, keepdims=True)
+            E2, G2, det2, a2 = angle_energy(Q, F, theta0, tau, gradient=True)
+            if np.all(det2 > 0) and E2 <= E + 1e-4 * step * slope:
+                break
+            step *= 0.5
+            if step < 1e-12:
+                break
+        if step < 1e-12:
+            stopped = "line search"
+            it -= 1
+            break
+        P, G, area2 = Q, G2, a2
+        gain = (E - E2) / E if E > 0 else 0.0
+        E = E2
+        if gain < rtol:
+            stopped = "converged"
+            break
+    return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
+
+
+def _rotation_to_south(c: np.ndarray) -> np.ndarray:
+    """A rotation taking unit vector ``c`` to ``(0, 0, -1)`` (Rodrigues)."""
+    t = np.array([0.0, 0.0, -1.0])
+    v, s = np.cross(c, t), float(np.dot(c, t))
+    if s < -1.0 + 1e-12:  # c is the north pole
+        return np.diag([1.0, -1.0, -1.0])
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + K + K @ K / (1.0 + s)
+
+
+def repair_flips(
+    V: np.ndarray,
+    F: np.ndarray,
+    S: np.ndarray,
+    *,
+    max_rings: int = 64,
+    weight_floor: float = WEIGHT_FLOOR,
+) -> tuple[np.ndarray, RepairInfo]:
+    """Untangle flipped triangles by re-solving a growing patch around them.
+
+    The patch (all vertices within ``k`` edge rings of a flipped triangle, for
+    ``k`` = 1, 2, 4, ...) is rotated so its centre sits at the south pole, where the
+    stereographic chart keeps full precision, and its vertices are replaced by the
+    harmonic interpolation of the fixed patch border with cotangent weights clamped
+    to ``weight_floor``. Positive weights cannot fold a disk with a convex border
+    (Tutte, Floater), so growing the patch removes the flips in practice; the result
+    says how many remain.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array, outward oriented
+    S : (n, 3) float array of unit vectors
+    max_rings : int
+        Largest patch tried.
+    weight_floor : float
+        Smallest cotangent weight in the patch.
+
+    Returns
+    -------
+    S2 : (n, 3) float array of unit vectors
+    info : RepairInfo
+    """
+    t0 = time.perf_counter()
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    S = np.array(S, dtype=float)
+    n = len(V)
+    flipped = flipped_faces(S, F)
+    before = int(flipped.size)
+    if before == 0:
+        return S, RepairInfo(0, 0, 0, 0, time.perf_counter() - t0)
+    L = _edge_weight_matrix(F, np.maximum(cotangents(V, F), weight_floor) / 2.0, n)
+    A = (L != 0).astype(np.int8).tocsr()
+    best, best_count, rings, patch_size = S, before, 0, 0
+    k = 1
+    while k <= max_rings:
+        mask = np.zeros(n, dtype=bool)
+        mask[F[flipped].ravel()] = True
+        for _ in range(k):
+            mask |= (A @ mask.astype(np.int8)) > 0
+        if mask.sum() > n - 3:
+            break
+        inner = np.flatnonzero(mask)
+        border = np.flatnonzero(((A @ mask.astype(np.int8)) > 0) & ~mask)
+        centre = S[inner].sum(axis=0)
+        R = _rotation_to_south(centre / np.linalg.norm(centre))
+        w_border = sphere_to_plane(S[border] @ R.T)
+        rhs = -(L[inner][:, border] @ w_border)
+        lu = sla.splu(L[inner][:, inner].tocsc())
+        w = lu.solve(np.ascontiguousarray(rhs.real)) + 1j * lu.solve(np.ascontiguousarray(rhs.imag))
+        trial = S.copy()
+        x, y, r2 = 2 * w.real, 2 * w.imag, np.abs(w) ** 2
+        local = np.stack([x, y, r2 - 1.0], axis=1) / (1.0 + r2)[:, None]
+        trial[inner] = local @ R
+        trial[inner] /= np.linalg.norm(trial[inner], axis=1, keepdims=True)
+        count = int(flipped_faces(trial, F).size)
+        rings, patch_size = k, int(inner.size)
+        if count < best_count:
+            best, best_count = trial, count
+        if count == 0:
+            break
+        k *= 2
+    return best, RepairInfo(before, best_count, rings, patch_size, time.perf_counter() - t0)
