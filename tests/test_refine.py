@@ -1,0 +1,127 @@
+"""The default 'conformal' method: flip repair, angle refinement, area normalisation."""
+
+import numpy as np
+import pytest
+
+from _common import DATA
+from conformap import SphereMapper, gallery, read_mesh, sphere_map
+from conformap.distortion import angle_distortion, corner_angles, degree, flipped_faces
+from conformap.mesh import face_areas
+from conformap.mobius import log_area_objective
+from conformap.refine import angle_energy, refine_angles, repair_flips
+
+
+@pytest.fixture(scope="module")
+def spot():
+    mf = read_mesh(DATA / "spot.obj")
+    mapper = SphereMapper(mf.V, mf.F)
+    return mf, mapper, mapper.map(method="paper"), mapper.map()
+
+
+def test_default_on_spot_is_bijective_and_beats_the_paper_and_the_peer(spot):
+    mf, _, paper, m = spot
+    d, p = m.distortion(), paper.distortion()
+    assert m.method == "conformal"
+    assert d["degree"] == pytest.approx(1.0, abs=1e-9) and d["flipped"] == 0
+    assert np.abs(np.linalg.norm(m.S, axis=1) - 1).max() < 1e-12
+    # Measured: paper 6.00 / 53.6 deg, LaPy 1.7 (Choi-Lam-Lui) 3.31 / 19.0, conformap 3.25 / 16.6.
+    assert d["angle_mean"] < 0.6 * p["angle_mean"] and d["angle_mean"] < 3.31
+    assert d["angle_max"] < 19.0 < p["angle_max"]
+    assert any(s.startswith("angle refinement") for s in m.steps)
+    assert m.refine is not None and m.refine.energy_end < 0.2 * m.refine.energy_start
+
+
+def test_refinement_removes_the_puncture_artefact(spot):
+    mf, _, paper, m = spot
+    ring = np.any(np.isin(mf.F, mf.F[paper.puncture_face]), axis=1)
+    assert angle_distortion(mf.V, paper.S, mf.F)[ring].max() > 30
+    assert angle_distortion(mf.V, m.S, mf.F)[ring].max() < 10
+
+
+def test_refinement_never_flips_and_lowers_the_energy():
+    V, F = gallery.bumpy_sphere(3)
+    p = sphere_map(V, F, method="paper")
+    theta0 = corner_angles(V, F)
+    S, info = refine_angles(V, F, p.S, iterations=15)
+    assert flipped_faces(S, F).size == 0
+    assert angle_energy(S, F, theta0)[0] == pytest.approx(info.energy_end)
+    assert info.energy_end < 0.1 * info.energy_start and info.iterations <= 15
+
+
+def test_refinement_refuses_a_folded_start():
+    V, F = gallery.icosphere(2)
+    S = V.copy()
+    S[0] = -S[0]
+    with pytest.raises(ValueError, match="flipped"):
+        refine_angles(V, F, S)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_repair_untangles_folded_patches(seed):
+    V, F = gallery.bumpy_sphere(3)
+    S = sphere_map(V, F, method="paper").S.copy()
+    rng = np.random.default_rng(seed)
+    bad = rng.choice(len(V), 5, replace=False)
+    # push each chosen vertex across its neighbours: its one-ring folds
+    for v in bad:
+        nb = np.unique(F[np.any(F == v, axis=1)])
+        S[v] = S[v] + 2.5 * (S[nb[nb != v][0]] - S[v])  # beyond a neighbour
+    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    before = flipped_faces(S, F).size
+    assert before > 0
+    S2, info = repair_flips(V, F, S)
+    assert info.flipped_before == before and info.flipped_after == 0
+    assert flipped_faces(S2, F).size == 0 and degree(S2, F) == pytest.approx(1.0, abs=1e-9)
+    far = np.setdiff1d(np.arange(len(V)), np.unique(F[np.any(np.isin(F, bad), axis=1)]))
+    assert np.mean(np.all(S2[far] == S[far], axis=1)) > 0.5  # only a patch moved
+
+
+def test_folded_paper_map_is_repaired_and_said(monkeypatch):
+    # Force a folded start through the public path: the default method must repair and say so.
+    import conformap.sphere as sphere
+
+    V, F = gallery.bumpy_sphere(3)
+    real = sphere.inverse_stereographic
+
+    def folding(z):
+        S = real(z)
+        if len(S) == len(V):
+            v = 17
+            nb = np.unique(F[np.any(F == v, axis=1)])
+            S[v] = S[v] + 2.5 * (S[nb[nb != v][0]] - S[v])
+            S[v] /= np.linalg.norm(S[v])
+        return S
+
+    monkeypatch.setattr(sphere, "inverse_stereographic", folding)
+    m = SphereMapper(V, F).map()
+    monkeypatch.undo()
+    assert m.repair is not None and m.repair.flipped_before > 0 and m.repair.flipped_after == 0
+    assert m.steps[0].startswith("flip repair")
+    assert m.distortion()["flipped"] == 0
+
+
+def test_area_normalisation_lowers_log_area_and_stays_conformal(spot):
+    mf, mapper, _, m = spot
+    a = mapper.map(normalize="area")
+    A = face_areas(mf.V, mf.F)
+    la_m, la_a = log_area_objective(m.S, mf.F, A), log_area_objective(a.S, mf.F, A)
+    # Measured: 2.74 -> 2.15; LaPy's map + its mobius_area_correction_spherical: 2.12.
+    assert la_a < 0.85 * la_m
+    assert a.distortion()["flipped"] == 0
+    assert a.distortion()["angle_mean"] < m.distortion()["angle_mean"] + 0.3
+    assert a.normalize == "area" and any(s.startswith("area normalisation") for s in a.steps)
+
+
+def test_area_normalisation_keeps_chosen_poles():
+    V, F = gallery.ellipsoid((1.0, 0.7, 0.4), 3)
+    m = sphere_map(V, F, north=3, normalize="area")
+    np.testing.assert_allclose(m.S[3], [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(m.S[m.poles[1]], [0, 0, -1], atol=1e-12)
+
+
+def test_unknown_normalize_is_refused():
+    V, F = gallery.octahedron()
+    with pytest.raises(ValueError, match="normalize"):
+        sphere_map(V, F, normalize="volume")
+    with pytest.raises(ValueError, match="literal_orientation"):
+        SphereMapper(V, F).map(literal_orientation=True)
