@@ -125,3 +125,36 @@ def test_unknown_normalize_is_refused():
         sphere_map(V, F, normalize="volume")
     with pytest.raises(ValueError, match="literal_orientation"):
         SphereMapper(V, F).map(literal_orientation=True)
+
+
+@pytest.mark.parametrize("method", ["conformal", "paper"])
+def test_north_pole_at_a_surface_point(method):
+    V, F = gallery.bumpy_sphere(3)
+    face, bary = 40, np.array([0.2, 0.5, 0.3])
+    point = bary @ V[F[face]]
+    m = sphere_map(V, F, north_point=point, method=method)
+    assert m.north_point[0] == face
+    np.testing.assert_allclose(m.north_point[1], bary, atol=1e-9)
+    image = bary @ m.S[F[face]]
+    np.testing.assert_allclose(image / np.linalg.norm(image), [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(m.S[m.poles[1]], [0, 0, -1], atol=1e-12)
+    assert m.distortion()["flipped"] == 0
+    # a vertex given as a point is the same as the vertex itself
+    v = int(F[face, 1])
+    a, b = sphere_map(V, F, north=v, method=method), sphere_map(V, F, north_point=V[v], method=method)
+    np.testing.assert_allclose(a.S, b.S, atol=1e-9)
+    with pytest.raises(ValueError, match="not both"):
+        sphere_map(V, F, north=v, north_point=V[v])
+
+
+def test_cli_north_point(tmp_path, capsys):
+    import json
+
+    from conformap.cli import main
+
+    path = DATA / "spot.obj"
+    mf = read_mesh(path)
+    x = mf.V[mf.F[100]].mean(axis=0)
+    assert main(["map", str(path), "--north-point", *map(str, x), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["north_point"]["face"] == 100 and rep["distortion"]["flipped"] == 0

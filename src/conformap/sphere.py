@@ -33,7 +33,7 @@ from ._numeric import weighted_median
 from .distortion import distortion_summary, flipped_faces
 from .laplacian import cotangent_laplacian
 from .mesh import MeshReport, check_mesh, edge_path_distances, face_areas, shape_quality, vertex_areas
-from .mobius import area_normalization, mobius_apply_sphere, pole_normalization, sphere_to_plane
+from .mobius import area_normalization, mobius_apply_sphere, mobius_compose, pole_normalization, sphere_to_plane
 from .refine import RefineInfo, RepairInfo, refine_angles, repair_flips
 from .solve import LaplacianSolver, SolveInfo
 
@@ -46,6 +46,7 @@ __all__ = [
     "inverse_stereographic",
     "spherical_coordinates",
     "normalize_planar",
+    "locate_on_surface",
 ]
 
 METHODS = ("conformal", "paper")
@@ -188,6 +189,48 @@ def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, co
     return (z - c) / s, c, s
 
 
+def locate_on_surface(V: np.ndarray, F: np.ndarray, point: Any) -> tuple[int, np.ndarray]:
+    """The triangle and barycentric coordinates of the surface point nearest to ``point``.
+
+    Searches the triangles around the nearest vertex (enough for a point on or near
+    the surface), projecting onto each and clamping to the triangle.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    point : (3,) float array
+
+    Returns
+    -------
+    face : int
+    bary : (3,) float array, non-negative, summing to 1
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.octahedron()
+    >>> face, bary = locate_on_surface(V, F, V[F[2]].mean(axis=0))
+    >>> face, bary.round(6).tolist()
+    (2, [0.333333, 0.333333, 0.333333])
+    """
+    x = np.asarray(point, dtype=float).reshape(3)
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"north point {x.tolist()} is not finite")
+    v = int(np.argmin(np.linalg.norm(V - x, axis=1)))
+    best = (np.inf, -1, None)
+    for f in np.flatnonzero(np.any(F == v, axis=1)):
+        a, b, c = V[F[f]]
+        T = np.stack([b - a, c - a], axis=1)
+        uv, *_ = np.linalg.lstsq(T, x - a, rcond=None)
+        bary = np.clip(np.array([1.0 - uv.sum(), uv[0], uv[1]]), 0.0, None)
+        bary /= bary.sum()
+        dist = float(np.linalg.norm(bary @ V[F[f]] - x))
+        if dist < best[0]:
+            best = (dist, int(f), bary)
+    return best[1], best[2]
+
+
 @dataclass
 class SphereMap:
     """The result of :func:`sphere_map`: a map of the input's vertices onto the unit sphere.
@@ -224,6 +267,9 @@ class SphereMap:
     poles : (north, south, meridian) vertex indices, or None
         Set when the map was normalised to chosen poles (then ``z`` is the
         stereographic coordinate of ``S``, ``inf`` at the north pole).
+    north_point : (face, (3,) barycentric array) or None
+        Where the north pole sits when it was given as a surface point (then
+        ``poles[0]`` is the nearest vertex of that triangle).
     normalize : str
         ``"median"`` (half the area in each hemisphere) or ``"area"`` (the Moebius
         transformation minimising the mean ``|log area ratio|``).
@@ -250,6 +296,7 @@ class SphereMap:
     report: MeshReport | None = None
     poles: tuple[int, int, int] | None = None
     normalize: str = "median"
+    north_point: tuple[int, np.ndarray] | None = None
     steps: list[str] = field(default_factory=list)
     repair: RepairInfo | None = None
     refine: RefineInfo | None = None
@@ -270,6 +317,9 @@ class SphereMap:
             "poles": None if self.poles is None else dict(zip(("north", "south", "meridian"), self.poles, strict=True)),
             "center": [self.center.real, self.center.imag],
             "scale": self.scale,
+            "north_point": None
+            if self.north_point is None
+            else {"face": int(self.north_point[0]), "barycentric": [float(b) for b in self.north_point[1]]},
             "normalize": self.normalize,
             "steps": list(self.steps),
             "solver": self.solve.to_dict(),
@@ -331,6 +381,7 @@ class SphereMapper:
         north: int | None = None,
         south: int | None = None,
         meridian: int | None = None,
+        north_point: Any = None,
         refine_iterations: int = 100,
         literal_orientation: bool = False,
     ) -> SphereMap:
@@ -357,6 +408,11 @@ class SphereMapper:
             Figure 5). With ``north`` alone, ``south`` defaults to the vertex farthest
             from it along the surface and ``meridian`` to the vertex farthest from
             both. Two users choosing the same north pole get the same coordinates.
+        north_point : (3,) float array, optional
+            A point on the surface (not necessarily a vertex) for the north pole,
+            instead of ``north``; it lands on ``(0, 0, 1)`` (its image is the
+            barycentric interpolation on its triangle, normalised). ``south`` and
+            ``meridian`` default as for ``north`` from the nearest vertex.
         refine_iterations : int
             Most refinement steps of the ``"conformal"`` method.
         literal_orientation : bool
@@ -378,6 +434,13 @@ class SphereMapper:
         for name, v in (("north", north), ("south", south), ("meridian", meridian)):
             if v is not None and not 0 <= int(v) < n:
                 raise ValueError(f"{name} vertex {v} is out of range: the mesh has {n} vertices (0..{n - 1})")
+        pole_point = None
+        if north_point is not None:
+            if north is not None:
+                raise ValueError("give north or north_point, not both")
+            pole_face, pole_bary = locate_on_surface(self.V, self.F, north_point)
+            north = int(self.F[pole_face][np.argmax(pole_bary)])
+            pole_point = (pole_face, pole_bary)
         if north is None and (south is not None or meridian is not None):
             raise ValueError("south and meridian need a north pole: give north too")
         if puncture is None and north is not None:
@@ -417,8 +480,28 @@ class SphereMapper:
                     score = np.minimum(dn, ds)
                     score[[north, south]] = -1.0
                     meridian = int(np.argmax(score))
-            S = mobius_apply_sphere(pole_normalization(S, north, int(south), int(meridian), self._areas), S)
-            steps.append(f"poles: north {north}, south {south}, meridian {meridian} (Moebius)")
+            if pole_point is None:
+                M = pole_normalization(S, north, int(south), int(meridian), self._areas)
+                steps.append(f"poles: north {north}, south {south}, meridian {meridian} (Moebius)")
+            else:
+                # The point's image (barycentric on its chord triangle) as one more row, with no
+                # weight in the area balance; a Moebius map is not affine on the triangle, so
+                # repeat until the interpolated point itself sits on the pole (quadratic).
+                M = np.eye(2, dtype=complex)
+                for _ in range(8):
+                    T = mobius_apply_sphere(M, S)
+                    p = pole_point[1] @ T[self.F[pole_point[0]]]
+                    p = p / np.linalg.norm(p)
+                    if np.abs(p - [0.0, 0.0, 1.0]).max() < 1e-15:
+                        break
+                    S_ext = np.vstack([T, p])
+                    step = pole_normalization(S_ext, n, int(south), int(meridian), np.append(self._areas, 0.0))
+                    M = mobius_compose(step, M)
+                steps.append(
+                    f"poles: north point in face {pole_point[0]} (barycentric "
+                    f"{np.round(pole_point[1], 6).tolist()}), south {south}, meridian {meridian} (Moebius)"
+                )
+            S = mobius_apply_sphere(M, S)
         elif method == "conformal":
             # The energy is blind to rotations and nearly so to other Moebius maps, so the
             # refinement drifts along them: recentre, then turn about the axis back onto the
@@ -465,6 +548,7 @@ class SphereMapper:
             timings=timings,
             report=self.report,
             poles=None if north is None else (north, int(south), int(meridian)),
+            north_point=None if pole_point is None else (pole_point[0], pole_point[1]),
             normalize=normalize,
             steps=steps,
             repair=repair,
@@ -503,6 +587,7 @@ def sphere_map(
     north: int | None = None,
     south: int | None = None,
     meridian: int | None = None,
+    north_point: Any = None,
 ) -> SphereMap:
     """Conformally map a closed genus-0 triangle mesh onto the unit sphere.
 
@@ -525,6 +610,8 @@ def sphere_map(
         Moebius normalisation: half the area per hemisphere, or least area distortion.
     north, south, meridian : int, optional
         Vertices for the poles and the prime meridian; see :meth:`SphereMapper.map`.
+    north_point : (3,) float array, optional
+        A surface point for the north pole instead of a vertex.
 
     Returns
     -------
@@ -553,5 +640,11 @@ def sphere_map(
     (1.0, 0)
     """
     return SphereMapper(V, F, solver=solver).map(
-        puncture, method=method, normalize=normalize, north=north, south=south, meridian=meridian
+        puncture,
+        method=method,
+        normalize=normalize,
+        north=north,
+        south=south,
+        meridian=meridian,
+        north_point=north_point,
     )

@@ -34,6 +34,13 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", choices=SOLVERS, default="direct", help="linear solver (default: direct)")
     p.add_argument("--puncture", type=int, metavar="FACE", help="face index that goes to the north pole")
     p.add_argument("--north", type=int, metavar="V", help="vertex index that goes to the north pole (0, 0, 1)")
+    p.add_argument(
+        "--north-point",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="a point on the surface for the north pole, instead of --north",
+    )
     p.add_argument("--south", type=int, metavar="V", help="vertex for the south pole (default: farthest from --north)")
     p.add_argument("--meridian", type=int, metavar="V", help="vertex put on longitude 0 (default: farthest from both)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -72,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         north=args.north,
         south=args.south,
         meridian=args.meridian,
+        north_point=args.north_point,
     )
     progress("measuring distortion")
     rep = map_report(m, mf.notes)
