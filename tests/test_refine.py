@@ -158,3 +158,20 @@ def test_cli_north_point(tmp_path, capsys):
     assert main(["map", str(path), "--north-point", *map(str, x), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["north_point"]["face"] == 100 and rep["distortion"]["flipped"] == 0
+
+
+# Named meshes in tests/data: (file, mean bound, max bound). Measured with the default method:
+# spot 3.25 / 16.6 deg, david_choi 0.90 / 13.2; LaPy 1.7 (Choi-Lam-Lui, relaxed zero-area check):
+# spot 3.31 / 19.0, david_choi 0.91 / 15.4; the paper's map: 6.00 / 53.6 and 2.42 / 47.0.
+NAMED = [("spot.obj", 3.31, 19.0), ("david_choi.obj", 0.91, 15.4)]
+
+
+@pytest.mark.parametrize("name, mean_bound, max_bound", NAMED)
+def test_named_mesh_degree_flips_and_angle_bounds(name, mean_bound, max_bound):
+    mf = read_mesh(DATA / name)
+    mapper = SphereMapper(mf.V, mf.F)
+    for normalize in ("median", "area"):
+        d = mapper.map(normalize=normalize).distortion()
+        assert d["degree"] == pytest.approx(1.0, abs=1e-9)
+        assert d["flipped"] == 0
+        assert d["angle_mean"] < mean_bound and d["angle_max"] < max_bound

@@ -31,8 +31,9 @@ import numpy as np
 
 from ._numeric import weighted_median
 from .distortion import distortion_summary, flipped_faces
+from .geodesic import HeatGeodesics
 from .laplacian import cotangent_laplacian
-from .mesh import MeshReport, check_mesh, edge_path_distances, face_areas, shape_quality, vertex_areas
+from .mesh import MeshReport, check_mesh, face_areas, shape_quality, vertex_areas
 from .mobius import area_normalization, mobius_apply_sphere, mobius_compose, pole_normalization, sphere_to_plane
 from .refine import RefineInfo, RepairInfo, refine_angles, repair_flips
 from .solve import LaplacianSolver, SolveInfo
@@ -370,6 +371,7 @@ class SphereMapper:
         self.solver = LaplacianSolver(self.D, solver, **kw)
         t3 = time.perf_counter()
         self._areas = vertex_areas(self.V, self.F)
+        self._geodesics: HeatGeodesics | None = None  # built on the first map with chosen poles
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(
@@ -406,8 +408,9 @@ class SphereMapper:
             Vertex indices for the north pole, the south pole and a point of the prime
             meridian (longitude 0), applied by a Moebius transformation (paper,
             Figure 5). With ``north`` alone, ``south`` defaults to the vertex farthest
-            from it along the surface and ``meridian`` to the vertex farthest from
-            both. Two users choosing the same north pole get the same coordinates.
+            from it in geodesic distance (heat method, :mod:`conformap.geodesic`)
+            and ``meridian`` to the vertex farthest from both. Two users choosing the
+            same north pole get the same coordinates.
         north_point : (3,) float array, optional
             A point on the surface (not necessarily a vertex) for the north pole,
             instead of ``north``; it lands on ``(0, 0, 1)`` (its image is the
@@ -473,10 +476,12 @@ class SphereMapper:
         if north is not None:
             north = int(north)
             if south is None or meridian is None:
-                dn = edge_path_distances(self.V, self.F, north)
+                if self._geodesics is None:
+                    self._geodesics = HeatGeodesics(self.V, self.F, D=self.D, solver=self.solver)
+                dn = self._geodesics.distances(north if pole_point is None else pole_point)
                 south = int(np.argmax(dn)) if south is None else int(south)
                 if meridian is None:
-                    ds = edge_path_distances(self.V, self.F, south)
+                    ds = self._geodesics.distances(south)
                     score = np.minimum(dn, ds)
                     score[[north, south]] = -1.0
                     meridian = int(np.argmax(score))

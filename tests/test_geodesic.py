@@ -1,0 +1,38 @@
+"""Heat-method geodesic distances against exact ones, and the poles they choose."""
+
+import numpy as np
+import pytest
+
+from conformap import gallery, sphere_map
+from conformap.geodesic import HeatGeodesics, geodesic_distances
+from conformap.mesh import edge_path_distances
+
+
+def test_sphere_distances_match_great_circles_and_beat_edge_paths():
+    V, F = gallery.icosphere(4)
+    exact = np.arccos(np.clip(V @ V[7], -1, 1))
+    heat = geodesic_distances(V, F, 7)
+    edge = edge_path_distances(V, F, 7)
+    assert heat[7] == 0.0
+    assert np.abs(heat - exact).max() < 0.05 * np.pi
+    assert np.abs(heat - exact).mean() < 0.5 * np.abs(edge - exact).mean()
+    assert exact[int(np.argmax(heat))] > np.pi - 0.1
+
+
+def test_distance_from_a_point_interpolates_its_corners():
+    V, F = gallery.icosphere(3)
+    g = HeatGeodesics(V, F)
+    bary = np.array([0.6, 0.3, 0.1])
+    d = g.distances((5, bary))
+    p = bary @ V[F[5]]
+    exact = np.arccos(np.clip(V @ (p / np.linalg.norm(p)), -1, 1))
+    assert abs(float(bary @ d[F[5]])) < 1e-12
+    assert np.abs(d - exact).max() < 0.1
+
+
+def test_default_south_is_the_far_end_of_an_ellipsoid():
+    V, F = gallery.ellipsoid((3.0, 1.0, 0.8), 3)
+    north = int(np.argmax(V[:, 0]))
+    m = sphere_map(V, F, north=north)
+    assert V[m.poles[1], 0] == pytest.approx(V[:, 0].min(), abs=0.05)
+    np.testing.assert_allclose(m.S[m.poles[1]], [0, 0, -1], atol=1e-12)
