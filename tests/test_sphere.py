@@ -133,15 +133,16 @@ def test_rigid_motion_does_not_change_the_map():
 
 def test_inward_faces_are_handled_and_said():
     V, F = gallery.bumpy_sphere(3)
-    out = sphere_map(V, F, puncture=5)
-    inw = sphere_map(V, F[:, ::-1], puncture=5)
-    assert inw.inward and not out.inward
-    np.testing.assert_array_equal(inw.F, F[:, ::-1][:, [0, 2, 1]])
-    assert degree(inw.S, inw.F) == pytest.approx(1.0, abs=1e-9)
-    assert solid_angles(inw.S, F[:, ::-1]).sum() == pytest.approx(-4 * np.pi)  # on the user's faces
-    # same map up to a rotation about the polar axis (the triangle's corners are labelled differently)
-    np.testing.assert_allclose(inw.lat, out.lat, atol=1e-10)
-    assert "inward" in inw.to_dict()["orientation"]
+    for method, tol in (("paper", 1e-10), ("conformal", 1e-6)):
+        out = sphere_map(V, F, puncture=5, method=method)
+        inw = sphere_map(V, F[:, ::-1], puncture=5, method=method)
+        assert inw.inward and not out.inward
+        np.testing.assert_array_equal(inw.F, F[:, ::-1][:, [0, 2, 1]])
+        assert degree(inw.S, inw.F) == pytest.approx(1.0, abs=1e-9)
+        assert solid_angles(inw.S, F[:, ::-1]).sum() == pytest.approx(-4 * np.pi)  # on the user's faces
+        # same map up to a rotation about the polar axis (the triangle's corners are labelled differently)
+        np.testing.assert_allclose(inw.lat, out.lat, atol=tol)
+        assert "inward" in inw.to_dict()["orientation"]
 
 
 def test_one_factorisation_serves_several_punctures():

@@ -14,6 +14,8 @@ one is how poles and normalisation are set (paper, section 4 and Figure 5).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
@@ -32,6 +34,8 @@ __all__ = [
     "sphere_to_plane",
     "area_normalization",
     "log_area_objective",
+    "optimal_mobius",
+    "best_rotation",
 ]
 
 
@@ -330,16 +334,87 @@ def _dilation(t: float) -> np.ndarray:
     return np.array([[np.exp(t), 0], [0, 1.0]], dtype=complex)
 
 
+def optimal_mobius(
+    S: np.ndarray,
+    objective: Callable[[np.ndarray], float],
+    *,
+    fix_poles: bool = False,
+    gradient: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> tuple[np.ndarray, float, float]:
+    """The Moebius transformation minimising ``objective`` of the transformed points.
+
+    Every Moebius transformation is a rotation after an affine map
+    ``z -> e^t z + b`` of the stereographic plane, so for any rotation-invariant
+    objective the search runs over those three real parameters (only ``t`` with
+    ``fix_poles``, which keeps 0 and infinity, i.e. both poles, in place), with
+    Nelder-Mead (Brent for ``t`` alone) from the identity.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    objective : callable
+        Maps transformed points ``(n, 3)`` to a float; ``inf`` or nan for forbidden ones.
+    fix_poles : bool
+        Only dilate about the poles.
+    gradient : callable, optional
+        The objective's gradient with respect to the points, ``(n, 3) -> (n, 3)``;
+        then BFGS runs on the three parameters (the chain rule through the
+        points, by central differences of the cheap point transform) instead of Nelder-Mead.
+
+    Returns
+    -------
+    M : (2, 2) complex array; apply with :func:`mobius_apply_sphere`
+    before, after : float
+        The objective at the identity and at ``M`` (``M`` is the identity when nothing better was found).
+    """
+    H = sphere_to_homogeneous(np.asarray(S, dtype=float))
+
+    def build(x: np.ndarray) -> np.ndarray:
+        return _dilation(x[0]) if fix_poles else np.array([[np.exp(x[0]), x[1] + 1j * x[2]], [0, 1.0]])
+
+    def f(x: np.ndarray) -> float:
+        value = objective(homogeneous_to_sphere(H @ build(np.atleast_1d(x)).T))
+        return float(value) if np.isfinite(value) else 1e300
+
+    before = f(np.zeros(1 if fix_poles else 3))
+    if fix_poles:
+        res = minimize_scalar(lambda t: f(np.array([t])), bracket=(-1.0, 1.0), tol=1e-6)
+        x = np.array([res.x])
+    elif gradient is not None:
+
+        def points(x: np.ndarray) -> np.ndarray:
+            return homogeneous_to_sphere(H @ build(x).T)
+
+        def jac(x: np.ndarray) -> np.ndarray:
+            G = gradient(points(x))
+            out = np.zeros(3)
+            for k in range(3):
+                e = np.zeros(3)
+                e[k] = 1e-6
+                out[k] = np.sum(G * (points(x + e) - points(x - e))) / 2e-6
+            return out
+
+        res = minimize(
+            f, np.zeros(3), jac=jac, method="BFGS", options={"gtol": 1e-7 * max(abs(before), 1.0), "maxiter": 40}
+        )
+        x = res.x
+    else:
+        res = minimize(
+            f, np.zeros(3), method="Nelder-Mead", options={"xatol": 1e-8, "fatol": 1e-13 * abs(before), "maxfev": 2000}
+        )
+        x = res.x
+    after = f(x)
+    if not after < before:
+        return np.eye(2, dtype=complex), before, before
+    return build(x), before, after
+
+
 def area_normalization(
     S: np.ndarray, F: np.ndarray, areas: np.ndarray, *, fix_poles: bool = False
 ) -> tuple[np.ndarray, float, float]:
     """The Moebius transformation that best balances area, keeping the map conformal.
 
-    Every Moebius transformation is a rotation (which changes no area) after an
-    affine map ``z -> e^t z + b`` of the stereographic plane, so the search runs
-    over those three real parameters (only ``t`` with ``fix_poles``, which keeps 0
-    and infinity, i.e. both poles, in place), minimising :func:`log_area_objective`
-    with Nelder-Mead from the identity.
+    Minimises :func:`log_area_objective` with :func:`optimal_mobius`.
 
     Parameters
     ----------
@@ -365,25 +440,31 @@ def area_normalization(
     >>> bool(before > 0.5 and after < 1e-3)
     True
     """
-    S = np.asarray(S, dtype=float)
     F = np.asarray(F)
-    H = sphere_to_homogeneous(S)
+    return optimal_mobius(S, lambda T: log_area_objective(T, F, areas), fix_poles=fix_poles)
 
-    def build(x: np.ndarray) -> np.ndarray:
-        return _dilation(x[0]) if fix_poles else np.array([[np.exp(x[0]), x[1] + 1j * x[2]], [0, 1.0]])
 
-    def objective(x: np.ndarray) -> float:
-        value = log_area_objective(homogeneous_to_sphere(H @ build(np.atleast_1d(x)).T), F, areas)
-        return value if np.isfinite(value) else 1e300
+def best_rotation(S: np.ndarray, target: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """The rotation ``R`` minimising ``sum w |S R^T - target|^2`` (Kabsch).
 
-    before = objective(np.zeros(1 if fix_poles else 3))
-    if fix_poles:
-        res = minimize_scalar(lambda t: objective(np.array([t])), bracket=(-1.0, 1.0), tol=1e-6)
-        x = np.array([res.x])
-    else:
-        res = minimize(objective, np.zeros(3), method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-9})
-        x = res.x
-    after = objective(x)
-    if not after < before:
-        return np.eye(2, dtype=complex), before, before
-    return build(x), before, after
+    Parameters
+    ----------
+    S, target : (n, 3) float arrays
+    weights : (n,) float array, optional
+
+    Returns
+    -------
+    R : (3, 3) float array, a proper rotation; apply as ``S @ R.T``
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> S, _ = gallery.icosphere(1)
+    >>> c, s = np.cos(0.3), np.sin(0.3)
+    >>> R0 = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    >>> bool(np.allclose(best_rotation(S, S @ R0.T), R0))
+    True
+    """
+    w = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
+    U, _, Wt = np.linalg.svd((np.asarray(target) * w[:, None]).T @ np.asarray(S))
+    return U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Wt))]) @ Wt

@@ -30,12 +30,21 @@ from typing import Any
 import numpy as np
 
 from ._numeric import weighted_median
-from .distortion import distortion_summary, flipped_faces
+from .distortion import corner_angles, distortion_summary, flipped_faces
 from .geodesic import HeatGeodesics
 from .laplacian import cotangent_laplacian
 from .mesh import MeshReport, check_mesh, face_areas, shape_quality, vertex_areas
-from .mobius import area_normalization, mobius_apply_sphere, mobius_compose, pole_normalization, sphere_to_plane
-from .refine import RefineInfo, RepairInfo, refine_angles, repair_flips
+from .mobius import (
+    best_rotation,
+    log_area_objective,
+    mobius_apply_sphere,
+    mobius_compose,
+    mobius_from_points,
+    optimal_mobius,
+    pole_normalization,
+    sphere_to_plane,
+)
+from .refine import RefineInfo, RepairInfo, angle_energy, refine_angles, repair_flips
 from .solve import LaplacianSolver, SolveInfo
 
 __all__ = [
@@ -51,7 +60,7 @@ __all__ = [
 ]
 
 METHODS = ("conformal", "paper")
-NORMALIZE = ("median", "area")
+NORMALIZE = ("angle", "median", "area")
 
 
 def puncture_rhs(V: np.ndarray, F: np.ndarray, face: int) -> tuple[np.ndarray, np.ndarray]:
@@ -372,6 +381,7 @@ class SphereMapper:
         t3 = time.perf_counter()
         self._areas = vertex_areas(self.V, self.F)
         self._geodesics: HeatGeodesics | None = None  # built on the first map with chosen poles
+        self._theta0: np.ndarray | None = None  # input corner angles, for the angle gauge
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(
@@ -379,7 +389,7 @@ class SphereMapper:
         puncture: int | None = None,
         *,
         method: str = "conformal",
-        normalize: str = "median",
+        normalize: str | None = None,
         north: int | None = None,
         south: int | None = None,
         meridian: int | None = None,
@@ -399,11 +409,14 @@ class SphereMapper:
             error minimised on the sphere without flipping any triangle
             (:func:`conformap.refine.refine_angles`); this removes the distortion
             next to the puncture. ``"paper"``: the paper's finite-element map alone.
-        normalize : {"median", "area"}
-            The Moebius normalisation: ``"median"`` puts half the area in each
-            hemisphere; ``"area"`` minimises the mean ``|log area ratio|``
+        normalize : {"angle", "median", "area"}, optional
+            The Moebius normalisation (the map stays conformal): ``"angle"`` (default
+            for ``"conformal"``) the one with the least angle error, ``"median"``
+            (default for ``"paper"``) half the area in each hemisphere, ``"area"``
+            the least mean ``|log area ratio|``
             (:func:`conformap.mobius.area_normalization`). With poles, only the
-            dilation about the poles is chosen.
+            dilation about the poles is chosen. The rotation left free is fixed by
+            the paper's map, so the result depends on the surface alone.
         north, south, meridian : int, optional
             Vertex indices for the north pole, the south pole and a point of the prime
             meridian (longitude 0), applied by a Moebius transformation (paper,
@@ -429,6 +442,8 @@ class SphereMapper:
         """
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        if normalize is None:
+            normalize = "angle" if method == "conformal" else "median"
         if normalize not in NORMALIZE:
             raise ValueError(f"unknown normalize {normalize!r}; choose one of {', '.join(NORMALIZE)}")
         if literal_orientation and method != "paper":
@@ -492,34 +507,37 @@ class SphereMapper:
                 # The point's image (barycentric on its chord triangle) as one more row, with no
                 # weight in the area balance; a Moebius map is not affine on the triangle, so
                 # repeat until the interpolated point itself sits on the pole (quadratic).
-                M = np.eye(2, dtype=complex)
-                for _ in range(8):
-                    T = mobius_apply_sphere(M, S)
-                    p = pole_point[1] @ T[self.F[pole_point[0]]]
-                    p = p / np.linalg.norm(p)
-                    if np.abs(p - [0.0, 0.0, 1.0]).max() < 1e-15:
-                        break
-                    S_ext = np.vstack([T, p])
-                    step = pole_normalization(S_ext, n, int(south), int(meridian), np.append(self._areas, 0.0))
-                    M = mobius_compose(step, M)
+                p = pole_point[1] @ S[self.F[pole_point[0]]]
+                S_ext = np.vstack([S, p / np.linalg.norm(p)])
+                M = pole_normalization(S_ext, n, int(south), int(meridian), np.append(self._areas, 0.0))
+                M = self._pin(S, pole_point, int(south), int(meridian), M)
                 steps.append(
                     f"poles: north point in face {pole_point[0]} (barycentric "
                     f"{np.round(pole_point[1], 6).tolist()}), south {south}, meridian {meridian} (Moebius)"
                 )
             S = mobius_apply_sphere(M, S)
-        elif method == "conformal":
-            # The energy is blind to rotations and nearly so to other Moebius maps, so the
-            # refinement drifts along them: recentre, then turn about the axis back onto the
-            # paper's map, so that the result depends on the surface alone.
-            zz, _, _ = normalize_planar(sphere_to_plane(S), self._areas)
-            z0 = sphere_to_plane(S_paper)
-            w = self._areas / (1.0 + np.abs(z0) ** 2) / (1.0 + np.abs(zz) ** 2)
-            turn = np.sum(w * z0 * np.conj(zz))
-            S = inverse_stereographic(zz * (turn / abs(turn) if abs(turn) > 0 else 1.0))
-        if normalize == "area":
-            M, before, after = area_normalization(S, self.F, face_areas(self.V, self.F), fix_poles=north is not None)
-            S = mobius_apply_sphere(M, S)
-            steps.append(f"area normalisation: mean |log area ratio| {before:.4g} -> {after:.4g} (Moebius)")
+            if normalize != "median":
+                objective = self._angle_objective() if normalize == "angle" else self._area_objective()
+                M, before, after = optimal_mobius(S, objective, fix_poles=True)
+                if pole_point is not None:
+                    M = self._pin(S, pole_point, int(south), int(meridian), M)
+                S = mobius_apply_sphere(M, S)
+                steps.append(f"{normalize} normalisation about the poles: {before:.4g} -> {after:.4g} (dilation)")
+        else:
+            if method == "conformal" and normalize == "median":
+                # Refinement moved the map along the (nearly free) Moebius directions: recentre.
+                zz, _, _ = normalize_planar(sphere_to_plane(S), self._areas)
+                S = inverse_stereographic(zz)
+            elif normalize == "area" or (normalize == "angle" and method == "paper"):
+                # (the conformal method already chose its angle gauge before the last refinement)
+                objective = self._angle_objective() if normalize == "angle" else self._area_objective()
+                M, before, after = optimal_mobius(S, objective, gradient=getattr(objective, "gradient", None))
+                S = mobius_apply_sphere(M, S)
+                label = "angle energy" if normalize == "angle" else "mean |log area ratio|"
+                steps.append(f"{normalize} normalisation: {label} {before:.4g} -> {after:.4g} (Moebius)")
+            if method == "conformal" or normalize != "median":
+                # Only a rotation is left free: take the one closest to the paper's map.
+                S = S @ best_rotation(S, S_paper, self._areas).T
         if method == "conformal" and flipped_faces(S, self.F).size:
             # A Moebius map keeps the map conformal but, in crowded regions, rounding can fold a
             # tiny triangle: untangle it locally (the poles, far from it, stay where they are).
@@ -578,7 +596,66 @@ class SphereMapper:
             f"angle refinement: {refine.iterations} steps, energy {refine.energy_start:.4g} -> "
             f"{refine.energy_end:.4g} ({refine.stopped})"
         )
+        # The chord triangles' angles depend on the Moebius gauge (much on coarse meshes):
+        # choose the best one, then refine again from there.
+        objective = self._angle_objective()
+        M, before, after = optimal_mobius(S, objective, gradient=objective.gradient)
+        if after < before:
+            S = mobius_apply_sphere(M, S)
+            if flipped_faces(S, self.F).size == 0:
+                S, again = refine_angles(self.V, self.F, S, iterations=max(1, iterations // 2))
+                steps.append(
+                    f"angle gauge: energy {before:.4g} -> {after:.4g} (Moebius); refinement: "
+                    f"{again.iterations} steps, energy -> {again.energy_end:.4g} ({again.stopped})"
+                )
+                refine = RefineInfo(
+                    refine.iterations + again.iterations,
+                    refine.energy_start,
+                    again.energy_end,
+                    again.stopped,
+                    refine.seconds + again.seconds,
+                )
         return S, steps, repair, refine
+
+    def _pin(self, S: np.ndarray, pole_point: tuple, south: int, meridian: int, M: np.ndarray) -> np.ndarray:
+        """Correct ``M`` until the barycentric image of the pole point sits on the north pole.
+
+        A Moebius map is not affine on the triangle, so the interpolated point moves by
+        O(h^2) off the pole; each correction sends it to infinity while keeping the south
+        pole and the meridian point where they are (quadratic convergence).
+        """
+        for _ in range(8):
+            T = mobius_apply_sphere(M, S)
+            p = pole_point[1] @ T[self.F[pole_point[0]]]
+            p = p / np.linalg.norm(p)
+            if np.abs(p - [0.0, 0.0, 1.0]).max() < 1e-15:
+                break
+            z = sphere_to_plane(np.vstack([p, T[south], T[meridian]]))
+            M = mobius_compose(mobius_from_points(tuple(z), (np.inf, 0, z[2])), M)
+        return M
+
+    def _angle_objective(self):
+        """Angle energy of a candidate map (on a fixed sample of at most 60,000 faces), inf if any is flipped."""
+        if self._theta0 is None:
+            self._theta0 = corner_angles(self.V, self.F)
+        F, th = self.F, self._theta0
+        if len(F) > 60000:
+            pick = np.sort(np.random.default_rng(0).choice(len(F), 60000, replace=False))
+            F, th = F[pick], th[pick]
+
+        def objective(T: np.ndarray) -> float:
+            E, _, det, _ = angle_energy(T, F, th)
+            return E if np.all(det > 0) else np.inf
+
+        def gradient(T: np.ndarray) -> np.ndarray:
+            return angle_energy(T, F, th, gradient=True)[1]
+
+        objective.gradient = gradient
+        return objective
+
+    def _area_objective(self):
+        A = face_areas(self.V, self.F)
+        return lambda T: log_area_objective(T, self.F, A)
 
 
 def sphere_map(
@@ -588,7 +665,7 @@ def sphere_map(
     puncture: int | None = None,
     solver: str = "direct",
     method: str = "conformal",
-    normalize: str = "median",
+    normalize: str | None = None,
     north: int | None = None,
     south: int | None = None,
     meridian: int | None = None,
@@ -611,8 +688,9 @@ def sphere_map(
         ``"conformal"`` (default): the paper's map with flips repaired and the
         angle error minimised on the sphere; ``"paper"``: the paper's map alone,
         orientation corrected (degree +1). See :meth:`SphereMapper.map`.
-    normalize : {"median", "area"}
-        Moebius normalisation: half the area per hemisphere, or least area distortion.
+    normalize : {"angle", "median", "area"}, optional
+        Moebius normalisation: least angle error (default for ``"conformal"``), half
+        the area per hemisphere (default for ``"paper"``), or least area distortion.
     north, south, meridian : int, optional
         Vertices for the poles and the prime meridian; see :meth:`SphereMapper.map`.
     north_point : (3,) float array, optional
