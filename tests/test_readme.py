@@ -22,7 +22,8 @@ def workdir(tmp_path, monkeypatch):
 
 def test_readme_has_exactly_two_setup_commands():
     sh = [b for lang, b in BLOCKS if lang == "sh"]
-    assert sh[0].strip() == "pip install . && conformap demo"
+    # the two set-up commands come first; later sh blocks are examples (run below)
+    assert sh[0].strip() == 'pip install ".[all]" && conformap demo -o demo'
     assert sh[1].strip() == 'pip install ".[test]" && python -m pytest'
 
 
@@ -47,3 +48,19 @@ def test_cli_examples_run(workdir, capsys):
         assert main(argv[1:]) == 0, cmd
     capsys.readouterr()
     assert (workdir / "spot_sphere.obj").exists() and (workdir / "spot_sphere.ply").exists()
+
+
+def test_rendering_examples_run(workdir, capsys):
+    pytest.importorskip("pyvista", reason="rendering needs the render extra (pyvista)")
+    from conformap.render import offscreen_available
+
+    ok, why = offscreen_available()
+    if not ok:
+        pytest.skip(why)
+    cmds = [ln for lang, b in BLOCKS[2:] if lang == "sh" for ln in b.splitlines() if ln.startswith("conformap ")]
+    assert any(c.startswith("conformap render") for c in cmds) and any("gallery" in c for c in cmds)
+    for cmd in cmds:
+        argv = shlex.split(cmd)
+        assert main(argv[1:]) == 0, cmd
+    capsys.readouterr()
+    assert (workdir / "spot.png").exists() and (workdir / "gallery" / "index.html").exists()

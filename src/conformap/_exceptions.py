@@ -90,6 +90,10 @@ class MeshReadError(ConformapError, OSError):
     """A mesh file is missing, unreadable or in an unknown format."""
 
 
+class ImageReadError(ConformapError, OSError):
+    """A texture image is missing, unreadable or not an image."""
+
+
 class MeshWriteError(ConformapError, OSError):
     """An output file could not be written (nothing was left behind)."""
 

@@ -15,6 +15,9 @@ __all__ = [
     "icosphere",
     "ellipsoid",
     "bumpy_sphere",
+    "tooth",
+    "brain_like",
+    "vase",
     "torus",
     "two_spheres",
 ]
@@ -158,6 +161,131 @@ def bumpy_sphere(subdivisions: int = 4, amplitude: float = 0.25, frequency: int 
     f = float(frequency)
     r = 1.0 + amplitude * np.sin(f * U[:, 0]) * np.sin(f * U[:, 1]) * np.sin(f * U[:, 2])
     return U * r[:, None], F
+
+
+def _radial(subdivisions: int, radius) -> tuple[np.ndarray, np.ndarray]:
+    """A star-shaped surface: icosphere directions ``U`` scaled by ``radius(U)``."""
+    U, F = icosphere(subdivisions)
+    return U * radius(U)[:, None], F
+
+
+def tooth(subdivisions: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """A molar-like surface: a crown with four cusps above two long roots (paper, Figure 2).
+
+    Star-shaped (a radius over the sphere's directions), so it is embedded and genus 0.
+
+    Parameters
+    ----------
+    subdivisions : int
+        Icosphere level (``5`` gives 10,242 vertices).
+
+    Returns
+    -------
+    V : (n, 3) float array
+    F : (m, 3) int array, outward
+
+    Examples
+    --------
+    >>> V, F = tooth(3)
+    >>> V.shape, bool(V[:, 2].min() < -1.5 < 0.8 < V[:, 2].max())
+    ((642, 3), True)
+    """
+    cusps = np.array([[0.45, 0.45, 0.77], [-0.45, 0.45, 0.77], [0.45, -0.45, 0.77], [-0.45, -0.45, 0.77]])
+    roots = np.array([[0.42, 0.0, -0.91], [-0.42, 0.0, -0.91]])
+
+    def radius(U: np.ndarray) -> np.ndarray:
+        r = 0.9 + 0.25 * np.exp(-((U[:, None, :] - cusps) ** 2).sum(-1) / 0.08).sum(axis=1)
+        r += 1.3 * np.exp(-((U[:, None, :] - roots) ** 2).sum(-1) / 0.05).sum(axis=1)
+        return r * (1.0 - 0.15 * U[:, 2] ** 2)  # a narrower neck between crown and roots
+
+    return _radial(subdivisions, radius)
+
+
+def brain_like(subdivisions: int = 5, folds: float = 9.0, depth: float = 0.07) -> tuple[np.ndarray, np.ndarray]:
+    """A folded, hemisphere-like surface: an ellipsoid with gyri and sulci (paper, Figure 4).
+
+    Parameters
+    ----------
+    subdivisions : int
+        Icosphere level.
+    folds : float
+        Spatial frequency of the folds.
+    depth : float
+        Fold depth relative to the size.
+
+    Returns
+    -------
+    V : (n, 3) float array
+    F : (m, 3) int array, outward
+    """
+
+    def radius(U: np.ndarray) -> np.ndarray:
+        x, y, z = U.T
+        wave = np.sin(folds * x + 2 * np.sin(3 * y)) * np.cos(folds * y - 1.5 * np.sin(2 * z)) + np.sin(folds * z + x)
+        return 1.0 + depth * wave
+
+    V, F = _radial(subdivisions, radius)
+    return V * np.array([1.35, 0.85, 1.0]), F
+
+
+def vase(n_around: int = 96, n_wall: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """A thick-walled vase with sharp edges: outer wall, lip, rim and inner wall as one closed surface.
+
+    A surface of revolution of a profile that runs from the centre of the base out,
+    up the outer wall (bulging, then narrowing to a flared lip), over the rim and
+    down the inner wall to the centre of the inner floor; concave, so its inside is
+    seen only from within (paper, Figure 3).
+
+    Parameters
+    ----------
+    n_around : int
+        Points around each ring.
+    n_wall : int
+        Profile points on each wall.
+
+    Returns
+    -------
+    V : (n, 3) float array
+    F : (m, 3) int array, outward
+
+    Examples
+    --------
+    >>> from conformap.mesh import validate
+    >>> V, F = vase(32, 12)
+    >>> validate(V, F).genus
+    0
+    """
+    t = np.linspace(0.0, 1.0, n_wall)
+    outer_r = 0.55 + 0.35 * np.sin(np.pi * t * 0.9) - 0.18 * t + 0.12 * t**6
+    outer = np.stack([outer_r, 2.0 * t], axis=1)
+    base = np.stack([np.linspace(0.0, outer_r[0], 8)[1:-1], np.zeros(6)], axis=1)
+    lip = np.array([[outer_r[-1] + 0.08, 2.0], [outer_r[-1] + 0.08, 2.05], [outer_r[-1] - 0.06, 2.05]])
+    inner = np.stack([outer_r[::-1] - 0.1, 2.0 * t[::-1] * 0.93 + 0.12], axis=1)[1:]
+    floor = np.stack([np.linspace(inner[-1, 0], 0.0, 8)[1:-1], np.full(6, 0.12)], axis=1)
+    profile = np.vstack([base, outer, lip, inner, floor])  # rings, from the outer base to the inner floor
+    a = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
+    rings = np.stack(
+        [
+            profile[:, None, 0] * np.cos(a),
+            profile[:, None, 0] * np.sin(a),
+            np.broadcast_to(profile[:, None, 1], (len(profile), n_around)),
+        ],
+        axis=-1,
+    ).reshape(-1, 3)
+    V = np.vstack([[0.0, 0.0, 0.0], rings, [0.0, 0.0, 0.12]])
+    k, n = len(profile), n_around
+    idx = 1 + np.arange(k * n).reshape(k, n)
+    nxt = np.roll(idx, -1, axis=1)
+    quads = [np.stack([idx[:-1], idx[1:], nxt[1:]], -1), np.stack([idx[:-1], nxt[1:], nxt[:-1]], -1)]
+    F = [q.reshape(-1, 3) for q in quads]
+    F.append(np.stack([np.zeros(n, int), idx[0], nxt[0]], -1))  # base centre fan
+    F.append(np.stack([np.full(n, len(V) - 1), nxt[-1], idx[-1]], -1))  # inner floor centre fan
+    F = np.vstack(F)
+    from .mesh import signed_volume
+
+    if signed_volume(V, F) < 0:
+        F = F[:, ::-1]
+    return V, np.ascontiguousarray(F)
 
 
 def torus(R: float = 1.0, r: float = 0.35, n_major: int = 24, n_minor: int = 12) -> tuple[np.ndarray, np.ndarray]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ import numpy as np
 from ._exceptions import ConformapError, MeshReadError, MeshWriteError, NotTriangleMeshError
 from ._optional import require
 
-__all__ = ["FORMATS", "MeshFile", "read_mesh", "write_mesh", "format_of"]
+__all__ = ["FORMATS", "MeshFile", "read_mesh", "write_mesh", "format_of", "atomic_write", "write_bytes"]
 
 #: Registry: file suffix -> meshio format name. The CLI's help is built from it.
 FORMATS: dict[str, str] = {".obj": "obj", ".ply": "ply", ".off": "off", ".stl": "stl"}
@@ -161,9 +162,6 @@ def write_mesh(
     except MeshReadError as exc:
         raise MeshWriteError(str(exc)) from None
     meshio = require("meshio", extra="io", feature="writing mesh files")
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise MeshWriteError(f"{p}: folder {folder} does not exist")
     pd: dict[str, Any] = {}
     if point_data and fmt == "ply":
         pd = {k: np.asarray(v, dtype=np.float64) for k, v in point_data.items()}
@@ -171,11 +169,39 @@ def write_mesh(
     if len(V) < 2**31:  # PLY has no 64-bit integers (meshio would warn and cast)
         F = F.astype(np.int32)
     mesh = meshio.Mesh(np.asarray(V, dtype=np.float64), [("triangle", F)], point_data=pd)
+    kw = {"binary": True} if fmt == "stl" else {}
+    return atomic_write(p, lambda tmp: getattr(meshio, fmt).write(tmp, mesh, **kw), what=fmt.upper())
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[str], Any], *, what: str = "file") -> Path:
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it onto ``path``.
+
+    Readers never see a half-written file and a failure leaves ``path`` as it was.
+
+    Parameters
+    ----------
+    path : str or path-like
+    write : callable taking the temporary file name
+    what : str
+        Name of the format, for the error message.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    MeshWriteError
+        If the folder is missing or ``write`` fails; no temporary file remains.
+    """
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise MeshWriteError(f"{p}: folder {folder} does not exist")
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        kw = {"binary": True} if fmt == "stl" else {}
-        getattr(meshio, fmt).write(tmp, mesh, **kw)
+        write(tmp)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
@@ -186,6 +212,11 @@ def write_mesh(
         except FileNotFoundError:
             pass
         if isinstance(exc, Exception):
-            raise MeshWriteError(f"{p}: cannot write {fmt.upper()}: {type(exc).__name__}: {exc}") from None
+            raise MeshWriteError(f"{p}: cannot write {what}: {type(exc).__name__}: {exc}") from None
         raise
     return p
+
+
+def write_bytes(path: str | os.PathLike, data: bytes, *, what: str = "file") -> Path:
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_write`)."""
+    return atomic_write(path, lambda tmp: Path(tmp).write_bytes(data), what=what)

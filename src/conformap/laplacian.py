@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .mesh import corner_products
+from .mesh import corner_products, vertex_areas
 
 __all__ = ["cotangents", "cotangent_laplacian"]
 
@@ -74,3 +74,36 @@ def cotangent_laplacian(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     D = (off + sp.diags(diag)).tocsr()
     D.sum_duplicates()
     return D
+
+
+def mean_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Signed mean curvature at each vertex, from the cotangent matrix (``D V = 2 H A n``).
+
+    Positive where the surface bends away from its outward normal, like a sphere
+    (``1 / r`` there); negative in folds (sulci, saddles). ``A`` is the barycentric
+    vertex area, so irregular vertices are off by a few per cent.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array, outward
+
+    Returns
+    -------
+    H : (n,) float array
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.icosphere(4)
+    >>> H = mean_curvature(2.0 * V, F)
+    >>> bool(np.allclose(H, 0.5, rtol=0.15)), bool(abs(np.median(H) - 0.5) < 0.01)
+    (True, True)
+    """
+    V = np.asarray(V, dtype=float)
+    F = np.asarray(F)
+    cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # area-weighted face normals
+    N = np.stack([np.bincount(F.ravel(), np.repeat(cross[:, d], 3), len(V)) for d in range(3)], axis=1)
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), np.finfo(float).tiny)
+    DV = cotangent_laplacian(V, F) @ V
+    return np.einsum("ij,ij->i", DV, N) / (2.0 * vertex_areas(V, F))

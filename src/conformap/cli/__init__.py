@@ -11,11 +11,11 @@ import sys
 from collections.abc import Sequence
 
 from .._exceptions import ConformapError
-from . import check, demo, map
+from . import check, demo, gallery, map, render, texture
 
 __all__ = ["main"]
 
-SUBCOMMANDS = {"map": map, "check": check, "demo": demo}
+SUBCOMMANDS = {"map": map, "check": check, "texture": texture, "render": render, "demo": demo, "gallery": gallery}
 
 
 def build_parser() -> argparse.ArgumentParser:

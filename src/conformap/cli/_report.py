@@ -67,6 +67,16 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         f"max {dist['angle_max']:.2f} degrees",
         f"area distortion:   mean |log area ratio| {dist['log_area_mean_abs']:.3f}, p99 {dist['log_area_p99_abs']:.3f}",
     ]
+    if "texture" in rep:
+        lines += [
+            f"texture:           {rep['texture']}",
+            f"texture vertices:  {rep['output_vertices']} "
+            f"({rep['output_vertices'] - rep['vertices']} seam/pole copies; "
+            f"{rep['seam_faces']} seam, {rep['pole_faces']} pole triangles, {rep['pole_inside']} with a pole inside; "
+            f"max u-span {rep['max_u_span']:.3f})",
+        ]
+    if isinstance(rep.get("output"), list):
+        lines += [f"wrote:             {f}" for f in rep["output"]]
     lines += [f"step:              {st}" for st in rep["steps"]]
     lines += [f"note:              {n}" for n in rep["notes"]]
     print("\n".join(lines))

@@ -1,29 +1,67 @@
-"""Map a built-in surface (a bumpy sphere like the paper's Figure 1) and report the map."""
+"""Map a built-in surface (a bumpy sphere like the paper's Figure 1), texture it and render it.
+
+Without ``-o`` it maps and reports (numpy and scipy only). With ``-o DIR`` it also
+writes ``DIR/demo.glb`` (the textured surface, image embedded), ``DIR/demo.png``
+(rendered offscreen from three views) and ``DIR/demo_sphere.ply`` (the sphere map,
+same vertex order), which needs the ``all`` extra.
+"""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from .. import gallery
+from .._exceptions import MeshWriteError
 from ..io import write_mesh
 from ..sphere import sphere_map
-from ._report import map_report, print_map_report
+from ._report import Progress, map_report, print_map_report
 
-HELP = "map a built-in surface and report"
+HELP = "map, texture and render a built-in surface"
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--subdivisions", type=int, default=5, help="icosphere level of the surface (5: 10,242 vertices)")
-    p.add_argument("-o", "--output", help="also write the surface's sphere map here (.obj, .ply, .off, .stl)")
+    p.add_argument("--subdivisions", type=int, default=4, help="icosphere level of the surface (4: 2,562 vertices)")
+    p.add_argument("-o", "--output", metavar="DIR", help="write demo.glb, demo.png and demo_sphere.ply into DIR")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
 
 
 def run(args: argparse.Namespace) -> int:
+    progress = Progress(args.verbose)
     V, F = gallery.bumpy_sphere(args.subdivisions)
-    m = sphere_map(V, F)
-    rep = map_report(m, [f"built-in surface: gallery.bumpy_sphere({args.subdivisions})"])
-    if args.output:
-        write_mesh(args.output, m.S, F, point_data={"lon": m.lon, "lat": m.lat})
-        rep["output"] = str(args.output)
+    notes = [f"built-in surface: gallery.bumpy_sphere({args.subdivisions})"]
+    if not args.output:
+        rep = map_report(sphere_map(V, F), notes)
+        print_map_report(rep, args.json)
+        return 0
+    from ..export import export_textured
+    from ..render import render_surface
+    from ..texture import photo_texture, texture_coordinates
+
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise MeshWriteError(f"{out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    top = int(V[:, 2].argmax())
+    progress(f"mapping (north pole at the top vertex, {top})")
+    m = sphere_map(V, F, north=top)
+    t = texture_coordinates(V, F, m.S)
+    img = photo_texture()
+    progress("writing demo.glb")
+    files = export_textured(out / "demo.glb", t, img)
+    files.append(write_mesh(out / "demo_sphere.ply", m.S, F, point_data={"lon": m.lon, "lat": m.lat}))
+    progress("rendering demo.png")
+    render_surface(
+        t.V, t.F, uv=t.UV, image=img, views=["front", (120, 20), (240, -20)], size=(480, 420),
+        title="conformap demo: a photograph on a bumpy sphere", path=out / "demo.png",
+    )  # fmt: skip
+    files.append(out / "demo.png")
+    rep = map_report(m, notes)
+    rep.update(
+        texture="photograph (Grace Hopper, from matplotlib's sample data)",
+        output_vertices=int(len(t.V)), seam_faces=t.seam_faces, pole_faces=t.pole_faces,
+        pole_inside=t.pole_inside, max_u_span=float(t.u_span().max()), output=[str(f) for f in files],
+    )  # fmt: skip
     print_map_report(rep, args.json)
     return 0

@@ -51,13 +51,21 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 def check_output(output: str | None, input_path: str) -> None:
     """Fail before any work if the output can't be written or would overwrite the input."""
+    check_output_path(output, input_path, None)
+
+
+def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, ...] | None) -> None:
+    """Check an output path: known suffix (mesh formats, or one of ``suffixes``), not the input, folder exists."""
     if output is None:
         return
-    try:
-        format_of(output)
-    except Exception as exc:
-        raise MeshWriteError(str(exc)) from None
     out = Path(output)
+    if suffixes is None:
+        try:
+            format_of(output)
+        except Exception as exc:
+            raise MeshWriteError(str(exc)) from None
+    elif out.suffix.lower() not in suffixes:
+        raise MeshWriteError(f"{output}: unknown output format {out.suffix or '(none)'}; use {', '.join(suffixes)}")
     if out.exists() and Path(input_path).exists() and os.path.samefile(out, input_path):
         raise MeshWriteError(f"{output}: refusing to overwrite the input mesh; choose another output name")
     if not (out.parent if str(out.parent) else Path(".")).is_dir():

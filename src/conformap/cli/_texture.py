@@ -1,0 +1,67 @@
+"""Options and steps shared by ``texture``, ``render``, ``demo`` and ``gallery``."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from .. import texture as tx
+from ..sphere import METHODS, NORMALIZE, SphereMap, SphereMapper
+
+
+def add_map_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--method", choices=METHODS, default="conformal", help="sphere map method (default: conformal)")
+    p.add_argument("--normalize", choices=NORMALIZE, help="Moebius normalisation (default: angle)")
+    p.add_argument(
+        "--pole",
+        type=int,
+        metavar="V",
+        help="vertex at the north pole (top row of the image); default: the highest vertex (largest z)",
+    )
+
+
+def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--image", metavar="IMG", help="texture image (PNG, JPEG); default: a built-in photograph")
+    g.add_argument("--grid", action="store_true", help="latitude/longitude grid lines")
+    g.add_argument("--checker", action="store_true", help="checkerboard")
+    if scalar:
+        g.add_argument(
+            "--scalar", metavar="FILE", help="colour by per-vertex values (text, one per line, or .npy) instead"
+        )
+    p.add_argument("--uv-scale", type=float, default=1.0, metavar="S", help="repeat the image S times (default 1)")
+    p.add_argument("--uv-rotate", type=float, default=0.0, metavar="DEG", help="rotate the image (degrees)")
+    p.add_argument("--uv-shift", type=float, nargs=2, default=(0.0, 0.0), metavar=("DU", "DV"), help="shift the image")
+
+
+def pole_map(V: np.ndarray, F: np.ndarray, pole: int | None, method: str, normalize: str | None) -> SphereMap:
+    """The sphere map with its north pole at a vertex, so no triangle has a pole inside."""
+    mapper = SphereMapper(V, F)
+    north = int(np.argmax(mapper.V[:, 2])) if pole is None else int(pole)
+    return mapper.map(method=method, normalize=normalize, north=north)
+
+
+def choose_image(args: argparse.Namespace) -> tuple[np.ndarray, str]:
+    if getattr(args, "image", None):
+        return tx.load_image(args.image), str(args.image)
+    if getattr(args, "grid", False):
+        return tx.grid_texture(), "grid"
+    if getattr(args, "checker", False):
+        return tx.checkerboard(), "checkerboard"
+    return tx.photo_texture(), "photograph (Grace Hopper, from matplotlib's sample data)"
+
+
+def textured(V: np.ndarray, F: np.ndarray, m: SphereMap, args: argparse.Namespace) -> tuple[tx.UVMesh, dict[str, Any]]:
+    """Texture coordinates of the map, with the affine change of the options, and their report."""
+    t = tx.texture_coordinates(V, F, m.S)
+    t.UV = tx.affine_uv(t.UV, scale=args.uv_scale, rotate=args.uv_rotate, shift=tuple(args.uv_shift))
+    rep = {
+        "output_vertices": int(len(t.V)),
+        "seam_faces": t.seam_faces,
+        "pole_faces": t.pole_faces,
+        "pole_inside": t.pole_inside,
+        "max_u_span": float(t.u_span().max()),
+    }
+    return t, rep

@@ -1,0 +1,246 @@
+"""Regenerate the paper's seven experiments from built-in surfaces, with an index.html.
+
+Figure 1: a texture on a synthetic surface. Figure 2: a picture on a tooth-like
+surface. Figure 3: a vase with sharp edges, outside and inside. Figure 4: a folded
+brain-like surface and its flat (latitude/longitude) map coloured by mean curvature.
+Figure 5: latitude/longitude grids of two orthogonal pole choices. Figure 6: one
+surface decimated (VTK quadric decimation) to 32512, 8128, 2032 and 508 triangles,
+the texture staying put. Figure 7: affine changes of the texture. Needs the ``all`` extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+import html
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import gallery as surfaces
+from .._exceptions import MeshWriteError
+from ..io import write_bytes
+from ..sphere import sphere_map
+from ._report import Progress
+
+HELP = "regenerate the paper's experiments as images and an index.html"
+
+DECIMATION_TARGETS = (32512, 8128, 2032, 508)
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the images and index.html")
+    p.add_argument("--size", type=int, nargs=2, default=(420, 380), metavar=("W", "H"), help="pixels per view")
+    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+
+
+def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
+    from ..export import write_png
+    from ..laplacian import mean_curvature
+    from ..render import render_surface, tile
+    from ..texture import (
+        affine_uv,
+        checkerboard,
+        grid_texture,
+        photo_texture,
+        texture_coordinates,
+    )
+
+    photo, checker, grid = photo_texture(), checkerboard(), grid_texture()
+
+    def mapped(V, F, **kw):
+        north = kw.pop("north", int(np.argmax(V[:, 2])))
+        m = sphere_map(V, F, north=north, **kw)
+        return m, texture_coordinates(V, F, m.S)
+
+    def stats(m) -> dict[str, float]:
+        d = m.distortion()
+        return {k: d[k] for k in ("flipped", "angle_mean", "angle_max", "log_area_mean_abs")} | {
+            "vertices": len(m.V),
+            "faces": len(m.F),
+        }
+
+    figs: list[dict[str, Any]] = []
+
+    progress("figure 1: checkerboard on a bumpy sphere")
+    V, F = surfaces.bumpy_sphere(5)
+    m, t = mapped(V, F)
+    img = tile(
+        [
+            render_surface(t.V, t.F, uv=t.UV, image=checker, views=[(30, 20)], size=size),
+            render_surface(m.S[t.vertex_map], t.F, uv=t.UV, image=checker, views=[(30, 20)], size=size),
+        ]
+    )
+    figs.append({"file": "fig1_synthetic.png", "img": img, "stats": stats(m),
+                 "caption": "Figure 1. A checkerboard on a synthetic bumpy surface (left) through its conformal "
+                            "map to the sphere (right): the squares stay square where the map preserves "
+                            "angles."})  # fmt: skip
+
+    progress("figure 2: a photograph on a tooth")
+    V, F = surfaces.tooth(5)
+    m, t = mapped(V, F, normalize="area")
+    img = render_surface(t.V, t.F, uv=t.UV, image=photo, views=["front", (90, 10), (200, -25)], size=size)
+    figs.append({"file": "fig2_tooth.png", "img": img, "stats": stats(m),
+                 "caption": "Figure 2. A photograph (Grace Hopper, public domain, shipped with matplotlib) mapped onto "
+                            "a molar-like surface with four cusps and two roots, seen from three sides "
+                            "(area-balanced normalisation)."})  # fmt: skip
+
+    progress("figure 3: a vase, outside and inside")
+    V, F = surfaces.vase()
+    m, t = mapped(V, F, north=0, south=len(V) - 1)  # centres of the base and of the inner floor
+    img = tile(
+        [
+            render_surface(t.V, t.F, uv=t.UV, image=checker, views=[(0, 15)], size=size),
+            render_surface(t.V, t.F, uv=t.UV, image=checker, views=[(0, 25)], size=size, inside=True),
+        ]
+    )
+    figs.append({"file": "fig3_vase.png", "img": img, "stats": stats(m),
+                 "caption": "Figure 3. A closed thick-walled vase with sharp edges (base, lip, rim), textured outside "
+                            "(left) and cut open to show the same texture continuing on the inner wall "
+                            "(right)."})  # fmt: skip
+
+    progress("figure 4: a folded brain-like surface and its flat map")
+    V, F = surfaces.brain_like(5)
+    H = mean_curvature(V, F)
+    lim = float(np.percentile(np.abs(H), 98))
+    m, t = mapped(V, F, normalize="area")
+    panels = [
+        render_surface(V, F, scalars=H, scalar_name="H", clim=(-lim, lim), views=[(30, 20)], size=size),
+        render_surface(m.S, F, scalars=H, scalar_name="H", clim=(-lim, lim), views=[(30, 20)], size=size),
+        _flat_map(t, H[t.vertex_map], (-lim, lim), size),
+    ]
+    figs.append({"file": "fig4_brain.png", "img": tile(panels), "stats": stats(m),
+                 "caption": "Figure 4. A folded brain-like surface coloured by mean curvature H (blue: sulci, "
+                            "red: gyri), "
+                            "its conformal sphere, and the flat latitude/longitude map of the sphere."})  # fmt: skip
+
+    progress("figure 5: orthogonal grids with two pole choices")
+    V, F = surfaces.ellipsoid((1.4, 1.0, 0.8), 5)
+    top, side = int(np.argmax(V[:, 2])), int(np.argmax(V[:, 0]))
+    panels = []
+    first = None
+    for north in (top, side):
+        m, t = mapped(V, F, north=north)
+        first = first or m
+        panels.append(render_surface(t.V, t.F, uv=t.UV, image=grid, views=[(35, 25)], size=size))
+    figs.append({"file": "fig5_poles.png", "img": tile(panels), "stats": stats(first),
+                 "caption": "Figure 5. Latitude/longitude grids (every 15 degrees; red: equator and prime meridian) of "
+                            "two maps of one ellipsoid, with the north pole at its top (left) and at the end of its "
+                            "long axis (right): the grid lines meet at right angles because the maps are "
+                            "conformal."})  # fmt: skip
+
+    progress("figure 6: one surface at four resolutions")
+    panels, sizes, first = [], [], None
+    for V, F in _decimated(surfaces.tooth(6), DECIMATION_TARGETS):
+        anchors = [np.array([0.0, 0.0, 2.0]), np.array([0.0, 0.0, -5.0]), np.array([5.0, 0.0, 0.0])]
+        north, south, meridian = (int(np.argmin(np.linalg.norm(V - a, axis=1))) for a in anchors)
+        m, t = mapped(V, F, north=north, south=south, meridian=meridian, normalize="area")
+        first = first or m
+        sizes.append(len(F))
+        panels.append(render_surface(t.V, t.F, uv=t.UV, image=photo, views=["front"], size=size,
+                                     title=f"{len(F)} triangles"))  # fmt: skip
+    figs.append({"file": "fig6_resolutions.png", "img": tile(panels), "stats": stats(first),
+                 "caption": "Figure 6. The tooth decimated by VTK's quadric decimation to "
+                            f"{', '.join(map(str, sizes))} triangles, each mapped separately with the same poles "
+                            "(nearest vertices to fixed points): the picture stays in place."})  # fmt: skip
+
+    progress("figure 7: affine changes of the texture")
+    V, F = surfaces.bumpy_sphere(4)
+    m, t = mapped(V, F)
+    changes = [("as mapped", {}), ("scaled x2", {"scale": 2.0}), ("rotated 30 deg", {"rotate": 30.0}),
+               ("shifted (0.25, 0.1)", {"shift": (0.25, 0.1)})]  # fmt: skip
+    panels = [
+        render_surface(t.V, t.F, uv=affine_uv(t.UV, **kw), image=checker, views=[(30, 20)], size=size, title=label)
+        for label, kw in changes
+    ]
+    figs.append({"file": "fig7_affine.png", "img": tile(panels, columns=4), "stats": stats(m),
+                 "caption": "Figure 7. Affine changes of the texture coordinates: as mapped, scaled, rotated about "
+                            "the image centre and shifted."})  # fmt: skip
+    for fig in figs:
+        fig["writer"] = write_png
+    return figs
+
+
+def _flat_map(t, values: np.ndarray, clim: tuple[float, float], size: tuple[int, int]) -> np.ndarray:
+    """The latitude/longitude flat map coloured by ``values`` (matplotlib, no screen)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.tri import Triangulation
+
+    w, h = size
+    fig, ax = plt.subplots(figsize=(w / 100, h / 100), dpi=100)
+    tri = Triangulation(t.UV[:, 0], t.UV[:, 1], t.F)
+    pc = ax.tripcolor(tri, values, cmap="coolwarm", vmin=clim[0], vmax=clim[1], shading="gouraud")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("u (longitude)")
+    ax.set_ylabel("v (latitude)")
+    ax.set_title("flat map")
+    fig.colorbar(pc, ax=ax, fraction=0.05, label="mean curvature")
+    fig.tight_layout()
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return img
+
+
+def _decimated(mesh: tuple[np.ndarray, np.ndarray], targets) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The surface decimated to about each target triangle count (VTK quadric decimation)."""
+    from .._optional import require
+    from ..mesh import validate
+
+    pv = require("pyvista", extra="render", feature="decimation")
+    V, F = mesh
+    poly = pv.PolyData(V, np.hstack([np.full((len(F), 1), 3), F]).ravel())
+    out = []
+    for target in targets:
+        d = poly.decimate(1.0 - target / len(F)).triangulate()
+        Vd, Fd = np.asarray(d.points, dtype=float), d.faces.reshape(-1, 4)[:, 1:]
+        if not validate(Vd, Fd).valid:
+            raise MeshWriteError(f"decimation to {target} triangles did not give a valid genus-0 mesh")
+        out.append((Vd, Fd))
+    return out
+
+
+def _index_html(figs: list[dict[str, Any]], seconds: float) -> str:
+    rows = []
+    for f in figs:
+        s = f["stats"]
+        figures = (
+            f"{s['vertices']} vertices, {s['faces']} triangles; flipped {s['flipped']}; corner-angle error mean "
+            f"{s['angle_mean']:.2f}, max {s['angle_max']:.2f} degrees; "
+            f"mean |log area ratio| {s['log_area_mean_abs']:.3f}"
+        )
+        rows.append(
+            f'<figure><img src="{html.escape(f["file"])}" alt="{html.escape(f["caption"])}">'
+            f"<figcaption>{html.escape(f['caption'])}<br><small>{html.escape(figures)}</small></figcaption></figure>"
+        )
+    body = "\n".join(rows)
+    return (
+        "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>conformap gallery</title>"
+        "<style>body{font-family:sans-serif;max-width:1400px;margin:auto}img{max-width:100%;border:1px solid #ccc}"
+        "figure{margin:2em 0}</style></head><body>\n"
+        "<h1>conformap gallery: the experiments of Angenent, Haker, Tannenbaum and Kikinis (2000)</h1>\n"
+        f"<p>Generated by <code>conformap gallery</code> in {seconds:.1f} s. Distortion figures are those of the "
+        "map in the first panel.</p>\n"
+        f"{body}\n</body></html>\n"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise MeshWriteError(f"{out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    progress = Progress(True if args.verbose else False)
+    t0 = time.perf_counter()
+    figs = _figures(tuple(args.size), progress)
+    for f in figs:
+        f["writer"](out / f["file"], f["img"])
+        print(f"wrote {out / f['file']}")
+    write_bytes(out / "index.html", _index_html(figs, time.perf_counter() - t0).encode(), what="HTML")
+    print(f"wrote {out / 'index.html'}")
+    return 0

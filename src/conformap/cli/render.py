@@ -1,0 +1,83 @@
+"""Render a mesh offscreen to PNG: textured through its sphere map, or coloured by a per-vertex scalar.
+
+Views are names (front, side, back, top, bottom) or AZIMUTH,ELEVATION in degrees,
+drawn side by side; ``--inside`` cuts away the half facing the camera.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .._exceptions import MeshReadError
+from ..io import read_mesh
+from ..render import VIEWS, render_surface
+from ._report import Progress
+from ._texture import add_image_args, add_map_args, choose_image, pole_map, textured
+from .map import check_output_path
+
+HELP = "render a textured or coloured mesh to PNG"
+
+
+def parse_view(text: str):
+    if text in VIEWS:
+        return text
+    try:
+        az, el = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"view {text!r}: use {', '.join(VIEWS)} or AZIMUTH,ELEVATION") from None
+    return (az, el)
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", help="input mesh")
+    p.add_argument("-o", "--output", required=True, help="output PNG")
+    add_image_args(p, scalar=True)
+    add_map_args(p)
+    p.add_argument("--view", type=parse_view, nargs="+", default=["front"], help="views (default: front)")
+    p.add_argument("--inside", action="store_true", help="cut away the near half to show the inside")
+    p.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="pixels per view")
+    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+
+
+def load_scalars(path: str, n: int) -> np.ndarray:
+    try:
+        values = np.load(path) if str(path).endswith(".npy") else np.loadtxt(path, ndmin=1)
+    except FileNotFoundError:
+        raise MeshReadError(f"{path}: no such file") from None
+    except Exception as exc:
+        raise MeshReadError(f"{path}: cannot read per-vertex values ({type(exc).__name__}: {exc})") from None
+    values = np.asarray(values, dtype=float).ravel()
+    if values.shape != (n,):
+        raise MeshReadError(f"{path}: {values.size} values for a mesh with {n} vertices")
+    if not np.all(np.isfinite(values)):
+        bad = np.flatnonzero(~np.isfinite(values))
+        raise MeshReadError(f"{path}: {bad.size} values are not finite (first at vertex {int(bad[0])})")
+    return values
+
+
+def run(args: argparse.Namespace) -> int:
+    check_output_path(args.output, args.input, (".png",))
+    progress = Progress(args.verbose or sys.stderr.isatty())
+    mf = read_mesh(args.input)
+    if args.scalar:
+        values = load_scalars(args.scalar, len(mf.V))
+        progress("rendering")
+        render_surface(
+            mf.V, mf.F, scalars=values, scalar_name=Path(args.scalar).stem, views=args.view,
+            size=tuple(args.size), inside=args.inside, path=args.output,
+        )  # fmt: skip
+    else:
+        img, _ = choose_image(args)
+        progress("mapping to the sphere")
+        m = pole_map(mf.V, mf.F, args.pole, args.method, args.normalize)
+        t, _ = textured(mf.V, mf.F, m, args)
+        progress("rendering")
+        render_surface(
+            t.V, t.F, uv=t.UV, image=img, views=args.view, size=tuple(args.size), inside=args.inside, path=args.output
+        )
+    print(f"wrote {args.output}")
+    return 0

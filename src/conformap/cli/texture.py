@@ -1,0 +1,45 @@
+"""Map a mesh to the sphere and write it textured: binary glTF, OBJ + MTL + PNG, or PLY with uv.
+
+Longitude and latitude become the texture coordinates; vertices are split along the
+date line and at the poles, and ``OUT.vertex_map.txt`` gives the input vertex of every
+output vertex.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..export import TEXTURED_FORMATS, export_textured
+from ..io import read_mesh
+from ._report import Progress, map_report, print_map_report
+from ._texture import add_image_args, add_map_args, choose_image, pole_map, textured
+from .map import check_output_path
+
+HELP = "write a textured mesh (.glb, .obj, .ply)"
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", help="input mesh")
+    p.add_argument("-o", "--output", required=True, help=f"output ({', '.join(TEXTURED_FORMATS)})")
+    add_image_args(p)
+    add_map_args(p)
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    check_output_path(args.output, args.input, TEXTURED_FORMATS)
+    progress = Progress(args.verbose or sys.stderr.isatty())
+    progress(f"reading {args.input}")
+    mf = read_mesh(args.input)
+    img, name = choose_image(args)
+    progress("mapping to the sphere")
+    m = pole_map(mf.V, mf.F, args.pole, args.method, args.normalize)
+    t, trep = textured(mf.V, mf.F, m, args)
+    progress(f"writing {args.output}")
+    files = export_textured(args.output, t, img)
+    rep = map_report(m, mf.notes)
+    rep.update(texture=name, **trep, output=[str(f) for f in files])
+    print_map_report(rep, args.json)
+    return 0

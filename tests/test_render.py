@@ -1,0 +1,131 @@
+"""Offscreen rendering and the texture/render/demo/gallery commands (skipped where no renderer starts)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from _common import DATA
+from conformap import gallery, read_mesh, sphere_map
+from conformap.cli import main
+from conformap.texture import grid_texture, load_image, texture_coordinates
+
+pytest.importorskip("pyvista", reason="rendering needs the render extra (pyvista)")
+from conformap.render import offscreen_available, render_surface, tile  # noqa: E402
+
+OK, WHY = offscreen_available()
+needs_renderer = pytest.mark.skipif(not OK, reason=WHY)
+
+
+def _not_blank(img, min_fraction=0.05):
+    """Share of pixels that differ from the white background."""
+    fraction = float(np.mean(np.any(img < 245, axis=2)))
+    assert fraction > min_fraction, f"image is nearly blank ({fraction:.3f} non-background)"
+    return fraction
+
+
+def test_tile_layout():
+    a, b = np.zeros((4, 5, 3), np.uint8), np.full((2, 3, 3), 7, np.uint8)
+    t = tile([a, b, a], columns=2)
+    assert t.shape == (8, 10, 3) and (t[4:, 5:] == 255).all() and (t[:2, 5:8] == 7).all()
+
+
+@needs_renderer
+def test_render_textured_views_and_size(tmp_path):
+    V, F = gallery.icosphere(3)
+    t = texture_coordinates(V, F, sphere_map(V, F, north=0).S)
+    img = render_surface(t.V, t.F, uv=t.UV, image=grid_texture(256), views=["front", (45, 30)], size=(160, 120),
+                         path=tmp_path / "r.png")  # fmt: skip
+    assert img.shape == (120, 320, 3)
+    np.testing.assert_array_equal(load_image(tmp_path / "r.png"), img)
+    _not_blank(img[:, :160]) and _not_blank(img[:, 160:])
+    # the grid's dark lines show on the surface: more than two colours, and blue lines
+    assert np.any((img[..., 2] > 90) & (img[..., 0] < 80))
+
+
+@needs_renderer
+def test_texture_is_not_mirrored():
+    # Left half of the image red, right half blue. Seen from outside at longitude 0 with
+    # north up, east (u just above 0: red) is on the right and west (u just below 1: blue)
+    # on the left; a mirrored texture would swap them.
+    img = np.zeros((64, 128, 3), np.uint8)
+    img[:, :64] = (255, 0, 0)
+    img[:, 64:] = (0, 0, 255)
+    V, F = gallery.icosphere(4)
+    t = texture_coordinates(V, F, V)
+    view = render_surface(t.V, t.F, uv=t.UV, image=img, views=[(90, 0)], size=(200, 200))
+    row = view[100].astype(int)
+    left, right = row[60], row[140]
+    assert right[0] > right[2] and left[2] > left[0], (left, right)  # u just above 0 (red) east of the seam
+
+
+@needs_renderer
+def test_scalar_colouring_has_a_colour_bar(tmp_path):
+    V, F = gallery.bumpy_sphere(3)
+    img = render_surface(V, F, scalars=V[:, 2], scalar_name="height", size=(300, 200))
+    _not_blank(img)
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50  # a colour ramp, not a flat colour
+
+
+@needs_renderer
+def test_texture_command_writes_glb_with_uv_and_image(tmp_path, capsys):
+    trimesh = pytest.importorskip("trimesh")
+    out = tmp_path / "spot.glb"
+    argv = ["texture", str(DATA / "spot.obj"), "-o", str(out), "--checker", "--uv-scale", "2", "--json"]
+    assert main(argv) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["max_u_span"] <= 1.0 and rep["pole_inside"] == 0 and rep["distortion"]["flipped"] == 0
+    m = trimesh.load(out, force="mesh", process=False)
+    assert m.visual.uv.shape == (rep["output_vertices"], 2)
+    assert m.visual.material.baseColorTexture.size == (512, 256)
+    vmap = np.loadtxt(tmp_path / "spot.vertex_map.txt", dtype=int)
+    np.testing.assert_allclose(m.vertices, read_mesh(DATA / "spot.obj").V[vmap], atol=1e-6)
+
+
+def test_texture_command_errors(tmp_path, capsys):
+    assert main(["texture", str(DATA / "spot.obj"), "-o", str(tmp_path / "x.stl")]) == 2
+    assert "unknown output format" in capsys.readouterr().err
+    assert main(["texture", str(DATA / "spot.obj"), "-o", str(tmp_path / "x.glb"), "--image", "nope.png"]) == 2
+    assert "ImageReadError" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+@needs_renderer
+def test_render_command_image_and_scalar(tmp_path, capsys):
+    out = tmp_path / "r.png"
+    assert main(["render", str(DATA / "spot.obj"), "-o", str(out), "--grid", "--view", "front", "30,20",
+                 "--size", "200", "150"]) == 0  # fmt: skip
+    img = load_image(out)
+    assert img.shape == (150, 400, 3)
+    _not_blank(img[:, :200])
+    values = tmp_path / "height.txt"
+    np.savetxt(values, read_mesh(DATA / "spot.obj").V[:, 2])
+    assert main(["render", str(DATA / "spot.obj"), "-o", str(out), "--scalar", str(values)]) == 0
+    _not_blank(load_image(out))
+    np.savetxt(values, np.ones(5))
+    assert main(["render", str(DATA / "spot.obj"), "-o", str(out), "--scalar", str(values)]) == 2
+    assert "5 values for a mesh with 2930 vertices" in capsys.readouterr().err
+
+
+@needs_renderer
+def test_demo_writes_glb_and_png(tmp_path, capsys):
+    trimesh = pytest.importorskip("trimesh")
+    assert main(["demo", "-o", str(tmp_path), "--subdivisions", "3", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["distortion"]["flipped"] == 0 and rep["max_u_span"] <= 0.5
+    g = trimesh.load(tmp_path / "demo.glb", force="mesh", process=False)
+    assert g.visual.uv is not None and g.visual.material.baseColorTexture is not None
+    _not_blank(load_image(tmp_path / "demo.png"), 0.1)
+
+
+@needs_renderer
+def test_gallery_regenerates_the_seven_experiments(tmp_path, capsys):
+    assert main(["gallery", "-o", str(tmp_path), "--size", "200", "180"]) == 0
+    names = sorted(p.name for p in tmp_path.glob("fig*.png"))
+    assert names == ["fig1_synthetic.png", "fig2_tooth.png", "fig3_vase.png", "fig4_brain.png", "fig5_poles.png",
+                     "fig6_resolutions.png", "fig7_affine.png"]  # fmt: skip
+    for name in names:
+        _not_blank(load_image(tmp_path / name))
+    html = (tmp_path / "index.html").read_text()
+    assert all(n in html for n in names) and html.count("<figcaption>") == 7 and "flipped 0" in html
+    assert "32512 triangles" in html or "32512, " in html
