@@ -103,11 +103,17 @@ def test_check_json(torus, capsys):
     assert rep["valid"] is False and rep["genus"] == 1 and rep["problems"][0]["error"] == "GenusError"
 
 
-def test_demo(tmp_path, capsys):
-    out = tmp_path / "demo.obj"
-    assert main(["demo", "--subdivisions", "3", "-o", str(out), "--json"]) == 0
+def test_demo_without_output_needs_only_the_core(capsys):
+    assert main(["demo", "--subdivisions", "3", "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
-    assert rep["distortion"]["flipped"] == 0 and out.exists()
+    assert rep["distortion"]["flipped"] == 0 and rep["method"] == "conformal"
+
+
+def test_demo_refuses_a_file_as_folder(tmp_path, capsys):
+    f = tmp_path / "taken"
+    f.write_text("x")
+    assert main(["demo", "-o", str(f)]) == 2
+    assert "not a folder" in capsys.readouterr().err and f.read_text() == "x"
 
 
 def test_verbose_progress_goes_to_stderr(spot, capsys):

@@ -88,7 +88,7 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
 
     progress("figure 3: a vase, outside and inside")
     V, F = surfaces.vase()
-    m, t = mapped(V, F, north=0, south=len(V) - 1)  # centres of the base and of the inner floor
+    m, t = mapped(V, F, north=0, south=len(V) - 1, normalize="area")  # base and inner-floor centres
     img = tile(
         [
             render_surface(t.V, t.F, uv=t.UV, image=checker, views=[(0, 15)], size=size),
