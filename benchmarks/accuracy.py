@@ -10,12 +10,16 @@ One table, mesh x method:
 * ``lapy``: LaPy 1.7 ``spherical_conformal_map`` as installed;
 * ``lapy-relaxed``: the same with its absolute 1e-8 zero-area check
   (``_ensure_nonzero_array``) reduced to exact zeros, as Choi's MATLAB original behaves;
-* ``...+area``: each LaPy map followed by LaPy's ``mobius_area_correction_spherical``.
+* ``...+area``: each LaPy map followed by LaPy's ``mobius_area_correction_spherical``;
+* ``lapy-relaxed+ours-area``: the relaxed LaPy map followed by conformap's area
+  normalisation, so the two Moebius searches are compared on the same input.
 
 Columns: degree, flipped triangles, corner-angle error mean / p99 / max (degrees),
 mean |log area ratio|, seconds (wall, incl. validation). A LaPy run that raises shows
 the exception. The last lines compare conformap with lapy-relaxed per the issue's
-targets (mean <= 0.7x, max <= its max, log-area with area normalisation <= its +area).
+targets (mean <= 0.7x, max <= its max, log-area with area normalisation <= its +area)
+and give the seconds of the area step alone (conformap's Moebius search against
+LaPy's mobius_area_correction_spherical).
 Nothing here is asserted; LaPy is a benchmark-only extra (``pip install lapy``).
 """
 
@@ -31,6 +35,28 @@ import conformap
 from conformap.distortion import distortion_summary
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+
+
+STEP_SECONDS: dict[str, float] = {}  # seconds of the area step alone, per method label
+
+
+def _ours(V, F, label, **kw):
+    m = conformap.SphereMapper(V, F).map(**kw)
+    if kw.get("normalize") == "area":
+        STEP_SECONDS[label] = m.timings["normalize"]
+    return m.S
+
+
+def _lapy_then_ours(V, F):
+    """LaPy's relaxed map, then conformap's area normalisation: the two area steps on the same input."""
+    from conformap.mesh import face_areas
+    from conformap.mobius import area_normalization, mobius_apply_sphere
+
+    S = _lapy(V, F, True, False)
+    t = time.perf_counter()
+    M, _, _ = area_normalization(S, F, face_areas(V, F))
+    STEP_SECONDS["lapy-relaxed+ours-area"] = time.perf_counter() - t
+    return mobius_apply_sphere(M, S)
 
 
 def _lapy(V, F, relaxed: bool, area: bool):
@@ -49,7 +75,9 @@ def _lapy(V, F, relaxed: bool, area: bool):
         mesh = lapy.TriaMesh(V, F)
         S = lc.spherical_conformal_map(mesh)
         if area:
+            t = time.perf_counter()
             S, _ = lc.mobius_area_correction_spherical(mesh, S)
+            STEP_SECONDS["lapy-relaxed+area" if relaxed else "lapy+area"] = time.perf_counter() - t
         return S
     finally:
         lc._ensure_nonzero_array = original
@@ -98,12 +126,14 @@ def main(argv=None):
         res = {}
         ours_kw = (("paper", {"method": "paper"}), ("conformap", {}), ("conformap+area", {"normalize": "area"}))
         for method, kw in ours_kw:
-            res[method] = _row(name, method, V, F, lambda kw=kw, V=V, F=F: conformap.sphere_map(V, F, **kw).S)
+            res[method] = _row(name, method, V, F, lambda kw=kw, V=V, F=F, m=method: _ours(V, F, m, **kw))
         if have_lapy:
             for relaxed in (False, True):
                 for area in (False, True):
                     label = ("lapy-relaxed" if relaxed else "lapy") + ("+area" if area else "")
                     res[label] = _row(name, label, V, F, lambda r=relaxed, a=area, V=V, F=F: _lapy(V, F, r, a))
+            label = "lapy-relaxed+ours-area"
+            res[label] = _row(name, label, V, F, lambda V=V, F=F: _lapy_then_ours(V, F))
         ours, peer = res["conformap"], res.get("lapy-relaxed")
         if ours and peer:
             ok_mean = ours["angle_mean"] <= 0.7 * peer["angle_mean"]
@@ -116,7 +146,17 @@ def main(argv=None):
                 f"  log-area+area {oa['log_area_mean_abs']:.3f} vs "
                 f"{'-' if pa is None else format(pa['log_area_mean_abs'], '.3f')} ({'ok' if ok_area else 'MISS'})"
                 f"  flips {ours['flipped']}/{oa['flipped']}"
+                f"  area step {STEP_SECONDS.get('conformap+area', float('nan')):.2f} s vs "
+                f"{STEP_SECONDS.get('lapy-relaxed+area', float('nan')):.2f} s"
             )
+            same = res.get("lapy-relaxed+ours-area")
+            if same and pa:
+                verdicts.append(
+                    f"{'':28s} same input (LaPy's map): conformap's area step {same['log_area_mean_abs']:.4f} "
+                    f"in {STEP_SECONDS.get('lapy-relaxed+ours-area', float('nan')):.2f} s, LaPy's "
+                    f"{pa['log_area_mean_abs']:.4f} in {STEP_SECONDS.get('lapy-relaxed+area', float('nan')):.2f} s"
+                )
+        STEP_SECONDS.clear()
     if verdicts:
         print("\nconformap against lapy-relaxed (targets: mean <= 0.7x, max <= peer's max, log-area <= peer+area)")
         print("\n".join(verdicts))

@@ -104,3 +104,25 @@ def test_sphere_to_plane_inverts_the_projection():
     z = np.concatenate([points(), [0, 1e-9, 1e9 + 1j]])
     np.testing.assert_allclose(sphere_to_plane(inverse_stereographic(z)), z, rtol=1e-12, atol=1e-20)
     assert np.isinf(sphere_to_plane(np.array([[0, 0, 1.0]]))[0])
+
+
+def test_area_normalisation_reaches_the_optimum_of_a_multistart_search():
+    from scipy.optimize import minimize
+
+    from _common import DATA
+    from conformap import read_mesh, sphere_map
+    from conformap.mesh import face_areas
+    from conformap.mobius import area_normalization, homogeneous_to_sphere, log_area_objective, sphere_to_homogeneous
+
+    mf = read_mesh(DATA / "spot.obj")
+    S, F, A = sphere_map(mf.V, mf.F).S, mf.F, face_areas(mf.V, mf.F)
+    _, before, after = area_normalization(S, F, A)
+    H = sphere_to_homogeneous(S)
+
+    def f(x):
+        M = np.array([[np.exp(x[0]), x[1] + 1j * x[2]], [0, 1.0]])
+        return log_area_objective(homogeneous_to_sphere(H @ M.T), F, A)
+
+    best = min(minimize(f, x0, method="Powell").fun for x0 in ([0, 0, 0], [1, 0.5, 0], [-1, 0, 0.5]))
+    assert after < 0.8 * before
+    assert after <= best + 1e-4

@@ -340,6 +340,7 @@ def optimal_mobius(
     *,
     fix_poles: bool = False,
     gradient: Callable[[np.ndarray], np.ndarray] | None = None,
+    x0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, float]:
     """The Moebius transformation minimising ``objective`` of the transformed points.
 
@@ -360,6 +361,8 @@ def optimal_mobius(
         The objective's gradient with respect to the points, ``(n, 3) -> (n, 3)``;
         then BFGS runs on the three parameters (the chain rule through the
         points, by central differences of the cheap point transform) instead of Nelder-Mead.
+    x0 : (3,) float array, optional
+        Another start ``(t, Re b, Im b)``, used when it is better than the identity.
 
     Returns
     -------
@@ -399,9 +402,12 @@ def optimal_mobius(
         )
         x = res.x
     else:
-        res = minimize(
-            f, np.zeros(3), method="Nelder-Mead", options={"xatol": 1e-8, "fatol": 1e-13 * abs(before), "maxfev": 2000}
-        )
+        start = np.zeros(3)
+        if x0 is not None and f(np.asarray(x0, dtype=float)) < before:
+            start = np.asarray(x0, dtype=float)
+        simplex = start + np.vstack([np.zeros(3), 0.02 * np.eye(3)])
+        opts = {"xatol": 1e-3, "fatol": 1e-7 * abs(before), "maxfev": 600, "initial_simplex": simplex}
+        res = minimize(f, start, method="Nelder-Mead", options=opts)
         x = res.x
     after = f(x)
     if not after < before:
@@ -441,7 +447,27 @@ def area_normalization(
     True
     """
     F = np.asarray(F)
-    return optimal_mobius(S, lambda T: log_area_objective(T, F, areas), fix_poles=fix_poles)
+    x0 = None
+    if not fix_poles:
+        # Start where half the area lies on each side of the unit circle around its centre.
+        c = np.asarray(S, dtype=float)[F].sum(axis=1)
+        zc = sphere_to_plane(c / np.linalg.norm(c, axis=1, keepdims=True))
+        ok = np.isfinite(zc)
+        if ok.sum() > 3:
+            w = np.asarray(areas, dtype=float)[ok]
+            centre = np.sum(w * zc[ok]) / np.sum(w)
+            scale = weighted_median(np.abs(zc[ok] - centre), w)
+            if np.isfinite(scale) and scale > 0:
+                b = -centre / scale
+                x0 = np.array([-np.log(scale), b.real, b.imag])
+    areas = np.asarray(areas, dtype=float)
+    if len(F) > 16000:
+        # Coarse to fine: a fixed sample of faces finds the basin cheaply, all faces polish it.
+        pick = np.sort(np.random.default_rng(0).choice(len(F), 8000, replace=False))
+        M0, _, _ = optimal_mobius(S, lambda T: log_area_objective(T, F[pick], areas[pick]), fix_poles=fix_poles, x0=x0)
+        if not fix_poles and M0[1, 0] == 0:
+            x0 = np.array([np.log(abs(M0[0, 0] / M0[1, 1])), (M0[0, 1] / M0[1, 1]).real, (M0[0, 1] / M0[1, 1]).imag])
+    return optimal_mobius(S, lambda T: log_area_objective(T, F, areas), fix_poles=fix_poles, x0=x0)
 
 
 def best_rotation(S: np.ndarray, target: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:

@@ -552,7 +552,7 @@ class SphereMapper:
             z = sphere_to_plane(S)
         lon, lat = spherical_coordinates(S)
         t4 = time.perf_counter()
-        timings = dict(self.timings, solve=t1 - t0, refine=t3 - t2, project=(t2 - t1) + (t4 - t3))
+        timings = dict(self.timings, solve=t1 - t0, refine=t3 - t2, normalize=t4 - t3, project=t2 - t1)
         timings["total"] = sum(timings.values())
         return SphereMap(
             S=S,
