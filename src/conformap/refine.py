@@ -80,12 +80,25 @@ class RepairInfo:
     seconds: float
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (m, 3) arrays (np.cross is several times slower on these shapes)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
 def _corner_terms(P: np.ndarray, F: np.ndarray):
     """Edge vectors, chord-triangle normals, twice the areas and orientation determinants."""
     p = [P[F[:, k]] for k in range(3)]
-    cross = np.cross(p[1] - p[0], p[2] - p[0])
-    det = np.einsum("ij,ij->i", cross, p[0])  # = det(p0, p1, p2), from exact edge differences
-    c2 = np.linalg.norm(cross, axis=1)
+    cross = _cross(p[1] - p[0], p[2] - p[0])
+    det = _dot(cross, p[0])  # = det(p0, p1, p2), from exact edge differences
+    c2 = np.sqrt(_dot(cross, cross))
     normal = cross / np.maximum(c2, np.finfo(float).tiny)[:, None]
     return p, normal, c2, det
 
@@ -130,14 +143,14 @@ def angle_energy(
     for k in range(3):
         i, j, l = k, (k + 1) % 3, (k + 2) % 3
         u, v = p[j] - p[i], p[l] - p[i]
-        e = np.arctan2(c2, np.einsum("ij,ij->i", u, v)) - theta0[:, k]
+        e = np.arctan2(c2, _dot(u, v)) - theta0[:, k]
         e2 = e * e
         E += float(np.sum(e2 + e2 * e2 / tau**2))
         if gradient:
             de = (2.0 * e + 4.0 * e * e2 / tau**2)[:, None]
             # d(angle at i)/d p_j is -(n x u)/|u|^2, d/d p_l is (n x v)/|v|^2 (in-plane rotations).
-            gj = -de * np.cross(normal, u) / np.einsum("ij,ij->i", u, u)[:, None]
-            gl = de * np.cross(normal, v) / np.einsum("ij,ij->i", v, v)[:, None]
+            gj = -de * _cross(normal, u) / _dot(u, u)[:, None]
+            gl = de * _cross(normal, v) / _dot(v, v)[:, None]
             grads[i] -= gj + gl
             grads[j] += gj
             grads[l] += gl
@@ -191,7 +204,7 @@ def refine_angles(
     iterations: int = 40,
     tau: float = TAU,
     rtol: float = 1e-5,
-    refactor_every: int = 5,
+    refactor_every: int = 10,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -251,12 +264,13 @@ def refine_angles(
         if slope >= 0:
             stopped = "converged"
             break
-        step = min(1.0, 4.0 * step)
+        step = min(1.0, 2.0 * step)
         while True:
             Q = P + step * d
             Q /= np.linalg.norm(Q, axis=1, keepdims=True)
-            E2, G2, det2, a2 = angle_energy(Q, F, theta0, tau, gradient=True)
+            E2, _, det2, _ = angle_energy(Q, F, theta0, tau)  # trial: no gradient
             if np.all(det2 > 0) and E2 <= E + 1e-4 * step * slope:
+                E2, G2, det2, a2 = angle_energy(Q, F, theta0, tau, gradient=True)
                 break
             step *= 0.5
             if step < 1e-12:

@@ -635,12 +635,12 @@ class SphereMapper:
         return M
 
     def _angle_objective(self):
-        """Angle energy of a candidate map (on a fixed sample of at most 60,000 faces), inf if any is flipped."""
+        """Angle energy of a candidate map (on a fixed sample of at most 20,000 faces), inf if any is flipped."""
         if self._theta0 is None:
             self._theta0 = corner_angles(self.V, self.F)
         F, th = self.F, self._theta0
-        if len(F) > 60000:
-            pick = np.sort(np.random.default_rng(0).choice(len(F), 60000, replace=False))
+        if len(F) > 20000:
+            pick = np.sort(np.random.default_rng(0).choice(len(F), 20000, replace=False))
             F, th = F[pick], th[pick]
 
         def objective(T: np.ndarray) -> float:
