@@ -175,3 +175,14 @@ def test_named_mesh_degree_flips_and_angle_bounds(name, mean_bound, max_bound):
         assert d["degree"] == pytest.approx(1.0, abs=1e-9)
         assert d["flipped"] == 0
         assert d["angle_mean"] < mean_bound and d["angle_max"] < max_bound
+
+
+def test_refine_iterations_bounds_the_work():
+    V, F = gallery.bumpy_sphere(3)
+    mapper = SphereMapper(V, F)
+    full, none = mapper.map(), mapper.map(refine_iterations=0)
+    assert none.refine.iterations == 0 and full.refine.iterations > 0
+    assert none.distortion()["flipped"] == 0
+    assert full.distortion()["angle_mean"] < 0.5 * none.distortion()["angle_mean"]
+    with pytest.raises(ValueError, match="refine_iterations"):
+        mapper.map(refine_iterations=-1)

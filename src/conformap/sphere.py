@@ -446,6 +446,8 @@ class SphereMapper:
             normalize = "angle" if method == "conformal" else "median"
         if normalize not in NORMALIZE:
             raise ValueError(f"unknown normalize {normalize!r}; choose one of {', '.join(NORMALIZE)}")
+        if refine_iterations < 0:
+            raise ValueError(f"refine_iterations must be >= 0, got {refine_iterations}")
         if literal_orientation and method != "paper":
             raise ValueError("literal_orientation is only for method='paper'")
         m, n = len(self.F), len(self.V)
@@ -600,9 +602,12 @@ class SphereMapper:
         # choose the best one, then refine again from there.
         objective = self._angle_objective()
         M, before, after = optimal_mobius(S, objective, gradient=objective.gradient)
-        if after < before:
-            S = mobius_apply_sphere(M, S)
-            if flipped_faces(S, self.F).size == 0:
+        T = mobius_apply_sphere(M, S) if after < before else S
+        if after < before and flipped_faces(T, self.F).size == 0:  # (the energy saw a sample of faces)
+            S = T
+            if iterations == 0:
+                steps.append(f"angle gauge: energy {before:.4g} -> {after:.4g} (Moebius)")
+            else:
                 S, again = refine_angles(self.V, self.F, S, iterations=max(1, iterations // 2))
                 steps.append(
                     f"angle gauge: energy {before:.4g} -> {after:.4g} (Moebius); refinement: "

@@ -31,6 +31,13 @@ def add_args(p: argparse.ArgumentParser) -> None:
         default="median",
         help="Moebius normalisation: half the area per hemisphere (median, default) or least area distortion (area)",
     )
+    p.add_argument(
+        "--refine-iterations",
+        type=int,
+        default=100,
+        metavar="N",
+        help="most angle-refinement steps of the conformal method (default 100; fewer is faster)",
+    )
     p.add_argument("--solver", choices=SOLVERS, default="direct", help="linear solver (default: direct)")
     p.add_argument("--puncture", type=int, metavar="FACE", help="face index that goes to the north pole")
     p.add_argument("--north", type=int, metavar="V", help="vertex index that goes to the north pole (0, 0, 1)")
@@ -88,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         south=args.south,
         meridian=args.meridian,
         north_point=args.north_point,
+        refine_iterations=args.refine_iterations,
     )
     progress("measuring distortion")
     rep = map_report(m, mf.notes)
