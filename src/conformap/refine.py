@@ -196,6 +196,27 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     return (x - Q @ (Q.T @ x)).reshape(X.shape)
 
 
+#: Pairs kept by the L-BFGS update of the preconditioned steps.
+LBFGS_MEMORY = 6
+#: Relative energy gain per plain step below which the descent switches to L-BFGS.
+QN_SWITCH = 1e-2
+
+
+def _lbfgs_direction(G: np.ndarray, history: list, lu) -> np.ndarray:
+    """``H G`` for the L-BFGS inverse Hessian built on ``lu`` (the preconditioner) as its start."""
+    q = G.copy()
+    alphas = []
+    for s, y, rho in reversed(history):
+        a = rho * float(np.sum(s * q))
+        alphas.append(a)
+        q -= a * y
+    r = lu.solve(q)
+    for (s, y, rho), a in zip(history, reversed(alphas), strict=True):
+        b = rho * float(np.sum(y * r))
+        r += (a - b) * s
+    return r
+
+
 def refine_angles(
     V: np.ndarray,
     F: np.ndarray,
@@ -247,29 +268,58 @@ def refine_angles(
     """
     t0 = time.perf_counter()
     V, F = np.asarray(V, dtype=float), np.asarray(F)
-    P = np.array(S, dtype=float)
+    P0 = np.array(S, dtype=float)
     theta0 = corner_angles(V, F)
     cot = cotangents(V, F)
-    E, G, det, area2 = angle_energy(P, F, theta0, tau, gradient=True)
+    det = angle_energy(P0, F, theta0, tau)[2]
     if np.any(det <= 0):
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
-    E0, step, stopped, it = E, 1.0, "iterations", 0
+    args = (F, theta0, cot, iterations, tau, rtol, refactor_every)
+    P, E0, E, it, stopped, walled = _descend(P0, *args, quasi_newton=True)
+    if stopped != "iterations" and walled > 0.5:
+        # Most quasi-Newton steps were cut short by triangles about to flip (input slivers,
+        # whose angles barely change as they degenerate): such runs can stall against
+        # that wall, so try plain preconditioned steps from the start and keep the better.
+        P2, _, E2, it2, stopped2, _ = _descend(P0, *args, quasi_newton=False)
+        if E2 < E:
+            P, E, it, stopped = P2, E2, it + it2, stopped2
+    return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
+
+
+def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_newton):
+    """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
+
+    Returns the points, the start and end energies, the steps taken, why it stopped and
+    the share of steps whose first trial would have flipped a triangle.
+    """
+    E, G, _, area2 = angle_energy(P, F, theta0, tau, gradient=True)
+    E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
     lu = None
+    history: list[tuple[np.ndarray, np.ndarray, float]] = []  # L-BFGS pairs (s, y, 1 / y.s)
+    qn_on = False  # plain preconditioned steps first: they take the large early corrections best
+    G = _tangent(G, P)
     for it in range(1, iterations + 1):
         if lu is None or (it - 1) % refactor_every == 0:
             lu = _preconditioner(F, cot, area2, len(P))
-        G = _tangent(G, P)
-        d = _mobius_free(_tangent(-lu.solve(G), P), P)
+        d = _mobius_free(_tangent(-_lbfgs_direction(G, history if qn_on else [], lu), P), P)
         slope = float(np.sum(G * d))
+        if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
+            history.clear()
+            d = _mobius_free(_tangent(-lu.solve(G), P), P)
+            slope = float(np.sum(G * d))
         if slope >= 0:
             stopped = "converged"
             break
-        step = min(1.0, 2.0 * step)
+        step = 1.0 if qn_on and history else min(1.0, 2.0 * step)
+        first = True
         while True:
             Q = P + step * d
             Q /= np.linalg.norm(Q, axis=1, keepdims=True)
             E2, _, det2, _ = angle_energy(Q, F, theta0, tau)  # trial: no gradient
-            if np.all(det2 > 0) and E2 <= E + 1e-4 * step * slope:
+            feasible = bool(np.all(det2 > 0))
+            walled += first and not feasible
+            first = False
+            if feasible and E2 <= E + 1e-4 * step * slope:
                 E2, G2, det2, a2 = angle_energy(Q, F, theta0, tau, gradient=True)
                 break
             step *= 0.5
@@ -279,13 +329,26 @@ def refine_angles(
             stopped = "line search"
             it -= 1
             break
+        G2 = _tangent(G2, Q)
+        if quasi_newton:  # (switched off for good after a stall)
+            sk, yk = _tangent(Q - P, Q), G2 - _tangent(G, Q)
+            ys = float(np.sum(yk * sk))
+            if ys > 1e-12 * float(np.sqrt(np.sum(yk * yk) * np.sum(sk * sk))):  # curvature condition
+                history.append((sk, yk, 1.0 / ys))
+                del history[:-LBFGS_MEMORY]
         P, G, area2 = Q, G2, a2
         gain = (E - E2) / E if E > 0 else 0.0
         E = E2
         if gain < rtol:
+            if qn_on:  # a stalled quasi-Newton run: go on with plain preconditioned steps for good
+                qn_on = quasi_newton = False
+                history.clear()
+                continue
             stopped = "converged"
             break
-    return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
+        if quasi_newton and not qn_on and gain < QN_SWITCH:
+            qn_on = True  # plain steps have reached their slow, linear phase: switch to L-BFGS
+    return P, E0, E, it, stopped, walled / max(it, 1)
 
 
 def _rotation_to_south(c: np.ndarray) -> np.ndarray:
