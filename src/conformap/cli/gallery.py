@@ -63,6 +63,9 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
 
     figs: list[dict[str, Any]] = []
 
+    def add(file: str, img: np.ndarray, m, caption: str) -> None:
+        figs.append({"file": file, "img": img, "stats": stats(m), "caption": caption})
+
     progress("figure 1: checkerboard on a bumpy sphere")
     V, F = surfaces.bumpy_sphere(5)
     m, t = mapped(V, F)
@@ -72,19 +75,27 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
             render_surface(m.S[t.vertex_map], t.F, uv=t.UV, image=checker, views=[(30, 20)], size=size),
         ]
     )
-    figs.append({"file": "fig1_synthetic.png", "img": img, "stats": stats(m),
-                 "caption": "Figure 1. A checkerboard on a synthetic bumpy surface (left) through its conformal "
-                            "map to the sphere (right): the squares stay square where the map preserves "
-                            "angles."})  # fmt: skip
+    add(
+        "fig1_synthetic.png",
+        img,
+        m,
+        "Figure 1. A checkerboard on a synthetic bumpy surface (left) through its conformal "
+        "map to the sphere (right): the squares stay square where the map preserves "
+        "angles.",
+    )
 
     progress("figure 2: a photograph on a tooth")
     V, F = surfaces.tooth(5)
     m, t = mapped(V, F, normalize="area")
     img = render_surface(t.V, t.F, uv=t.UV, image=photo, views=["front", (90, 10), (200, -25)], size=size)
-    figs.append({"file": "fig2_tooth.png", "img": img, "stats": stats(m),
-                 "caption": "Figure 2. A photograph (Grace Hopper, public domain, shipped with matplotlib) mapped onto "
-                            "a molar-like surface with four cusps and two roots, seen from three sides "
-                            "(area-balanced normalisation)."})  # fmt: skip
+    add(
+        "fig2_tooth.png",
+        img,
+        m,
+        "Figure 2. A photograph (Grace Hopper, public domain, shipped with matplotlib) mapped onto "
+        "a molar-like surface with four cusps and two roots, seen from three sides "
+        "(area-balanced normalisation).",
+    )
 
     progress("figure 3: a vase, outside and inside")
     V, F = surfaces.vase()
@@ -95,10 +106,14 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
             render_surface(t.V, t.F, uv=t.UV, image=checker, views=[(0, 25)], size=size, inside=True),
         ]
     )
-    figs.append({"file": "fig3_vase.png", "img": img, "stats": stats(m),
-                 "caption": "Figure 3. A closed thick-walled vase with sharp edges (base, lip, rim), textured outside "
-                            "(left) and cut open to show the same texture continuing on the inner wall "
-                            "(right)."})  # fmt: skip
+    add(
+        "fig3_vase.png",
+        img,
+        m,
+        "Figure 3. A closed thick-walled vase with sharp edges (base, lip, rim), textured outside "
+        "(left) and cut open to show the same texture continuing on the inner wall "
+        "(right).",
+    )
 
     progress("figure 4: a folded brain-like surface and its flat map")
     V, F = surfaces.brain_like(5)
@@ -110,10 +125,14 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         render_surface(m.S, F, scalars=H, scalar_name="H", clim=(-lim, lim), views=[(30, 20)], size=size),
         _flat_map(t, H[t.vertex_map], (-lim, lim), size),
     ]
-    figs.append({"file": "fig4_brain.png", "img": tile(panels), "stats": stats(m),
-                 "caption": "Figure 4. A folded brain-like surface coloured by mean curvature H (blue: sulci, "
-                            "red: gyri), "
-                            "its conformal sphere, and the flat latitude/longitude map of the sphere."})  # fmt: skip
+    add(
+        "fig4_brain.png",
+        tile(panels),
+        m,
+        "Figure 4. A folded brain-like surface coloured by mean curvature H (blue: sulci, "
+        "red: gyri), "
+        "its conformal sphere, and the flat latitude/longitude map of the sphere.",
+    )
 
     progress("figure 5: orthogonal grids with two pole choices")
     V, F = surfaces.ellipsoid((1.4, 1.0, 0.8), 5)
@@ -124,11 +143,15 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         m, t = mapped(V, F, north=north)
         first = first or m
         panels.append(render_surface(t.V, t.F, uv=t.UV, image=grid, views=[(35, 25)], size=size))
-    figs.append({"file": "fig5_poles.png", "img": tile(panels), "stats": stats(first),
-                 "caption": "Figure 5. Latitude/longitude grids (every 15 degrees; red: equator and prime meridian) of "
-                            "two maps of one ellipsoid, with the north pole at its top (left) and at the end of its "
-                            "long axis (right): the grid lines meet at right angles because the maps are "
-                            "conformal."})  # fmt: skip
+    add(
+        "fig5_poles.png",
+        tile(panels),
+        first,
+        "Figure 5. Latitude/longitude grids (every 15 degrees; red: equator and prime meridian) of "
+        "two maps of one ellipsoid, with the north pole at its top (left) and at the end of its "
+        "long axis (right): the grid lines meet at right angles because the maps are "
+        "conformal.",
+    )
 
     progress("figure 6: one surface at four resolutions")
     panels, sizes, first = [], [], None
@@ -140,10 +163,14 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         sizes.append(len(F))
         panels.append(render_surface(t.V, t.F, uv=t.UV, image=photo, views=["front"], size=size,
                                      title=f"{len(F)} triangles"))  # fmt: skip
-    figs.append({"file": "fig6_resolutions.png", "img": tile(panels), "stats": stats(first),
-                 "caption": "Figure 6. The tooth decimated by VTK's quadric decimation to "
-                            f"{', '.join(map(str, sizes))} triangles, each mapped separately with the same poles "
-                            "(nearest vertices to fixed points): the picture stays in place."})  # fmt: skip
+    add(
+        "fig6_resolutions.png",
+        tile(panels),
+        first,
+        "Figure 6. The tooth decimated by VTK's quadric decimation to "
+        f"{', '.join(map(str, sizes))} triangles, each mapped separately with the same poles "
+        "(nearest vertices to fixed points): the picture stays in place.",
+    )
 
     progress("figure 7: affine changes of the texture")
     V, F = surfaces.bumpy_sphere(4)
@@ -154,9 +181,13 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         render_surface(t.V, t.F, uv=affine_uv(t.UV, **kw), image=checker, views=[(30, 20)], size=size, title=label)
         for label, kw in changes
     ]
-    figs.append({"file": "fig7_affine.png", "img": tile(panels, columns=4), "stats": stats(m),
-                 "caption": "Figure 7. Affine changes of the texture coordinates: as mapped, scaled, rotated about "
-                            "the image centre and shifted."})  # fmt: skip
+    add(
+        "fig7_affine.png",
+        tile(panels, columns=4),
+        m,
+        "Figure 7. Affine changes of the texture coordinates: as mapped, scaled, rotated about the image centre "
+        "and shifted.",
+    )
     for fig in figs:
         fig["writer"] = write_png
     return figs
