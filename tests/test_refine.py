@@ -186,3 +186,32 @@ def test_refine_iterations_bounds_the_work():
     assert full.distortion()["angle_mean"] < 0.5 * none.distortion()["angle_mean"]
     with pytest.raises(ValueError, match="refine_iterations"):
         mapper.map(refine_iterations=-1)
+
+
+def _with_slivers(V, F, faces, t=0.002):
+    """Split each chosen face 1-to-3 at a point next to one edge: two near-degenerate triangles each."""
+    V, out = list(V), []
+    chosen = set(int(f) for f in faces)
+    for f, (a, b, c) in enumerate(F):
+        if f not in chosen:
+            out.append([a, b, c])
+            continue
+        p = len(V)
+        V.append((0.5 - t / 2) * V[a] + (0.5 - t / 2) * V[b] + t * V[c])
+        out += [[a, b, p], [b, c, p], [c, a, p]]
+    return np.array(V), np.array(out)
+
+
+def test_default_is_bijective_on_a_mesh_full_of_slivers():
+    V, F = gallery.bumpy_sphere(3)
+    V2, F2 = _with_slivers(V, F, np.random.default_rng(3).choice(len(F), 150, replace=False))
+    angles = np.degrees(corner_angles(V2, F2))
+    assert angles.max() > 179.0  # the slivers are there
+    mapper = SphereMapper(V2, F2)
+    paper, repaired, m = mapper.map(method="paper"), mapper.map(refine_iterations=0), mapper.map()
+    assert paper.distortion()["flipped"] > 20  # the paper's map folds around the slivers
+    d = m.distortion()
+    assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
+    assert m.repair.flipped_before == paper.distortion()["flipped"] and m.repair.flipped_after == 0
+    # Measured: paper 3.8 deg mean (73 flipped), repaired 9.9, refined 7.1; see the issue note.
+    assert d["angle_mean"] < 0.8 * repaired.distortion()["angle_mean"]

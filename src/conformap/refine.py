@@ -34,6 +34,8 @@ __all__ = ["RefineInfo", "RepairInfo", "refine_angles", "repair_flips", "angle_e
 TAU = 0.2
 #: Cotangent weights are clamped to at least this in the repair patch and the preconditioner.
 WEIGHT_FLOOR = 1e-3
+#: ... and at most this (the cotangent of about 5.7 degrees).
+WEIGHT_CAP = 10.0
 
 
 @dataclass
@@ -67,9 +69,9 @@ class RepairInfo:
     flipped_before, flipped_after : int
         Flipped triangles before and after.
     rings : int
-        Size of the last patch tried, in edge rings around the flipped triangles.
+        Size of the last patches tried, in edge rings around the flipped triangles.
     patch_vertices : int
-        Vertices re-solved in the last patch.
+        Vertices re-solved in the last round.
     seconds : float
     """
 
@@ -371,13 +373,13 @@ def repair_flips(
 ) -> tuple[np.ndarray, RepairInfo]:
     """Untangle flipped triangles by re-solving a growing patch around them.
 
-    The patch (all vertices within ``k`` edge rings of a flipped triangle, for
-    ``k`` = 1, 2, 4, ...) is rotated so its centre sits at the south pole, where the
-    stereographic chart keeps full precision, and its vertices are replaced by the
-    harmonic interpolation of the fixed patch border with cotangent weights clamped
-    to ``weight_floor``. Positive weights cannot fold a disk with a convex border
-    (Tutte, Floater), so growing the patch removes the flips in practice; the result
-    says how many remain.
+    Each connected patch (the vertices within ``k`` edge rings of flipped triangles,
+    for ``k`` = 1, 2, 4, ... until fewer triangles are flipped) is rotated so its centre
+    sits at the south pole, where the stereographic chart keeps full precision, and
+    its vertices are replaced by the harmonic interpolation of the fixed patch border
+    with cotangent weights clamped to ``weight_floor``. Positive weights cannot fold a
+    disk with a convex border (Tutte, Floater); rounds repeat around whatever flips
+    remain, and the result says how many are left.
 
     Parameters
     ----------
@@ -402,35 +404,61 @@ def repair_flips(
     before = int(flipped.size)
     if before == 0:
         return S, RepairInfo(0, 0, 0, 0, time.perf_counter() - t0)
-    L = _edge_weight_matrix(F, np.maximum(cotangents(V, F), weight_floor) / 2.0, n)
+    # Clamped both ways: no negative weight (those can fold) and no huge one (slivers would dominate).
+    L = _edge_weight_matrix(F, np.clip(cotangents(V, F), weight_floor, WEIGHT_CAP) / 2.0, n)
     A = (L != 0).astype(np.int8).tocsr()
     best, best_count, rings, patch_size = S, before, 0, 0
-    k = 1
-    while k <= max_rings:
-        mask = np.zeros(n, dtype=bool)
-        mask[F[flipped].ravel()] = True
-        for _ in range(k):
-            mask |= (A @ mask.astype(np.int8)) > 0
-        if mask.sum() > n - 3:
+    for _ in range(16):  # rounds: each re-solves patches around the flips still left
+        improved = False
+        k = 1
+        while k <= max_rings:
+            trial, size = _resolve_patches(S if not improved else best, F, L, A, flipped, k)
+            if trial is None:
+                break
+            count = int(flipped_faces(trial, F).size)
+            rings, patch_size = k, size
+            if count < best_count:
+                best, best_count, improved = trial, count, True
+                break
+            k *= 2
+        if not improved or best_count == 0:
             break
-        inner = np.flatnonzero(mask)
-        border = np.flatnonzero(((A @ mask.astype(np.int8)) > 0) & ~mask)
+        S, flipped = best, flipped_faces(best, F)
+    return best, RepairInfo(before, best_count, rings, patch_size, time.perf_counter() - t0)
+
+
+def _resolve_patches(S, F, L, A, flipped, k):
+    """Re-solve every connected patch of the ``k``-ring around ``flipped`` in its own chart.
+
+    Returns the new points and the number of vertices re-solved, or ``(None, 0)`` when
+    the patches would cover almost the whole mesh.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(S)
+    mask = np.zeros(n, dtype=bool)
+    mask[F[flipped].ravel()] = True
+    for _ in range(k):
+        mask |= (A @ mask.astype(np.int8)) > 0
+    if mask.sum() > n - 3:
+        return None, 0
+    inner_all = np.flatnonzero(mask)
+    _, label = connected_components(A[inner_all][:, inner_all], directed=False)
+    trial = S.copy()
+    for c in range(label.max() + 1):
+        inner = inner_all[label == c]
+        part = np.zeros(n, dtype=bool)
+        part[inner] = True
+        border = np.flatnonzero(((A @ part.astype(np.int8)) > 0) & ~part)
+        # A chart centred on the patch: the stereographic plane keeps full precision there.
         centre = S[inner].sum(axis=0)
         R = _rotation_to_south(centre / np.linalg.norm(centre))
         w_border = sphere_to_plane(S[border] @ R.T)
         rhs = -(L[inner][:, border] @ w_border)
         lu = sla.splu(L[inner][:, inner].tocsc())
         w = lu.solve(np.ascontiguousarray(rhs.real)) + 1j * lu.solve(np.ascontiguousarray(rhs.imag))
-        trial = S.copy()
         x, y, r2 = 2 * w.real, 2 * w.imag, np.abs(w) ** 2
         local = np.stack([x, y, r2 - 1.0], axis=1) / (1.0 + r2)[:, None]
         trial[inner] = local @ R
         trial[inner] /= np.linalg.norm(trial[inner], axis=1, keepdims=True)
-        count = int(flipped_faces(trial, F).size)
-        rings, patch_size = k, int(inner.size)
-        if count < best_count:
-            best, best_count = trial, count
-        if count == 0:
-            break
-        k *= 2
-    return best, RepairInfo(before, best_count, rings, patch_size, time.perf_counter() - t0)
+    return trial, int(inner_all.size)
