@@ -27,3 +27,22 @@ def weighted_median(values: np.ndarray, weights: np.ndarray | None = None) -> fl
     order = np.argsort(values)
     cw = np.cumsum(w[order])
     return float(values[order][np.searchsorted(cw, 0.5 * cw[-1])])
+
+
+def fixed_sample(m: int, k: int) -> np.ndarray:
+    """``k`` of ``range(m)``, sorted, the same on every call (seed 0): a cheap, reproducible subset."""
+    return np.sort(np.random.default_rng(0).choice(m, k, replace=False))
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (m, 3) arrays; several times faster than ``np.cross`` on these shapes."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot product of (m, 3) arrays."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]

@@ -7,7 +7,7 @@ import scipy.sparse as sp
 
 from .mesh import corner_products, vertex_areas
 
-__all__ = ["cotangents", "cotangent_laplacian"]
+__all__ = ["cotangents", "cotangent_laplacian", "edge_weight_laplacian", "mean_curvature"]
 
 
 def cotangents(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -63,17 +63,33 @@ def cotangent_laplacian(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     """
     V = np.asarray(V, dtype=float)
     F = np.asarray(F)
-    n = len(V)
-    C = cotangents(V, F)
+    return edge_weight_laplacian(F, 0.5 * cotangents(V, F), len(V))
+
+
+def edge_weight_laplacian(F: np.ndarray, w: np.ndarray, n: int) -> sp.csr_matrix:
+    """The Laplacian ``sum w (x_i - x_j)^2`` with weight ``w[f, k]`` on the edge opposite corner ``k`` of face ``f``.
+
+    Off the diagonal ``-(sum of the weights of edge ij over its faces)``; rows sum to zero.
+    :func:`cotangent_laplacian` is the case ``w = cot / 2``; other weights (clamped,
+    scaled) serve the flip repair and the refinement's preconditioner.
+
+    Parameters
+    ----------
+    F : (m, 3) int array
+    w : (m, 3) float array
+    n : int, number of vertices
+
+    Returns
+    -------
+    L : (n, n) scipy.sparse.csr_matrix, symmetric
+    """
     i = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
     j = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
-    w = -0.5 * np.concatenate([C[:, 0], C[:, 1], C[:, 2]])
-    off = sp.coo_matrix((w, (i, j)), shape=(n, n))
-    off = (off + off.T).tocsr()
-    diag = -np.asarray(off.sum(axis=1)).ravel()
-    D = (off + sp.diags(diag)).tocsr()
-    D.sum_duplicates()
-    return D
+    W = sp.coo_matrix((np.asarray(w, dtype=float).T.ravel(), (i, j)), shape=(n, n)).tocsr()
+    W = W + W.T
+    L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+    L.sum_duplicates()
+    return L
 
 
 def mean_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:

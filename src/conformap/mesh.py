@@ -31,6 +31,7 @@ from ._exceptions import (
     OrientationError,
     UnreferencedVertexError,
 )
+from ._numeric import cross_rows, dot_rows
 
 __all__ = [
     "MeshReport",
@@ -257,9 +258,10 @@ def edge_vectors(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return np.roll(P, -2, axis=1) - np.roll(P, -1, axis=1)
 
 
-def _double_areas(Ev: np.ndarray) -> np.ndarray:
-    """Twice the triangle areas, from :func:`edge_vectors` output (m, 3, 3)."""
-    return np.linalg.norm(np.cross(Ev[:, 0], Ev[:, 1]), axis=1)
+def _double_areas(e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """Twice the triangle areas from two of each face's edges, (m, 3) each (e.g. ``Ev[:, 0], Ev[:, 1]``)."""
+    c = cross_rows(e0, e1)
+    return np.sqrt(dot_rows(c, c))
 
 
 def corner_products(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -295,8 +297,10 @@ def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     -------
     A : (m,) float array
     """
-    Ev = edge_vectors(V, F)
-    return 0.5 * _double_areas(Ev)
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    # Only two edges are needed: gathering them directly halves the cost (a hot loop in mobius).
+    p1, p2 = V[F[:, 1]], V[F[:, 2]]
+    return 0.5 * _double_areas(p2 - p1, V[F[:, 0]] - p2)
 
 
 def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -312,7 +316,7 @@ def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     q : (m,) float array in [0, 1]
     """
     Ev = edge_vectors(V, F)
-    return 2.0 * np.sqrt(3.0) * _double_areas(Ev) / (Ev**2).sum(axis=(1, 2))
+    return 2.0 * np.sqrt(3.0) * _double_areas(Ev[:, 0], Ev[:, 1]) / (Ev**2).sum(axis=(1, 2))
 
 
 def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -449,7 +453,7 @@ def validate(V: Any, F: Any) -> MeshReport:
 
     if not bad_rows.size:
         Ev = edge_vectors(V, F)
-        dbl = _double_areas(Ev)
+        dbl = _double_areas(Ev[:, 0], Ev[:, 1])
         degen = np.flatnonzero(dbl <= _tol.DEGENERATE_AREA_EPS * (Ev**2).sum(axis=2).max(axis=1))
         degen = np.setdiff1d(degen, rep_idx)  # repeated indices already reported
         if degen.size:

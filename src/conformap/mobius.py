@@ -19,7 +19,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
-from ._numeric import weighted_median
+from ._numeric import fixed_sample, weighted_median
+from .mesh import face_areas
 
 __all__ = [
     "mobius_apply",
@@ -306,11 +307,6 @@ def pole_normalization(
     return mobius_compose(np.array([[1, 0], [0, s]]), M1)
 
 
-def _chord_areas(S: np.ndarray, F: np.ndarray) -> np.ndarray:
-    a = S[F[:, 0]]
-    return 0.5 * np.linalg.norm(np.cross(S[F[:, 1]] - a, S[F[:, 2]] - a), axis=1)
-
-
 def log_area_objective(S: np.ndarray, F: np.ndarray, areas: np.ndarray) -> float:
     """Mean ``|log|`` of each triangle's share of the sphere's area over its share of the input's.
 
@@ -324,7 +320,7 @@ def log_area_objective(S: np.ndarray, F: np.ndarray, areas: np.ndarray) -> float
     -------
     value : float; ``inf`` if a triangle collapsed
     """
-    a = _chord_areas(S, F)
+    a = face_areas(S, F)
     with np.errstate(divide="ignore"):
         r = np.log(a / a.sum()) - np.log(areas / areas.sum())
     return float(np.mean(np.abs(r)))
@@ -440,7 +436,7 @@ def area_normalization(
     --------
     >>> from conformap import gallery
     >>> S, F = gallery.icosphere(2)
-    >>> A = _chord_areas(S, F)
+    >>> A = face_areas(S, F)
     >>> M0 = np.array([[3.0, 0.5], [0, 1]])  # squeeze the sphere towards the north pole
     >>> M, before, after = area_normalization(mobius_apply_sphere(M0, S), F, A)
     >>> bool(before > 0.5 and after < 1e-3)
@@ -463,7 +459,7 @@ def area_normalization(
     areas = np.asarray(areas, dtype=float)
     if len(F) > 16000:
         # Coarse to fine: a fixed sample of faces finds the basin cheaply, all faces polish it.
-        pick = np.sort(np.random.default_rng(0).choice(len(F), 8000, replace=False))
+        pick = fixed_sample(len(F), 8000)
         M0, _, _ = optimal_mobius(S, lambda T: log_area_objective(T, F[pick], areas[pick]), fix_poles=fix_poles, x0=x0)
         if not fix_poles and M0[1, 0] == 0:
             x0 = np.array([np.log(abs(M0[0, 0] / M0[1, 1])), (M0[0, 1] / M0[1, 1]).real, (M0[0, 1] / M0[1, 1]).imag])

@@ -24,8 +24,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from ._numeric import cross_rows, dot_rows
 from .distortion import corner_angles, flipped_faces
-from .laplacian import cotangents
+from .laplacian import cotangents, edge_weight_laplacian
 from .mobius import sphere_to_plane
 
 __all__ = ["RefineInfo", "RepairInfo", "refine_angles", "repair_flips", "angle_energy"]
@@ -82,25 +83,12 @@ class RepairInfo:
     seconds: float
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (m, 3) arrays (np.cross is several times slower on these shapes)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
-
-
 def _corner_terms(P: np.ndarray, F: np.ndarray):
     """Edge vectors, chord-triangle normals, twice the areas and orientation determinants."""
     p = [P[F[:, k]] for k in range(3)]
-    cross = _cross(p[1] - p[0], p[2] - p[0])
-    det = _dot(cross, p[0])  # = det(p0, p1, p2), from exact edge differences
-    c2 = np.sqrt(_dot(cross, cross))
+    cross = cross_rows(p[1] - p[0], p[2] - p[0])
+    det = dot_rows(cross, p[0])  # = det(p0, p1, p2), from exact edge differences
+    c2 = np.sqrt(dot_rows(cross, cross))
     normal = cross / np.maximum(c2, np.finfo(float).tiny)[:, None]
     return p, normal, c2, det
 
@@ -145,14 +133,14 @@ def angle_energy(
     for k in range(3):
         i, j, l = k, (k + 1) % 3, (k + 2) % 3
         u, v = p[j] - p[i], p[l] - p[i]
-        e = np.arctan2(c2, _dot(u, v)) - theta0[:, k]
+        e = np.arctan2(c2, dot_rows(u, v)) - theta0[:, k]
         e2 = e * e
         E += float(np.sum(e2 + e2 * e2 / tau**2))
         if gradient:
             de = (2.0 * e + 4.0 * e * e2 / tau**2)[:, None]
             # d(angle at i)/d p_j is -(n x u)/|u|^2, d/d p_l is (n x v)/|v|^2 (in-plane rotations).
-            gj = -de * _cross(normal, u) / _dot(u, u)[:, None]
-            gl = de * _cross(normal, v) / _dot(v, v)[:, None]
+            gj = -de * cross_rows(normal, u) / dot_rows(u, u)[:, None]
+            gl = de * cross_rows(normal, v) / dot_rows(v, v)[:, None]
             grads[i] -= gj + gl
             grads[j] += gj
             grads[l] += gl
@@ -164,19 +152,10 @@ def angle_energy(
     return E, G, det, c2
 
 
-def _edge_weight_matrix(F: np.ndarray, w: np.ndarray, n: int) -> sp.csr_matrix:
-    """Symmetric Laplacian with weight ``w[f, k]`` on the edge opposite corner ``k`` of face ``f``."""
-    i = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
-    j = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
-    W = sp.coo_matrix((w.T.ravel(), (i, j)), shape=(n, n)).tocsr()
-    W = W + W.T
-    return (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
-
-
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
     # The energy's Hessian scales like the mesh Laplacian divided by the image's triangle size.
     w = np.maximum(cot, 0.05) / np.maximum(area2, np.finfo(float).tiny)[:, None]
-    K = _edge_weight_matrix(F, w, n)
+    K = edge_weight_laplacian(F, w, n)
     K = K + sp.diags(1e-8 * K.diagonal())
     return sla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
 
@@ -405,7 +384,7 @@ def repair_flips(
     if before == 0:
         return S, RepairInfo(0, 0, 0, 0, time.perf_counter() - t0)
     # Clamped both ways: no negative weight (those can fold) and no huge one (slivers would dominate).
-    L = _edge_weight_matrix(F, np.clip(cotangents(V, F), weight_floor, WEIGHT_CAP) / 2.0, n)
+    L = edge_weight_laplacian(F, np.clip(cotangents(V, F), weight_floor, WEIGHT_CAP) / 2.0, n)
     A = (L != 0).astype(np.int8).tocsr()
     best, best_count, rings, patch_size = S, before, 0, 0
     for _ in range(16):  # rounds: each re-solves patches around the flips still left

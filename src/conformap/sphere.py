@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ._numeric import weighted_median
+from ._numeric import fixed_sample, weighted_median
 from .distortion import corner_angles, distortion_summary, flipped_faces
 from .geodesic import HeatGeodesics
 from .laplacian import cotangent_laplacian
@@ -645,7 +645,7 @@ class SphereMapper:
             self._theta0 = corner_angles(self.V, self.F)
         F, th = self.F, self._theta0
         if len(F) > 20000:
-            pick = np.sort(np.random.default_rng(0).choice(len(F), 20000, replace=False))
+            pick = fixed_sample(len(F), 20000)
             F, th = F[pick], th[pick]
 
         def objective(T: np.ndarray) -> float:

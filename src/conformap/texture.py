@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .sphere import spherical_coordinates
+
 __all__ = [
     "UVMesh",
     "spherical_uv",
@@ -94,9 +96,7 @@ def spherical_uv(S: np.ndarray) -> np.ndarray:
     >>> spherical_uv(np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])).round(6).tolist()
     [[0.0, 0.5], [0.25, 0.5], [0.0, 1.0]]
     """
-    S = np.asarray(S, dtype=float)
-    lon = np.arctan2(S[:, 1], S[:, 0])
-    lat = np.arcsin(np.clip(S[:, 2], -1.0, 1.0))
+    lon, lat = spherical_coordinates(S)
     u = np.mod(lon / (2 * np.pi), 1.0)
     u[u >= 1.0] = 0.0  # mod can round to 1.0 for tiny negatives
     return np.stack([u, (lat + np.pi / 2) / np.pi], axis=1)

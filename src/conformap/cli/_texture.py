@@ -10,6 +10,8 @@ import numpy as np
 from .. import texture as tx
 from ..sphere import METHODS, NORMALIZE, SphereMap, SphereMapper
 
+PHOTO = "photograph (Grace Hopper, from matplotlib's sample data)"
+
 
 def add_map_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=METHODS, default="conformal", help="sphere map method (default: conformal)")
@@ -50,18 +52,22 @@ def choose_image(args: argparse.Namespace) -> tuple[np.ndarray, str]:
         return tx.grid_texture(), "grid"
     if getattr(args, "checker", False):
         return tx.checkerboard(), "checkerboard"
-    return tx.photo_texture(), "photograph (Grace Hopper, from matplotlib's sample data)"
+    return tx.photo_texture(), PHOTO
 
 
 def textured(V: np.ndarray, F: np.ndarray, m: SphereMap, args: argparse.Namespace) -> tuple[tx.UVMesh, dict[str, Any]]:
     """Texture coordinates of the map, with the affine change of the options, and their report."""
     t = tx.texture_coordinates(V, F, m.S)
     t.UV = tx.affine_uv(t.UV, scale=args.uv_scale, rotate=args.uv_rotate, shift=tuple(args.uv_shift))
-    rep = {
+    return t, texture_report(t)
+
+
+def texture_report(t: tx.UVMesh) -> dict[str, Any]:
+    """The seam and pole figures of a textured mesh, for the map report."""
+    return {
         "output_vertices": int(len(t.V)),
         "seam_faces": t.seam_faces,
         "pole_faces": t.pole_faces,
         "pole_inside": t.pole_inside,
         "max_u_span": float(t.u_span().max()),
     }
-    return t, rep

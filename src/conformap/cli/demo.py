@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from ..export import export_textured
     from ..render import render_surface
     from ..texture import photo_texture, texture_coordinates
+    from ._texture import PHOTO, texture_report
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -58,10 +59,6 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     files.append(out / "demo.png")
     rep = map_report(m, notes)
-    rep.update(
-        texture="photograph (Grace Hopper, from matplotlib's sample data)",
-        output_vertices=int(len(t.V)), seam_faces=t.seam_faces, pole_faces=t.pole_faces,
-        pole_inside=t.pole_inside, max_u_span=float(t.u_span().max()), output=[str(f) for f in files],
-    )  # fmt: skip
+    rep.update(texture=PHOTO, **texture_report(t), output=[str(f) for f in files])
     print_map_report(rep, args.json)
     return 0
