@@ -216,3 +216,11 @@ def test_explicit_poles_and_their_errors():
         sphere_map(V, F, north=3, south=3)
     with pytest.raises(ValueError, match="need a north pole"):
         sphere_map(V, F, south=3)
+
+
+@pytest.mark.parametrize("kw", [{"method": "paper", "normalize": "angle"}, {"method": "paper"}, {}, {"north": 3}])
+def test_planar_coordinates_follow_the_sphere_points(kw):
+    V, F = gallery.bumpy_sphere(3)
+    m = sphere_map(V, F, **kw)
+    ok = np.isfinite(m.z)
+    np.testing.assert_allclose(inverse_stereographic(m.z[ok]), m.S[ok], atol=1e-12)

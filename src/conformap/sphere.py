@@ -550,7 +550,7 @@ class SphereMapper:
             )
             if fix.flipped_after:
                 steps.append(f"WARNING: {fix.flipped_after} triangles are still flipped")
-        if north is not None or normalize == "area" or method == "conformal":
+        if S is not S_paper:  # moved after the projection: z follows S
             z = sphere_to_plane(S)
         lon, lat = spherical_coordinates(S)
         t4 = time.perf_counter()
