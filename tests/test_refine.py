@@ -213,5 +213,21 @@ def test_default_is_bijective_on_a_mesh_full_of_slivers():
     d = m.distortion()
     assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
     assert m.repair.flipped_before == paper.distortion()["flipped"] and m.repair.flipped_after == 0
-    # Measured: paper 3.8 deg mean (73 flipped), repaired 9.9, refined 7.1; see the issue note.
-    assert d["angle_mean"] < 0.8 * repaired.distortion()["angle_mean"]
+    # Measured: paper 3.8 deg mean (73 flipped), repaired 9.9, refined 1.6 (7.1 before steps cut
+    # short by a sliver about to flip went on with that sliver's corners held still).
+    assert d["angle_mean"] < 0.5 * repaired.distortion()["angle_mean"]
+    assert d["angle_mean"] < paper.distortion()["angle_mean"]  # better than the folded map
+
+
+def test_orientation_cubic_is_the_determinant_along_the_step():
+    from conformap.refine import _orientation_cubic
+
+    rng = np.random.default_rng(5)
+    S, F = gallery.icosphere(2)
+    D = 0.3 * rng.normal(size=S.shape)
+    c = _orientation_cubic(S, D, F)
+    for t in (0.0, 0.4, 1.0, 2.5):
+        Q = S + t * D
+        det = np.einsum("ij,ij->i", Q[F[:, 0]], np.cross(Q[F[:, 1]], Q[F[:, 2]]))
+        np.testing.assert_allclose(c[0] + t * (c[1] + t * (c[2] + t * c[3])), det, rtol=1e-9, atol=1e-12)
+    assert (c[0] > 0).all()  # outward icosphere

@@ -12,7 +12,11 @@ Two steps fix that, both working on the sphere positions directly:
   ``sum (theta' - theta)^2 (1 + (theta' - theta)^2 / tau^2)``, over the vertex
   positions on the unit sphere. Each step is preconditioned by a cotangent
   Laplacian scaled by the image size, and the line search refuses any step that
-  would flip a triangle, so a bijective start stays bijective.
+  would flip a triangle, so a bijective start stays bijective. The sign of each
+  triangle along a step is a cubic in the step length (:func:`_orientation_cubic`),
+  so infeasible trials cost no energy evaluation; when a near-degenerate triangle
+  blocks a step, the step is also tried with that triangle's corners held still,
+  which keeps input slivers from stalling the whole descent.
 """
 
 from __future__ import annotations
@@ -160,6 +164,25 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
     return sla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
 
 
+def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Coefficients ``c0..c3`` of ``det(p0 + t d0, p1 + t d1, p2 + t d2)`` per face, shape (4, m).
+
+    Normalising the moved points scales each row by a positive number, so the sign of
+    this cubic at ``t`` is the orientation of the face after a step of length ``t``:
+    infeasible trial steps are rejected without evaluating the energy. Edge differences
+    keep the sign of tiny triangles (``p0 . (p1 x p2)`` would lose it).
+    """
+    a, da = P[F[:, 0]], D[F[:, 0]]
+    e1, e2 = P[F[:, 1]] - a, P[F[:, 2]] - a
+    d1, d2 = D[F[:, 1]] - da, D[F[:, 2]] - da
+    n0 = cross_rows(e1, e2)
+    n1 = cross_rows(d1, e2) + cross_rows(e1, d2)
+    n2 = cross_rows(d1, d2)
+    return np.stack(
+        [dot_rows(a, n0), dot_rows(da, n0) + dot_rows(a, n1), dot_rows(da, n1) + dot_rows(a, n2), dot_rows(da, n2)]
+    )
+
+
 def _tangent(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     return X - np.einsum("ij,ij->i", X, P)[:, None] * P
 
@@ -177,6 +200,13 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     return (x - Q @ (Q.T @ x)).reshape(X.shape)
 
 
+#: Times per step the corners of triangles that would flip are held still before the step is halved.
+FREEZE_ROUNDS = 3
+RETRY_PLAIN = True
+#: Steps in a row with a small gain, each cut short by a triangle about to flip, that end a run.
+STALL_STEPS = 3
+#: Steps over which a plain retry's pace is measured against the quasi-Newton run it races.
+RACE_GRACE = 5
 #: Pairs kept by the L-BFGS update of the preconditioned steps.
 LBFGS_MEMORY = 6
 #: Relative energy gain per plain step below which the descent switches to L-BFGS.
@@ -256,22 +286,26 @@ def refine_angles(
     if np.any(det <= 0):
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
     args = (F, theta0, cot, iterations, tau, rtol, refactor_every)
-    P, E0, E, it, stopped, walled = _descend(P0, *args, quasi_newton=True)
-    if stopped != "iterations" and walled > 0.5:
+    P, E0, E, it, stopped, walled, trace = _descend(P0, *args, quasi_newton=True)
+    if RETRY_PLAIN and stopped != "iterations" and walled > 0.5:
         # Most quasi-Newton steps were cut short by triangles about to flip (input slivers,
         # whose angles barely change as they degenerate): such runs can stall against
-        # that wall, so try plain preconditioned steps from the start and keep the better.
-        P2, _, E2, it2, stopped2, _ = _descend(P0, *args, quasi_newton=False)
+        # that wall, so race plain preconditioned steps against it from the start, given up
+        # once they fall behind, and keep the better.
+        P2, _, E2, it2, stopped2, _, _ = _descend(P0, *args, quasi_newton=False, rival=trace)
         if E2 < E:
             P, E, it, stopped = P2, E2, it + it2, stopped2
     return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
 
 
-def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_newton):
+def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_newton, rival=None):
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
-    Returns the points, the start and end energies, the steps taken, why it stopped and
-    the share of steps whose first trial would have flipped a triangle.
+    Returns the points, the start and end energies, the steps taken, why it stopped,
+    the share of steps whose first trial would have flipped a triangle and the energy
+    after each step. With ``rival`` (another run's energies per step) the run stops
+    (``"behind"``) once, at its pace over the last ``RACE_GRACE`` steps, it would not get
+    below the rival's final energy within the budget.
     """
     E, G, _, area2 = angle_energy(P, F, theta0, tau, gradient=True)
     E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
@@ -279,6 +313,8 @@ def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_
     history: list[tuple[np.ndarray, np.ndarray, float]] = []  # L-BFGS pairs (s, y, 1 / y.s)
     qn_on = False  # plain preconditioned steps first: they take the large early corrections best
     G = _tangent(G, P)
+    trace: list[float] = []
+    stall = 0
     for it in range(1, iterations + 1):
         if lu is None or (it - 1) % refactor_every == 0:
             lu = _preconditioner(F, cot, area2, len(P))
@@ -292,24 +328,30 @@ def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_
             stopped = "converged"
             break
         step = 1.0 if qn_on and history else min(1.0, 2.0 * step)
-        first = True
-        while True:
-            Q = P + step * d
-            Q /= np.linalg.norm(Q, axis=1, keepdims=True)
-            E2, _, det2, _ = angle_energy(Q, F, theta0, tau)  # trial: no gradient
-            feasible = bool(np.all(det2 > 0))
-            walled += first and not feasible
-            first = False
-            if feasible and E2 <= E + 1e-4 * step * slope:
-                E2, G2, det2, a2 = angle_energy(Q, F, theta0, tau, gradient=True)
-                break
-            step *= 0.5
-            if step < 1e-12:
-                break
-        if step < 1e-12:
+        found, blocked = _line_search(P, d, slope, step, E, F, theta0, tau)
+        walled += blocked
+        if blocked and FREEZE_ROUNDS:
+            # Near-degenerate triangles can cut every step short; also try the full step with
+            # the corners of the blocking triangles held still, and keep whichever is lower.
+            d2, slope2 = d, slope
+            for _ in range(FREEZE_ROUNDS):
+                c = _orientation_cubic(P, d2, F)
+                hit = ~(c[0] + step * (c[1] + step * (c[2] + step * c[3])) > 0)
+                if not hit.any():
+                    break
+                d2 = d2.copy()
+                d2[F[hit].ravel()] = 0.0
+                slope2 = float(np.sum(G * d2))
+            if slope2 < 0 and d2 is not d:
+                other, _ = _line_search(P, d2, slope2, step, E, F, theta0, tau, halvings=2)
+                if other is not None and (found is None or other[1] < found[1]):
+                    found = other
+        if found is None:
             stopped = "line search"
             it -= 1
             break
+        Q, E2, step = found
+        E2, G2, _, a2 = angle_energy(Q, F, theta0, tau, gradient=True)
         G2 = _tangent(G2, Q)
         if quasi_newton:  # (switched off for good after a stall)
             sk, yk = _tangent(Q - P, Q), G2 - _tangent(G, Q)
@@ -320,16 +362,52 @@ def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_
         P, G, area2 = Q, G2, a2
         gain = (E - E2) / E if E > 0 else 0.0
         E = E2
-        if gain < rtol:
+        trace.append(E)
+        if rival and it > RACE_GRACE and E > rival[-1]:
+            # Given up when, at its recent pace, it would not reach the rival's end within the budget.
+            pace = (trace[-1 - RACE_GRACE] - E) / RACE_GRACE
+            if pace <= 0 or (E - rival[-1]) / pace > iterations - it:
+                stopped = "behind"
+                break
+        stall = stall + 1 if gain < rtol else 0
+        if gain < rtol and (not blocked or stall >= STALL_STEPS):
+            # (a small gain from a step cut short by a triangle about to flip is no sign of
+            # convergence: the next direction may well go round it)
             if qn_on:  # a stalled quasi-Newton run: go on with plain preconditioned steps for good
                 qn_on = quasi_newton = False
                 history.clear()
+                stall = 0
                 continue
             stopped = "converged"
             break
         if quasi_newton and not qn_on and gain < QN_SWITCH:
             qn_on = True  # plain steps have reached their slow, linear phase: switch to L-BFGS
-    return P, E0, E, it, stopped, walled / max(it, 1)
+    return P, E0, E, it, stopped, walled / max(it, 1), trace
+
+
+def _line_search(P, d, slope, step, E, F, theta0, tau, halvings=40):
+    """Backtrack from ``step`` along ``d`` to a point that lowers the energy enough and flips nothing.
+
+    Returns ``((Q, E2, step) or None, blocked)``, ``blocked`` when the first trial would have
+    flipped a triangle.
+    """
+    c0, c1, c2, c3 = _orientation_cubic(P, d, F)
+    blocked = None
+    for _ in range(halvings):
+        if not np.all(c0 + step * (c1 + step * (c2 + step * c3)) > 0):
+            blocked = True if blocked is None else blocked
+        else:
+            Q = P + step * d
+            Q /= np.linalg.norm(Q, axis=1, keepdims=True)
+            E2, _, det2, _ = angle_energy(Q, F, theta0, tau)  # trial: no gradient
+            feasible = bool(np.all(det2 > 0))  # the cubic's sign, checked once more after rounding
+            blocked = (not feasible) if blocked is None else blocked
+            if feasible and E2 <= E + 1e-4 * step * slope:
+                return (Q, E2, step), blocked
+        step *= 0.5
+        if step < 1e-12:
+            break
+    return None, bool(blocked)
 
 
 def _rotation_to_south(c: np.ndarray) -> np.ndarray:
