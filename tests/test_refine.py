@@ -1,5 +1,7 @@
 """The default 'conformal' method: flip repair, angle refinement, area normalisation."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -24,11 +26,20 @@ def test_default_on_spot_is_bijective_and_beats_the_paper_and_the_peer(spot):
     assert m.method == "conformal"
     assert d["degree"] == pytest.approx(1.0, abs=1e-9) and d["flipped"] == 0
     assert np.abs(np.linalg.norm(m.S, axis=1) - 1).max() < 1e-12
-    # Measured: paper 6.00 / 53.6 deg, LaPy 1.7 (Choi-Lam-Lui) 3.31 / 19.0, conformap 3.25 / 16.6.
-    assert d["angle_mean"] < 0.6 * p["angle_mean"] and d["angle_mean"] < 3.31
+    # Measured: paper 6.00 / 53.6 deg, LaPy 1.7 (Choi-Lam-Lui) 3.31 / 19.0, conformap 2.97 / 17.1.
+    assert d["angle_mean"] < 0.6 * p["angle_mean"] and d["angle_mean"] < 0.92 * 3.31
     assert d["angle_max"] < 19.0 < p["angle_max"]
     assert any(s.startswith("angle refinement") for s in m.steps)
     assert m.refine is not None and m.refine.energy_end < 0.2 * m.refine.energy_start
+
+
+def test_mean_error_refinement_lowers_the_mean_and_says_so(spot):
+    mf, mapper, _, m = spot
+    (line,) = [s for s in m.steps if s.startswith("mean-error refinement")]
+    before, after = (float(x) for x in re.findall(r"error ([0-9.]+) -> ([0-9.]+) deg", line)[0])
+    assert after < 0.97 * before  # measured 3.121 -> 2.967
+    assert m.distortion()["angle_mean"] == pytest.approx(after, rel=1e-3)
+    assert not any(s.startswith("mean-error") for s in mapper.map(refine_iterations=0).steps)
 
 
 def test_refinement_removes_the_puncture_artefact(spot):
@@ -186,6 +197,8 @@ def test_refine_iterations_bounds_the_work():
     assert full.distortion()["angle_mean"] < 0.5 * none.distortion()["angle_mean"]
     with pytest.raises(ValueError, match="refine_iterations"):
         mapper.map(refine_iterations=-1)
+    # the one-call function passes the budget through
+    np.testing.assert_array_equal(sphere_map(V, F, refine_iterations=0).S, none.S)
 
 
 def _with_slivers(V, F, faces, t=0.002):
@@ -231,3 +244,26 @@ def test_orientation_cubic_is_the_determinant_along_the_step():
         det = np.einsum("ij,ij->i", Q[F[:, 0]], np.cross(Q[F[:, 1]], Q[F[:, 2]]))
         np.testing.assert_allclose(c[0] + t * (c[1] + t * (c[2] + t * c[3])), det, rtol=1e-9, atol=1e-12)
     assert (c[0] > 0).all()  # outward icosphere
+
+
+@pytest.mark.parametrize("loss", [None, "abs"])
+def test_angle_energy_gradient_matches_finite_differences(loss):
+    def smoothed_abs(e, eps=1e-2):
+        r = np.sqrt(e * e + eps * eps)
+        return r - eps, e / r
+
+    fn = smoothed_abs if loss else None
+    V, F = gallery.bumpy_sphere(1)
+    S = sphere_map(V, F, method="paper").S
+    theta0 = corner_angles(V, F)
+    E, G, _, _ = angle_energy(S, F, theta0, gradient=True, loss=fn)
+    rng = np.random.default_rng(0)
+    D = rng.normal(size=S.shape)
+    h = 1e-6
+    Ep = angle_energy(S + h * D, F, theta0, loss=fn)[0]
+    Em = angle_energy(S - h * D, F, theta0, loss=fn)[0]
+    assert (Ep - Em) / (2 * h) == pytest.approx(float(np.sum(G * D)), rel=1e-5)
+    if loss:  # with a small eps the smoothed |e| sums to the total absolute corner error
+        total = np.abs(corner_angles(S, F) - theta0).sum()
+        E_small = angle_energy(S, F, theta0, loss=lambda e: smoothed_abs(e, 1e-7))[0]
+        assert E_small == pytest.approx(total, rel=1e-3)

@@ -16,12 +16,15 @@ Two steps fix that, both working on the sphere positions directly:
   triangle along a step is a cubic in the step length (:func:`_orientation_cubic`),
   so infeasible trials cost no energy evaluation; when a near-degenerate triangle
   blocks a step, the step is also tried with that triangle's corners held still,
-  which keeps input slivers from stalling the whole descent.
+  which keeps input slivers from stalling the whole descent. ``loss`` replaces the
+  squared error, e.g. by :func:`mean_error_loss` to lower the mean error itself.
 """
 
 from __future__ import annotations
 
+import functools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,10 +36,12 @@ from .distortion import corner_angles, flipped_faces
 from .laplacian import cotangents, edge_weight_laplacian
 from .mobius import sphere_to_plane
 
-__all__ = ["RefineInfo", "RepairInfo", "refine_angles", "repair_flips", "angle_energy"]
+__all__ = ["RefineInfo", "RepairInfo", "refine_angles", "repair_flips", "angle_energy", "mean_error_loss"]
 
 #: Corner errors beyond this many radians are penalised quartically (keeps the worst corner down).
 TAU = 0.2
+#: Quartic guard of the last, mean-error refinement (:func:`mean_error_loss`), radians.
+MEAN_TAU = 0.4
 #: Cotangent weights are clamped to at least this in the repair patch and the preconditioner.
 WEIGHT_FLOOR = 1e-3
 #: ... and at most this (the cotangent of about 5.7 degrees).
@@ -98,7 +103,12 @@ def _corner_terms(P: np.ndarray, F: np.ndarray):
 
 
 def angle_energy(
-    P: np.ndarray, F: np.ndarray, theta0: np.ndarray, tau: float = TAU, gradient: bool = False
+    P: np.ndarray,
+    F: np.ndarray,
+    theta0: np.ndarray,
+    tau: float = TAU,
+    gradient: bool = False,
+    loss: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> tuple[float, np.ndarray | None, np.ndarray, np.ndarray]:
     """The refinement's objective: corner-angle error of the chord triangles.
 
@@ -112,11 +122,14 @@ def angle_energy(
         Errors larger than ``tau`` radians are penalised quartically.
     gradient : bool
         Also return the gradient with respect to ``P``.
+    loss : callable, optional
+        ``loss(e) -> (values, derivatives)`` per corner, replacing the default
+        ``e^2 (1 + e^2 / tau^2)`` (e.g. a smoothed ``|e|`` to minimise the mean error itself).
 
     Returns
     -------
     E : float
-        ``sum e^2 (1 + e^2 / tau^2)`` over corners, ``e`` the angle error.
+        The loss summed over corners (default ``sum e^2 (1 + e^2 / tau^2)``), ``e`` the angle error.
     G : (n, 3) float array or None
     det : (m,) float array
         ``det(p0, p1, p2)`` per face, positive for a triangle that keeps its orientation.
@@ -138,10 +151,14 @@ def angle_energy(
         i, j, l = k, (k + 1) % 3, (k + 2) % 3
         u, v = p[j] - p[i], p[l] - p[i]
         e = np.arctan2(c2, dot_rows(u, v)) - theta0[:, k]
-        e2 = e * e
-        E += float(np.sum(e2 + e2 * e2 / tau**2))
+        if loss is None:
+            e2 = e * e
+            value, de = e2 + e2 * e2 / tau**2, 2.0 * e + 4.0 * e * e2 / tau**2
+        else:
+            value, de = loss(e)
+        E += float(np.sum(value))
         if gradient:
-            de = (2.0 * e + 4.0 * e * e2 / tau**2)[:, None]
+            de = de[:, None]
             # d(angle at i)/d p_j is -(n x u)/|u|^2, d/d p_l is (n x v)/|v|^2 (in-plane rotations).
             gj = -de * cross_rows(normal, u) / dot_rows(u, u)[:, None]
             gl = de * cross_rows(normal, v) / dot_rows(v, v)[:, None]
@@ -154,6 +171,45 @@ def angle_energy(
         stacked = np.concatenate(grads)
         G = np.stack([np.bincount(idx, stacked[:, d], len(P)) for d in range(3)], axis=1)
     return E, G, det, c2
+
+
+def mean_error_loss(
+    scale: float, tau: float = MEAN_TAU, eps: float = 1e-3
+) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """A loss for :func:`angle_energy` aimed at the mean corner error, with a guard on the worst.
+
+    ``scale (sqrt(e^2 + eps^2) - eps) + e^4 / tau^2``: a smoothed ``|e|`` (the measured
+    mean error itself) plus the quartic penalty on large errors. With ``scale`` about
+    twice the RMS error its gradient is that of ``e^2`` at typical errors, so the
+    refinement's preconditioner keeps its step size.
+
+    Parameters
+    ----------
+    scale : float
+    tau : float
+        Radians; errors beyond about ``(scale tau^2)^(1/3)`` are dominated by the quartic term.
+    eps : float
+        Radians; smoothing of ``|e|`` at zero.
+
+    Returns
+    -------
+    loss : callable
+        ``loss(e) -> (values, derivatives)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> value, slope = mean_error_loss(0.1)(np.array([-0.05, 0.0, 0.05]))
+    >>> bool(value[1] == 0 and slope[1] == 0 and value[0] == value[2] and slope[0] == -slope[2])
+    True
+    """
+
+    def loss(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = np.sqrt(e * e + eps * eps)
+        e3 = e * e * e
+        return scale * (r - eps) + e3 * e / tau**2, scale * e / r + 4.0 * e3 / tau**2
+
+    return loss
 
 
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
@@ -237,6 +293,7 @@ def refine_angles(
     tau: float = TAU,
     rtol: float = 1e-5,
     refactor_every: int = 10,
+    loss: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -253,6 +310,8 @@ def refine_angles(
         Stop when a step lowers the energy by less than this fraction.
     refactor_every : int
         Steps between refactorisations of the preconditioner.
+    loss : callable, optional
+        Per-corner loss of the angle error, see :func:`angle_energy`.
 
     Returns
     -------
@@ -285,7 +344,8 @@ def refine_angles(
     det = angle_energy(P0, F, theta0, tau)[2]
     if np.any(det <= 0):
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
-    args = (F, theta0, cot, iterations, tau, rtol, refactor_every)
+    energy = functools.partial(angle_energy, F=F, theta0=theta0, tau=tau, loss=loss)
+    args = (F, energy, cot, iterations, rtol, refactor_every)
     P, E0, E, it, stopped, walled, trace = _descend(P0, *args, quasi_newton=True)
     if RETRY_PLAIN and stopped != "iterations" and walled > 0.5:
         # Most quasi-Newton steps were cut short by triangles about to flip (input slivers,
@@ -298,7 +358,7 @@ def refine_angles(
     return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
 
 
-def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_newton, rival=None):
+def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None):
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
@@ -307,7 +367,7 @@ def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_
     (``"behind"``) once, at its pace over the last ``RACE_GRACE`` steps, it would not get
     below the rival's final energy within the budget.
     """
-    E, G, _, area2 = angle_energy(P, F, theta0, tau, gradient=True)
+    E, G, _, area2 = energy(P, gradient=True)
     E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
     lu = None
     history: list[tuple[np.ndarray, np.ndarray, float]] = []  # L-BFGS pairs (s, y, 1 / y.s)
@@ -328,22 +388,26 @@ def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_
             stopped = "converged"
             break
         step = 1.0 if qn_on and history else min(1.0, 2.0 * step)
-        found, blocked = _line_search(P, d, slope, step, E, F, theta0, tau)
+        cubic = _orientation_cubic(P, d, F)
+        found, blocked = _line_search(P, d, slope, step, E, F, energy, cubic)
         walled += blocked
         if blocked and FREEZE_ROUNDS:
             # Near-degenerate triangles can cut every step short; also try the full step with
             # the corners of the blocking triangles held still, and keep whichever is lower.
-            d2, slope2 = d, slope
+            d2, slope2, c = d, slope, cubic.copy()
             for _ in range(FREEZE_ROUNDS):
-                c = _orientation_cubic(P, d2, F)
                 hit = ~(c[0] + step * (c[1] + step * (c[2] + step * c[3])) > 0)
                 if not hit.any():
                     break
+                held = np.zeros(len(P), dtype=bool)
+                held[F[hit].ravel()] = True
                 d2 = d2.copy()
-                d2[F[hit].ravel()] = 0.0
+                d2[held] = 0.0
                 slope2 = float(np.sum(G * d2))
+                near = np.flatnonzero(held[F].any(axis=1))  # only these faces' cubics change
+                c[:, near] = _orientation_cubic(P, d2, F[near])
             if slope2 < 0 and d2 is not d:
-                other, _ = _line_search(P, d2, slope2, step, E, F, theta0, tau, halvings=2)
+                other, _ = _line_search(P, d2, slope2, step, E, F, energy, c, halvings=2)
                 if other is not None and (found is None or other[1] < found[1]):
                     found = other
         if found is None:
@@ -351,7 +415,7 @@ def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_
             it -= 1
             break
         Q, E2, step = found
-        E2, G2, _, a2 = angle_energy(Q, F, theta0, tau, gradient=True)
+        E2, G2, _, a2 = energy(Q, gradient=True)
         G2 = _tangent(G2, Q)
         if quasi_newton:  # (switched off for good after a stall)
             sk, yk = _tangent(Q - P, Q), G2 - _tangent(G, Q)
@@ -385,13 +449,13 @@ def _descend(P, F, theta0, cot, iterations, tau, rtol, refactor_every, *, quasi_
     return P, E0, E, it, stopped, walled / max(it, 1), trace
 
 
-def _line_search(P, d, slope, step, E, F, theta0, tau, halvings=40):
+def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40):
     """Backtrack from ``step`` along ``d`` to a point that lowers the energy enough and flips nothing.
 
     Returns ``((Q, E2, step) or None, blocked)``, ``blocked`` when the first trial would have
-    flipped a triangle.
+    flipped a triangle. ``cubic`` is :func:`_orientation_cubic` of ``P`` and ``d``.
     """
-    c0, c1, c2, c3 = _orientation_cubic(P, d, F)
+    c0, c1, c2, c3 = cubic
     blocked = None
     for _ in range(halvings):
         if not np.all(c0 + step * (c1 + step * (c2 + step * c3)) > 0):
@@ -399,7 +463,7 @@ def _line_search(P, d, slope, step, E, F, theta0, tau, halvings=40):
         else:
             Q = P + step * d
             Q /= np.linalg.norm(Q, axis=1, keepdims=True)
-            E2, _, det2, _ = angle_energy(Q, F, theta0, tau)  # trial: no gradient
+            E2, _, det2, _ = energy(Q)  # trial: no gradient
             feasible = bool(np.all(det2 > 0))  # the cubic's sign, checked once more after rounding
             blocked = (not feasible) if blocked is None else blocked
             if feasible and E2 <= E + 1e-4 * step * slope:

@@ -44,7 +44,7 @@ from .mobius import (
     pole_normalization,
     sphere_to_plane,
 )
-from .refine import RefineInfo, RepairInfo, angle_energy, refine_angles, repair_flips
+from .refine import RefineInfo, RepairInfo, angle_energy, mean_error_loss, refine_angles, repair_flips
 from .solve import LaplacianSolver, SolveInfo
 
 __all__ = [
@@ -613,13 +613,26 @@ class SphereMapper:
                     f"angle gauge: energy {before:.4g} -> {after:.4g} (Moebius); refinement: "
                     f"{again.iterations} steps, energy -> {again.energy_end:.4g} ({again.stopped})"
                 )
-                refine = RefineInfo(
-                    refine.iterations + again.iterations,
-                    refine.energy_start,
-                    again.energy_end,
-                    again.stopped,
-                    refine.seconds + again.seconds,
-                )
+                refine = _chain(refine, again)
+        if iterations:
+            # Last, the mean error itself (a smoothed |e|, quartic guard on the worst corners):
+            # the energy above spends effort on large errors that the mean weighs less.
+            # Measured: 4-10% lower mean on the shared meshes, the worst corner about unchanged.
+            err = corner_angles(S, self.F) - self._theta0
+            rms = float(np.sqrt(np.mean(err**2)))
+            T, again = refine_angles(self.V, self.F, S, iterations=iterations, loss=mean_error_loss(2.0 * rms))
+            mean_before = float(np.abs(err).mean())
+            mean_after = float(np.abs(corner_angles(T, self.F) - self._theta0).mean())
+            kept = mean_after < mean_before
+            steps.append(
+                f"mean-error refinement: {again.iterations} steps, mean angle error "
+                f"{np.degrees(mean_before):.4g} -> {np.degrees(mean_after):.4g} deg ({again.stopped})"
+                + ("" if kept else "; not kept")
+            )
+            if kept:  # (energies stay those of angle_energy's default loss, comparable with the start)
+                S = T
+                again.energy_end = angle_energy(S, self.F, self._theta0)[0]
+                refine = _chain(refine, again)
         return S, steps, repair, refine
 
     def _pin(self, S: np.ndarray, pole_point: tuple, south: int, meridian: int, M: np.ndarray) -> np.ndarray:
@@ -663,6 +676,17 @@ class SphereMapper:
         return lambda T: log_area_objective(T, self.F, A)
 
 
+def _chain(first: RefineInfo, then: RefineInfo) -> RefineInfo:
+    """One RefineInfo for two refinements run one after the other."""
+    return RefineInfo(
+        first.iterations + then.iterations,
+        first.energy_start,
+        then.energy_end,
+        then.stopped,
+        first.seconds + then.seconds,
+    )
+
+
 def sphere_map(
     V: Any,
     F: Any,
@@ -675,6 +699,7 @@ def sphere_map(
     south: int | None = None,
     meridian: int | None = None,
     north_point: Any = None,
+    refine_iterations: int = 100,
 ) -> SphereMap:
     """Conformally map a closed genus-0 triangle mesh onto the unit sphere.
 
@@ -700,6 +725,8 @@ def sphere_map(
         Vertices for the poles and the prime meridian; see :meth:`SphereMapper.map`.
     north_point : (3,) float array, optional
         A surface point for the north pole instead of a vertex.
+    refine_iterations : int
+        Most refinement steps of the ``"conformal"`` method (fewer: faster, less accurate).
 
     Returns
     -------
@@ -735,4 +762,5 @@ def sphere_map(
         south=south,
         meridian=meridian,
         north_point=north_point,
+        refine_iterations=refine_iterations,
     )
