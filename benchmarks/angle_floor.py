@@ -25,6 +25,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 import conformap
+from accuracy import _lapy  # (this folder is on sys.path when run as a script)
 from conformap.distortion import angle_distortion, corner_angles, flipped_faces
 from conformap.refine import angle_energy
 
@@ -60,23 +61,6 @@ def minimise_mean_error(V, F, S, iterations: int = 600):
     return X / np.linalg.norm(X, axis=1, keepdims=True)
 
 
-def _lapy_relaxed(V, F):
-    import lapy
-    import lapy.conformal as lc
-
-    original = lc._ensure_nonzero_array
-
-    def exact_zero_only(values, name):
-        if np.any(np.asarray(values) == 0):
-            raise ValueError(f"{name} contains exact zeros")
-
-    lc._ensure_nonzero_array = exact_zero_only
-    try:
-        return lc.spherical_conformal_map(lapy.TriaMesh(V, F))
-    finally:
-        lc._ensure_nonzero_array = original
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("meshes", nargs="*", help=f"names in ../shared/meshes or OBJ paths (default: {' '.join(DEFAULT)})")
@@ -89,7 +73,7 @@ def main(argv=None):
         V, F = mf.V, mf.F
         rows = []
         t = time.perf_counter()
-        peer = _lapy_relaxed(V, F)
+        peer = _lapy(V, F, relaxed=True, area=False)  # benchmarks/accuracy.py's
         rows.append(("lapy-relaxed (peer)", peer, time.perf_counter() - t))
         t = time.perf_counter()
         ours = conformap.sphere_map(V, F).S

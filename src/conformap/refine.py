@@ -94,7 +94,8 @@ class RepairInfo:
 
 def _corner_terms(P: np.ndarray, F: np.ndarray):
     """Edge vectors, chord-triangle normals, twice the areas and orientation determinants."""
-    p = [P[F[:, k]] for k in range(3)]
+    cols = np.ascontiguousarray(F.T)
+    p = [np.take(P, cols[k], axis=0) for k in range(3)]  # (take: about 3x faster than P[F[:, k]])
     cross = cross_rows(p[1] - p[0], p[2] - p[0])
     det = dot_rows(cross, p[0])  # = det(p0, p1, p2), from exact edge differences
     c2 = np.sqrt(dot_rows(cross, cross))
@@ -228,9 +229,10 @@ def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarra
     infeasible trial steps are rejected without evaluating the energy. Edge differences
     keep the sign of tiny triangles (``p0 . (p1 x p2)`` would lose it).
     """
-    a, da = P[F[:, 0]], D[F[:, 0]]
-    e1, e2 = P[F[:, 1]] - a, P[F[:, 2]] - a
-    d1, d2 = D[F[:, 1]] - da, D[F[:, 2]] - da
+    cols = np.ascontiguousarray(F.T)
+    a, b, c = (np.take(P, cols[k], axis=0) for k in range(3))
+    da, db, dc = (np.take(D, cols[k], axis=0) for k in range(3))
+    e1, e2, d1, d2 = b - a, c - a, db - da, dc - da
     n0 = cross_rows(e1, e2)
     n1 = cross_rows(d1, e2) + cross_rows(e1, d2)
     n2 = cross_rows(d1, d2)
@@ -251,9 +253,11 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     with rounding, so the steps stay orthogonal to them.
     """
     fields = [np.cross(P, e) for e in np.eye(3)] + [_tangent(np.broadcast_to(e, P.shape), P) for e in np.eye(3)]
-    Q, _ = np.linalg.qr(np.stack([f.ravel() for f in fields], axis=1))
+    A = np.stack([f.ravel() for f in fields], axis=1)
     x = X.ravel()
-    return (x - Q @ (Q.T @ x)).reshape(X.shape)
+    # Least squares by the 6 x 6 normal equations: these fields are nearly orthogonal, and a
+    # QR of the (3n, 6) matrix costs several times more on large meshes.
+    return (x - A @ np.linalg.solve(A.T @ A, A.T @ x)).reshape(X.shape)
 
 
 #: Times per step the corners of triangles that would flip are held still before the step is halved.
@@ -411,6 +415,10 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
                 if other is not None and (found is None or other[1] < found[1]):
                     found = other
         if found is None:
+            if qn_on:  # the quasi-Newton direction led nowhere: go on with plain preconditioned steps
+                qn_on = quasi_newton = False
+                history.clear()
+                continue
             stopped = "line search"
             it -= 1
             break
