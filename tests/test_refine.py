@@ -1,5 +1,6 @@
 """The default 'conformal' method: flip repair, angle refinement, area normalisation."""
 
+import json
 import re
 
 import numpy as np
@@ -116,11 +117,19 @@ def test_area_normalisation_lowers_log_area_and_stays_conformal(spot):
     a = mapper.map(normalize="area")
     A = face_areas(mf.V, mf.F)
     la_m, la_a = log_area_objective(m.S, mf.F, A), log_area_objective(a.S, mf.F, A)
-    # Measured: 2.74 -> 2.15; LaPy's map + its mobius_area_correction_spherical: 2.12.
-    assert la_a < 0.85 * la_m
-    assert a.distortion()["flipped"] == 0
-    assert a.distortion()["angle_mean"] < m.distortion()["angle_mean"] + 0.3
+    # Measured: 2.80 -> 2.13 (Moebius) -> 1.85 (area refinement); LaPy's map + its
+    # mobius_area_correction_spherical: 2.115 at 3.24 deg mean angle error.
+    assert la_a < 0.75 * la_m and la_a < 0.95 * 2.115
+    d = a.distortion()
+    assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
+    assert d["angle_mean"] < m.distortion()["angle_mean"] + 0.3 and d["angle_mean"] < 3.24
     assert a.normalize == "area" and any(s.startswith("area normalisation") for s in a.steps)
+    (line,) = [s for s in a.steps if s.startswith("area refinement")]
+    assert not line.endswith("not kept")
+    # with poles only the dilation is free: no area refinement, and the north vertex stays on the pole
+    p = mapper.map(normalize="area", north=0)
+    assert not any(s.startswith("area refinement") for s in p.steps)
+    np.testing.assert_allclose(p.S[0], [0, 0, 1], atol=1e-12)
 
 
 def test_area_normalisation_keeps_chosen_poles():
@@ -267,3 +276,16 @@ def test_angle_energy_gradient_matches_finite_differences(loss):
         total = np.abs(corner_angles(S, F) - theta0).sum()
         E_small = angle_energy(S, F, theta0, loss=lambda e: smoothed_abs(e, 1e-7))[0]
         assert E_small == pytest.approx(total, rel=1e-3)
+
+
+def test_cli_map_defaults_to_the_api_default(capsys):
+    """`conformap map` without --normalize gives the API's default map (angle gauge), not a median one."""
+    from conformap.cli import main
+
+    path = DATA / "spot.obj"
+    assert main(["map", str(path), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    mf = read_mesh(path)
+    d = sphere_map(mf.V, mf.F).distortion()
+    assert rep["normalize"] == "angle" and rep["method"] == "conformal"
+    assert rep["distortion"]["angle_mean"] == pytest.approx(d["angle_mean"], rel=1e-9)

@@ -34,9 +34,18 @@ import scipy.sparse.linalg as sla
 from ._numeric import cross_rows, dot_rows
 from .distortion import corner_angles, flipped_faces
 from .laplacian import cotangents, edge_weight_laplacian
+from .mesh import face_areas
 from .mobius import sphere_to_plane
 
-__all__ = ["RefineInfo", "RepairInfo", "refine_angles", "repair_flips", "angle_energy", "mean_error_loss"]
+__all__ = [
+    "RefineInfo",
+    "RepairInfo",
+    "refine_angles",
+    "repair_flips",
+    "angle_energy",
+    "mean_error_loss",
+    "log_area_energy",
+]
 
 #: Corner errors beyond this many radians are penalised quartically (keeps the worst corner down).
 TAU = 0.2
@@ -213,6 +222,59 @@ def mean_error_loss(
     return loss
 
 
+def log_area_energy(
+    P: np.ndarray, F: np.ndarray, share: np.ndarray, weight: float, eps: float = 1e-2, gradient: bool = False
+) -> tuple[float, np.ndarray | None]:
+    """Area distortion of the chord triangles: ``weight * sum sqrt(l^2 + eps^2) - eps``.
+
+    ``l`` is each triangle's log area ratio, ``log(A / sum A) - log(share)``, so the sum
+    is a smoothed ``m`` times the mean ``|log area ratio|`` that reports print.
+
+    Parameters
+    ----------
+    P : (n, 3) float array of unit vectors
+    F : (m, 3) int array
+    share : (m,) float array
+        Each input triangle's share of the input's area (sums to 1).
+    weight, eps : float
+    gradient : bool
+        Also return the gradient with respect to ``P``.
+
+    Returns
+    -------
+    E : float
+    G : (n, 3) float array or None
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> from conformap.mesh import face_areas
+    >>> S, F = gallery.icosphere(1)
+    >>> a = face_areas(S, F)
+    >>> E, _ = log_area_energy(S, F, a / a.sum(), 1.0)
+    >>> bool(E < 1e-12)
+    True
+    """
+    cols = np.ascontiguousarray(F.T)
+    p = [np.take(P, cols[k], axis=0) for k in range(3)]
+    cross = cross_rows(p[1] - p[0], p[2] - p[0])
+    c2 = np.sqrt(dot_rows(cross, cross))
+    total = float(c2.sum())
+    la = np.log(c2 / total) - np.log(share)
+    r = np.sqrt(la * la + eps * eps)
+    E = weight * float(np.sum(r - eps))
+    if not gradient:
+        return E, None
+    w = weight * la / r  # dE / dl per face; dl = dA / A - d(sum A) / sum A
+    coef = (w / c2 - w.sum() / total)[:, None]
+    normal = cross / np.maximum(c2, np.finfo(float).tiny)[:, None]
+    idx = F.T.ravel()
+    # d(twice the area)/d p_i = n x (p_k - p_j) for the corners i, j, k in order
+    stacked = np.concatenate([coef * cross_rows(normal, p[(k + 2) % 3] - p[(k + 1) % 3]) for k in range(3)])
+    G = np.stack([np.bincount(idx, stacked[:, d], len(P)) for d in range(3)], axis=1)
+    return E, G
+
+
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
     # The energy's Hessian scales like the mesh Laplacian divided by the image's triangle size.
     w = np.maximum(cot, 0.05) / np.maximum(area2, np.finfo(float).tiny)[:, None]
@@ -298,6 +360,7 @@ def refine_angles(
     rtol: float = 1e-5,
     refactor_every: int = 10,
     loss: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
+    area_weight: float = 0.0,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -316,6 +379,9 @@ def refine_angles(
         Steps between refactorisations of the preconditioner.
     loss : callable, optional
         Per-corner loss of the angle error, see :func:`angle_energy`.
+    area_weight : float
+        Adds :func:`log_area_energy` with this weight (0: angles only), trading a little
+        angle error for less area distortion.
 
     Returns
     -------
@@ -349,6 +415,16 @@ def refine_angles(
     if np.any(det <= 0):
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
     energy = functools.partial(angle_energy, F=F, theta0=theta0, tau=tau, loss=loss)
+    if area_weight:
+        share = face_areas(V, F)
+        share = share / share.sum()
+        angles = energy
+
+        def energy(P, gradient=False):
+            E, G, det, area2 = angles(P, gradient=gradient)
+            Ea, Ga = log_area_energy(P, F, share, area_weight, gradient=gradient)
+            return E + Ea, (G + Ga if gradient else None), det, area2
+
     args = (F, energy, cot, iterations, rtol, refactor_every)
     P, E0, E, it, stopped, walled, trace = _descend(P0, *args, quasi_newton=True)
     if RETRY_PLAIN and stopped != "iterations" and walled > 0.5:

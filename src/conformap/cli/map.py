@@ -28,8 +28,10 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--normalize",
         choices=NORMALIZE,
-        default="median",
-        help="Moebius normalisation: half the area per hemisphere (median, default) or least area distortion (area)",
+        default=None,
+        help="Moebius normalisation: least angle error (angle; default for --method conformal), half the area "
+        "per hemisphere (median; default for --method paper) or least area distortion (area; with conformal, "
+        "then a refinement with a small area term)",
     )
     p.add_argument(
         "--refine-iterations",
