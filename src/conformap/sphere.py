@@ -490,6 +490,7 @@ class SphereMapper:
         steps: list[str] = []
         repair = refine = None
         t2 = time.perf_counter()
+        t_area = 0.0
         S_paper = S
         if method == "conformal":
             S, steps, repair, refine = self._improve(S, refine_iterations)
@@ -542,7 +543,9 @@ class SphereMapper:
                 label = "angle energy" if normalize == "angle" else "mean |log area ratio|"
                 steps.append(f"{normalize} normalisation: {label} {before:.4g} -> {after:.4g} (Moebius)")
                 if normalize == "area" and method == "conformal" and refine_iterations:
+                    ta = time.perf_counter()
                     S = self._area_refine(S, refine_iterations, steps)
+                    t_area = time.perf_counter() - ta
             if method == "conformal" or normalize != "median":
                 # Only a rotation is left free: take the one closest to the paper's map.
                 S = S @ best_rotation(S, S_paper, self._areas).T
@@ -552,7 +555,10 @@ class SphereMapper:
             z = sphere_to_plane(S)
         lon, lat = spherical_coordinates(S)
         t4 = time.perf_counter()
-        timings = dict(self.timings, solve=t1 - t0, refine=t3 - t2, normalize=t4 - t3, project=t2 - t1)
+        # (the area refinement counts as refinement, so "normalize" is the Moebius search alone)
+        timings = dict(
+            self.timings, solve=t1 - t0, refine=t3 - t2 + t_area, normalize=t4 - t3 - t_area, project=t2 - t1
+        )
         timings["total"] = sum(timings.values())
         return SphereMap(
             S=S,
