@@ -27,18 +27,10 @@ from scipy.optimize import minimize
 import conformap
 from accuracy import _lapy  # (this folder is on sys.path when run as a script)
 from conformap.distortion import angle_distortion, corner_angles, flipped_faces
-from conformap.refine import angle_energy
+from conformap.refine import angle_energy, mean_error_loss
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 DEFAULT = ["spot", "bumpy_cube", "david_choi", "brain_lh_white_fsaverage5", "elephant", "fandisk"]
-
-
-def _smoothed_abs(eps: float):
-    def loss(e):
-        r = np.sqrt(e * e + eps * eps)
-        return r - eps, e / r
-
-    return loss
 
 
 def minimise_mean_error(V, F, S, iterations: int = 600):
@@ -46,7 +38,7 @@ def minimise_mean_error(V, F, S, iterations: int = 600):
     theta0 = corner_angles(V, F)
     X = np.array(S, dtype=float)
     for eps in (1e-2, 1e-3, 1e-4):
-        loss = _smoothed_abs(eps)
+        loss = mean_error_loss(1.0, tau=np.inf, eps=eps)  # the smoothed |e| alone, no quartic guard
 
         def fun(x, loss=loss):
             X = x.reshape(-1, 3)

@@ -175,12 +175,15 @@ def angle_energy(
             grads[i] -= gj + gl
             grads[j] += gj
             grads[l] += gl
-    G = None
-    if gradient:
-        idx = F.T.ravel()
-        stacked = np.concatenate(grads)
-        G = np.stack([np.bincount(idx, stacked[:, d], len(P)) for d in range(3)], axis=1)
+    G = _corner_sums(F, grads, len(P)) if gradient else None
     return E, G, det, c2
+
+
+def _corner_sums(F: np.ndarray, per_corner: list[np.ndarray], n: int) -> np.ndarray:
+    """Sum per-corner vectors (a (m, 3) array for each of the three corners) onto the (n, 3) vertices."""
+    idx = F.T.ravel()
+    stacked = np.concatenate(per_corner)
+    return np.stack([np.bincount(idx, stacked[:, d], n) for d in range(3)], axis=1)
 
 
 def mean_error_loss(
@@ -255,10 +258,7 @@ def log_area_energy(
     >>> bool(E < 1e-12)
     True
     """
-    cols = np.ascontiguousarray(F.T)
-    p = [np.take(P, cols[k], axis=0) for k in range(3)]
-    cross = cross_rows(p[1] - p[0], p[2] - p[0])
-    c2 = np.sqrt(dot_rows(cross, cross))
+    p, normal, c2, _ = _corner_terms(P, F)
     total = float(c2.sum())
     la = np.log(c2 / total) - np.log(share)
     r = np.sqrt(la * la + eps * eps)
@@ -267,12 +267,9 @@ def log_area_energy(
         return E, None
     w = weight * la / r  # dE / dl per face; dl = dA / A - d(sum A) / sum A
     coef = (w / c2 - w.sum() / total)[:, None]
-    normal = cross / np.maximum(c2, np.finfo(float).tiny)[:, None]
-    idx = F.T.ravel()
     # d(twice the area)/d p_i = n x (p_k - p_j) for the corners i, j, k in order
-    stacked = np.concatenate([coef * cross_rows(normal, p[(k + 2) % 3] - p[(k + 1) % 3]) for k in range(3)])
-    G = np.stack([np.bincount(idx, stacked[:, d], len(P)) for d in range(3)], axis=1)
-    return E, G
+    grads = [coef * cross_rows(normal, p[(k + 2) % 3] - p[(k + 1) % 3]) for k in range(3)]
+    return E, _corner_sums(F, grads, len(P))
 
 
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
@@ -303,6 +300,12 @@ def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarra
     )
 
 
+def _keeps_orientation(cubic: np.ndarray, t: float) -> np.ndarray:
+    """Per face: does the :func:`_orientation_cubic` stay positive at step ``t``? (NaN counts as no.)"""
+    c0, c1, c2, c3 = cubic
+    return c0 + t * (c1 + t * (c2 + t * c3)) > 0
+
+
 def _tangent(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     return X - np.einsum("ij,ij->i", X, P)[:, None] * P
 
@@ -324,7 +327,6 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
 
 #: Times per step the corners of triangles that would flip are held still before the step is halved.
 FREEZE_ROUNDS = 3
-RETRY_PLAIN = True
 #: Steps in a row with a small gain, each cut short by a triangle about to flip, that end a run.
 STALL_STEPS = 3
 #: Steps over which a plain retry's pace is measured against the quasi-Newton run it races.
@@ -427,7 +429,7 @@ def refine_angles(
 
     args = (F, energy, cot, iterations, rtol, refactor_every)
     P, E0, E, it, stopped, walled, trace = _descend(P0, *args, quasi_newton=True)
-    if RETRY_PLAIN and stopped != "iterations" and walled > 0.5:
+    if stopped != "iterations" and walled > 0.5:
         # Most quasi-Newton steps were cut short by triangles about to flip (input slivers,
         # whose angles barely change as they degenerate): such runs can stall against
         # that wall, so race plain preconditioned steps against it from the start, given up
@@ -471,12 +473,12 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
         cubic = _orientation_cubic(P, d, F)
         found, blocked = _line_search(P, d, slope, step, E, F, energy, cubic)
         walled += blocked
-        if blocked and FREEZE_ROUNDS:
+        if blocked:
             # Near-degenerate triangles can cut every step short; also try the full step with
             # the corners of the blocking triangles held still, and keep whichever is lower.
             d2, slope2, c = d, slope, cubic.copy()
             for _ in range(FREEZE_ROUNDS):
-                hit = ~(c[0] + step * (c[1] + step * (c[2] + step * c[3])) > 0)
+                hit = ~_keeps_orientation(c, step)
                 if not hit.any():
                     break
                 held = np.zeros(len(P), dtype=bool)
@@ -539,10 +541,9 @@ def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40):
     Returns ``((Q, E2, step) or None, blocked)``, ``blocked`` when the first trial would have
     flipped a triangle. ``cubic`` is :func:`_orientation_cubic` of ``P`` and ``d``.
     """
-    c0, c1, c2, c3 = cubic
     blocked = None
     for _ in range(halvings):
-        if not np.all(c0 + step * (c1 + step * (c2 + step * c3)) > 0):
+        if not np.all(_keeps_orientation(cubic, step)):
             blocked = True if blocked is None else blocked
         else:
             Q = P + step * d

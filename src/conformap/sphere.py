@@ -622,22 +622,31 @@ class SphereMapper:
             # Last, the mean error itself (a smoothed |e|, quartic guard on the worst corners):
             # the energy above spends effort on large errors that the mean weighs less.
             # Measured: 4-10% lower mean on the shared meshes, the worst corner about unchanged.
-            err = corner_angles(S, self.F) - self._theta0
-            rms = float(np.sqrt(np.mean(err**2)))
-            T, again = refine_angles(self.V, self.F, S, iterations=iterations, loss=mean_error_loss(2.0 * rms))
-            mean_before = float(np.abs(err).mean())
-            mean_after = float(np.abs(corner_angles(T, self.F) - self._theta0).mean())
+            T, again, mean_before = self._mean_error_refine(S, iterations)
+            mean_after = float(angle_distortion(self.V, T, self.F).mean())
             kept = mean_after < mean_before
             steps.append(
                 f"mean-error refinement: {again.iterations} steps, mean angle error "
-                f"{np.degrees(mean_before):.4g} -> {np.degrees(mean_after):.4g} deg ({again.stopped})"
-                + ("" if kept else "; not kept")
+                f"{mean_before:.4g} -> {mean_after:.4g} deg ({again.stopped})" + ("" if kept else "; not kept")
             )
             if kept:  # (energies stay those of angle_energy's default loss, comparable with the start)
                 S = T
                 again.energy_end = angle_energy(S, self.F, self._theta0)[0]
                 refine = _chain(refine, again)
         return S, steps, repair, refine
+
+    def _mean_error_refine(self, S: np.ndarray, iterations: int, area_trade: float = 0.0):
+        """:func:`conformap.refine.refine_angles` with :func:`~conformap.refine.mean_error_loss` from ``S``.
+
+        The loss is scaled by twice the RMS corner error of ``S`` (so the preconditioner's step
+        size holds), the area term by ``area_trade`` times that. Returns the refined points,
+        the RefineInfo and the mean angle error of ``S`` in degrees.
+        """
+        err = corner_angles(S, self.F) - self._theta0
+        scale = 2.0 * float(np.sqrt(np.mean(err**2)))
+        loss = mean_error_loss(scale)
+        T, info = refine_angles(self.V, self.F, S, iterations=iterations, loss=loss, area_weight=area_trade * scale)
+        return T, info, float(np.degrees(np.abs(err).mean()))
 
     def _repair_after_normalisation(self, S: np.ndarray, steps: list[str]) -> np.ndarray:
         """Untangle triangles folded by a Moebius map, saying so.
@@ -668,17 +677,13 @@ class SphereMapper:
         S = self._repair_after_normalisation(S, steps)
         if flipped_faces(S, self.F).size:
             return S
-        err = corner_angles(S, self.F) - self._theta0
-        scale = 2.0 * float(np.sqrt(np.mean(err**2)))
-        T, info = refine_angles(
-            self.V, self.F, S, iterations=iterations, loss=mean_error_loss(scale), area_weight=AREA_TRADE * scale
-        )
+        T, info, mean_before = self._mean_error_refine(S, iterations, AREA_TRADE)
         before = float(np.abs(log_area_ratio(self.V, S, self.F)).mean())
         after = float(np.abs(log_area_ratio(self.V, T, self.F)).mean())
         kept = after < before
         steps.append(
             f"area refinement: {info.iterations} steps, mean |log area ratio| {before:.4g} -> {after:.4g}, "
-            f"mean angle error {np.degrees(np.abs(err).mean()):.4g} -> "
+            f"mean angle error {mean_before:.4g} -> "
             f"{angle_distortion(self.V, T, self.F).mean():.4g} deg ({info.stopped})" + ("" if kept else "; not kept")
         )
         return T if kept else S
