@@ -49,7 +49,7 @@ def _ours(V, F, label, **kw):
 
 def _lapy_then_ours(V, F):
     """LaPy's relaxed map, then conformap's area normalisation: the two area steps on the same input."""
-    from conformap.mesh import face_areas
+    from conformap.geometry import face_areas
     from conformap.mobius import area_normalization, mobius_apply_sphere
 
     S = _lapy(V, F, True, False)

@@ -25,6 +25,12 @@ SHARED_INVALID = {
 }
 
 
+#: How closely two refined maps of the same surface agree when only rounding differs (a moved
+#: copy, another CPU): the refinement stops on a relative energy gain of 1e-5, so its points
+#: are fixed to about that, not to rounding. Never compare refined maps more tightly.
+REFINED_ATOL = 1e-5
+
+
 def shared_mesh(name: str) -> Path:
     """Path of a mesh in ../shared/meshes, skipping the test when the folder is absent."""
     p = SHARED / f"{name}.obj"

@@ -5,7 +5,7 @@ import pytest
 
 from conformap import gallery, sphere_map
 from conformap.geodesic import HeatGeodesics, geodesic_distances
-from conformap.mesh import edge_path_distances
+from conformap.geometry import edge_path_distances
 
 
 def test_sphere_distances_match_great_circles_and_beat_edge_paths():

@@ -111,7 +111,7 @@ def test_area_normalisation_reaches_the_optimum_of_a_multistart_search():
 
     from _common import DATA
     from conformap import read_mesh, sphere_map
-    from conformap.mesh import face_areas
+    from conformap.geometry import face_areas
     from conformap.mobius import area_normalization, homogeneous_to_sphere, log_area_objective, sphere_to_homogeneous
 
     mf = read_mesh(DATA / "spot.obj")

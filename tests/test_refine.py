@@ -1,7 +1,6 @@
 """The default 'conformal' method: flip repair, angle refinement, area normalisation."""
 
 import json
-import re
 
 import numpy as np
 import pytest
@@ -9,7 +8,7 @@ import pytest
 from _common import DATA
 from conformap import SphereMapper, gallery, read_mesh, sphere_map
 from conformap.distortion import angle_distortion, corner_angles, degree, flipped_faces
-from conformap.mesh import face_areas
+from conformap.geometry import face_areas
 from conformap.mobius import log_area_objective
 from conformap.refine import angle_energy, refine_angles, repair_flips
 
@@ -30,17 +29,18 @@ def test_default_on_spot_is_bijective_and_beats_the_paper_and_the_peer(spot):
     # Measured: paper 6.00 / 53.6 deg, LaPy 1.7 (Choi-Lam-Lui) 3.31 / 19.0, conformap 2.97 / 17.1.
     assert d["angle_mean"] < 0.6 * p["angle_mean"] and d["angle_mean"] < 0.92 * 3.31
     assert d["angle_max"] < 19.0 < p["angle_max"]
-    assert any(s.startswith("angle refinement") for s in m.steps)
+    assert any(s.name == "angle refinement" and s.iterations > 0 for s in m.steps)
     assert m.refine is not None and m.refine.energy_end < 0.2 * m.refine.energy_start
 
 
 def test_mean_error_refinement_lowers_the_mean_and_says_so(spot):
     mf, mapper, _, m = spot
-    (line,) = [s for s in m.steps if s.startswith("mean-error refinement")]
-    before, after = (float(x) for x in re.findall(r"error ([0-9.]+) -> ([0-9.]+) deg", line)[0])
-    assert after < 0.97 * before  # measured 3.121 -> 2.967
+    (step,) = [s for s in m.steps if s.name == "mean-error refinement"]
+    before, after = step.before["angle_mean_deg"], step.after["angle_mean_deg"]
+    assert step.kept and after < 0.97 * before  # measured 3.121 -> 2.967
     assert m.distortion()["angle_mean"] == pytest.approx(after, rel=1e-3)
-    assert not any(s.startswith("mean-error") for s in mapper.map(refine_iterations=0).steps)
+    assert step.line.startswith(f"mean-error refinement: {step.iterations} steps, mean angle error {before:.4g} -> ")
+    assert not any(s.name == "mean-error refinement" for s in mapper.map(refine_iterations=0).steps)
 
 
 def test_refinement_removes_the_puncture_artefact(spot):
@@ -90,10 +90,10 @@ def test_repair_untangles_folded_patches(seed):
 
 def test_folded_paper_map_is_repaired_and_said(monkeypatch):
     # Force a folded start through the public path: the default method must repair and say so.
-    import conformap.sphere as sphere
+    import conformap.stages as stages
 
     V, F = gallery.bumpy_sphere(3)
-    real = sphere.inverse_stereographic
+    real = stages.inverse_stereographic
 
     def folding(z):
         S = real(z)
@@ -104,11 +104,11 @@ def test_folded_paper_map_is_repaired_and_said(monkeypatch):
             S[v] /= np.linalg.norm(S[v])
         return S
 
-    monkeypatch.setattr(sphere, "inverse_stereographic", folding)
+    monkeypatch.setattr(stages, "inverse_stereographic", folding)
     m = SphereMapper(V, F).map()
     monkeypatch.undo()
     assert m.repair is not None and m.repair.flipped_before > 0 and m.repair.flipped_after == 0
-    assert m.steps[0].startswith("flip repair")
+    assert m.step_lines[0].startswith("flip repair")
     assert m.distortion()["flipped"] == 0
 
 
@@ -123,12 +123,13 @@ def test_area_normalisation_lowers_log_area_and_stays_conformal(spot):
     d = a.distortion()
     assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
     assert d["angle_mean"] < m.distortion()["angle_mean"] + 0.3 and d["angle_mean"] < 3.24
-    assert a.normalize == "area" and any(s.startswith("area normalisation") for s in a.steps)
-    (line,) = [s for s in a.steps if s.startswith("area refinement")]
-    assert not line.endswith("not kept")
+    assert a.normalize == "area" and any(s.name == "area normalisation" for s in a.steps)
+    (step,) = [s for s in a.steps if s.name == "area refinement"]
+    assert step.kept and not step.line.endswith("not kept")
+    assert step.after["log_area_mean_abs"] < step.before["log_area_mean_abs"]
     # with poles only the dilation is free: no area refinement, and the north vertex stays on the pole
     p = mapper.map(normalize="area", north=0)
-    assert not any(s.startswith("area refinement") for s in p.steps)
+    assert not any(s.name == "area refinement" for s in p.steps)
     np.testing.assert_allclose(p.S[0], [0, 0, 1], atol=1e-12)
 
 

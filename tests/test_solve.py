@@ -29,17 +29,29 @@ def test_factorisation_is_reused_for_several_right_hand_sides():
     D = cotangent_laplacian(V, F)
     s = LaplacianSolver(D)
     lu = s._lu
-    X = [s.solve(_rhs(len(V), k)) for k in range(3)]
-    assert s._lu is lu and len(s.info.residuals) == 3
+    X, info = s.solve_many([_rhs(len(V), k) for k in range(3)])
+    assert s._lu is lu and len(info.residuals) == 3 and max(info.residuals) < 1e-10
     assert not np.allclose(X[0], X[1])
+
+
+def test_solves_keep_no_shared_state():
+    # each solve returns its own record; the solver's state does not change with use
+    V, F = gallery.icosphere(2)
+    s = LaplacianSolver(cotangent_laplacian(V, F), "cg")
+    _, a = s.solve(_rhs(len(V), 0))
+    _, b = s.solve(_rhs(len(V), 1))
+    assert len(a.iterations) == len(b.iterations) == 1 and a.iterations[0] > 0
+    assert not hasattr(s, "info")
+    both = a + b
+    assert both.iterations == a.iterations + b.iterations and both.residuals == a.residuals + b.residuals
 
 
 def test_right_hand_side_is_projected_onto_the_complement_of_constants():
     V, F = gallery.icosphere(2)
     D = cotangent_laplacian(V, F)
     f = _rhs(len(V))
-    x1 = LaplacianSolver(D).solve(f)
-    x2 = LaplacianSolver(D).solve(f + 3.0)  # constant part is not in the range of D
+    x1, _ = LaplacianSolver(D).solve(f)
+    x2, _ = LaplacianSolver(D).solve(f + 3.0)  # constant part is not in the range of D
     np.testing.assert_allclose(x1, x2, atol=1e-12)
 
 

@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from _common import rotation
+from _common import REFINED_ATOL, rotation
 from conformap import SphereMapper, gallery, sphere_map
 from conformap.distortion import degree, flipped_faces, solid_angles
-from conformap.mesh import vertex_areas
+from conformap.geometry import vertex_areas
 from conformap.sphere import default_puncture, inverse_stereographic, puncture_rhs, spherical_coordinates
 
 
@@ -72,7 +72,9 @@ def test_octahedron_keeps_its_symmetry():
     # the three puncture vertices land at one latitude, the other three at another
     top, bottom = m.lat[F[0]], m.lat[[1, 3, 5]]
     assert np.ptp(top) < 1e-12 and np.ptp(bottom) < 1e-12
-    assert top[0] > 0 > bottom[0]
+    # (the bottom three sit on the equator, where the weighted median ties: their latitude is
+    # 0 up to rounding, of either sign, so only the order is asserted)
+    assert top[0] > bottom[0] + 1.0
 
 
 def test_round_sphere_maps_to_itself_up_to_a_rotation():
@@ -124,7 +126,7 @@ def test_vertex_order_is_kept():
 
 def test_rigid_motion_does_not_change_the_map():
     V, F = gallery.bumpy_sphere(3)
-    for method, tol in (("paper", 1e-9), ("conformal", 1e-6)):
+    for method, tol in (("paper", 1e-9), ("conformal", REFINED_ATOL)):
         m = sphere_map(V, F, method=method)
         m2 = sphere_map(V @ rotation(1).T * 3.0 + [1, 2, 3], F, method=method)
         assert m2.puncture_face == m.puncture_face
@@ -133,7 +135,7 @@ def test_rigid_motion_does_not_change_the_map():
 
 def test_inward_faces_are_handled_and_said():
     V, F = gallery.bumpy_sphere(3)
-    for method, tol in (("paper", 1e-10), ("conformal", 1e-6)):
+    for method, tol in (("paper", 1e-10), ("conformal", REFINED_ATOL)):
         out = sphere_map(V, F, puncture=5, method=method)
         inw = sphere_map(V, F[:, ::-1], puncture=5, method=method)
         assert inw.inward and not out.inward
@@ -199,10 +201,16 @@ def test_same_poles_same_coordinates_for_a_moved_copy():
     a = sphere_map(V, F, north=10)
     b = sphere_map(V @ rotation(2).T * 0.1 - 5.0, F, north=10)
     assert a.poles == b.poles
-    np.testing.assert_allclose(b.S, a.S, atol=1e-8)
+    # (refined maps: equal to the refinement's stopping tolerance, not to rounding)
+    np.testing.assert_allclose(b.S, a.S, atol=REFINED_ATOL)
     off_pole = np.setdiff1d(np.arange(len(V)), a.poles[:2])  # longitude is undefined at the poles
-    np.testing.assert_allclose(b.lon[off_pole], a.lon[off_pole], atol=1e-8)
-    np.testing.assert_allclose(b.lat, a.lat, atol=1e-8)
+    np.testing.assert_allclose(b.lon[off_pole], a.lon[off_pole], atol=REFINED_ATOL)
+    np.testing.assert_allclose(b.lat, a.lat, atol=REFINED_ATOL)
+    p, q = (
+        sphere_map(V, F, north=10, method="paper"),
+        sphere_map(V @ rotation(2).T * 0.1 - 5.0, F, north=10, method="paper"),
+    )
+    np.testing.assert_allclose(q.S, p.S, atol=1e-8)  # without refinement: equal to rounding
 
 
 def test_explicit_poles_and_their_errors():

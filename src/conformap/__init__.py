@@ -37,9 +37,9 @@ from ._exceptions import (
     SolverError,
     UnreferencedVertexError,
 )
+from .checks import MeshReport, check_mesh, validate
 from .io import MeshFile, read_mesh, write_mesh
 from .laplacian import cotangent_laplacian
-from .mesh import MeshReport, check_mesh, validate
 from .solve import LaplacianSolver, SolveInfo
 from .sphere import SphereMap, SphereMapper, sphere_map
 

@@ -27,6 +27,8 @@ __all__ = [
     "MeshWriteError",
     "SolverError",
     "MissingDependencyError",
+    "OptionError",
+    "ImageReadError",
 ]
 
 
@@ -104,3 +106,7 @@ class SolverError(ConformapError, RuntimeError):
 
 class MissingDependencyError(ConformapError, ImportError):
     """An optional dependency needed for this feature is not installed."""
+
+
+class OptionError(ConformapError, ValueError):
+    """An option's value, or a combination of options, that a map cannot use."""

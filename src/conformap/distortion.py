@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mesh import corner_products, face_areas
+from .geometry import corner_products, face_areas
 
 __all__ = [
     "corner_angles",

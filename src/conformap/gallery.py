@@ -250,7 +250,7 @@ def vase(n_around: int = 96, n_wall: int = 40) -> tuple[np.ndarray, np.ndarray]:
 
     Examples
     --------
-    >>> from conformap.mesh import validate
+    >>> from conformap.checks import validate
     >>> V, F = vase(32, 12)
     >>> validate(V, F).genus
     0
@@ -281,7 +281,7 @@ def vase(n_around: int = 96, n_wall: int = 40) -> tuple[np.ndarray, np.ndarray]:
     F.append(np.stack([np.zeros(n, int), idx[0], nxt[0]], -1))  # base centre fan
     F.append(np.stack([np.full(n, len(V) - 1), nxt[-1], idx[-1]], -1))  # inner floor centre fan
     F = np.vstack(F)
-    from .mesh import signed_volume
+    from .geometry import signed_volume
 
     if signed_volume(V, F) < 0:
         F = F[:, ::-1]

@@ -15,8 +15,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from .geometry import edge_vectors, vertex_areas
 from .laplacian import cotangent_laplacian, cotangents
-from .mesh import edge_vectors, vertex_areas
 from .solve import LaplacianSolver
 
 __all__ = ["HeatGeodesics", "geodesic_distances"]
@@ -91,7 +91,7 @@ class HeatGeodesics:
                 "ij,ij->i", to_l, X
             )
             div += np.bincount(i, 0.5 * val, n)
-        phi = self.poisson.solve(-div)
+        phi, _ = self.poisson.solve(-div)
         if isinstance(source, tuple):
             return phi - float(np.asarray(source[1], dtype=float) @ phi[F[int(source[0])]])
         return phi - phi[int(source)]

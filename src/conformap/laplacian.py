@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .mesh import corner_products, vertex_areas
+from .geometry import corner_products, vertex_areas
 
 __all__ = ["cotangents", "cotangent_laplacian", "edge_weight_laplacian", "mean_curvature"]
 

@@ -6,7 +6,7 @@ multiplying matrices. Points of the sphere are carried in homogeneous
 coordinates ``(p : q)`` of the extended plane (``z = p / q``, the north pole is
 ``(1 : 0)``), so the poles and points near them need no special case and lose no
 precision. The plane is identified with the sphere by the projection of
-:func:`conformap.sphere.inverse_stereographic`: 0 is the south pole, infinity the north.
+:func:`conformap.projection.inverse_stereographic`: 0 is the south pole, infinity the north.
 
 Any map to the sphere composed with one of these is still conformal; choosing
 one is how poles and normalisation are set (paper, section 4 and Figure 5).
@@ -20,7 +20,9 @@ import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
 from ._numeric import fixed_sample, weighted_median
-from .mesh import face_areas
+from .geometry import face_areas
+from .projection import homogeneous_ratio as _ratio
+from .projection import homogeneous_to_sphere, sphere_to_homogeneous, sphere_to_plane
 
 __all__ = [
     "mobius_apply",
@@ -111,12 +113,6 @@ def mobius_apply(M: np.ndarray, z: np.ndarray | complex) -> np.ndarray:
     return _ratio(p, q)
 
 
-def _ratio(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``p / q`` for homogeneous coordinates, complex ``inf`` where ``q == 0``."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(q == 0, complex(np.inf, 0), p / np.where(q == 0, 1, q))
-
-
 def mobius_from_points(z: tuple, w: tuple) -> np.ndarray:
     """The unique Moebius transformation sending three distinct points to three distinct points.
 
@@ -161,50 +157,6 @@ def mobius_from_points(z: tuple, w: tuple) -> np.ndarray:
     return mobius_compose(mobius_inverse(to_standard(w)), to_standard(z))
 
 
-def sphere_to_homogeneous(S: np.ndarray) -> np.ndarray:
-    """Homogeneous plane coordinates ``(p, q)`` of points on the unit sphere.
-
-    ``p / q = (x + iy) / (1 - z)`` is the stereographic projection from the north
-    pole; of its two equivalent forms the one with the larger denominator is used,
-    so both poles are exact.
-
-    Parameters
-    ----------
-    S : (n, 3) float array of unit vectors
-
-    Returns
-    -------
-    H : (n, 2) complex array
-    """
-    S = np.asarray(S, dtype=float)
-    x, y, z = S[:, 0], S[:, 1], S[:, 2]
-    south = z <= 0
-    # (x + iy) / (1 - z) == (1 + z) / (x - iy) on the sphere
-    p = np.where(south, x + 1j * y, 1 + z)
-    q = np.where(south, 1 - z, x - 1j * y)
-    return np.stack([p, q], axis=1)
-
-
-def homogeneous_to_sphere(H: np.ndarray) -> np.ndarray:
-    """Points of the unit sphere from homogeneous plane coordinates (inverse of :func:`sphere_to_homogeneous`).
-
-    Parameters
-    ----------
-    H : (n, 2) complex array, no row all zero
-
-    Returns
-    -------
-    S : (n, 3) float array of unit vectors
-    """
-    H = np.asarray(H, dtype=complex)
-    s = np.abs(H).max(axis=1, keepdims=True)  # rescale: avoids overflow for far-out points
-    p, q = (H / s).T
-    pq = p * np.conj(q)
-    pp, qq = np.abs(p) ** 2, np.abs(q) ** 2
-    S = np.stack([2 * pq.real, 2 * pq.imag, pp - qq], axis=1) / (pp + qq)[:, None]
-    return S / np.linalg.norm(S, axis=1, keepdims=True)
-
-
 def mobius_apply_sphere(M: np.ndarray, S: np.ndarray) -> np.ndarray:
     """Apply a Moebius transformation to points on the unit sphere.
 
@@ -245,24 +197,6 @@ def rotation_mobius(R: np.ndarray) -> np.ndarray:
     # Send three points to their rotated images: the poles and a point on the equator.
     P = np.array([[0.0, 0, 1], [0, 0, -1], [1, 0, 0]])
     return mobius_from_points(tuple(sphere_to_plane(P)), tuple(sphere_to_plane(P @ R.T)))
-
-
-def sphere_to_plane(S: np.ndarray) -> np.ndarray:
-    """Stereographic coordinates of sphere points: ``(x + iy) / (1 - z)``, ``inf`` at the north pole.
-
-    Computed through :func:`sphere_to_homogeneous`, so points near either pole keep
-    full relative precision. Inverse of :func:`conformap.sphere.inverse_stereographic`.
-
-    Parameters
-    ----------
-    S : (n, 3) float array of unit vectors
-
-    Returns
-    -------
-    z : (n,) complex array
-    """
-    p, q = sphere_to_homogeneous(S).T
-    return _ratio(p, q)
 
 
 def pole_normalization(

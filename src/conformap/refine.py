@@ -33,9 +33,9 @@ import scipy.sparse.linalg as sla
 
 from ._numeric import cross_rows, dot_rows
 from .distortion import corner_angles, flipped_faces
+from .geometry import face_areas
 from .laplacian import cotangents, edge_weight_laplacian
-from .mesh import face_areas
-from .mobius import sphere_to_plane
+from .projection import inverse_stereographic, sphere_to_plane
 
 __all__ = [
     "RefineInfo",
@@ -251,7 +251,7 @@ def log_area_energy(
     Examples
     --------
     >>> from conformap import gallery
-    >>> from conformap.mesh import face_areas
+    >>> from conformap.geometry import face_areas
     >>> S, F = gallery.icosphere(1)
     >>> a = face_areas(S, F)
     >>> E, _ = log_area_energy(S, F, a / a.sum(), 1.0)
@@ -335,6 +335,9 @@ RACE_GRACE = 5
 LBFGS_MEMORY = 6
 #: Relative energy gain per plain step below which the descent switches to L-BFGS.
 QN_SWITCH = 1e-2
+#: Share of a quasi-Newton run's steps cut short by a triangle about to flip above which
+#: plain preconditioned steps are raced against it.
+WALLED_SHARE = 0.5
 
 
 def _lbfgs_direction(G: np.ndarray, history: list, lu) -> np.ndarray:
@@ -427,14 +430,15 @@ def refine_angles(
             Ea, Ga = log_area_energy(P, F, share, area_weight, gradient=gradient)
             return E + Ea, (G + Ga if gradient else None), det, area2
 
-    args = (F, energy, cot, iterations, rtol, refactor_every)
-    P, E0, E, it, stopped, walled, trace = _descend(P0, *args, quasi_newton=True)
-    if stopped != "iterations" and walled > 0.5:
+    P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
+                                                    quasi_newton=True)  # fmt: skip
+    if stopped != "iterations" and walled > WALLED_SHARE and it < iterations:
         # Most quasi-Newton steps were cut short by triangles about to flip (input slivers,
         # whose angles barely change as they degenerate): such runs can stall against
         # that wall, so race plain preconditioned steps against it from the start, given up
-        # once they fall behind, and keep the better.
-        P2, _, E2, it2, stopped2, _, _ = _descend(P0, *args, quasi_newton=False, rival=trace)
+        # once they fall behind, and keep the better. Both runs share the step budget.
+        P2, _, E2, it2, stopped2, _, _ = _descend(P0, F, energy, cot, iterations - it, rtol, refactor_every,
+                                                  quasi_newton=False, rival=trace)  # fmt: skip
         if E2 < E:
             P, E, it, stopped = P2, E2, it + it2, stopped2
     return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
@@ -663,8 +667,6 @@ def _resolve_patches(S, F, L, A, flipped, k):
         rhs = -(L[inner][:, border] @ w_border)
         lu = sla.splu(L[inner][:, inner].tocsc())
         w = lu.solve(np.ascontiguousarray(rhs.real)) + 1j * lu.solve(np.ascontiguousarray(rhs.imag))
-        x, y, r2 = 2 * w.real, 2 * w.imag, np.abs(w) ** 2
-        local = np.stack([x, y, r2 - 1.0], axis=1) / (1.0 + r2)[:, None]
-        trial[inner] = local @ R
+        trial[inner] = inverse_stereographic(w) @ R
         trial[inner] /= np.linalg.norm(trial[inner], axis=1, keepdims=True)
     return trial, int(inner_all.size)

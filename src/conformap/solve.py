@@ -68,12 +68,24 @@ class SolveInfo:
             "solve_seconds": self.solve_seconds,
         }
 
+    def __add__(self, other: SolveInfo) -> SolveInfo:
+        """The record of this object's solves followed by ``other``'s (the same factorisation)."""
+        return SolveInfo(
+            self.method,
+            self.iterations + other.iterations,
+            self.residuals + other.residuals,
+            max(self.factor_seconds, other.factor_seconds),
+            self.solve_seconds + other.solve_seconds,
+        )
+
 
 class LaplacianSolver:
     """Solve ``D x = f`` repeatedly for one cotangent matrix ``D``.
 
     The factorisation (or preconditioner) is computed once in the constructor
-    and reused by every :meth:`solve`.
+    and reused by every :meth:`solve`, which returns its own :class:`SolveInfo`: the
+    solver keeps no record of past solves, so several users of one solver never mix
+    their figures.
 
     Parameters
     ----------
@@ -93,10 +105,10 @@ class LaplacianSolver:
     >>> D = cotangent_laplacian(V, F)
     >>> f = np.zeros(len(V)); f[0], f[1] = 1.0, -1.0
     >>> s = LaplacianSolver(D)
-    >>> x = s.solve(f)
+    >>> x, info = s.solve(f)
     >>> print(f"{np.linalg.norm(D @ x - f) / np.linalg.norm(f):.0e}")  # doctest: +SKIP
     2e-16
-    >>> bool(s.info.residuals[0] < 1e-12)
+    >>> bool(info.residuals[0] < 1e-12)
     True
     """
 
@@ -110,7 +122,6 @@ class LaplacianSolver:
         self.method = method
         self.rtol = rtol
         self.maxiter = maxiter if maxiter is not None else 10 * n
-        self.info = SolveInfo(method)
         t0 = time.perf_counter()
         if method == "direct":
             # Ground the vertex with the largest diagonal: any choice is exact, this one
@@ -136,9 +147,10 @@ class LaplacianSolver:
             if np.any(d <= 0):
                 raise SolverError(f"cotangent matrix has {int(np.sum(d <= 0))} non-positive diagonal entries")
             self._Minv = sp.diags(1.0 / d)
-        self.info.factor_seconds = time.perf_counter() - t0
+        #: Seconds spent factorising (direct) or building the preconditioner (cg).
+        self.factor_seconds = time.perf_counter() - t0
 
-    def solve(self, f: np.ndarray) -> np.ndarray:
+    def solve(self, f: np.ndarray) -> tuple[np.ndarray, SolveInfo]:
         """Solve ``D x = f`` for one right-hand side.
 
         Parameters
@@ -149,6 +161,8 @@ class LaplacianSolver:
         Returns
         -------
         x : (n,) float array with zero mean
+        info : SolveInfo
+            Of this solve alone: one iteration count and one relative residual.
 
         Raises
         ------
@@ -182,15 +196,31 @@ class LaplacianSolver:
                     f"(relative residual {res:.2e}, asked for {self.rtol:.0e}); try --solver direct"
                 )
         x = x - x.mean()
-        self.info.solve_seconds += time.perf_counter() - t0
+        seconds = time.perf_counter() - t0
         if not np.all(np.isfinite(x)):
             raise SolverError(f"{self.method} solve produced {int(np.sum(~np.isfinite(x)))} non-finite values")
         res = float(np.linalg.norm(self.D @ x - f) / fn) if fn else 0.0
         if res > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{self.method} solve is inaccurate: relative residual {res:.2e}")
-        self.info.iterations.append(its)
-        self.info.residuals.append(res)
-        return x
+        return x, SolveInfo(self.method, [its], [res], self.factor_seconds, seconds)
+
+    def solve_many(self, columns: list[np.ndarray]) -> tuple[list[np.ndarray], SolveInfo]:
+        """Solve for several right-hand sides; one :class:`SolveInfo` covering them all, in order.
+
+        Parameters
+        ----------
+        columns : list of (n,) float arrays, each summing to zero
+
+        Returns
+        -------
+        xs : list of (n,) float arrays
+        info : SolveInfo
+        """
+        xs, infos = zip(*(self.solve(f) for f in columns), strict=True)
+        info = infos[0]
+        for other in infos[1:]:
+            info = info + other
+        return list(xs), info
 
 
 def solve_laplacian(D: sp.spmatrix, f: np.ndarray, method: str = "direct", **kwargs) -> tuple[np.ndarray, SolveInfo]:
@@ -212,5 +242,6 @@ def solve_laplacian(D: sp.spmatrix, f: np.ndarray, method: str = "direct", **kwa
     s = LaplacianSolver(D, method, **kwargs)
     f = np.asarray(f, dtype=float)
     if f.ndim == 1:
-        return s.solve(f), s.info
-    return np.stack([s.solve(f[:, k]) for k in range(f.shape[1])], axis=1), s.info
+        return s.solve(f)
+    xs, info = s.solve_many([f[:, k] for k in range(f.shape[1])])
+    return np.stack(xs, axis=1), info

@@ -1,7 +1,8 @@
 """The ``conformap`` command: one module per subcommand, each with ``add_args`` and ``run``.
 
-Only :func:`main` turns a :class:`~conformap.ConformapError` into one line on
-stderr and exit code 2; library code never prints or exits.
+Only :func:`main` turns a :class:`~conformap.ConformapError` (bad input, bad options,
+a failed solve or write) into one line on stderr and exit code 2; library code never
+prints or exits, and any other exception is a bug, shown with its traceback.
 """
 
 from __future__ import annotations
@@ -43,9 +44,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except ConformapError as exc:
         print(f"conformap {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:  # bad option values that only the library can judge (e.g. puncture out of range)
-        print(f"conformap {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"conformap {args.command}: interrupted; no output written", file=sys.stderr)

@@ -77,6 +77,6 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         ]
     if isinstance(rep.get("output"), list):
         lines += [f"wrote:             {f}" for f in rep["output"]]
-    lines += [f"step:              {st}" for st in rep["steps"]]
+    lines += [f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None]
     lines += [f"note:              {n}" for n in rep["notes"]]
     print("\n".join(lines))

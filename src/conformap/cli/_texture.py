@@ -8,20 +8,10 @@ from typing import Any
 import numpy as np
 
 from .. import texture as tx
-from ..sphere import METHODS, NORMALIZE, SphereMap, SphereMapper
+from ..sphere import SphereMap, SphereMapper
+from ._options import map_options
 
 PHOTO = "photograph (Grace Hopper, from matplotlib's sample data)"
-
-
-def add_map_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--method", choices=METHODS, default="conformal", help="sphere map method (default: conformal)")
-    p.add_argument("--normalize", choices=NORMALIZE, help="Moebius normalisation (default: angle)")
-    p.add_argument(
-        "--pole",
-        type=int,
-        metavar="V",
-        help="vertex at the north pole (top row of the image); default: the highest vertex (largest z)",
-    )
 
 
 def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False) -> None:
@@ -38,11 +28,10 @@ def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False) -> None:
     p.add_argument("--uv-shift", type=float, nargs=2, default=(0.0, 0.0), metavar=("DU", "DV"), help="shift the image")
 
 
-def pole_map(V: np.ndarray, F: np.ndarray, pole: int | None, method: str, normalize: str | None) -> SphereMap:
-    """The sphere map with its north pole at a vertex, so no triangle has a pole inside."""
-    mapper = SphereMapper(V, F)
-    north = int(np.argmax(mapper.V[:, 2])) if pole is None else int(pole)
-    return mapper.map(method=method, normalize=normalize, north=north)
+def pole_map(V: np.ndarray, F: np.ndarray, args: argparse.Namespace) -> SphereMap:
+    """The sphere map of the command's options, its north pole at a vertex (default: the highest)."""
+    opts = map_options(args, north_default=lambda: int(np.argmax(np.asarray(V)[:, 2])))
+    return SphereMapper(V, F, solver=opts.solver).map(options=opts)
 
 
 def choose_image(args: argparse.Namespace) -> tuple[np.ndarray, str]:

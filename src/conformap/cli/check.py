@@ -9,8 +9,8 @@ import argparse
 import json
 
 from .._exceptions import MeshError
+from ..checks import MeshReport, Problem, validate
 from ..io import FORMATS, read_mesh
-from ..mesh import MeshReport, Problem, validate
 
 HELP = "check a mesh's validity and topology"
 

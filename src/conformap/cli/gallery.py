@@ -221,7 +221,7 @@ def _flat_map(t, values: np.ndarray, clim: tuple[float, float], size: tuple[int,
 def _decimated(mesh: tuple[np.ndarray, np.ndarray], targets) -> list[tuple[np.ndarray, np.ndarray]]:
     """The surface decimated to about each target triangle count (VTK quadric decimation)."""
     from .._optional import require
-    from ..mesh import validate
+    from ..checks import validate
 
     pv = require("pyvista", extra="render", feature="decimation")
     V, F = mesh

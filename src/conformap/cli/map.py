@@ -9,8 +9,8 @@ from pathlib import Path
 
 from .._exceptions import MeshWriteError
 from ..io import FORMATS, format_of, read_mesh, write_mesh
-from ..solve import SOLVERS
-from ..sphere import METHODS, NORMALIZE, SphereMapper
+from ..sphere import SphereMapper
+from ._options import add_map_options, map_options
 from ._report import Progress, map_report, print_map_report
 
 HELP = "map a mesh to the sphere"
@@ -19,39 +19,7 @@ HELP = "map a mesh to the sphere"
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)})")
     p.add_argument("-o", "--output", help="write the sphere mesh here, same vertex order; format from the suffix")
-    p.add_argument(
-        "--method",
-        choices=METHODS,
-        default="conformal",
-        help="conformal: paper's map + flip repair + angle refinement (default); paper: the paper's map alone",
-    )
-    p.add_argument(
-        "--normalize",
-        choices=NORMALIZE,
-        default=None,
-        help="Moebius normalisation: least angle error (angle; default for --method conformal), half the area "
-        "per hemisphere (median; default for --method paper) or least area distortion (area; with conformal, "
-        "then a refinement with a small area term)",
-    )
-    p.add_argument(
-        "--refine-iterations",
-        type=int,
-        default=100,
-        metavar="N",
-        help="most angle-refinement steps of the conformal method (default 100; fewer is faster)",
-    )
-    p.add_argument("--solver", choices=SOLVERS, default="direct", help="linear solver (default: direct)")
-    p.add_argument("--puncture", type=int, metavar="FACE", help="face index that goes to the north pole")
-    p.add_argument("--north", type=int, metavar="V", help="vertex index that goes to the north pole (0, 0, 1)")
-    p.add_argument(
-        "--north-point",
-        type=float,
-        nargs=3,
-        metavar=("X", "Y", "Z"),
-        help="a point on the surface for the north pole, instead of --north",
-    )
-    p.add_argument("--south", type=int, metavar="V", help="vertex for the south pole (default: farthest from --north)")
-    p.add_argument("--meridian", type=int, metavar="V", help="vertex put on longitude 0 (default: farthest from both)")
+    add_map_options(p, aliases=True)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument(
         "-v", "--verbose", action="store_true", help="print progress on stderr (default when it is a terminal)"
@@ -87,18 +55,10 @@ def run(args: argparse.Namespace) -> int:
     progress(f"reading {args.input}")
     mf = read_mesh(args.input)
     progress(f"validating {len(mf.V)} vertices, {len(mf.F)} faces; building and factorising D")
-    mapper = SphereMapper(mf.V, mf.F, solver=args.solver)
-    progress(f"solving ({args.solver}), method {args.method}, normalize {args.normalize}")
-    m = mapper.map(
-        args.puncture,
-        method=args.method,
-        normalize=args.normalize,
-        north=args.north,
-        south=args.south,
-        meridian=args.meridian,
-        north_point=args.north_point,
-        refine_iterations=args.refine_iterations,
-    )
+    opts = map_options(args)
+    mapper = SphereMapper(mf.V, mf.F, solver=opts.solver)
+    progress(f"solving ({opts.solver}), method {opts.method}, normalize {opts.normalize}")
+    m = mapper.map(options=opts)
     progress("measuring distortion")
     rep = map_report(m, mf.notes)
     if args.output:

@@ -7,6 +7,7 @@ drawn side by side; ``--inside`` cuts away the half facing the camera.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -15,8 +16,9 @@ import numpy as np
 from .._exceptions import MeshReadError
 from ..io import read_mesh
 from ..render import VIEWS, render_surface
-from ._report import Progress
-from ._texture import add_image_args, add_map_args, choose_image, pole_map, textured
+from ._options import add_map_options
+from ._report import Progress, map_report
+from ._texture import add_image_args, choose_image, pole_map, textured
 from .map import check_output_path
 
 HELP = "render a textured or coloured mesh to PNG"
@@ -36,10 +38,11 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="input mesh")
     p.add_argument("-o", "--output", required=True, help="output PNG")
     add_image_args(p, scalar=True)
-    add_map_args(p)
+    add_map_options(p, north_default="the highest vertex (largest z)", aliases=True)
     p.add_argument("--view", type=parse_view, nargs="+", default=["front"], help="views (default: front)")
     p.add_argument("--inside", action="store_true", help="cut away the near half to show the inside")
     p.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="pixels per view")
+    p.add_argument("--json", action="store_true", help="print the report (the map's, when it maps) as JSON")
     p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
 
 
@@ -71,13 +74,19 @@ def run(args: argparse.Namespace) -> int:
             size=tuple(args.size), inside=args.inside, path=args.output,
         )  # fmt: skip
     else:
-        img, _ = choose_image(args)
+        img, name = choose_image(args)
         progress("mapping to the sphere")
-        m = pole_map(mf.V, mf.F, args.pole, args.method, args.normalize)
-        t, _ = textured(mf.V, mf.F, m, args)
+        m = pole_map(mf.V, mf.F, args)
+        t, trep = textured(mf.V, mf.F, m, args)
         progress("rendering")
         render_surface(
             t.V, t.F, uv=t.UV, image=img, views=args.view, size=tuple(args.size), inside=args.inside, path=args.output
         )
-    print(f"wrote {args.output}")
+    if args.json:
+        rep = {"output": [str(args.output)]}
+        if not args.scalar:
+            rep = map_report(m, mf.notes) | {"texture": name, **trep, **rep}
+        print(json.dumps(rep, indent=2))
+    else:
+        print(f"wrote {args.output}")
     return 0

@@ -12,8 +12,9 @@ import sys
 
 from ..export import TEXTURED_FORMATS, export_textured
 from ..io import read_mesh
+from ._options import add_map_options
 from ._report import Progress, map_report, print_map_report
-from ._texture import add_image_args, add_map_args, choose_image, pole_map, textured
+from ._texture import add_image_args, choose_image, pole_map, textured
 from .map import check_output_path
 
 HELP = "write a textured mesh (.glb, .obj, .ply)"
@@ -23,7 +24,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="input mesh")
     p.add_argument("-o", "--output", required=True, help=f"output ({', '.join(TEXTURED_FORMATS)})")
     add_image_args(p)
-    add_map_args(p)
+    add_map_options(p, north_default="the highest vertex (largest z)", aliases=True)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
 
@@ -35,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     mf = read_mesh(args.input)
     img, name = choose_image(args)
     progress("mapping to the sphere")
-    m = pole_map(mf.V, mf.F, args.pole, args.method, args.normalize)
+    m = pole_map(mf.V, mf.F, args)
     t, trep = textured(mf.V, mf.F, m, args)
     progress(f"writing {args.output}")
     files = export_textured(args.output, t, img)

@@ -20,7 +20,7 @@ from conformap import (
     sphere_map,
     validate,
 )
-from conformap.mesh import edges, signed_volume
+from conformap.geometry import edges, signed_volume
 
 
 def octa():

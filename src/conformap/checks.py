@@ -1,0 +1,508 @@
+"""Mesh checks: everything a sphere map needs to know before it solves.
+
+:func:`validate` runs the checks of :data:`CHECKS` in order on a mesh and returns a
+:class:`MeshReport` listing every problem found, with counts and the first offending
+indices; :func:`check_mesh` raises the first of them as its own
+:class:`~conformap.MeshError` subclass. Both leave the input arrays untouched and never
+reorder or merge vertices. Each check is a small function of a :class:`_Mesh`, which
+computes the edges and half-edge pairs that several checks share once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from . import _tol
+from ._exceptions import (
+    DegenerateFaceError,
+    DisconnectedError,
+    DuplicateFaceError,
+    FaceIndexError,
+    GenusError,
+    MeshError,
+    NonFiniteCoordinatesError,
+    NonManifoldEdgeError,
+    NonManifoldVertexError,
+    NotClosedError,
+    NotTriangleMeshError,
+    OrientationError,
+    UnreferencedVertexError,
+)
+from .geometry import double_areas, edge_vectors, edges, signed_volume
+
+__all__ = ["MeshReport", "Problem", "Check", "CHECKS", "CHECK_ORDER", "validate", "check_mesh"]
+
+#: How many offending indices a message names.
+N_FIRST = 5
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with a mesh.
+
+    Attributes
+    ----------
+    error : type
+        The :class:`~conformap.MeshError` subclass that names it.
+    message : str
+        One line: what, how many, the first offenders, what to do.
+    count : int
+        How many faces, edges or vertices are affected.
+    first : list
+        The first offending indices (faces, vertices or ``(i, j)`` edges).
+    """
+
+    error: type[MeshError]
+    message: str
+    count: int
+    first: list = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "error": self.error.__name__,
+            "message": self.message,
+            "count": int(self.count),
+            "first": [list(map(int, x)) if isinstance(x, tuple) else int(x) for x in self.first],
+        }
+
+
+@dataclass
+class MeshReport:
+    """Validity and topology of a triangle mesh, as found by :func:`validate`.
+
+    Counts that could not be computed (because an earlier problem made them
+    meaningless) are ``None``.
+    """
+
+    n_vertices: int | None = None
+    n_faces: int | None = None
+    n_edges: int | None = None
+    n_boundary_edges: int | None = None
+    n_boundary_loops: int | None = None
+    n_components: int | None = None
+    euler_characteristic: int | None = None
+    genus: int | None = None
+    signed_volume: float | None = None
+    problems: list[Problem] = field(default_factory=list)
+
+    @property
+    def valid(self) -> bool:
+        """True when a sphere map can be computed."""
+        return not self.problems
+
+    @property
+    def inward(self) -> bool | None:
+        """True when the faces are consistently oriented with normals pointing in."""
+        if self.signed_volume is None:
+            return None
+        return self.signed_volume < 0
+
+    def raise_first(self) -> None:
+        """Raise the first problem as its own exception type; do nothing when valid."""
+        if self.problems:
+            p = self.problems[0]
+            more = len(self.problems) - 1
+            tail = f" (and {more} more problem{'s' if more > 1 else ''}; run `conformap check`)" if more else ""
+            raise p.error(p.message + tail)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "valid": self.valid,
+            "vertices": self.n_vertices,
+            "faces": self.n_faces,
+            "edges": self.n_edges,
+            "boundary_edges": self.n_boundary_edges,
+            "boundary_loops": self.n_boundary_loops,
+            "components": self.n_components,
+            "euler_characteristic": self.euler_characteristic,
+            "genus": self.genus,
+            "signed_volume": self.signed_volume,
+            "orientation": None if self.inward is None else ("inward" if self.inward else "outward"),
+            "problems": [p.to_dict() for p in self.problems],
+        }
+
+    def format(self) -> str:
+        """A short human-readable report, one fact per line."""
+
+        def show(x: object) -> str:
+            return "-" if x is None else str(x)
+
+        lines = [
+            f"vertices:        {show(self.n_vertices)}",
+            f"faces:           {show(self.n_faces)}",
+            f"edges:           {show(self.n_edges)}",
+            f"boundary edges:  {show(self.n_boundary_edges)} in {show(self.n_boundary_loops)} loop(s)",
+            f"components:      {show(self.n_components)}",
+            f"euler char.:     {show(self.euler_characteristic)}",
+            f"genus:           {show(self.genus)}",
+        ]
+        if self.inward is not None:
+            lines.append(
+                "orientation:     "
+                + (
+                    "inward (faces will be flipped for the map; your file is kept as it is)"
+                    if self.inward
+                    else "outward"
+                )
+            )
+        if self.valid:
+            lines.append("valid:           yes, a closed genus-0 surface")
+        else:
+            lines.append(f"valid:           no, {len(self.problems)} problem(s)")
+            lines += [f"  {p.error.__name__}: {p.message}" for p in self.problems]
+        return "\n".join(lines)
+
+
+def _first(idx: np.ndarray) -> list:
+    return [int(i) for i in np.asarray(idx).ravel()[:N_FIRST]]
+
+
+def _first_edges(e: np.ndarray) -> list:
+    return [(int(a), int(b)) for a, b in np.asarray(e)[:N_FIRST]]
+
+
+def _fmt(idx: list) -> str:
+    return ", ".join(str(i) for i in idx)
+
+
+def _fmt_edges(e: list) -> str:
+    return ", ".join(f"{a}-{b}" for a, b in e)
+
+
+def _as_arrays(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Convert to ``float64 (n,3)`` and ``int64 (m,3)`` or raise NotTriangleMeshError."""
+    try:
+        Va = np.asarray(V, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise NotTriangleMeshError(f"vertices are not numeric: {exc}") from None
+    if Va.ndim != 2 or Va.shape[1] != 3 or Va.shape[0] == 0:
+        raise NotTriangleMeshError(f"vertices should have shape (n, 3) with n > 0, shape is {Va.shape}")
+    try:
+        Fraw = np.asarray(F)
+    except (TypeError, ValueError) as exc:  # ragged lists, e.g. mixed polygons
+        raise NotTriangleMeshError(f"faces are not a rectangular array: {exc}") from None
+    if Fraw.ndim != 2 or Fraw.shape[1] != 3 or Fraw.shape[0] == 0:
+        raise NotTriangleMeshError(f"faces should have shape (m, 3) with m > 0 (triangles), shape is {Fraw.shape}")
+    if Fraw.dtype.kind in "iu":
+        Fa = Fraw.astype(np.int64)
+    elif Fraw.dtype.kind == "f" and np.all(np.isfinite(Fraw)) and np.all(Fraw == np.round(Fraw)):
+        Fa = Fraw.astype(np.int64)
+    else:
+        raise NotTriangleMeshError(f"faces should hold integer vertex indices, dtype is {Fraw.dtype}")
+    return Va, Fa
+
+
+class _Mesh:
+    """The arrays under check and what several checks share, each computed once when first needed."""
+
+    def __init__(self, V: np.ndarray, F: np.ndarray, report: MeshReport):
+        self.V, self.F, self.report = V, F, report
+        self.n, self.m = len(V), len(F)
+        self.finite = True  # set by the coordinates check
+        self.repeated = np.zeros(0, np.int64)  # faces repeating an index, set by the index check
+        self.stop = False  # set by a check after which nothing is meaningful
+
+    @cached_property
+    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return edges(self.F)
+
+    @cached_property
+    def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The two half-edges ``h1, h2`` of every interior edge ``two``, and whether they run the same way."""
+        _, he_edge, ecount = self.edges
+        order = np.argsort(he_edge, kind="stable")
+        starts = np.concatenate([[0], np.cumsum(ecount)[:-1]])
+        two = np.flatnonzero(ecount == 2)
+        h1, h2 = order[starts[two]], order[starts[two] + 1]
+        src = self.F.ravel()
+        return two, h1, h2, src[h1] == src[h2]
+
+    @cached_property
+    def used(self) -> np.ndarray:
+        used = np.zeros(self.n, bool)
+        used[self.F.ravel()] = True
+        return used
+
+    @cached_property
+    def components(self) -> np.ndarray:
+        """The component label of every vertex (through the edges)."""
+        E = self.edges[0]
+        g = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(self.n, self.n))
+        return connected_components(g, directed=False)[1]
+
+
+def _problem(error: type[MeshError], what: str, idx: Any, *, edges_: bool = False, tail: str = "") -> Problem:
+    """A problem naming its count and first offenders: ``"<count> <what> (first: ...)<tail>"``."""
+    first = _first_edges(idx) if edges_ else _first(idx)
+    shown = _fmt_edges(first) if edges_ else _fmt(first)
+    return Problem(error, f"{len(idx)} {what} (first: {shown}){tail}", len(idx), first)
+
+
+def _check_coordinates(mesh: _Mesh) -> list[Problem]:
+    bad = np.flatnonzero(~np.all(np.isfinite(mesh.V), axis=1))
+    mesh.finite = not bad.size
+    return [_problem(NonFiniteCoordinatesError, "vertices have NaN or infinite coordinates", bad)] if bad.size else []
+
+
+def _check_indices(mesh: _Mesh) -> list[Problem]:
+    F, n = mesh.F, mesh.n
+    out = np.flatnonzero(np.any((F < 0) | (F >= n), axis=1))
+    rep = np.flatnonzero((F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0]))
+    mesh.repeated, mesh.stop = rep, bool(out.size)  # nothing below is meaningful with indices out of range
+    found = []
+    for idx, what in ((out, f"use vertex indices outside 0..{n - 1}"), (rep, "repeat a vertex index")):
+        if idx.size:
+            msg = f"{idx.size} faces {what} (first faces: {_fmt(_first(idx))}; face {idx[0]} is {F[idx[0]].tolist()})"
+            found.append(Problem(FaceIndexError, msg, idx.size, _first(idx)))
+    return found
+
+
+def _check_degenerate(mesh: _Mesh) -> list[Problem]:
+    if not mesh.finite:
+        return []
+    Ev = edge_vectors(mesh.V, mesh.F)
+    dbl = double_areas(Ev[:, 0], Ev[:, 1])
+    degen = np.flatnonzero(dbl <= _tol.DEGENERATE_AREA_EPS * (Ev**2).sum(axis=2).max(axis=1))
+    degen = np.setdiff1d(degen, mesh.repeated)  # repeated indices already reported
+    if not degen.size:
+        return []
+    return [_problem(DegenerateFaceError, "faces have zero area", degen, tail="; remove them or repair the mesh")]
+
+
+def _check_duplicates(mesh: _Mesh) -> list[Problem]:
+    # Sort each face's indices, then the faces (lexsort is far faster than np.unique(axis=0));
+    # a face equal to its predecessor in that order is a repeat.
+    m = mesh.m
+    Fs = np.sort(mesh.F, axis=1)
+    order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
+    same = np.all(Fs[order[1:]] == Fs[order[:-1]], axis=1)
+    group_start = np.maximum.accumulate(np.where(np.concatenate([[True], ~same]), np.arange(m), 0))
+    first_of = np.empty(m, np.int64)
+    first_of[order] = order[group_start]  # earliest face with the same vertices
+    dup = np.flatnonzero(first_of != np.arange(m))
+    if not dup.size:
+        return []
+    first = _first(dup)
+    msg = (
+        f"{dup.size} faces repeat the vertices of an earlier face (first: {_fmt(first)}; "
+        f"face {dup[0]} duplicates face {first_of[dup[0]]})"
+    )
+    return [Problem(DuplicateFaceError, msg, dup.size, first)]
+
+
+def _check_edges(mesh: _Mesh) -> list[Problem]:
+    E, _, count = mesh.edges
+    mesh.report.n_edges = len(E)
+    nm = np.flatnonzero(count > 2)
+    return (
+        [_problem(NonManifoldEdgeError, "edges are shared by more than two faces", E[nm], edges_=True)]
+        if nm.size
+        else []
+    )
+
+
+def _check_boundary(mesh: _Mesh) -> list[Problem]:
+    E, _, count = mesh.edges
+    Eb = E[count == 1]
+    rep = mesh.report
+    rep.n_boundary_edges, rep.n_boundary_loops = len(Eb), 0
+    if not len(Eb):
+        return []
+    g = sp.coo_matrix((np.ones(len(Eb)), (Eb[:, 0], Eb[:, 1])), shape=(mesh.n, mesh.n))
+    lab = connected_components(g, directed=False)[1]
+    rep.n_boundary_loops = int(np.unique(lab[np.unique(Eb)]).size)
+    first = _first_edges(Eb)
+    msg = (
+        f"mesh has {len(Eb)} boundary edges in {rep.n_boundary_loops} loop(s) "
+        f"(first: {_fmt_edges(first)}); a sphere map needs a closed surface"
+    )
+    return [Problem(NotClosedError, msg, len(Eb), first)]
+
+
+def _check_orientation(mesh: _Mesh) -> list[Problem]:
+    two, _, _, same_dir = mesh.pairs
+    bad = mesh.edges[0][two[same_dir]]
+    if not len(bad):
+        return []
+    what = "edges are used twice in the same direction"
+    tail = ": faces are oriented inconsistently or the surface is non-orientable"
+    p = _problem(OrientationError, what, bad, edges_=True)
+    return [Problem(p.error, p.message + tail, p.count, p.first)]
+
+
+def _fans(mesh: _Mesh) -> np.ndarray:
+    """Number of corner fans around each vertex: the corners of a vertex linked across shared edges."""
+    two, h1, h2, same_dir = mesh.pairs
+    m, src = mesh.m, mesh.F.ravel()
+
+    def nxt(h: np.ndarray) -> np.ndarray:
+        return 3 * (h // 3) + (h % 3 + 1) % 3
+
+    a1, b1, a2, b2 = h1, nxt(h1), h2, nxt(h2)  # corners of src and dst of each half-edge
+    ra, rb = np.where(same_dir, a2, b2), np.where(same_dir, b2, a2)
+    rows, cols = np.concatenate([a1, b1]), np.concatenate([ra, rb])
+    g = sp.coo_matrix((np.ones(2 * len(two)), (rows, cols)), shape=(3 * m, 3 * m))
+    corner_lab = connected_components(g, directed=False)[1]
+    fans = np.unique(src * np.int64(3 * m) + corner_lab)  # distinct (vertex, fan) pairs
+    return np.bincount(fans // (3 * m), minlength=mesh.n)
+
+
+def _check_vertices(mesh: _Mesh) -> list[Problem]:
+    nfans = _fans(mesh)
+    pinched = np.flatnonzero(nfans > 1)
+    if not pinched.size:
+        return []
+    first = _first(pinched)
+    msg = (
+        f"{pinched.size} vertices are pinched: their faces form more than one fan "
+        f"(first: {_fmt(first)}; vertex {pinched[0]} has {nfans[pinched[0]]} fans)"
+    )
+    return [Problem(NonManifoldVertexError, msg, pinched.size, first)]
+
+
+def _check_unreferenced(mesh: _Mesh) -> list[Problem]:
+    unref = np.flatnonzero(~mesh.used)
+    if not unref.size:
+        return []
+    tail = "; remove them (conformap keeps your vertex order, so it will not drop them silently)"
+    return [_problem(UnreferencedVertexError, "vertices belong to no face", unref, tail=tail)]
+
+
+def _check_components(mesh: _Mesh) -> list[Problem]:
+    vlab = mesh.components
+    comp = np.unique(vlab[mesh.used])
+    mesh.report.n_components = int(comp.size)
+    if comp.size < 2:
+        return []
+    sizes = np.bincount(vlab[mesh.F[:, 0]], minlength=vlab.max() + 1)[comp]
+    msg = (
+        f"mesh has {comp.size} connected components (faces per component, largest first: "
+        f"{sorted(sizes.tolist(), reverse=True)[:N_FIRST]}); map each one separately"
+    )
+    return [Problem(DisconnectedError, msg, int(comp.size), [])]
+
+
+def _check_genus(mesh: _Mesh) -> list[Problem]:
+    rep = mesh.report
+    chi = int(mesh.used.sum()) - rep.n_edges + mesh.m
+    rep.euler_characteristic = chi
+    topology_defined = not any(
+        p.error in (NonManifoldEdgeError, NonManifoldVertexError, OrientationError, NotClosedError, DisconnectedError)
+        for p in rep.problems
+    )
+    if not topology_defined:
+        return []
+    rep.genus = (2 - chi) // 2
+    rep.signed_volume = signed_volume(mesh.V, mesh.F)
+    if chi == 2:
+        return []
+    msg = (
+        f"surface has genus {rep.genus} (Euler characteristic {chi}, expected 2): "
+        "it has handles and cannot be mapped to the sphere without cuts"
+    )
+    return [Problem(GenusError, msg, rep.genus, [])]
+
+
+@dataclass(frozen=True)
+class Check:
+    """One check of :func:`validate`: the error it names and the function finding it."""
+
+    error: type[MeshError]
+    run: Callable[[_Mesh], list[Problem]]
+
+
+#: The checks of :func:`validate`, in the order they run (and the README lists them).
+CHECKS: tuple[Check, ...] = (
+    Check(NonFiniteCoordinatesError, _check_coordinates),
+    Check(FaceIndexError, _check_indices),
+    Check(DegenerateFaceError, _check_degenerate),
+    Check(DuplicateFaceError, _check_duplicates),
+    Check(NonManifoldEdgeError, _check_edges),
+    Check(NotClosedError, _check_boundary),
+    Check(OrientationError, _check_orientation),
+    Check(NonManifoldVertexError, _check_vertices),
+    Check(UnreferencedVertexError, _check_unreferenced),
+    Check(DisconnectedError, _check_components),
+    Check(GenusError, _check_genus),
+)
+
+#: Every error :func:`validate` can report, in order: the array shapes first, then :data:`CHECKS`.
+CHECK_ORDER: tuple[type[MeshError], ...] = (NotTriangleMeshError, *(c.error for c in CHECKS))
+
+
+def validate(V: Any, F: Any) -> MeshReport:
+    """Check that a triangle mesh is a closed, manifold, connected genus-0 surface.
+
+    Every problem found is listed (not just the first) with counts and the first
+    offending indices, in the order of :data:`CHECK_ORDER`. Checks that an earlier
+    problem makes meaningless (for example topology when faces index out of range) are skipped.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+        Vertex positions.
+    F : (m, 3) int array
+        Triangles, indices into ``V``.
+
+    Returns
+    -------
+    report : MeshReport
+        ``report.valid`` is True for a mesh :func:`conformap.sphere_map` accepts.
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.octahedron()
+    >>> validate(V, F).valid
+    True
+    >>> V, F = gallery.torus()
+    >>> r = validate(V, F)
+    >>> r.genus, r.problems[0].error.__name__
+    (1, 'GenusError')
+    """
+    rep = MeshReport()
+    try:
+        V, F = _as_arrays(V, F)
+    except NotTriangleMeshError as exc:
+        rep.problems.append(Problem(NotTriangleMeshError, str(exc), 1))
+        return rep
+    rep.n_vertices, rep.n_faces = len(V), len(F)
+    mesh = _Mesh(V, F, rep)
+    for check in CHECKS:
+        rep.problems.extend(check.run(mesh))
+        if mesh.stop:
+            break
+    return rep
+
+
+def check_mesh(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray, MeshReport]:
+    """Validate a mesh and return it as ``float64`` / ``int64`` arrays, or raise.
+
+    Parameters
+    ----------
+    V : (n, 3) array_like
+    F : (m, 3) array_like of int
+
+    Returns
+    -------
+    V : (n, 3) float64 array
+        A copy; the input is never modified.
+    F : (m, 3) int64 array
+    report : MeshReport
+
+    Raises
+    ------
+    MeshError
+        The subclass that names the first problem :func:`validate` found.
+    """
+    rep = validate(V, F)
+    rep.raise_first()
+    Va, Fa = _as_arrays(V, F)
+    return np.array(Va, dtype=np.float64, order="C"), np.array(Fa, order="C"), rep

@@ -1,0 +1,311 @@
+"""Gauges: how a sphere map's Moebius freedom is fixed, each strategy owning the freedom it leaves.
+
+A map to the sphere stays conformal under any Moebius transformation (six real
+parameters), so every map ends by choosing one. Each gauge chooses its part and then
+fixes what is left, closest to the paper's map (so the result depends on the surface
+alone, not on how it sits in space):
+
+* :class:`MedianGauge`: half the area in each hemisphere (translation and scale in the
+  plane); leaves the rotation about the polar axis, fixed without moving the equator.
+* :class:`AngleGauge`: the least angle error (three parameters); leaves a rotation.
+* :class:`AreaGauge`: the least mean ``|log area ratio|`` (:func:`conformap.mobius.area_normalization`);
+  leaves a rotation.
+* :class:`PoleGauge`: chosen vertices (or a surface point) at the poles and on the prime
+  meridian, then the dilation about the poles by ``normalize``; leaves nothing.
+
+:func:`gauge_for` picks one from :class:`~conformap.options.MapOptions`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .mobius import (
+    area_normalization,
+    best_rotation,
+    mobius_apply_sphere,
+    mobius_compose,
+    mobius_from_points,
+    optimal_mobius,
+    pole_normalization,
+)
+from .options import MapOptions
+from .projection import inverse_stereographic, sphere_to_plane
+from .stages import MapContext, Step, area_refine_stage, normalize_planar
+
+__all__ = ["MedianGauge", "AngleGauge", "AreaGauge", "PoleGauge", "gauge_for", "locate_on_surface", "south_share"]
+
+#: Corrections of a Moebius map until the pole point's interpolated image sits on the pole
+#: (quadratic convergence: two or three are enough), and the distance that counts as on it.
+PIN_ROUNDS = 8
+PIN_TOL = 1e-15
+NORTH = np.array([0.0, 0.0, 1.0])
+
+
+def south_share(S: np.ndarray, F: np.ndarray, areas: np.ndarray) -> float:
+    """Share of the input's area on faces whose image's centroid lies in the southern hemisphere.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    F : (m, 3) int array
+    areas : (m,) float array, the input's face areas
+
+    Returns
+    -------
+    float in [0, 1]
+    """
+    south = S[F].mean(axis=1)[:, 2] < 0
+    return float(areas[south].sum() / areas.sum())
+
+
+def _rotation_about_z(S: np.ndarray, target: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The rotation about the polar axis minimising ``sum w |S R^T - target|^2`` (keeps the equator)."""
+    w = weights[:, None]
+    a = np.sum(w[:, 0] * (S[:, 0] * target[:, 0] + S[:, 1] * target[:, 1]))
+    b = np.sum(w[:, 0] * (S[:, 0] * target[:, 1] - S[:, 1] * target[:, 0]))
+    phi = np.arctan2(b, a)
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rotated(ctx: MapContext, S: np.ndarray, target: np.ndarray, about_z: bool = False) -> tuple[np.ndarray, Step]:
+    t0 = time.perf_counter()
+    fit = _rotation_about_z if about_z else best_rotation
+    S = S @ fit(S, target, ctx.vertex_areas).T
+    return S, Step("rotation", time.perf_counter() - t0, detail={"axis": "z" if about_z else "any"}, timing="normalize")
+
+
+@dataclass(frozen=True)
+class MedianGauge:
+    """Half the area in each hemisphere: the plane's translation and scale (:func:`conformap.stages.normalize_planar`).
+
+    The projection already chose it for the paper's map; after a refinement (which moves
+    the map along the nearly free Moebius directions) it is chosen again. The rotation
+    about the polar axis it leaves is fixed closest to the paper's map.
+    """
+
+    name = "median"
+
+    def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
+        if S is paper:
+            return S, []
+        t0 = time.perf_counter()
+        before = south_share(S, ctx.F, ctx.face_areas)
+        z, _, _ = normalize_planar(sphere_to_plane(S), ctx.vertex_areas)
+        S = inverse_stereographic(z)
+        S, rot = _rotated(ctx, S, paper, about_z=True)
+        figures = ({"south_share": before}, {"south_share": south_share(S, ctx.F, ctx.face_areas)})
+        return S, [Step("median normalisation", time.perf_counter() - t0, *figures, timing="normalize"), rot]
+
+
+@dataclass(frozen=True)
+class AngleGauge:
+    """The Moebius map with the least angle error; the rotation it leaves is fixed closest to the paper's map.
+
+    ``search=False`` when the conformal method's :func:`~conformap.stages.angle_gauge_stage`
+    already chose it (before its last refinements).
+    """
+
+    search: bool = True
+    name = "angle"
+
+    def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
+        steps = []
+        if self.search:
+            t0 = time.perf_counter()
+            objective = ctx.angle_objective
+            M, before, after = optimal_mobius(S, objective, gradient=objective.gradient)
+            S = mobius_apply_sphere(M, S)
+            line = f"angle normalisation: angle energy {before:.4g} -> {after:.4g} (Moebius)"
+            steps.append(Step("angle normalisation", time.perf_counter() - t0, {"energy": before},
+                              {"energy": after}, line=line, timing="normalize"))  # fmt: skip
+        S, rot = _rotated(ctx, S, paper)
+        return S, [*steps, rot]
+
+
+@dataclass(frozen=True)
+class AreaGauge:
+    """The Moebius map with the least mean ``|log area ratio|``, then (conformal method) an area refinement.
+
+    ``refine_iterations`` bounds :func:`~conformap.stages.area_refine_stage` (0: none). The
+    rotation left is fixed closest to the paper's map.
+    """
+
+    refine_iterations: int = 0
+    name = "area"
+
+    def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
+        t0 = time.perf_counter()
+        M, before, after = area_normalization(S, ctx.F, ctx.face_areas)
+        S = mobius_apply_sphere(M, S)
+        line = f"area normalisation: mean |log area ratio| {before:.4g} -> {after:.4g} (Moebius)"
+        figures = ({"log_area_mean_abs": before}, {"log_area_mean_abs": after})
+        steps = [Step("area normalisation", time.perf_counter() - t0, *figures, line=line, timing="normalize")]
+        if self.refine_iterations:
+            S, more = area_refine_stage(ctx, S, self.refine_iterations)
+            steps += more
+        S, rot = _rotated(ctx, S, paper)
+        return S, [*steps, rot]
+
+
+@dataclass(frozen=True)
+class PoleGauge:
+    """Chosen poles: ``north`` to ``(0, 0, 1)``, ``south`` to ``(0, 0, -1)``, ``meridian`` to longitude 0.
+
+    ``north`` is a vertex, or with ``point = (face, barycentric)`` the vertex of that
+    triangle nearest to the surface point, whose interpolated image is then pinned exactly
+    on the pole. ``south`` defaults to the vertex farthest from the north pole in geodesic
+    distance (:mod:`conformap.geodesic`), ``meridian`` to the one farthest from both.
+    Three points fix the map up to the dilation about the poles, chosen by ``dilation``:
+    ``"median"`` half the area per hemisphere, ``"angle"`` or ``"area"`` the least error.
+    Nothing is left free.
+    """
+
+    north: int
+    south: int | None = None
+    meridian: int | None = None
+    point: tuple[int, np.ndarray] | None = None
+    dilation: str = "median"
+    name = "poles"
+
+    def resolve(self, ctx: MapContext) -> tuple[int, int]:
+        """The south pole and meridian vertices, defaults by geodesic distance."""
+        south, meridian = self.south, self.meridian
+        if south is None or meridian is None:
+            dn = ctx.geodesics.distances(self.north if self.point is None else self.point)
+            south = int(np.argmax(dn)) if south is None else south
+            if meridian is None:
+                score = np.minimum(dn, ctx.geodesics.distances(south))
+                score[[self.north, south]] = -1.0
+                meridian = int(np.argmax(score))
+        return south, meridian
+
+    def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
+        t0 = time.perf_counter()
+        south, meridian = self.resolve(ctx)
+        detail: dict[str, Any] = {"north": self.north, "south": south, "meridian": meridian}
+        if self.point is None:
+            M = pole_normalization(S, self.north, south, meridian, ctx.vertex_areas)
+            line = f"poles: north {self.north}, south {south}, meridian {meridian} (Moebius)"
+        else:
+            # The point's image (barycentric on its chord triangle) as one more row, with no
+            # weight in the area balance.
+            face, bary = self.point
+            p = bary @ S[ctx.F[face]]
+            S_ext = np.vstack([S, p / np.linalg.norm(p)])
+            M = pole_normalization(S_ext, len(S), south, meridian, np.append(ctx.vertex_areas, 0.0))
+            M = self._pin(ctx, S, south, meridian, M)
+            detail.update(face=int(face), barycentric=[float(b) for b in bary])
+            line = (
+                f"poles: north point in face {face} (barycentric {np.round(bary, 6).tolist()}), "
+                f"south {south}, meridian {meridian} (Moebius)"
+            )
+        S = mobius_apply_sphere(M, S)
+        steps = [Step("poles", time.perf_counter() - t0, detail=detail, line=line, timing="normalize")]
+        if self.dilation != "median":
+            S, step = self._dilate(ctx, S, south, meridian)
+            steps.append(step)
+        return S, steps
+
+    def _dilate(self, ctx: MapContext, S: np.ndarray, south: int, meridian: int) -> tuple[np.ndarray, Step]:
+        """The dilation about the poles with the least angle or area error."""
+        t0 = time.perf_counter()
+        if self.dilation == "area":
+            M, before, after = area_normalization(S, ctx.F, ctx.face_areas, fix_poles=True)
+        else:
+            M, before, after = optimal_mobius(S, ctx.angle_objective, fix_poles=True)
+        if self.point is not None:
+            M = self._pin(ctx, S, south, meridian, M)
+        name = f"{self.dilation} normalisation about the poles"
+        line = f"{name}: {before:.4g} -> {after:.4g} (dilation)"
+        step = Step(name, time.perf_counter() - t0, {"value": before}, {"value": after}, line=line, timing="normalize")
+        return mobius_apply_sphere(M, S), step
+
+    def _pin(self, ctx: MapContext, S: np.ndarray, south: int, meridian: int, M: np.ndarray) -> np.ndarray:
+        """Correct ``M`` until the barycentric image of the pole point sits on the north pole.
+
+        A Moebius map is not affine on the triangle, so the interpolated point moves by
+        O(h^2) off the pole; each correction sends it to infinity while keeping the south
+        pole and the meridian point where they are (quadratic convergence).
+        """
+        face, bary = self.point
+        for _ in range(PIN_ROUNDS):
+            T = mobius_apply_sphere(M, S)
+            p = bary @ T[ctx.F[face]]
+            p = p / np.linalg.norm(p)
+            if np.abs(p - NORTH).max() < PIN_TOL:
+                break
+            z = sphere_to_plane(np.vstack([p, T[south], T[meridian]]))
+            M = mobius_compose(mobius_from_points(tuple(z), (np.inf, 0, z[2])), M)
+        return M
+
+
+def locate_on_surface(V: np.ndarray, F: np.ndarray, point: Any) -> tuple[int, np.ndarray]:
+    """The triangle and barycentric coordinates of the surface point nearest to ``point``.
+
+    Searches the triangles around the nearest vertex (enough for a point on or near
+    the surface), projecting onto each and clamping to the triangle.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    point : (3,) float array
+
+    Returns
+    -------
+    face : int
+    bary : (3,) float array, non-negative, summing to 1
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.octahedron()
+    >>> face, bary = locate_on_surface(V, F, V[F[2]].mean(axis=0))
+    >>> face, bary.round(6).tolist()
+    (2, [0.333333, 0.333333, 0.333333])
+    """
+    x = np.asarray(point, dtype=float).reshape(3)
+    v = int(np.argmin(np.linalg.norm(V - x, axis=1)))
+    best = (np.inf, -1, None)
+    for f in np.flatnonzero(np.any(F == v, axis=1)):
+        a, b, c = V[F[f]]
+        T = np.stack([b - a, c - a], axis=1)
+        uv, *_ = np.linalg.lstsq(T, x - a, rcond=None)
+        bary = np.clip(np.array([1.0 - uv.sum(), uv[0], uv[1]]), 0.0, None)
+        bary /= bary.sum()
+        dist = float(np.linalg.norm(bary @ V[F[f]] - x))
+        if dist < best[0]:
+            best = (dist, int(f), bary)
+    return best[1], best[2]
+
+
+def gauge_for(options: MapOptions, north: int | None, point: tuple[int, np.ndarray] | None, refine: int = 0):
+    """The gauge a map with these options uses.
+
+    Parameters
+    ----------
+    options : MapOptions
+    north : int or None
+        The north pole vertex (resolved from ``north_point`` when that was given).
+    point : (face, barycentric) or None
+        The north pole as a surface point.
+    refine : int
+        Steps for the area refinement (``normalize="area"``, conformal method, no poles).
+
+    Returns
+    -------
+    MedianGauge, AngleGauge, AreaGauge or PoleGauge
+    """
+    if north is not None:
+        return PoleGauge(north, options.south, options.meridian, point, options.normalize)
+    if options.normalize == "median":
+        return MedianGauge()
+    if options.normalize == "angle":
+        return AngleGauge(search=options.method != "conformal")
+    return AreaGauge(refine)

@@ -1,0 +1,191 @@
+"""Geometry primitives of a triangle mesh: edges, edge vectors, areas, shape quality, volume.
+
+Plain arrays in and out (``V`` float (n, 3), ``F`` int (m, 3)); nothing here checks the
+mesh (that is :mod:`conformap.checks`) or changes it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ._numeric import cross_rows, dot_rows
+
+__all__ = [
+    "edges",
+    "edge_vectors",
+    "corner_products",
+    "double_areas",
+    "face_areas",
+    "shape_quality",
+    "vertex_areas",
+    "signed_volume",
+    "edge_path_distances",
+]
+
+
+def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unique undirected edges of a triangle mesh.
+
+    Parameters
+    ----------
+    F : (m, 3) int array
+
+    Returns
+    -------
+    E : (k, 2) int array
+        Unique edges, ``E[:, 0] < E[:, 1]``.
+    he_edge : (3m,) int array
+        For half-edge ``3*f + c`` (from ``F[f, c]`` to ``F[f, (c+1) % 3]``) its row in ``E``.
+    count : (k,) int array
+        Number of faces using each edge.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> E, he, count = edges(np.array([[0, 1, 2], [0, 2, 3]]))
+    >>> E.tolist(), count.tolist()
+    ([[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]], [1, 2, 1, 1, 1])
+    """
+    F = np.asarray(F, dtype=np.int64)
+    src = F.ravel()
+    dst = np.roll(F, -1, axis=1).ravel()
+    lo, hi = np.minimum(src, dst), np.maximum(src, dst)
+    n = int(F.max()) + 1 if F.size else 0
+    E_keys, he_edge, count = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
+    E = np.stack([E_keys // n, E_keys % n], axis=1) if n else np.zeros((0, 2), np.int64)
+    return E, he_edge.ravel(), count
+
+
+def edge_vectors(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """The edge opposite each corner, oriented along the face.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    Ev : (m, 3, 3) float array
+        ``Ev[f, k] = V[F[f, k+2]] - V[F[f, k+1]]`` (indices mod 3).
+    """
+    P = np.asarray(V, dtype=float)[np.asarray(F)]  # (m, 3, 3): corner positions
+    return np.roll(P, -2, axis=1) - np.roll(P, -1, axis=1)
+
+
+def double_areas(e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """Twice the triangle areas from two of each face's edges, (m, 3) each (e.g. ``Ev[:, 0], Ev[:, 1]``)."""
+    c = cross_rows(e0, e1)
+    return np.sqrt(dot_rows(c, c))
+
+
+def corner_products(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dot and cross-product norm of the two edges leaving each corner.
+
+    With ``u, w`` the edges from corner ``k`` to the next and the previous corner,
+    the angle there is ``atan2(|u x w|, u . w)`` and its cotangent ``u . w / |u x w|``.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    dot, cross : (m, 3) float arrays
+    """
+    Ev = edge_vectors(V, F)
+    u = -np.roll(Ev, -2, axis=1)  # corner k -> k+1 is minus the edge opposite k+2
+    w = np.roll(Ev, -1, axis=1)  # corner k -> k+2 is the edge opposite k+1
+    return np.einsum("ijk,ijk->ij", u, w), np.linalg.norm(np.cross(u, w), axis=2)
+
+
+def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Areas of the triangles.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    A : (m,) float array
+    """
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    # Only two edges are needed: gathering them directly halves the cost (a hot loop in mobius).
+    p1, p2 = V[F[:, 1]], V[F[:, 2]]
+    return 0.5 * double_areas(p2 - p1, V[F[:, 0]] - p2)
+
+
+def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Triangle shape quality ``4 sqrt(3) A / (l1^2 + l2^2 + l3^2)``: 1 equilateral, 0 degenerate.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    q : (m,) float array in [0, 1]
+    """
+    Ev = edge_vectors(V, F)
+    return 2.0 * np.sqrt(3.0) * double_areas(Ev[:, 0], Ev[:, 1]) / (Ev**2).sum(axis=(1, 2))
+
+
+def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Barycentric vertex areas: a third of the area of each incident face.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    a : (n,) float array, summing to the surface area
+    """
+    A = face_areas(V, F)
+    return np.bincount(np.asarray(F).ravel(), weights=np.repeat(A / 3.0, 3), minlength=len(V))
+
+
+def edge_path_distances(V: np.ndarray, F: np.ndarray, source: int) -> np.ndarray:
+    """Shortest-path distance along mesh edges from one vertex to every vertex.
+
+    An upper bound on the geodesic distance that converges to it as the mesh is
+    refined; enough to pick far-apart poles.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    source : int
+
+    Returns
+    -------
+    d : (n,) float array (``inf`` for vertices not connected to ``source``)
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    E, _, _ = edges(F)
+    w = np.linalg.norm(np.asarray(V, dtype=float)[E[:, 0]] - np.asarray(V, dtype=float)[E[:, 1]], axis=1)
+    n = len(V)
+    g = sp.coo_matrix((w, (E[:, 0], E[:, 1])), shape=(n, n)).tocsr()
+    return dijkstra(g, directed=False, indices=int(source))
+
+
+def signed_volume(V: np.ndarray, F: np.ndarray) -> float:
+    """Signed volume enclosed by a closed, consistently oriented mesh (positive: outward normals).
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    """
+    V = np.asarray(V, dtype=float)
+    F = np.asarray(F)
+    c = V[np.unique(F)].mean(axis=0)  # about the centroid, to avoid cancellation far from 0
+    a, b, d = V[F[:, 0]] - c, V[F[:, 1]] - c, V[F[:, 2]] - c
+    return float(np.einsum("ij,ij->i", a, np.cross(b, d)).sum() / 6.0)

@@ -1,0 +1,269 @@
+"""The options of a sphere map, checked once: :class:`MapOptions`.
+
+Every rule between options lives in :meth:`MapOptions.__post_init__`: the defaults
+that depend on the method, ``north`` against ``north_point``, ``south`` and
+``meridian`` needing a north pole, budgets that a method ignores. The API
+(:func:`conformap.sphere_map`, :meth:`conformap.SphereMapper.map`) and every command
+that maps (``conformap map``, ``texture``, ``render``) build one; the commands' flags,
+choices and help come from :data:`CLI_FIELDS`, kept to the fields by the tests.
+
+Examples
+--------
+>>> MapOptions().normalize, MapOptions(method="paper").normalize
+('angle', 'median')
+>>> MapOptions(south=3)
+Traceback (most recent call last):
+...
+conformap._exceptions.OptionError: south and meridian need a north pole: give north (or north_point) too
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ._exceptions import OptionError
+
+__all__ = ["MapOptions", "METHODS", "NORMALIZE", "SOLVERS", "CLI_FIELDS", "refine_schedule"]
+
+METHODS = ("conformal", "paper")
+NORMALIZE = ("angle", "median", "area")
+SOLVERS = ("direct", "cg")
+
+#: Refinement passes of the conformal method and their shares of the step budget:
+#: the angle refinement, the refinement after the angle gauge, the mean-error
+#: refinement, and (``normalize="area"`` without poles) the area refinement.
+REFINE_PASSES = {"angle": 2, "gauge": 1, "mean-error": 2, "area": 2}
+#: Default steps per unit of share: 100 angle, 50 gauge, 100 mean-error (and 100 area) steps.
+STEPS_PER_SHARE = 50
+
+
+@dataclass(frozen=True)
+class MapOptions:
+    """What a sphere map should do; validated and completed on construction.
+
+    Parameters
+    ----------
+    method : {"conformal", "paper"}
+        ``"conformal"`` (default): the paper's map, flips repaired, the angle error minimised
+        on the sphere; ``"paper"``: the paper's map alone, orientation corrected.
+    normalize : {"angle", "median", "area"}, optional
+        The Moebius gauge; default ``"angle"`` for ``"conformal"``, ``"median"`` for ``"paper"``.
+    puncture : int, optional
+        Face that goes to the north pole (default: chosen from the mesh, next to ``north``).
+    north, south, meridian : int, optional
+        Vertices for the poles and the prime meridian.
+    north_point : (3,) floats, optional
+        A surface point for the north pole instead of ``north``.
+    solver : {"direct", "cg"}
+        The linear solver.
+    refine_iterations : int, optional
+        Most refinement steps in all (``"conformal"`` only; default 50 per share of
+        :data:`REFINE_PASSES` that runs: 250, or 350 with ``normalize="area"``); 0 skips refinement.
+    literal_orientation : bool
+        The paper's ``z = x + iy`` verbatim, a mirrored map (``"paper"`` only).
+
+    Raises
+    ------
+    OptionError
+        For a value out of its choices or a combination that does not make sense.
+    """
+
+    method: str = "conformal"
+    normalize: str | None = None
+    puncture: int | None = None
+    north: int | None = None
+    north_point: tuple[float, float, float] | None = None
+    south: int | None = None
+    meridian: int | None = None
+    solver: str = "direct"
+    refine_iterations: int | None = None
+    literal_orientation: bool = False
+
+    def __post_init__(self) -> None:
+        def choose(name: str, choices: tuple[str, ...]) -> None:
+            value = getattr(self, name)
+            if value not in choices:
+                raise OptionError(f"unknown {name} {value!r}; choose one of {', '.join(choices)}")
+
+        choose("method", METHODS)
+        choose("solver", SOLVERS)
+        conformal = self.method == "conformal"
+        if self.normalize is None:
+            object.__setattr__(self, "normalize", "angle" if conformal else "median")
+        choose("normalize", NORMALIZE)
+        for name in ("puncture", "north", "south", "meridian"):
+            value = getattr(self, name)
+            if value is not None:
+                if isinstance(value, bool) or not float(value).is_integer():
+                    raise OptionError(f"{name} must be an index (an integer), got {value!r}")
+                object.__setattr__(self, name, int(value))
+                if value < 0:
+                    raise OptionError(f"{name} must be >= 0, got {value}")
+        if self.north_point is not None:
+            if self.north is not None:
+                raise OptionError("give north or north_point, not both")
+            point = np.asarray(self.north_point, dtype=float).ravel()
+            if point.shape != (3,) or not np.all(np.isfinite(point)):
+                raise OptionError(
+                    f"north point must be three finite numbers, got {np.asarray(self.north_point).tolist()}"
+                )
+            object.__setattr__(self, "north_point", tuple(float(x) for x in point))
+        if self.north is None and self.north_point is None and (self.south is not None or self.meridian is not None):
+            raise OptionError("south and meridian need a north pole: give north (or north_point) too")
+        given = [v for v in (self.north, self.south, self.meridian) if v is not None]
+        if len(set(given)) < len(given):
+            raise OptionError(f"north, south and meridian must be three different vertices, got {given}")
+        if self.literal_orientation and conformal:
+            raise OptionError("literal_orientation is only for method='paper'")
+        self._resolve_budget()
+
+    def _resolve_budget(self) -> None:
+        if self.method != "conformal":
+            if self.refine_iterations:
+                raise OptionError(
+                    f"refine_iterations={self.refine_iterations} is a budget of the conformal method; "
+                    "method='paper' does no refinement"
+                )
+            object.__setattr__(self, "refine_iterations", 0)
+            return
+        if self.refine_iterations is None:
+            steps = STEPS_PER_SHARE * sum(REFINE_PASSES[name] for name in self.refine_passes)
+            object.__setattr__(self, "refine_iterations", steps)
+        value = self.refine_iterations
+        if isinstance(value, bool) or not float(value).is_integer() or value < 0:
+            raise OptionError(f"refine_iterations must be an integer >= 0, got {value!r}")
+        object.__setattr__(self, "refine_iterations", int(value))
+
+    @property
+    def has_poles(self) -> bool:
+        """Whether a north pole was chosen (a vertex or a surface point)."""
+        return self.north is not None or self.north_point is not None
+
+    @property
+    def refine_passes(self) -> tuple[str, ...]:
+        """The refinement passes this map runs, in order (names of :data:`REFINE_PASSES`)."""
+        if self.method != "conformal":
+            return ()
+        area = self.normalize == "area" and not self.has_poles
+        return ("angle", "gauge", "mean-error", *(("area",) if area else ()))
+
+    def check_mesh(self, n_vertices: int, n_faces: int) -> None:
+        """Check the indices against a mesh's size.
+
+        Raises
+        ------
+        OptionError
+            Naming the option, its value and the valid range.
+        """
+        for name, size, what in (
+            ("puncture", n_faces, "faces"),
+            ("north", n_vertices, "vertices"),
+            ("south", n_vertices, "vertices"),
+            ("meridian", n_vertices, "vertices"),
+        ):
+            value = getattr(self, name)
+            if value is not None and value >= size:
+                label = "puncture face" if name == "puncture" else f"{name} vertex"
+                raise OptionError(f"{label} {value} is out of range: the mesh has {size} {what} (0..{size - 1})")
+
+    def replace(self, **changes: Any) -> MapOptions:
+        """A copy with some options changed; defaults that depended on the changed ones are worked out again."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        values.update(changes)
+        if "method" in changes or "normalize" in changes or "north" in changes or "north_point" in changes:
+            for dependent in ("normalize", "refine_iterations"):
+                if dependent not in changes:
+                    values[dependent] = None
+        return MapOptions(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The options as JSON-ready values."""
+        d = dataclasses.asdict(self)
+        if d["north_point"] is not None:
+            d["north_point"] = list(d["north_point"])
+        return d
+
+
+#: The options a command line sets, by field name, as argparse keywords (with the flag);
+#: ``conformap map``, ``texture`` and ``render`` all build their map options from this.
+CLI_FIELDS: dict[str, dict[str, Any]] = {
+    "method": {
+        "flag": "--method",
+        "choices": METHODS,
+        "help": "conformal: paper's map + flip repair + angle refinement (default); paper: the paper's map alone",
+    },
+    "normalize": {
+        "flag": "--normalize",
+        "choices": NORMALIZE,
+        "help": "Moebius normalisation: least angle error (angle; default for --method conformal), half the area "
+        "per hemisphere (median; default for --method paper) or least area distortion (area; with conformal, "
+        "then a refinement with a small area term)",
+    },
+    "refine_iterations": {
+        "flag": "--refine-iterations",
+        "type": int,
+        "metavar": "N",
+        "help": "most refinement steps in all, --method conformal only (default 250, 350 with --normalize area; "
+        "0 skips the refinement)",
+    },
+    "solver": {"flag": "--solver", "choices": SOLVERS, "help": "linear solver (default: direct)"},
+    "puncture": {
+        "flag": "--puncture",
+        "type": int,
+        "metavar": "FACE",
+        "help": "face index that goes to the north pole",
+    },
+    "north": {
+        "flag": "--north",
+        "type": int,
+        "metavar": "V",
+        "help": "vertex index that goes to the north pole (0, 0, 1)",
+    },
+    "north_point": {
+        "flag": "--north-point",
+        "type": float,
+        "nargs": 3,
+        "metavar": ("X", "Y", "Z"),
+        "help": "a point on the surface for the north pole, instead of --north",
+    },
+    "south": {
+        "flag": "--south",
+        "type": int,
+        "metavar": "V",
+        "help": "vertex for the south pole (default: farthest from the north pole)",
+    },
+    "meridian": {
+        "flag": "--meridian",
+        "type": int,
+        "metavar": "V",
+        "help": "vertex put on longitude 0 (default: farthest from both poles)",
+    },
+}
+
+
+def refine_schedule(options: MapOptions) -> dict[str, int]:
+    """The most steps each refinement pass may take, summing to at most ``options.refine_iterations``.
+
+    Each pass gets its share (:data:`REFINE_PASSES`) of the budget, rounded down, the first
+    pass what rounding leaves; a pass that stops early leaves its steps unused, so the total
+    never exceeds the budget.
+
+    Examples
+    --------
+    >>> refine_schedule(MapOptions())
+    {'angle': 100, 'gauge': 50, 'mean-error': 100}
+    >>> refine_schedule(MapOptions(refine_iterations=5))
+    {'angle': 2, 'gauge': 1, 'mean-error': 2}
+    """
+    passes = options.refine_passes
+    total = options.refine_iterations
+    if not passes:
+        return {}
+    weight = sum(REFINE_PASSES[p] for p in passes)
+    caps = {p: total * REFINE_PASSES[p] // weight for p in passes}
+    caps[passes[0]] += total - sum(caps.values())
+    return caps

@@ -1,0 +1,160 @@
+"""Projections between the plane, the unit sphere and spherical coordinates (paper section 3.4).
+
+One module for every change of coordinates the stages share, so none hand-rolls its own:
+
+* :func:`inverse_stereographic`: plane -> sphere, ``0`` to the south pole, ``inf`` to the north;
+* :func:`sphere_to_plane`: its inverse, exact near both poles (through homogeneous coordinates);
+* :func:`sphere_to_homogeneous` / :func:`homogeneous_to_sphere`: the homogeneous form ``(p : q)``
+  that Moebius transformations act on;
+* :func:`spherical_coordinates`: longitude and latitude.
+
+Examples
+--------
+>>> import numpy as np
+>>> S = inverse_stereographic(np.array([0.5 + 0.25j, -2j]))
+>>> bool(np.allclose(sphere_to_plane(S), [0.5 + 0.25j, -2j]))
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "inverse_stereographic",
+    "sphere_to_plane",
+    "sphere_to_homogeneous",
+    "homogeneous_to_sphere",
+    "spherical_coordinates",
+    "homogeneous_ratio",
+]
+
+
+def inverse_stereographic(z: np.ndarray) -> np.ndarray:
+    """Send points of the plane to the unit sphere (paper section 3.4).
+
+    ``x + iy -> (2x, 2y, r^2 - 1) / (1 + r^2)``: 0 goes to the south pole, infinity
+    to the north pole, the unit circle to the equator.
+
+    Parameters
+    ----------
+    z : (n,) complex array
+
+    Returns
+    -------
+    S : (n, 3) float array of unit vectors
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> inverse_stereographic(np.array([0, 1, 1j])).round(12).tolist()
+    [[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    """
+    z = np.asarray(z, dtype=complex)
+    x, y = z.real, z.imag
+    r2 = x * x + y * y
+    S = np.stack([2 * x, 2 * y, r2 - 1.0], axis=1) / (1.0 + r2)[:, None]
+    # One more normalisation takes the radius error from a few ulps to at most one.
+    return S / np.linalg.norm(S, axis=1, keepdims=True)
+
+
+def homogeneous_ratio(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``p / q`` for homogeneous coordinates, complex ``inf`` where ``q == 0``.
+
+    Parameters
+    ----------
+    p, q : complex arrays of one shape
+
+    Returns
+    -------
+    z : complex array of that shape
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(q == 0, complex(np.inf, 0), p / np.where(q == 0, 1, q))
+
+
+def sphere_to_homogeneous(S: np.ndarray) -> np.ndarray:
+    """Homogeneous plane coordinates ``(p, q)`` of points on the unit sphere.
+
+    ``p / q = (x + iy) / (1 - z)`` is the stereographic projection from the north
+    pole; of its two equivalent forms the one with the larger denominator is used,
+    so both poles are exact.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+
+    Returns
+    -------
+    H : (n, 2) complex array
+    """
+    S = np.asarray(S, dtype=float)
+    x, y, z = S[:, 0], S[:, 1], S[:, 2]
+    south = z <= 0
+    # (x + iy) / (1 - z) == (1 + z) / (x - iy) on the sphere
+    p = np.where(south, x + 1j * y, 1 + z)
+    q = np.where(south, 1 - z, x - 1j * y)
+    return np.stack([p, q], axis=1)
+
+
+def homogeneous_to_sphere(H: np.ndarray) -> np.ndarray:
+    """Points of the unit sphere from homogeneous plane coordinates (inverse of :func:`sphere_to_homogeneous`).
+
+    Parameters
+    ----------
+    H : (n, 2) complex array, no row all zero
+
+    Returns
+    -------
+    S : (n, 3) float array of unit vectors
+    """
+    H = np.asarray(H, dtype=complex)
+    s = np.abs(H).max(axis=1, keepdims=True)  # rescale: avoids overflow for far-out points
+    p, q = (H / s).T
+    pq = p * np.conj(q)
+    pp, qq = np.abs(p) ** 2, np.abs(q) ** 2
+    S = np.stack([2 * pq.real, 2 * pq.imag, pp - qq], axis=1) / (pp + qq)[:, None]
+    return S / np.linalg.norm(S, axis=1, keepdims=True)
+
+
+def sphere_to_plane(S: np.ndarray) -> np.ndarray:
+    """Stereographic coordinates of sphere points: ``(x + iy) / (1 - z)``, ``inf`` at the north pole.
+
+    Computed through :func:`sphere_to_homogeneous`, so points near either pole keep
+    full relative precision. Inverse of :func:`inverse_stereographic`.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+
+    Returns
+    -------
+    z : (n,) complex array
+    """
+    p, q = sphere_to_homogeneous(S).T
+    return homogeneous_ratio(p, q)
+
+
+def spherical_coordinates(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Longitude and latitude of points on the unit sphere.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+
+    Returns
+    -------
+    lon : (n,) float array, radians in (-pi, pi], ``atan2(y, x)``
+    lat : (n,) float array, radians in [-pi/2, pi/2], ``asin(z)``; +pi/2 at the north pole
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lon, lat = spherical_coordinates(np.array([[0.0, 1, 0], [0, 0, 1]]))
+    >>> np.degrees(lon).round(6).tolist(), np.degrees(lat).round(6).tolist()
+    ([90.0, 0.0], [0.0, 90.0])
+    """
+    S = np.asarray(S, dtype=float)
+    lon = np.arctan2(S[:, 1], S[:, 0])
+    lat = np.arcsin(np.clip(S[:, 2], -1.0, 1.0))
+    return lon, lat

@@ -1,0 +1,468 @@
+"""The stages of a sphere map, each a function of the current points that returns new ones and its :class:`Step`.
+
+The paper's recipe is two stages: :func:`solve_stage` (the puncture's right-hand side
+``a - ib`` of section 3.2 and the two solves of section 3.3) and :func:`project_stage`
+(normalisation in the plane and the inverse stereographic projection of section 3.4).
+The default ``"conformal"`` method then runs :func:`repair_stage`, :func:`refine_stage`,
+:func:`angle_gauge_stage` and :func:`mean_error_stage`; a gauge of :mod:`conformap.gauge`
+fixes the Moebius freedom; :func:`final_repair_stage` untangles what rounding in a
+Moebius map folded. :class:`conformap.SphereMapper` lists them; each can be timed
+(``Step.seconds``) and swapped on its own.
+
+Every stage takes a :class:`MapContext` (the mesh and what is computed once for it) and the
+points ``S`` (n, 3) on the unit sphere, and returns ``(S, steps)``; nothing is changed in place.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from ._numeric import fixed_sample, weighted_median
+from .distortion import angle_distortion, corner_angles, flipped_faces, log_area_ratio
+from .geodesic import HeatGeodesics
+from .geometry import face_areas, shape_quality, vertex_areas
+from .mobius import log_area_objective, mobius_apply_sphere, optimal_mobius
+from .projection import inverse_stereographic
+from .refine import RefineInfo, RepairInfo, angle_energy, mean_error_loss, refine_angles, repair_flips
+from .solve import LaplacianSolver, SolveInfo
+
+__all__ = [
+    "Step",
+    "MapContext",
+    "puncture_rhs",
+    "default_puncture",
+    "normalize_planar",
+    "solve_stage",
+    "project_stage",
+    "repair_stage",
+    "refine_stage",
+    "angle_gauge_stage",
+    "mean_error_stage",
+    "area_refine_stage",
+    "final_repair_stage",
+]
+
+#: The angle gauge's objective is evaluated on a fixed sample of at most this many faces:
+#: enough to fix three parameters, and it keeps each BFGS evaluation cheap on large meshes.
+ANGLE_GAUGE_FACES = 20000
+#: Weight of the area term, relative to the angle loss, in the refinement after ``normalize="area"``.
+AREA_TRADE = 0.1
+#: The mean-error loss is scaled by this times the RMS corner error (the preconditioner's step size holds).
+MEAN_LOSS_SCALE = 2.0
+
+
+@dataclass(frozen=True)
+class Step:
+    """What one stage of a map did.
+
+    Attributes
+    ----------
+    name : str
+        The stage, e.g. ``"solve"``, ``"flip repair"``, ``"angle refinement"``, ``"poles"``.
+    seconds : float
+    before, after : dict of str to float
+        The figures the stage changes (flipped triangles, energy, mean angle error, ...).
+    kept : bool
+        False when the stage's result was measured worse and thrown away.
+    iterations : int or None
+        Refinement steps taken (steps count against ``refine_iterations`` whether kept or not).
+    stopped : str or None
+        Why a refinement stopped (``"converged"``, ``"iterations"``, ``"line search"``, ...).
+    detail : dict
+        Anything else worth reporting (patch sizes, pole vertices, ...), JSON-ready.
+    line : str or None
+        The report line (``conformap map``'s ``step:`` lines); None for the paper's own
+        stages, which are not reported as steps.
+    timing : str
+        The ``SphereMap.timings`` entry its seconds count towards.
+    info : RefineInfo, RepairInfo, SolveInfo or None
+        The stage's detailed record, not serialised.
+    """
+
+    name: str
+    seconds: float = 0.0
+    before: Mapping[str, float] = field(default_factory=dict)
+    after: Mapping[str, float] = field(default_factory=dict)
+    kept: bool = True
+    iterations: int | None = None
+    stopped: str | None = None
+    detail: Mapping[str, Any] = field(default_factory=dict)
+    line: str | None = None
+    timing: str = "refine"
+    info: Any = None
+
+    def __str__(self) -> str:
+        return self.line if self.line is not None else f"{self.name} ({self.seconds:.3g} s)"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The step's fields as JSON-ready values (``info`` left out)."""
+        return {
+            "name": self.name,
+            "seconds": float(self.seconds),
+            "before": {k: float(v) for k, v in self.before.items()},
+            "after": {k: float(v) for k, v in self.after.items()},
+            "kept": self.kept,
+            "iterations": self.iterations,
+            "stopped": self.stopped,
+            "detail": dict(self.detail),
+            "line": self.line,
+        }
+
+
+class MapContext:
+    """One mesh and what every map of it shares, each part computed once when first needed.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array, outward oriented
+    D : (n, n) sparse matrix, the cotangent matrix
+    solver : LaplacianSolver, its factorisation
+    """
+
+    def __init__(self, V: np.ndarray, F: np.ndarray, D: sp.spmatrix, solver: LaplacianSolver):
+        self.V, self.F, self.D, self.solver = V, F, D, solver
+        self.vertex_areas = vertex_areas(V, F)
+
+    @cached_property
+    def face_areas(self) -> np.ndarray:
+        return face_areas(self.V, self.F)
+
+    @cached_property
+    def theta0(self) -> np.ndarray:
+        """The input's corner angles, (m, 3)."""
+        return corner_angles(self.V, self.F)
+
+    @cached_property
+    def geodesics(self) -> HeatGeodesics:
+        """Heat-method distances for the default poles, on the map's factorisation."""
+        return HeatGeodesics(self.V, self.F, D=self.D, solver=self.solver)
+
+    @cached_property
+    def angle_objective(self) -> Callable[[np.ndarray], float]:
+        """Angle energy of candidate points on a fixed face sample, ``inf`` if any is flipped; has ``.gradient``."""
+        F, th = self.F, self.theta0
+        if len(F) > ANGLE_GAUGE_FACES:
+            pick = fixed_sample(len(F), ANGLE_GAUGE_FACES)
+            F, th = F[pick], th[pick]
+
+        def objective(T: np.ndarray) -> float:
+            E, _, det, _ = angle_energy(T, F, th)
+            return E if np.all(det > 0) else np.inf
+
+        def gradient(T: np.ndarray) -> np.ndarray:
+            return angle_energy(T, F, th, gradient=True)[1]
+
+        objective.gradient = gradient
+        return objective
+
+    def area_objective(self, T: np.ndarray) -> float:
+        """Mean ``|log area ratio|`` of candidate points."""
+        return log_area_objective(T, self.F, self.face_areas)
+
+    def angle_mean(self, S: np.ndarray) -> float:
+        """Mean corner-angle error of ``S`` in degrees."""
+        return float(angle_distortion(self.V, S, self.F).mean())
+
+    def log_area_mean(self, S: np.ndarray) -> float:
+        """Mean ``|log area ratio|`` of ``S``."""
+        return float(np.abs(log_area_ratio(self.V, S, self.F)).mean())
+
+
+def puncture_rhs(V: np.ndarray, F: np.ndarray, face: int) -> tuple[np.ndarray, np.ndarray]:
+    """The vectors ``a`` and ``b`` of section 3.2 for a puncture in triangle ``face``.
+
+    For the triangle ``ABC = F[face]``, ``u`` runs along ``AB`` and ``v`` towards
+    ``C``; ``a_Q`` and ``b_Q`` are the ``u`` and ``v`` derivatives of the hat
+    function of vertex ``Q`` on that triangle (zero off it). They do not depend on
+    where in the triangle the puncture lies.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    face : int
+        Index of the punctured triangle.
+
+    Returns
+    -------
+    a, b : (n,) float arrays, each summing to zero
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    >>> a, b = puncture_rhs(V, np.array([[0, 1, 2]]), 0)
+    >>> a.tolist(), (b + 0.0).tolist()  # + 0.0 turns -0.0 into 0.0
+    ([-1.0, 1.0, 0.0], [-1.0, 0.0, 1.0])
+    """
+    V = np.asarray(V, dtype=float)
+    iA, iB, iC = (int(i) for i in np.asarray(F)[face])
+    A, B, C = V[iA], V[iB], V[iC]
+    AB = B - A
+    lab = np.linalg.norm(AB)
+    theta = np.dot(C - A, AB) / (lab * lab)
+    E = A + theta * AB  # foot of the altitude from C
+    lce = np.linalg.norm(C - E)
+    a = np.zeros(len(V))
+    b = np.zeros(len(V))
+    # a_Q - i b_Q from the table of section 3.2.
+    a[iA], b[iA] = -1.0 / lab, -(1.0 - theta) / lce
+    a[iB], b[iB] = 1.0 / lab, -theta / lce
+    a[iC], b[iC] = 0.0, 1.0 / lce
+    return a, b
+
+
+def default_puncture(V: np.ndarray, F: np.ndarray, faces: np.ndarray | None = None) -> int:
+    """The triangle conformap punctures when none is given.
+
+    The discrete solution is least accurate next to the puncture, where it
+    approximates a pole, so the puncture goes in the largest well-shaped triangle
+    whose neighbours are also well shaped: the face maximising its area times the
+    smallest shape quality ``4 sqrt(3) A / (l1^2 + l2^2 + l3^2)`` over its vertices'
+    one-rings. Ties go to the lowest index, so the choice is deterministic. With
+    ``faces`` (e.g. the ring of a chosen north pole) the choice is among those, by
+    area times their own shape quality.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    faces : (k,) int array, optional
+
+    Returns
+    -------
+    face : int
+    """
+    F = np.asarray(F)
+    if faces is not None:
+        return int(faces[np.argmax(face_areas(V, F[faces]) * shape_quality(V, F[faces]))])
+    q = shape_quality(V, F)
+    vq = np.full(len(V), np.inf)
+    np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
+    ring_q = vq[F].min(axis=1)
+    return int(np.argmax(face_areas(V, F) * ring_q))
+
+
+def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, complex, float]:
+    """Translate and scale planar coordinates so half the weight lies inside the unit circle.
+
+    Parameters
+    ----------
+    z : (n,) complex array
+    weights : (n,) positive float array (vertex areas)
+
+    Returns
+    -------
+    z_norm : (n,) complex array, ``(z - c) / s``
+    c : complex, the weighted mean of ``z``
+    s : float, the weighted median of ``|z - c|``
+    """
+    w = np.asarray(weights, dtype=float)
+    c = complex(np.sum(w * z) / np.sum(w))
+    s = weighted_median(np.abs(z - c), w)
+    return (z - c) / s, c, s
+
+
+def solve_stage(ctx: MapContext, face: int, literal: bool = False) -> tuple[np.ndarray, SolveInfo, Step]:
+    """Solve ``D x = a``, ``D y = -b`` for the puncture in ``face``; ``z = x - iy`` (``x + iy`` if ``literal``).
+
+    The conjugate keeps the orientation (degree +1); the paper's ``x + iy`` mirrors the map.
+    """
+    t0 = time.perf_counter()
+    a, b = puncture_rhs(ctx.V, ctx.F, face)
+    (x, y), info = ctx.solver.solve_many([a, -b])  # the paper's Dy = -b, so that D z = a - ib
+    z = x + 1j * y if literal else x - 1j * y
+    detail = {"face": int(face), "right_hand_sides": 2, "iterations": list(info.iterations)}
+    return z, info, Step("solve", time.perf_counter() - t0, detail=detail, timing="solve", info=info)
+
+
+def project_stage(ctx: MapContext, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, complex, float, Step]:
+    """Normalise ``z`` (half the area inside the unit circle) and project it onto the sphere.
+
+    Returns the points, the normalised ``z``, its centre and scale, and the step.
+    """
+    t0 = time.perf_counter()
+    z, c, scale = normalize_planar(z, ctx.vertex_areas)
+    S = inverse_stereographic(z)
+    return S, z, c, scale, Step("project", time.perf_counter() - t0, timing="project")
+
+
+def _repair_step(ctx: MapContext, S: np.ndarray, name: str, timing: str) -> tuple[np.ndarray, list[Step]]:
+    t0 = time.perf_counter()
+    if not flipped_faces(S, ctx.F).size:
+        return S, []
+    S, fix = repair_flips(ctx.V, ctx.F, S)
+    rings = f", {fix.rings} rings" if name == "flip repair" else ""
+    line = (
+        f"{name}: {fix.flipped_before} -> {fix.flipped_after} flipped triangles "
+        f"({fix.patch_vertices} vertices re-solved{rings})"
+    )
+    detail = {"patch_vertices": fix.patch_vertices, "rings": fix.rings}
+    step = Step(
+        name, time.perf_counter() - t0, {"flipped": fix.flipped_before}, {"flipped": fix.flipped_after},
+        detail=detail, line=line, timing=timing, info=fix,
+    )  # fmt: skip
+    return S, [step]
+
+
+def repair_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[Step]]:
+    """Untangle the paper map's folded triangles (:func:`conformap.refine.repair_flips`)."""
+    return _repair_step(ctx, S, "flip repair", "refine")
+
+
+def final_repair_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[Step]]:
+    """Untangle triangles folded by a Moebius map, saying so.
+
+    A Moebius map keeps the map conformal but, in crowded regions, rounding can fold a
+    tiny triangle: it is repaired locally (the poles, far from it, stay where they are).
+    """
+    S, steps = _repair_step(ctx, S, "flip repair after normalisation", "normalize")
+    left = steps[0].after["flipped"] if steps else 0
+    if left:
+        steps.append(Step("warning", line=f"WARNING: {left} triangles are still flipped", timing="normalize"))
+    return S, steps
+
+
+def _refine_step(name: str, info: RefineInfo, line: str, **kw: Any) -> Step:
+    before = kw.pop("before", {"energy": info.energy_start})
+    after = kw.pop("after", {"energy": info.energy_end})
+    return Step(name, info.seconds, before, after, iterations=info.iterations, stopped=info.stopped, line=line,
+                info=info, **kw)  # fmt: skip
+
+
+def refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
+    """Lower the angle energy without flipping a triangle (:func:`conformap.refine.refine_angles`).
+
+    A map that still has flipped triangles is left as it is, and the step says so.
+    """
+    if flipped_faces(S, ctx.F).size:
+        return S, [Step("refinement skipped", line="refinement skipped: the map still has flipped triangles")]
+    S, info = refine_angles(ctx.V, ctx.F, S, iterations=iterations)
+    line = (
+        f"angle refinement: {info.iterations} steps, energy {info.energy_start:.4g} -> "
+        f"{info.energy_end:.4g} ({info.stopped})"
+    )
+    return S, [_refine_step("angle refinement", info, line)]
+
+
+def angle_gauge_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
+    """The Moebius map with the least angle energy, then ``iterations`` more refinement steps from there.
+
+    The chord triangles' angles depend on the Moebius gauge (much on coarse meshes). The
+    gauge is kept only when it lowers the energy and flips nothing (its objective sees a
+    sample of faces).
+    """
+    if flipped_faces(S, ctx.F).size:
+        return S, []
+    t0 = time.perf_counter()
+    objective = ctx.angle_objective
+    M, before, after = optimal_mobius(S, objective, gradient=objective.gradient)
+    T = mobius_apply_sphere(M, S) if after < before else S
+    figures = ({"energy": before}, {"energy": after})
+    if not (after < before and flipped_faces(T, ctx.F).size == 0):
+        return S, [Step("angle gauge", time.perf_counter() - t0, *figures, kept=False)]
+    line = f"angle gauge: energy {before:.4g} -> {after:.4g} (Moebius)"
+    if iterations == 0:
+        return T, [Step("angle gauge", time.perf_counter() - t0, *figures, line=line)]
+    T, again = refine_angles(ctx.V, ctx.F, T, iterations=iterations)
+    line += f"; refinement: {again.iterations} steps, energy -> {again.energy_end:.4g} ({again.stopped})"
+    seconds = time.perf_counter() - t0
+    return T, [Step("angle gauge", seconds, *figures, iterations=again.iterations, stopped=again.stopped,
+                    detail={"energy_refined": again.energy_end}, line=line, info=again)]  # fmt: skip
+
+
+def _mean_error_refine(ctx: MapContext, S: np.ndarray, iterations: int, area_trade: float = 0.0):
+    """:func:`conformap.refine.refine_angles` with :func:`~conformap.refine.mean_error_loss` from ``S``.
+
+    The loss is scaled by :data:`MEAN_LOSS_SCALE` times the RMS corner error of ``S`` (so the
+    preconditioner's step size holds), the area term by ``area_trade`` times that. Returns the
+    refined points, the RefineInfo and the mean angle error of ``S`` in degrees.
+    """
+    err = corner_angles(S, ctx.F) - ctx.theta0
+    scale = MEAN_LOSS_SCALE * float(np.sqrt(np.mean(err**2)))
+    loss = mean_error_loss(scale)
+    T, info = refine_angles(ctx.V, ctx.F, S, iterations=iterations, loss=loss, area_weight=area_trade * scale)
+    return T, info, float(np.degrees(np.abs(err).mean()))
+
+
+def mean_error_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
+    """A last refinement on the mean corner error itself, kept only if it lowers the mean.
+
+    A smoothed ``|e|`` with a quartic guard on the worst corners: the angle energy spends
+    effort on large errors that the mean weighs less. Measured: 4-10% lower mean on the
+    shared meshes, the worst corner about unchanged.
+    """
+    if iterations == 0 or flipped_faces(S, ctx.F).size:
+        return S, []
+    T, info, mean_before = _mean_error_refine(ctx, S, iterations)
+    mean_after = ctx.angle_mean(T)
+    kept = mean_after < mean_before
+    line = (
+        f"mean-error refinement: {info.iterations} steps, mean angle error "
+        f"{mean_before:.4g} -> {mean_after:.4g} deg ({info.stopped})" + ("" if kept else "; not kept")
+    )
+    # (energies stay those of angle_energy's default loss, comparable with the start)
+    energy = angle_energy(T if kept else S, ctx.F, ctx.theta0)[0]
+    info = RefineInfo(info.iterations, info.energy_start, energy, info.stopped, info.seconds)
+    figures = {"before": {"angle_mean_deg": mean_before}, "after": {"angle_mean_deg": mean_after}}
+    return (T if kept else S), [_refine_step("mean-error refinement", info, line, kept=kept, **figures)]
+
+
+def area_refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
+    """Refine the mean angle error in the area gauge with a small area term; kept if it lowers the area term.
+
+    The Moebius map that balances area changes the chord triangles' angles, and the
+    discretised map's triangle areas scatter about the smooth conformal factor; a mean-error
+    refinement with :func:`conformap.refine.log_area_energy` weighted :data:`AREA_TRADE`
+    (relative to the angle loss) lowers both. Measured on the shared meshes: mean |log
+    area ratio| 1-13% lower, mean angle error within a few percent of before. A triangle
+    the Moebius map folded is repaired first.
+    """
+    S, steps = final_repair_stage(ctx, S)
+    if iterations == 0 or flipped_faces(S, ctx.F).size:
+        return S, steps
+    T, info, mean_before = _mean_error_refine(ctx, S, iterations, AREA_TRADE)
+    before, after = ctx.log_area_mean(S), ctx.log_area_mean(T)
+    mean_after = ctx.angle_mean(T)
+    kept = after < before
+    line = (
+        f"area refinement: {info.iterations} steps, mean |log area ratio| {before:.4g} -> {after:.4g}, "
+        f"mean angle error {mean_before:.4g} -> {mean_after:.4g} deg ({info.stopped})" + ("" if kept else "; not kept")
+    )
+    figures = {
+        "before": {"log_area_mean_abs": before, "angle_mean_deg": mean_before},
+        "after": {"log_area_mean_abs": after, "angle_mean_deg": mean_after},
+    }
+    steps.append(_refine_step("area refinement", info, line, kept=kept, **figures))
+    return (T if kept else S), steps
+
+
+def chain_refine_info(steps: list[Step]) -> RefineInfo | None:
+    """One RefineInfo for the conformal method's refinements (angle, gauge, mean error) as they ran."""
+    infos = [
+        s.info
+        for s in steps
+        if s.name in ("angle refinement", "angle gauge", "mean-error refinement") and s.kept and s.info is not None
+    ]
+    if not infos:
+        return None
+    return RefineInfo(
+        sum(i.iterations for i in infos),
+        infos[0].energy_start,
+        infos[-1].energy_end,
+        infos[-1].stopped,
+        sum(i.seconds for i in infos),
+    )
+
+
+def first_repair_info(steps: list[Step]) -> RepairInfo | None:
+    """The RepairInfo of the flip repair of the paper's map, if one ran."""
+    return next((s.info for s in steps if s.name == "flip repair"), None)
