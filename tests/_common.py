@@ -26,16 +26,22 @@ SHARED_INVALID = {
 
 
 #: How closely two refined maps of the same surface agree when only rounding differs (a moved
-#: copy, another CPU): the refinement stops on a relative energy gain of 1e-5, so its points
-#: are fixed to about that, not to rounding. Never compare refined maps more tightly.
-REFINED_ATOL = 1e-5
+#: copy, another CPU, BLAS threads): the refinement stops on a relative energy gain of 1e-5, so its
+#: points are fixed to about the square root of that along the energy's flat directions (measured:
+#: 2e-4 between two runs with multithreaded OpenBLAS), not to rounding. Never compare refined maps
+#: more tightly; their figures (mean angle error) agree to REFINED_RTOL.
+REFINED_ATOL = 3e-3
+REFINED_RTOL = 1e-3
 
 
 def shared_mesh(name: str) -> Path:
-    """Path of a mesh in ../shared/meshes, skipping the test when the folder is absent."""
+    """Path of a mesh in ../shared/meshes: a skip where ../shared is absent (a fresh clone), a failure
+    where it is there without the mesh (a shared-mesh test must never skip silently beside it)."""
     p = SHARED / f"{name}.obj"
+    if not SHARED.parent.is_dir():
+        pytest.skip(f"{SHARED.parent} not found: ../shared is only beside a developer's or CI's checkout")
     if not p.exists():
-        pytest.skip(f"{p} not found: ../shared/meshes is only beside a developer's or CI's checkout")
+        pytest.fail(f"{p} is missing although {SHARED.parent} is there")
     return p
 
 

@@ -20,7 +20,6 @@ from conformap import (
     sphere_map,
     validate,
 )
-from conformap.geometry import edges, signed_volume
 
 
 def octa():
@@ -157,15 +156,6 @@ def test_near_degenerate_but_valid_faces_are_accepted():
     assert rep.valid
     m = sphere_map(V * 1e-6, F)
     assert m.distortion()["flipped"] == 0
-
-
-def test_edges_and_signed_volume():
-    V, F = gallery.octahedron()
-    E, he, count = edges(F)
-    assert len(E) == 12 and np.all(count == 2)
-    np.testing.assert_array_equal(E[he].min(1), np.minimum(F.ravel(), np.roll(F, -1, 1).ravel()))
-    assert signed_volume(V, F) == pytest.approx(4 / 3)
-    assert signed_volume(V, F[:, ::-1]) == pytest.approx(-4 / 3)
 
 
 def test_exception_hierarchy():

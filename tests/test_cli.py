@@ -71,6 +71,10 @@ def test_failed_map_keeps_an_existing_output(torus, tmp_path):
         (["map", "{spot}", "-o", "{spot}"], "refusing to overwrite the input"),
         (["map", "{spot}", "-o", "{tmp}/no/such/dir/x.obj"], "does not exist"),
         (["map", "{tmp}/missing.obj"], "no such file"),
+        (["map", "{spot}", "--south", "3"], "OptionError: south and meridian need a north pole"),
+        (["map", "{spot}", "--method", "paper", "--refine-iterations", "5"], "OptionError: refine_iterations=5"),
+        (["texture", "{spot}", "-o", "{tmp}/x.glb", "--north", "0", "--south", "0"], "three different vertices"),
+        (["render", "{spot}", "-o", "{tmp}/x.png", "--north", "99999"], "north vertex 99999 is out of range"),
     ],
 )
 def test_user_mistakes_are_one_line_and_exit_2(argv, msg, spot, tmp_path, capsys):
@@ -158,3 +162,31 @@ def test_map_with_poles(spot, tmp_path, capsys):
     np.testing.assert_allclose(read_mesh(out).V[0], [0, 0, 1], atol=1e-12)
     assert main(["map", str(spot), "--north", "0"]) == 0
     assert "poles:             north 0, south" in capsys.readouterr().out
+
+
+def test_a_bug_is_not_taken_for_bad_input(spot, monkeypatch):
+    # Only ConformapError is one line and exit 2; any other exception (here a ValueError
+    # from inside the pipeline) is a bug and must show its traceback.
+    import conformap.cli.map as command
+
+    def broken(*args, **kw):
+        raise ValueError("an internal bug")
+
+    monkeypatch.setattr(command, "map_report", broken)
+    with pytest.raises(ValueError, match="an internal bug"):
+        main(["map", str(spot)])
+
+
+def test_render_reports_as_json(spot, tmp_path, capsys):
+    pytest.importorskip("pyvista", reason="rendering needs the render extra (pyvista)")
+    from conformap.render import offscreen_available
+
+    ok, why = offscreen_available()
+    if not ok:
+        pytest.skip(why)
+    out = tmp_path / "x.png"
+    args = ["render", str(spot), "-o", str(out), "--json", "--refine-iterations", "0", "--size", "64", "48"]
+    assert main(args) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["output"] == [str(out)] and rep["options"]["refine_iterations"] == 0 and out.exists()
+    assert rep["poles"]["north"] == int(np.argmax(read_mesh(spot).V[:, 2]))

@@ -50,6 +50,7 @@ def test_cli_examples_run(workdir, capsys):
     assert (workdir / "spot_sphere.obj").exists() and (workdir / "spot_sphere.ply").exists()
 
 
+@pytest.mark.slow  # (the gallery: half a minute)
 def test_rendering_examples_run(workdir, capsys):
     pytest.importorskip("pyvista", reason="rendering needs the render extra (pyvista)")
     from conformap.render import offscreen_available
@@ -64,3 +65,41 @@ def test_rendering_examples_run(workdir, capsys):
         assert main(argv[1:]) == 0, cmd
     capsys.readouterr()
     assert (workdir / "spot.png").exists() and (workdir / "gallery" / "index.html").exists()
+
+
+def _subparsers():
+    from conformap.cli import build_parser
+
+    return build_parser()._subparsers._group_actions[0].choices
+
+
+def test_synopses_match_the_parsers():
+    from conformap.cli._options import ALIASES
+
+    map_options = re.search(r"`MAP OPTIONS`, the same for .*?, are `([^`]*)`", README, flags=re.S).group(1)
+    synopses = dict(re.findall(r"^- `conformap (\w+) ([^`]*)`", README, flags=re.M))
+    parsers = _subparsers()
+    assert set(synopses) == set(parsers)
+    for name, text in synopses.items():
+        text = text.replace("[MAP OPTIONS]", map_options)
+        said = set(re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", text))
+        actions = [a for a in parsers[name]._actions if a.option_strings]
+        actions = [a for a in actions if "-h" not in a.option_strings]
+        flags = {f for a in actions for f in a.option_strings} - set(ALIASES)
+        missing = [a.option_strings for a in actions if not said & set(a.option_strings)]
+        assert said <= flags and not missing, (
+            f"conformap {name}: not in the parser {sorted(said - flags)}, not in the README {missing}"
+        )
+        for a in actions:  # and the choices the README spells out are the parser's
+            if a.choices:
+                (listed,) = re.findall(re.escape(a.option_strings[0]) + r" ([\w|]+)", text)
+                assert listed.split("|") == list(a.choices), (name, a.option_strings[0])
+    assert "`--pole V` is the old spelling of `--north V`" in README and ALIASES == {"--pole": "north"}
+
+
+def test_checks_are_listed_in_the_order_they_run():
+    from conformap.checks import CHECK_ORDER
+
+    section = README[README.index("## What it checks") : README.index("Inward-oriented input")]
+    listed = [e for e in re.findall(r"`(?:conformap\.)?(\w+Error)`", section) if e not in ("MeshError", "ValueError")]
+    assert listed == [e.__name__ for e in CHECK_ORDER]

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from _common import DATA
+from _common import DATA, REFINED_ATOL, REFINED_RTOL
 from conformap import SphereMapper, gallery, read_mesh, sphere_map
 from conformap.distortion import angle_distortion, corner_angles, degree, flipped_faces
 from conformap.geometry import face_areas
@@ -163,7 +163,7 @@ def test_north_pole_at_a_surface_point(method):
     # a vertex given as a point is the same as the vertex itself
     v = int(F[face, 1])
     a, b = sphere_map(V, F, north=v, method=method), sphere_map(V, F, north_point=V[v], method=method)
-    np.testing.assert_allclose(a.S, b.S, atol=1e-9)
+    np.testing.assert_allclose(a.S, b.S, atol=1e-9 if method == "paper" else REFINED_ATOL)
     with pytest.raises(ValueError, match="not both"):
         sphere_map(V, F, north=v, north_point=V[v])
 
@@ -289,4 +289,4 @@ def test_cli_map_defaults_to_the_api_default(capsys):
     mf = read_mesh(path)
     d = sphere_map(mf.V, mf.F).distortion()
     assert rep["normalize"] == "angle" and rep["method"] == "conformal"
-    assert rep["distortion"]["angle_mean"] == pytest.approx(d["angle_mean"], rel=1e-9)
+    assert rep["distortion"]["angle_mean"] == pytest.approx(d["angle_mean"], rel=REFINED_RTOL)

@@ -118,6 +118,7 @@ def test_demo_writes_glb_and_png(tmp_path, capsys):
     _not_blank(load_image(tmp_path / "demo.png"), 0.1)
 
 
+@pytest.mark.slow
 @needs_renderer
 def test_gallery_regenerates_the_seven_experiments(tmp_path, capsys):
     assert main(["gallery", "-o", str(tmp_path), "--size", "200", "180"]) == 0

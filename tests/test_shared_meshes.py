@@ -10,8 +10,10 @@ from conformap import SphereMapper, read_mesh
 from conformap.cli import main
 from conformap.distortion import degree, flipped_faces
 
+#: Minutes of work on large meshes: left out of the README's test command, run by CI (-m slow).
+pytestmark = [pytest.mark.shared, pytest.mark.slow]
 
-@pytest.mark.shared
+
 @pytest.mark.parametrize("name", SHARED_VALID)
 def test_valid_mesh_maps_with_degree_one(name):
     mf = read_mesh(shared_mesh(name))
@@ -40,7 +42,6 @@ def test_valid_mesh_maps_with_degree_one(name):
     np.testing.assert_allclose(m2.S, p.S[perm], atol=1e-8)
 
 
-@pytest.mark.shared
 @pytest.mark.parametrize("name", ["cheburashka", "decimated_max", "decimated_knight", "spot", "screwdriver"])
 def test_area_normalisation_stays_bijective_and_lowers_log_area(name):
     mf = read_mesh(shared_mesh(name))
@@ -51,7 +52,6 @@ def test_area_normalisation_stays_bijective_and_lowers_log_area(name):
     assert da["log_area_mean_abs"] <= m.distortion()["log_area_mean_abs"] + 1e-9
 
 
-@pytest.mark.shared
 @pytest.mark.parametrize("name, error", sorted(SHARED_INVALID.items()))
 def test_invalid_mesh_is_rejected_by_map_and_check(name, error, tmp_path, capsys):
     path = shared_mesh(f"invalid/{name}")

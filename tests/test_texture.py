@@ -1,11 +1,11 @@
-"""Texture coordinates, seams, poles, affine changes, built-in images and exports."""
+"""Texture coordinates, seams, poles, affine changes and built-in images (exports: test_export.py)."""
 
 import numpy as np
 import pytest
 
 from _common import DATA
-from conformap import ImageReadError, MeshWriteError, gallery, read_mesh, sphere_map
-from conformap.export import export_textured, write_png
+from conformap import ImageReadError, gallery, read_mesh, sphere_map
+from conformap.export import write_png
 from conformap.texture import (
     affine_uv,
     checkerboard,
@@ -95,30 +95,3 @@ def test_load_image_round_trip_and_errors(tmp_path):
     (tmp_path / "bad.png").write_text("not an image")
     with pytest.raises(ImageReadError, match="not a readable image"):
         load_image(tmp_path / "bad.png")
-
-
-@pytest.mark.parametrize("suffix", [".glb", ".obj", ".ply"])
-def test_export_round_trips_in_trimesh(spot_uv, tmp_path, suffix):
-    trimesh = pytest.importorskip("trimesh")
-    _, _, t = spot_uv
-    img = checkerboard(128)
-    files = export_textured(tmp_path / f"spot{suffix}", t, img)
-    assert all(f.exists() for f in files)
-    np.testing.assert_array_equal(np.loadtxt(tmp_path / "spot.vertex_map.txt", dtype=int), t.vertex_map)
-    back = trimesh.load(tmp_path / f"spot{suffix}", force="mesh", process=False)
-    assert len(back.vertices) == len(t.V) and len(back.faces) == len(t.F)
-    np.testing.assert_allclose(back.vertices, t.V, atol=1e-6)
-    np.testing.assert_allclose(back.visual.uv, t.UV, atol=1e-6)
-    if suffix != ".ply":  # PLY carries uv; its image is written beside it
-        mat = back.visual.material
-        image = getattr(mat, "baseColorTexture", None) or getattr(mat, "image", None)
-        assert np.asarray(image.convert("RGB")).shape == img.shape
-    else:
-        assert (tmp_path / "spot.png").exists()
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
-
-
-def test_export_refuses_unknown_suffix(spot_uv, tmp_path):
-    with pytest.raises(MeshWriteError, match="unknown textured format"):
-        export_textured(tmp_path / "spot.stl", spot_uv[2], checkerboard(64))
-    assert list(tmp_path.iterdir()) == []

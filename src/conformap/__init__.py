@@ -33,6 +33,7 @@ from ._exceptions import (
     NonManifoldVertexError,
     NotClosedError,
     NotTriangleMeshError,
+    OptionError,
     OrientationError,
     SolverError,
     UnreferencedVertexError,
@@ -40,8 +41,10 @@ from ._exceptions import (
 from .checks import MeshReport, check_mesh, validate
 from .io import MeshFile, read_mesh, write_mesh
 from .laplacian import cotangent_laplacian
+from .options import MapOptions
 from .solve import LaplacianSolver, SolveInfo
 from .sphere import SphereMap, SphereMapper, sphere_map
+from .stages import Step
 
 __version__ = "0.1.0"
 
@@ -49,6 +52,8 @@ __all__ = [
     "sphere_map",
     "SphereMapper",
     "SphereMap",
+    "MapOptions",
+    "Step",
     "validate",
     "check_mesh",
     "MeshReport",
@@ -79,4 +84,5 @@ __all__ = [
     "MeshWriteError",
     "SolverError",
     "MissingDependencyError",
+    "OptionError",
 ]

@@ -14,3 +14,7 @@ CG_RTOL: float = 1e-12
 
 #: Relative residual above which a solve is reported as failed.
 SOLVE_FAIL_RTOL: float = 1e-6
+
+#: Scores within this relative distance of the best count as tied (broken by the lowest index),
+#: so a choice made by ``argmax`` does not change with rounding (a moved copy, another CPU).
+TIE_RTOL: float = 1e-9

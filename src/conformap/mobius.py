@@ -42,12 +42,36 @@ __all__ = [
 ]
 
 
+#: A Moebius matrix whose determinant is below this (relative to its entries squared) is singular.
+SINGULAR_DET = 1e-300
+#: How far from orthogonal a matrix given as a rotation may be.
+ROTATION_ATOL = 1e-10
+#: Searches over Moebius parameters: the dilation's tolerance (Brent), the central-difference
+#: step of the chain rule, BFGS's most iterations, the relative objective change that ends a
+#: search, Nelder-Mead's start simplex, its parameter tolerance and its most evaluations. The
+#: parameters are log-scale and plane shifts of order 1, so 1e-3 in them is far below what any
+#: figure a user reads can show.
+DILATION_TOL = 1e-6
+FD_STEP = 1e-6
+BFGS_MAXITER = 40
+SEARCH_FTOL = 1e-7
+SIMPLEX_SIZE = 0.02
+SIMPLEX_XTOL = 1e-3
+SIMPLEX_MAXFEV = 600
+#: The value a search sees for a forbidden candidate (a flipped or collapsed triangle).
+FORBIDDEN = 1e300
+#: Above this many faces the area search first runs on a fixed sample of AREA_COARSE_FACES faces
+#: (finding the basin costs a fraction), then polishes on all faces.
+AREA_COARSE_ABOVE = 16000
+AREA_COARSE_FACES = 8000
+
+
 def _check(M: np.ndarray) -> np.ndarray:
     M = np.asarray(M, dtype=complex)
     if M.shape != (2, 2):
         raise ValueError(f"a Moebius matrix has shape (2, 2), shape is {M.shape}")
     det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-    if abs(det) <= 1e-300 * max(1.0, np.abs(M).max() ** 2):
+    if abs(det) <= SINGULAR_DET * max(1.0, np.abs(M).max() ** 2):
         raise ValueError(f"Moebius matrix is singular (determinant {det})")
     return M
 
@@ -192,7 +216,7 @@ def rotation_mobius(R: np.ndarray) -> np.ndarray:
     M : (2, 2) complex array with ``mobius_apply_sphere(M, S) == S @ R.T``
     """
     R = np.asarray(R, dtype=float)
-    if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-10) or np.linalg.det(R) < 0:
+    if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=ROTATION_ATOL) or np.linalg.det(R) < 0:
         raise ValueError("R must be a proper 3 x 3 rotation matrix")
     # Send three points to their rotated images: the poles and a point on the equator.
     P = np.array([[0.0, 0, 1], [0, 0, -1], [1, 0, 0]])
@@ -307,42 +331,51 @@ def optimal_mobius(
 
     def f(x: np.ndarray) -> float:
         value = objective(homogeneous_to_sphere(H @ build(np.atleast_1d(x)).T))
-        return float(value) if np.isfinite(value) else 1e300
+        return float(value) if np.isfinite(value) else FORBIDDEN
 
     before = f(np.zeros(1 if fix_poles else 3))
     if fix_poles:
-        res = minimize_scalar(lambda t: f(np.array([t])), bracket=(-1.0, 1.0), tol=1e-6)
+        res = minimize_scalar(lambda t: f(np.array([t])), bracket=(-1.0, 1.0), tol=DILATION_TOL)
         x = np.array([res.x])
     elif gradient is not None:
-
-        def points(x: np.ndarray) -> np.ndarray:
-            return homogeneous_to_sphere(H @ build(x).T)
-
-        def jac(x: np.ndarray) -> np.ndarray:
-            G = gradient(points(x))
-            out = np.zeros(3)
-            for k in range(3):
-                e = np.zeros(3)
-                e[k] = 1e-6
-                out[k] = np.sum(G * (points(x + e) - points(x - e))) / 2e-6
-            return out
-
-        res = minimize(
-            f, np.zeros(3), jac=jac, method="BFGS", options={"gtol": 1e-7 * max(abs(before), 1.0), "maxiter": 40}
-        )
-        x = res.x
+        x = _bfgs(f, lambda x: homogeneous_to_sphere(H @ build(x).T), gradient, before)
     else:
         start = np.zeros(3)
         if x0 is not None and f(np.asarray(x0, dtype=float)) < before:
             start = np.asarray(x0, dtype=float)
-        simplex = start + np.vstack([np.zeros(3), 0.02 * np.eye(3)])
-        opts = {"xatol": 1e-3, "fatol": 1e-7 * abs(before), "maxfev": 600, "initial_simplex": simplex}
+        simplex = start + np.vstack([np.zeros(3), SIMPLEX_SIZE * np.eye(3)])
+        opts = {
+            "xatol": SIMPLEX_XTOL,
+            "fatol": SEARCH_FTOL * abs(before),
+            "maxfev": SIMPLEX_MAXFEV,
+            "initial_simplex": simplex,
+        }
         res = minimize(f, start, method="Nelder-Mead", options=opts)
         x = res.x
     after = f(x)
     if not after < before:
         return np.eye(2, dtype=complex), before, before
     return build(x), before, after
+
+
+def _bfgs(f, points, gradient, before: float) -> np.ndarray:
+    """BFGS over ``(t, Re b, Im b)`` from 0, the gradient by the chain rule through ``points(x)``.
+
+    The points' derivatives come from central differences of the cheap point transform, the
+    objective's from ``gradient(points)``.
+    """
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        G = gradient(points(x))
+        out = np.zeros(3)
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = FD_STEP
+            out[k] = np.sum(G * (points(x + e) - points(x - e))) / (2 * FD_STEP)
+        return out
+
+    opts = {"gtol": SEARCH_FTOL * max(abs(before), 1.0), "maxiter": BFGS_MAXITER}
+    return minimize(f, np.zeros(3), jac=jac, method="BFGS", options=opts).x
 
 
 def area_normalization(
@@ -391,9 +424,9 @@ def area_normalization(
                 b = -centre / scale
                 x0 = np.array([-np.log(scale), b.real, b.imag])
     areas = np.asarray(areas, dtype=float)
-    if len(F) > 16000:
+    if len(F) > AREA_COARSE_ABOVE:
         # Coarse to fine: a fixed sample of faces finds the basin cheaply, all faces polish it.
-        pick = fixed_sample(len(F), 8000)
+        pick = fixed_sample(len(F), AREA_COARSE_FACES)
         M0, _, _ = optimal_mobius(S, lambda T: log_area_objective(T, F[pick], areas[pick]), fix_poles=fix_poles, x0=x0)
         if not fix_poles and M0[1, 0] == 0:
             x0 = np.array([np.log(abs(M0[0, 0] / M0[1, 1])), (M0[0, 1] / M0[1, 1]).real, (M0[0, 1] / M0[1, 1]).imag])

@@ -55,6 +55,21 @@ MEAN_TAU = 0.4
 WEIGHT_FLOOR = 1e-3
 #: ... and at most this (the cotangent of about 5.7 degrees).
 WEIGHT_CAP = 10.0
+#: Relative energy gain per step below which a refinement has converged.
+REFINE_RTOL = 1e-5
+#: Smoothing of ``|e|`` at zero in :func:`mean_error_loss` (radians) and of ``|log area ratio|``
+#: in :func:`log_area_energy`: below these the losses are quadratic, so their gradients are smooth.
+MEAN_EPS = 1e-3
+AREA_EPS = 1e-2
+#: The preconditioner's cotangent weights are at least this (obtuse corners would make it
+#: indefinite), and its diagonal is lifted by this fraction (it is singular on the constants).
+PRECOND_COT_FLOOR = 0.05
+PRECOND_SHIFT = 1e-8
+#: Line search: sufficient decrease (Armijo) and the shortest step tried, relative to a full one.
+ARMIJO = 1e-4
+MIN_STEP = 1e-12
+#: An L-BFGS pair is kept only when ``y.s`` exceeds this times ``|y| |s|`` (positive curvature).
+CURVATURE_RTOL = 1e-12
 
 
 @dataclass
@@ -187,7 +202,7 @@ def _corner_sums(F: np.ndarray, per_corner: list[np.ndarray], n: int) -> np.ndar
 
 
 def mean_error_loss(
-    scale: float, tau: float = MEAN_TAU, eps: float = 1e-3
+    scale: float, tau: float = MEAN_TAU, eps: float = MEAN_EPS
 ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """A loss for :func:`angle_energy` aimed at the mean corner error, with a guard on the worst.
 
@@ -226,7 +241,7 @@ def mean_error_loss(
 
 
 def log_area_energy(
-    P: np.ndarray, F: np.ndarray, share: np.ndarray, weight: float, eps: float = 1e-2, gradient: bool = False
+    P: np.ndarray, F: np.ndarray, share: np.ndarray, weight: float, eps: float = AREA_EPS, gradient: bool = False
 ) -> tuple[float, np.ndarray | None]:
     """Area distortion of the chord triangles: ``weight * sum sqrt(l^2 + eps^2) - eps``.
 
@@ -274,9 +289,9 @@ def log_area_energy(
 
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
     # The energy's Hessian scales like the mesh Laplacian divided by the image's triangle size.
-    w = np.maximum(cot, 0.05) / np.maximum(area2, np.finfo(float).tiny)[:, None]
+    w = np.maximum(cot, PRECOND_COT_FLOOR) / np.maximum(area2, np.finfo(float).tiny)[:, None]
     K = edge_weight_laplacian(F, w, n)
-    K = K + sp.diags(1e-8 * K.diagonal())
+    K = K + sp.diags(PRECOND_SHIFT * K.diagonal())
     return sla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
 
 
@@ -362,7 +377,7 @@ def refine_angles(
     *,
     iterations: int = 40,
     tau: float = TAU,
-    rtol: float = 1e-5,
+    rtol: float = REFINE_RTOL,
     refactor_every: int = 10,
     loss: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
     area_weight: float = 0.0,
@@ -419,17 +434,7 @@ def refine_angles(
     det = angle_energy(P0, F, theta0, tau)[2]
     if np.any(det <= 0):
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
-    energy = functools.partial(angle_energy, F=F, theta0=theta0, tau=tau, loss=loss)
-    if area_weight:
-        share = face_areas(V, F)
-        share = share / share.sum()
-        angles = energy
-
-        def energy(P, gradient=False):
-            E, G, det, area2 = angles(P, gradient=gradient)
-            Ea, Ga = log_area_energy(P, F, share, area_weight, gradient=gradient)
-            return E + Ea, (G + Ga if gradient else None), det, area2
-
+    energy = _objective(V, F, theta0, tau, loss, area_weight)
     P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
                                                     quasi_newton=True)  # fmt: skip
     if stopped != "iterations" and walled > WALLED_SHARE and it < iterations:
@@ -442,6 +447,22 @@ def refine_angles(
         if E2 < E:
             P, E, it, stopped = P2, E2, it + it2, stopped2
     return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
+
+
+def _objective(V, F, theta0, tau, loss, area_weight):
+    """The energy :func:`refine_angles` descends: :func:`angle_energy`, plus :func:`log_area_energy` if weighted."""
+    angles = functools.partial(angle_energy, F=F, theta0=theta0, tau=tau, loss=loss)
+    if not area_weight:
+        return angles
+    share = face_areas(V, F)
+    share = share / share.sum()
+
+    def energy(P, gradient=False):
+        E, G, det, area2 = angles(P, gradient=gradient)
+        Ea, Ga = log_area_energy(P, F, share, area_weight, gradient=gradient)
+        return E + Ea, (G + Ga if gradient else None), det, area2
+
+    return energy
 
 
 def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None):
@@ -478,24 +499,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
         found, blocked = _line_search(P, d, slope, step, E, F, energy, cubic)
         walled += blocked
         if blocked:
-            # Near-degenerate triangles can cut every step short; also try the full step with
-            # the corners of the blocking triangles held still, and keep whichever is lower.
-            d2, slope2, c = d, slope, cubic.copy()
-            for _ in range(FREEZE_ROUNDS):
-                hit = ~_keeps_orientation(c, step)
-                if not hit.any():
-                    break
-                held = np.zeros(len(P), dtype=bool)
-                held[F[hit].ravel()] = True
-                d2 = d2.copy()
-                d2[held] = 0.0
-                slope2 = float(np.sum(G * d2))
-                near = np.flatnonzero(held[F].any(axis=1))  # only these faces' cubics change
-                c[:, near] = _orientation_cubic(P, d2, F[near])
-            if slope2 < 0 and d2 is not d:
-                other, _ = _line_search(P, d2, slope2, step, E, F, energy, c, halvings=2)
-                if other is not None and (found is None or other[1] < found[1]):
-                    found = other
+            found = _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found)
         if found is None:
             if qn_on:  # the quasi-Newton direction led nowhere: go on with plain preconditioned steps
                 qn_on = quasi_newton = False
@@ -508,11 +512,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
         E2, G2, _, a2 = energy(Q, gradient=True)
         G2 = _tangent(G2, Q)
         if quasi_newton:  # (switched off for good after a stall)
-            sk, yk = _tangent(Q - P, Q), G2 - _tangent(G, Q)
-            ys = float(np.sum(yk * sk))
-            if ys > 1e-12 * float(np.sqrt(np.sum(yk * yk) * np.sum(sk * sk))):  # curvature condition
-                history.append((sk, yk, 1.0 / ys))
-                del history[:-LBFGS_MEMORY]
+            _remember(history, P, Q, G, G2)
         P, G, area2 = Q, G2, a2
         gain = (E - E2) / E if E > 0 else 0.0
         E = E2
@@ -539,6 +539,41 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     return P, E0, E, it, stopped, walled / max(it, 1), trace
 
 
+def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found):
+    """A step blocked by near-degenerate triangles, tried again with their corners held still.
+
+    Near-degenerate triangles can cut every step short; the full step is also tried with the
+    corners of the blocking triangles held still (up to :data:`FREEZE_ROUNDS` times, as more
+    triangles block), and whichever of ``found`` and this is lower is returned.
+    """
+    d2, slope2, c = d, slope, cubic.copy()
+    for _ in range(FREEZE_ROUNDS):
+        hit = ~_keeps_orientation(c, step)
+        if not hit.any():
+            break
+        held = np.zeros(len(P), dtype=bool)
+        held[F[hit].ravel()] = True
+        d2 = d2.copy()
+        d2[held] = 0.0
+        slope2 = float(np.sum(G * d2))
+        near = np.flatnonzero(held[F].any(axis=1))  # only these faces' cubics change
+        c[:, near] = _orientation_cubic(P, d2, F[near])
+    if slope2 < 0 and d2 is not d:
+        other, _ = _line_search(P, d2, slope2, step, E, F, energy, c, halvings=2)
+        if other is not None and (found is None or other[1] < found[1]):
+            return other
+    return found
+
+
+def _remember(history: list, P: np.ndarray, Q: np.ndarray, G: np.ndarray, G2: np.ndarray) -> None:
+    """Add the L-BFGS pair of the step ``P -> Q`` (gradients ``G``, ``G2``) if its curvature is positive."""
+    sk, yk = _tangent(Q - P, Q), G2 - _tangent(G, Q)
+    ys = float(np.sum(yk * sk))
+    if ys > CURVATURE_RTOL * float(np.sqrt(np.sum(yk * yk) * np.sum(sk * sk))):  # curvature condition
+        history.append((sk, yk, 1.0 / ys))
+        del history[:-LBFGS_MEMORY]
+
+
 def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40):
     """Backtrack from ``step`` along ``d`` to a point that lowers the energy enough and flips nothing.
 
@@ -555,10 +590,10 @@ def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40):
             E2, _, det2, _ = energy(Q)  # trial: no gradient
             feasible = bool(np.all(det2 > 0))  # the cubic's sign, checked once more after rounding
             blocked = (not feasible) if blocked is None else blocked
-            if feasible and E2 <= E + 1e-4 * step * slope:
+            if feasible and E2 <= E + ARMIJO * step * slope:
                 return (Q, E2, step), blocked
         step *= 0.5
-        if step < 1e-12:
+        if step < MIN_STEP:
             break
     return None, bool(blocked)
 
@@ -567,7 +602,7 @@ def _rotation_to_south(c: np.ndarray) -> np.ndarray:
     """A rotation taking unit vector ``c`` to ``(0, 0, -1)`` (Rodrigues)."""
     t = np.array([0.0, 0.0, -1.0])
     v, s = np.cross(c, t), float(np.dot(c, t))
-    if s < -1.0 + 1e-12:  # c is the north pole
+    if s < -1.0 + MIN_STEP:  # c is (numerically) the north pole
         return np.diag([1.0, -1.0, -1.0])
     K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     return np.eye(3) + K + K @ K / (1.0 + s)

@@ -25,6 +25,10 @@ __all__ = ["View", "render_surface", "offscreen_available", "tile"]
 View = tuple[float, float]
 
 VIEWS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "back": (180.0, 0.0), "top": (0.0, 89.0), "bottom": (0.0, -89.0)}
+#: The camera sits this many bounding radii from the centre (before the view is fitted), and views
+#: within 90 - POLAR_VIEW degrees of a pole look with y up instead of z.
+CAMERA_DISTANCE = 3.2
+POLAR_VIEW = 80.0
 
 
 @functools.lru_cache(maxsize=1)
@@ -115,45 +119,46 @@ def render_surface(
         texture.interpolate = True
     if scalars is not None:
         mesh.point_data[scalar_name] = np.asarray(scalars, dtype=float)
-    centre = np.asarray(V, dtype=float).mean(axis=0)
-    radius = float(np.linalg.norm(np.asarray(V) - centre, axis=1).max())
-    panels = []
-    for i, view in enumerate(views):
-        az, el = VIEWS[view] if isinstance(view, str) else view
-        a, e = np.radians(az), np.radians(el)
-        direction = np.array([np.sin(a) * np.cos(e), -np.cos(a) * np.cos(e), np.sin(e)])
-        shown = mesh
-        if inside:
-            shown = mesh.clip(normal=direction, origin=centre, invert=True)
-        p = pv.Plotter(off_screen=True, window_size=size)
-        p.set_background("white")
-        kw = {"smooth_shading": True, "specular": 0.2}
-        if texture is not None:
-            p.add_mesh(shown, texture=texture, **kw)
-        elif scalars is not None:
-            p.add_mesh(
-                shown,
-                scalars=scalar_name,
-                cmap=cmap,
-                clim=clim,
-                scalar_bar_args={"title": scalar_name, "color": "black", "vertical": True},
-                **kw,
-            )
-        else:
-            p.add_mesh(shown, color="lightsteelblue", **kw)
-        p.camera.focal_point = centre
-        p.camera.position = centre + 3.2 * radius * direction
-        p.camera.up = (0, 0, 1) if abs(el) < 80 else (0, 1, 0)
-        p.reset_camera()  # keeps the direction, fits the surface in the frame
-        if title and i == 0:
-            p.add_text(title, font_size=10, color="black")
-        panels.append(p.screenshot(return_img=True)[..., :3])
-        p.close()
+    look = {"texture": texture, "scalars": scalar_name if scalars is not None else None, "cmap": cmap, "clim": clim}
+    panels = [
+        _panel(pv, mesh, VIEWS[view] if isinstance(view, str) else view, size, inside, look, title if i == 0 else None)
+        for i, view in enumerate(views)
+    ]
     img = tile(panels)
     if path is not None:
         from .export import write_png
 
         write_png(Path(path), img)
+    return img
+
+
+def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | None) -> np.ndarray:
+    """One view of the surface: camera on ``(azimuth, elevation)``, textured, coloured or plain."""
+    centre = np.asarray(mesh.points, dtype=float).mean(axis=0)
+    radius = float(np.linalg.norm(np.asarray(mesh.points) - centre, axis=1).max())
+    az, el = view
+    a, e = np.radians(az), np.radians(el)
+    direction = np.array([np.sin(a) * np.cos(e), -np.cos(a) * np.cos(e), np.sin(e)])
+    shown = mesh.clip(normal=direction, origin=centre, invert=True) if inside else mesh
+    p = pv.Plotter(off_screen=True, window_size=size)
+    p.set_background("white")
+    kw = {"smooth_shading": True, "specular": 0.2}
+    if look["texture"] is not None:
+        p.add_mesh(shown, texture=look["texture"], **kw)
+    elif look["scalars"] is not None:
+        name = look["scalars"]
+        bar = {"title": name, "color": "black", "vertical": True}
+        p.add_mesh(shown, scalars=name, cmap=look["cmap"], clim=look["clim"], scalar_bar_args=bar, **kw)
+    else:
+        p.add_mesh(shown, color="lightsteelblue", **kw)
+    p.camera.focal_point = centre
+    p.camera.position = centre + CAMERA_DISTANCE * radius * direction
+    p.camera.up = (0, 0, 1) if abs(el) < POLAR_VIEW else (0, 1, 0)
+    p.reset_camera()  # keeps the direction, fits the surface in the frame
+    if title:
+        p.add_text(title, font_size=10, color="black")
+    img = p.screenshot(return_img=True)[..., :3]
+    p.close()
     return img
 
 

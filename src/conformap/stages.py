@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from . import _tol
 from ._numeric import fixed_sample, weighted_median
 from .distortion import angle_distortion, corner_angles, flipped_faces, log_area_ratio
 from .geodesic import HeatGeodesics
@@ -227,7 +228,8 @@ def default_puncture(V: np.ndarray, F: np.ndarray, faces: np.ndarray | None = No
     approximates a pole, so the puncture goes in the largest well-shaped triangle
     whose neighbours are also well shaped: the face maximising its area times the
     smallest shape quality ``4 sqrt(3) A / (l1^2 + l2^2 + l3^2)`` over its vertices'
-    one-rings. Ties go to the lowest index, so the choice is deterministic. With
+    one-rings. Ties (to a relative ``1e-9``) go to the lowest index, so the choice is
+    deterministic and does not depend on rounding. With
     ``faces`` (e.g. the ring of a chosen north pole) the choice is among those, by
     area times their own shape quality.
 
@@ -243,12 +245,21 @@ def default_puncture(V: np.ndarray, F: np.ndarray, faces: np.ndarray | None = No
     """
     F = np.asarray(F)
     if faces is not None:
-        return int(faces[np.argmax(face_areas(V, F[faces]) * shape_quality(V, F[faces]))])
+        return int(faces[_first_best(face_areas(V, F[faces]) * shape_quality(V, F[faces]))])
     q = shape_quality(V, F)
     vq = np.full(len(V), np.inf)
     np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
     ring_q = vq[F].min(axis=1)
-    return int(np.argmax(face_areas(V, F) * ring_q))
+    return int(_first_best(face_areas(V, F) * ring_q))
+
+
+def _first_best(score: np.ndarray) -> int:
+    """The lowest index whose score ties the best to :data:`~conformap._tol.TIE_RTOL`.
+
+    Symmetric meshes have many equal scores, which rounding (a moved copy, another CPU)
+    orders differently: an exact ``argmax`` would then puncture another triangle.
+    """
+    return int(np.flatnonzero(score >= score.max() * (1.0 - _tol.TIE_RTOL))[0])
 
 
 def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, complex, float]:

@@ -41,6 +41,8 @@ __all__ = [
 
 #: Points with ``1 - |z|`` below this count as a pole (about 1.4e-6 radians of latitude).
 POLE_EPS = 1e-12
+#: A corner whose unwrapped u differs from its vertex's by more than this needs its own copy.
+UV_EPS = 1e-12
 
 
 @dataclass
@@ -131,7 +133,6 @@ def texture_coordinates(V: np.ndarray, F: np.ndarray, S: np.ndarray) -> UVMesh:
     V = np.asarray(V, dtype=float)
     F = np.asarray(F)
     S = np.asarray(S, dtype=float)
-    n = len(V)
     UV = spherical_uv(S)
     u, v = UV[F, 0], UV[F, 1]  # (m, 3) per corner
     at_pole = 1.0 - np.abs(S[:, 2]) < POLE_EPS
@@ -156,20 +157,40 @@ def texture_coordinates(V: np.ndarray, F: np.ndarray, S: np.ndarray) -> UVMesh:
         uu[f, pole_corner[f]] = fill
     shift = np.floor(uu.min(axis=1))  # bring each face into u >= 0
     uu -= shift[:, None]
-    # Corners whose u differs from their vertex's get a copy of the vertex.
+    differs = np.abs(uu - u) > UV_EPS
+    new_F, UV_out, vertex_map = _split_corners(F, UV, u, uu, v, differs, pole_corner, inside)
+    seam = int(np.sum(np.any(differs & ~pole_corner, axis=1) & ~inside))
+    return UVMesh(
+        V=V[vertex_map],
+        F=new_F,
+        UV=UV_out,
+        vertex_map=vertex_map,
+        seam_faces=seam,
+        pole_faces=int(pf.size),
+        pole_inside=int(np.sum(inside)),
+    )
+
+
+def _split_corners(F, UV, u, uu, v, differs, pole_corner, inside):
+    """Give each corner whose u differs from its vertex's a copy of the vertex.
+
+    Seam copies are shared by all faces needing the same shift; pole copies (and the corners
+    of a face with a pole inside) are per face, except that a pole vertex's first face keeps
+    the vertex itself, so none is left unused. Returns the new faces, the uv of every output
+    vertex and the input vertex of each.
+    """
+    n = len(UV)
     new_F = F.copy()
     extra_uv: list[tuple[float, float]] = []
     extra_src: list[int] = []
     key_to_index: dict[tuple, int] = {}
-    differs = np.abs(uu - u) > 1e-12
     UV = UV.copy()
     claimed = np.zeros(n, dtype=bool)  # pole vertices whose own u was given to their first face
     for f, k in zip(*np.nonzero(differs), strict=True):
         src = int(F[f, k])
-        # seam copies are shared by all faces needing the same shift; pole copies are per face
         per_face = pole_corner[f, k] or inside[f]
         if per_face and not claimed[src] and pole_corner[f, k]:
-            claimed[src] = True  # the first face keeps the vertex itself, so none is left unused
+            claimed[src] = True
             UV[src, 0] = uu[f, k]
             continue
         key = (src, int(f)) if per_face else (src, round(float(uu[f, k] - u[f, k])))
@@ -181,17 +202,7 @@ def texture_coordinates(V: np.ndarray, F: np.ndarray, S: np.ndarray) -> UVMesh:
             extra_uv.append((float(uu[f, k]), float(v[f, k])))
         new_F[f, k] = idx
     vertex_map = np.concatenate([np.arange(n), np.asarray(extra_src, dtype=int)])
-    UV_out = np.vstack([UV, np.asarray(extra_uv, dtype=float).reshape(-1, 2)])
-    seam = int(np.sum(np.any(differs & ~pole_corner, axis=1) & ~inside))
-    return UVMesh(
-        V=V[vertex_map],
-        F=new_F,
-        UV=UV_out,
-        vertex_map=vertex_map,
-        seam_faces=seam,
-        pole_faces=int(pf.size),
-        pole_inside=int(np.sum(inside)),
-    )
+    return new_F, np.vstack([UV, np.asarray(extra_uv, dtype=float).reshape(-1, 2)]), vertex_map
 
 
 def affine_uv(

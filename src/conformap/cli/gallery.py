@@ -35,47 +35,20 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
 
 
-def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
-    from ..export import write_png
-    from ..laplacian import mean_curvature
+def _figure1(kit: _Kit):
+    """Figure 1: checkerboard on a bumpy sphere."""
     from ..render import render_surface, tile
-    from ..texture import (
-        affine_uv,
-        checkerboard,
-        grid_texture,
-        photo_texture,
-        texture_coordinates,
-    )
 
-    photo, checker, grid = photo_texture(), checkerboard(), grid_texture()
-
-    def mapped(V, F, **kw):
-        north = kw.pop("north", int(np.argmax(V[:, 2])))
-        m = sphere_map(V, F, north=north, **kw)
-        return m, texture_coordinates(V, F, m.S)
-
-    def stats(m) -> dict[str, float]:
-        d = m.distortion()
-        return {k: d[k] for k in ("flipped", "angle_mean", "angle_max", "log_area_mean_abs")} | {
-            "vertices": len(m.V),
-            "faces": len(m.F),
-        }
-
-    figs: list[dict[str, Any]] = []
-
-    def add(file: str, img: np.ndarray, m, caption: str) -> None:
-        figs.append({"file": file, "img": img, "stats": stats(m), "caption": caption})
-
-    progress("figure 1: checkerboard on a bumpy sphere")
+    size, mapped = kit.size, kit.mapped
     V, F = surfaces.bumpy_sphere(5)
     m, t = mapped(V, F)
     img = tile(
         [
-            render_surface(t.V, t.F, uv=t.UV, image=checker, views=[(30, 20)], size=size),
-            render_surface(m.S[t.vertex_map], t.F, uv=t.UV, image=checker, views=[(30, 20)], size=size),
+            render_surface(t.V, t.F, uv=t.UV, image=kit.checker, views=[(30, 20)], size=size),
+            render_surface(m.S[t.vertex_map], t.F, uv=t.UV, image=kit.checker, views=[(30, 20)], size=size),
         ]
     )
-    add(
+    return (
         "fig1_synthetic.png",
         img,
         m,
@@ -84,11 +57,16 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         "angles.",
     )
 
-    progress("figure 2: a photograph on a tooth")
+
+def _figure2(kit: _Kit):
+    """Figure 2: a photograph on a tooth."""
+    from ..render import render_surface
+
+    size, mapped = kit.size, kit.mapped
     V, F = surfaces.tooth(5)
     m, t = mapped(V, F, normalize="area")
-    img = render_surface(t.V, t.F, uv=t.UV, image=photo, views=["front", (90, 10), (200, -25)], size=size)
-    add(
+    img = render_surface(t.V, t.F, uv=t.UV, image=kit.photo, views=["front", (90, 10), (200, -25)], size=size)
+    return (
         "fig2_tooth.png",
         img,
         m,
@@ -97,16 +75,21 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         "(area-balanced normalisation).",
     )
 
-    progress("figure 3: a vase, outside and inside")
+
+def _figure3(kit: _Kit):
+    """Figure 3: a vase, outside and inside."""
+    from ..render import render_surface, tile
+
+    size, mapped = kit.size, kit.mapped
     V, F = surfaces.vase()
     m, t = mapped(V, F, north=0, south=len(V) - 1, normalize="area")  # base and inner-floor centres
     img = tile(
         [
-            render_surface(t.V, t.F, uv=t.UV, image=checker, views=[(0, 15)], size=size),
-            render_surface(t.V, t.F, uv=t.UV, image=checker, views=[(0, 25)], size=size, inside=True),
+            render_surface(t.V, t.F, uv=t.UV, image=kit.checker, views=[(0, 15)], size=size),
+            render_surface(t.V, t.F, uv=t.UV, image=kit.checker, views=[(0, 25)], size=size, inside=True),
         ]
     )
-    add(
+    return (
         "fig3_vase.png",
         img,
         m,
@@ -115,7 +98,13 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         "(right).",
     )
 
-    progress("figure 4: a folded brain-like surface and its flat map")
+
+def _figure4(kit: _Kit):
+    """Figure 4: a folded brain-like surface and its flat map."""
+    from ..laplacian import mean_curvature
+    from ..render import render_surface, tile
+
+    size, mapped = kit.size, kit.mapped
     V, F = surfaces.brain_like(5)
     H = mean_curvature(V, F)
     lim = float(np.percentile(np.abs(H), 98))
@@ -125,7 +114,7 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         render_surface(m.S, F, scalars=H, scalar_name="H", clim=(-lim, lim), views=[(30, 20)], size=size),
         _flat_map(t, H[t.vertex_map], (-lim, lim), size),
     ]
-    add(
+    return (
         "fig4_brain.png",
         tile(panels),
         m,
@@ -134,7 +123,12 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         "its conformal sphere, and the flat latitude/longitude map of the sphere.",
     )
 
-    progress("figure 5: orthogonal grids with two pole choices")
+
+def _figure5(kit: _Kit):
+    """Figure 5: orthogonal grids with two pole choices."""
+    from ..render import render_surface, tile
+
+    size, mapped = kit.size, kit.mapped
     V, F = surfaces.ellipsoid((1.4, 1.0, 0.8), 5)
     top, side = int(np.argmax(V[:, 2])), int(np.argmax(V[:, 0]))
     panels = []
@@ -142,8 +136,8 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
     for north in (top, side):
         m, t = mapped(V, F, north=north)
         first = first or m
-        panels.append(render_surface(t.V, t.F, uv=t.UV, image=grid, views=[(35, 25)], size=size))
-    add(
+        panels.append(render_surface(t.V, t.F, uv=t.UV, image=kit.grid, views=[(35, 25)], size=size))
+    return (
         "fig5_poles.png",
         tile(panels),
         first,
@@ -153,7 +147,12 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         "conformal.",
     )
 
-    progress("figure 6: one surface at four resolutions")
+
+def _figure6(kit: _Kit):
+    """Figure 6: one surface at four resolutions."""
+    from ..render import render_surface, tile
+
+    size, mapped = kit.size, kit.mapped
     panels, sizes, first = [], [], None
     for V, F in _decimated(surfaces.tooth(6), DECIMATION_TARGETS):
         anchors = [np.array([0.0, 0.0, 2.0]), np.array([0.0, 0.0, -5.0]), np.array([5.0, 0.0, 0.0])]
@@ -161,9 +160,9 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         m, t = mapped(V, F, north=north, south=south, meridian=meridian, normalize="area")
         first = first or m
         sizes.append(len(F))
-        panels.append(render_surface(t.V, t.F, uv=t.UV, image=photo, views=["front"], size=size,
+        panels.append(render_surface(t.V, t.F, uv=t.UV, image=kit.photo, views=["front"], size=size,
                                      title=f"{len(F)} triangles"))  # fmt: skip
-    add(
+    return (
         "fig6_resolutions.png",
         tile(panels),
         first,
@@ -172,24 +171,74 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         "(nearest vertices to fixed points): the picture stays in place.",
     )
 
-    progress("figure 7: affine changes of the texture")
+
+def _figure7(kit: _Kit):
+    """Figure 7: affine changes of the texture."""
+    from ..render import render_surface, tile
+    from ..texture import affine_uv
+
+    size, mapped = kit.size, kit.mapped
     V, F = surfaces.bumpy_sphere(4)
     m, t = mapped(V, F)
     changes = [("as mapped", {}), ("scaled x2", {"scale": 2.0}), ("rotated 30 deg", {"rotate": 30.0}),
                ("shifted (0.25, 0.1)", {"shift": (0.25, 0.1)})]  # fmt: skip
     panels = [
-        render_surface(t.V, t.F, uv=affine_uv(t.UV, **kw), image=checker, views=[(30, 20)], size=size, title=label)
+        render_surface(t.V, t.F, uv=affine_uv(t.UV, **kw), image=kit.checker, views=[(30, 20)], size=size, title=label)
         for label, kw in changes
     ]
-    add(
+    return (
         "fig7_affine.png",
         tile(panels, columns=4),
         m,
         "Figure 7. Affine changes of the texture coordinates: as mapped, scaled, rotated about the image centre "
         "and shifted.",
     )
-    for fig in figs:
-        fig["writer"] = write_png
+
+
+FIGURES = [
+    ("figure 1: checkerboard on a bumpy sphere", _figure1),
+    ("figure 2: a photograph on a tooth", _figure2),
+    ("figure 3: a vase, outside and inside", _figure3),
+    ("figure 4: a folded brain-like surface and its flat map", _figure4),
+    ("figure 5: orthogonal grids with two pole choices", _figure5),
+    ("figure 6: one surface at four resolutions", _figure6),
+    ("figure 7: affine changes of the texture", _figure7),
+]
+
+
+class _Kit:
+    """What every figure uses: the panel size, the three textures and the map + texture coordinates."""
+
+    def __init__(self, size: tuple[int, int]):
+        from ..texture import checkerboard, grid_texture, photo_texture
+
+        self.size = size
+        self.photo, self.checker, self.grid = photo_texture(), checkerboard(), grid_texture()
+
+    @staticmethod
+    def mapped(V, F, **kw):
+        from ..texture import texture_coordinates
+
+        north = kw.pop("north", int(np.argmax(V[:, 2])))
+        m = sphere_map(V, F, north=north, **kw)
+        return m, texture_coordinates(V, F, m.S)
+
+
+def _stats(m) -> dict[str, float]:
+    d = m.distortion()
+    keys = ("flipped", "angle_mean", "angle_max", "log_area_mean_abs")
+    return {k: d[k] for k in keys} | {"vertices": len(m.V), "faces": len(m.F)}
+
+
+def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
+    from ..export import write_png
+
+    kit = _Kit(size)
+    figs: list[dict[str, Any]] = []
+    for label, make in FIGURES:
+        progress(label)
+        file, img, m, caption = make(kit)
+        figs.append({"file": file, "img": img, "stats": _stats(m), "caption": caption, "writer": write_png})
     return figs
 
 

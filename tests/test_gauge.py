@@ -1,0 +1,91 @@
+"""Gauges: each fixes its part of the Moebius freedom and the rotation it leaves, and nothing undoes it."""
+
+import numpy as np
+import pytest
+
+from _common import rotation
+from conformap import MapOptions, SphereMapper, gallery
+from conformap.gauge import (
+    AngleGauge,
+    AreaGauge,
+    MedianGauge,
+    PoleGauge,
+    _rotation_about_z,
+    gauge_for,
+    locate_on_surface,
+    south_share,
+)
+from conformap.geometry import face_areas
+from conformap.mobius import SIMPLEX_XTOL, mobius_apply_sphere
+
+
+@pytest.fixture(scope="module")
+def paper():
+    V, F = gallery.tooth(3)
+    mapper = SphereMapper(V, F)
+    return mapper, mapper.map(method="paper")
+
+
+def test_gauge_for_picks_the_strategy():
+    assert isinstance(gauge_for(MapOptions(), None, None), AngleGauge)
+    assert gauge_for(MapOptions(), None, None).search is False  # the conformal chain chose it
+    assert gauge_for(MapOptions(method="paper", normalize="angle"), None, None).search is True
+    assert isinstance(gauge_for(MapOptions(normalize="median"), None, None), MedianGauge)
+    assert gauge_for(MapOptions(normalize="area"), None, None, 9) == AreaGauge(9)
+    pole = gauge_for(MapOptions(north=4, normalize="area"), 4, None)
+    assert isinstance(pole, PoleGauge) and pole.dilation == "area" and pole.north == 4
+
+
+def test_rotation_about_the_axis_keeps_the_equator():
+    S, _ = gallery.icosphere(2)
+    c, s = np.cos(0.7), np.sin(0.7)
+    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    R = _rotation_about_z(S, S @ Rz.T, np.ones(len(S)))
+    np.testing.assert_allclose(R, Rz, atol=1e-12)
+    R = _rotation_about_z(S, S @ rotation(3).T, np.ones(len(S)))
+    assert R[2, 2] == 1.0 and np.all(R[2, :2] == 0)  # never tilts, whatever the target
+
+
+def test_median_gauge_recentres_a_moved_map(paper):
+    mapper, m = paper
+    ctx = mapper.context
+    A = face_areas(ctx.V, ctx.F)
+    moved = mobius_apply_sphere(np.array([[1.6, 0.3], [0, 1.0]]), m.S)
+    assert abs(south_share(moved, ctx.F, A) - 0.5) > 0.05
+    S, steps = MedianGauge().apply(ctx, moved, m.S)
+    assert south_share(S, ctx.F, A) == pytest.approx(0.5, abs=0.01)
+    assert [s.name for s in steps] == ["median normalisation", "rotation"]
+    assert steps[0].after["south_share"] == pytest.approx(south_share(S, ctx.F, A))
+    assert MedianGauge().apply(ctx, m.S, m.S) == (m.S, [])  # the projection already chose it
+
+
+# (to each search's tolerance: BFGS's gradient test, Nelder-Mead's on the parameters)
+@pytest.mark.parametrize("gauge, atol", [(AngleGauge(), 1e-6), (AreaGauge(), SIMPLEX_XTOL)])
+def test_free_rotation_is_fixed_by_the_paper_map(paper, gauge, atol):
+    # a rotated start gives the same result: the gauge's rotation is taken from the paper's map
+    mapper, m = paper
+    ctx = mapper.context
+    a, _ = gauge.apply(ctx, m.S, m.S)
+    b, _ = gauge.apply(ctx, m.S @ rotation(5).T, m.S)
+    np.testing.assert_allclose(a, b, atol=atol)
+
+
+def test_pole_gauge_leaves_nothing_free(paper):
+    mapper, m = paper
+    ctx = mapper.context
+    for dilation in ("median", "angle", "area"):
+        S, steps = PoleGauge(3, 50, 70, dilation=dilation).apply(ctx, m.S, m.S)
+        np.testing.assert_allclose(S[[3, 50]], [[0, 0, 1], [0, 0, -1]], atol=1e-12)
+        assert abs(np.arctan2(S[70, 1], S[70, 0])) < 1e-12 and S[70, 0] > 0
+        assert steps[0].detail == {"north": 3, "south": 50, "meridian": 70}
+        assert not any(s.name == "rotation" for s in steps)
+
+
+def test_locate_on_surface():
+    V, F = gallery.icosphere(2)
+    p = 0.2 * V[F[7, 0]] + 0.5 * V[F[7, 1]] + 0.3 * V[F[7, 2]]
+    face, bary = locate_on_surface(V, F, p)
+    assert face == 7
+    np.testing.assert_allclose(bary, [0.2, 0.5, 0.3], atol=1e-12)
+    face, bary = locate_on_surface(V, F, 1.5 * V[0])  # off the surface: the nearest point
+    assert F[face][np.argmax(bary)] == 0 and bary.max() == pytest.approx(1.0)

@@ -1,0 +1,55 @@
+"""Geometry primitives: edges, areas, shape quality, vertex areas, volume, edge paths."""
+
+import numpy as np
+import pytest
+
+from conformap import gallery
+from conformap.geometry import (
+    corner_products,
+    edge_path_distances,
+    edge_vectors,
+    edges,
+    face_areas,
+    shape_quality,
+    signed_volume,
+    vertex_areas,
+)
+
+
+def test_edges_and_signed_volume():
+    V, F = gallery.octahedron()
+    E, he, count = edges(F)
+    assert len(E) == 12 and np.all(count == 2)
+    np.testing.assert_array_equal(E[he].min(1), np.minimum(F.ravel(), np.roll(F, -1, 1).ravel()))
+    assert signed_volume(V, F) == pytest.approx(4 / 3)
+    assert signed_volume(V, F[:, ::-1]) == pytest.approx(-4 / 3)
+    # about the centroid: far from the origin the volume keeps its digits
+    assert signed_volume(V + 1e6, F) == pytest.approx(4 / 3, rel=1e-6)
+
+
+def test_areas_add_up_and_quality_ranks_shapes():
+    V, F = gallery.icosphere(3)
+    A = face_areas(V, F)
+    assert A.sum() == pytest.approx(4 * np.pi, rel=5e-3)  # inscribed, so just below
+    assert vertex_areas(V, F).sum() == pytest.approx(A.sum())
+    tri = np.array([[0.0, 0, 0], [1, 0, 0], [0.5, np.sqrt(3) / 2, 0], [0.5, 0.01, 0]])
+    q = shape_quality(tri, np.array([[0, 1, 2], [0, 1, 3]]))
+    assert q[0] == pytest.approx(1.0) and 0 < q[1] < 0.05
+
+
+def test_edge_vectors_and_corner_products():
+    V = np.array([[0.0, 0, 0], [2, 0, 0], [0, 1, 0]])
+    F = np.array([[0, 1, 2]])
+    Ev = edge_vectors(V, F)
+    np.testing.assert_allclose(Ev[0, 0], V[2] - V[1])  # opposite corner 0
+    dot, cross = corner_products(V, F)
+    np.testing.assert_allclose(np.degrees(np.arctan2(cross, dot))[0, 0], 90.0)
+    assert np.degrees(np.arctan2(cross, dot)).sum() == pytest.approx(180.0)
+
+
+def test_edge_paths_bound_the_great_circle_distance():
+    V, F = gallery.icosphere(3)
+    d = edge_path_distances(V, F, 0)
+    exact = np.arccos(np.clip(V @ V[0], -1, 1))
+    # (chords are a little shorter than arcs, detours longer)
+    assert d[0] == 0 and np.all(d >= 0.99 * exact) and np.all(d < 1.25 * exact + 1e-12)

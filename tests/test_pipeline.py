@@ -1,0 +1,114 @@
+"""The map as stages: typed step records, one budget, gauges that keep what they chose (issue 9's defects)."""
+
+import numpy as np
+import pytest
+
+import conformap.gauge as gauge_module
+from _common import REFINED_ATOL
+from conformap import MapOptions, SphereMapper, gallery, sphere_map
+from conformap.gauge import south_share
+from conformap.geometry import face_areas
+from conformap.stages import Step
+
+
+@pytest.mark.parametrize("method", ["paper", "conformal"])
+def test_median_gauge_puts_half_the_area_in_each_hemisphere(method):
+    # Before: the conformal method's last rotation undid the recentring (0.397 on this tooth).
+    V, F = gallery.tooth(4)
+    m = sphere_map(V, F, method=method, normalize="median")
+    assert south_share(m.S, m.F, face_areas(V, m.F)) == pytest.approx(0.5, abs=0.01)
+    assert m.distortion()["flipped"] == 0
+
+
+def test_area_gauge_calls_area_normalization(monkeypatch):
+    # Before: a plain Nelder-Mead from the identity, not the function the benchmark times.
+    calls = []
+    real = gauge_module.area_normalization
+
+    def spy(*args, **kw):
+        calls.append(kw)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(gauge_module, "area_normalization", spy)
+    V, F = gallery.bumpy_sphere(3)
+    m = sphere_map(V, F, normalize="area", method="paper")
+    (step,) = [s for s in m.steps if s.name == "area normalisation"]
+    assert calls == [{}] and step.after["log_area_mean_abs"] <= step.before["log_area_mean_abs"]
+    sphere_map(V, F, normalize="area", north=0)
+    assert calls[-1] == {"fix_poles": True}
+
+
+def test_solve_info_has_one_entry_per_right_hand_side():
+    # Before: the geodesic solves for the poles appended to the map's record (four counts).
+    V, F = gallery.tooth(3)
+    mapper = SphereMapper(V, F, solver="cg")
+    for _ in range(2):  # and a second map of the same mapper does not add to the first's
+        m = mapper.map(north=0)
+        assert len(m.solve.iterations) == len(m.solve.residuals) == 2
+        assert min(m.solve.iterations) > 0 and max(m.solve.residuals) < 1e-10
+
+
+@pytest.mark.parametrize("budget", [0, 1, 5, 12])
+@pytest.mark.parametrize("normalize", ["angle", "area"])
+def test_refine_iterations_bounds_every_refinement_step(budget, normalize):
+    # Before: the budget bounded each pass (refine_iterations=5 gave 12 steps).
+    V, F = gallery.bumpy_sphere(3)
+    m = sphere_map(V, F, refine_iterations=budget, normalize=normalize)
+    assert sum(s.iterations or 0 for s in m.steps) <= budget
+    assert m.distortion()["flipped"] == 0
+
+
+def test_steps_are_typed_records_with_report_lines():
+    V, F = gallery.bumpy_sphere(3)
+    m = sphere_map(V, F)
+    names = [s.name for s in m.steps]
+    assert names[:2] == ["solve", "project"] and names[-1] == "rotation"
+    assert all(isinstance(s, Step) and s.seconds >= 0 for s in m.steps)
+    ref = next(s for s in m.steps if s.name == "angle refinement")
+    assert ref.after["energy"] < ref.before["energy"] and ref.iterations > 0 and ref.stopped == "converged"
+    assert (
+        str(ref)
+        == ref.line
+        == (
+            f"angle refinement: {ref.iterations} steps, energy {ref.before['energy']:.4g} -> {ref.after['energy']:.4g} "
+            "(converged)"
+        )
+    )
+    assert m.step_lines == [s.line for s in m.steps if s.line]  # the paper's own stages have none
+    d = m.to_dict()["steps"]
+    assert [s["name"] for s in d] == names and d[2]["iterations"] == m.steps[2].iterations
+    # the stages' seconds add up to the timings
+    assert m.timings["refine"] == pytest.approx(sum(s.seconds for s in m.steps if s.timing == "refine"))
+
+
+def test_options_object_and_keywords_give_the_same_map():
+    V, F = gallery.bumpy_sphere(2)
+    mapper = SphereMapper(V, F)
+    a = mapper.map(north=3, normalize="area")
+    b = mapper.map(options=MapOptions(north=3, normalize="area"))
+    np.testing.assert_allclose(a.S, b.S, atol=REFINED_ATOL)
+    assert b.options.north == 3 and b.options.refine_iterations == 250
+
+
+def test_options_must_match_the_mapper():
+    from conformap import OptionError
+
+    mapper = SphereMapper(*gallery.octahedron())
+    with pytest.raises(OptionError, match="factorised with 'direct'"):
+        mapper.map(options=MapOptions(solver="cg"))
+    with pytest.raises(OptionError, match="not both"):
+        mapper.map(options=MapOptions(), north=1)
+
+
+@pytest.mark.parametrize("normalize", ["angle", "median", "area"])
+def test_a_stage_can_be_swapped(normalize, monkeypatch):
+    # the mapper's stages are a list: dropping the refinements leaves the paper map + gauge
+    V, F = gallery.bumpy_sphere(2)
+    mapper = SphereMapper(V, F)
+    full = mapper.map(normalize=normalize)
+    real = mapper.stages
+    monkeypatch.setattr(mapper, "stages", lambda opts, north, point: real(opts, north, point)[4:])
+    bare = mapper.map(normalize=normalize)
+    dropped = {"flip repair", "angle refinement", "angle gauge", "mean-error refinement"}
+    assert not dropped & {s.name for s in bare.steps} and dropped & {s.name for s in full.steps}
+    assert bare.distortion()["angle_mean"] > full.distortion()["angle_mean"]

@@ -1,0 +1,71 @@
+"""Stages one by one: puncture, solve, project, repair, refine; their Step records."""
+
+import json
+
+import numpy as np
+import pytest
+
+from _common import rotation
+from conformap import SphereMapper, gallery
+from conformap.distortion import degree, flipped_faces
+from conformap.stages import (
+    default_puncture,
+    project_stage,
+    puncture_rhs,
+    refine_stage,
+    repair_stage,
+    solve_stage,
+)
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    return SphereMapper(*gallery.bumpy_sphere(3)).context
+
+
+def test_puncture_rhs_is_consistent():
+    V, F = gallery.bumpy_sphere(2)
+    a, b = puncture_rhs(V, F, 11)
+    assert abs(a.sum()) < 1e-12 and abs(b.sum()) < 1e-12
+    assert set(np.flatnonzero(a).tolist()) <= set(F[11].tolist()) and np.count_nonzero(b) == 3
+
+
+def test_default_puncture_does_not_depend_on_rounding():
+    # a symmetric mesh ties many faces; a moved copy must puncture the same one
+    V, F = gallery.icosphere(3)
+    f = default_puncture(V, F)
+    for seed in range(4):
+        assert default_puncture(V @ rotation(seed).T * 7.0 + 1.0, F) == f
+    ring = np.flatnonzero(np.any(F == 5, axis=1))
+    assert default_puncture(V, F, ring) in ring
+
+
+def test_solve_then_project(ctx):
+    face = default_puncture(ctx.V, ctx.F)
+    z, info, step = solve_stage(ctx, face)
+    assert len(info.residuals) == 2 and max(info.residuals) < 1e-10
+    assert step.name == "solve" and step.line is None and step.detail["face"] == face
+    S, zn, c, scale, projected = project_stage(ctx, z)
+    assert degree(S, ctx.F) == pytest.approx(1.0, abs=1e-9)
+    lit, _, _ = solve_stage(ctx, face, literal=True)
+    assert degree(project_stage(ctx, lit)[0], ctx.F) == pytest.approx(-1.0, abs=1e-9)  # the paper's mirror
+    np.testing.assert_allclose(zn, (z - c) / scale)
+    assert projected.timing == "project"
+
+
+def test_repair_and_refine_stages(ctx):
+    face = default_puncture(ctx.V, ctx.F)
+    S = project_stage(ctx, solve_stage(ctx, face)[0])[0]
+    assert repair_stage(ctx, S) == (S, [])  # nothing folded: no step
+    bad = S.copy()
+    v = int(ctx.F[0, 0])
+    bad[v] = -bad[v]  # fold the triangles around one vertex
+    assert flipped_faces(bad, ctx.F).size
+    skipped, steps = refine_stage(ctx, bad, 10)
+    assert skipped is bad and steps[0].name == "refinement skipped"
+    fixed, steps = repair_stage(ctx, bad)
+    assert flipped_faces(fixed, ctx.F).size == 0
+    assert steps[0].before["flipped"] > 0 and steps[0].after["flipped"] == 0
+    T, (step,) = refine_stage(ctx, fixed, 5)
+    assert step.iterations <= 5 and step.after["energy"] < step.before["energy"]
+    json.dumps(step.to_dict())  # JSON-ready
