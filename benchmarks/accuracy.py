@@ -43,7 +43,8 @@ STEP_SECONDS: dict[str, float] = {}  # seconds of the area step alone, per metho
 def _ours(V, F, label, **kw):
     m = conformap.SphereMapper(V, F).map(**kw)
     if kw.get("normalize") == "area":
-        STEP_SECONDS[label] = m.timings["normalize"]
+        # the map's own area step: conformap.mobius.area_normalization, the function timed below
+        STEP_SECONDS[label] = next(s.seconds for s in m.steps if s.name == "area normalisation")
     return m.S
 
 

@@ -34,6 +34,8 @@ def test_defaults_depend_on_the_method():
         ({"literal_orientation": True}, "only for method='paper'"),
         ({"puncture": -1}, "puncture must be >= 0"),
         ({"north": 1.5}, "north must be an index"),
+        ({"south": "far", "north": 0}, "south must be an index"),
+        ({"puncture": [1, 2]}, "puncture must be an index"),
     ],
 )
 def test_bad_options_are_option_errors(kw, match):

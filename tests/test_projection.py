@@ -34,3 +34,18 @@ def test_spherical_coordinates():
     # slightly off the sphere (rounding) never gives NaN
     lon, lat = spherical_coordinates(np.array([[0, 0, 1 + 1e-15]]))
     assert lat[0] == pytest.approx(np.pi / 2)
+
+
+def test_texture_and_refine_use_these_projections_not_the_pipeline():
+    import ast
+    from pathlib import Path
+
+    import conformap
+
+    src = Path(conformap.__file__).parent
+    for module, allowed in (("texture", {"projection", "_optional", "_exceptions"}), ("refine", None)):
+        tree = ast.parse((src / f"{module}.py").read_text())
+        used = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 1}
+        assert "sphere" not in used and "stages" not in used and "projection" in used
+        if allowed is not None:
+            assert used <= allowed, used

@@ -95,31 +95,36 @@ class MapOptions:
         if self.normalize is None:
             object.__setattr__(self, "normalize", "angle" if conformal else "median")
         choose("normalize", NORMALIZE)
+        self._check_indices()
+        self._check_poles()
+        if self.literal_orientation and conformal:
+            raise OptionError("literal_orientation is only for method='paper'")
+        self._resolve_budget()
+
+    def _check_indices(self) -> None:
         for name in ("puncture", "north", "south", "meridian"):
             value = getattr(self, name)
             if value is not None:
-                if isinstance(value, bool) or not float(value).is_integer():
+                if not _whole(value):
                     raise OptionError(f"{name} must be an index (an integer), got {value!r}")
                 object.__setattr__(self, name, int(value))
                 if value < 0:
                     raise OptionError(f"{name} must be >= 0, got {value}")
+
+    def _check_poles(self) -> None:
         if self.north_point is not None:
             if self.north is not None:
                 raise OptionError("give north or north_point, not both")
             point = np.asarray(self.north_point, dtype=float).ravel()
             if point.shape != (3,) or not np.all(np.isfinite(point)):
-                raise OptionError(
-                    f"north point must be three finite numbers, got {np.asarray(self.north_point).tolist()}"
-                )
+                shown = np.asarray(self.north_point).tolist()
+                raise OptionError(f"north point must be three finite numbers, got {shown}")
             object.__setattr__(self, "north_point", tuple(float(x) for x in point))
-        if self.north is None and self.north_point is None and (self.south is not None or self.meridian is not None):
+        if not self.has_poles and (self.south is not None or self.meridian is not None):
             raise OptionError("south and meridian need a north pole: give north (or north_point) too")
         given = [v for v in (self.north, self.south, self.meridian) if v is not None]
         if len(set(given)) < len(given):
             raise OptionError(f"north, south and meridian must be three different vertices, got {given}")
-        if self.literal_orientation and conformal:
-            raise OptionError("literal_orientation is only for method='paper'")
-        self._resolve_budget()
 
     def _resolve_budget(self) -> None:
         if self.method != "conformal":
@@ -134,7 +139,7 @@ class MapOptions:
             steps = STEPS_PER_SHARE * sum(REFINE_PASSES[name] for name in self.refine_passes)
             object.__setattr__(self, "refine_iterations", steps)
         value = self.refine_iterations
-        if isinstance(value, bool) or not float(value).is_integer() or value < 0:
+        if not _whole(value) or value < 0:
             raise OptionError(f"refine_iterations must be an integer >= 0, got {value!r}")
         object.__setattr__(self, "refine_iterations", int(value))
 
@@ -186,6 +191,14 @@ class MapOptions:
         if d["north_point"] is not None:
             d["north_point"] = list(d["north_point"])
         return d
+
+
+def _whole(value: Any) -> bool:
+    """Whether ``value`` is a whole number (an int, or a float without a fraction; not a bool or a string)."""
+    try:
+        return not isinstance(value, (bool, str)) and float(value).is_integer()
+    except (TypeError, ValueError):
+        return False
 
 
 #: The options a command line sets, by field name, as argparse keywords (with the flag);

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .sphere import spherical_coordinates
+from .projection import spherical_coordinates
 
 __all__ = [
     "UVMesh",
@@ -309,7 +309,7 @@ def sample_texture(img: np.ndarray, UV: np.ndarray) -> np.ndarray:
     """
     h, w = img.shape[:2]
     x = np.floor(np.mod(UV[:, 0], 1.0) * w).astype(int) % w
-    y = np.clip(np.floor((1.0 - np.mod(UV[:, 1], 1.0 + 1e-12)) * h).astype(int), 0, h - 1)
+    y = np.clip(np.floor((1.0 - np.mod(UV[:, 1], 1.0 + UV_EPS)) * h).astype(int), 0, h - 1)  # (v = 1 is the top row)
     return img[y, x, :3]
 
 
