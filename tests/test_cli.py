@@ -75,6 +75,7 @@ def test_failed_map_keeps_an_existing_output(torus, tmp_path):
         (["map", "{spot}", "--method", "paper", "--refine-iterations", "5"], "OptionError: refine_iterations=5"),
         (["texture", "{spot}", "-o", "{tmp}/x.glb", "--north", "0", "--south", "0"], "three different vertices"),
         (["render", "{spot}", "-o", "{tmp}/x.png", "--north", "99999"], "north vertex 99999 is out of range"),
+        (["demo", "--subdivisions", "-1"], "OptionError: subdivisions must be >= 0"),
     ],
 )
 def test_user_mistakes_are_one_line_and_exit_2(argv, msg, spot, tmp_path, capsys):

@@ -89,3 +89,12 @@ def test_locate_on_surface():
     np.testing.assert_allclose(bary, [0.2, 0.5, 0.3], atol=1e-12)
     face, bary = locate_on_surface(V, F, 1.5 * V[0])  # off the surface: the nearest point
     assert F[face][np.argmax(bary)] == 0 and bary.max() == pytest.approx(1.0)
+
+
+def test_a_default_pole_on_a_chosen_one_is_an_option_error(paper):
+    from conformap import OptionError
+
+    mapper, m = paper
+    south, _ = PoleGauge(3).resolve(mapper.context)
+    with pytest.raises(OptionError, match="three different vertices"):
+        PoleGauge(3, meridian=south).resolve(mapper.context)

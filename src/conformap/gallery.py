@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._exceptions import OptionError
+
 __all__ = [
     "tetrahedron",
     "octahedron",
@@ -99,7 +101,7 @@ def icosphere(subdivisions: int = 3) -> tuple[np.ndarray, np.ndarray]:
     (162, 320)
     """
     if subdivisions < 0:
-        raise ValueError(f"subdivisions must be >= 0, got {subdivisions}")
+        raise OptionError(f"subdivisions must be >= 0, got {subdivisions}")
     V, F = icosahedron()
     for _ in range(subdivisions):
         n = len(V)
@@ -156,7 +158,7 @@ def bumpy_sphere(subdivisions: int = 4, amplitude: float = 0.25, frequency: int 
     F : (m, 3) int array, outward
     """
     if not 0 <= amplitude < 1:
-        raise ValueError(f"amplitude must be in [0, 1), got {amplitude}")
+        raise OptionError(f"amplitude must be in [0, 1), got {amplitude}")
     U, F = icosphere(subdivisions)
     f = float(frequency)
     r = 1.0 + amplitude * np.sin(f * U[:, 0]) * np.sin(f * U[:, 1]) * np.sin(f * U[:, 2])

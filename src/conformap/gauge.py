@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ._exceptions import OptionError
 from .mobius import (
     area_normalization,
     best_rotation,
@@ -183,6 +184,11 @@ class PoleGauge:
                 score = np.minimum(dn, ctx.geodesics.distances(south))
                 score[[self.north, south]] = -1.0
                 meridian = int(np.argmax(score))
+        if len({self.north, south, meridian}) < 3:
+            raise OptionError(
+                f"north {self.north}, south {south} and meridian {meridian} must be three different vertices "
+                "(a default pole fell on a chosen one); choose them all"
+            )
         return south, meridian
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:

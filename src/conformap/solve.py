@@ -28,7 +28,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import _tol
-from ._exceptions import SolverError
+from ._exceptions import OptionError, SolverError
 
 __all__ = ["SolveInfo", "LaplacianSolver", "solve_laplacian", "SOLVERS"]
 
@@ -116,7 +116,7 @@ class LaplacianSolver:
         self, D: sp.spmatrix, method: str = "direct", *, rtol: float = _tol.CG_RTOL, maxiter: int | None = None
     ):
         if method not in SOLVERS:
-            raise ValueError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
+            raise OptionError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
         self.D = sp.csr_matrix(D)
         n = self.D.shape[0]
         self.method = method
