@@ -208,7 +208,8 @@ def test_refine_iterations_bounds_the_work():
     with pytest.raises(ValueError, match="refine_iterations"):
         mapper.map(refine_iterations=-1)
     # the one-call function passes the budget through
-    np.testing.assert_array_equal(sphere_map(V, F, refine_iterations=0).S, none.S)
+    # (to rounding: the angle gauge still runs, and old numpy sums differently by memory alignment)
+    np.testing.assert_allclose(sphere_map(V, F, refine_iterations=0).S, none.S, atol=1e-9)
 
 
 def _with_slivers(V, F, faces, t=0.002):
