@@ -83,3 +83,20 @@ def test_unknown_solver_is_a_value_error():
     V, F = gallery.octahedron()
     with pytest.raises(ValueError, match="unknown solver 'lu'"):
         LaplacianSolver(cotangent_laplacian(V, F), "lu")
+
+
+def test_spd_factor_solves_and_names_a_singular_matrix():
+    import scipy.sparse as sp
+
+    from conformap import SolverError
+    from conformap.geometry import vertex_areas
+    from conformap.solve import SPDFactor
+
+    V, F = gallery.icosphere(3)
+    D = cotangent_laplacian(V, F)
+    A = sp.diags(vertex_areas(V, F)) + 0.01 * D  # the heat method's matrix
+    b = np.random.default_rng(0).normal(size=len(V))
+    x = SPDFactor(A).solve(b)
+    assert np.linalg.norm(A @ x - b) / np.linalg.norm(b) < 1e-12
+    with pytest.raises(SolverError, match="factorising the test matrix failed"):
+        SPDFactor(sp.csr_matrix((3, 3)), "the test matrix")

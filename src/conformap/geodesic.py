@@ -13,11 +13,10 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
 from .geometry import edge_vectors, vertex_areas
 from .laplacian import cotangent_laplacian, cotangents
-from .solve import LaplacianSolver
+from .solve import LaplacianSolver, SPDFactor
 
 __all__ = ["HeatGeodesics", "geodesic_distances"]
 
@@ -52,7 +51,7 @@ class HeatGeodesics:
         self.poisson = LaplacianSolver(self.D, "direct") if solver is None else solver
         h = float(np.mean(np.linalg.norm(edge_vectors(self.V, self.F), axis=2)))
         M = sp.diags(vertex_areas(self.V, self.F))
-        self._heat = sla.splu((M + h * h * self.D).tocsc(), permc_spec="MMD_AT_PLUS_A")
+        self._heat = SPDFactor(M + h * h * self.D, "the heat-method matrix")
         self._cot = cotangents(self.V, self.F)
 
     def distances(self, source: int | tuple[int, np.ndarray]) -> np.ndarray:

@@ -30,7 +30,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from . import _tol
 from ._exceptions import OptionError, SolverError
 
-__all__ = ["SolveInfo", "LaplacianSolver", "solve_laplacian", "SOLVERS"]
+__all__ = ["SolveInfo", "SPDFactor", "LaplacianSolver", "solve_laplacian", "SOLVERS"]
 
 SOLVERS = ("direct", "cg")
 
@@ -77,6 +77,48 @@ class SolveInfo:
             max(self.factor_seconds, other.factor_seconds),
             self.solve_seconds + other.solve_seconds,
         )
+
+
+class SPDFactor:
+    """A sparse Cholesky-like factorisation of a symmetric positive definite matrix, for repeated solves.
+
+    SuperLU in symmetric mode (no pivoting off the diagonal) after a reverse Cuthill-McKee
+    pre-order: SuperLU's minimum-degree ordering breaks ties by input order, and some orders
+    (e.g. an icosphere's) make it slow; the pre-order makes the cost depend on the mesh, not on
+    how its vertices happen to be numbered (the heat step of a 40,962-vertex icosphere: 21 s
+    with plain MMD_AT_PLUS_A, 0.22 s so).
+
+    Parameters
+    ----------
+    A : (k, k) sparse matrix, symmetric positive definite
+    what : str
+        Named in the error when the factorisation fails.
+
+    Raises
+    ------
+    SolverError
+        If SuperLU finds the matrix singular.
+    """
+
+    def __init__(self, A: sp.spmatrix, what: str = "the matrix"):
+        A = sp.csr_matrix(A)
+        self._perm = reverse_cuthill_mckee(A, symmetric_mode=True)
+        A = A[self._perm][:, self._perm].tocsc()
+        try:
+            self._lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        except RuntimeError as exc:  # "Factor is exactly singular"
+            raise SolverError(f"factorising {what} failed: {exc}") from None
+
+    @property
+    def nnz(self) -> int:
+        """Entries of the two factors (the fill-in)."""
+        return int(self._lu.L.nnz + self._lu.U.nnz)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``A^-1 b`` for one right-hand side (k,)."""
+        x = np.empty(len(b))
+        x[self._perm] = self._lu.solve(np.asarray(b, dtype=float)[self._perm])
+        return x
 
 
 class LaplacianSolver:
@@ -130,18 +172,7 @@ class LaplacianSolver:
             keep = np.ones(n, bool)
             keep[self._ground] = False
             self._keep = keep
-            A = self.D[keep][:, keep].tocsr()
-            # SuperLU's minimum-degree ordering breaks ties by input order, and some orders
-            # (e.g. an icosphere's) make it slow; a bandwidth-reducing pre-order makes the
-            # cost depend on the mesh, not on how its vertices happen to be numbered.
-            self._perm = reverse_cuthill_mckee(A, symmetric_mode=True)
-            A = A[self._perm][:, self._perm].tocsc()
-            try:
-                self._lu = spla.splu(
-                    A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
-                )
-            except RuntimeError as exc:  # "Factor is exactly singular"
-                raise SolverError(f"factorising the cotangent matrix failed: {exc}") from None
+            self._lu = SPDFactor(self.D[keep][:, keep], "the cotangent matrix")
         else:
             d = self.D.diagonal()
             if np.any(d <= 0):
@@ -178,9 +209,7 @@ class LaplacianSolver:
             x = np.zeros_like(f)
         elif self.method == "direct":
             x = np.zeros_like(f)
-            xk = np.empty(len(f) - 1)
-            xk[self._perm] = self._lu.solve(f[self._keep][self._perm])
-            x[self._keep] = xk
+            x[self._keep] = self._lu.solve(f[self._keep])
         else:
             count = [0]
 
