@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _tol
+
 
 def weighted_median(values: np.ndarray, weights: np.ndarray | None = None) -> float:
     """The smallest value at which the cumulative weight reaches half the total.
@@ -27,6 +29,21 @@ def weighted_median(values: np.ndarray, weights: np.ndarray | None = None) -> fl
     order = np.argsort(values)
     cw = np.cumsum(w[order])
     return float(values[order][np.searchsorted(cw, 0.5 * cw[-1])])
+
+
+def first_best(score: np.ndarray) -> int:
+    """The lowest index whose score ties the largest to :data:`~conformap._tol.TIE_RTOL`.
+
+    Symmetric meshes have many equal scores, which rounding (a moved copy, another CPU)
+    orders differently: an exact ``argmax`` would then choose another face or vertex.
+
+    Examples
+    --------
+    >>> first_best(np.array([1.0, 3.0, 3.0 * (1 - 1e-12), 2.0])), first_best(np.array([1.0, 3.0 * (1 - 1e-12), 3.0]))
+    (1, 1)
+    """
+    score = np.asarray(score, dtype=float)
+    return int(np.flatnonzero(score >= score.max() * (1.0 - _tol.TIE_RTOL))[0])
 
 
 def fixed_sample(m: int, k: int) -> np.ndarray:

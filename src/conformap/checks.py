@@ -238,11 +238,14 @@ class _Mesh:
         return connected_components(g, directed=False)[1]
 
 
-def _problem(error: type[MeshError], what: str, idx: Any, *, edges_: bool = False, tail: str = "") -> Problem:
-    """A problem naming its count and first offenders: ``"<count> <what> (first: ...)<tail>"``."""
+def _problem(
+    error: type[MeshError], what: str, idx: Any, *, edges_: bool = False, label: str = "first", inner: str = "",
+    tail: str = "",
+) -> Problem:  # fmt: skip
+    """A problem naming its count and first offenders: ``"<count> <what> (<label>: ...<inner>)<tail>"``."""
     first = _first_edges(idx) if edges_ else _first(idx)
     shown = _fmt_edges(first) if edges_ else _fmt(first)
-    return Problem(error, f"{len(idx)} {what} (first: {shown}){tail}", len(idx), first)
+    return Problem(error, f"{len(idx)} {what} ({label}: {shown}{inner}){tail}", len(idx), first)
 
 
 def _check_coordinates(mesh: _Mesh) -> list[Problem]:
@@ -256,12 +259,13 @@ def _check_indices(mesh: _Mesh) -> list[Problem]:
     out = np.flatnonzero(np.any((F < 0) | (F >= n), axis=1))
     rep = np.flatnonzero((F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0]))
     mesh.repeated, mesh.stop = rep, bool(out.size)  # nothing below is meaningful with indices out of range
-    found = []
-    for idx, what in ((out, f"use vertex indices outside 0..{n - 1}"), (rep, "repeat a vertex index")):
-        if idx.size:
-            msg = f"{idx.size} faces {what} (first faces: {_fmt(_first(idx))}; face {idx[0]} is {F[idx[0]].tolist()})"
-            found.append(Problem(FaceIndexError, msg, idx.size, _first(idx)))
-    return found
+    return [
+        _problem(
+            FaceIndexError, f"faces {what}", idx, label="first faces", inner=f"; face {idx[0]} is {F[idx[0]].tolist()}"
+        )
+        for idx, what in ((out, f"use vertex indices outside 0..{n - 1}"), (rep, "repeat a vertex index"))
+        if idx.size
+    ]
 
 
 def _check_degenerate(mesh: _Mesh) -> list[Problem]:
@@ -289,12 +293,8 @@ def _check_duplicates(mesh: _Mesh) -> list[Problem]:
     dup = np.flatnonzero(first_of != np.arange(m))
     if not dup.size:
         return []
-    first = _first(dup)
-    msg = (
-        f"{dup.size} faces repeat the vertices of an earlier face (first: {_fmt(first)}; "
-        f"face {dup[0]} duplicates face {first_of[dup[0]]})"
-    )
-    return [Problem(DuplicateFaceError, msg, dup.size, first)]
+    inner = f"; face {dup[0]} duplicates face {first_of[dup[0]]}"
+    return [_problem(DuplicateFaceError, "faces repeat the vertices of an earlier face", dup, inner=inner)]
 
 
 def _check_edges(mesh: _Mesh) -> list[Problem]:
@@ -333,8 +333,7 @@ def _check_orientation(mesh: _Mesh) -> list[Problem]:
         return []
     what = "edges are used twice in the same direction"
     tail = ": faces are oriented inconsistently or the surface is non-orientable"
-    p = _problem(OrientationError, what, bad, edges_=True)
-    return [Problem(p.error, p.message + tail, p.count, p.first)]
+    return [_problem(OrientationError, what, bad, edges_=True, tail=tail)]
 
 
 def _fans(mesh: _Mesh) -> np.ndarray:
@@ -359,12 +358,9 @@ def _check_vertices(mesh: _Mesh) -> list[Problem]:
     pinched = np.flatnonzero(nfans > 1)
     if not pinched.size:
         return []
-    first = _first(pinched)
-    msg = (
-        f"{pinched.size} vertices are pinched: their faces form more than one fan "
-        f"(first: {_fmt(first)}; vertex {pinched[0]} has {nfans[pinched[0]]} fans)"
-    )
-    return [Problem(NonManifoldVertexError, msg, pinched.size, first)]
+    what = "vertices are pinched: their faces form more than one fan"
+    inner = f"; vertex {pinched[0]} has {nfans[pinched[0]]} fans"
+    return [_problem(NonManifoldVertexError, what, pinched, inner=inner)]
 
 
 def _check_unreferenced(mesh: _Mesh) -> list[Problem]:

@@ -66,9 +66,8 @@ def south_share(S: np.ndarray, F: np.ndarray, areas: np.ndarray) -> float:
 
 def _rotation_about_z(S: np.ndarray, target: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """The rotation about the polar axis minimising ``sum w |S R^T - target|^2`` (keeps the equator)."""
-    w = weights[:, None]
-    a = np.sum(w[:, 0] * (S[:, 0] * target[:, 0] + S[:, 1] * target[:, 1]))
-    b = np.sum(w[:, 0] * (S[:, 0] * target[:, 1] - S[:, 1] * target[:, 0]))
+    a = np.sum(weights * (S[:, 0] * target[:, 0] + S[:, 1] * target[:, 1]))
+    b = np.sum(weights * (S[:, 0] * target[:, 1] - S[:, 1] * target[:, 0]))
     phi = np.arctan2(b, a)
     c, s = np.cos(phi), np.sin(phi)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -89,8 +88,6 @@ class MedianGauge:
     the map along the nearly free Moebius directions) it is chosen again. The rotation
     about the polar axis it leaves is fixed closest to the paper's map.
     """
-
-    name = "median"
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
         if S is paper:
@@ -113,7 +110,6 @@ class AngleGauge:
     """
 
     search: bool = True
-    name = "angle"
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
         steps = []
@@ -138,7 +134,6 @@ class AreaGauge:
     """
 
     refine_iterations: int = 0
-    name = "area"
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
         t0 = time.perf_counter()
@@ -172,7 +167,6 @@ class PoleGauge:
     meridian: int | None = None
     point: tuple[int, np.ndarray] | None = None
     dilation: str = "median"
-    name = "poles"
 
     def resolve(self, ctx: MapContext) -> tuple[int, int]:
         """The south pole and meridian vertices, defaults by geodesic distance."""

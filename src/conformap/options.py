@@ -26,12 +26,12 @@ from typing import Any
 import numpy as np
 
 from ._exceptions import OptionError
+from .solve import SOLVERS
 
 __all__ = ["MapOptions", "METHODS", "NORMALIZE", "SOLVERS", "CLI_FIELDS", "refine_schedule"]
 
 METHODS = ("conformal", "paper")
 NORMALIZE = ("angle", "median", "area")
-SOLVERS = ("direct", "cg")
 
 #: Refinement passes of the conformal method and their shares of the step budget:
 #: the angle refinement, the refinement after the angle gauge, the mean-error

@@ -120,6 +120,8 @@ def render_surface(
     if scalars is not None:
         mesh.point_data[scalar_name] = np.asarray(scalars, dtype=float)
     look = {"texture": texture, "scalars": scalar_name if scalars is not None else None, "cmap": cmap, "clim": clim}
+    centre = np.asarray(V, dtype=float).mean(axis=0)
+    look["frame"] = (centre, float(np.linalg.norm(np.asarray(V) - centre, axis=1).max()))
     panels = [
         _panel(pv, mesh, VIEWS[view] if isinstance(view, str) else view, size, inside, look, title if i == 0 else None)
         for i, view in enumerate(views)
@@ -134,8 +136,7 @@ def render_surface(
 
 def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | None) -> np.ndarray:
     """One view of the surface: camera on ``(azimuth, elevation)``, textured, coloured or plain."""
-    centre = np.asarray(mesh.points, dtype=float).mean(axis=0)
-    radius = float(np.linalg.norm(np.asarray(mesh.points) - centre, axis=1).max())
+    centre, radius = look["frame"]
     az, el = view
     a, e = np.radians(az), np.radians(el)
     direction = np.array([np.sin(a) * np.cos(e), -np.cos(a) * np.cos(e), np.sin(e)])

@@ -24,12 +24,11 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from . import _tol
-from ._numeric import fixed_sample, weighted_median
+from ._numeric import first_best, fixed_sample, weighted_median
 from .distortion import angle_distortion, corner_angles, flipped_faces, log_area_ratio
 from .geodesic import HeatGeodesics
 from .geometry import face_areas, shape_quality, vertex_areas
-from .mobius import log_area_objective, mobius_apply_sphere, optimal_mobius
+from .mobius import mobius_apply_sphere, optimal_mobius
 from .projection import inverse_stereographic
 from .refine import RefineInfo, RepairInfo, angle_energy, mean_error_loss, refine_angles, repair_flips
 from .solve import LaplacianSolver, SolveInfo
@@ -164,10 +163,6 @@ class MapContext:
         objective.gradient = gradient
         return objective
 
-    def area_objective(self, T: np.ndarray) -> float:
-        """Mean ``|log area ratio|`` of candidate points."""
-        return log_area_objective(T, self.F, self.face_areas)
-
     def angle_mean(self, S: np.ndarray) -> float:
         """Mean corner-angle error of ``S`` in degrees."""
         return float(angle_distortion(self.V, S, self.F).mean())
@@ -245,21 +240,12 @@ def default_puncture(V: np.ndarray, F: np.ndarray, faces: np.ndarray | None = No
     """
     F = np.asarray(F)
     if faces is not None:
-        return int(faces[_first_best(face_areas(V, F[faces]) * shape_quality(V, F[faces]))])
+        return int(faces[first_best(face_areas(V, F[faces]) * shape_quality(V, F[faces]))])
     q = shape_quality(V, F)
     vq = np.full(len(V), np.inf)
     np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
     ring_q = vq[F].min(axis=1)
-    return int(_first_best(face_areas(V, F) * ring_q))
-
-
-def _first_best(score: np.ndarray) -> int:
-    """The lowest index whose score ties the best to :data:`~conformap._tol.TIE_RTOL`.
-
-    Symmetric meshes have many equal scores, which rounding (a moved copy, another CPU)
-    orders differently: an exact ``argmax`` would then puncture another triangle.
-    """
-    return int(np.flatnonzero(score >= score.max() * (1.0 - _tol.TIE_RTOL))[0])
+    return int(first_best(face_areas(V, F) * ring_q))
 
 
 def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, complex, float]:

@@ -38,8 +38,7 @@ def map_options(args: argparse.Namespace, north_default: Callable[[], int] | Non
     ``--north-point`` was given (``texture`` and ``render`` put a pole at a vertex, so no
     triangle has one inside).
     """
-    values = {name: getattr(args, name) for name in CLI_FIELDS}
-    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in values.items() if v is not None}
+    values = {name: getattr(args, name) for name in CLI_FIELDS if getattr(args, name) is not None}
     if north_default is not None and "north" not in values and "north_point" not in values:
         values["north"] = north_default()
     return MapOptions(**values)
