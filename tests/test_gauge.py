@@ -98,3 +98,13 @@ def test_a_default_pole_on_a_chosen_one_is_an_option_error(paper):
     south, _ = PoleGauge(3).resolve(mapper.context)
     with pytest.raises(OptionError, match="three different vertices"):
         PoleGauge(3, meridian=south).resolve(mapper.context)
+
+
+def test_default_poles_do_not_depend_on_rounding():
+    # A symmetric mesh has many vertices equally far from the north pole; before, rounding in a
+    # moved copy chose among them (meridians 121, 136, 158, 122 for these five copies).
+    from conformap import sphere_map
+
+    V, F = gallery.icosphere(3)
+    poles = {sphere_map(V @ rotation(s).T * 2.0 + 1.0, F, north=0, method="paper").poles for s in range(5)}
+    assert len(poles) == 1

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ._exceptions import OptionError
+from ._numeric import first_best
 from .mobius import (
     area_normalization,
     best_rotation,
@@ -156,7 +157,8 @@ class PoleGauge:
     ``north`` is a vertex, or with ``point = (face, barycentric)`` the vertex of that
     triangle nearest to the surface point, whose interpolated image is then pinned exactly
     on the pole. ``south`` defaults to the vertex farthest from the north pole in geodesic
-    distance (:mod:`conformap.geodesic`), ``meridian`` to the one farthest from both.
+    distance (:mod:`conformap.geodesic`), ``meridian`` to the one farthest from both (ties,
+    to rounding, to the lowest index: :func:`conformap._numeric.first_best`).
     Three points fix the map up to the dilation about the poles, chosen by ``dilation``:
     ``"median"`` half the area per hemisphere, ``"angle"`` or ``"area"`` the least error.
     Nothing is left free.
@@ -173,11 +175,11 @@ class PoleGauge:
         south, meridian = self.south, self.meridian
         if south is None or meridian is None:
             dn = ctx.geodesics.distances(self.north if self.point is None else self.point)
-            south = int(np.argmax(dn)) if south is None else south
+            south = first_best(dn) if south is None else south
             if meridian is None:
                 score = np.minimum(dn, ctx.geodesics.distances(south))
                 score[[self.north, south]] = -1.0
-                meridian = int(np.argmax(score))
+                meridian = first_best(score)
         if len({self.north, south, meridian}) < 3:
             raise OptionError(
                 f"north {self.north}, south {south} and meridian {meridian} must be three different vertices "
