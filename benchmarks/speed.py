@@ -1,79 +1,196 @@
-"""Timings of conformap's sphere map, side by side with LaPy's spherical_conformal_map.
+"""Seconds, peak memory and accuracy of every quality preset, the paper's method and the peer, by mesh size.
 
-Run: python benchmarks/speed.py [--repeat 3] [--no-shared]
+Run: python benchmarks/speed.py [MESH ...] [--methods fast,balanced,...] [--max-vertices N]
+     [--best-max N] [--plot speed.png]
 
-Prints one row per mesh: vertices, conformap direct and cg (total seconds incl. validation,
-best of --repeat), cg iterations, max |S_direct - S_cg|, and LaPy 1.7 (Choi-Lam-Lui, its own
-two-step method, not the same map) where `pip install lapy` has been done. The 10k-vertex
-generated mesh is the issue's "well under a second" target. Nothing here is asserted.
+MESH is a file, a name in ../shared/meshes (``spot``) or a generated surface ``bumpy:K`` /
+``icosphere:K`` (10 * 4^K + 2 vertices: K = 5, 6, 7, 8, 9 give 10k, 41k, 164k, 655k, 2.6M).
+Default: the generated bumpy spheres from 10k to 655k vertices and the 16 shared meshes.
+
+Methods (``--methods``, default all but ``cli``):
+
+* ``fast``, ``balanced`` (the default), ``best``: ``conformap.sphere_map(V, F, quality=...)``;
+* ``paper``: ``method="paper"``, the paper's map alone;
+* ``north``: ``balanced`` with a north pole (the highest vertex), as ``conformap map --north V``
+  and ``conformap texture`` map, so the poles' cost shows;
+* ``peer``: LaPy 1.7's ``spherical_conformal_map`` (Choi-Lam-Lui) with its zero-area check
+  relaxed to exact zeros, as the original behaves (``pip install lapy``);
+* ``cli``: the whole ``conformap map MESH -o OUT.obj`` process (start, read, check, map, write).
+
+Each run is a fresh process (``--worker``), so its peak resident memory is its own. The
+table gives seconds (the map call alone, validation included; the whole process for ``cli``),
+peak MB, degree, flipped triangles, mean and max corner-angle error (degrees) and, per method,
+the growth exponent of seconds against vertices fitted over the generated meshes of at least
+100k vertices. ``--plot`` writes time against vertices as a PNG (matplotlib). Nothing is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-import conformap
-
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+GENERATED = ["bumpy:5", "bumpy:6", "bumpy:7", "bumpy:8"]
+METHODS = ["paper", "fast", "balanced", "best", "north", "peer"]
+#: ``best`` above this many vertices takes minutes; skipped unless --best-max says otherwise.
+BEST_MAX = 200_000
 
 
-def best_of(fn, repeat):
-    best, out = np.inf, None
-    for _ in range(repeat):
+def load(spec: str):
+    import conformap
+
+    if ":" in spec and not Path(spec).exists():
+        kind, k = spec.split(":")
+        return {"icosphere": conformap.gallery.icosphere, "bumpy": conformap.gallery.bumpy_sphere}[kind](int(k))
+    path = Path(spec) if Path(spec).exists() else SHARED / f"{spec}.obj"
+    mf = conformap.read_mesh(path)
+    return mf.V, mf.F
+
+
+def _peer(V, F):
+    import lapy
+    import lapy.conformal as lc
+
+    def exact_zero_only(values, name):
+        if np.any(np.asarray(values) == 0):
+            raise ValueError(f"{name} contains exact zeros")
+
+    lc._ensure_nonzero_array = exact_zero_only
+    return lc.spherical_conformal_map(lapy.TriaMesh(V, F))
+
+
+def worker(spec: str, method: str) -> dict:
+    """One run in this process: the figures as a dict."""
+    import conformap
+    from conformap.distortion import distortion_summary
+
+    V, F = load(spec)
+    out: dict = {"vertices": len(V)}
+    if method == "cli":
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "in.obj"
+            conformap.write_mesh(path, V, F)
+            t = time.perf_counter()
+            subprocess.run(
+                [sys.executable, "-m", "conformap", "map", str(path), "-o", str(Path(tmp) / "out.obj")],
+                check=True, capture_output=True,
+            )  # fmt: skip
+            out["seconds"] = time.perf_counter() - t
+            S = conformap.read_mesh(Path(tmp) / "out.obj").V
+            out["peak_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    else:
         t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+        if method == "peer":
+            S = _peer(V, F)
+            stages = {}
+        else:
+            kw = {"method": "paper"} if method == "paper" else {"quality": "balanced" if method == "north" else method}
+            if method == "north":
+                kw["north"] = int(np.argmax(V[:, 2]))
+            m = conformap.sphere_map(V, F, **kw)
+            S = m.S
+            stages = {k: v for k, v in m.timings.items() if k != "total"}
+            stages.update({f"step:{s.name}": s.seconds for s in m.steps})
+        out["seconds"] = time.perf_counter() - t
+        out["stages"] = stages
+        out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    d = distortion_summary(V, S, F)
+    out.update({k: float(d[k]) for k in ("degree", "flipped", "angle_mean", "angle_max")})
+    return out
 
 
-def lapy_time(V, F, repeat):
+def run(spec: str, method: str, timeout: float) -> dict:
+    env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "2"))
     try:
-        from lapy import TriaMesh
-        from lapy.conformal import spherical_conformal_map
-    except ImportError:
-        return "not installed"
-    try:
-        t, _ = best_of(lambda: spherical_conformal_map(TriaMesh(V, F)), repeat)
-        return f"{t:.3f}"
-    except Exception as exc:  # LaPy raises on many real meshes; say which
-        return f"{type(exc).__name__}"
+        p = subprocess.run(
+            [sys.executable, __file__, "--worker", spec, method],
+            capture_output=True, text=True, timeout=timeout, env=env,
+        )  # fmt: skip
+    except subprocess.TimeoutExpired:
+        return {"error": f"over {timeout:.0f} s"}
+    if p.returncode != 0:
+        last = (p.stderr.strip().splitlines() or ["?"])[-1]
+        return {"error": last[:60]}
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def growth(rows: list[tuple[int, float]]) -> float:
+    """Least-squares slope of log seconds against log vertices."""
+    n, t = np.log([r[0] for r in rows]), np.log([r[1] for r in rows])
+    return float(np.polyfit(n, t, 1)[0]) if len(rows) >= 2 else float("nan")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--no-shared", action="store_true", help="generated meshes only")
+    ap.add_argument("meshes", nargs="*")
+    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--best-max", type=int, default=BEST_MAX, help="skip best above this many vertices")
+    ap.add_argument("--max-vertices", type=int, default=None, help="skip meshes above this many vertices")
+    ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per run")
+    ap.add_argument("--plot", default=None, help="write seconds against vertices as this PNG")
+    ap.add_argument("--json", default=None, help="also write every row to this JSON file")
+    ap.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        print(json.dumps(worker(*args.worker)))
+        return
+    specs = args.meshes or GENERATED + ([p.stem for p in sorted(SHARED.glob("*.obj"))] if SHARED.is_dir() else [])
+    methods = args.methods.split(",")
+    print(f"{'mesh':28s} {'method':9s} {'vertices':>8s} {'seconds':>8s} {'peak MB':>8s} {'degree':>6s} "
+          f"{'flips':>5s} {'mean':>7s} {'max':>7s}", flush=True)  # fmt: skip
+    rows = []
+    for spec in specs:
+        for method in methods:
+            if method == "best" and rows and rows[-1]["vertices"] > args.best_max:
+                continue
+            r = run(spec, method, args.timeout)
+            r.update(mesh=spec, method=method)
+            rows.append(r)
+            if "error" in r:
+                print(f"{spec:28s} {method:9s} {r['error']}", flush=True)
+                continue
+            if args.max_vertices and r["vertices"] > args.max_vertices:
+                break
+            print(
+                f"{spec:28s} {method:9s} {r['vertices']:8d} {r['seconds']:8.2f} {r['peak_mb']:8.0f} {r['degree']:6.2f} "
+                f"{int(r['flipped']):5d} {r['angle_mean']:7.3f} {r['angle_max']:7.2f}",
+                flush=True,
+            )
+    print("\ngrowth exponent (generated meshes of >= 100k vertices):")
+    for method in methods:
+        pts = [(r["vertices"], r["seconds"]) for r in rows if r["method"] == method and "error" not in r
+               and ":" in r["mesh"] and r["vertices"] >= 100_000]  # fmt: skip
+        print(f"  {method:9s} {growth(pts):5.2f}  ({len(pts)} sizes)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    if args.plot:
+        import matplotlib
 
-    meshes = [
-        ("gallery.bumpy_sphere(5)", *conformap.gallery.bumpy_sphere(5)),
-        ("gallery.icosphere(6)", *conformap.gallery.icosphere(6)),
-    ]
-    if not args.no_shared and SHARED.is_dir():
-        for p in sorted(SHARED.glob("*.obj")):
-            mf = conformap.read_mesh(p)
-            meshes.append((p.stem, mf.V, mf.F))
-    elif not args.no_shared:
-        print(f"# {SHARED} not found: generated meshes only", file=sys.stderr)
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
 
-    cols = [("mesh", 28), ("vertices", 9), ("direct s", 9), ("cg s", 8), ("cg its", 11), ("|dS| max", 9)]
-    cols += [("flips", 6), ("LaPy s", 18)]
-    head = " ".join(f"{c:<{w}s}" if i == 0 else f"{c:>{w}s}" for i, (c, w) in enumerate(cols))
-    print(head)
-    print("-" * len(head))
-    for name, V, F in meshes:
-        td, md = best_of(lambda V=V, F=F: conformap.sphere_map(V, F), args.repeat)
-        tc, mc = best_of(lambda V=V, F=F: conformap.sphere_map(V, F, solver="cg"), 1)
-        its = "+".join(map(str, mc.solve.iterations))
-        ds = np.abs(md.S - mc.S).max()
-        flips = md.distortion()["flipped"]
-        lapy = lapy_time(V, F, args.repeat)
-        print(f"{name:28s} {len(V):9d} {td:9.3f} {tc:8.3f} {its:>11s} {ds:9.1e} {flips:6d} {lapy:>18s}", flush=True)
+        fig, ax = plt.subplots(figsize=(7, 5), dpi=120)
+        for method in methods:
+            pts = sorted((r["vertices"], r["seconds"]) for r in rows if r["method"] == method and "error" not in r)
+            if pts:
+                ax.loglog(*zip(*pts, strict=True), "o-", label=method)
+        ax.set_xlabel("vertices")
+        ax.set_ylabel("seconds (map call; whole process for cli)")
+        ax.set_title("conformap: seconds against mesh size")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(args.plot)
+        print(f"wrote: {args.plot}")
 
 
 if __name__ == "__main__":

@@ -191,3 +191,18 @@ def test_render_reports_as_json(spot, tmp_path, capsys):
     rep = json.loads(capsys.readouterr().out)
     assert rep["output"] == [str(out)] and rep["options"]["refine_iterations"] == 0 and out.exists()
     assert rep["poles"]["north"] == int(np.argmax(read_mesh(spot).V[:, 2]))
+
+
+def test_map_quality_preset_is_reported_with_the_stage_times(spot, tmp_path, capsys):
+    out = tmp_path / "s.obj"
+    assert main(["map", str(spot), "--quality", "fast", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "method:            conformal, quality fast, normalize angle" in text
+    assert f"wrote:             {out}" in text
+    (times,) = [line for line in text.splitlines() if line.startswith("stage times:")]
+    for stage in ("validate", "factor", "solve", "puncture correction", "mean-error refinement"):
+        assert f" {stage} " in times
+    assert "angle refinement" not in times  # fast runs the one pass
+    assert main(["map", str(spot), "--json", "--quality", "best"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["options"]["quality"] == "best" and rep["options"]["refine_iterations"] == 250

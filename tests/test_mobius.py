@@ -126,3 +126,39 @@ def test_area_normalisation_reaches_the_optimum_of_a_multistart_search():
     best = min(minimize(f, x0, method="Powell").fun for x0 in ([0, 0, 0], [1, 0.5, 0], [-1, 0, 0.5]))
     assert after < 0.8 * before
     assert after <= best + 1e-4
+
+
+@pytest.mark.parametrize("v", [(0.0, 0.0, 1.0), (0.0, 0.0, -2.0), (1.0, 0.3, -0.2), (0.5, -3.0, 1.0)])
+def test_boost_is_its_moebius_matrix(v):
+    from conformap.mobius import boost, boost_mobius
+
+    rng = np.random.default_rng(4)
+    S = rng.normal(size=(500, 3))
+    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    v = np.array(v)
+    T = boost(S, v)
+    np.testing.assert_allclose(T, mobius_apply_sphere(boost_mobius(v), S), atol=1e-12)
+    u = v / np.linalg.norm(v)
+    np.testing.assert_allclose(boost(np.stack([u, -u]), v), np.stack([u, -u]), atol=1e-12)  # the axis stays
+    assert np.all(T @ u >= S @ u - 1e-12)  # every point moves towards v
+
+
+def test_angle_gauge_search_finds_a_far_boost():
+    # a conformal map pushed far off: BFGS over the boost finds its way back
+    from conformap.distortion import corner_angles
+    from conformap.mobius import boost, optimal_mobius
+    from conformap.refine import angle_energy
+
+    S, F = gallery.icosphere(3)
+    th = corner_angles(S, F)
+    T = boost(S, np.array([1.5, -0.5, 0.8]))
+
+    def objective(P):
+        return angle_energy(P, F, th)[0]
+
+    def gradient(P):
+        return angle_energy(P, F, th, gradient=True)[1]
+
+    M, before, after = optimal_mobius(T, objective, gradient=gradient)
+    assert after < 1e-3 * before
+    assert angle_energy(mobius_apply_sphere(M, T), F, th)[0] == pytest.approx(after, rel=1e-9)

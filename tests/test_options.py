@@ -11,9 +11,21 @@ from conformap.options import CLI_FIELDS, MapOptions, refine_schedule
 
 def test_defaults_depend_on_the_method():
     assert MapOptions().normalize == "angle" and MapOptions(method="paper").normalize == "median"
-    assert MapOptions().refine_iterations == 250 and MapOptions(normalize="area").refine_iterations == 350
-    assert MapOptions(normalize="area", north=0).refine_iterations == 250  # no area refinement with poles
+    assert MapOptions().refine_iterations == 50 and MapOptions(normalize="area").refine_iterations == 70
+    assert MapOptions(normalize="area", north=0).refine_iterations == 50  # no area refinement with poles
     assert MapOptions(method="paper").refine_iterations == 0
+    assert MapOptions().quality == "balanced" and MapOptions(method="paper").quality is None
+
+
+def test_quality_sets_the_budget_unless_one_is_given():
+    budgets = {q: (MapOptions(quality=q).refine_iterations, MapOptions(quality=q, normalize="area").refine_iterations)
+               for q in ("fast", "balanced", "best")}  # fmt: skip
+    assert budgets == {"fast": (10, 20), "balanced": (50, 70), "best": (250, 350)}
+    assert refine_schedule(MapOptions(quality="fast")) == {"mean-error": 10}
+    assert MapOptions(quality="best", refine_iterations=7).refine_iterations == 7
+    # a changed gauge redoes the budget but keeps the preset
+    o = MapOptions(quality="fast").replace(normalize="area")
+    assert o.quality == "fast" and o.refine_iterations == 20
 
 
 @pytest.mark.parametrize(
@@ -31,6 +43,8 @@ def test_defaults_depend_on_the_method():
         ({"refine_iterations": -1}, "refine_iterations must be an integer >= 0"),
         ({"refine_iterations": 2.5}, "refine_iterations must be an integer >= 0"),
         ({"method": "paper", "refine_iterations": 10}, "budget of the conformal method"),
+        ({"method": "paper", "quality": "fast"}, "preset of the conformal method"),
+        ({"quality": "ultra"}, "unknown quality 'ultra'; choose one of fast, balanced, best"),
         ({"literal_orientation": True}, "only for method='paper'"),
         ({"puncture": -1}, "puncture must be >= 0"),
         ({"north": 1.5}, "north must be an index"),
@@ -62,15 +76,16 @@ def test_options_are_frozen_and_replace_redoes_the_defaults():
     with pytest.raises(dataclasses.FrozenInstanceError):
         o.method = "conformal"
     c = o.replace(method="conformal")
-    assert c.normalize == "angle" and c.refine_iterations == 250
-    assert MapOptions(normalize="area").replace(north=2).refine_iterations == 250
+    assert c.normalize == "angle" and c.quality == "balanced" and c.refine_iterations == 50
+    assert MapOptions(normalize="area").replace(north=2).refine_iterations == 50
+    assert c.replace(method="paper").quality is None
 
 
 def test_budget_is_shared_by_the_passes():
     for total in (0, 1, 5, 37, 250):
         caps = refine_schedule(MapOptions(refine_iterations=total))
         assert sum(caps.values()) == total and min(caps.values()) >= 0
-    assert refine_schedule(MapOptions(normalize="area")) == {"angle": 100, "gauge": 50, "mean-error": 100, "area": 100}
+    assert refine_schedule(MapOptions(normalize="area")) == {"angle": 20, "gauge": 10, "mean-error": 20, "area": 20}
 
 
 def test_every_cli_field_is_an_option_and_every_option_but_one_has_a_flag():

@@ -87,7 +87,7 @@ def test_options_object_and_keywords_give_the_same_map():
     a = mapper.map(north=3, normalize="area")
     b = mapper.map(options=MapOptions(north=3, normalize="area"))
     np.testing.assert_allclose(a.S, b.S, atol=REFINED_ATOL)
-    assert b.options.north == 3 and b.options.refine_iterations == 250
+    assert b.options.north == 3 and b.options.refine_iterations == 50
 
 
 def test_options_must_match_the_mapper():
@@ -107,8 +107,8 @@ def test_a_stage_can_be_swapped(normalize, monkeypatch):
     mapper = SphereMapper(V, F)
     full = mapper.map(normalize=normalize)
     real = mapper.stages
-    monkeypatch.setattr(mapper, "stages", lambda opts, north, point: real(opts, north, point)[4:])
+    monkeypatch.setattr(mapper, "stages", lambda opts, north, point: real(opts, north, point)[5:])
     bare = mapper.map(normalize=normalize)
-    dropped = {"flip repair", "angle refinement", "angle gauge", "mean-error refinement"}
+    dropped = {"puncture correction", "flip repair", "angle refinement", "angle gauge", "mean-error refinement"}
     assert not dropped & {s.name for s in bare.steps} and dropped & {s.name for s in full.steps}
     assert bare.distortion()["angle_mean"] > full.distortion()["angle_mean"]

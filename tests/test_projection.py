@@ -49,3 +49,14 @@ def test_texture_and_refine_use_these_projections_not_the_pipeline():
         assert "sphere" not in used and "stages" not in used and "projection" in used
         if allowed is not None:
             assert used <= allowed, used
+
+
+@pytest.mark.parametrize("c", [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (1.0, 2.0, 2.0), (0.0, 1.0, 1e-9)])
+def test_rotation_to_south_is_a_rotation_taking_c_down(c):
+    from conformap.projection import rotation_to_south
+
+    c = np.array(c) / np.linalg.norm(c)
+    R = rotation_to_south(c)
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_allclose(R @ c, [0.0, 0.0, -1.0], atol=1e-12)

@@ -30,7 +30,11 @@ def test_default_on_spot_is_bijective_and_beats_the_paper_and_the_peer(spot):
     assert d["angle_mean"] < 0.6 * p["angle_mean"] and d["angle_mean"] < 0.92 * 3.31
     assert d["angle_max"] < 19.0 < p["angle_max"]
     assert any(s.name == "angle refinement" and s.iterations > 0 for s in m.steps)
-    assert m.refine is not None and m.refine.energy_end < 0.2 * m.refine.energy_start
+    # the puncture correction removes most of the paper map's error (measured 6.00 -> 3.35 deg),
+    # the refinement lowers the energy from there (measured 189 -> 154)
+    (fix,) = [s for s in m.steps if s.name == "puncture correction"]
+    assert fix.kept and fix.after["angle_mean_deg"] < 0.6 * fix.before["angle_mean_deg"]
+    assert m.refine is not None and m.refine.energy_end < 0.9 * m.refine.energy_start
 
 
 def test_mean_error_refinement_lowers_the_mean_and_says_so(spot):
@@ -108,7 +112,7 @@ def test_folded_paper_map_is_repaired_and_said(monkeypatch):
     m = SphereMapper(V, F).map()
     monkeypatch.undo()
     assert m.repair is not None and m.repair.flipped_before > 0 and m.repair.flipped_after == 0
-    assert m.step_lines[0].startswith("flip repair")
+    assert [line for line in m.step_lines if line.startswith("flip repair: ")]
     assert m.distortion()["flipped"] == 0
 
 
@@ -202,9 +206,11 @@ def test_refine_iterations_bounds_the_work():
     V, F = gallery.bumpy_sphere(3)
     mapper = SphereMapper(V, F)
     full, none = mapper.map(), mapper.map(refine_iterations=0)
-    assert none.refine.iterations == 0 and full.refine.iterations > 0
+    assert none.refine is None and full.refine.iterations > 0
+    assert not [s for s in none.steps if s.iterations]
     assert none.distortion()["flipped"] == 0
-    assert full.distortion()["angle_mean"] < 0.5 * none.distortion()["angle_mean"]
+    # (none has the puncture correction and the angle gauge: measured 0.90 deg, refined 0.80)
+    assert full.distortion()["angle_mean"] < 0.95 * none.distortion()["angle_mean"]
     with pytest.raises(ValueError, match="refine_iterations"):
         mapper.map(refine_iterations=-1)
     # the one-call function passes the budget through
@@ -236,7 +242,8 @@ def test_default_is_bijective_on_a_mesh_full_of_slivers():
     assert paper.distortion()["flipped"] > 20  # the paper's map folds around the slivers
     d = m.distortion()
     assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
-    assert m.repair.flipped_before == paper.distortion()["flipped"] and m.repair.flipped_after == 0
+    (fix,) = [s for s in m.steps if s.name == "puncture correction"]
+    assert m.repair.flipped_before == fix.detail["flipped"] > 0 and m.repair.flipped_after == 0
     # Measured: paper 3.8 deg mean (73 flipped), repaired 9.9, refined 1.6 (7.1 before steps cut
     # short by a sliver about to flip went on with that sliver's corners held still).
     assert d["angle_mean"] < 0.5 * repaired.distortion()["angle_mean"]

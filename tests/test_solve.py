@@ -100,3 +100,33 @@ def test_spd_factor_solves_and_names_a_singular_matrix():
     assert np.linalg.norm(A @ x - b) / np.linalg.norm(b) < 1e-12
     with pytest.raises(SolverError, match="factorising the test matrix failed"):
         SPDFactor(sp.csr_matrix((3, 3)), "the test matrix")
+
+
+@pytest.mark.parametrize("method", ["direct", "cg"])
+def test_dirichlet_solve_is_harmonic_off_the_held_vertices(method):
+    from conformap.solve import solve_dirichlet
+
+    V, F = gallery.bumpy_sphere(3)
+    D = cotangent_laplacian(V, F).tocsr()
+    rng = np.random.default_rng(2)
+    held = rng.choice(len(V), 40, replace=False)
+    values = rng.normal(size=40) + 1j * rng.normal(size=40)
+    u, info = solve_dirichlet(D, held, values, method)
+    assert u.dtype == complex and np.array_equal(u[held], values)
+    free = np.setdiff1d(np.arange(len(V)), held)
+    r = D @ u
+    # D u vanishes on the free vertices, relative to the size of its terms
+    assert np.abs(r[free]).max() < 1e-9 * np.abs(D).max() * np.abs(values).max()
+    assert len(info.residuals) == 2 and max(info.residuals) < 1e-9
+    # a constant on the held vertices extends to the constant
+    c, _ = solve_dirichlet(D, held, np.full(40, 2.5), method)
+    assert np.abs(c - 2.5).max() < 1e-8
+
+
+def test_dirichlet_solve_rejects_an_unknown_solver():
+    from conformap import OptionError
+    from conformap.solve import solve_dirichlet
+
+    V, F = gallery.octahedron()
+    with pytest.raises(OptionError, match="unknown solver 'lu'"):
+        solve_dirichlet(cotangent_laplacian(V, F), np.array([0]), np.array([1.0]), "lu")

@@ -69,3 +69,31 @@ def test_repair_and_refine_stages(ctx):
     T, (step,) = refine_stage(ctx, fixed, 5)
     assert step.iterations <= 5 and step.after["energy"] < step.before["energy"]
     json.dumps(step.to_dict())  # JSON-ready
+
+
+def test_puncture_correction_removes_most_of_the_puncture_error(ctx):
+    from conformap.stages import HOLD_SHARE, correction_stage
+
+    z, _, _ = solve_stage(ctx, default_puncture(ctx.V, ctx.F))
+    S, *_ = project_stage(ctx, z)
+    T, (step,) = correction_stage(ctx, S)
+    assert step.name == "puncture correction" and step.kept and step.line.startswith("puncture correction: ")
+    # measured on bumpy_sphere(3): 2.00 -> 0.85 degrees mean
+    assert step.after["angle_mean_deg"] < 0.6 * step.before["angle_mean_deg"]
+    assert step.after["angle_mean_deg"] == pytest.approx(ctx.angle_mean(T))
+    assert np.abs(np.linalg.norm(T, axis=1) - 1).max() < 1e-12
+    # the held vertices, farthest from the puncture (the north pole), did not move
+    held = np.argsort(S[:, 2], kind="stable")[: step.detail["held"]]
+    assert step.detail["held"] == round(HOLD_SHARE * len(S))
+    np.testing.assert_allclose(T[held], S[held], atol=1e-12)
+    assert degree(T, ctx.F) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_puncture_correction_that_does_not_help_is_not_kept(ctx):
+    from conformap.stages import correction_stage
+
+    # on a round sphere's exact map there is nothing to correct: kept only if the mean drops
+    S, F = gallery.icosphere(3)
+    mapper = SphereMapper(S, F)
+    T, (step,) = correction_stage(mapper.context, S)
+    assert not step.kept and T is S and step.line.endswith("; not kept")

@@ -32,7 +32,6 @@ from .mobius import (
     mobius_apply_sphere,
     mobius_compose,
     mobius_from_points,
-    optimal_mobius,
     pole_normalization,
 )
 from .options import MapOptions
@@ -116,8 +115,7 @@ class AngleGauge:
         steps = []
         if self.search:
             t0 = time.perf_counter()
-            objective = ctx.angle_objective
-            M, before, after = optimal_mobius(S, objective, gradient=objective.gradient)
+            M, before, after = ctx.angle_mobius(S)
             S = mobius_apply_sphere(M, S)
             line = f"angle normalisation: angle energy {before:.4g} -> {after:.4g} (Moebius)"
             steps.append(Step("angle normalisation", time.perf_counter() - t0, {"energy": before},
@@ -220,7 +218,7 @@ class PoleGauge:
         if self.dilation == "area":
             M, before, after = area_normalization(S, ctx.F, ctx.face_areas, fix_poles=True)
         else:
-            M, before, after = optimal_mobius(S, ctx.angle_objective, fix_poles=True)
+            M, before, after = ctx.angle_mobius(S, fix_poles=True)
         if self.point is not None:
             M = self._pin(ctx, S, south, meridian, M)
         name = f"{self.dilation} normalisation about the poles"

@@ -22,11 +22,13 @@ from scipy.optimize import minimize, minimize_scalar
 from ._numeric import fixed_sample, weighted_median
 from .geometry import face_areas
 from .projection import homogeneous_ratio as _ratio
-from .projection import homogeneous_to_sphere, sphere_to_homogeneous, sphere_to_plane
+from .projection import homogeneous_to_sphere, rotation_to_south, sphere_to_homogeneous, sphere_to_plane
 
 __all__ = [
     "mobius_apply",
     "mobius_compose",
+    "boost",
+    "boost_mobius",
     "mobius_inverse",
     "mobius_from_points",
     "sphere_to_homogeneous",
@@ -46,14 +48,16 @@ __all__ = [
 SINGULAR_DET = 1e-300
 #: How far from orthogonal a matrix given as a rotation may be.
 ROTATION_ATOL = 1e-10
-#: Searches over Moebius parameters: the dilation's tolerance (Brent), the central-difference
-#: step of the chain rule, BFGS's most iterations, the relative objective change that ends a
-#: search, Nelder-Mead's start simplex, its parameter tolerance and its most evaluations. The
+#: Searches over Moebius parameters: the dilation's tolerance (Brent), BFGS's most iterations,
+#: the relative objective change that ends a search, Nelder-Mead's start simplex, its parameter
+#: tolerance and its most evaluations. The
 #: parameters are log-scale and plane shifts of order 1, so 1e-3 in them is far below what any
 #: figure a user reads can show.
 DILATION_TOL = 1e-6
+#: Central-difference step (in boost rapidity) of the chain rule through the points.
 FD_STEP = 1e-6
 BFGS_MAXITER = 40
+BFGS_ROUNDS = 3
 SEARCH_FTOL = 1e-7
 SIMPLEX_SIZE = 0.02
 SIMPLEX_XTOL = 1e-3
@@ -313,8 +317,8 @@ def optimal_mobius(
         Only dilate about the poles.
     gradient : callable, optional
         The objective's gradient with respect to the points, ``(n, 3) -> (n, 3)``;
-        then BFGS runs on the three parameters (the chain rule through the
-        points, by central differences of the cheap point transform) instead of Nelder-Mead.
+        then BFGS runs on the boost vector of :func:`boost` (the chain rule through the
+        points, by central differences of the cheap boost) instead of Nelder-Mead.
     x0 : (3,) float array, optional
         Another start ``(t, Re b, Im b)``, used when it is better than the identity.
 
@@ -329,16 +333,21 @@ def optimal_mobius(
     def build(x: np.ndarray) -> np.ndarray:
         return _dilation(x[0]) if fix_poles else np.array([[np.exp(x[0]), x[1] + 1j * x[2]], [0, 1.0]])
 
-    def f(x: np.ndarray) -> float:
-        value = objective(homogeneous_to_sphere(H @ build(np.atleast_1d(x)).T))
+    def f_matrix(M: np.ndarray) -> float:
+        value = objective(homogeneous_to_sphere(H @ M.T))
         return float(value) if np.isfinite(value) else FORBIDDEN
+
+    def f(x: np.ndarray) -> float:
+        return f_matrix(build(np.atleast_1d(x)))
 
     before = f(np.zeros(1 if fix_poles else 3))
     if fix_poles:
         res = minimize_scalar(lambda t: f(np.array([t])), bracket=(-1.0, 1.0), tol=DILATION_TOL)
         x = np.array([res.x])
     elif gradient is not None:
-        x = _bfgs(f, lambda x: homogeneous_to_sphere(H @ build(x).T), gradient, before)
+        M = _bfgs(objective, np.asarray(S, dtype=float), gradient, before)
+        after = f_matrix(M)
+        return (M, before, after) if after < before else (np.eye(2, dtype=complex), before, before)
     else:
         start = np.zeros(3)
         if x0 is not None and f(np.asarray(x0, dtype=float)) < before:
@@ -358,24 +367,82 @@ def optimal_mobius(
     return build(x), before, after
 
 
-def _bfgs(f, points, gradient, before: float) -> np.ndarray:
-    """BFGS over ``(t, Re b, Im b)`` from 0, the gradient by the chain rule through ``points(x)``.
+def boost(S: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The Moebius map that pushes the sphere towards ``v / |v|`` with rapidity ``|v|``, applied to ``S``.
 
-    The points' derivatives come from central differences of the cheap point transform, the
-    objective's from ``gradient(points)``.
+    Every Moebius map is a rotation after such a boost (a Lorentz boost of the light cone
+    ``(1, p)``): ``p -> (p + ((cosh s - 1)(u.p) + sinh s) u) / (cosh s + sinh s (u.p))``
+    for ``v = s u``, ``-u`` and ``u`` fixed. In these coordinates the search for the best
+    gauge runs straight from 0, where the plane's ``e^t z + b`` bends into a long valley.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    v : (3,) float array
+
+    Returns
+    -------
+    (n, 3) float array of unit vectors, the same map as ``mobius_apply_sphere(boost_mobius(v), S)``
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> S = np.array([[1.0, 0, 0], [0, 0, 1], [0, 0, -1]])
+    >>> boost(S, np.array([0.0, 0, np.log(3)])).round(12).tolist()  # both poles stay
+    [[0.6, 0.0, 0.8], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
+    """
+    S = np.asarray(S, dtype=float)
+    s = float(np.linalg.norm(v))
+    if s == 0:
+        return S.copy()
+    u = np.asarray(v, dtype=float) / s
+    up = S @ u
+    Q = S + ((np.cosh(s) - 1.0) * up + np.sinh(s))[:, None] * u
+    Q /= (np.cosh(s) + np.sinh(s) * up)[:, None]
+    return Q / np.linalg.norm(Q, axis=1, keepdims=True)
+
+
+def boost_mobius(v: np.ndarray) -> np.ndarray:
+    """The (2, 2) Moebius matrix of :func:`boost`: a dilation ``e^|v|`` in the chart with ``v`` at infinity."""
+    s = float(np.linalg.norm(v))
+    if s == 0:
+        return np.eye(2, dtype=complex)
+    R = np.diag([1.0, -1.0, -1.0]) @ rotation_to_south(np.asarray(v, dtype=float) / s)  # v to the north pole
+    return mobius_compose(rotation_mobius(R.T), _dilation(s), rotation_mobius(R))
+
+
+def _bfgs(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
+    """BFGS over the boost ``v`` of :func:`boost` from 0, the gradient by the chain rule; returns the Moebius matrix.
+
+    The points' derivatives come from central differences of the cheap boost, the
+    objective's from ``gradient(points)``. Tiny chord triangles make the objective noisy
+    at a relative 1e-8 or so, which can end a BFGS line search early: the search then
+    starts again from where it got to (at most :data:`BFGS_ROUNDS` times), composing the boosts.
     """
 
-    def jac(x: np.ndarray) -> np.ndarray:
-        G = gradient(points(x))
+    def f(v: np.ndarray) -> float:
+        value = objective(boost(S, v))
+        return float(value) if np.isfinite(value) else FORBIDDEN
+
+    def jac(v: np.ndarray) -> np.ndarray:
+        G = gradient(boost(S, v))
         out = np.zeros(3)
         for k in range(3):
             e = np.zeros(3)
             e[k] = FD_STEP
-            out[k] = np.sum(G * (points(x + e) - points(x - e))) / (2 * FD_STEP)
+            out[k] = np.sum(G * (boost(S, v + e) - boost(S, v - e))) / (2 * FD_STEP)
         return out
 
     opts = {"gtol": SEARCH_FTOL * max(abs(before), 1.0), "maxiter": BFGS_MAXITER}
-    return minimize(f, np.zeros(3), jac=jac, method="BFGS", options=opts).x
+    M, value = np.eye(2, dtype=complex), before
+    for _ in range(BFGS_ROUNDS):
+        res = minimize(f, np.zeros(3), jac=jac, method="BFGS", options=opts)
+        if not res.fun < value - SEARCH_FTOL * abs(value):
+            break
+        M, value, S = mobius_compose(boost_mobius(res.x), M), float(res.fun), boost(S, res.x)
+        if res.success:
+            break
+    return M
 
 
 def area_normalization(

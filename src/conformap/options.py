@@ -28,17 +28,28 @@ import numpy as np
 from ._exceptions import OptionError
 from .solve import SOLVERS
 
-__all__ = ["MapOptions", "METHODS", "NORMALIZE", "SOLVERS", "CLI_FIELDS", "refine_schedule"]
+__all__ = ["MapOptions", "METHODS", "NORMALIZE", "QUALITIES", "SOLVERS", "CLI_FIELDS", "refine_schedule"]
 
 METHODS = ("conformal", "paper")
 NORMALIZE = ("angle", "median", "area")
+QUALITIES = ("fast", "balanced", "best")
 
 #: Refinement passes of the conformal method and their shares of the step budget:
 #: the angle refinement, the refinement after the angle gauge, the mean-error
 #: refinement, and (``normalize="area"`` without poles) the area refinement.
 REFINE_PASSES = {"angle": 2, "gauge": 1, "mean-error": 2, "area": 2}
-#: Default steps per unit of share: 100 angle, 50 gauge, 100 mean-error (and 100 area) steps.
-STEPS_PER_SHARE = 50
+#: The passes each quality preset runs (each pass factorises its preconditioner once, so ``fast``
+#: runs one: the mean-error pass, after the angle gauge's Moebius map alone).
+QUALITY_PASSES = {
+    "fast": ("mean-error",),
+    "balanced": ("angle", "gauge", "mean-error"),
+    "best": ("angle", "gauge", "mean-error"),
+}
+#: Refinement steps per unit of share, by quality preset: ``balanced`` (the default) 20 angle,
+#: 10 gauge, 20 mean-error (and 20 area) steps; ``best`` five times that; ``fast`` 10 mean-error
+#: (and 10 area) steps. Measured on the 16 shared meshes (benchmarks/speed.py): from the
+#: puncture-corrected start, 50 steps in all end within 3% of the mean angle error of 250.
+STEPS_PER_SHARE = {"fast": 5, "balanced": 10, "best": 50}
 
 
 @dataclass(frozen=True)
@@ -60,9 +71,13 @@ class MapOptions:
         A surface point for the north pole instead of ``north``.
     solver : {"direct", "cg"}
         The linear solver.
+    quality : {"fast", "balanced", "best"}, optional
+        How much refinement the conformal method does (default ``"balanced"``): the steps per
+        share of :data:`REFINE_PASSES` in :data:`STEPS_PER_SHARE` (``fast`` 10 steps in all, in one
+        pass, ``balanced`` 50, ``best`` 250; with ``normalize="area"`` 20, 70, 350). Not for ``"paper"``.
     refine_iterations : int, optional
-        Most refinement steps in all (``"conformal"`` only; default 50 per share of
-        :data:`REFINE_PASSES` that runs: 250, or 350 with ``normalize="area"``); 0 skips refinement.
+        Most refinement steps in all (``"conformal"`` only), instead of the quality's; 0 skips
+        refinement.
     literal_orientation : bool
         The paper's ``z = x + iy`` verbatim, a mirrored map (``"paper"`` only).
 
@@ -80,6 +95,7 @@ class MapOptions:
     south: int | None = None
     meridian: int | None = None
     solver: str = "direct"
+    quality: str | None = None
     refine_iterations: int | None = None
     literal_orientation: bool = False
 
@@ -133,10 +149,19 @@ class MapOptions:
                     f"refine_iterations={self.refine_iterations} is a budget of the conformal method; "
                     "method='paper' does no refinement"
                 )
+            if self.quality is not None:
+                raise OptionError(
+                    f"quality={self.quality!r} is a preset of the conformal method; method='paper' does no refinement"
+                )
             object.__setattr__(self, "refine_iterations", 0)
             return
+        if self.quality is None:
+            object.__setattr__(self, "quality", "balanced")
+        if self.quality not in QUALITIES:
+            raise OptionError(f"unknown quality {self.quality!r}; choose one of {', '.join(QUALITIES)}")
         if self.refine_iterations is None:
-            steps = STEPS_PER_SHARE * sum(REFINE_PASSES[name] for name in self.refine_passes)
+            per_share = STEPS_PER_SHARE[self.quality]
+            steps = per_share * sum(REFINE_PASSES[name] for name in self.refine_passes)
             object.__setattr__(self, "refine_iterations", steps)
         value = self.refine_iterations
         if not _whole(value) or value < 0:
@@ -154,7 +179,7 @@ class MapOptions:
         if self.method != "conformal":
             return ()
         area = self.normalize == "area" and not self.has_poles
-        return ("angle", "gauge", "mean-error", *(("area",) if area else ()))
+        return (*QUALITY_PASSES[self.quality], *(("area",) if area else ()))
 
     def check_mesh(self, n_vertices: int, n_faces: int) -> None:
         """Check the indices against a mesh's size.
@@ -179,10 +204,14 @@ class MapOptions:
         """A copy with some options changed; defaults that depended on the changed ones are worked out again."""
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         values.update(changes)
-        if "method" in changes or "normalize" in changes or "north" in changes or "north_point" in changes:
-            for dependent in ("normalize", "refine_iterations"):
-                if dependent not in changes:
-                    values[dependent] = None
+        # the defaults that depend on the changed options: (dependent, what it depends on)
+        for dependent, on in (
+            ("normalize", {"method"}),
+            ("quality", {"method"}),
+            ("refine_iterations", {"method", "normalize", "north", "north_point", "quality"}),
+        ):
+            if on & set(changes) and dependent not in changes:
+                values[dependent] = None
         return MapOptions(**values)
 
     def to_dict(self) -> dict[str, Any]:
@@ -216,12 +245,18 @@ CLI_FIELDS: dict[str, dict[str, Any]] = {
         "per hemisphere (median; default for --method paper) or least area distortion (area; with conformal, "
         "then a refinement with a small area term)",
     },
+    "quality": {
+        "flag": "--quality",
+        "choices": QUALITIES,
+        "help": "how much refinement --method conformal does: fast (10 steps, one pass), balanced (50; the "
+        "default) or best (250); with --normalize area 20, 70, 350",
+    },
     "refine_iterations": {
         "flag": "--refine-iterations",
         "type": int,
         "metavar": "N",
-        "help": "most refinement steps in all, --method conformal only (default 250, 350 with --normalize area; "
-        "0 skips the refinement)",
+        "help": "most refinement steps in all, --method conformal only, instead of the --quality's "
+        "(0 skips the refinement)",
     },
     "solver": {"flag": "--solver", "choices": SOLVERS, "help": "linear solver (default: direct)"},
     "puncture": {
@@ -268,7 +303,7 @@ def refine_schedule(options: MapOptions) -> dict[str, int]:
     Examples
     --------
     >>> refine_schedule(MapOptions())
-    {'angle': 100, 'gauge': 50, 'mean-error': 100}
+    {'angle': 20, 'gauge': 10, 'mean-error': 20}
     >>> refine_schedule(MapOptions(refine_iterations=5))
     {'angle': 2, 'gauge': 1, 'mean-error': 2}
     """

@@ -27,6 +27,7 @@ __all__ = [
     "homogeneous_to_sphere",
     "spherical_coordinates",
     "homogeneous_ratio",
+    "rotation_to_south",
 ]
 
 
@@ -108,12 +109,14 @@ def homogeneous_to_sphere(H: np.ndarray) -> np.ndarray:
     -------
     S : (n, 3) float array of unit vectors
     """
-    H = np.asarray(H, dtype=complex)
-    s = np.abs(H).max(axis=1, keepdims=True)  # rescale: avoids overflow for far-out points
-    p, q = (H / s).T
-    pq = p * np.conj(q)
-    pp, qq = np.abs(p) ** 2, np.abs(q) ** 2
-    S = np.stack([2 * pq.real, 2 * pq.imag, pp - qq], axis=1) / (pp + qq)[:, None]
+    H = np.ascontiguousarray(H, dtype=complex)
+    R = H.view(float).reshape(len(H), 4)  # Re p, Im p, Re q, Im q
+    # Rescale by a power of two (exact) so that far-out points cannot overflow.
+    _, e = np.frexp(np.abs(R).max(axis=1))
+    pr, pi, qr, qi = np.ldexp(R, -e[:, None]).T
+    pp, qq = pr * pr + pi * pi, qr * qr + qi * qi
+    # p conj(q) = (pr qr + pi qi) + i (pi qr - pr qi)
+    S = np.stack([2 * (pr * qr + pi * qi), 2 * (pi * qr - pr * qi), pp - qq], axis=1) / (pp + qq)[:, None]
     return S / np.linalg.norm(S, axis=1, keepdims=True)
 
 
@@ -133,6 +136,38 @@ def sphere_to_plane(S: np.ndarray) -> np.ndarray:
     """
     p, q = sphere_to_homogeneous(S).T
     return homogeneous_ratio(p, q)
+
+
+#: :func:`rotation_to_south` takes a unit vector whose z exceeds ``1 - ANTIPODE_ATOL`` for the north pole.
+ANTIPODE_ATOL = 1e-12
+
+
+def rotation_to_south(c: np.ndarray) -> np.ndarray:
+    """A rotation taking the unit vector ``c`` to the south pole ``(0, 0, -1)`` (Rodrigues).
+
+    Centring a chart on ``c``: the stereographic plane keeps full precision there.
+
+    Parameters
+    ----------
+    c : (3,) float array, a unit vector
+
+    Returns
+    -------
+    R : (3, 3) float array, a proper rotation with ``R @ c = (0, 0, -1)``
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> c = np.array([1.0, 2.0, 2.0]) / 3
+    >>> (rotation_to_south(c) @ c).round(12).tolist()
+    [0.0, 0.0, -1.0]
+    """
+    t = np.array([0.0, 0.0, -1.0])
+    v, s = np.cross(c, t), float(np.dot(c, t))
+    if s < -1.0 + ANTIPODE_ATOL:  # c is (numerically) the north pole
+        return np.diag([1.0, -1.0, -1.0])
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + K + K @ K / (1.0 + s)
 
 
 def spherical_coordinates(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -35,7 +35,8 @@ from ._numeric import cross_rows, dot_rows
 from .distortion import corner_angles, flipped_faces
 from .geometry import face_areas
 from .laplacian import cotangents, edge_weight_laplacian
-from .projection import inverse_stereographic, sphere_to_plane
+from .projection import inverse_stereographic, rotation_to_south, sphere_to_plane
+from .solve import SPDFactor
 
 __all__ = [
     "RefineInfo",
@@ -68,6 +69,9 @@ PRECOND_SHIFT = 1e-8
 #: Line search: sufficient decrease (Armijo) and the shortest step tried, relative to a full one.
 ARMIJO = 1e-4
 MIN_STEP = 1e-12
+#: Steps between refactorisations of the preconditioner (the image's triangle sizes drift slowly
+#: once the gauge is fixed; measured on four shared meshes: 10 or 30 end within 1% of each other).
+REFACTOR_EVERY = 25
 #: An L-BFGS pair is kept only when ``y.s`` exceeds this times ``|y| |s|`` (positive curvature).
 CURVATURE_RTOL = 1e-12
 
@@ -170,28 +174,32 @@ def angle_energy(
     (True, True)
     """
     p, normal, c2, det = _corner_terms(P, F)
-    E = 0.0
-    grads = [np.zeros_like(p[0]) for _ in range(3)] if gradient else None
+    # Edge k runs from corner k to corner k + 1; corner k's angle lies between edge k and
+    # the reversed edge k + 2 (the one arriving at k).
+    edges = [p[1] - p[0], p[2] - p[1], p[0] - p[2]]
+    values, slopes = [], []
     for k in range(3):
-        i, j, l = k, (k + 1) % 3, (k + 2) % 3
-        u, v = p[j] - p[i], p[l] - p[i]
-        e = np.arctan2(c2, dot_rows(u, v)) - theta0[:, k]
+        e = np.arctan2(c2, -dot_rows(edges[k], edges[(k + 2) % 3])) - theta0[:, k]
         if loss is None:
             e2 = e * e
             value, de = e2 + e2 * e2 / tau**2, 2.0 * e + 4.0 * e * e2 / tau**2
         else:
             value, de = loss(e)
-        E += float(np.sum(value))
-        if gradient:
-            de = de[:, None]
-            # d(angle at i)/d p_j is -(n x u)/|u|^2, d/d p_l is (n x v)/|v|^2 (in-plane rotations).
-            gj = -de * cross_rows(normal, u) / dot_rows(u, u)[:, None]
-            gl = de * cross_rows(normal, v) / dot_rows(v, v)[:, None]
-            grads[i] -= gj + gl
-            grads[j] += gj
-            grads[l] += gl
-    G = _corner_sums(F, grads, len(P)) if gradient else None
-    return E, G, det, c2
+        values.append(float(np.sum(value)))
+        slopes.append(de)
+    E = float(sum(values))
+    if not gradient:
+        return E, None, det, c2
+    # d(angle at k)/d p_(k+1) = -(n x e_k)/|e_k|^2, and the angle at k + 1 moves the same
+    # edge's ends the other way: per edge, one in-plane vector weighted by the difference
+    # of its two corners' slopes, added at its start and taken off at its end.
+    grads = [np.zeros_like(p[0]) for _ in range(3)]
+    for k in range(3):
+        e = edges[k]
+        g = ((slopes[k] - slopes[(k + 1) % 3]) / dot_rows(e, e))[:, None] * cross_rows(normal, e)
+        grads[k] += g
+        grads[(k + 1) % 3] -= g
+    return E, _corner_sums(F, grads, len(P)), det, c2
 
 
 def _corner_sums(F: np.ndarray, per_corner: list[np.ndarray], n: int) -> np.ndarray:
@@ -292,7 +300,7 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
     w = np.maximum(cot, PRECOND_COT_FLOOR) / np.maximum(area2, np.finfo(float).tiny)[:, None]
     K = edge_weight_laplacian(F, w, n)
     K = K + sp.diags(PRECOND_SHIFT * K.diagonal())
-    return sla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    return SPDFactor(K, "the refinement's preconditioner")
 
 
 def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -363,7 +371,14 @@ def _lbfgs_direction(G: np.ndarray, history: list, lu) -> np.ndarray:
         a = rho * float(np.sum(s * q))
         alphas.append(a)
         q -= a * y
-    r = lu.solve(q)
+    if history:
+        # Scale the start like the newest pair's curvature (s.y / y.K^-1 y, Nocedal and Wright 7.20
+        # with K as the metric): unscaled, the steps overshot 4-8 times on armadillo.
+        s, y, rho = history[-1]
+        r, Ky = np.split(lu.solve(np.concatenate([q, y], axis=1)), 2, axis=1)
+        r *= 1.0 / (rho * float(np.sum(y * Ky)))
+    else:
+        r = lu.solve(q)
     for (s, y, rho), a in zip(history, reversed(alphas), strict=True):
         b = rho * float(np.sum(y * r))
         r += (a - b) * s
@@ -378,9 +393,11 @@ def refine_angles(
     iterations: int = 40,
     tau: float = TAU,
     rtol: float = REFINE_RTOL,
-    refactor_every: int = 10,
+    refactor_every: int = REFACTOR_EVERY,
     loss: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
     area_weight: float = 0.0,
+    theta0: np.ndarray | None = None,
+    cot: np.ndarray | None = None,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -402,6 +419,8 @@ def refine_angles(
     area_weight : float
         Adds :func:`log_area_energy` with this weight (0: angles only), trading a little
         angle error for less area distortion.
+    theta0, cot : (m, 3) float arrays, optional
+        The input's corner angles and their cotangents, when already at hand (several passes).
 
     Returns
     -------
@@ -429,8 +448,8 @@ def refine_angles(
     t0 = time.perf_counter()
     V, F = np.asarray(V, dtype=float), np.asarray(F)
     P0 = np.array(S, dtype=float)
-    theta0 = corner_angles(V, F)
-    cot = cotangents(V, F)
+    theta0 = corner_angles(V, F) if theta0 is None else theta0
+    cot = cotangents(V, F) if cot is None else cot
     det = angle_energy(P0, F, theta0, tau)[2]
     if np.any(det <= 0):
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
@@ -598,16 +617,6 @@ def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40):
     return None, bool(blocked)
 
 
-def _rotation_to_south(c: np.ndarray) -> np.ndarray:
-    """A rotation taking unit vector ``c`` to ``(0, 0, -1)`` (Rodrigues)."""
-    t = np.array([0.0, 0.0, -1.0])
-    v, s = np.cross(c, t), float(np.dot(c, t))
-    if s < -1.0 + MIN_STEP:  # c is (numerically) the north pole
-        return np.diag([1.0, -1.0, -1.0])
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1.0 + s)
-
-
 def repair_flips(
     V: np.ndarray,
     F: np.ndarray,
@@ -697,7 +706,7 @@ def _resolve_patches(S, F, L, A, flipped, k):
         border = np.flatnonzero(((A @ part.astype(np.int8)) > 0) & ~part)
         # A chart centred on the patch: the stereographic plane keeps full precision there.
         centre = S[inner].sum(axis=0)
-        R = _rotation_to_south(centre / np.linalg.norm(centre))
+        R = rotation_to_south(centre / np.linalg.norm(centre))
         w_border = sphere_to_plane(S[border] @ R.T)
         rhs = -(L[inner][:, border] @ w_border)
         lu = sla.splu(L[inner][:, inner].tocsc())

@@ -30,7 +30,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from . import _tol
 from ._exceptions import OptionError, SolverError
 
-__all__ = ["SolveInfo", "SPDFactor", "LaplacianSolver", "solve_laplacian", "SOLVERS"]
+__all__ = ["SolveInfo", "SPDFactor", "LaplacianSolver", "solve_laplacian", "solve_dirichlet", "SOLVERS"]
 
 SOLVERS = ("direct", "cg")
 
@@ -115,9 +115,10 @@ class SPDFactor:
         return int(self._lu.L.nnz + self._lu.U.nnz)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        """``A^-1 b`` for one right-hand side (k,)."""
-        x = np.empty(len(b))
-        x[self._perm] = self._lu.solve(np.asarray(b, dtype=float)[self._perm])
+        """``A^-1 b`` for one right-hand side (k,) or several, (k, r)."""
+        b = np.asarray(b, dtype=float)
+        x = np.empty_like(b)
+        x[self._perm] = self._lu.solve(np.ascontiguousarray(b[self._perm]))
         return x
 
 
@@ -211,19 +212,7 @@ class LaplacianSolver:
             x = np.zeros_like(f)
             x[self._keep] = self._lu.solve(f[self._keep])
         else:
-            count = [0]
-
-            def cb(_xk: np.ndarray) -> None:
-                count[0] += 1
-
-            x, flag = spla.cg(self.D, f, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._Minv, callback=cb)
-            its = count[0]
-            if flag > 0:
-                res = np.linalg.norm(self.D @ x - f) / fn
-                raise SolverError(
-                    f"conjugate gradients did not converge in {its} iterations "
-                    f"(relative residual {res:.2e}, asked for {self.rtol:.0e}); try --solver direct"
-                )
+            x, its = _jacobi_cg(self.D, f, self.rtol, self.maxiter, self._Minv)
         x = x - x.mean()
         seconds = time.perf_counter() - t0
         if not np.all(np.isfinite(x)):
@@ -252,6 +241,26 @@ class LaplacianSolver:
         return list(xs), info
 
 
+def _jacobi_cg(A: sp.spmatrix, f: np.ndarray, rtol: float, maxiter: int | None = None, Minv=None):
+    """Jacobi-preconditioned CG for ``A x = f``; returns ``(x, iterations)``, raises SolverError if it stalls."""
+    if Minv is None:
+        Minv = sp.diags(1.0 / A.diagonal())
+    count = [0]
+
+    def cb(_xk: np.ndarray) -> None:
+        count[0] += 1
+
+    maxiter = 10 * A.shape[0] if maxiter is None else maxiter
+    x, flag = spla.cg(A, f, rtol=rtol, atol=0.0, maxiter=maxiter, M=Minv, callback=cb)
+    if flag > 0:
+        res = np.linalg.norm(A @ x - f) / np.linalg.norm(f)
+        raise SolverError(
+            f"conjugate gradients did not converge in {count[0]} iterations "
+            f"(relative residual {res:.2e}, asked for {rtol:.0e}); try --solver direct"
+        )
+    return x, count[0]
+
+
 def solve_laplacian(D: sp.spmatrix, f: np.ndarray, method: str = "direct", **kwargs) -> tuple[np.ndarray, SolveInfo]:
     """One-call form of :class:`LaplacianSolver`: solve ``D x = f`` on ``H^perp``.
 
@@ -274,3 +283,77 @@ def solve_laplacian(D: sp.spmatrix, f: np.ndarray, method: str = "direct", **kwa
         return s.solve(f)
     xs, info = s.solve_many([f[:, k] for k in range(f.shape[1])])
     return np.stack(xs, axis=1), info
+
+
+def solve_dirichlet(
+    D: sp.spmatrix, fixed: np.ndarray, values: np.ndarray, method: str = "direct", *, rtol: float = _tol.CG_RTOL
+) -> tuple[np.ndarray, SolveInfo]:
+    """The harmonic extension of ``values`` on the vertices ``fixed``: ``D u = 0`` off them, ``u = values`` on them.
+
+    ``D_II u_I = -D_IB u_B`` on the free vertices ``I``, whose block is positive definite
+    once one vertex is fixed. Complex values are solved as two real right-hand sides on
+    one factorisation (``"direct"``) or by Jacobi-preconditioned CG each (``"cg"``).
+
+    Parameters
+    ----------
+    D : (n, n) sparse matrix, the cotangent matrix
+    fixed : (k,) int array, 1 <= k < n
+    values : (k,) float or complex array
+    method : {"direct", "cg"}
+    rtol : float
+        CG stopping tolerance.
+
+    Returns
+    -------
+    u : (n,) array of the dtype of ``values``, equal to ``values`` on ``fixed``
+    info : SolveInfo
+        One iteration count and one relative residual per real right-hand side.
+
+    Raises
+    ------
+    SolverError
+        If the block is singular, CG does not converge or a residual is large.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from conformap import gallery, cotangent_laplacian
+    >>> V, F = gallery.icosphere(2)
+    >>> u, info = solve_dirichlet(cotangent_laplacian(V, F), np.array([0, 1]), np.array([1.0, 1.0]))
+    >>> bool(np.allclose(u, 1.0)), bool(info.residuals[0] < 1e-10)
+    (True, True)
+    """
+    if method not in SOLVERS:
+        raise OptionError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
+    D = sp.csr_matrix(D)
+    n = D.shape[0]
+    free = np.ones(n, dtype=bool)
+    free[fixed] = False
+    values = np.asarray(values)
+    fixed = np.asarray(fixed)
+    A, B = D[free][:, free], D[free][:, fixed]
+    t0 = time.perf_counter()
+    factor = SPDFactor(A, "the Dirichlet block of the cotangent matrix") if method == "direct" else None
+    t1 = time.perf_counter()
+    rhs = -(B @ values)
+    parts = [rhs.real, rhs.imag] if np.iscomplexobj(rhs) else [rhs]
+    xs, its, res = [], [], []
+    for r in parts:
+        r = np.ascontiguousarray(r)
+        rn = float(np.linalg.norm(r))
+        if rn == 0:
+            x, k = np.zeros_like(r), 0
+        elif factor is not None:
+            x, k = factor.solve(r), 0
+        else:
+            x, k = _jacobi_cg(A, r, rtol)
+        rel = float(np.linalg.norm(A @ x - r) / rn) if rn else 0.0
+        if not np.all(np.isfinite(x)) or rel > _tol.SOLVE_FAIL_RTOL:
+            raise SolverError(f"{method} Dirichlet solve is inaccurate: relative residual {rel:.2e}")
+        xs.append(x)
+        its.append(k)
+        res.append(rel)
+    u = np.zeros(n, dtype=values.dtype)
+    u[fixed] = values
+    u[free] = xs[0] + 1j * xs[1] if len(xs) == 2 else xs[0]
+    return u, SolveInfo(method, its, res, t1 - t0, time.perf_counter() - t1)

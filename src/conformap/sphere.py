@@ -41,6 +41,7 @@ from .stages import (
     Step,
     angle_gauge_stage,
     chain_refine_info,
+    correction_stage,
     default_puncture,
     final_repair_stage,
     first_repair_info,
@@ -278,6 +279,7 @@ class SphereMapper:
 
         conformal = opts.method == "conformal"
         improve = [
+            plain(correction_stage),
             plain(repair_stage),
             plain(refine_stage, iterations=caps.get("angle", 0)),
             plain(angle_gauge_stage, iterations=caps.get("gauge", 0)),

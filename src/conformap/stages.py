@@ -28,10 +28,11 @@ from ._numeric import first_best, fixed_sample, weighted_median
 from .distortion import angle_distortion, corner_angles, flipped_faces, log_area_ratio
 from .geodesic import HeatGeodesics
 from .geometry import face_areas, shape_quality, vertex_areas
+from .laplacian import cotangents
 from .mobius import mobius_apply_sphere, optimal_mobius
-from .projection import inverse_stereographic
+from .projection import inverse_stereographic, sphere_to_plane
 from .refine import RefineInfo, RepairInfo, angle_energy, mean_error_loss, refine_angles, repair_flips
-from .solve import LaplacianSolver, SolveInfo
+from .solve import LaplacianSolver, SolveInfo, solve_dirichlet
 
 __all__ = [
     "Step",
@@ -41,6 +42,7 @@ __all__ = [
     "normalize_planar",
     "solve_stage",
     "project_stage",
+    "correction_stage",
     "repair_stage",
     "refine_stage",
     "angle_gauge_stage",
@@ -52,6 +54,11 @@ __all__ = [
 #: The angle gauge's objective is evaluated on a fixed sample of at most this many faces:
 #: enough to fix three parameters, and it keeps each BFGS evaluation cheap on large meshes.
 ANGLE_GAUGE_FACES = 20000
+#: The puncture correction holds this share of the vertices, those farthest from the puncture,
+#: where the paper's map is most accurate (and at least HOLD_MIN of them). Measured on seven
+#: shared meshes: 0.01-0.03 best; 0.001 breaks down on spot; Choi-Lam-Lui's 0.1 is 2-20% worse.
+HOLD_SHARE = 0.02
+HOLD_MIN = 8
 #: Weight of the area term, relative to the angle loss, in the refinement after ``normalize="area"``.
 AREA_TRADE = 0.1
 #: The mean-error loss is scaled by this times the RMS corner error (the preconditioner's step size holds).
@@ -141,17 +148,31 @@ class MapContext:
         return corner_angles(self.V, self.F)
 
     @cached_property
+    def cotangents(self) -> np.ndarray:
+        """The cotangents of the input's corner angles, (m, 3)."""
+        return cotangents(self.V, self.F)
+
+    def refine(self, S: np.ndarray, iterations: int, **kw: Any) -> tuple[np.ndarray, RefineInfo]:
+        """:func:`conformap.refine.refine_angles` of ``S`` with this mesh's angles and cotangents."""
+        return refine_angles(self.V, self.F, S, iterations=iterations, theta0=self.theta0, cot=self.cotangents, **kw)
+
+    @cached_property
     def geodesics(self) -> HeatGeodesics:
         """Heat-method distances for the default poles, on the map's factorisation."""
         return HeatGeodesics(self.V, self.F, D=self.D, solver=self.solver)
 
     @cached_property
-    def angle_objective(self) -> Callable[[np.ndarray], float]:
-        """Angle energy of candidate points on a fixed face sample, ``inf`` if any is flipped; has ``.gradient``."""
+    def _angle_sample(self) -> tuple[np.ndarray, Callable[[np.ndarray], float]]:
+        """The vertices of a fixed face sample, and the angle energy of those faces' points.
+
+        The energy is ``inf`` if any sampled face is flipped and has a ``.gradient``.
+        """
         F, th = self.F, self.theta0
         if len(F) > ANGLE_GAUGE_FACES:
             pick = fixed_sample(len(F), ANGLE_GAUGE_FACES)
             F, th = F[pick], th[pick]
+        verts, F = np.unique(F, return_inverse=True)
+        F = F.reshape(-1, 3)
 
         def objective(T: np.ndarray) -> float:
             E, _, det, _ = angle_energy(T, F, th)
@@ -161,7 +182,18 @@ class MapContext:
             return angle_energy(T, F, th, gradient=True)[1]
 
         objective.gradient = gradient
-        return objective
+        return verts, objective
+
+    def angle_mobius(self, S: np.ndarray, *, fix_poles: bool = False) -> tuple[np.ndarray, float, float]:
+        """:func:`~conformap.mobius.optimal_mobius` of the angle energy on a fixed sample of faces.
+
+        Only the sample's vertices are transformed while searching (a 150k-vertex map: 20 times
+        fewer points per evaluation). ``fix_poles``: a dilation about the poles only, by Brent
+        instead of BFGS.
+        """
+        verts, objective = self._angle_sample
+        gradient = None if fix_poles else objective.gradient
+        return optimal_mobius(S[verts], objective, fix_poles=fix_poles, gradient=gradient)
 
     def angle_mean(self, S: np.ndarray) -> float:
         """Mean corner-angle error of ``S`` in degrees."""
@@ -292,6 +324,46 @@ def project_stage(ctx: MapContext, z: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return S, z, c, scale, Step("project", time.perf_counter() - t0, timing="project")
 
 
+#: A rotation by pi about the x axis: the puncture (north pole) to the south pole, where the
+#: stereographic chart is finest.
+_FLIP = np.diag([1.0, -1.0, -1.0])
+
+
+def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[Step]]:
+    """Remove most of the puncture's distortion by re-solving the map around it.
+
+    The paper's map is accurate far from the puncture and distorted next to it, where
+    the discrete solution approximates a pole. In a chart centred on the puncture (the
+    sphere turned so the puncture is at the south pole, then projected), the
+    :data:`HOLD_SHARE` of the vertices nearest the antipode keep their positions and all
+    others are replaced by their harmonic extension (:func:`conformap.solve.solve_dirichlet`
+    with the cotangent matrix): Choi, Lam and Lui's second step, whose Beltrami solve is
+    exactly this harmonic extension for a piecewise-linear map. Kept only when it lowers
+    the mean angle error; it may fold triangles, which the flip repair then untangles.
+    """
+    t0 = time.perf_counter()
+    n = len(S)
+    k = min(max(round(HOLD_SHARE * n), HOLD_MIN), n - 1)
+    held = np.argsort(S[:, 2], kind="stable")[:k]  # the puncture is the north pole
+    w = sphere_to_plane(S @ _FLIP)  # (_FLIP is its own inverse and transpose)
+    held = held[np.isfinite(w[held])]  # a vertex exactly at the antipode is left free
+    k = len(held)
+    u, info = solve_dirichlet(ctx.D, held, w[held], ctx.solver.method)
+    T = inverse_stereographic(u) @ _FLIP
+    before, after = ctx.angle_mean(S), ctx.angle_mean(T)
+    kept = after < before
+    line = (
+        f"puncture correction: mean angle error {before:.4g} -> {after:.4g} deg "
+        f"({k} vertices far from the puncture held, {n - k} re-solved)" + ("" if kept else "; not kept")
+    )
+    detail = {"held": int(k), "flipped": int(flipped_faces(T, ctx.F).size)}
+    step = Step(
+        "puncture correction", time.perf_counter() - t0, {"angle_mean_deg": before}, {"angle_mean_deg": after},
+        kept=kept, detail=detail, line=line, timing="refine", info=info,
+    )  # fmt: skip
+    return (T if kept else S), [step]
+
+
 def _repair_step(ctx: MapContext, S: np.ndarray, name: str, timing: str) -> tuple[np.ndarray, list[Step]]:
     t0 = time.perf_counter()
     if not flipped_faces(S, ctx.F).size:
@@ -340,9 +412,11 @@ def refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
 
     A map that still has flipped triangles is left as it is, and the step says so.
     """
+    if iterations == 0:
+        return S, []
     if flipped_faces(S, ctx.F).size:
         return S, [Step("refinement skipped", line="refinement skipped: the map still has flipped triangles")]
-    S, info = refine_angles(ctx.V, ctx.F, S, iterations=iterations)
+    S, info = ctx.refine(S, iterations)
     line = (
         f"angle refinement: {info.iterations} steps, energy {info.energy_start:.4g} -> "
         f"{info.energy_end:.4g} ({info.stopped})"
@@ -360,8 +434,7 @@ def angle_gauge_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[
     if flipped_faces(S, ctx.F).size:
         return S, []
     t0 = time.perf_counter()
-    objective = ctx.angle_objective
-    M, before, after = optimal_mobius(S, objective, gradient=objective.gradient)
+    M, before, after = ctx.angle_mobius(S)
     T = mobius_apply_sphere(M, S) if after < before else S
     figures = ({"energy": before}, {"energy": after})
     if not (after < before and flipped_faces(T, ctx.F).size == 0):
@@ -369,7 +442,7 @@ def angle_gauge_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[
     line = f"angle gauge: energy {before:.4g} -> {after:.4g} (Moebius)"
     if iterations == 0:
         return T, [Step("angle gauge", time.perf_counter() - t0, *figures, line=line)]
-    T, again = refine_angles(ctx.V, ctx.F, T, iterations=iterations)
+    T, again = ctx.refine(T, iterations)
     line += f"; refinement: {again.iterations} steps, energy -> {again.energy_end:.4g} ({again.stopped})"
     seconds = time.perf_counter() - t0
     return T, [Step("angle gauge", seconds, *figures, iterations=again.iterations, stopped=again.stopped,
@@ -386,7 +459,7 @@ def _mean_error_refine(ctx: MapContext, S: np.ndarray, iterations: int, area_tra
     err = corner_angles(S, ctx.F) - ctx.theta0
     scale = MEAN_LOSS_SCALE * float(np.sqrt(np.mean(err**2)))
     loss = mean_error_loss(scale)
-    T, info = refine_angles(ctx.V, ctx.F, S, iterations=iterations, loss=loss, area_weight=area_trade * scale)
+    T, info = ctx.refine(S, iterations, loss=loss, area_weight=area_trade * scale)
     return T, info, float(np.degrees(np.abs(err).mean()))
 
 

@@ -44,11 +44,13 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         return
     dist, solver = rep["distortion"], rep["solver"]
     its = "" if solver["method"] == "direct" else f", {'+'.join(map(str, solver['iterations']))} iterations"
+    quality = (rep.get("options") or {}).get("quality")
+    quality = f", quality {quality}" if quality else ""
     lines = [
         f"vertices:          {rep['vertices']}",
         f"faces:             {rep['faces']}",
         f"orientation:       {rep['orientation']}",
-        f"method:            {rep['method']}, normalize {rep['normalize']}",
+        f"method:            {rep['method']}{quality}, normalize {rep['normalize']}",
         f"puncture face:     {rep['puncture_face']}",
         *(
             [
@@ -61,6 +63,7 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         f"solver:            {solver['method']}{its}, relative residual {max(solver['relative_residuals']):.1e}",
         f"solve time:        {solver['factor_seconds'] + solver['solve_seconds']:.3f} s "
         f"(total {rep['timings']['total']:.3f} s)",
+        f"stage times:       {stage_times(rep)}",
         f"degree:            {dist['degree']:+.6f}",
         f"flipped triangles: {dist['flipped']}",
         f"angle distortion:  mean {dist['angle_mean']:.2f}, p99 {dist['angle_p99']:.2f}, "
@@ -75,8 +78,15 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
             f"{rep['seam_faces']} seam, {rep['pole_faces']} pole triangles, {rep['pole_inside']} with a pole inside; "
             f"max u-span {rep['max_u_span']:.3f})",
         ]
-    if isinstance(rep.get("output"), list):
-        lines += [f"wrote:             {f}" for f in rep["output"]]
+    written = rep.get("output")
+    lines += [f"wrote:             {f}" for f in ([written] if isinstance(written, str) else written or [])]
     lines += [f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None]
     lines += [f"note:              {n}" for n in rep["notes"]]
     print("\n".join(lines))
+
+
+def stage_times(rep: dict[str, Any]) -> str:
+    """The seconds of every stage, in order: the mapper's set-up, then each step of the map."""
+    setup = [(k, rep["timings"][k]) for k in ("validate", "laplacian", "factor") if k in rep["timings"]]
+    steps = [(s["name"], s["seconds"]) for s in rep["steps"] if s["name"] != "warning"]
+    return ", ".join(f"{name} {sec:.2f}" for name, sec in setup + steps) + " s"
