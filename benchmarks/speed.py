@@ -12,7 +12,8 @@ Methods (``--methods``, default all but ``cli``):
 * ``fast``, ``balanced`` (the default), ``best``: ``conformap.sphere_map(V, F, quality=...)``;
 * ``paper``: ``method="paper"``, the paper's map alone;
 * ``north``: ``balanced`` with a north pole (the highest vertex), as ``conformap map --north V``
-  and ``conformap texture`` map, so the poles' cost shows;
+  maps, so the poles' cost shows; ``texture``: the same and the texture coordinates, as
+  ``conformap texture`` (without writing);
 * ``peer``: LaPy 1.7's ``spherical_conformal_map`` (Choi-Lam-Lui) with its zero-area check
   relaxed to exact zeros, as the original behaves (``pip install lapy``);
 * ``cli``: the whole ``conformap map MESH -o OUT.obj`` process (start, read, check, map, write).
@@ -40,7 +41,7 @@ import numpy as np
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 GENERATED = ["bumpy:5", "bumpy:6", "bumpy:7", "bumpy:8"]
-METHODS = ["paper", "fast", "balanced", "best", "north", "peer"]
+METHODS = ["paper", "fast", "balanced", "best", "north", "texture", "peer"]
 #: ``best`` above this many vertices takes minutes; skipped unless --best-max says otherwise.
 BEST_MAX = 200_000
 
@@ -93,10 +94,15 @@ def worker(spec: str, method: str) -> dict:
             S = _peer(V, F)
             stages = {}
         else:
-            kw = {"method": "paper"} if method == "paper" else {"quality": "balanced" if method == "north" else method}
-            if method == "north":
+            poles = method in ("north", "texture")
+            kw = {"method": "paper"} if method == "paper" else {"quality": "balanced" if poles else method}
+            if poles:
                 kw["north"] = int(np.argmax(V[:, 2]))
             m = conformap.sphere_map(V, F, **kw)
+            if method == "texture":
+                from conformap.texture import texture_coordinates
+
+                texture_coordinates(V, F, m.S)
             S = m.S
             stages = {k: v for k, v in m.timings.items() if k != "total"}
             stages.update({f"step:{s.name}": s.seconds for s in m.steps})

@@ -125,7 +125,19 @@ def test_verbose_progress_goes_to_stderr(spot, capsys):
     assert main(["map", str(spot), "-v", "--json"]) == 0
     cap = capsys.readouterr()
     json.loads(cap.out)  # stdout stays pure JSON
-    assert "solving" in cap.err
+    for stage in ("read", "validate", "factor", "solve", "correction", "refine", "angle normalisation"):
+        assert f"] {stage}\n" in cap.err
+
+
+def test_quiet_and_profile(spot, capsys):
+    assert main(["map", str(spot), "-q", "--profile"]) == 0
+    err = capsys.readouterr().err
+    assert "] read" not in err  # no progress lines
+    table = [line.strip().rsplit(maxsplit=3) for line in err.splitlines()[2:] if line.startswith("  ")]
+    rows = {r[0]: r[1] for r in table if r[0] != "total"}
+    assert {"read", "validate", "factor", "solve", "correction", "refine"} <= set(rows)
+    assert all(float(v) >= 0 for v in rows.values())
+    assert "peak RSS MB" in err
 
 
 def test_python_dash_m(spot):
@@ -200,9 +212,9 @@ def test_map_quality_preset_is_reported_with_the_stage_times(spot, tmp_path, cap
     assert "method:            conformal, quality fast, normalize angle" in text
     assert f"wrote:             {out}" in text
     (times,) = [line for line in text.splitlines() if line.startswith("stage times:")]
-    for stage in ("validate", "factor", "solve", "puncture correction", "mean-error refinement"):
+    for stage in ("validate", "factor", "solve", "puncture correction", "angle refinement", "angle gauge"):
         assert f" {stage} " in times
-    assert "angle refinement" not in times  # fast runs the one pass
+    assert "mean-error refinement" not in times  # fast runs the one pass
     assert main(["map", str(spot), "--json", "--quality", "best"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["options"]["quality"] == "best" and rep["options"]["refine_iterations"] == 250

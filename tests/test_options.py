@@ -21,7 +21,7 @@ def test_quality_sets_the_budget_unless_one_is_given():
     budgets = {q: (MapOptions(quality=q).refine_iterations, MapOptions(quality=q, normalize="area").refine_iterations)
                for q in ("fast", "balanced", "best")}  # fmt: skip
     assert budgets == {"fast": (10, 20), "balanced": (50, 70), "best": (250, 350)}
-    assert refine_schedule(MapOptions(quality="fast")) == {"mean-error": 10}
+    assert refine_schedule(MapOptions(quality="fast")) == {"angle": 10}
     assert MapOptions(quality="best", refine_iterations=7).refine_iterations == 7
     # a changed gauge redoes the budget but keeps the preset
     o = MapOptions(quality="fast").replace(normalize="area")

@@ -81,7 +81,7 @@ def test_synopses_match_the_parsers():
     parsers = _subparsers()
     assert set(synopses) == set(parsers)
     for name, text in synopses.items():
-        text = text.replace("[MAP OPTIONS]", map_options)
+        text = text.replace("[MAP OPTIONS]", map_options).replace("[PROGRESS]", "[-v | -q] [--profile]")
         said = set(re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", text))
         actions = [a for a in parsers[name]._actions if a.option_strings]
         actions = [a for a in actions if "-h" not in a.option_strings]

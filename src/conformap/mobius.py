@@ -58,6 +58,8 @@ DILATION_TOL = 1e-6
 FD_STEP = 1e-6
 BFGS_MAXITER = 40
 BFGS_ROUNDS = 3
+#: ... started again only after a round that gained at least this fraction of the objective.
+ROUND_GAIN = 1e-3
 SEARCH_FTOL = 1e-7
 SIMPLEX_SIZE = 0.02
 SIMPLEX_XTOL = 1e-3
@@ -318,7 +320,7 @@ def optimal_mobius(
     gradient : callable, optional
         The objective's gradient with respect to the points, ``(n, 3) -> (n, 3)``;
         then BFGS runs on the boost vector of :func:`boost` (the chain rule through the
-        points, by central differences of the cheap boost) instead of Nelder-Mead.
+        points, by forward differences of the cheap boost) instead of Nelder-Mead.
     x0 : (3,) float array, optional
         Another start ``(t, Re b, Im b)``, used when it is better than the identity.
 
@@ -414,7 +416,7 @@ def boost_mobius(v: np.ndarray) -> np.ndarray:
 def _bfgs(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     """BFGS over the boost ``v`` of :func:`boost` from 0, the gradient by the chain rule; returns the Moebius matrix.
 
-    The points' derivatives come from central differences of the cheap boost, the
+    The points' derivatives come from forward differences of the cheap boost, the
     objective's from ``gradient(points)``. Tiny chord triangles make the objective noisy
     at a relative 1e-8 or so, which can end a BFGS line search early: the search then
     starts again from where it got to (at most :data:`BFGS_ROUNDS` times), composing the boosts.
@@ -425,12 +427,13 @@ def _bfgs(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
         return float(value) if np.isfinite(value) else FORBIDDEN
 
     def jac(v: np.ndarray) -> np.ndarray:
-        G = gradient(boost(S, v))
+        P = boost(S, v)
+        G = gradient(P)
         out = np.zeros(3)
         for k in range(3):
             e = np.zeros(3)
             e[k] = FD_STEP
-            out[k] = np.sum(G * (boost(S, v + e) - boost(S, v - e))) / (2 * FD_STEP)
+            out[k] = np.sum(G * (boost(S, v + e) - P)) / FD_STEP  # (forward: the noise is larger anyway)
         return out
 
     opts = {"gtol": SEARCH_FTOL * max(abs(before), 1.0), "maxiter": BFGS_MAXITER}
@@ -439,8 +442,9 @@ def _bfgs(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
         res = minimize(f, np.zeros(3), jac=jac, method="BFGS", options=opts)
         if not res.fun < value - SEARCH_FTOL * abs(value):
             break
+        gain = (value - res.fun) / abs(value)
         M, value, S = mobius_compose(boost_mobius(res.x), M), float(res.fun), boost(S, res.x)
-        if res.success:
+        if res.success or gain < ROUND_GAIN:
             break
     return M
 

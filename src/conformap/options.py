@@ -39,14 +39,15 @@ QUALITIES = ("fast", "balanced", "best")
 #: refinement, and (``normalize="area"`` without poles) the area refinement.
 REFINE_PASSES = {"angle": 2, "gauge": 1, "mean-error": 2, "area": 2}
 #: The passes each quality preset runs (each pass factorises its preconditioner once, so ``fast``
-#: runs one: the mean-error pass, after the angle gauge's Moebius map alone).
+#: runs one: the angle pass, after the angle gauge's Moebius map alone; measured on the 16 shared
+#: meshes, it keeps the worst corner below LaPy's on all, where a mean-error pass misses one).
 QUALITY_PASSES = {
-    "fast": ("mean-error",),
+    "fast": ("angle",),
     "balanced": ("angle", "gauge", "mean-error"),
     "best": ("angle", "gauge", "mean-error"),
 }
 #: Refinement steps per unit of share, by quality preset: ``balanced`` (the default) 20 angle,
-#: 10 gauge, 20 mean-error (and 20 area) steps; ``best`` five times that; ``fast`` 10 mean-error
+#: 10 gauge, 20 mean-error (and 20 area) steps; ``best`` five times that; ``fast`` 10 angle
 #: (and 10 area) steps. Measured on the 16 shared meshes (benchmarks/speed.py): from the
 #: puncture-corrected start, 50 steps in all end within 3% of the mean angle error of 250.
 STEPS_PER_SHARE = {"fast": 5, "balanced": 10, "best": 50}

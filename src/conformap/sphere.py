@@ -22,6 +22,7 @@ Two things differ from the paper taken literally:
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -198,6 +199,8 @@ class SphereMapper:
         See :mod:`conformap.solve`.
     rtol : float, optional
         CG stopping tolerance.
+    progress : callable, optional
+        Called with ``"validate"``, ``"laplacian"`` and ``"factor"`` as each starts.
 
     Raises
     ------
@@ -213,21 +216,40 @@ class SphereMapper:
     (0, 0)
     """
 
-    def __init__(self, V: Any, F: Any, *, solver: str = "direct", rtol: float | None = None):
+    def __init__(
+        self,
+        V: Any,
+        F: Any,
+        *,
+        solver: str = "direct",
+        rtol: float | None = None,
+        progress: Callable[[str], None] | None = None,
+    ):
         MapOptions(solver=solver)  # an unknown solver is an OptionError before any work
+        say = progress or _silent
         t0 = time.perf_counter()
+        say("validate")
         self.V, self.F_input, self.report = check_mesh(V, F)
         t1 = time.perf_counter()
         self.inward = bool(self.report.inward)
         self.F = self.F_input[:, [0, 2, 1]] if self.inward else self.F_input
+        say("laplacian")
         self.D = cotangent_laplacian(self.V, self.F)
         t2 = time.perf_counter()
+        say("factor")
         self.solver = LaplacianSolver(self.D, solver, **({} if rtol is None else {"rtol": rtol}))
         t3 = time.perf_counter()
         self.context = MapContext(self.V, self.F, self.D, self.solver)
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
-    def map(self, puncture: int | None = None, *, options: MapOptions | None = None, **kw: Any) -> SphereMap:
+    def map(
+        self,
+        puncture: int | None = None,
+        *,
+        options: MapOptions | None = None,
+        progress: Callable[[str], None] | None = None,
+        **kw: Any,
+    ) -> SphereMap:
         """Map the surface to the sphere.
 
         Parameters
@@ -239,6 +261,9 @@ class SphereMapper:
             All options at once; or give them as keywords (``method``, ``normalize``,
             ``north``, ``south``, ``meridian``, ``north_point``, ``refine_iterations``,
             ``literal_orientation``; see :class:`~conformap.options.MapOptions`), not both.
+        progress : callable, optional
+            Called with each stage's name as it starts (``"solve"``, ``"project"``,
+            ``"correction"``, ``"repair"``, ...), e.g. to print progress or time the stages.
 
         Returns
         -------
@@ -256,10 +281,14 @@ class SphereMapper:
         if face is None:
             ring = None if north is None else np.flatnonzero(np.any(F == north, axis=1))
             face = default_puncture(self.V, F, ring)
+        say = progress or _silent
+        say("solve")
         z, info, solved = solve_stage(ctx, face, opts.literal_orientation)
+        say("project")
         S, z, c, scale, projected = project_stage(ctx, z)
         paper, steps = S, [solved, projected]
         for stage in self.stages(opts, north, point):
+            say(stage_label(stage))
             S, more = stage(ctx, S, paper)
             steps += more
         if S is not paper:  # moved after the projection: z follows S
@@ -275,7 +304,11 @@ class SphereMapper:
         caps = refine_schedule(opts)
 
         def plain(stage, **kw):  # a stage that does not look at the paper's map
-            return lambda ctx, S, paper: stage(ctx, S, **kw)
+            def run(ctx, S, paper):
+                return stage(ctx, S, **kw)
+
+            run.__name__ = stage.__name__
+            return run
 
         conformal = opts.method == "conformal"
         improve = [
@@ -327,6 +360,25 @@ class SphereMapper:
         )  # fmt: skip
 
 
+def _silent(name: str) -> None:
+    """The progress callback when none is given."""
+
+
+def stage_label(stage: Callable) -> str:
+    """A stage's name for progress lines: ``repair_stage`` -> ``"repair"``, a gauge's ``apply`` -> its normalisation.
+
+    Examples
+    --------
+    >>> from conformap.stages import correction_stage
+    >>> stage_label(correction_stage)
+    'correction'
+    """
+    owner = getattr(stage, "__self__", None)
+    if owner is not None:  # a gauge strategy's apply
+        return type(owner).__name__.removesuffix("Gauge").lower() + " normalisation"
+    return stage.__name__.removesuffix("_stage").replace("_", " ")
+
+
 def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) -> SphereMap:
     """Conformally map a closed genus-0 triangle mesh onto the unit sphere.
 
@@ -360,6 +412,10 @@ def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) 
         A surface point for the north pole instead of a vertex.
     refine_iterations : int, optional
         Most refinement steps in all, ``"conformal"`` only (fewer: faster, less accurate).
+    quality : {"fast", "balanced", "best"}, optional
+        The refinement's preset (default ``"balanced"``; see :class:`~conformap.options.MapOptions`).
+    progress : callable, optional
+        Called with each stage's name as it starts (``"validate"``, ..., ``"solve"``, ...).
 
     Returns
     -------
@@ -390,4 +446,5 @@ def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) 
     (1.0, 0)
     """
     solver = options.solver if options is not None else kw.pop("solver", "direct")
-    return SphereMapper(V, F, solver=solver).map(options=options, **kw)
+    progress = kw.pop("progress", None)
+    return SphereMapper(V, F, solver=solver, progress=progress).map(options=options, progress=progress, **kw)

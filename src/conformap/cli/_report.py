@@ -2,24 +2,81 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import resource
 import sys
 import time
+import tracemalloc
 from typing import Any
 
 from ..sphere import SphereMap
 
 
 class Progress:
-    """Stage lines on stderr (``[  0.12s] solving``) when enabled."""
+    """Stage lines on stderr (``[  0.12s] solve``) when enabled, and with ``profile`` a table of every stage.
 
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
+    Call it with a stage's name when the stage starts (the map's stages call it through
+    ``progress=``); the stage ends when the next one starts or at :meth:`finish`. With
+    ``profile`` each stage's seconds, the peak of the memory its numpy arrays took
+    (``tracemalloc``; C libraries' own buffers, such as SuperLU's factors, are not counted) and
+    the process's peak resident memory at its end are recorded and printed by :meth:`finish`.
+    """
+
+    def __init__(self, enabled: bool, profile: bool = False):
+        self.enabled, self.profile = enabled, profile
         self.t0 = time.perf_counter()
+        self.rows: list[tuple[str, float, float, float]] = []
+        self._current: tuple[str, float] | None = None
+        if profile:
+            tracemalloc.start()
+
+    @classmethod
+    def from_args(cls, args: Any) -> Progress:
+        """From ``-v``, ``-q`` and ``--profile`` (see :func:`add_progress_args`); on by default on a terminal."""
+        quiet = getattr(args, "quiet", False)
+        return cls(
+            not quiet and (getattr(args, "verbose", False) or sys.stderr.isatty()), getattr(args, "profile", False)
+        )
 
     def __call__(self, msg: str) -> None:
+        self._close()
+        self._current = (msg, time.perf_counter())
         if self.enabled:
             print(f"[{time.perf_counter() - self.t0:7.2f}s] {msg}", file=sys.stderr, flush=True)
+
+    def _close(self) -> None:
+        if self._current is None:
+            return
+        name, start = self._current
+        self._current = None
+        if self.profile:
+            peak = tracemalloc.get_traced_memory()[1] / 2**20
+            tracemalloc.reset_peak()
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
+            self.rows.append((name, time.perf_counter() - start, peak, rss))
+
+    def finish(self) -> None:
+        """End the last stage; with ``profile``, print the table on stderr."""
+        self._close()
+        if not self.profile:
+            return
+        tracemalloc.stop()
+        width = max([len(r[0]) for r in self.rows] + [5])
+        lines = [f"{'stage':{width}s} {'seconds':>8s} {'arrays MB':>10s} {'peak RSS MB':>12s}"]
+        lines += [f"{n:{width}s} {t:8.3f} {a:10.1f} {r:12.0f}" for n, t, a, r in self.rows]
+        lines.append(f"{'total':{width}s} {sum(r[1] for r in self.rows):8.3f}")
+        print("profile:\n" + "\n".join("  " + line for line in lines), file=sys.stderr, flush=True)
+
+
+def add_progress_args(p: argparse.ArgumentParser) -> None:
+    """``-v``, ``-q`` and ``--profile``, the same for every command that maps."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr (default on a terminal)")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress lines, even on a terminal")
+    p.add_argument(
+        "--profile", action="store_true", help="print each stage's seconds and peak memory on stderr at the end"
+    )
 
 
 def map_report(m: SphereMap, notes: list[str] | None = None) -> dict[str, Any]:

@@ -28,10 +28,10 @@ def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False) -> None:
     p.add_argument("--uv-shift", type=float, nargs=2, default=(0.0, 0.0), metavar=("DU", "DV"), help="shift the image")
 
 
-def pole_map(V: np.ndarray, F: np.ndarray, args: argparse.Namespace) -> SphereMap:
+def pole_map(V: np.ndarray, F: np.ndarray, args: argparse.Namespace, progress=None) -> SphereMap:
     """The sphere map of the command's options, its north pole at a vertex (default: the highest)."""
     opts = map_options(args, north_default=lambda: int(np.argmax(np.asarray(V)[:, 2])))
-    return SphereMapper(V, F, solver=opts.solver).map(options=opts)
+    return SphereMapper(V, F, solver=opts.solver, progress=progress).map(options=opts, progress=progress)
 
 
 def choose_image(args: argparse.Namespace) -> tuple[np.ndarray, str]:

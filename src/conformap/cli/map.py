@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
 from .._exceptions import MeshWriteError
 from ..io import FORMATS, format_of, read_mesh, write_mesh
 from ..sphere import SphereMapper
 from ._options import add_map_options, map_options
-from ._report import Progress, map_report, print_map_report
+from ._report import Progress, add_progress_args, map_report, print_map_report
 
 HELP = "map a mesh to the sphere"
 
@@ -21,9 +20,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", help="write the sphere mesh here, same vertex order; format from the suffix")
     add_map_options(p, aliases=True)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument(
-        "-v", "--verbose", action="store_true", help="print progress on stderr (default when it is a terminal)"
-    )
+    add_progress_args(p)
 
 
 def check_output(output: str | None, input_path: str) -> None:
@@ -51,19 +48,18 @@ def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, 
 
 def run(args: argparse.Namespace) -> int:
     check_output(args.output, args.input)
-    progress = Progress(args.verbose or sys.stderr.isatty())
-    progress(f"reading {args.input}")
+    progress = Progress.from_args(args)
+    progress("read")
     mf = read_mesh(args.input)
-    progress(f"validating {len(mf.V)} vertices, {len(mf.F)} faces; building and factorising D")
     opts = map_options(args)
-    mapper = SphereMapper(mf.V, mf.F, solver=opts.solver)
-    progress(f"solving ({opts.solver}), method {opts.method}, normalize {opts.normalize}")
-    m = mapper.map(options=opts)
-    progress("measuring distortion")
+    mapper = SphereMapper(mf.V, mf.F, solver=opts.solver, progress=progress)
+    m = mapper.map(options=opts, progress=progress)
+    progress("measure distortion")
     rep = map_report(m, mf.notes)
     if args.output:
-        progress(f"writing {args.output}")
+        progress("write")
         write_mesh(args.output, m.S, mf.F, point_data={"lon": m.lon, "lat": m.lat})
         rep["output"] = str(args.output)
+    progress.finish()
     print_map_report(rep, args.json)
     return 0

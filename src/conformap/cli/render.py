@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,7 @@ from .._exceptions import MeshReadError
 from ..io import read_mesh
 from ..render import VIEWS, render_surface
 from ._options import add_map_options
-from ._report import Progress, map_report
+from ._report import Progress, add_progress_args, map_report
 from ._texture import add_image_args, choose_image, pole_map, textured
 from .map import check_output_path
 
@@ -43,7 +42,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inside", action="store_true", help="cut away the near half to show the inside")
     p.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="pixels per view")
     p.add_argument("--json", action="store_true", help="print the report (the map's, when it maps) as JSON")
-    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+    add_progress_args(p)
 
 
 def load_scalars(path: str, n: int) -> np.ndarray:
@@ -64,7 +63,8 @@ def load_scalars(path: str, n: int) -> np.ndarray:
 
 def run(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.input, (".png",))
-    progress = Progress(args.verbose or sys.stderr.isatty())
+    progress = Progress.from_args(args)
+    progress("read")
     mf = read_mesh(args.input)
     if args.scalar:
         values = load_scalars(args.scalar, len(mf.V))
@@ -75,13 +75,14 @@ def run(args: argparse.Namespace) -> int:
         )  # fmt: skip
     else:
         img, name = choose_image(args)
-        progress("mapping to the sphere")
-        m = pole_map(mf.V, mf.F, args)
+        m = pole_map(mf.V, mf.F, args, progress)
+        progress("texture coordinates")
         t, trep = textured(mf.V, mf.F, m, args)
         progress("rendering")
         render_surface(
             t.V, t.F, uv=t.UV, image=img, views=args.view, size=tuple(args.size), inside=args.inside, path=args.output
         )
+    progress.finish()
     if args.json:
         rep = {"output": [str(args.output)]}
         if not args.scalar:

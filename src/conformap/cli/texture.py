@@ -8,12 +8,11 @@ output vertex.
 from __future__ import annotations
 
 import argparse
-import sys
 
 from ..export import TEXTURED_FORMATS, export_textured
 from ..io import read_mesh
 from ._options import add_map_options
-from ._report import Progress, map_report, print_map_report
+from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, choose_image, pole_map, textured
 from .map import check_output_path
 
@@ -26,21 +25,22 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_image_args(p)
     add_map_options(p, north_default="the highest vertex (largest z)", aliases=True)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+    add_progress_args(p)
 
 
 def run(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.input, TEXTURED_FORMATS)
-    progress = Progress(args.verbose or sys.stderr.isatty())
-    progress(f"reading {args.input}")
+    progress = Progress.from_args(args)
+    progress("read")
     mf = read_mesh(args.input)
     img, name = choose_image(args)
-    progress("mapping to the sphere")
-    m = pole_map(mf.V, mf.F, args)
+    m = pole_map(mf.V, mf.F, args, progress)
+    progress("texture coordinates")
     t, trep = textured(mf.V, mf.F, m, args)
-    progress(f"writing {args.output}")
+    progress("write")
     files = export_textured(args.output, t, img)
     rep = map_report(m, mf.notes)
     rep.update(texture=name, **trep, output=[str(f) for f in files])
+    progress.finish()
     print_map_report(rep, args.json)
     return 0
