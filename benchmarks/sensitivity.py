@@ -1,12 +1,13 @@
 """How much the default map moves when its start moves by rounding alone.
 
-Run: python benchmarks/sensitivity.py [MESH ...] [--seeds 4]
+Run: python benchmarks/sensitivity.py [MESH ...] [--seeds 4] [--quality fast|balanced|best]
 
 For each mesh the paper's map (the refinement's start) is perturbed by a few ulps (relative
-4e-16 noise per coordinate, then renormalised; seed 0 unperturbed), mapped with the default
-method, and the mean corner-angle error, the steps of each refinement pass and the spread
-``(max - min) / min`` of the mean are printed. Two implementations that differ only in rounding
-(another CPU, BLAS threads, an equivalent formula) can differ by that much; a before/after
+4e-16 noise per coordinate, then renormalised, at each inverse projection; seed 0 unperturbed),
+mapped with the default method and the given quality preset, and the mean corner-angle error,
+the steps of each refinement pass and the spread ``(max - min) / min`` of the mean are printed.
+Two implementations that differ only in rounding (another CPU, BLAS threads, an equivalent
+formula) can differ by that much; a before/after
 comparison of maps is meaningful only outside that band. Nothing is asserted.
 """
 
@@ -28,6 +29,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("meshes", nargs="*", default=DEFAULT)
     ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--quality", default="balanced", choices=("fast", "balanced", "best"))
     args = ap.parse_args()
     real = stages.inverse_stereographic
     print(f"{'mesh':18s} {'spread':>7s}  mean angle error (deg) per seed [steps per pass]")
@@ -50,7 +52,7 @@ def main() -> None:
 
             stages.inverse_stereographic = perturbed
             try:
-                m = mapper.map()
+                m = mapper.map(quality=args.quality)
             finally:
                 stages.inverse_stereographic = real
             passes = [s.iterations for s in m.steps if s.iterations is not None]

@@ -65,3 +65,28 @@ def test_invalid_mesh_is_rejected_by_map_and_check(name, error, tmp_path, capsys
     assert problems[0].startswith(f"{error}: ")  # same diagnosis as map, listed first
     assert main(["check", str(path), "--json"]) == 1
     assert json.loads(capsys.readouterr().out)["problems"][0]["error"] == error
+
+
+@pytest.mark.parametrize("name", ["screwdriver", "decimated_max"])
+def test_default_map_does_not_move_with_rounding(name, monkeypatch):
+    # A few-ulp change of the start (as another CPU or BLAS would make) must not move the
+    # default map's mean error beyond 2% (benchmarks/sensitivity.py: measured 0.38% and 0.00%;
+    # before the gauge's search got exact slopes, 4.9% and 11.4%).
+    import conformap.stages as stages
+
+    mf = read_mesh(shared_mesh(name))
+    mapper = SphereMapper(mf.V, mf.F)
+    real = stages.inverse_stereographic
+    means = []
+    for seed in (0, 1, 2):
+
+        def perturbed(z, seed=seed):
+            S = real(z)
+            if seed:
+                S = S * (1 + 4e-16 * np.random.default_rng(seed).standard_normal(S.shape))
+                S /= np.linalg.norm(S, axis=1, keepdims=True)
+            return S
+
+        monkeypatch.setattr(stages, "inverse_stereographic", perturbed)
+        means.append(mapper.map().distortion()["angle_mean"])
+    assert (max(means) - min(means)) / min(means) < 0.02

@@ -54,8 +54,10 @@ ROTATION_ATOL = 1e-10
 #: parameters are log-scale and plane shifts of order 1, so 1e-3 in them is far below what any
 #: figure a user reads can show.
 DILATION_TOL = 1e-6
-#: Central-difference step (in boost rapidity) of the chain rule through the points.
-FD_STEP = 1e-6
+#: Central-difference step (in boost rapidity) of the chain rule through the points: the
+#: gradient of tiny image triangles is huge, so the points' rounding error over the step must be
+#: small (1e-6 gave slopes wrong by 50x on screwdriver); the truncation error is ~1e-9 relative.
+FD_STEP = 1e-4
 BFGS_MAXITER = 40
 BFGS_ROUNDS = 3
 #: ... started again only after a round that gained at least this fraction of the objective.
@@ -320,7 +322,7 @@ def optimal_mobius(
     gradient : callable, optional
         The objective's gradient with respect to the points, ``(n, 3) -> (n, 3)``;
         then BFGS runs on the boost vector of :func:`boost` (the chain rule through the
-        points, by forward differences of the cheap boost) instead of Nelder-Mead.
+        points, by central differences of the cheap boost) instead of Nelder-Mead.
     x0 : (3,) float array, optional
         Another start ``(t, Re b, Im b)``, used when it is better than the identity.
 
@@ -416,7 +418,7 @@ def boost_mobius(v: np.ndarray) -> np.ndarray:
 def _bfgs(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     """BFGS over the boost ``v`` of :func:`boost` from 0, the gradient by the chain rule; returns the Moebius matrix.
 
-    The points' derivatives come from forward differences of the cheap boost, the
+    The points' derivatives come from central differences of the cheap boost, the
     objective's from ``gradient(points)``. Tiny chord triangles make the objective noisy
     at a relative 1e-8 or so, which can end a BFGS line search early: the search then
     starts again from where it got to (at most :data:`BFGS_ROUNDS` times), composing the boosts.
@@ -427,13 +429,12 @@ def _bfgs(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
         return float(value) if np.isfinite(value) else FORBIDDEN
 
     def jac(v: np.ndarray) -> np.ndarray:
-        P = boost(S, v)
-        G = gradient(P)
+        G = gradient(boost(S, v))
         out = np.zeros(3)
         for k in range(3):
             e = np.zeros(3)
             e[k] = FD_STEP
-            out[k] = np.sum(G * (boost(S, v + e) - P)) / FD_STEP  # (forward: the noise is larger anyway)
+            out[k] = np.sum(G * (boost(S, v + e) - boost(S, v - e))) / (2 * FD_STEP)
         return out
 
     opts = {"gtol": SEARCH_FTOL * max(abs(before), 1.0), "maxiter": BFGS_MAXITER}
