@@ -298,3 +298,32 @@ def test_cli_map_defaults_to_the_api_default(capsys):
     d = sphere_map(mf.V, mf.F).distortion()
     assert rep["normalize"] == "angle" and rep["method"] == "conformal"
     assert rep["distortion"]["angle_mean"] == pytest.approx(d["angle_mean"], rel=REFINED_RTOL)
+
+
+@pytest.mark.parametrize("mean_error", [False, True])
+def test_compiled_kernels_match_numpy(mean_error, monkeypatch):
+    pytest.importorskip("numba", reason="numba is not installed (the fast extra); the numpy code ran instead")
+    import conformap._kernels as kernels
+    from conformap.refine import _orientation_cubic, angle_energy, mean_error_loss
+
+    S, F = gallery.icosphere(3)
+    rng = np.random.default_rng(1)
+    P = S + 0.02 * rng.normal(size=S.shape)
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    D = 0.1 * rng.normal(size=S.shape)
+    th = corner_angles(*gallery.bumpy_sphere(3))[: len(F)]
+    loss = mean_error_loss(0.05) if mean_error else None
+    monkeypatch.setattr(kernels, "MIN_FACES", 10**9)  # numpy
+    E0, G0, det0, c0 = angle_energy(P, F, th, gradient=True, loss=loss)
+    cubic0 = _orientation_cubic(P, D, F)
+    monkeypatch.setattr(kernels, "MIN_FACES", 0)  # compiled
+    assert kernels.available(len(F)) is not None
+    E1, G1, det1, c1 = angle_energy(P, F, th, gradient=True, loss=loss)
+    assert E1 == pytest.approx(E0, rel=1e-12)
+    np.testing.assert_allclose(G1, G0, rtol=0, atol=1e-12 * np.abs(G0).max())
+    np.testing.assert_allclose(det1, det0, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(c1, c0, rtol=1e-12)
+    np.testing.assert_allclose(_orientation_cubic(P, D, F), cubic0, rtol=1e-12, atol=1e-18)
+    assert angle_energy(P, F, th, loss=loss)[1] is None
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
+    assert kernels.available(len(F)) is None

@@ -31,6 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from . import _kernels
 from ._numeric import cross_rows, dot_rows
 from .distortion import corner_angles, flipped_faces
 from .geometry import face_areas
@@ -173,6 +174,15 @@ def angle_energy(
     >>> bool(E < 1e-20), bool((det > 0).all())
     (True, True)
     """
+    kernels = _kernels.available(len(F))
+    spec = (0, tau, 0.0, 0.0) if loss is None else getattr(loss, "spec", None)
+    if kernels is not None and spec is not None:  # the same sums, compiled (the fast extra)
+        P = np.ascontiguousarray(P, dtype=float)
+        G = np.zeros_like(P) if gradient else np.zeros((0, 3))
+        det, c2 = np.empty(len(F)), np.empty(len(F))
+        E = kernels.angle_loss(P, np.ascontiguousarray(F), np.ascontiguousarray(theta0, dtype=float), *spec,
+                               gradient, G, det, c2)  # fmt: skip
+        return float(E), (G if gradient else None), det, c2
     p, normal, c2, det = _corner_terms(P, F)
     # Edge k runs from corner k to corner k + 1; corner k's angle lies between edge k and
     # the reversed edge k + 2 (the one arriving at k).
@@ -245,6 +255,7 @@ def mean_error_loss(
         e3 = e * e * e
         return scale * (r - eps) + e3 * e / tau**2, scale * e / r + 4.0 * e3 / tau**2
 
+    loss.spec = (1, tau, scale, eps)  # (the compiled kernel's form of this loss)
     return loss
 
 
@@ -311,6 +322,11 @@ def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarra
     infeasible trial steps are rejected without evaluating the energy. Edge differences
     keep the sign of tiny triangles (``p0 . (p1 x p2)`` would lose it).
     """
+    kernels = _kernels.available(len(F))
+    if kernels is not None:
+        out = np.empty((4, len(F)))
+        kernels.orientation_cubic(np.ascontiguousarray(P), np.ascontiguousarray(D), np.ascontiguousarray(F), out)
+        return out
     cols = np.ascontiguousarray(F.T)
     a, b, c = (np.take(P, cols[k], axis=0) for k in range(3))
     da, db, dc = (np.take(D, cols[k], axis=0) for k in range(3))
