@@ -327,3 +327,28 @@ def test_compiled_kernels_match_numpy(mean_error, monkeypatch):
     assert angle_energy(P, F, th, loss=loss)[1] is None
     monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     assert kernels.available(len(F)) is None
+
+
+def test_kernels_as_plain_python_match_numpy():
+    # the kernels' source, run uncompiled (so this holds without numba too), on a small mesh
+    from conformap import _kernels
+    from conformap.refine import _orientation_cubic, angle_energy, mean_error_loss
+
+    S, F = gallery.icosphere(1)
+    rng = np.random.default_rng(2)
+    P = S + 0.05 * rng.normal(size=S.shape)
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    th = corner_angles(S, F) + 0.01 * rng.normal(size=F.shape)
+    for loss in (None, mean_error_loss(0.1)):
+        E0, G0, det0, c0 = angle_energy(P, F, th, gradient=True, loss=loss)
+        G, det, c2 = np.zeros_like(P), np.empty(len(F)), np.empty(len(F))
+        spec = (0, 0.2, 0.0, 0.0) if loss is None else loss.spec
+        E = _kernels.angle_loss(P, F, th, *spec, True, G, det, c2)
+        assert E == pytest.approx(E0, rel=1e-12)
+        np.testing.assert_allclose(G, G0, atol=1e-12 * np.abs(G0).max())
+        np.testing.assert_allclose(det, det0, rtol=1e-12)
+        np.testing.assert_allclose(c2, c0, rtol=1e-12)
+    D = rng.normal(size=S.shape)
+    out = np.empty((4, len(F)))
+    _kernels.orientation_cubic(P, D, F, out)
+    np.testing.assert_allclose(out, _orientation_cubic(P, D, F), rtol=1e-12, atol=1e-15)
