@@ -352,3 +352,19 @@ def test_kernels_as_plain_python_match_numpy():
     out = np.empty((4, len(F)))
     _kernels.orientation_cubic(P, D, F, out)
     np.testing.assert_allclose(out, _orientation_cubic(P, D, F), rtol=1e-12, atol=1e-15)
+
+
+def test_steps_are_free_of_the_moebius_motions():
+    from conformap.refine import _mobius_free, _tangent
+
+    rng = np.random.default_rng(3)
+    P = rng.normal(size=(500, 3))
+    P[:, 2] = np.abs(P[:, 2])  # a lopsided cloud: the six fields are far from orthogonal
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    X = _tangent(rng.normal(size=P.shape), P)
+    Y = _mobius_free(X, P)
+    fields = [np.cross(P, e) for e in np.eye(3)] + [_tangent(np.broadcast_to(e, P.shape), P) for e in np.eye(3)]
+    A = np.stack([f.ravel() for f in fields], axis=1)
+    assert np.abs(A.T @ Y.ravel()).max() < 1e-10 * np.abs(X).max()  # orthogonal to all six
+    c, *_ = np.linalg.lstsq(A, (X - Y).ravel(), rcond=None)  # and X - Y lies in their span
+    assert np.abs(A @ c - (X - Y).ravel()).max() < 1e-10 * np.abs(X).max()
