@@ -52,7 +52,8 @@ def load(spec: str):
     if ":" in spec and not Path(spec).exists():
         kind, k = spec.split(":")
         return {"icosphere": conformap.gallery.icosphere, "bumpy": conformap.gallery.bumpy_sphere}[kind](int(k))
-    path = Path(spec) if Path(spec).exists() else SHARED / f"{spec}.obj"
+    shared = Path(os.environ.get("CONFORMAP_SHARED_MESHES", SHARED))
+    path = Path(spec) if Path(spec).exists() else shared / f"{spec}.obj"
     mf = conformap.read_mesh(path)
     return mf.V, mf.F
 
@@ -144,19 +145,24 @@ def main(argv=None):
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per run")
     ap.add_argument("--plot", default=None, help="write seconds against vertices as this PNG")
     ap.add_argument("--json", default=None, help="also write every row to this JSON file")
+    ap.add_argument("--shared", default=None, help=f"folder of the shared meshes (default {SHARED})")
     ap.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.shared:
+        os.environ["CONFORMAP_SHARED_MESHES"] = args.shared  # (the workers read it)
+    shared = Path(os.environ.get("CONFORMAP_SHARED_MESHES", SHARED))
     if args.worker:
         print(json.dumps(worker(*args.worker)))
         return
-    specs = args.meshes or GENERATED + ([p.stem for p in sorted(SHARED.glob("*.obj"))] if SHARED.is_dir() else [])
+    specs = args.meshes or GENERATED + ([p.stem for p in sorted(shared.glob("*.obj"))] if shared.is_dir() else [])
     methods = args.methods.split(",")
     print(f"{'mesh':28s} {'method':9s} {'vertices':>8s} {'seconds':>8s} {'peak MB':>8s} {'degree':>6s} "
           f"{'flips':>5s} {'mean':>7s} {'max':>7s}", flush=True)  # fmt: skip
     rows = []
     for spec in specs:
+        size = 0  # vertices, once a run of this mesh has said
         for method in methods:
-            if method == "best" and rows and rows[-1]["vertices"] > args.best_max:
+            if method == "best" and size > args.best_max:
                 continue
             r = run(spec, method, args.timeout)
             r.update(mesh=spec, method=method)
@@ -164,6 +170,7 @@ def main(argv=None):
             if "error" in r:
                 print(f"{spec:28s} {method:9s} {r['error']}", flush=True)
                 continue
+            size = r["vertices"]
             if args.max_vertices and r["vertices"] > args.max_vertices:
                 break
             print(
