@@ -70,7 +70,8 @@ def test_reads_the_shipped_spot():
 def test_read_errors(tmp_path):
     with pytest.raises(MeshReadError, match="no such file"):
         read_mesh(tmp_path / "missing.obj")
-    with pytest.raises(MeshReadError, match="unknown mesh format '.xyz'"):
+    (tmp_path / "a.xyz").write_text("1 2 3\n")  # (an unknown suffix is looked into: FreeSurfer has none)
+    with pytest.raises(MeshReadError, match="unknown mesh format '.xyz'.*GIFTI .* FreeSurfer"):
         read_mesh(tmp_path / "a.xyz")
     (tmp_path / "folder.obj").mkdir()
     with pytest.raises(MeshReadError, match="not a regular file"):

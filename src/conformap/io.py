@@ -24,10 +24,22 @@ import numpy as np
 from ._exceptions import ConformapError, MeshReadError, MeshWriteError, NotTriangleMeshError
 from ._optional import require
 
-__all__ = ["FORMATS", "MeshFile", "read_mesh", "write_mesh", "format_of", "atomic_write", "write_bytes"]
+__all__ = [
+    "FORMATS",
+    "WRITE_FORMATS",
+    "MeshFile",
+    "read_mesh",
+    "write_mesh",
+    "format_of",
+    "output_format",
+    "atomic_write",
+    "write_bytes",
+]
 
 #: Registry: file suffix -> meshio format name. The CLI's help is built from it.
 FORMATS: dict[str, str] = {".obj": "obj", ".ply": "ply", ".off": "off", ".stl": "stl"}
+#: Every format ``write_mesh`` can be told to write (``format=``, ``conformap map --format``).
+WRITE_FORMATS = (*FORMATS.values(), "freesurfer", "gifti")
 
 
 @dataclass
@@ -42,12 +54,15 @@ class MeshFile:
         Triangles in file order.
     path : pathlib.Path
     format : str
-        ``"obj"``, ``"ply"``, ``"off"`` or ``"stl"``.
+        ``"obj"``, ``"ply"``, ``"off"``, ``"stl"``, ``"freesurfer"`` or ``"gifti"``.
     vertex_map : (3m,) int array or None
         STL only: the vertex each stored triangle corner was merged into
         (corner ``3*f + k`` of the file is vertex ``vertex_map[3*f + k]``).
     notes : list of str
         Anything the reader changed or noticed, for reports.
+    meta : dict
+        What a neuroimaging format carries besides the mesh (:mod:`conformap.neuro`):
+        FreeSurfer's ``volume_info``, GIFTI's metadata, the hemisphere's ``structure``.
     """
 
     V: np.ndarray
@@ -56,6 +71,7 @@ class MeshFile:
     format: str
     vertex_map: np.ndarray | None = None
     notes: list[str] = field(default_factory=list)
+    meta: dict[str, Any] = field(default_factory=dict)
 
 
 def format_of(path: str | os.PathLike) -> str:
@@ -70,13 +86,42 @@ def format_of(path: str | os.PathLike) -> str:
     if suffix not in FORMATS:
         raise MeshReadError(
             f"{os.fspath(path)!s}: unknown mesh format {suffix or '(no suffix)'!r}; "
-            f"conformap reads and writes {', '.join(FORMATS)}"
+            f"conformap reads and writes {', '.join(FORMATS)}, GIFTI (.gii, .gii.gz) and FreeSurfer "
+            "surfaces (lh.white, rh.sphere, ...)"
         )
     return FORMATS[suffix]
 
 
+def output_format(path: str | os.PathLike, forced: str | None = None) -> str:
+    """The format ``write_mesh`` writes ``path`` in: ``forced``, else GIFTI for ``.gii``/``.gii.gz``,
+    FreeSurfer for a name such as ``lh.sphere`` (``lh.``/``rh.`` and no mesh suffix), else by suffix.
+
+    Raises
+    ------
+    MeshWriteError
+        For an unknown ``forced`` format or a name that says none.
+    """
+    from .neuro import is_gifti, structure_of
+
+    if forced is not None:
+        if forced not in WRITE_FORMATS:
+            raise MeshWriteError(f"unknown format {forced!r}; choose one of {', '.join(WRITE_FORMATS)}")
+        return forced
+    if is_gifti(path):
+        return "gifti"
+    if Path(path).suffix.lower() not in FORMATS and structure_of(path) is not None:
+        return "freesurfer"
+    try:
+        return format_of(path)
+    except MeshReadError as exc:
+        raise MeshWriteError(str(exc)) from None
+
+
 def read_mesh(path: str | os.PathLike) -> MeshFile:
-    """Read a triangle mesh from an OBJ, PLY, OFF or STL file.
+    """Read a triangle mesh from an OBJ, PLY, OFF, STL, GIFTI or FreeSurfer file.
+
+    GIFTI is recognised by its name (``.gii``, ``.gii.gz``), a FreeSurfer surface by its first
+    bytes (:mod:`conformap.neuro`; FreeSurfer files have no suffix), the others by their suffix.
 
     Parameters
     ----------
@@ -94,12 +139,19 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     NotTriangleMeshError
         The file holds faces that are not triangles.
     MissingDependencyError
-        meshio is not installed (``pip install 'conformap[io]'``).
+        meshio (``pip install 'conformap[io]'``) or, for GIFTI and FreeSurfer, nibabel
+        (``'conformap[neuro]'``) is not installed.
     """
+    from . import neuro
+
     p = Path(path)
-    fmt = format_of(p)
     if not p.is_file():
         raise MeshReadError(f"{p}: no such file" if not p.exists() else f"{p}: not a regular file")
+    if neuro.is_gifti(p):
+        return neuro.read_gifti(p)
+    if p.suffix.lower() not in FORMATS and neuro.is_freesurfer(p):
+        return neuro.read_freesurfer(p)
+    fmt = format_of(p)
     meshio = require("meshio", extra="io", feature="reading mesh files")
     try:
         # The format's own reader: meshio.read() prints and calls sys.exit() on a parse error.
@@ -134,17 +186,25 @@ def write_mesh(
     F: np.ndarray,
     *,
     point_data: dict[str, np.ndarray] | None = None,
+    format: str | None = None,
+    meta: dict[str, Any] | None = None,
 ) -> Path:
-    """Write a triangle mesh atomically, in the format its suffix names.
+    """Write a triangle mesh atomically, in the format its name says (:func:`output_format`).
 
     Parameters
     ----------
     path : str or path-like
-        Target; its suffix picks the format (see :data:`FORMATS`).
+        Target; its suffix picks the format (see :data:`FORMATS`), ``.gii`` GIFTI, a name
+        like ``lh.sphere`` FreeSurfer.
     V : (n, 3) float array
     F : (m, 3) int array
     point_data : dict of str to (n,) arrays, optional
         Per-vertex values, kept by formats that store them (PLY); ignored by the others.
+    format : str, optional
+        One of :data:`WRITE_FORMATS`, whatever the name.
+    meta : dict, optional
+        A :class:`MeshFile`'s ``meta``: FreeSurfer's ``volume_info`` and GIFTI's metadata are
+        written back; ``structure`` and ``geometric_type`` (default ``"Spherical"``) for GIFTI.
 
     Returns
     -------
@@ -156,11 +216,16 @@ def write_mesh(
     MeshWriteError
         If writing fails; the target is then untouched and no temporary file remains.
     """
+    from . import neuro
+
     p = Path(path)
-    try:
-        fmt = format_of(p)
-    except MeshReadError as exc:
-        raise MeshWriteError(str(exc)) from None
+    fmt = output_format(p, format)
+    meta = meta or {}
+    if fmt == "freesurfer":
+        return neuro.write_freesurfer(p, V, F, volume_info=meta.get("volume_info"))
+    if fmt == "gifti":
+        return neuro.write_gifti(p, V, F, structure=meta.get("structure"), meta=meta.get("gifti"),
+                                 geometric_type=meta.get("geometric_type", "Spherical"))  # fmt: skip
     meshio = require("meshio", extra="io", feature="writing mesh files")
     pd: dict[str, Any] = {}
     if point_data and fmt == "ply":

@@ -34,23 +34,19 @@ METHODS = ("conformal", "paper")
 NORMALIZE = ("angle", "median", "area")
 QUALITIES = ("fast", "balanced", "best")
 
-#: Refinement passes of the conformal method and their shares of the step budget:
-#: the angle refinement, the refinement after the angle gauge, the mean-error
-#: refinement, and (``normalize="area"`` without poles) the area refinement.
-REFINE_PASSES = {"angle": 2, "gauge": 1, "mean-error": 2, "area": 2}
-#: The passes each quality preset runs (each pass factorises its preconditioner once, so ``fast``
-#: runs one: the angle pass, after the angle gauge's Moebius map alone; measured on the 16 shared
-#: meshes, it keeps the worst corner below LaPy's on all, where a mean-error pass misses one).
-QUALITY_PASSES = {
-    "fast": ("angle",),
-    "balanced": ("angle", "gauge", "mean-error"),
-    "best": ("angle", "gauge", "mean-error"),
+#: The refinement passes of each quality preset and their steps: the angle refinement, the
+#: refinement after the angle gauge, the mean-error refinement, and (``normalize="area"``
+#: without poles) the area refinement. ``fast`` runs one pass (each pass factorises its
+#: preconditioner once): the angle pass, whose quartic guard keeps the worst corner below
+#: LaPy's on all 16 shared meshes (a mean-error pass misses one). ``balanced`` (the default)
+#: ends within 3% of the earlier default's mean (250 steps) on 14 of the 16. ``best`` gives the
+#: extra steps to the mean-error pass: a long first pass runs triangles up against flipping and
+#: stalls what follows (the brain: 1.146 deg with 100/50/100, 1.115 with 20/10/220).
+QUALITY_STEPS = {
+    "fast": {"angle": 10, "area": 10},
+    "balanced": {"angle": 20, "gauge": 10, "mean-error": 20, "area": 20},
+    "best": {"angle": 20, "gauge": 10, "mean-error": 220, "area": 100},
 }
-#: Refinement steps per unit of share, by quality preset: ``balanced`` (the default) 20 angle,
-#: 10 gauge, 20 mean-error (and 20 area) steps; ``best`` five times that; ``fast`` 10 angle
-#: (and 10 area) steps. Measured on the 16 shared meshes (benchmarks/speed.py): from the
-#: puncture-corrected start, 50 steps in all end within 3% of the mean angle error of 250.
-STEPS_PER_SHARE = {"fast": 5, "balanced": 10, "best": 50}
 
 
 @dataclass(frozen=True)
@@ -74,7 +70,7 @@ class MapOptions:
         The linear solver.
     quality : {"fast", "balanced", "best"}, optional
         How much refinement the conformal method does (default ``"balanced"``): the steps per
-        share of :data:`REFINE_PASSES` in :data:`STEPS_PER_SHARE` (``fast`` 10 steps in all, in one
+        pass in :data:`QUALITY_STEPS` (``fast`` 10 steps in all, in one
         pass, ``balanced`` 50, ``best`` 250; with ``normalize="area"`` 20, 70, 350). Not for ``"paper"``.
     refine_iterations : int, optional
         Most refinement steps in all (``"conformal"`` only), instead of the quality's; 0 skips
@@ -161,8 +157,7 @@ class MapOptions:
         if self.quality not in QUALITIES:
             raise OptionError(f"unknown quality {self.quality!r}; choose one of {', '.join(QUALITIES)}")
         if self.refine_iterations is None:
-            per_share = STEPS_PER_SHARE[self.quality]
-            steps = per_share * sum(REFINE_PASSES[name] for name in self.refine_passes)
+            steps = sum(QUALITY_STEPS[self.quality][name] for name in self.refine_passes)
             object.__setattr__(self, "refine_iterations", steps)
         value = self.refine_iterations
         if not _whole(value) or value < 0:
@@ -176,11 +171,12 @@ class MapOptions:
 
     @property
     def refine_passes(self) -> tuple[str, ...]:
-        """The refinement passes this map runs, in order (names of :data:`REFINE_PASSES`)."""
+        """The refinement passes this map runs, in order (keys of :data:`QUALITY_STEPS`)."""
         if self.method != "conformal":
             return ()
         area = self.normalize == "area" and not self.has_poles
-        return (*QUALITY_PASSES[self.quality], *(("area",) if area else ()))
+        passes = [p for p in QUALITY_STEPS[self.quality] if p != "area"]
+        return (*passes, *(("area",) if area else ()))
 
     def check_mesh(self, n_vertices: int, n_faces: int) -> None:
         """Check the indices against a mesh's size.
@@ -297,7 +293,7 @@ CLI_FIELDS: dict[str, dict[str, Any]] = {
 def refine_schedule(options: MapOptions) -> dict[str, int]:
     """The most steps each refinement pass may take, summing to at most ``options.refine_iterations``.
 
-    Each pass gets its share (:data:`REFINE_PASSES`) of the budget, rounded down, the first
+    Each pass gets its share (its steps in :data:`QUALITY_STEPS`) of the budget, rounded down, the first
     pass what rounding leaves; a pass that stops early leaves its steps unused, so the total
     never exceeds the budget.
 
@@ -312,7 +308,8 @@ def refine_schedule(options: MapOptions) -> dict[str, int]:
     total = options.refine_iterations
     if not passes:
         return {}
-    weight = sum(REFINE_PASSES[p] for p in passes)
-    caps = {p: total * REFINE_PASSES[p] // weight for p in passes}
+    shares = QUALITY_STEPS[options.quality]
+    weight = sum(shares[p] for p in passes)
+    caps = {p: total * shares[p] // weight for p in passes}
     caps[passes[0]] += total - sum(caps.values())
     return caps

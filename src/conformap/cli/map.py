@@ -7,38 +7,49 @@ import os
 from pathlib import Path
 
 from .._exceptions import MeshWriteError
-from ..io import FORMATS, format_of, read_mesh, write_mesh
+from ..io import FORMATS, WRITE_FORMATS, output_format, read_mesh, write_mesh
+from ..neuro import SPHERE_RADIUS
 from ..sphere import SphereMapper
 from ._options import add_map_options, map_options
 from ._report import Progress, add_progress_args, map_report, print_map_report
 
 HELP = "map a mesh to the sphere"
+NEURO = ("freesurfer", "gifti")
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)})")
-    p.add_argument("-o", "--output", help="write the sphere mesh here, same vertex order; format from the suffix")
+    p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)}, .gii, or a FreeSurfer surface such as lh.white)")
+    p.add_argument(
+        "-o", "--output", help="write the sphere mesh here, same vertex order; format from the name (lh.sphere: "
+        "FreeSurfer, .gii: GIFTI, .obj .ply .off .stl)",
+    )  # fmt: skip
+    p.add_argument("--format", choices=WRITE_FORMATS, help="write this format whatever the output's name")
+    p.add_argument(
+        "--radius", type=float, metavar="R", help="radius of the written sphere (default 100 for FreeSurfer and "
+        "GIFTI, as FreeSurfer's spheres; 1 otherwise)",
+    )  # fmt: skip
+    p.add_argument(
+        "--structure", choices=("CortexLeft", "CortexRight"),
+        help="GIFTI AnatomicalStructurePrimary (default: the input's, or from an lh./rh. name)",
+    )  # fmt: skip
     add_map_options(p, aliases=True)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
 
 
-def check_output(output: str | None, input_path: str) -> None:
+def check_output(output: str | None, input_path: str, forced: str | None = None) -> None:
     """Fail before any work if the output can't be written or would overwrite the input."""
-    check_output_path(output, input_path, None)
+    if output is not None:
+        output_format(output, forced)
+    check_output_path(output, input_path, ())
 
 
 def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, ...] | None) -> None:
-    """Check an output path: known suffix (mesh formats, or one of ``suffixes``), not the input, folder exists."""
+    """Check an output path: one of ``suffixes`` (if any), not the input, its folder exists."""
     if output is None:
         return
     out = Path(output)
-    if suffixes is None:
-        try:
-            format_of(output)
-        except Exception as exc:
-            raise MeshWriteError(str(exc)) from None
-    elif out.suffix.lower() not in suffixes:
+    if suffixes and out.suffix.lower() not in suffixes:
         raise MeshWriteError(f"{output}: unknown output format {out.suffix or '(none)'}; use {', '.join(suffixes)}")
     if out.exists() and Path(input_path).exists() and os.path.samefile(out, input_path):
         raise MeshWriteError(f"{output}: refusing to overwrite the input mesh; choose another output name")
@@ -47,7 +58,7 @@ def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, 
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output(args.output, args.input)
+    check_output(args.output, args.input, args.format)
     progress = Progress.from_args(args)
     progress("read")
     mf = read_mesh(args.input)
@@ -58,8 +69,12 @@ def run(args: argparse.Namespace) -> int:
     rep = map_report(m, mf.notes)
     if args.output:
         progress("write")
-        write_mesh(args.output, m.S, mf.F, point_data={"lon": m.lon, "lat": m.lat})
+        fmt = output_format(args.output, args.format)
+        radius = args.radius if args.radius is not None else (SPHERE_RADIUS if fmt in NEURO else 1.0)
+        meta = dict(mf.meta, structure=args.structure or mf.meta.get("structure"))
+        write_mesh(args.output, radius * m.S, mf.F, point_data={"lon": m.lon, "lat": m.lat}, format=fmt, meta=meta)
         rep["output"] = str(args.output)
+        rep["output_format"], rep["radius"] = fmt, radius
     progress.finish()
     print_map_report(rep, args.json)
     return 0

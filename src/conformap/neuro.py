@@ -1,0 +1,206 @@
+"""FreeSurfer and GIFTI surfaces in and out, through nibabel (the ``neuro`` extra).
+
+FreeSurfer surfaces (``lh.white``, ``rh.pial``, ``lh.sphere``, ...) are binary triangle files
+without a suffix, recognised by their first three bytes; their ``volume_info`` (the scanner
+geometry) is kept. GIFTI surfaces (``.surf.gii``, also gzipped as ``.gii.gz``) keep their
+metadata, and the side (``CortexLeft`` / ``CortexRight``) is read from it or from an ``lh``/``rh``
+file name. Spheres are written the way the field expects: FreeSurfer at radius 100 (the
+``?h.sphere`` convention) with the input's ``volume_info`` and a fixed creation stamp (nibabel's
+default looks up the user name, which fails in some containers); GIFTI with the point-set and
+triangle intents, ``AnatomicalStructurePrimary`` and ``GeometricType = Spherical``.
+
+Examples
+--------
+>>> import tempfile, os, numpy as np
+>>> from conformap import gallery
+>>> V, F = gallery.icosphere(1)
+>>> path = os.path.join(tempfile.mkdtemp(), "lh.sphere")
+>>> _ = write_freesurfer(path, 100 * V, F)
+>>> mf = read_freesurfer(path)
+>>> bool(np.allclose(np.linalg.norm(mf.V, axis=1), 100, atol=1e-4)), mf.F.shape == F.shape
+(True, True)
+"""
+
+from __future__ import annotations
+
+import gzip
+import os
+import re
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._exceptions import MeshReadError, MeshWriteError
+from ._optional import require
+
+__all__ = [
+    "FREESURFER_MAGIC",
+    "SPHERE_RADIUS",
+    "is_freesurfer",
+    "is_gifti",
+    "read_freesurfer",
+    "read_gifti",
+    "write_freesurfer",
+    "write_gifti",
+    "structure_of",
+]
+
+#: The first three bytes of a FreeSurfer triangle surface file.
+FREESURFER_MAGIC = b"\xff\xff\xfe"
+#: The radius of FreeSurfer's spheres (``?h.sphere``, ``?h.sphere.reg``).
+SPHERE_RADIUS = 100.0
+#: Written into every FreeSurfer file instead of nibabel's user-and-time stamp.
+STAMP = "created by conformap"
+STRUCTURES = {"lh": "CortexLeft", "rh": "CortexRight"}
+
+
+def is_freesurfer(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a FreeSurfer triangle surface (by content, whatever its name)."""
+    try:
+        with open(path, "rb") as f:
+            return f.read(3) == FREESURFER_MAGIC
+    except OSError:
+        return False
+
+
+def is_gifti(path: str | os.PathLike) -> bool:
+    """Whether ``path`` names a GIFTI file (``.gii`` or ``.gii.gz``)."""
+    name = Path(path).name.lower()
+    return name.endswith(".gii") or name.endswith(".gii.gz")
+
+
+def structure_of(path: str | os.PathLike, meta: dict[str, Any] | None = None) -> str | None:
+    """``CortexLeft`` / ``CortexRight`` from GIFTI metadata or an ``lh.`` / ``rh.`` file name, else None."""
+    if meta and meta.get("AnatomicalStructurePrimary"):
+        return str(meta["AnatomicalStructurePrimary"])
+    m = re.match(r"^(lh|rh)[._]", Path(path).name.lower())
+    return STRUCTURES[m.group(1)] if m else None
+
+
+def read_freesurfer(path: str | os.PathLike):
+    """A FreeSurfer surface as a :class:`conformap.io.MeshFile` (``meta["volume_info"]`` kept).
+
+    Raises
+    ------
+    MeshReadError
+        For a truncated or otherwise unreadable file.
+    """
+    from .io import MeshFile
+
+    fsio = require("nibabel.freesurfer.io", extra="neuro", package="nibabel", feature="reading FreeSurfer surfaces")
+    try:
+        with warnings.catch_warnings():  # ("No volume information contained in the file": meta says so)
+            warnings.simplefilter("ignore", UserWarning)
+            V, F, volume_info, stamp = fsio.read_geometry(str(path), read_metadata=True, read_stamp=True)
+    except Exception as exc:  # nibabel raises ValueError, struct errors, ... on bad files
+        raise MeshReadError(f"{path}: cannot read as a FreeSurfer surface: {type(exc).__name__}: {exc}") from None
+    meta = {"volume_info": dict(volume_info) if volume_info else {}, "stamp": stamp}
+    meta["structure"] = structure_of(path)
+    return MeshFile(V=np.asarray(V, dtype=np.float64), F=np.asarray(F, dtype=np.int64), path=Path(path),
+                    format="freesurfer", meta=meta)  # fmt: skip
+
+
+def read_gifti(path: str | os.PathLike):
+    """A GIFTI surface as a :class:`conformap.io.MeshFile` (``meta["gifti"]``: the file's and the points' metadata).
+
+    Raises
+    ------
+    MeshReadError
+        If the file is unreadable or holds no point set and triangles.
+    """
+    from .io import MeshFile
+
+    nib = require("nibabel", extra="neuro", feature="reading GIFTI surfaces")
+    try:
+        img = nib.load(str(path))
+        points = [d for d in img.darrays if d.intent == nib.nifti1.intent_codes["NIFTI_INTENT_POINTSET"]]
+        tris = [d for d in img.darrays if d.intent == nib.nifti1.intent_codes["NIFTI_INTENT_TRIANGLE"]]
+    except Exception as exc:
+        raise MeshReadError(f"{path}: cannot read as GIFTI: {type(exc).__name__}: {exc}") from None
+    if len(points) != 1 or len(tris) != 1:
+        raise MeshReadError(
+            f"{path}: a GIFTI surface needs one point set and one triangle array; found {len(points)} and {len(tris)}"
+        )
+    meta = {**dict(img.meta), **dict(points[0].meta)}
+    out = {"gifti": meta, "structure": structure_of(path, meta)}
+    return MeshFile(V=np.asarray(points[0].data, dtype=np.float64), F=np.asarray(tris[0].data, dtype=np.int64),
+                    path=Path(path), format="gifti", meta=out)  # fmt: skip
+
+
+def write_freesurfer(path: str | os.PathLike, V: np.ndarray, F: np.ndarray, *, volume_info: dict | None = None):
+    """Write a FreeSurfer triangle surface atomically (float32 coordinates, the fixed :data:`STAMP`).
+
+    Parameters
+    ----------
+    path : str or path-like
+    V : (n, 3) float array
+    F : (m, 3) int array
+    volume_info : dict, optional
+        The scanner geometry to keep (from :func:`read_freesurfer`'s ``meta["volume_info"]``).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from .io import atomic_write
+
+    fsio = require("nibabel.freesurfer.io", extra="neuro", package="nibabel", feature="writing FreeSurfer surfaces")
+    V, F = np.asarray(V, dtype=np.float64), np.asarray(F)
+    info = volume_info or None
+    return atomic_write(path, lambda tmp: fsio.write_geometry(tmp, V, F, create_stamp=STAMP, volume_info=info),
+                        what="FreeSurfer surface")  # fmt: skip
+
+
+def write_gifti(
+    path: str | os.PathLike,
+    V: np.ndarray,
+    F: np.ndarray,
+    *,
+    structure: str | None = None,
+    geometric_type: str = "Spherical",
+    meta: dict[str, Any] | None = None,
+):
+    """Write a GIFTI surface atomically: a float32 point set and int32 triangles, with their metadata.
+
+    Parameters
+    ----------
+    path : str or path-like
+        ``.gii`` (``.gii.gz``: gzipped).
+    V : (n, 3) float array
+    F : (m, 3) int array
+    structure : str, optional
+        ``AnatomicalStructurePrimary`` (``CortexLeft``, ``CortexRight``); default from ``meta``
+        or the file name.
+    geometric_type : str
+        ``GeometricType`` of the point set (``Spherical`` for a sphere, ``Anatomical`` ...).
+    meta : dict, optional
+        The input's metadata to keep (from :func:`read_gifti`'s ``meta["gifti"]``).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from .io import write_bytes
+
+    nib = require("nibabel", extra="neuro", feature="writing GIFTI surfaces")
+    if not is_gifti(path):
+        raise MeshWriteError(f"{path}: a GIFTI file name ends in .gii or .gii.gz")
+    kept = dict(meta or {})
+    structure = structure or structure_of(path, kept)
+    point_meta = {k: str(v) for k, v in kept.items()}
+    point_meta["GeometricType"] = geometric_type
+    if structure:
+        point_meta["AnatomicalStructurePrimary"] = structure
+    points = nib.gifti.GiftiDataArray(
+        np.asarray(V, dtype=np.float32), intent="NIFTI_INTENT_POINTSET", datatype="NIFTI_TYPE_FLOAT32",
+        meta=nib.gifti.GiftiMetaData(point_meta),
+    )  # fmt: skip
+    tris = nib.gifti.GiftiDataArray(
+        np.asarray(F, dtype=np.int32), intent="NIFTI_INTENT_TRIANGLE", datatype="NIFTI_TYPE_INT32"
+    )
+    data = nib.gifti.GiftiImage(darrays=[points, tris]).to_bytes()
+    if str(path).lower().endswith(".gz"):
+        data = gzip.compress(data, mtime=0)  # (mtime 0: the same bytes on every run)
+    return write_bytes(path, data, what="GIFTI surface")

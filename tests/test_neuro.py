@@ -1,0 +1,146 @@
+"""FreeSurfer and GIFTI surfaces: detection by content, round trips, spheres written as the field expects."""
+
+import numpy as np
+import pytest
+
+from conformap import MeshReadError, gallery, read_mesh, sphere_map, write_mesh
+from conformap.cli import main
+from conformap.io import output_format
+
+nib = pytest.importorskip("nibabel", reason="nibabel (the neuro extra) is part of the test extra")
+
+VOLUME_INFO = {
+    "head": np.array([2, 0, 20], dtype=np.int32),
+    "valid": "1  # volume info valid",
+    "filename": "../mri/filled-pretess255.mgz",
+    "volume": np.array([256, 256, 256]),
+    "voxelsize": np.array([1.0, 1.0, 1.0]),
+    "xras": np.array([-1.0, 0.0, 0.0]),
+    "yras": np.array([0.0, 0.0, -1.0]),
+    "zras": np.array([0.0, 1.0, 0.0]),
+    "cras": np.array([1.5, -17.0, 12.25]),
+}
+
+
+@pytest.fixture(scope="module")
+def brain():
+    V, F = gallery.brain_like(3)
+    return 60 * V, F
+
+
+def _same_info(a, b):
+    assert set(a) == set(b)
+    for k in a:
+        assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])) if k != "valid" else a[k] == b[k]
+
+
+def test_freesurfer_round_trip_is_exact_and_found_by_content(brain, tmp_path):
+    from conformap.neuro import STAMP
+
+    V, F = brain
+    for name in ("lh.white", "surface.pial", "noname"):
+        path = write_mesh(tmp_path / name, V, F, format="freesurfer", meta={"volume_info": VOLUME_INFO})
+        mf = read_mesh(path)
+        assert mf.format == "freesurfer"
+        np.testing.assert_array_equal(mf.V, V.astype(np.float32))  # FreeSurfer stores float32
+        np.testing.assert_array_equal(mf.F, F)
+        _same_info(mf.meta["volume_info"], VOLUME_INFO)
+        assert mf.meta["stamp"] == STAMP
+    assert read_mesh(tmp_path / "lh.white").meta["structure"] == "CortexLeft"
+    # nibabel reads what we write
+    coords, faces = nib.freesurfer.read_geometry(str(tmp_path / "lh.white"))
+    np.testing.assert_array_equal(faces, F)
+
+
+@pytest.mark.parametrize("name", ["rh.white.surf.gii", "rh.white.surf.gii.gz"])
+def test_gifti_round_trip_keeps_metadata(brain, tmp_path, name):
+    V, F = brain
+    meta = {"gifti": {"Subject": "sub-01", "AnatomicalStructureSecondary": "GrayWhite"}}
+    path = write_mesh(tmp_path / name, V, F, meta=dict(meta, geometric_type="Anatomical"))
+    mf = read_mesh(path)
+    assert mf.format == "gifti" and mf.meta["structure"] == "CortexRight"  # from the file name
+    np.testing.assert_array_equal(mf.V, V.astype(np.float32))
+    np.testing.assert_array_equal(mf.F, F)
+    g = mf.meta["gifti"]
+    assert g["Subject"] == "sub-01" and g["AnatomicalStructureSecondary"] == "GrayWhite"
+    assert g["GeometricType"] == "Anatomical" and g["AnatomicalStructurePrimary"] == "CortexRight"
+    img = nib.load(str(path))
+    assert len(img.darrays) == 2 and img.darrays[0].intent == nib.nifti1.intent_codes["NIFTI_INTENT_POINTSET"]
+
+
+def test_output_format_by_name_or_forced(tmp_path):
+    assert output_format("lh.sphere") == "freesurfer" and output_format("x/rh.sphere.reg") == "freesurfer"
+    assert output_format("a.surf.gii") == "gifti" and output_format("a.gii.gz") == "gifti"
+    assert output_format("lh.sphere.obj") == "obj" and output_format("anything", "gifti") == "gifti"
+    from conformap import MeshWriteError
+
+    with pytest.raises(MeshWriteError, match="unknown mesh format"):
+        output_format("sphere")
+    with pytest.raises(MeshWriteError, match="unknown format 'vtk'"):
+        output_format("a.obj", "vtk")
+
+
+def test_map_writes_a_freesurfer_sphere_of_radius_100(brain, tmp_path, capsys):
+    V, F = brain
+    src = write_mesh(tmp_path / "lh.white", V, F, format="freesurfer", meta={"volume_info": VOLUME_INFO})
+    obj = write_mesh(tmp_path / "white.obj", V.astype(np.float32).astype(float), F)
+    out = tmp_path / "lh.sphere"
+    assert main(["map", str(src), "-o", str(out), "-q"]) == 0
+    assert f"wrote:             {out}" in capsys.readouterr().out
+    mf = read_mesh(out)
+    assert mf.format == "freesurfer"
+    np.testing.assert_allclose(np.linalg.norm(mf.V, axis=1), 100.0, atol=1e-4)
+    np.testing.assert_array_equal(mf.F, F)
+    _same_info(mf.meta["volume_info"], VOLUME_INFO)
+    # the same map as from an OBJ of the same (float32) coordinates, in the same vertex order
+    m = sphere_map(read_mesh(obj).V, F)
+    np.testing.assert_allclose(mf.V / 100.0, m.S, atol=1e-6)
+
+
+def test_map_writes_gifti_with_the_side_and_spherical(brain, tmp_path):
+    V, F = brain
+    src = write_mesh(tmp_path / "rh.white.surf.gii", V, F, meta={"geometric_type": "Anatomical"})
+    out = tmp_path / "rh.sphere.surf.gii"
+    assert main(["map", str(src), "-o", str(out), "-q", "--quality", "fast"]) == 0
+    g = read_mesh(out).meta["gifti"]
+    assert g["GeometricType"] == "Spherical" and g["AnatomicalStructurePrimary"] == "CortexRight"
+    forced = tmp_path / "sphere.dat"
+    assert (
+        main(
+            [
+                "map",
+                str(src),
+                "-o",
+                str(forced),
+                "--format",
+                "gifti",
+                "--structure",
+                "CortexLeft",
+                "--radius",
+                "1",
+                "-q",
+                "--quality",
+                "fast",
+            ]
+        )
+        == 2
+    )  # fmt: skip  (.dat is no GIFTI name)
+    assert not forced.exists()
+    out2 = tmp_path / "sphere.gii"
+    assert main(["map", str(src), "-o", str(out2), "--structure", "CortexLeft", "--radius", "1", "-q",
+                 "--quality", "fast"]) == 0  # fmt: skip
+    mf = read_mesh(out2)
+    assert mf.meta["gifti"]["AnatomicalStructurePrimary"] == "CortexLeft"
+    np.testing.assert_allclose(np.linalg.norm(mf.V, axis=1), 1.0, atol=1e-6)
+
+
+def test_truncated_freesurfer_file_is_a_read_error(brain, tmp_path, capsys):
+    V, F = brain
+    path = write_mesh(tmp_path / "lh.white", V, F, format="freesurfer")
+    data = path.read_bytes()
+    bad = tmp_path / "lh.broken"
+    bad.write_bytes(data[: len(data) // 2])
+    with pytest.raises(MeshReadError, match="cannot read as a FreeSurfer surface"):
+        read_mesh(bad)
+    assert main(["map", str(bad)]) == 2
+    assert "lh.broken" in capsys.readouterr().err
