@@ -18,9 +18,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-#: Meshes with fewer faces than this use numpy: compiling (about 2 s, once per machine when the
-#: cache is writable) would cost more than it saves.
-MIN_FACES = 20000
+#: Meshes with fewer faces than this use numpy: importing numba and loading the cached code
+#: (about 0.7 s a process; compiling, about 1 s, once per machine) would cost more than the
+#: kernels save there (bumpy_sphere(5), 20k faces: the fast preset 0.38 -> 0.67 s with them).
+MIN_FACES = 50000
 
 
 def load() -> SimpleNamespace | None:
