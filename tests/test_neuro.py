@@ -144,3 +144,68 @@ def test_truncated_freesurfer_file_is_a_read_error(brain, tmp_path, capsys):
         read_mesh(bad)
     assert main(["map", str(bad)]) == 2
     assert "lh.broken" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["lh.thickness", "lh.curv.mgh", "lh.curv.mgz", "lh.sulc.shape.gii", "x.npy", "x.txt"])
+def test_overlay_round_trip_and_length_check(name, tmp_path):
+    from conformap.neuro import read_overlay, write_overlay
+
+    values = np.random.default_rng(0).normal(size=642)
+    path = write_overlay(tmp_path / name, values)
+    back = read_overlay(path, 642)
+    exact = name.endswith((".npy", ".txt"))
+    np.testing.assert_array_equal(back, values if exact else values.astype(np.float32))
+    with pytest.raises(MeshReadError, match=r"642 values for a surface with 700 vertices"):
+        read_overlay(path, 700)
+    if name == "lh.sulc.shape.gii":
+        assert nib.load(str(path)).darrays[0].meta["AnatomicalStructurePrimary"] == "CortexLeft"
+    if name == "lh.thickness":  # nibabel reads what we write
+        np.testing.assert_array_equal(nib.freesurfer.read_morph_data(str(path)), values.astype(np.float32))
+
+
+def test_overlay_that_is_not_one_is_a_read_error(brain, tmp_path):
+    from conformap.neuro import read_overlay
+
+    surface = write_mesh(tmp_path / "lh.white", *brain, format="freesurfer")
+    with pytest.raises(MeshReadError, match="not a FreeSurfer morphometry file"):
+        read_overlay(surface)
+    with pytest.raises(MeshReadError, match="no such file"):
+        read_overlay(tmp_path / "lh.missing")
+
+
+def test_render_colours_by_a_freesurfer_overlay(brain, tmp_path):
+    from conformap.neuro import write_overlay
+
+    pytest.importorskip("pyvista", reason="rendering needs the render extra (part of the test extra)")
+    V, F = brain
+    surface = write_mesh(tmp_path / "lh.white", V, F, format="freesurfer")
+    curv = write_overlay(tmp_path / "lh.curv", V[:, 2])
+    out = tmp_path / "curv.png"
+    assert main(["render", str(surface), "--scalar", str(curv), "-o", str(out), "--size", "160", "120", "-q"]) == 0
+    assert out.stat().st_size > 0
+    short = write_overlay(tmp_path / "lh.short", V[:10, 2])
+    assert main(["render", str(surface), "--scalar", str(short), "-o", str(tmp_path / "x.png"), "-q"]) == 2
+
+
+def test_mean_curvature_signs():
+    from conformap.curvature import mean_curvature
+
+    V, F = gallery.icosphere(4)
+    H = mean_curvature(2.0 * V, F)
+    assert np.all(H > 0) and abs(H.mean() - 0.5) < 1e-3  # a sphere of radius 2: 1/2 everywhere
+    assert np.all(mean_curvature(2.0 * V, F[:, ::-1]) < 0)  # faces turned inward: the sign turns
+    # a saddle z = x^2 - y^2 / 2 with its normal up: H = -(f_xx + f_yy) / 2 = -0.5 at the centre
+    g = np.linspace(-0.2, 0.2, 41)
+    X, Y = np.meshgrid(g, g)
+    Vs = np.column_stack([X.ravel(), Y.ravel(), X.ravel() ** 2 - 0.5 * Y.ravel() ** 2])
+    idx = np.arange(41 * 41).reshape(41, 41)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    Fs = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    centre = idx[20, 20]
+    assert mean_curvature(Vs, Fs)[centre] == pytest.approx(-0.5, abs=0.02)
+    # z = x^2 + y^2 (a bowl opening towards its normal) against z = -(x^2 + y^2): opposite signs
+    Vb = Vs.copy()
+    Vb[:, 2] = X.ravel() ** 2 + Y.ravel() ** 2
+    Hb = mean_curvature(Vb, Fs)[centre]
+    Vb[:, 2] *= -1
+    assert Hb == pytest.approx(-2.0, abs=0.05) and mean_curvature(Vb, Fs)[centre] == pytest.approx(2.0, abs=0.05)

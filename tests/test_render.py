@@ -104,7 +104,7 @@ def test_render_command_image_and_scalar(tmp_path, capsys):
     _not_blank(load_image(out))
     np.savetxt(values, np.ones(5))
     assert main(["render", str(DATA / "spot.obj"), "-o", str(out), "--scalar", str(values)]) == 2
-    assert "5 values for a mesh with 2930 vertices" in capsys.readouterr().err
+    assert "5 values for a surface with 2930 vertices" in capsys.readouterr().err
 
 
 @needs_renderer

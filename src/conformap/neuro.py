@@ -45,10 +45,14 @@ __all__ = [
     "write_freesurfer",
     "write_gifti",
     "structure_of",
+    "read_overlay",
+    "write_overlay",
 ]
 
-#: The first three bytes of a FreeSurfer triangle surface file.
+#: The first three bytes of a FreeSurfer triangle surface file, and of a morphometry file
+#: (``lh.curv``, ``lh.sulc``, ``lh.thickness``: the "new" curvature format).
 FREESURFER_MAGIC = b"\xff\xff\xfe"
+MORPH_MAGIC = b"\xff\xff\xff"
 #: The radius of FreeSurfer's spheres (``?h.sphere``, ``?h.sphere.reg``).
 SPHERE_RADIUS = 100.0
 #: Written into every FreeSurfer file instead of nibabel's user-and-time stamp.
@@ -204,3 +208,113 @@ def write_gifti(
     if str(path).lower().endswith(".gz"):
         data = gzip.compress(data, mtime=0)  # (mtime 0: the same bytes on every run)
     return write_bytes(path, data, what="GIFTI surface")
+
+
+def _magic(path: str | os.PathLike) -> bytes:
+    try:
+        with open(path, "rb") as f:
+            return f.read(3)
+    except OSError:
+        return b""
+
+
+def overlay_format(path: str | os.PathLike) -> str:
+    """``"npy"``, ``"txt"``, ``"mgh"``, ``"gifti"`` by name, else ``"morph"`` (FreeSurfer morphometry)."""
+    name = Path(path).name.lower()
+    for suffix, fmt in ((".npy", "npy"), (".txt", "txt"), (".mgh", "mgh"), (".mgz", "mgh")):
+        if name.endswith(suffix):
+            return fmt
+    return "gifti" if is_gifti(path) else "morph"
+
+
+def read_overlay(path: str | os.PathLike, n: int | None = None) -> np.ndarray:
+    """One value per vertex from a file: FreeSurfer morphometry (``lh.curv``, ``lh.sulc``, ``lh.thickness``;
+    found by content), ``.mgh``/``.mgz``, GIFTI shape or func (``.shape.gii``), ``.npy`` or ``.txt``.
+
+    Parameters
+    ----------
+    path : str or path-like
+    n : int, optional
+        The surface's vertex count: another length is an error naming both.
+
+    Returns
+    -------
+    values : (k,) float array
+
+    Raises
+    ------
+    MeshReadError
+        Missing or unreadable file, or a length that does not match ``n``.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise MeshReadError(f"{p}: no such file")
+    fmt = overlay_format(p)
+    try:
+        if fmt == "npy":
+            values = np.load(p)
+        elif fmt == "txt":
+            values = np.loadtxt(p, ndmin=1)
+        else:
+            nib = require("nibabel", extra="neuro", feature=f"reading {fmt} overlays")
+            if fmt == "morph":
+                if _magic(p) != MORPH_MAGIC:
+                    raise ValueError("not a FreeSurfer morphometry file (nor .npy, .txt, .mgh, .mgz, .gii)")
+                values = nib.freesurfer.read_morph_data(str(p))
+            elif fmt == "mgh":
+                values = np.asarray(nib.load(str(p)).get_fdata())
+            else:
+                values = np.asarray(nib.load(str(p)).darrays[0].data)
+    except MeshReadError:
+        raise
+    except Exception as exc:
+        raise MeshReadError(f"{p}: cannot read per-vertex values ({type(exc).__name__}: {exc})") from None
+    values = np.asarray(values, dtype=float).ravel()
+    if n is not None and values.shape != (n,):
+        raise MeshReadError(f"{p}: {values.size} values for a surface with {n} vertices")
+    return values
+
+
+def write_overlay(path: str | os.PathLike, values: np.ndarray, *, structure: str | None = None):
+    """Write one value per vertex atomically, in the format the name says (see :func:`overlay_format`).
+
+    FreeSurfer morphometry and MGH store float32; GIFTI is a shape array (``NIFTI_INTENT_SHAPE``)
+    with ``AnatomicalStructurePrimary`` when known.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import io as _io
+
+    from .io import atomic_write, write_bytes
+
+    values = np.asarray(values, dtype=float).ravel()
+    fmt = overlay_format(path)
+    if fmt == "npy":
+        buf = _io.BytesIO()
+        np.save(buf, values)
+        return write_bytes(path, buf.getvalue(), what="NumPy overlay")
+    if fmt == "txt":
+        return write_bytes(path, "".join(f"{v!r}\n" for v in values.tolist()).encode(), what="text overlay")
+    nib = require("nibabel", extra="neuro", feature=f"writing {fmt} overlays")
+    if fmt == "morph":
+
+        def write(tmp):
+            with open(tmp, "wb") as f:
+                nib.freesurfer.write_morph_data(f, values.astype(np.float32))
+
+        return atomic_write(path, write, what="FreeSurfer morphometry")
+    if fmt == "mgh":
+        img = nib.MGHImage(values.astype(np.float32).reshape(-1, 1, 1), np.eye(4))
+        data = img.to_bytes()
+        if str(path).lower().endswith(".mgz"):
+            data = gzip.compress(data, mtime=0)
+        return write_bytes(path, data, what="MGH overlay")
+    meta = {"AnatomicalStructurePrimary": structure or structure_of(path)} if structure or structure_of(path) else {}
+    arr = nib.gifti.GiftiDataArray(values.astype(np.float32), intent="NIFTI_INTENT_SHAPE",
+                                   datatype="NIFTI_TYPE_FLOAT32", meta=nib.gifti.GiftiMetaData(meta))  # fmt: skip
+    data = nib.gifti.GiftiImage(darrays=[arr]).to_bytes()
+    if str(path).lower().endswith(".gz"):
+        data = gzip.compress(data, mtime=0)
+    return write_bytes(path, data, what="GIFTI overlay")

@@ -21,7 +21,10 @@ def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False) -> None:
     g.add_argument("--checker", action="store_true", help="checkerboard")
     if scalar:
         g.add_argument(
-            "--scalar", metavar="FILE", help="colour by per-vertex values (text, one per line, or .npy) instead"
+            "--scalar",
+            metavar="FILE",
+            help="colour by per-vertex values instead: FreeSurfer morphometry (lh.curv, "
+            "lh.thickness), .mgh/.mgz, GIFTI shape (.gii), .npy or text, one per line",
         )
     p.add_argument("--uv-scale", type=float, default=1.0, metavar="S", help="repeat the image S times (default 1)")
     p.add_argument("--uv-rotate", type=float, default=0.0, metavar="DEG", help="rotate the image (degrees)")

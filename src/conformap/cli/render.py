@@ -14,6 +14,7 @@ import numpy as np
 
 from .._exceptions import MeshReadError
 from ..io import read_mesh
+from ..neuro import read_overlay
 from ..render import VIEWS, render_surface
 from ._options import add_map_options
 from ._report import Progress, add_progress_args, map_report
@@ -46,15 +47,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 
 def load_scalars(path: str, n: int) -> np.ndarray:
-    try:
-        values = np.load(path) if str(path).endswith(".npy") else np.loadtxt(path, ndmin=1)
-    except FileNotFoundError:
-        raise MeshReadError(f"{path}: no such file") from None
-    except Exception as exc:
-        raise MeshReadError(f"{path}: cannot read per-vertex values ({type(exc).__name__}: {exc})") from None
-    values = np.asarray(values, dtype=float).ravel()
-    if values.shape != (n,):
-        raise MeshReadError(f"{path}: {values.size} values for a mesh with {n} vertices")
+    """Per-vertex values for ``--scalar`` (any overlay :func:`conformap.neuro.read_overlay` reads), all finite."""
+    values = read_overlay(path, n)
     if not np.all(np.isfinite(values)):
         bad = np.flatnonzero(~np.isfinite(values))
         raise MeshReadError(f"{path}: {bad.size} values are not finite (first at vertex {int(bad[0])})")
