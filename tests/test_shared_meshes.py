@@ -90,3 +90,30 @@ def test_default_map_does_not_move_with_rounding(name, monkeypatch):
         monkeypatch.setattr(stages, "inverse_stereographic", perturbed)
         means.append(mapper.map().distortion()["angle_mean"])
     assert (max(means) - min(means)) / min(means) < 0.02
+
+
+@pytest.mark.parametrize(
+    "name, fmt, quality",
+    [
+        ("brain_lh_white_fsaverage5", "lh.white", "balanced"),
+        ("brain_lh_white_fsaverage5", "lh.white.surf.gii", "balanced"),
+        ("brain_rh_white_pycortex_S1", "rh.white", "fast"),
+        ("brain_rh_white_pycortex_S1", "rh.white.surf.gii", "fast"),
+    ],
+)
+def test_brains_map_from_freesurfer_and_gifti_as_from_obj(name, fmt, quality, tmp_path):
+    pytest.importorskip("nibabel", reason="nibabel (the neuro extra) is part of the test extra")
+    from conformap import sphere_map, write_mesh
+
+    mf = read_mesh(shared_mesh(name))
+    path = write_mesh(tmp_path / fmt, mf.V, mf.F)
+    brain = read_mesh(path)
+    assert brain.format == ("gifti" if fmt.endswith(".gii") else "freesurfer")
+    assert brain.meta["structure"] == ("CortexLeft" if fmt.startswith("lh") else "CortexRight")
+    np.testing.assert_array_equal(brain.V, mf.V.astype(np.float32))
+    m = sphere_map(brain.V, brain.F, quality=quality)
+    d = m.distortion()
+    assert d["degree"] == pytest.approx(1.0, abs=1e-9) and d["flipped"] == 0
+    # the same map as from the same coordinates in memory (as an OBJ of them would give)
+    same = sphere_map(mf.V.astype(np.float32).astype(float), mf.F, quality=quality)
+    np.testing.assert_allclose(m.S, same.S, atol=1e-9)
