@@ -209,3 +209,37 @@ def test_mean_curvature_signs():
     Hb = mean_curvature(Vb, Fs)[centre]
     Vb[:, 2] *= -1
     assert Hb == pytest.approx(-2.0, abs=0.05) and mean_curvature(Vb, Fs)[centre] == pytest.approx(2.0, abs=0.05)
+
+
+def test_distortion_overlays_add_up_to_the_report(brain, tmp_path, capsys):
+    import json
+
+    from conformap.distortion import vertex_distortion
+    from conformap.geometry import vertex_areas
+    from conformap.neuro import read_overlay
+
+    V, F = brain
+    src = write_mesh(tmp_path / "lh.white", V, F, format="freesurfer")
+    prefix = tmp_path / "lh.conformap"
+    assert main(["map", str(src), "--write-distortion", str(prefix), "--json", "-q", "--quality", "fast"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    n = len(V)
+    areal, angle, curv = (read_overlay(f"{prefix}.{k}", n) for k in ("areal", "angle", "curv"))
+    ov = rep["distortion_overlays"]
+    assert ov["angle"]["mean"] == pytest.approx(angle.mean(), rel=1e-6)
+    # corner-weighted, the per-vertex angle errors are the report's mean corner error
+    corners = np.bincount(F.ravel(), minlength=n)
+    assert np.sum(angle * corners) / corners.sum() == pytest.approx(rep["distortion"]["angle_mean"], rel=1e-5)
+    # the sphere's vertex-area shares sum to one: sum 2^areal * (the surface's share) = 1
+    a = vertex_areas(read_mesh(src).V, F)
+    assert np.sum(2.0**areal * a / a.sum()) == pytest.approx(1.0, rel=1e-5)
+    from conformap.curvature import mean_curvature
+
+    np.testing.assert_allclose(curv, mean_curvature(read_mesh(src).V, F), rtol=1e-6, atol=1e-6)  # (float32 file)
+    # vertex order is the input's: permuted vertices give permuted overlays
+    S = sphere_map(V, F, quality="fast").S
+    perm = np.random.default_rng(0).permutation(n)
+    inv = np.argsort(perm)
+    d0, d1 = vertex_distortion(V, S, F), vertex_distortion(V[perm], S[perm], inv[F])
+    np.testing.assert_allclose(d1["areal"], d0["areal"][perm], atol=1e-9)
+    np.testing.assert_allclose(d1["angle"], d0["angle"][perm], atol=1e-9)

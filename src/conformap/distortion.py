@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import corner_products, face_areas
+from .geometry import corner_products, face_areas, vertex_areas
 
 __all__ = [
+    "vertex_distortion",
     "corner_angles",
     "solid_angles",
     "degree",
@@ -136,10 +137,44 @@ def log_area_ratio(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> np.ndarray:
     -------
     r : (m,) float array; ``-inf`` where the image triangle has collapsed
     """
-    a_in = face_areas(V, F)
-    a_out = face_areas(S, F)
+    return _share_ratio(face_areas(V, F), face_areas(S, F), np.log)
+
+
+def _share_ratio(a_in: np.ndarray, a_out: np.ndarray, log) -> np.ndarray:
+    """``log`` of each element's share of ``a_out``'s total over its share of ``a_in``'s (``-inf`` for 0)."""
     with np.errstate(divide="ignore"):
-        return np.log(a_out / a_out.sum()) - np.log(a_in / a_in.sum())
+        return log(a_out / a_out.sum()) - log(a_in / a_in.sum())
+
+
+def vertex_distortion(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-vertex distortion overlays, in the input's vertex order.
+
+    ``areal``: ``log2`` of the vertex's share of the sphere's area over its share of the
+    input's (barycentric vertex areas; the HCP convention for areal distortion); ``angle``: the
+    mean corner-angle error (degrees) of the corners at the vertex.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    S : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    overlays : dict with ``"areal"`` and ``"angle"``, (n,) float arrays
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> S, F = gallery.icosphere(2)
+    >>> d = vertex_distortion(S, S, F)
+    >>> float(abs(d["areal"]).max()), float(d["angle"].max())
+    (0.0, 0.0)
+    """
+    areal = _share_ratio(vertex_areas(V, F), vertex_areas(S, F), np.log2)
+    corners = np.bincount(np.asarray(F).ravel(), minlength=len(V))
+    angle = np.bincount(np.asarray(F).ravel(), angle_distortion(V, S, F).ravel(), len(V)) / np.maximum(corners, 1)
+    return {"areal": areal, "angle": angle}
 
 
 def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:

@@ -135,6 +135,8 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
             f"{rep['seam_faces']} seam, {rep['pole_faces']} pole triangles, {rep['pole_inside']} with a pole inside; "
             f"max u-span {rep['max_u_span']:.3f})",
         ]
+    for name, o in (rep.get("distortion_overlays") or {}).items():
+        lines.append(f"overlay {name + ':':11s}{o['path']} (mean {o['mean']:.4g}, mean |value| {o['mean_abs']:.4g})")
     written = rep.get("output")
     lines += [f"wrote:             {f}" for f in ([written] if isinstance(written, str) else written or [])]
     lines += [f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None]

@@ -6,6 +6,8 @@ import argparse
 import os
 from pathlib import Path
 
+import numpy as np
+
 from .._exceptions import MeshWriteError
 from ..io import FORMATS, WRITE_FORMATS, output_format, read_mesh, write_mesh
 from ..neuro import SPHERE_RADIUS
@@ -33,6 +35,14 @@ def add_args(p: argparse.ArgumentParser) -> None:
         help="GIFTI AnatomicalStructurePrimary (default: the input's, or from an lh./rh. name)",
     )  # fmt: skip
     add_map_options(p, aliases=True)
+    p.add_argument(
+        "--write-distortion", metavar="PREFIX", help="also write per-vertex overlays PREFIX.areal (log2 area "
+        "ratio), PREFIX.angle (mean corner error, degrees) and PREFIX.curv (mean curvature of the input)",
+    )  # fmt: skip
+    p.add_argument(
+        "--overlay-format", choices=OVERLAY_SUFFIXES, default="freesurfer",
+        help="format of those overlays (default freesurfer morphometry, as lh.curv)",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
 
@@ -75,6 +85,30 @@ def run(args: argparse.Namespace) -> int:
         write_mesh(args.output, radius * m.S, mf.F, point_data={"lon": m.lon, "lat": m.lat}, format=fmt, meta=meta)
         rep["output"] = str(args.output)
         rep["output_format"], rep["radius"] = fmt, radius
+    if args.write_distortion:
+        progress("write distortion")
+        rep["distortion_overlays"] = write_distortion(args.write_distortion, args.overlay_format, mf, m)
+        rep.setdefault("output", [])
+        rep["output"] = [*([rep["output"]] if isinstance(rep["output"], str) else rep["output"]),
+                         *(o["path"] for o in rep["distortion_overlays"].values())]  # fmt: skip
     progress.finish()
     print_map_report(rep, args.json)
     return 0
+
+
+#: ``--overlay-format``: the suffix each overlay file gets (FreeSurfer morphometry has none).
+OVERLAY_SUFFIXES = {"freesurfer": "", "gifti": ".shape.gii", "mgh": ".mgh", "npy": ".npy", "txt": ".txt"}
+
+
+def write_distortion(prefix: str, fmt: str, mf, m) -> dict:
+    """The map's per-vertex distortion and the input's mean curvature as overlays; their paths and means."""
+    from ..curvature import mean_curvature
+    from ..distortion import vertex_distortion
+    from ..neuro import write_overlay
+
+    overlays = {**vertex_distortion(m.V, m.S, m.F), "curv": mean_curvature(m.V, m.F)}
+    out = {}
+    for name, values in overlays.items():
+        path = write_overlay(f"{prefix}.{name}{OVERLAY_SUFFIXES[fmt]}", values, structure=mf.meta.get("structure"))
+        out[name] = {"path": str(path), "mean": float(np.mean(values)), "mean_abs": float(np.mean(np.abs(values)))}
+    return out
