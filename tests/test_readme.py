@@ -37,6 +37,12 @@ def test_python_examples_run(workdir, capsys):
     assert out[3].startswith("surface has genus 1")
     assert out[4].startswith("[0. 0. 1.]")
     assert (workdir / "spot_sphere.ply").exists()
+    from conformap import read_mesh
+    from conformap.neuro import read_overlay
+
+    sphere = read_mesh(workdir / "lh.sphere")
+    assert sphere.format == "freesurfer" and abs(float((sphere.V**2).sum(axis=1).max()) ** 0.5 - 100) < 1e-3
+    assert len(read_overlay(workdir / "lh.curv", len(sphere.V))) == len(sphere.V)
 
 
 def test_cli_examples_run(workdir, capsys):
