@@ -188,7 +188,7 @@ def test_render_colours_by_a_freesurfer_overlay(brain, tmp_path):
 
 
 def test_mean_curvature_signs():
-    from conformap.curvature import mean_curvature
+    from conformap.laplacian import mean_curvature
 
     V, F = gallery.icosphere(4)
     H = mean_curvature(2.0 * V, F)
@@ -233,7 +233,7 @@ def test_distortion_overlays_add_up_to_the_report(brain, tmp_path, capsys):
     # the sphere's vertex-area shares sum to one: sum 2^areal * (the surface's share) = 1
     a = vertex_areas(read_mesh(src).V, F)
     assert np.sum(2.0**areal * a / a.sum()) == pytest.approx(1.0, rel=1e-5)
-    from conformap.curvature import mean_curvature
+    from conformap.laplacian import mean_curvature
 
     np.testing.assert_allclose(curv, mean_curvature(read_mesh(src).V, F), rtol=1e-6, atol=1e-6)  # (float32 file)
     # vertex order is the input's: permuted vertices give permuted overlays

@@ -15,7 +15,7 @@ True
 
 from __future__ import annotations
 
-from . import curvature, distortion, gallery, neuro
+from . import distortion, gallery, neuro
 from ._exceptions import (
     ConformapError,
     DegenerateFaceError,
@@ -65,7 +65,6 @@ __all__ = [
     "MeshFile",
     "gallery",
     "distortion",
-    "curvature",
     "neuro",
     "ConformapError",
     "MeshError",

@@ -96,7 +96,8 @@ def mean_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Signed mean curvature at each vertex, from the cotangent matrix (``D V = 2 H A n``).
 
     Positive where the surface bends away from its outward normal, like a sphere
-    (``1 / r`` there); negative in folds (sulci, saddles). ``A`` is the barycentric
+    (``1 / r`` there); negative in folds (sulci, saddles). FreeSurfer's ``?h.curv`` has the
+    opposite sign. ``A`` is the barycentric
     vertex area, so irregular vertices are off by a few per cent.
 
     Parameters

@@ -102,8 +102,8 @@ OVERLAY_SUFFIXES = {"freesurfer": "", "gifti": ".shape.gii", "mgh": ".mgh", "npy
 
 def write_distortion(prefix: str, fmt: str, mf, m) -> dict:
     """The map's per-vertex distortion and the input's mean curvature as overlays; their paths and means."""
-    from ..curvature import mean_curvature
     from ..distortion import vertex_distortion
+    from ..laplacian import mean_curvature
     from ..neuro import write_overlay
 
     overlays = {**vertex_distortion(m.V, m.S, m.F), "curv": mean_curvature(m.V, m.F)}
