@@ -21,8 +21,8 @@ from scipy.optimize import minimize, minimize_scalar
 
 from ._numeric import fixed_sample, weighted_median
 from .geometry import face_areas
+from .projection import HALF_TURN, homogeneous_to_sphere, rotation_to_south, sphere_to_homogeneous, sphere_to_plane
 from .projection import homogeneous_ratio as _ratio
-from .projection import homogeneous_to_sphere, rotation_to_south, sphere_to_homogeneous, sphere_to_plane
 
 __all__ = [
     "mobius_apply",
@@ -50,9 +50,8 @@ SINGULAR_DET = 1e-300
 ROTATION_ATOL = 1e-10
 #: Searches over Moebius parameters: the dilation's tolerance (Brent), BFGS's most iterations,
 #: the relative objective change that ends a search, Nelder-Mead's start simplex, its parameter
-#: tolerance and its most evaluations. The
-#: parameters are log-scale and plane shifts of order 1, so 1e-3 in them is far below what any
-#: figure a user reads can show.
+#: tolerance and its most evaluations. The parameters are log-scale and plane shifts of order 1,
+#: so 1e-3 in them is far below what any figure a user reads can show.
 DILATION_TOL = 1e-6
 #: Central-difference step (in boost rapidity) of the chain rule through the points: the
 #: gradient of tiny image triangles is huge, so the points' rounding error over the step must be
@@ -411,7 +410,7 @@ def boost_mobius(v: np.ndarray) -> np.ndarray:
     s = float(np.linalg.norm(v))
     if s == 0:
         return np.eye(2, dtype=complex)
-    R = np.diag([1.0, -1.0, -1.0]) @ rotation_to_south(np.asarray(v, dtype=float) / s)  # v to the north pole
+    R = HALF_TURN @ rotation_to_south(np.asarray(v, dtype=float) / s)  # v to the north pole
     return mobius_compose(rotation_mobius(R.T), _dilation(s), rotation_mobius(R))
 
 

@@ -62,11 +62,25 @@ STRUCTURES = {"lh": "CortexLeft", "rh": "CortexRight"}
 
 def is_freesurfer(path: str | os.PathLike) -> bool:
     """Whether ``path`` is a FreeSurfer triangle surface (by content, whatever its name)."""
+    return _magic(path) == FREESURFER_MAGIC
+
+
+def _magic(path: str | os.PathLike) -> bytes:
+    """A file's first three bytes (empty if it cannot be read)."""
     try:
         with open(path, "rb") as f:
-            return f.read(3) == FREESURFER_MAGIC
+            return f.read(3)
     except OSError:
-        return False
+        return b""
+
+
+def _write_bytes_gz(path: str | os.PathLike, data: bytes, what: str, gz_suffix: str = ".gz"):
+    """Write ``data`` atomically, gzipped when ``path`` ends in ``gz_suffix`` (mtime 0: the same bytes every run)."""
+    from .io import write_bytes
+
+    if str(path).lower().endswith(gz_suffix):
+        data = gzip.compress(data, mtime=0)
+    return write_bytes(path, data, what=what)
 
 
 def is_gifti(path: str | os.PathLike) -> bool:
@@ -186,8 +200,6 @@ def write_gifti(
     -------
     pathlib.Path
     """
-    from .io import write_bytes
-
     nib = require("nibabel", extra="neuro", feature="writing GIFTI surfaces")
     if not is_gifti(path):
         raise MeshWriteError(f"{path}: a GIFTI file name ends in .gii or .gii.gz")
@@ -204,18 +216,7 @@ def write_gifti(
     tris = nib.gifti.GiftiDataArray(
         np.asarray(F, dtype=np.int32), intent="NIFTI_INTENT_TRIANGLE", datatype="NIFTI_TYPE_INT32"
     )
-    data = nib.gifti.GiftiImage(darrays=[points, tris]).to_bytes()
-    if str(path).lower().endswith(".gz"):
-        data = gzip.compress(data, mtime=0)  # (mtime 0: the same bytes on every run)
-    return write_bytes(path, data, what="GIFTI surface")
-
-
-def _magic(path: str | os.PathLike) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            return f.read(3)
-    except OSError:
-        return b""
+    return _write_bytes_gz(path, nib.gifti.GiftiImage(darrays=[points, tris]).to_bytes(), "GIFTI surface")
 
 
 def overlay_format(path: str | os.PathLike) -> str:
@@ -307,14 +308,9 @@ def write_overlay(path: str | os.PathLike, values: np.ndarray, *, structure: str
         return atomic_write(path, write, what="FreeSurfer morphometry")
     if fmt == "mgh":
         img = nib.MGHImage(values.astype(np.float32).reshape(-1, 1, 1), np.eye(4))
-        data = img.to_bytes()
-        if str(path).lower().endswith(".mgz"):
-            data = gzip.compress(data, mtime=0)
-        return write_bytes(path, data, what="MGH overlay")
-    meta = {"AnatomicalStructurePrimary": structure or structure_of(path)} if structure or structure_of(path) else {}
+        return _write_bytes_gz(path, img.to_bytes(), "MGH overlay", gz_suffix=".mgz")
+    structure = structure or structure_of(path)
+    meta = {"AnatomicalStructurePrimary": structure} if structure else {}
     arr = nib.gifti.GiftiDataArray(values.astype(np.float32), intent="NIFTI_INTENT_SHAPE",
                                    datatype="NIFTI_TYPE_FLOAT32", meta=nib.gifti.GiftiMetaData(meta))  # fmt: skip
-    data = nib.gifti.GiftiImage(darrays=[arr]).to_bytes()
-    if str(path).lower().endswith(".gz"):
-        data = gzip.compress(data, mtime=0)
-    return write_bytes(path, data, what="GIFTI overlay")
+    return _write_bytes_gz(path, nib.gifti.GiftiImage(darrays=[arr]).to_bytes(), "GIFTI overlay")

@@ -70,8 +70,8 @@ class MapOptions:
         The linear solver.
     quality : {"fast", "balanced", "best"}, optional
         How much refinement the conformal method does (default ``"balanced"``): the steps per
-        pass in :data:`QUALITY_STEPS` (``fast`` 10 steps in all, in one
-        pass, ``balanced`` 50, ``best`` 250; with ``normalize="area"`` 20, 70, 350). Not for ``"paper"``.
+        pass in :data:`QUALITY_STEPS` (``fast`` 10 steps in all, in one pass, ``balanced`` 50,
+        ``best`` 250; with ``normalize="area"`` 20, 70, 350). Not for ``"paper"``.
     refine_iterations : int, optional
         Most refinement steps in all (``"conformal"`` only), instead of the quality's; 0 skips
         refinement.
@@ -97,11 +97,7 @@ class MapOptions:
     literal_orientation: bool = False
 
     def __post_init__(self) -> None:
-        def choose(name: str, choices: tuple[str, ...]) -> None:
-            value = getattr(self, name)
-            if value not in choices:
-                raise OptionError(f"unknown {name} {value!r}; choose one of {', '.join(choices)}")
-
+        choose = self._choose
         choose("method", METHODS)
         choose("solver", SOLVERS)
         conformal = self.method == "conformal"
@@ -113,6 +109,11 @@ class MapOptions:
         if self.literal_orientation and conformal:
             raise OptionError("literal_orientation is only for method='paper'")
         self._resolve_budget()
+
+    def _choose(self, name: str, choices: tuple[str, ...]) -> None:
+        value = getattr(self, name)
+        if value not in choices:
+            raise OptionError(f"unknown {name} {value!r}; choose one of {', '.join(choices)}")
 
     def _check_indices(self) -> None:
         for name in ("puncture", "north", "south", "meridian"):
@@ -154,8 +155,7 @@ class MapOptions:
             return
         if self.quality is None:
             object.__setattr__(self, "quality", "balanced")
-        if self.quality not in QUALITIES:
-            raise OptionError(f"unknown quality {self.quality!r}; choose one of {', '.join(QUALITIES)}")
+        self._choose("quality", QUALITIES)
         if self.refine_iterations is None:
             steps = sum(QUALITY_STEPS[self.quality][name] for name in self.refine_passes)
             object.__setattr__(self, "refine_iterations", steps)

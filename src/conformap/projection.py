@@ -28,6 +28,7 @@ __all__ = [
     "spherical_coordinates",
     "homogeneous_ratio",
     "rotation_to_south",
+    "HALF_TURN",
 ]
 
 
@@ -140,6 +141,9 @@ def sphere_to_plane(S: np.ndarray) -> np.ndarray:
 
 #: :func:`rotation_to_south` takes a unit vector whose z exceeds ``1 - ANTIPODE_ATOL`` for the north pole.
 ANTIPODE_ATOL = 1e-12
+#: A half turn about the x axis: it swaps the poles, is its own inverse and transpose (read-only).
+HALF_TURN = np.diag([1.0, -1.0, -1.0])
+HALF_TURN.flags.writeable = False
 
 
 def rotation_to_south(c: np.ndarray) -> np.ndarray:
@@ -165,7 +169,7 @@ def rotation_to_south(c: np.ndarray) -> np.ndarray:
     t = np.array([0.0, 0.0, -1.0])
     v, s = np.cross(c, t), float(np.dot(c, t))
     if s < -1.0 + ANTIPODE_ATOL:  # c is (numerically) the north pole
-        return np.diag([1.0, -1.0, -1.0])
+        return HALF_TURN.copy()
     K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     return np.eye(3) + K + K @ K / (1.0 + s)
 

@@ -79,6 +79,12 @@ class SolveInfo:
         )
 
 
+def _check_method(method: str) -> None:
+    """An unknown solver name is an :class:`~conformap.OptionError` naming the choices."""
+    if method not in SOLVERS:
+        raise OptionError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
+
+
 class SPDFactor:
     """A sparse Cholesky-like factorisation of a symmetric positive definite matrix, for repeated solves.
 
@@ -158,8 +164,7 @@ class LaplacianSolver:
     def __init__(
         self, D: sp.spmatrix, method: str = "direct", *, rtol: float = _tol.CG_RTOL, maxiter: int | None = None
     ):
-        if method not in SOLVERS:
-            raise OptionError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
+        _check_method(method)
         self.D = sp.csr_matrix(D)
         n = self.D.shape[0]
         self.method = method
@@ -323,8 +328,7 @@ def solve_dirichlet(
     >>> bool(np.allclose(u, 1.0)), bool(info.residuals[0] < 1e-10)
     (True, True)
     """
-    if method not in SOLVERS:
-        raise OptionError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
+    _check_method(method)
     D = sp.csr_matrix(D)
     n = D.shape[0]
     free = np.ones(n, dtype=bool)

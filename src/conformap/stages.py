@@ -25,12 +25,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._numeric import first_best, fixed_sample, weighted_median
-from .distortion import angle_distortion, corner_angles, flipped_faces, log_area_ratio
+from .distortion import corner_angles, flipped_faces, log_area_ratio
 from .geodesic import HeatGeodesics
 from .geometry import face_areas, shape_quality, vertex_areas
 from .laplacian import cotangents
 from .mobius import mobius_apply_sphere, optimal_mobius
-from .projection import inverse_stereographic, sphere_to_plane
+from .projection import HALF_TURN, inverse_stereographic, sphere_to_plane
 from .refine import RefineInfo, RepairInfo, angle_energy, mean_error_loss, refine_angles, repair_flips
 from .solve import LaplacianSolver, SolveInfo, solve_dirichlet
 
@@ -196,8 +196,8 @@ class MapContext:
         return optimal_mobius(S[verts], objective, fix_poles=fix_poles, gradient=gradient)
 
     def angle_mean(self, S: np.ndarray) -> float:
-        """Mean corner-angle error of ``S`` in degrees."""
-        return float(angle_distortion(self.V, S, self.F).mean())
+        """Mean corner-angle error of ``S`` in degrees (as ``angle_distortion``, on the cached :attr:`theta0`)."""
+        return float(np.degrees(np.abs(corner_angles(S, self.F) - self.theta0)).mean())
 
     def log_area_mean(self, S: np.ndarray) -> float:
         """Mean ``|log area ratio|`` of ``S``."""
@@ -324,11 +324,6 @@ def project_stage(ctx: MapContext, z: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return S, z, c, scale, Step("project", time.perf_counter() - t0, timing="project")
 
 
-#: A rotation by pi about the x axis: the puncture (north pole) to the south pole, where the
-#: stereographic chart is finest.
-_FLIP = np.diag([1.0, -1.0, -1.0])
-
-
 def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[Step]]:
     """Remove most of the puncture's distortion by re-solving the map around it.
 
@@ -345,11 +340,11 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     n = len(S)
     k = min(max(round(HOLD_SHARE * n), HOLD_MIN), n - 1)
     held = np.argsort(S[:, 2], kind="stable")[:k]  # the puncture is the north pole
-    w = sphere_to_plane(S @ _FLIP)  # (_FLIP is its own inverse and transpose)
+    w = sphere_to_plane(S @ HALF_TURN)  # (HALF_TURN is its own inverse and transpose)
     held = held[np.isfinite(w[held])]  # a vertex exactly at the antipode is left free
     k = len(held)
     u, info = solve_dirichlet(ctx.D, held, w[held], ctx.solver.method)
-    T = inverse_stereographic(u) @ _FLIP
+    T = inverse_stereographic(u) @ HALF_TURN
     before, after = ctx.angle_mean(S), ctx.angle_mean(T)
     kept = after < before
     line = (

@@ -47,11 +47,11 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_progress_args(p)
 
 
-def check_output(output: str | None, input_path: str, forced: str | None = None) -> None:
-    """Fail before any work if the output can't be written or would overwrite the input."""
-    if output is not None:
-        output_format(output, forced)
+def check_output(output: str | None, input_path: str, forced: str | None = None) -> str | None:
+    """Fail before any work if the output can't be written or would overwrite the input; its format."""
+    fmt = None if output is None else output_format(output, forced)
     check_output_path(output, input_path, ())
+    return fmt
 
 
 def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, ...] | None) -> None:
@@ -68,7 +68,7 @@ def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, 
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output(args.output, args.input, args.format)
+    fmt = check_output(args.output, args.input, args.format)
     progress = Progress.from_args(args)
     progress("read")
     mf = read_mesh(args.input)
@@ -79,7 +79,6 @@ def run(args: argparse.Namespace) -> int:
     rep = map_report(m, mf.notes)
     if args.output:
         progress("write")
-        fmt = output_format(args.output, args.format)
         radius = args.radius if args.radius is not None else (SPHERE_RADIUS if fmt in NEURO else 1.0)
         meta = dict(mf.meta, structure=args.structure or mf.meta.get("structure"))
         write_mesh(args.output, radius * m.S, mf.F, point_data={"lon": m.lon, "lat": m.lat}, format=fmt, meta=meta)
@@ -87,10 +86,9 @@ def run(args: argparse.Namespace) -> int:
         rep["output_format"], rep["radius"] = fmt, radius
     if args.write_distortion:
         progress("write distortion")
-        rep["distortion_overlays"] = write_distortion(args.write_distortion, args.overlay_format, mf, m)
-        rep.setdefault("output", [])
-        rep["output"] = [*([rep["output"]] if isinstance(rep["output"], str) else rep["output"]),
-                         *(o["path"] for o in rep["distortion_overlays"].values())]  # fmt: skip
+        overlays = write_distortion(args.write_distortion, args.overlay_format, mf.meta.get("structure"), m)
+        rep["distortion_overlays"] = overlays
+        rep["output"] = [*([rep["output"]] if "output" in rep else []), *(o["path"] for o in overlays.values())]
     progress.finish()
     print_map_report(rep, args.json)
     return 0
@@ -100,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
 OVERLAY_SUFFIXES = {"freesurfer": "", "gifti": ".shape.gii", "mgh": ".mgh", "npy": ".npy", "txt": ".txt"}
 
 
-def write_distortion(prefix: str, fmt: str, mf, m) -> dict:
+def write_distortion(prefix: str, fmt: str, structure: str | None, m) -> dict:
     """The map's per-vertex distortion and the input's mean curvature as overlays; their paths and means."""
     from ..distortion import vertex_distortion
     from ..laplacian import mean_curvature
@@ -109,6 +107,6 @@ def write_distortion(prefix: str, fmt: str, mf, m) -> dict:
     overlays = {**vertex_distortion(m.V, m.S, m.F), "curv": mean_curvature(m.V, m.F)}
     out = {}
     for name, values in overlays.items():
-        path = write_overlay(f"{prefix}.{name}{OVERLAY_SUFFIXES[fmt]}", values, structure=mf.meta.get("structure"))
+        path = write_overlay(f"{prefix}.{name}{OVERLAY_SUFFIXES[fmt]}", values, structure=structure)
         out[name] = {"path": str(path), "mean": float(np.mean(values)), "mean_abs": float(np.mean(np.abs(values)))}
     return out
