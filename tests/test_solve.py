@@ -3,7 +3,7 @@ import pytest
 
 from _common import DATA
 from conformap import LaplacianSolver, SolverError, cotangent_laplacian, gallery, read_mesh, sphere_map
-from conformap.solve import solve_laplacian
+from conformap.solve import CHOLESKY_BACKENDS, solve_laplacian
 
 
 def _rhs(n, seed=0):
@@ -130,3 +130,35 @@ def test_dirichlet_solve_rejects_an_unknown_solver():
     V, F = gallery.octahedron()
     with pytest.raises(OptionError, match="unknown solver 'lu'"):
         solve_dirichlet(cotangent_laplacian(V, F), np.array([0]), np.array([1.0]), "lu")
+
+
+@pytest.mark.parametrize("backend", CHOLESKY_BACKENDS)
+def test_each_cholesky_backend_solves_and_refactors(backend):
+    import scipy.sparse as sp
+
+    from conformap.solve import SPDFactor, cholesky_backend
+
+    if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
+        pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
+    V, F = gallery.bumpy_sphere(2)
+    D = cotangent_laplacian(V, F)
+    A = (D + sp.diags(0.01 * D.diagonal())).tocsr()
+    b = np.random.default_rng(1).normal(size=(len(V), 3))
+    f = SPDFactor(A, backend=backend)
+    assert f.backend == backend
+    for M in (A, A + sp.diags(np.linspace(0.1, 1.0, len(V)))):  # same pattern, new values
+        x = f.refactor(M).solve(b)
+        assert np.linalg.norm(M @ x - b) / np.linalg.norm(b) < 1e-12
+        assert np.linalg.norm(M @ f.solve(b[:, 0]) - b[:, 0]) / np.linalg.norm(b[:, 0]) < 1e-12
+    other = SPDFactor(A, backend="superlu")
+    np.testing.assert_allclose(f.refactor(A).solve(b), other.solve(b), rtol=1e-9, atol=1e-12)
+    with pytest.raises(SolverError, match="the test matrix"):
+        SPDFactor(sp.csr_matrix(A.shape), "the test matrix", backend=backend)
+
+
+def test_unknown_cholesky_backend_is_an_option_error():
+    from conformap import OptionError
+    from conformap.solve import cholesky_backend
+
+    with pytest.raises(OptionError, match="superlu"):
+        cholesky_backend("mumps")

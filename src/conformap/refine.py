@@ -29,7 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
 from . import _kernels
 from ._numeric import cross_rows, dot_rows
@@ -306,12 +305,14 @@ def log_area_energy(
     return E, _corner_sums(F, grads, len(P))
 
 
-def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int):
+def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, old: SPDFactor | None = None):
+    """The preconditioner's factorisation; ``old`` (the last one) is refactorised in place, which
+    keeps CHOLMOD's ordering and analysis (same pattern: the mesh's edges)."""
     # The energy's Hessian scales like the mesh Laplacian divided by the image's triangle size.
     w = np.maximum(cot, PRECOND_COT_FLOOR) / np.maximum(area2, np.finfo(float).tiny)[:, None]
     K = edge_weight_laplacian(F, w, n)
     K = K + sp.diags(PRECOND_SHIFT * K.diagonal())
-    return SPDFactor(K, "the refinement's preconditioner")
+    return old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
 
 
 def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -524,7 +525,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     stall = 0
     for it in range(1, iterations + 1):
         if lu is None or (it - 1) % refactor_every == 0:
-            lu = _preconditioner(F, cot, area2, len(P))
+            lu = _preconditioner(F, cot, area2, len(P), lu)
         d = _mobius_free(_tangent(-_lbfgs_direction(G, history if qn_on else [], lu), P), P)
         slope = float(np.sum(G * d))
         if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
@@ -730,8 +731,8 @@ def _resolve_patches(S, F, L, A, flipped, k):
         R = rotation_to_south(centre / np.linalg.norm(centre))
         w_border = sphere_to_plane(S[border] @ R.T)
         rhs = -(L[inner][:, border] @ w_border)
-        lu = sla.splu(L[inner][:, inner].tocsc())
-        w = lu.solve(np.ascontiguousarray(rhs.real)) + 1j * lu.solve(np.ascontiguousarray(rhs.imag))
+        x = SPDFactor(L[inner][:, inner], "a flip repair's patch").solve(np.stack([rhs.real, rhs.imag], axis=1))
+        w = x[:, 0] + 1j * x[:, 1]
         trial[inner] = inverse_stereographic(w) @ R
         trial[inner] /= np.linalg.norm(trial[inner], axis=1, keepdims=True)
     return trial, int(inner_all.size)

@@ -19,6 +19,8 @@ Either way the solution returned has zero mean, i.e. lies in ``H^perp``.
 
 from __future__ import annotations
 
+import functools
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -30,7 +32,16 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from . import _tol
 from ._exceptions import OptionError, SolverError
 
-__all__ = ["SolveInfo", "SPDFactor", "LaplacianSolver", "solve_laplacian", "solve_dirichlet", "SOLVERS"]
+__all__ = [
+    "SolveInfo",
+    "SPDFactor",
+    "cholesky_backend",
+    "CHOLESKY_BACKENDS",
+    "LaplacianSolver",
+    "solve_laplacian",
+    "solve_dirichlet",
+    "SOLVERS",
+]
 
 SOLVERS = ("direct", "cg")
 
@@ -51,6 +62,8 @@ class SolveInfo:
         Time spent factorising (direct) or building the preconditioner (cg).
     solve_seconds : float
         Time spent in the solves themselves.
+    backend : str or None
+        The direct method's Cholesky backend (``"cholmod"`` or ``"superlu"``).
     """
 
     method: str
@@ -58,10 +71,12 @@ class SolveInfo:
     residuals: list[float] = field(default_factory=list)
     factor_seconds: float = 0.0
     solve_seconds: float = 0.0
+    backend: str | None = None
 
     def to_dict(self) -> dict:
         return {
             "method": self.method,
+            "backend": self.backend,
             "iterations": [int(i) for i in self.iterations],
             "relative_residuals": [float(r) for r in self.residuals],
             "factor_seconds": self.factor_seconds,
@@ -76,6 +91,7 @@ class SolveInfo:
             self.residuals + other.residuals,
             max(self.factor_seconds, other.factor_seconds),
             self.solve_seconds + other.solve_seconds,
+            self.backend,
         )
 
 
@@ -85,47 +101,143 @@ def _check_method(method: str) -> None:
         raise OptionError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
 
 
-class SPDFactor:
-    """A sparse Cholesky-like factorisation of a symmetric positive definite matrix, for repeated solves.
+#: Sparse Cholesky backends, best first: CHOLMOD (supernodal, through cvxopt, the ``fast`` extra)
+#: and SuperLU (scipy, always there). Brain, 151k vertices, 2 cores: CHOLMOD analyses in 0.15 s and
+#: factorises in 0.17 s where SuperLU takes 1.25 s; solves cost about the same.
+CHOLESKY_BACKENDS = ("cholmod", "superlu")
 
-    SuperLU in symmetric mode (no pivoting off the diagonal) after a reverse Cuthill-McKee
-    pre-order: SuperLU's minimum-degree ordering breaks ties by input order, and some orders
-    (e.g. an icosphere's) make it slow; the pre-order makes the cost depend on the mesh, not on
-    how its vertices happen to be numbered (the heat step of a 40,962-vertex icosphere: 21 s
-    with plain MMD_AT_PLUS_A, 0.22 s so).
+
+@functools.cache  # looked up once per process (read-only afterwards)
+def _cholmod():
+    """cvxopt's CHOLMOD module, or None when cvxopt is missing or ``CONFORMAP_CHOLMOD=0``."""
+    if os.environ.get("CONFORMAP_CHOLMOD", "1") == "0":
+        return None
+    try:
+        from cvxopt import cholmod
+    except ImportError:
+        return None
+    return cholmod
+
+
+def cholesky_backend(backend: str = "auto") -> str:
+    """The backend ``backend`` names: ``"auto"`` is CHOLMOD where cvxopt is installed, else SuperLU.
+
+    Raises
+    ------
+    OptionError
+        For an unknown name, or ``"cholmod"`` without cvxopt.
+    """
+    if backend == "auto":
+        return "cholmod" if _cholmod() is not None else "superlu"
+    if backend not in CHOLESKY_BACKENDS:
+        raise OptionError(f"unknown Cholesky backend {backend!r}; choose one of auto, {', '.join(CHOLESKY_BACKENDS)}")
+    if backend == "cholmod" and _cholmod() is None:
+        raise OptionError("the CHOLMOD backend needs cvxopt; install with: pip install 'conformap[fast]'")
+    return backend
+
+
+class SPDFactor:
+    """A sparse Cholesky factorisation of a symmetric positive definite matrix, for repeated solves.
+
+    CHOLMOD (through cvxopt) where installed: its fill-reducing ordering and symbolic analysis
+    are kept, so :meth:`refactor` of a matrix with the same pattern costs only the numeric
+    factorisation. Else SuperLU in symmetric mode (no pivoting off the diagonal) after a reverse
+    Cuthill-McKee pre-order: SuperLU's minimum-degree ordering breaks ties by input order, and
+    some orders (e.g. an icosphere's) make it slow; the pre-order makes the cost depend on the
+    mesh, not on how its vertices happen to be numbered (the heat step of a 40,962-vertex
+    icosphere: 21 s with plain MMD_AT_PLUS_A, 0.22 s so).
 
     Parameters
     ----------
     A : (k, k) sparse matrix, symmetric positive definite
     what : str
         Named in the error when the factorisation fails.
+    backend : {"auto", "cholmod", "superlu"}
+        See :func:`cholesky_backend`.
 
     Raises
     ------
     SolverError
-        If SuperLU finds the matrix singular.
+        If the matrix is found singular or not positive definite.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.sparse as sp
+    >>> A = sp.diags([[-1.0] * 3, [4.0] * 4, [-1.0] * 3], [-1, 0, 1])
+    >>> b = np.ones(4)
+    >>> x = SPDFactor(A).solve(b)
+    >>> bool(np.allclose(A @ x, b))
+    True
     """
 
-    def __init__(self, A: sp.spmatrix, what: str = "the matrix"):
+    def __init__(self, A: sp.spmatrix, what: str = "the matrix", backend: str = "auto"):
+        self.backend = cholesky_backend(backend)
+        self.what = what
+        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
+        self._symbolic = None
+        self._factorise(A)
+
+    def _factorise(self, A: sp.spmatrix) -> None:
+        if self.backend == "cholmod":
+            cholmod = _cholmod()
+            from cvxopt import spmatrix
+
+            L = sp.tril(sp.csc_matrix(A), format="csc")
+            L.sort_indices()
+            k = L.shape[0]
+            pattern = (L.indptr, L.indices)
+            M = spmatrix(L.data, L.indices.astype(np.int64), _columns(L.indptr), (k, k))
+            if self._pattern is None or not _same_pattern(self._pattern, pattern):
+                self._symbolic = cholmod.symbolic(M, uplo="L")
+                self._pattern = pattern
+            try:
+                cholmod.numeric(M, self._symbolic)
+            except ArithmeticError as exc:
+                self._pattern = None  # the analysis holds a failed factor: analyse afresh next time
+                raise SolverError(f"factorising {self.what} failed: not positive definite (column {exc})") from None
+            return
         A = sp.csr_matrix(A)
         self._perm = reverse_cuthill_mckee(A, symmetric_mode=True)
         A = A[self._perm][:, self._perm].tocsc()
         try:
             self._lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         except RuntimeError as exc:  # "Factor is exactly singular"
-            raise SolverError(f"factorising {what} failed: {exc}") from None
+            raise SolverError(f"factorising {self.what} failed: {exc}") from None
+
+    def refactor(self, A: sp.spmatrix) -> SPDFactor:
+        """Factorise ``A`` in place of the matrix factorised so far; returns ``self``.
+
+        With CHOLMOD a matrix of the same pattern reuses the ordering and symbolic analysis.
+        """
+        self._factorise(A)
+        return self
 
     @property
-    def nnz(self) -> int:
-        """Entries of the two factors (the fill-in)."""
-        return int(self._lu.L.nnz + self._lu.U.nnz)
+    def nnz(self) -> int | None:
+        """Entries of the factors (the fill-in), where the backend tells it (SuperLU)."""
+        return int(self._lu.L.nnz + self._lu.U.nnz) if self.backend == "superlu" else None
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """``A^-1 b`` for one right-hand side (k,) or several, (k, r)."""
         b = np.asarray(b, dtype=float)
+        if self.backend == "cholmod":
+            from cvxopt import matrix
+
+            B = matrix(np.asfortranarray(b))
+            _cholmod().solve(self._symbolic, B)
+            return np.array(B).reshape(b.shape)
         x = np.empty_like(b)
         x[self._perm] = self._lu.solve(np.ascontiguousarray(b[self._perm]))
         return x
+
+
+def _columns(indptr: np.ndarray) -> np.ndarray:
+    """Column index of each stored entry of a CSC matrix."""
+    return np.repeat(np.arange(len(indptr) - 1, dtype=np.int64), np.diff(indptr))
+
+
+def _same_pattern(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> bool:
+    return all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
 class LaplacianSolver:
@@ -225,7 +337,8 @@ class LaplacianSolver:
         res = float(np.linalg.norm(self.D @ x - f) / fn) if fn else 0.0
         if res > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{self.method} solve is inaccurate: relative residual {res:.2e}")
-        return x, SolveInfo(self.method, [its], [res], self.factor_seconds, seconds)
+        backend = self._lu.backend if self.method == "direct" else None
+        return x, SolveInfo(self.method, [its], [res], self.factor_seconds, seconds, backend)
 
     def solve_many(self, columns: list[np.ndarray]) -> tuple[list[np.ndarray], SolveInfo]:
         """Solve for several right-hand sides; one :class:`SolveInfo` covering them all, in order.
@@ -360,4 +473,5 @@ def solve_dirichlet(
     u = np.zeros(n, dtype=values.dtype)
     u[fixed] = values
     u[free] = xs[0] + 1j * xs[1] if len(xs) == 2 else xs[0]
-    return u, SolveInfo(method, its, res, t1 - t0, time.perf_counter() - t1)
+    backend = factor.backend if factor is not None else None
+    return u, SolveInfo(method, its, res, t1 - t0, time.perf_counter() - t1, backend)
