@@ -28,7 +28,8 @@ def test_map_writes_the_sphere_in_input_order(spot, tmp_path, capsys):
     for key in (
         "vertices:          2930",
         "degree:            +1.000000",
-        "flipped triangles: 0",
+        "flipped triangles: 0 (0.000% of the sphere's area); sphere covered 100.00%",
+        "orientation: rotated to match each vertex's direction from the centroid, mean angle",
         "angle distortion",
         "area distortion",
         "solve time",
@@ -45,6 +46,7 @@ def test_map_json_report(spot, capsys):
     assert rep["puncture_face"] == 10 and rep["solver"]["method"] == "cg"
     assert rep["distortion"]["flipped"] == 0 and abs(rep["distortion"]["degree"] - 1) < 1e-9
     assert {"angle_mean", "angle_p99", "angle_max", "log_area_mean_abs"} <= set(rep["distortion"])
+    assert rep["distortion"]["sphere_covered"] == 1.0 and rep["distortion"]["flipped_area"] == 0.0
 
 
 def test_map_rejects_invalid_mesh_and_writes_nothing(torus, tmp_path, capsys):

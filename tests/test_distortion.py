@@ -58,3 +58,21 @@ def test_summary_measures_a_known_stretch():
     assert 1.0 < s["angle_mean"] < 30.0 and s["angle_max"] >= s["angle_p99"] >= s["angle_mean"]
     assert s["log_area_mean_abs"] > 0.01
     assert s["max_radius_error"] < 1e-15
+
+
+def test_coverage_and_flipped_area_of_a_folded_map():
+    from conformap.distortion import coverage, solid_angles
+
+    V, F = gallery.icosphere(2)
+    S = V.copy()
+    ring = np.unique(F[np.any(F == 0, axis=1)])
+    r = ring[ring != 0][0]
+    far = S[r] + 1.5 * (S[r] - S[0])  # vertex 0 pushed past a neighbour: part of its fan turns over
+    S[0] = far / np.linalg.norm(far)
+    omega = solid_angles(S, F)
+    covered, flipped = coverage(omega)
+    assert covered == 1.0  # degree +1 still: every point covered
+    assert flipped == pytest.approx(np.abs(omega[omega <= 0]).sum() / (4 * np.pi)) and flipped > 0
+    collapsed = np.zeros_like(V)
+    collapsed[:, 2] = 1.0  # everything on one point: degree 0, nothing covered
+    assert coverage(solid_angles(collapsed, F)) == (0.0, 0.0)

@@ -117,3 +117,26 @@ def test_brains_map_from_freesurfer_and_gifti_as_from_obj(name, fmt, quality, tm
     # the same map as from the same coordinates in memory (as an OBJ of them would give)
     same = sphere_map(mf.V.astype(np.float32).astype(float), mf.F, quality=quality)
     np.testing.assert_allclose(m.S, same.S, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["brain_lh_white_fsaverage5", "brain_rh_white_pycortex_S1"])
+def test_brains_are_oriented_like_the_brain(name):
+    # The superior side (the vertices within 30 degrees of +z seen from the centroid) lands within
+    # 20 degrees of the north pole. With --normalize area: the angle gauge's Moebius map spreads
+    # the area unevenly, and no rotation then brings pycortex S1's top within 20 degrees (38).
+    from conformap import sphere_map
+
+    mf = read_mesh(shared_mesh(name))
+    m = sphere_map(mf.V, mf.F, quality="fast", normalize="area")
+    U, w = _centroid_directions(mf.V, mf.F)
+    top = U[:, 2] > np.cos(np.radians(30))
+    mean = (w[top, None] * m.S[top]).sum(axis=0)
+    assert np.degrees(np.arccos(mean[2] / np.linalg.norm(mean))) < 20
+
+
+def _centroid_directions(V, F):
+    from conformap.geometry import vertex_areas
+
+    w = vertex_areas(V, F)
+    d = V - (w @ V) / w.sum()
+    return d / np.linalg.norm(d, axis=1, keepdims=True), w

@@ -108,7 +108,7 @@ def test_puncture_goes_to_the_north_pole():
 
 def test_scale_puts_half_the_area_in_each_hemisphere():
     V, F = gallery.ellipsoid((1.0, 0.6, 0.3), 4)
-    m = sphere_map(V, F)
+    m = sphere_map(V, F, normalize="median")
     w = vertex_areas(V, F)
     south = w[m.S[:, 2] < 0].sum() / w.sum()
     assert abs(south - 0.5) < 2 * w.max() / w.sum()
@@ -124,13 +124,29 @@ def test_vertex_order_is_kept():
     assert default_puncture(V, F) == default_puncture(V2, F2)
 
 
-def test_rigid_motion_does_not_change_the_map():
+def test_a_moved_surface_gives_the_moved_sphere():
+    # The paper's map is intrinsic (no rotation chosen); the default map is oriented like the
+    # surface (directions from the centroid), so it turns with it and ignores scale and shift.
     V, F = gallery.bumpy_sphere(3)
-    for method, tol in (("paper", 1e-9), ("conformal", REFINED_ATOL)):
+    R = rotation(1)
+    for method, turn, tol in (("paper", np.eye(3), 1e-9), ("conformal", R, REFINED_ATOL)):
         m = sphere_map(V, F, method=method)
-        m2 = sphere_map(V @ rotation(1).T * 3.0 + [1, 2, 3], F, method=method)
+        m2 = sphere_map(V @ R.T * 3.0 + [1, 2, 3], F, method=method)
         assert m2.puncture_face == m.puncture_face
-        np.testing.assert_allclose(m2.S, m.S, atol=tol)
+        np.testing.assert_allclose(m2.S, m.S @ turn.T, atol=tol)
+
+
+def test_the_default_map_is_oriented_like_the_surface():
+    # An elongated, bumpy surface: its tip along +z maps to the north, and each vertex lands
+    # near its direction from the centroid.
+    V, F = gallery.bumpy_sphere(3)
+    V = V * [0.6, 0.8, 1.5]
+    m = sphere_map(V, F)
+    top = np.argmax(V[:, 2])
+    assert m.S[top, 2] > np.cos(np.radians(10))
+    fit = next(s for s in m.steps if s.name == "rotation").detail["orientation_fit_deg"]
+    assert 0 < fit < 15
+    assert "orientation: rotated" in " ".join(m.step_lines)
 
 
 def test_inward_faces_are_handled_and_said():

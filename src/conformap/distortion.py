@@ -15,6 +15,7 @@ __all__ = [
     "corner_angles",
     "solid_angles",
     "degree",
+    "coverage",
     "flipped_faces",
     "angle_distortion",
     "log_area_ratio",
@@ -177,6 +178,39 @@ def vertex_distortion(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict[str, 
     return {"areal": areal, "angle": angle}
 
 
+def coverage(omega: np.ndarray) -> tuple[float, float]:
+    """The share of the sphere the map covers and the share taken by flipped triangles.
+
+    The figures a neuroimaging pipeline gates a sphere on. A continuous map of a closed surface
+    with nonzero degree covers every point of the sphere (each is hit ``|degree|`` times more
+    positively than negatively), so the share covered is exactly 1 then; for degree 0 it is
+    bounded above by the positively oriented area, which is returned.
+
+    Parameters
+    ----------
+    omega : (m,) float array, the faces' :func:`solid_angles`
+
+    Returns
+    -------
+    covered : float in [0, 1]
+    flipped_area : float, the flipped (and collapsed) triangles' area over ``4 pi``
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.octahedron()
+    >>> coverage(solid_angles(V, F))
+    (1.0, 0.0)
+    >>> coverage(solid_angles(V, F[:, ::-1]))  # a mirror image covers the sphere too, all flipped
+    (1.0, 1.0)
+    """
+    full = 4.0 * np.pi
+    flipped = float(np.abs(omega[~(omega > 0)]).sum() / full)
+    if round(float(omega.sum() / full)) != 0:
+        return 1.0, flipped
+    return float(min(1.0, omega[omega > 0].sum() / full)), flipped
+
+
 def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
     """All distortion figures the reports print, as plain floats.
 
@@ -189,14 +223,19 @@ def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
     Returns
     -------
     summary : dict
-        ``degree``, ``flipped`` (count), ``angle_mean``, ``angle_p99``, ``angle_max``
-        (degrees), ``log_area_mean_abs``, ``log_area_p99_abs``, ``max_radius_error``.
+        ``degree``, ``flipped`` (count), ``flipped_area`` and ``sphere_covered`` (see
+        :func:`coverage`), ``angle_mean``, ``angle_p99``, ``angle_max`` (degrees),
+        ``log_area_mean_abs``, ``log_area_p99_abs``, ``max_radius_error``.
     """
     ang = angle_distortion(V, S, F)
     la = np.abs(log_area_ratio(V, S, F))
+    omega = solid_angles(S, F)
+    covered, flipped_area = coverage(omega)
     return {
-        "degree": degree(S, F),
-        "flipped": int(flipped_faces(S, F).size),
+        "degree": float(omega.sum() / (4.0 * np.pi)),
+        "flipped": int(np.count_nonzero(~(omega > 0))),
+        "flipped_area": flipped_area,
+        "sphere_covered": covered,
         "angle_mean": float(ang.mean()),
         "angle_p99": float(np.percentile(ang, 99)),
         "angle_max": float(ang.max()),

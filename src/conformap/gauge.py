@@ -2,8 +2,11 @@
 
 A map to the sphere stays conformal under any Moebius transformation (six real
 parameters), so every map ends by choosing one. Each gauge chooses its part and then
-fixes what is left, closest to the paper's map (so the result depends on the surface
-alone, not on how it sits in space):
+fixes the rotation left by :func:`orientation_fit`: each vertex's direction on the sphere
+as close as a rotation can bring it to its direction from the surface's centroid, so the
+sphere is oriented like the surface (a brain's superior side up and anterior in front, as
+on FreeSurfer's spheres; a statue's head to the north), and a moved or rotated surface
+gives the moved sphere:
 
 * :class:`MedianGauge`: half the area in each hemisphere (translation and scale in the
   plane); leaves the rotation about the polar axis, fixed without moving the equator.
@@ -38,7 +41,16 @@ from .options import MapOptions
 from .projection import inverse_stereographic, sphere_to_plane
 from .stages import MapContext, Step, area_refine_stage, normalize_planar
 
-__all__ = ["MedianGauge", "AngleGauge", "AreaGauge", "PoleGauge", "gauge_for", "locate_on_surface", "south_share"]
+__all__ = [
+    "MedianGauge",
+    "AngleGauge",
+    "AreaGauge",
+    "PoleGauge",
+    "gauge_for",
+    "locate_on_surface",
+    "orientation_fit",
+    "south_share",
+]
 
 #: Corrections of a Moebius map until the pole point's interpolated image sits on the pole
 #: (quadratic convergence: two or three are enough), and the distance that counts as on it.
@@ -73,11 +85,49 @@ def _rotation_about_z(S: np.ndarray, target: np.ndarray, weights: np.ndarray) ->
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _rotated(ctx: MapContext, S: np.ndarray, target: np.ndarray, about_z: bool = False) -> tuple[np.ndarray, Step]:
+def orientation_fit(S: np.ndarray, U: np.ndarray, weights: np.ndarray, about_z: bool = False):
+    """The rotation of a sphere map that best matches each vertex's direction from the surface's centroid.
+
+    Least squares over the vertices, weighted by their areas: ``R`` minimises
+    ``sum w |S R^T - U|^2`` (Kabsch; ``about_z``: among rotations about the polar axis only).
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors, the map
+    U : (n, 3) float array of unit vectors, the directions from the centroid
+    weights : (n,) float array
+    about_z : bool
+
+    Returns
+    -------
+    R : (3, 3) float array, apply as ``S @ R.T``
+    fit : float
+        The weighted mean angle in degrees between ``S R^T`` and ``U`` (0: a radial surface).
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> S, _ = gallery.icosphere(2)
+    >>> c, s = np.cos(0.4), np.sin(0.4)
+    >>> R0 = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    >>> R, fit = orientation_fit(S @ R0, S, np.ones(len(S)))
+    >>> bool(np.allclose(R, R0)), round(fit, 6)
+    (True, 0.0)
+    """
+    R = (_rotation_about_z if about_z else best_rotation)(S, U, weights)
+    cosines = np.clip(np.einsum("ij,ij->i", S @ R.T, U), -1.0, 1.0)
+    return R, float(np.degrees(np.arccos(cosines)) @ weights / weights.sum())
+
+
+def _rotated(ctx: MapContext, S: np.ndarray, about_z: bool = False) -> tuple[np.ndarray, Step]:
     t0 = time.perf_counter()
-    fit = _rotation_about_z if about_z else best_rotation
-    S = S @ fit(S, target, ctx.vertex_areas).T
-    return S, Step("rotation", time.perf_counter() - t0, detail={"axis": "z" if about_z else "any"}, timing="normalize")
+    U, w = ctx.centroid_directions
+    R, fit = orientation_fit(S, U, w, about_z)
+    S = S @ R.T
+    detail = {"axis": "z" if about_z else "any", "orientation_fit_deg": fit}
+    line = (f"orientation: rotated{' about the polar axis' if about_z else ''} to match each vertex's direction "
+            f"from the centroid, mean angle {fit:.1f} deg")  # fmt: skip
+    return S, Step("rotation", time.perf_counter() - t0, detail=detail, line=line, timing="normalize")
 
 
 @dataclass(frozen=True)
@@ -86,7 +136,7 @@ class MedianGauge:
 
     The projection already chose it for the paper's map; after a refinement (which moves
     the map along the nearly free Moebius directions) it is chosen again. The rotation
-    about the polar axis it leaves is fixed closest to the paper's map.
+    about the polar axis it leaves is fixed by :func:`orientation_fit`.
     """
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
@@ -96,14 +146,14 @@ class MedianGauge:
         before = south_share(S, ctx.F, ctx.face_areas)
         z, _, _ = normalize_planar(sphere_to_plane(S), ctx.vertex_areas)
         S = inverse_stereographic(z)
-        S, rot = _rotated(ctx, S, paper, about_z=True)
+        S, rot = _rotated(ctx, S, about_z=True)
         figures = ({"south_share": before}, {"south_share": south_share(S, ctx.F, ctx.face_areas)})
         return S, [Step("median normalisation", time.perf_counter() - t0, *figures, timing="normalize"), rot]
 
 
 @dataclass(frozen=True)
 class AngleGauge:
-    """The Moebius map with the least angle error; the rotation it leaves is fixed closest to the paper's map.
+    """The Moebius map with the least angle error; the rotation it leaves is fixed by :func:`orientation_fit`.
 
     ``search=False`` when the conformal method's :func:`~conformap.stages.angle_gauge_stage`
     already chose it (before its last refinements).
@@ -120,7 +170,7 @@ class AngleGauge:
             line = f"angle normalisation: angle energy {before:.4g} -> {after:.4g} (Moebius)"
             steps.append(Step("angle normalisation", time.perf_counter() - t0, {"energy": before},
                               {"energy": after}, line=line, timing="normalize"))  # fmt: skip
-        S, rot = _rotated(ctx, S, paper)
+        S, rot = _rotated(ctx, S)
         return S, [*steps, rot]
 
 
@@ -129,7 +179,7 @@ class AreaGauge:
     """The Moebius map with the least mean ``|log area ratio|``, then (conformal method) an area refinement.
 
     ``refine_iterations`` bounds :func:`~conformap.stages.area_refine_stage` (0: none). The
-    rotation left is fixed closest to the paper's map.
+    rotation left is fixed by :func:`orientation_fit`.
     """
 
     refine_iterations: int = 0
@@ -144,7 +194,7 @@ class AreaGauge:
         if self.refine_iterations:
             S, more = area_refine_stage(ctx, S, self.refine_iterations)
             steps += more
-        S, rot = _rotated(ctx, S, paper)
+        S, rot = _rotated(ctx, S)
         return S, [*steps, rot]
 
 

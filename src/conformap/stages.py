@@ -143,6 +143,21 @@ class MapContext:
         return face_areas(self.V, self.F)
 
     @cached_property
+    def centroid_directions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each vertex's direction from the surface's area-weighted centroid, and its weight.
+
+        The target of the default orientation (:func:`conformap.gauge.orientation_fit`):
+        weights are the vertex areas, zero for a vertex at the centroid itself.
+        """
+        w = self.vertex_areas
+        d = self.V - (w @ self.V) / w.sum()
+        r = np.linalg.norm(d, axis=1)
+        ok = r > 0
+        U = np.zeros_like(d)
+        U[ok] = d[ok] / r[ok, None]
+        return U, np.where(ok, w, 0.0)
+
+    @cached_property
     def theta0(self) -> np.ndarray:
         """The input's corner angles, (m, 3)."""
         return corner_angles(self.V, self.F)

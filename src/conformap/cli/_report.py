@@ -101,6 +101,7 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         return
     dist, solver = rep["distortion"], rep["solver"]
     its = "" if solver["method"] == "direct" else f", {'+'.join(map(str, solver['iterations']))} iterations"
+    its = f" ({solver['backend']}){its}" if solver.get("backend") else its
     quality = (rep.get("options") or {}).get("quality")
     quality = f", quality {quality}" if quality else ""
     lines = [
@@ -122,7 +123,8 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         f"(total {rep['timings']['total']:.3f} s)",
         f"stage times:       {stage_times(rep)}",
         f"degree:            {dist['degree']:+.6f}",
-        f"flipped triangles: {dist['flipped']}",
+        f"flipped triangles: {dist['flipped']} ({100 * dist['flipped_area']:.3f}% of the sphere's area); "
+        f"sphere covered {100 * dist['sphere_covered']:.2f}%",
         f"angle distortion:  mean {dist['angle_mean']:.2f}, p99 {dist['angle_p99']:.2f}, "
         f"max {dist['angle_max']:.2f} degrees",
         f"area distortion:   mean |log area ratio| {dist['log_area_mean_abs']:.3f}, p99 {dist['log_area_p99_abs']:.3f}",
