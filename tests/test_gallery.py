@@ -11,7 +11,7 @@ from conformap import gallery, validate
     [
         gallery.tetrahedron, gallery.octahedron, gallery.icosahedron, lambda: gallery.icosphere(2),
         lambda: gallery.ellipsoid((2.0, 1.0, 0.5), 2), lambda: gallery.bumpy_sphere(2), lambda: gallery.tooth(3),
-        lambda: gallery.brain_like(3), lambda: gallery.vase(24, 8),
+        lambda: gallery.brain_like(3), lambda: gallery.vase(24, 8), gallery.pycortex_brain,
     ],
 )  # fmt: skip
 def test_sphere_like_surfaces_are_valid_and_outward(make):

@@ -91,7 +91,8 @@ def test_synopses_match_the_parsers():
         said = set(re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", text))
         actions = [a for a in parsers[name]._actions if a.option_strings]
         actions = [a for a in actions if "-h" not in a.option_strings]
-        flags = {f for a in actions for f in a.option_strings} - set(ALIASES)
+        # (an old spelling is left out where it is one; flatten's --pole is its own option)
+        flags = {f for a in actions for f in a.option_strings if ALIASES.get(f) != a.dest}
         missing = [a.option_strings for a in actions if not said & set(a.option_strings)]
         assert said <= flags and not missing, (
             f"conformap {name}: not in the parser {sorted(said - flags)}, not in the README {missing}"

@@ -15,7 +15,7 @@ True
 
 from __future__ import annotations
 
-from . import distortion, gallery, neuro
+from . import distortion, flatten, gallery, neuro
 from ._exceptions import (
     ConformapError,
     DegenerateFaceError,
@@ -66,6 +66,7 @@ __all__ = [
     "gallery",
     "distortion",
     "neuro",
+    "flatten",
     "ConformapError",
     "MeshError",
     "NotTriangleMeshError",

@@ -19,7 +19,7 @@ from ._optional import require
 from .io import write_bytes, write_mesh
 from .texture import UVMesh
 
-__all__ = ["TEXTURED_FORMATS", "export_textured", "write_png"]
+__all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png"]
 
 TEXTURED_FORMATS = (".glb", ".obj", ".ply")
 
@@ -101,6 +101,18 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray) -> list
         written.append(write_png(stem.with_suffix(".png"), img))
         point_data = {"texture_u": t.UV[:, 0], "texture_v": t.UV[:, 1], "input_index": t.vertex_map.astype(float)}
         written.append(write_mesh(p, t.V, t.F, point_data=point_data))
-    text = "\n".join(map(str, t.vertex_map.tolist())) + "\n"
-    written.append(write_bytes(Path(f"{stem}.vertex_map.txt"), text.encode(), what="index map"))
+    written.append(write_vertex_map(p, t.vertex_map))
     return written
+
+
+def write_vertex_map(path: str | os.PathLike, vertex_map: np.ndarray) -> Path:
+    """Write ``<path without suffix>.vertex_map.txt``: the input vertex of each output vertex, one per line.
+
+    Returns
+    -------
+    pathlib.Path
+        The index map's path.
+    """
+    p = Path(path)
+    text = "\n".join(map(str, np.asarray(vertex_map).tolist())) + "\n"
+    return write_bytes(Path(f"{p.with_suffix('')}.vertex_map.txt"), text.encode(), what="index map")

@@ -1,7 +1,8 @@
-"""Canonical surfaces generated in code, shared by tests, examples and the demo.
+"""Canonical surfaces generated in code, shared by tests, examples and the demo, and one real brain.
 
 Every closed surface here is genus 0 and oriented with outward normals unless its
 docstring says otherwise; :func:`torus` and :func:`two_spheres` exist to be rejected.
+:func:`pycortex_brain` is a real cortical surface shipped with the package (BSD-2-Clause).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ __all__ = [
     "bumpy_sphere",
     "tooth",
     "brain_like",
+    "pycortex_brain",
     "vase",
     "torus",
     "two_spheres",
@@ -228,6 +230,32 @@ def brain_like(subdivisions: int = 5, folds: float = 9.0, depth: float = 0.07) -
 
     V, F = _radial(subdivisions, radius)
     return V * np.array([1.35, 0.85, 1.0]), F
+
+
+def pycortex_brain() -> tuple[np.ndarray, np.ndarray]:
+    """A real right-hemisphere white-matter surface: pycortex's sample subject S1, decimated.
+
+    10,002 vertices and 20,000 triangles, in millimetres, RAS axes (x right, y anterior, z
+    superior); made by ``scripts/make_gallery_brain.py`` from pycortex 1.4.0's
+    ``filestore/db/S1/surfaces/wm_rh.gii`` (BSD-2-Clause, Regents of the University of
+    California; the licence is in ``conformap/data/README.md``).
+
+    Returns
+    -------
+    V : (10002, 3) float array
+    F : (20000, 3) int array, outward
+
+    Examples
+    --------
+    >>> V, F = pycortex_brain()
+    >>> V.shape, F.shape
+    ((10002, 3), (20000, 3))
+    """
+    from importlib.resources import files
+
+    with files("conformap").joinpath("data/brain_rh_white_S1_20k.npz").open("rb") as fh:
+        data = np.load(fh)
+        return data["V"].astype(np.float64), data["F"].astype(np.int64)
 
 
 def vase(n_around: int = 96, n_wall: int = 40) -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ import numpy as np
 
 from ._optional import require
 
-__all__ = ["View", "render_surface", "offscreen_available", "tile"]
+__all__ = ["View", "render_surface", "flat_figure", "colour_range", "offscreen_available", "tile"]
 
 #: A camera direction: (azimuth, elevation) in degrees about the surface's centre;
 #: (0, 0) looks along -y at the xz-plane (front), (90, 0) from the side, (0, 90) from above.
@@ -80,6 +80,7 @@ def render_surface(
     inside: bool = False,
     title: str | None = None,
     path: str | os.PathLike | None = None,
+    scalar_bar: bool = True,
 ) -> np.ndarray:
     """Render a surface offscreen from one or more views, side by side.
 
@@ -103,6 +104,8 @@ def render_surface(
         Text in the first view's corner.
     path : str or path-like, optional
         Also write the image there as PNG (atomically).
+    scalar_bar : bool
+        Draw a colour bar with ``scalars`` (off when a figure draws one of its own).
 
     Returns
     -------
@@ -119,7 +122,8 @@ def render_surface(
         texture.interpolate = True
     if scalars is not None:
         mesh.point_data[scalar_name] = np.asarray(scalars, dtype=float)
-    look = {"texture": texture, "scalars": scalar_name if scalars is not None else None, "cmap": cmap, "clim": clim}
+    look = {"texture": texture, "scalars": scalar_name if scalars is not None else None, "cmap": cmap, "clim": clim,
+            "bar": scalar_bar}  # fmt: skip
     centre = np.asarray(V, dtype=float).mean(axis=0)
     look["frame"] = (centre, float(np.linalg.norm(np.asarray(V) - centre, axis=1).max()))
     panels = [
@@ -149,7 +153,8 @@ def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | No
     elif look["scalars"] is not None:
         name = look["scalars"]
         bar = {"title": name, "color": "black", "vertical": True}
-        p.add_mesh(shown, scalars=name, cmap=look["cmap"], clim=look["clim"], scalar_bar_args=bar, **kw)
+        p.add_mesh(shown, scalars=name, cmap=look["cmap"], clim=look["clim"], scalar_bar_args=bar,
+                   show_scalar_bar=look["bar"], **kw)  # fmt: skip
     else:
         p.add_mesh(shown, color="lightsteelblue", **kw)
     p.camera.focal_point = centre
@@ -185,3 +190,106 @@ def tile(images: Sequence[np.ndarray], columns: int | None = None) -> np.ndarray
         r, c = divmod(k, cols)
         out[r * h : r * h + im.shape[0], c * w : c * w + im.shape[1]] = im
     return out
+
+
+def colour_range(values: np.ndarray) -> tuple[tuple[float, float], str]:
+    """A colour range and map for per-vertex values: symmetric about 0 (``coolwarm``) when they take
+    both signs, else their 2nd to 98th percentiles (``viridis``); outliers do not wash it out."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    lo, hi = (float(x) for x in np.percentile(v, [2, 98])) if v.size else (0.0, 1.0)
+    if lo < 0 < hi:
+        lim = float(np.percentile(np.abs(v), 98))
+        return (-lim, lim), "coolwarm"
+    return ((lo, hi) if hi > lo else (lo - 0.5, lo + 0.5)), "viridis"
+
+
+def flat_figure(
+    V: np.ndarray,
+    F: np.ndarray,
+    S: np.ndarray,
+    values: np.ndarray,
+    *,
+    projection: str = "latlong",
+    label: str = "value",
+    views: Sequence[View | str] = ("side",),
+    size: tuple[int, int] = (480, 420),
+    title: str | None = None,
+    path: str | os.PathLike | None = None,
+) -> np.ndarray:
+    """Three panels coloured alike, with one colour bar: the surface, its sphere, and the flat map.
+
+    The flat map samples ``values`` through :func:`conformap.flatten.flat_raster` (no seams or
+    pole notches); the 3D panels are offscreen renders (:func:`render_surface`). Matplotlib
+    lays the figure out and saves it trimmed to what it draws, so no label is cut at an edge.
+
+    Parameters
+    ----------
+    V : (n, 3) float array, the surface
+    F : (m, 3) int array
+    S : (n, 3) float array, its sphere map (turned as the flat map should show it)
+    values : (n,) float array, per vertex
+    projection : {"latlong", "mollweide", "stereographic"}
+    label : str
+        The colour bar's title: the values' name and units.
+    views : sequence of views
+        Of the surface and the sphere (see :func:`render_surface`).
+    size : (width, height) of each 3D panel in pixels
+    title : str, optional
+    path : str or path-like, optional
+        Also write the image there as PNG (atomically).
+
+    Returns
+    -------
+    img : (h, w, 3) uint8 array
+    """
+    import io as _io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
+
+    from .flatten import flat_raster
+
+    clim, cmap = colour_range(values)
+    look = {"scalars": values, "scalar_name": label, "cmap": cmap, "clim": clim, "size": size, "scalar_bar": False}
+    surface = render_surface(V, F, views=views, **look)
+    sphere = render_surface(S, F, views=views, **look)
+    flat, extent = flat_raster(S, F, values, projection, width=900)
+    aspect = (extent[1] - extent[0]) / (extent[3] - extent[2])
+    w, h = size
+    fig = plt.figure(figsize=((2 * w + h * aspect) / 100 + 1.2, h / 100 + 0.6), dpi=100)
+    grid = fig.add_gridspec(1, 4, width_ratios=[w / h, w / h, aspect, 0.06], wspace=0.08)
+    for k, (img, name) in enumerate(((surface, "surface"), (sphere, "conformal sphere"))):
+        ax = fig.add_subplot(grid[0, k])
+        ax.imshow(img)
+        ax.set_title(name)
+        ax.set_axis_off()
+    ax = fig.add_subplot(grid[0, 2])
+    ax.imshow(np.ma.masked_invalid(flat), extent=extent, cmap=cmap, vmin=clim[0], vmax=clim[1],
+              interpolation="nearest")  # fmt: skip
+    ax.set_title(f"flat map ({projection})")
+    if projection == "latlong":
+        ax.set_xticks(range(-180, 181, 90))
+        ax.set_yticks(range(-90, 91, 45))
+        ax.set_xlabel("longitude (degrees)")
+        ax.set_ylabel("latitude (degrees)")
+    else:
+        ax.set_axis_off()
+    bar = fig.colorbar(plt.cm.ScalarMappable(Normalize(*clim), cmap), cax=fig.add_subplot(grid[0, 3]))
+    bar.set_label(label)
+    if title:
+        fig.suptitle(title)
+    buf = _io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight", pad_inches=0.15, facecolor="white")
+    plt.close(fig)
+    from PIL import Image
+
+    img = np.asarray(Image.open(_io.BytesIO(buf.getvalue())).convert("RGB"))
+    if path is not None:
+        from .export import write_png
+
+        write_png(Path(path), img)
+    return img

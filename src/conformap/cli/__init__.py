@@ -12,11 +12,19 @@ import sys
 from collections.abc import Sequence
 
 from .._exceptions import ConformapError
-from . import check, demo, gallery, map, render, texture
+from . import check, demo, flatten, gallery, map, render, texture
 
 __all__ = ["main"]
 
-SUBCOMMANDS = {"map": map, "check": check, "texture": texture, "render": render, "demo": demo, "gallery": gallery}
+SUBCOMMANDS = {
+    "map": map,
+    "check": check,
+    "texture": texture,
+    "render": render,
+    "flatten": flatten,
+    "demo": demo,
+    "gallery": gallery,
+}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,8 +1,9 @@
 """Regenerate the paper's seven experiments from built-in surfaces, with an index.html.
 
 Figure 1: a texture on a synthetic surface. Figure 2: a picture on a tooth-like
-surface. Figure 3: a vase with sharp edges, outside and inside. Figure 4: a folded
-brain-like surface and its flat (latitude/longitude) map coloured by mean curvature.
+surface. Figure 3: a vase with sharp edges, outside and inside. Figure 4: a real
+brain (pycortex's S1, shipped decimated) coloured by mean curvature, its sphere and its flat
+(latitude/longitude) map, one colour bar for the three.
 Figure 5: latitude/longitude grids of two orthogonal pole choices. Figure 6: one
 surface decimated (VTK quadric decimation) to 32512, 8128, 2032 and 508 triangles,
 the texture staying put. Figure 7: affine changes of the texture. Needs the ``all`` extra.
@@ -100,27 +101,24 @@ def _figure3(kit: _Kit):
 
 
 def _figure4(kit: _Kit):
-    """Figure 4: a folded brain-like surface and its flat map."""
+    """Figure 4: a real brain (pycortex S1, decimated) coloured by mean curvature, its sphere and its flat map."""
     from ..laplacian import mean_curvature
-    from ..render import render_surface, tile
+    from ..render import flat_figure
 
-    size, mapped = kit.size, kit.mapped
-    V, F = surfaces.brain_like(5)
+    V, F = surfaces.pycortex_brain()
     H = mean_curvature(V, F)
-    lim = float(np.percentile(np.abs(H), 98))
-    m, t = mapped(V, F, normalize="area")
-    panels = [
-        render_surface(V, F, scalars=H, scalar_name="H", clim=(-lim, lim), views=[(30, 20)], size=size),
-        render_surface(m.S, F, scalars=H, scalar_name="H", clim=(-lim, lim), views=[(30, 20)], size=size),
-        _flat_map(t, H[t.vertex_map], (-lim, lim), size),
-    ]
+    m = sphere_map(V, F, normalize="area")  # oriented like the brain: superior at the north
+    w, h = kit.size
+    img = flat_figure(V, F, m.S, H, projection="latlong", label="mean curvature H (1/mm)", views=[(90.0, 0.0)],
+                      size=(int(0.75 * w), h))  # fmt: skip
     return (
         "fig4_brain.png",
-        tile(panels),
+        img,
         m,
-        "Figure 4. A folded brain-like surface coloured by mean curvature H (blue: sulci, "
-        "red: gyri), "
-        "its conformal sphere, and the flat latitude/longitude map of the sphere.",
+        "Figure 4. A right-hemisphere white-matter surface (pycortex's subject S1, decimated to 10k "
+        "vertices) coloured by mean curvature H (red: gyral crowns, blue: sulcal fundi), seen from "
+        "the side, its conformal sphere (area-normalised, oriented like the brain: superior at the "
+        "north) and the flat latitude/longitude map of the sphere, with one colour bar.",
     )
 
 
@@ -199,7 +197,7 @@ FIGURES = [
     ("figure 1: checkerboard on a bumpy sphere", _figure1),
     ("figure 2: a photograph on a tooth", _figure2),
     ("figure 3: a vase, outside and inside", _figure3),
-    ("figure 4: a folded brain-like surface and its flat map", _figure4),
+    ("figure 4: a brain, its sphere and its flat map", _figure4),
     ("figure 5: orthogonal grids with two pole choices", _figure5),
     ("figure 6: one surface at four resolutions", _figure6),
     ("figure 7: affine changes of the texture", _figure7),
@@ -240,31 +238,6 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         file, img, m, caption = make(kit)
         figs.append({"file": file, "img": img, "stats": _stats(m), "caption": caption, "writer": write_png})
     return figs
-
-
-def _flat_map(t, values: np.ndarray, clim: tuple[float, float], size: tuple[int, int]) -> np.ndarray:
-    """The latitude/longitude flat map coloured by ``values`` (matplotlib, no screen)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.tri import Triangulation
-
-    w, h = size
-    fig, ax = plt.subplots(figsize=(w / 100, h / 100), dpi=100)
-    tri = Triangulation(t.UV[:, 0], t.UV[:, 1], t.F)
-    pc = ax.tripcolor(tri, values, cmap="coolwarm", vmin=clim[0], vmax=clim[1], shading="gouraud")
-    ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1)
-    ax.set_xlabel("u (longitude)")
-    ax.set_ylabel("v (latitude)")
-    ax.set_title("flat map")
-    fig.colorbar(pc, ax=ax, fraction=0.05, label="mean curvature")
-    fig.tight_layout()
-    fig.canvas.draw()
-    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    return img
 
 
 def _decimated(mesh: tuple[np.ndarray, np.ndarray], targets) -> list[tuple[np.ndarray, np.ndarray]]:
