@@ -243,3 +243,16 @@ def test_distortion_overlays_add_up_to_the_report(brain, tmp_path, capsys):
     d0, d1 = vertex_distortion(V, S, F), vertex_distortion(V[perm], S[perm], inv[F])
     np.testing.assert_allclose(d1["areal"], d0["areal"][perm], atol=1e-9)
     np.testing.assert_allclose(d1["angle"], d0["angle"][perm], atol=1e-9)
+
+
+def test_gifti_distortion_overlays_carry_the_side_given(brain, tmp_path):
+    nib = pytest.importorskip("nibabel")
+    V, F = brain
+    src = write_mesh(tmp_path / "white.obj", V, F)  # no side in the name or the file
+    prefix = tmp_path / "d"
+    argv = ["map", str(src), "--write-distortion", str(prefix), "--overlay-format", "gifti", "--structure",
+            "CortexRight", "-q", "--quality", "fast"]  # fmt: skip
+    assert main(argv) == 0
+    img = nib.load(f"{prefix}.areal.shape.gii")
+    assert img.meta["AnatomicalStructurePrimary"] == "CortexRight"
+    assert img.darrays[0].meta["AnatomicalStructurePrimary"] == "CortexRight"

@@ -313,4 +313,6 @@ def write_overlay(path: str | os.PathLike, values: np.ndarray, *, structure: str
     meta = {"AnatomicalStructurePrimary": structure} if structure else {}
     arr = nib.gifti.GiftiDataArray(values.astype(np.float32), intent="NIFTI_INTENT_SHAPE",
                                    datatype="NIFTI_TYPE_FLOAT32", meta=nib.gifti.GiftiMetaData(meta))  # fmt: skip
-    return _write_bytes_gz(path, nib.gifti.GiftiImage(darrays=[arr]).to_bytes(), "GIFTI overlay")
+    # the side in the file's metadata and in the array's, as Connectome Workbench writes metric files
+    img = nib.gifti.GiftiImage(darrays=[arr], meta=nib.gifti.GiftiMetaData(meta))
+    return _write_bytes_gz(path, img.to_bytes(), "GIFTI overlay")

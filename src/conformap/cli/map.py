@@ -86,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
         rep["output_format"], rep["radius"] = fmt, radius
     if args.write_distortion:
         progress("write distortion")
-        overlays = write_distortion(args.write_distortion, args.overlay_format, mf.meta.get("structure"), m)
+        structure = args.structure or mf.meta.get("structure")  # the sphere's side, as written
+        overlays = write_distortion(args.write_distortion, args.overlay_format, structure, m)
         rep["distortion_overlays"] = overlays
         rep["output"] = [*([rep["output"]] if "output" in rep else []), *(o["path"] for o in overlays.values())]
     progress.finish()
