@@ -312,7 +312,9 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, o
     w = np.maximum(cot, PRECOND_COT_FLOOR) / np.maximum(area2, np.finfo(float).tiny)[:, None]
     K = edge_weight_laplacian(F, w, n)
     K = K + sp.diags(PRECOND_SHIFT * K.diagonal())
-    return old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
+    f = old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
+    f.matrix = K
+    return f
 
 
 def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -376,6 +378,8 @@ FREEZE_ROUNDS = 3
 STALL_STEPS = 3
 #: Steps over which a plain retry's pace is measured against the quasi-Newton run it races.
 RACE_GRACE = 5
+#: Budgets up to which a ``"bb1"`` run that stops early is raced by a ``"bb2"`` one (see refine_angles).
+BB1_RETRY_MAX = 50
 #: Pairs kept by the L-BFGS update of the preconditioned steps.
 LBFGS_MEMORY = 6
 #: Relative energy gain per plain step below which the descent switches to L-BFGS.
@@ -385,8 +389,12 @@ QN_SWITCH = 1e-2
 WALLED_SHARE = 0.5
 
 
-def _lbfgs_direction(G: np.ndarray, history: list, lu) -> np.ndarray:
-    """``H G`` for the L-BFGS inverse Hessian built on ``lu`` (the preconditioner) as its start."""
+def _lbfgs_direction(G: np.ndarray, history: list, lu, scaling: str = "bb2") -> np.ndarray:
+    """``H G`` for the L-BFGS inverse Hessian built on ``lu`` (the preconditioner) as its start.
+
+    The start is ``gamma K^-1`` with ``gamma`` from the newest pair: ``"bb2"`` ``s.y / y.K^-1 y``,
+    ``"bb1"`` ``s.K s / s.y`` (``lu.matrix`` is ``K``).
+    """
     q = G.copy()
     alphas = []
     for s, y, rho in reversed(history):
@@ -396,9 +404,14 @@ def _lbfgs_direction(G: np.ndarray, history: list, lu) -> np.ndarray:
     if history:
         # Scale the start like the newest pair's curvature (s.y / y.K^-1 y, Nocedal and Wright 7.20
         # with K as the metric): unscaled, the steps overshot 4-8 times on armadillo.
+        # "bb1" (s.K s / s.y, the longer of Barzilai and Borwein's two) needs no second solve; on
+        # the mean error's long runs it goes on where "bb2" stalls (brain 1.119 -> 1.095 degrees).
         s, y, rho = history[-1]
-        r, Ky = np.split(lu.solve(np.concatenate([q, y], axis=1)), 2, axis=1)
-        r *= 1.0 / (rho * float(np.sum(y * Ky)))
+        if scaling == "bb1":
+            r = lu.solve(q) * (float(np.sum(s * (lu.matrix @ s))) * rho)
+        else:
+            r, Ky = np.split(lu.solve(np.concatenate([q, y], axis=1)), 2, axis=1)
+            r *= 1.0 / (rho * float(np.sum(y * Ky)))
     else:
         r = lu.solve(q)
     for (s, y, rho), a in zip(history, reversed(alphas), strict=True):
@@ -420,6 +433,7 @@ def refine_angles(
     area_weight: float = 0.0,
     theta0: np.ndarray | None = None,
     cot: np.ndarray | None = None,
+    scaling: str = "bb2",
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -443,6 +457,9 @@ def refine_angles(
         angle error for less area distortion.
     theta0, cot : (m, 3) float arrays, optional
         The input's corner angles and their cotangents, when already at hand (several passes).
+    scaling : {"bb2", "bb1"}
+        How the quasi-Newton start is scaled (see ``_lbfgs_direction``); the mean-error
+        refinement uses ``"bb1"``.
 
     Returns
     -------
@@ -477,7 +494,17 @@ def refine_angles(
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
     energy = _objective(V, F, theta0, tau, loss, area_weight)
     P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
-                                                    quasi_newton=True)  # fmt: skip
+                                                    quasi_newton=True, scaling=scaling)  # fmt: skip
+    if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
+        # bb1's long steps can stall against slivers about to flip (a bumpy sphere with 150
+        # slivers: 5.0 degrees where bb2 reaches 3.5): a short run that stops early is run again
+        # with bb2 from the start, the better kept. (Long runs, best's, measured: bb1 alone ends
+        # within 0.4% of bb2 or below it on all 16 shared meshes; a rerun doubled their time.)
+        P2, _, E2, it2, stopped2, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
+                                                           quasi_newton=True, scaling="bb2")  # fmt: skip
+        if E2 < E:
+            P, E, stopped = P2, E2, stopped2
+        it += it2
     if stopped != "iterations" and walled > WALLED_SHARE and it < iterations:
         # Most quasi-Newton steps were cut short by triangles about to flip (input slivers,
         # whose angles barely change as they degenerate): such runs can stall against
@@ -506,7 +533,7 @@ def _objective(V, F, theta0, tau, loss, area_weight):
     return energy
 
 
-def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None):
+def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2"):
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
@@ -526,7 +553,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     for it in range(1, iterations + 1):
         if lu is None or (it - 1) % refactor_every == 0:
             lu = _preconditioner(F, cot, area2, len(P), lu)
-        d = _mobius_free(_tangent(-_lbfgs_direction(G, history if qn_on else [], lu), P), P)
+        d = _mobius_free(_tangent(-_lbfgs_direction(G, history if qn_on else [], lu, scaling), P), P)
         slope = float(np.sum(G * d))
         if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
             history.clear()

@@ -469,7 +469,7 @@ def _mean_error_refine(ctx: MapContext, S: np.ndarray, iterations: int, area_tra
     err = corner_angles(S, ctx.F) - ctx.theta0
     scale = MEAN_LOSS_SCALE * float(np.sqrt(np.mean(err**2)))
     loss = mean_error_loss(scale)
-    T, info = ctx.refine(S, iterations, loss=loss, area_weight=area_trade * scale)
+    T, info = ctx.refine(S, iterations, loss=loss, area_weight=area_trade * scale, scaling="bb1")
     return T, info, float(np.degrees(np.abs(err).mean()))
 
 
