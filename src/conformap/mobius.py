@@ -498,7 +498,11 @@ def area_normalization(
     if len(F) > AREA_COARSE_ABOVE:
         # Coarse to fine: a fixed sample of faces finds the basin cheaply, all faces polish it.
         pick = fixed_sample(len(F), AREA_COARSE_FACES)
-        M0, _, _ = optimal_mobius(S, lambda T: log_area_objective(T, F[pick], areas[pick]), fix_poles=fix_poles, x0=x0)
+        # (only the sample's vertices move while searching; the same result, a brain 3.2 -> 2.2 s)
+        verts, Fs = np.unique(F[pick], return_inverse=True)
+        Fs = Fs.reshape(-1, 3)
+        S_pick = np.asarray(S, dtype=float)[verts]
+        M0, _, _ = optimal_mobius(S_pick, lambda T: log_area_objective(T, Fs, areas[pick]), fix_poles=fix_poles, x0=x0)
         if not fix_poles and M0[1, 0] == 0:
             x0 = np.array([np.log(abs(M0[0, 0] / M0[1, 1])), (M0[0, 1] / M0[1, 1]).real, (M0[0, 1] / M0[1, 1]).imag])
     return optimal_mobius(S, lambda T: log_area_objective(T, F, areas), fix_poles=fix_poles, x0=x0)
