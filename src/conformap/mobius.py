@@ -59,6 +59,8 @@ DILATION_TOL = 1e-6
 FD_STEP = 1e-4
 BFGS_MAXITER = 40
 BFGS_ROUNDS = 3
+#: The angle gauge's BFGS stops once this many iterations gained less than SEARCH_FTOL.
+STALL_ITERATIONS = 2
 #: ... started again only after a round that gained at least this fraction of the objective.
 ROUND_GAIN = 1e-3
 SEARCH_FTOL = 1e-7
@@ -414,6 +416,21 @@ def boost_mobius(v: np.ndarray) -> np.ndarray:
     return mobius_compose(rotation_mobius(R.T), _dilation(s), rotation_mobius(R))
 
 
+class _Stall:
+    """A BFGS callback that ends the search once :data:`STALL_ITERATIONS` iterations gained less
+    than :data:`SEARCH_FTOL` (armadillo: 11 more iterations and a second round, 1.5 s, for 1e-9)."""
+
+    def __init__(self):
+        self.values, self.stalled = [], False
+
+    def __call__(self, intermediate_result) -> None:  # (the name asks scipy for the iterate's value)
+        self.values.append(float(intermediate_result.fun))
+        v, k = self.values, STALL_ITERATIONS
+        if len(v) > k and v[-1 - k] - v[-1] < SEARCH_FTOL * abs(v[-1]):
+            self.stalled = True
+            raise StopIteration
+
+
 def _bfgs(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     """BFGS over the boost ``v`` of :func:`boost` from 0, the gradient by the chain rule; returns the Moebius matrix.
 
@@ -439,12 +456,13 @@ def _bfgs(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     opts = {"gtol": SEARCH_FTOL * max(abs(before), 1.0), "maxiter": BFGS_MAXITER}
     M, value = np.eye(2, dtype=complex), before
     for _ in range(BFGS_ROUNDS):
-        res = minimize(f, np.zeros(3), jac=jac, method="BFGS", options=opts)
+        stall = _Stall()
+        res = minimize(f, np.zeros(3), jac=jac, method="BFGS", options=opts, callback=stall)
         if not res.fun < value - SEARCH_FTOL * abs(value):
             break
         gain = (value - res.fun) / abs(value)
         M, value, S = mobius_compose(boost_mobius(res.x), M), float(res.fun), boost(S, res.x)
-        if res.success or gain < ROUND_GAIN:
+        if res.success or gain < ROUND_GAIN or stall.stalled:
             break
     return M
 
