@@ -86,13 +86,6 @@ def test_read_errors(tmp_path):
         read_mesh(binary)
 
 
-def test_quads_are_not_a_triangle_mesh(tmp_path):
-    p = tmp_path / "quad.obj"
-    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n")
-    with pytest.raises(NotTriangleMeshError, match="1 quad cells"):
-        read_mesh(p)
-
-
 def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, mesh, monkeypatch):
     V, F = mesh
     target = tmp_path / "out.obj"
@@ -127,3 +120,67 @@ def test_written_file_has_normal_permissions(tmp_path, mesh):
 def test_registry_drives_format_detection():
     assert set(cio.FORMATS) == {".obj", ".ply", ".off", ".stl"}
     assert cio.format_of("A/B.OBJ") == "obj"
+
+
+TETRA_FACES = "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n"
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "\ufeffv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n" + TETRA_FACES,  # a UTF-8 byte-order mark
+        "v 0 0 0 1\nv 1 0 0 1\nv 0 1 0 1\nv 0 0 1 1\n" + TETRA_FACES,  # weights
+        "v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nv 0 0 1 1 1 1\n" + TETRA_FACES,  # colours
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf -4 -2 -3\nf -4 -3 -1\nf -3 -2 -1\nf -4 -1 -2\n",  # relative
+        "# c\nv 0 0 0\nv 1 0 0\nvt 0 0\nv 0 1 0\nv 0 0 1  # tip\nvn 0 0 1\ng a\nusemtl m\ns off\n"
+        "f 1/1 3/1 2/1\nf 1//1 2//1 4//1\nf 2/1/1 3/1/1 4/1/1\nf 1 4 3 # last\nl 1 2\n",  # all spellings
+    ],
+    ids=["bom", "weights", "colours", "relative", "spellings"],
+)
+def test_every_valid_obj_spelling_reads_the_same_tetrahedron(text, tmp_path):
+    p = tmp_path / "t.obj"
+    p.write_bytes(text.encode("utf-8"))
+    mf = read_mesh(p)
+    np.testing.assert_array_equal(mf.V, [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    np.testing.assert_array_equal(mf.F, [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+
+
+@pytest.mark.parametrize(
+    "text, error, match",
+    [
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n", MeshReadError, "line 4.*64 bits"),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", MeshReadError, "line 4: OBJ index 0 .*1-based"),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 4 3\n", NotTriangleMeshError, "1 faces with 4 corners.*line 5"),
+        ("v 0 0 zero\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", MeshReadError, "line 1: vertex"),
+        ("", MeshReadError, "no vertices"),
+    ],
+    ids=["overflow", "zero", "quad", "number", "empty"],
+)
+def test_bad_obj_is_a_clear_error_naming_the_line(text, error, match, tmp_path):
+    p = tmp_path / "bad.obj"
+    p.write_text(text)
+    with pytest.raises(error, match=match):
+        read_mesh(p)
+
+
+def test_binary_garbage_and_empty_files_are_read_errors_in_every_format(tmp_path):
+    for suffix in (".obj", ".ply", ".off", ".stl"):
+        empty = tmp_path / f"empty{suffix}"
+        empty.write_bytes(b"")
+        with pytest.raises(MeshReadError):
+            read_mesh(empty)
+    garbage = tmp_path / "garbage.obj"
+    garbage.write_bytes(bytes(range(256)) * 8)
+    with pytest.raises(MeshReadError, match="binary"):
+        read_mesh(garbage)
+
+
+def test_quads_are_not_triangles_in_every_format(tmp_path):
+    ply = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+    ply += "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+    (tmp_path / "q.ply").write_text(ply + "0 0 0\n1 0 0\n0 1 0\n1 1 0\n4 0 1 3 2\n")
+    (tmp_path / "q.off").write_text("OFF\n4 1 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n4 0 1 3 2\n")
+    (tmp_path / "q.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 4 3\n")
+    for name in ("q.off", "q.obj", "q.ply"):
+        with pytest.raises(NotTriangleMeshError):
+            read_mesh(tmp_path / name)

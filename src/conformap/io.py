@@ -152,6 +152,18 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     if p.suffix.lower() not in FORMATS and neuro.is_freesurfer(p):
         return neuro.read_freesurfer(p)
     fmt = format_of(p)
+    if fmt == "obj":  # our own reader: meshio's mishandles valid OBJ (see conformap._obj)
+        from ._obj import read_obj
+
+        try:
+            V, F, notes = read_obj(p)
+        except ConformapError:
+            raise
+        except (OSError, UnicodeError, MemoryError) as exc:
+            raise MeshReadError(f"{p}: cannot read as OBJ: {type(exc).__name__}: {exc}") from None
+        if not len(V):
+            raise MeshReadError(f"{p}: no vertices: not an OBJ mesh (an empty file, or another format)")
+        return MeshFile(V=V, F=F, path=p, format="obj", notes=notes)
     meshio = require("meshio", extra="io", feature="reading mesh files")
     try:
         # The format's own reader: meshio.read() prints and calls sys.exit() on a parse error.
@@ -160,6 +172,10 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     except ConformapError:
         raise
     except Exception as exc:  # meshio raises many types (ReadError, ValueError, IndexError, ...)
+        if "triangular faces" in str(exc):  # meshio's OFF reader on polygons: readable, not triangles
+            raise NotTriangleMeshError(
+                f"{p}: holds faces that are not triangles; conformap maps triangle meshes (triangulate first)"
+            ) from None
         raise MeshReadError(f"{p}: cannot read as {fmt.upper()}: {type(exc).__name__}: {exc}") from None
     tris = [c.data for c in m.cells if c.type == "triangle"]
     other = {c.type: len(c.data) for c in m.cells if c.type != "triangle"}
@@ -169,6 +185,9 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
             f"{p}: holds {what} cells besides triangles; conformap maps triangle meshes (triangulate first)"
         )
     V = np.asarray(m.points, dtype=np.float64)
+    if not len(V):
+        article = "a" if fmt == "ply" else "an"
+        raise MeshReadError(f"{p}: no vertices: not {article} {fmt.upper()} mesh (an empty file, or another format)")
     F = np.concatenate(tris).astype(np.int64) if tris else np.zeros((0, 3), np.int64)
     out = MeshFile(V=V, F=F, path=p, format=fmt)
     if fmt == "stl":
