@@ -220,3 +220,22 @@ def test_map_quality_preset_is_reported_with_the_stage_times(spot, tmp_path, cap
     assert main(["map", str(spot), "--json", "--quality", "best"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["options"]["quality"] == "best" and rep["options"]["refine_iterations"] == 250
+
+
+def test_an_unwritable_output_folder_fails_before_the_map(spot, tmp_path, capsys, monkeypatch):
+    import conformap.cli.map as cli_map
+    import conformap.io as cio
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    def never(*args, **kwargs):
+        raise AssertionError("the map started although the output cannot be written")
+
+    monkeypatch.setattr(cio.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(cli_map, "SphereMapper", never)
+    before = sorted(tmp_path.iterdir())
+    assert main(["map", str(spot), "-o", str(tmp_path / "out.obj")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write in folder" in err and "Permission denied" in err and err.count("\n") == 1
+    assert sorted(tmp_path.iterdir()) == before

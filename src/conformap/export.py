@@ -16,7 +16,7 @@ import numpy as np
 
 from ._exceptions import MeshWriteError
 from ._optional import require
-from .io import write_bytes, write_mesh
+from .io import check_writable, write_bytes, write_mesh
 from .texture import UVMesh
 
 __all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png"]
@@ -81,8 +81,7 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray) -> list
         raise MeshWriteError(
             f"{p}: unknown textured format {suffix or '(none)'}; use one of {', '.join(TEXTURED_FORMATS)}"
         )
-    if not (p.parent if str(p.parent) else Path(".")).is_dir():
-        raise MeshWriteError(f"{p}: folder {p.parent} does not exist")
+    check_writable(p)
     stem = p.with_suffix("")
     written: list[Path] = []
     if suffix == ".glb":

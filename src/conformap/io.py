@@ -33,6 +33,7 @@ __all__ = [
     "format_of",
     "output_format",
     "atomic_write",
+    "check_writable",
     "write_bytes",
 ]
 
@@ -279,10 +280,11 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], Any], *, what: 
         If the folder is missing or ``write`` fails; no temporary file remains.
     """
     p = Path(path)
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise MeshWriteError(f"{p}: folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
+    folder = check_writable(p)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise MeshWriteError(f"{p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
     os.close(fd)
     try:
         write(tmp)
@@ -299,6 +301,29 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], Any], *, what: 
             raise MeshWriteError(f"{p}: cannot write {what}: {type(exc).__name__}: {exc}") from None
         raise
     return p
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """The folder ``path`` would be written in, after making sure a file can be created there.
+
+    Commands call it before any work, so an unwritable output fails in a second, not after the map.
+
+    Raises
+    ------
+    MeshWriteError
+        If the folder is missing or a file cannot be created in it (permissions, a read-only disk).
+    """
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise MeshWriteError(f"{p}: folder {folder} does not exist")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".conformap-probe-")
+    except OSError as exc:
+        raise MeshWriteError(f"{p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(probe)
+    return folder
 
 
 def write_bytes(path: str | os.PathLike, data: bytes, *, what: str = "file") -> Path:

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._exceptions import MeshWriteError
-from ..io import FORMATS, WRITE_FORMATS, output_format, read_mesh, write_mesh
+from ..io import FORMATS, WRITE_FORMATS, check_writable, output_format, read_mesh, write_mesh
 from ..neuro import SPHERE_RADIUS
 from ..sphere import SphereMapper
 from ._options import add_map_options, map_options
@@ -63,8 +63,7 @@ def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, 
         raise MeshWriteError(f"{output}: unknown output format {out.suffix or '(none)'}; use {', '.join(suffixes)}")
     if out.exists() and Path(input_path).exists() and os.path.samefile(out, input_path):
         raise MeshWriteError(f"{output}: refusing to overwrite the input mesh; choose another output name")
-    if not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise MeshWriteError(f"{output}: folder {out.parent} does not exist")
+    check_writable(out)
 
 
 def run(args: argparse.Namespace) -> int:
