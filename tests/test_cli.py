@@ -239,3 +239,23 @@ def test_an_unwritable_output_folder_fails_before_the_map(spot, tmp_path, capsys
     err = capsys.readouterr().err
     assert "cannot write in folder" in err and "Permission denied" in err and err.count("\n") == 1
     assert sorted(tmp_path.iterdir()) == before
+
+
+def test_sigterm_during_the_write_leaves_no_file(spot, tmp_path, capsys, monkeypatch):
+    import os
+    import signal
+
+    import meshio
+
+    def killed_write(path, mesh, **kw):
+        with open(path, "w") as f:
+            f.write("v 0 0 0\n")  # half a file
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(meshio.obj, "write", killed_write)
+    handler = signal.getsignal(signal.SIGTERM)
+    out = tmp_path / "out.obj"
+    assert main(["map", str(spot), "-o", str(out), "--quality", "fast"]) == 128 + signal.SIGTERM
+    assert "stopped by SIGTERM" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spot.obj"]  # no out.obj, no .out.obj.*.tmp
+    assert signal.getsignal(signal.SIGTERM) is handler  # the caller's handler is back

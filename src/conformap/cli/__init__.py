@@ -8,7 +8,9 @@ prints or exits, and any other exception is a bug, shown with its traceback.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from .._exceptions import ConformapError
@@ -44,10 +46,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM or SIGHUP, raised where the process is so writes clean up as on Ctrl-C."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum: int, frame) -> None:
+    raise Terminated(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit code (0 ok, 1 invalid mesh for ``check``, 2 unusable input)."""
+    """Run the command line; return the exit code (0 ok, 1 invalid mesh for ``check``, 2 unusable input,
+    130 on Ctrl-C, 128 + the signal on SIGTERM or SIGHUP; an interrupted write leaves no file behind)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = {}
+    if threading.current_thread() is threading.main_thread():  # (signals reach the main thread only)
+        for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+            if sig is not None:
+                previous[sig] = signal.signal(sig, _terminate)
     try:
         return int(args.func(args))
     except ConformapError as exc:
@@ -56,3 +76,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"conformap {args.command}: interrupted; no output written", file=sys.stderr)
         return 130
+    except Terminated as exc:
+        name = signal.Signals(exc.signum).name
+        print(f"conformap {args.command}: stopped by {name}; no partial output left", file=sys.stderr)
+        return 128 + exc.signum
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
