@@ -248,3 +248,27 @@ def test_planar_coordinates_follow_the_sphere_points(kw):
     m = sphere_map(V, F, **kw)
     ok = np.isfinite(m.z)
     np.testing.assert_allclose(inverse_stereographic(m.z[ok]), m.S[ok], atol=1e-12)
+
+
+@pytest.mark.parametrize("power", [530, -330, 1000, -1000])
+def test_extreme_scales_give_the_same_map(power):
+    # 2^530 ~ 3.5e159, 2^-330 ~ 4.6e-100, 2^+-1000 ~ 1e+-301: squares over- or underflow there,
+    # which made a valid mesh "degenerate"; a power of two changes no digit, so the map is the same.
+    V, F = gallery.bumpy_sphere(3)
+    m = sphere_map(V, F, quality="fast")
+    big = sphere_map(np.ldexp(V, power), F, quality="fast")
+    np.testing.assert_array_equal(big.S, m.S)
+    d = big.distortion()
+    assert d["flipped"] == 0 and d["angle_mean"] == m.distortion()["angle_mean"]
+
+
+def test_a_scale_of_1e300_maps_and_reports_no_warning():
+    import warnings
+
+    V, F = gallery.bumpy_sphere(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a RuntimeWarning (overflow) would fail the test
+        m = sphere_map(V * 1e300, F, quality="fast")
+        d = m.distortion()
+    ref = sphere_map(V, F, quality="fast").distortion()
+    assert d["flipped"] == 0 and d["angle_mean"] == pytest.approx(ref["angle_mean"], rel=0.01)

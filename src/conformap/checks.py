@@ -35,7 +35,7 @@ from ._exceptions import (
     OrientationError,
     UnreferencedVertexError,
 )
-from .geometry import double_areas, edge_vectors, edges, signed_volume
+from .geometry import double_areas, edge_vectors, edges, signed_volume, unit_scale
 
 __all__ = ["MeshReport", "Problem", "Check", "CHECKS", "CHECK_ORDER", "validate", "check_mesh"]
 
@@ -470,7 +470,7 @@ def validate(V: Any, F: Any) -> MeshReport:
         rep.problems.append(Problem(NotTriangleMeshError, str(exc), 1))
         return rep
     rep.n_vertices, rep.n_faces = len(V), len(F)
-    mesh = _Mesh(V, F, rep)
+    mesh = _Mesh(unit_scale(V), F, rep)  # (a valid mesh at 1e160 or 1e-100 is not degenerate)
     for check in CHECKS:
         rep.problems.extend(check.run(mesh))
         if mesh.stop:

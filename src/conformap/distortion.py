@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import corner_products, face_areas, vertex_areas
+from .geometry import corner_products, face_areas, unit_scale, vertex_areas
 
 __all__ = [
     "vertex_distortion",
@@ -172,6 +172,7 @@ def vertex_distortion(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict[str, 
     >>> float(abs(d["areal"]).max()), float(d["angle"].max())
     (0.0, 0.0)
     """
+    V = unit_scale(V)
     areal = _share_ratio(vertex_areas(V, F), vertex_areas(S, F), np.log2)
     corners = np.bincount(np.asarray(F).ravel(), minlength=len(V))
     angle = np.bincount(np.asarray(F).ravel(), angle_distortion(V, S, F).ravel(), len(V)) / np.maximum(corners, 1)
@@ -227,6 +228,7 @@ def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
         :func:`coverage`), ``angle_mean``, ``angle_p99``, ``angle_max`` (degrees),
         ``log_area_mean_abs``, ``log_area_p99_abs``, ``max_radius_error``.
     """
+    V = unit_scale(V)  # (scale-invariant figures; squares of 1e160 would overflow)
     ang = angle_distortion(V, S, F)
     la = np.abs(log_area_ratio(V, S, F))
     omega = solid_angles(S, F)

@@ -12,6 +12,7 @@ import scipy.sparse as sp
 from ._numeric import cross_rows, dot_rows
 
 __all__ = [
+    "unit_scale",
     "edges",
     "edge_vectors",
     "corner_products",
@@ -22,6 +23,39 @@ __all__ = [
     "signed_volume",
     "edge_path_distances",
 ]
+
+
+def unit_scale(V: np.ndarray) -> np.ndarray:
+    """``V`` divided by the power of two nearest above its largest ``|coordinate|``: exact, no rounding.
+
+    Every quantity conformap computes from a surface is scale-invariant (angles, area shares, the
+    map), but squares of coordinates near 1e160 overflow and those of 1e-100 underflow, making a
+    valid mesh look degenerate. Scaling by a power of two changes no digit (where the unscaled mesh neither
+    overflows nor underflows, every result is bit for bit the same); non-finite or all-zero input
+    is returned as it is.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+
+    Returns
+    -------
+    (n, 3) float array with largest ``|coordinate|`` in [0.5, 1)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> bool(unit_scale(np.array([[3e200, 0.0, -1e200]])).max() < 1.0)
+    True
+    >>> bool(np.all(unit_scale(np.array([[0.75, 0.5, 0.0]])) == [[0.75, 0.5, 0.0]]))
+    True
+    """
+    V = np.asarray(V, dtype=float)
+    big = float(np.max(np.abs(V))) if V.size else 0.0
+    if not np.isfinite(big) or big == 0.0:
+        return V
+    _, e = np.frexp(big)
+    return np.ldexp(V, -int(e)) if e else V
 
 
 def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -32,6 +32,7 @@ from ._exceptions import OptionError
 from .checks import MeshReport, check_mesh
 from .distortion import distortion_summary
 from .gauge import gauge_for, locate_on_surface
+from .geometry import unit_scale
 from .laplacian import cotangent_laplacian
 from .options import METHODS, NORMALIZE, MapOptions, refine_schedule
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
@@ -234,12 +235,13 @@ class SphereMapper:
         self.inward = bool(self.report.inward)
         self.F = self.F_input[:, [0, 2, 1]] if self.inward else self.F_input
         say("laplacian")
-        self.D = cotangent_laplacian(self.V, self.F)
+        Vu = unit_scale(self.V)  # the map is scale-invariant; geometry at 1e160 or 1e-100 is not
+        self.D = cotangent_laplacian(Vu, self.F)
         t2 = time.perf_counter()
         say("factor")
         self.solver = LaplacianSolver(self.D, solver, **({} if rtol is None else {"rtol": rtol}))
         t3 = time.perf_counter()
-        self.context = MapContext(self.V, self.F, self.D, self.solver)
+        self.context = MapContext(Vu, self.F, self.D, self.solver)
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(
@@ -280,7 +282,7 @@ class SphereMapper:
         face = opts.puncture
         if face is None:
             ring = None if north is None else np.flatnonzero(np.any(F == north, axis=1))
-            face = default_puncture(self.V, F, ring)
+            face = default_puncture(ctx.V, F, ring)
         say = progress or _silent
         say("solve")
         z, info, solved = solve_stage(ctx, face, opts.literal_orientation)
