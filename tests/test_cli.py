@@ -259,3 +259,20 @@ def test_sigterm_during_the_write_leaves_no_file(spot, tmp_path, capsys, monkeyp
     assert "stopped by SIGTERM" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["spot.obj"]  # no out.obj, no .out.obj.*.tmp
     assert signal.getsignal(signal.SIGTERM) is handler  # the caller's handler is back
+
+
+def test_bad_input_is_one_line_on_stderr_and_no_warning(tmp_path, capsys):
+    import warnings
+
+    inf = tmp_path / "inf.obj"
+    inf.write_text("v 0 0 0\nv 1 0 inf\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n")
+    header = "ply\nformat ascii 1.0\nelement vertex 400\nproperty float x\nproperty float y\nproperty float z\n"
+    header += "element face 4\nproperty list uchar int vertex_indices\nend_header\n"
+    ply = tmp_path / "count.ply"  # the header says 400 vertices; the file has 4 and 4 faces
+    ply.write_text(header + "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 0 3 2\n")
+    for path, what in ((inf, "NonFiniteCoordinatesError"), (ply, "MeshReadError")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # numpy's RuntimeWarnings reached stderr before
+            assert main(["map", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert what in err and err.count("\n") == 1, err

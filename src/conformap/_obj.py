@@ -42,7 +42,8 @@ def read_obj(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
     >>> V.shape, F.tolist()
     ((3, 3), [[0, 1, 2]])
     """
-    data = open(path, "rb").read()
+    with open(path, "rb") as fh:
+        data = fh.read()
     if data.startswith(BOM):
         data = data[len(BOM) :]
     if b"\x00" in data[:SNIFF_BYTES]:

@@ -471,10 +471,11 @@ def validate(V: Any, F: Any) -> MeshReport:
         return rep
     rep.n_vertices, rep.n_faces = len(V), len(F)
     mesh = _Mesh(unit_scale(V), F, rep)  # (a valid mesh at 1e160 or 1e-100 is not degenerate)
-    for check in CHECKS:
-        rep.problems.extend(check.run(mesh))
-        if mesh.stop:
-            break
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # NaN or inf input: reported, not warned
+        for check in CHECKS:
+            rep.problems.extend(check.run(mesh))
+            if mesh.stop:
+                break
     return rep
 
 

@@ -177,7 +177,7 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
             raise NotTriangleMeshError(
                 f"{p}: holds faces that are not triangles; conformap maps triangle meshes (triangulate first)"
             ) from None
-        raise MeshReadError(f"{p}: cannot read as {fmt.upper()}: {type(exc).__name__}: {exc}") from None
+        raise MeshReadError(f"{p}: cannot read as {fmt.upper()}: {type(exc).__name__}: {_one_line(exc)}") from None
     tris = [c.data for c in m.cells if c.type == "triangle"]
     other = {c.type: len(c.data) for c in m.cells if c.type != "triangle"}
     if other:
@@ -198,6 +198,14 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
             "by exact position (vertex_map gives each corner's vertex)"
         )
     return out
+
+
+def _one_line(exc: Exception) -> str:
+    """An exception's message on one line: numpy's loadtxt lists every bad row (a PLY whose header
+    count is wrong: 321 lines), so the first two are kept and the rest counted."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    more = f" (and {len(lines) - 2} more)" if len(lines) > 2 else ""
+    return " ".join(lines[:2]) + more
 
 
 def write_mesh(
