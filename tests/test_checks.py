@@ -162,3 +162,12 @@ def test_exception_hierarchy():
     assert issubclass(conformap.MeshReadError, conformap.ConformapError)
     assert issubclass(conformap.SolverError, RuntimeError)
     assert issubclass(conformap.MissingDependencyError, ImportError)
+
+
+@pytest.mark.parametrize("dtype", [bool, complex, str])
+def test_coordinates_that_are_not_real_numbers_are_named(dtype):
+    # numpy would have taken booleans as 0/1 and dropped imaginary parts (with only a warning)
+    V, F = gallery.octahedron()
+    rep = validate(V.astype(dtype), F)
+    assert not rep.valid and "vertices should be real numbers" in rep.problems[0].message
+    assert validate(V.astype(np.float32), F).valid and validate(V.tolist(), F).valid

@@ -176,12 +176,22 @@ def _fmt_edges(e: list) -> str:
     return ", ".join(f"{a}-{b}" for a, b in e)
 
 
+def _all_real(V: np.ndarray) -> bool:
+    """Whether an object array holds only real numbers (no bool, complex or text)."""
+    real = (int, float, np.integer, np.floating)
+    return all(isinstance(x, real) and not isinstance(x, (bool, np.bool_)) for x in V.ravel())
+
+
 def _as_arrays(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray]:
     """Convert to ``float64 (n,3)`` and ``int64 (m,3)`` or raise NotTriangleMeshError."""
     try:
-        Va = np.asarray(V, dtype=np.float64)
+        raw = np.asarray(V)
     except (TypeError, ValueError) as exc:
         raise NotTriangleMeshError(f"vertices are not numeric: {exc}") from None
+    if raw.dtype.kind not in "iuf" and not (raw.dtype.kind == "O" and _all_real(raw)):
+        # (numpy would take booleans as 0/1 and drop imaginary parts with only a warning)
+        raise NotTriangleMeshError(f"vertices should be real numbers, dtype is {raw.dtype}")
+    Va = raw.astype(np.float64)
     if Va.ndim != 2 or Va.shape[1] != 3 or Va.shape[0] == 0:
         raise NotTriangleMeshError(f"vertices should have shape (n, 3) with n > 0, shape is {Va.shape}")
     try:
@@ -190,6 +200,8 @@ def _as_arrays(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray]:
         raise NotTriangleMeshError(f"faces are not a rectangular array: {exc}") from None
     if Fraw.ndim != 2 or Fraw.shape[1] != 3 or Fraw.shape[0] == 0:
         raise NotTriangleMeshError(f"faces should have shape (m, 3) with m > 0 (triangles), shape is {Fraw.shape}")
+    if Fraw.dtype.kind == "b":
+        raise NotTriangleMeshError("faces should hold integer vertex indices, dtype is bool")
     if Fraw.dtype.kind in "iu":
         Fa = Fraw.astype(np.int64)
     elif Fraw.dtype.kind == "f" and np.all(np.isfinite(Fraw)) and np.all(Fraw == np.round(Fraw)):
