@@ -130,3 +130,46 @@ def test_gallery_regenerates_the_seven_experiments(tmp_path, capsys):
     html = (tmp_path / "index.html").read_text()
     assert all(n in html for n in names) and html.count("<figcaption>") == 7 and "flipped 0" in html
     assert "32512 triangles" in html or "32512, " in html
+
+
+def test_texture_never_overwrites_the_users_image_and_writes_all_or_nothing(tmp_path, capsys, monkeypatch):
+    import shutil
+
+    import conformap.io as cio
+    from conformap.export import png_bytes
+
+    src = tmp_path / "spot.obj"
+    shutil.copy(DATA / "spot.obj", src)
+    image = tmp_path / "T.png"  # the user's image, named as T.obj's texture would be
+    image.write_bytes(png_bytes(grid_texture(64)))
+    before = image.read_bytes()
+    assert main(["texture", str(src), "-o", str(tmp_path / "T.obj"), "--image", str(image), "-q"]) == 2
+    assert "refusing to overwrite" in capsys.readouterr().err and image.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["T.png", "spot.obj"]
+    # A set written once; a second run failing on its second file leaves the first set as it was.
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main(["texture", str(src), "-o", str(out / "S.obj"), "--quality", "fast", "-q"]) == 0
+    capsys.readouterr()
+    old = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(old) == {"S.obj", "S.mtl", "S.png", "S.vertex_map.txt"}
+    real, calls = cio.os.fdopen, []
+
+    def full_disk(fd, mode):
+        calls.append(fd)
+        if len(calls) == 2:
+            cio.os.close(fd)
+            raise OSError(28, "No space left on device")
+        return real(fd, mode)
+
+    monkeypatch.setattr(cio.os, "fdopen", full_disk)
+    assert main(["texture", str(src), "-o", str(out / "S.obj"), "--grid", "--quality", "fast", "-q"]) == 2
+    assert "No space left" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == old  # nothing new, nothing replaced, no .tmp
+
+
+@pytest.mark.parametrize("flag", [["--uv-scale", "nan"], ["--uv-rotate", "inf"], ["--uv-shift", "0", "nan"]])
+def test_non_finite_uv_changes_are_refused(flag, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["texture", str(DATA / "spot.obj"), "-o", "x.glb", *flag])
+    assert exc.value.code == 2 and "not a finite number" in capsys.readouterr().err

@@ -16,7 +16,7 @@ import numpy as np
 
 from ._exceptions import MeshWriteError
 from ._optional import require
-from .io import check_writable, write_bytes, write_mesh
+from .io import check_writable, write_all, write_bytes
 from .texture import UVMesh
 
 __all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png"]
@@ -36,10 +36,15 @@ def write_png(path: str | os.PathLike, img: np.ndarray) -> Path:
     -------
     pathlib.Path
     """
+    return write_bytes(path, png_bytes(img), what="PNG")
+
+
+def png_bytes(img: np.ndarray) -> bytes:
+    """An RGB(A) uint8 image encoded as PNG."""
     image = require("PIL.Image", extra="texture", package="pillow", feature="writing PNG images")
     buf = io.BytesIO()
     image.fromarray(np.ascontiguousarray(img)).save(buf, format="PNG")
-    return write_bytes(path, buf.getvalue(), what="PNG")
+    return buf.getvalue()
 
 
 def _trimesh(t: UVMesh, img: np.ndarray, name: str):
@@ -52,7 +57,7 @@ def _trimesh(t: UVMesh, img: np.ndarray, name: str):
     return trimesh.Trimesh(t.V, t.F, visual=visual, process=False)
 
 
-def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray) -> list[Path]:
+def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray, *, keep=()) -> list[Path]:
     """Write a textured mesh; the suffix picks the format.
 
     ``.glb``: one binary glTF file with the image embedded. ``.obj``: the OBJ with
@@ -65,6 +70,8 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray) -> list
     path : str or path-like
     t : UVMesh, from :func:`conformap.texture.texture_coordinates`
     img : (h, w, 3) uint8 array
+    keep : sequence of paths
+        Files the set must not overwrite (``conformap texture`` passes its input mesh and image).
 
     Returns
     -------
@@ -73,7 +80,8 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray) -> list
     Raises
     ------
     MeshWriteError
-        Unknown suffix, missing folder, or a failed write (no half-written file remains).
+        Unknown suffix, missing folder, an output that is one of ``keep``, or a failed write:
+        then no file of the set is new and none is replaced.
     """
     p = Path(path)
     suffix = p.suffix.lower()
@@ -83,25 +91,35 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray) -> list
         )
     check_writable(p)
     stem = p.with_suffix("")
-    written: list[Path] = []
+    files: list[tuple[Path, bytes, str]] = []
     if suffix == ".glb":
         trimesh = require("trimesh", extra="texture", feature="textured export")
-        data = trimesh.exchange.gltf.export_glb(trimesh.Scene(_trimesh(t, img, p.stem)))
-        written.append(write_bytes(p, data, what="GLB"))
+        files.append((p, trimesh.exchange.gltf.export_glb(trimesh.Scene(_trimesh(t, img, p.stem))), "GLB"))
     elif suffix == ".obj":
         trimesh = require("trimesh", extra="texture", feature="textured export")
-        text, files = trimesh.exchange.obj.export_obj(
+        text, extra = trimesh.exchange.obj.export_obj(
             _trimesh(t, img, p.stem), include_texture=True, return_texture=True, mtl_name=f"{p.stem}.mtl"
         )
-        for name, data in files.items():  # the material and the image first, then the OBJ naming them
-            written.append(write_bytes(p.parent / name, data, what=Path(name).suffix[1:].upper()))
-        written.append(write_bytes(p, text.encode(), what="OBJ"))
+        files += [(p.parent / name, data, Path(name).suffix[1:].upper()) for name, data in extra.items()]
+        files.append((p, text.encode(), "OBJ"))
     else:
-        written.append(write_png(stem.with_suffix(".png"), img))
+        meshio = require("meshio", extra="io", feature="writing PLY files")
         point_data = {"texture_u": t.UV[:, 0], "texture_v": t.UV[:, 1], "input_index": t.vertex_map.astype(float)}
-        written.append(write_mesh(p, t.V, t.F, point_data=point_data))
-    written.append(write_vertex_map(p, t.vertex_map))
-    return written
+        mesh = meshio.Mesh(np.asarray(t.V, float), [("triangle", np.asarray(t.F, np.int32))], point_data=point_data)
+        buf = io.BytesIO()
+        meshio.ply.write(buf, mesh, binary=True)
+        files += [(stem.with_suffix(".png"), png_bytes(img), "PNG"), (p, buf.getvalue(), "PLY")]
+    files.append((_vertex_map_path(p), _vertex_map_text(t.vertex_map), "index map"))
+    # One set: nothing is replaced unless every file was written, and never the user's inputs.
+    return write_all(files, keep=tuple(keep))
+
+
+def _vertex_map_path(path: Path) -> Path:
+    return Path(f"{Path(path).with_suffix('')}.vertex_map.txt")
+
+
+def _vertex_map_text(vertex_map: np.ndarray) -> bytes:
+    return ("\n".join(map(str, np.asarray(vertex_map).tolist())) + "\n").encode()
 
 
 def write_vertex_map(path: str | os.PathLike, vertex_map: np.ndarray) -> Path:
@@ -112,6 +130,4 @@ def write_vertex_map(path: str | os.PathLike, vertex_map: np.ndarray) -> Path:
     pathlib.Path
         The index map's path.
     """
-    p = Path(path)
-    text = "\n".join(map(str, np.asarray(vertex_map).tolist())) + "\n"
-    return write_bytes(Path(f"{p.with_suffix('')}.vertex_map.txt"), text.encode(), what="index map")
+    return write_bytes(_vertex_map_path(Path(path)), _vertex_map_text(vertex_map), what="index map")

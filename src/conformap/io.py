@@ -34,6 +34,7 @@ __all__ = [
     "output_format",
     "atomic_write",
     "check_writable",
+    "write_all",
     "write_bytes",
 ]
 
@@ -309,6 +310,63 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], Any], *, what: 
             raise MeshWriteError(f"{p}: cannot write {what}: {type(exc).__name__}: {exc}") from None
         raise
     return p
+
+
+def write_all(files: list[tuple[str | os.PathLike, bytes, str]], *, keep: tuple = ()) -> list[Path]:
+    """Write several files as one: each to a temporary beside it, then all renamed into place.
+
+    A failure while writing leaves none of them new and none of the old ones replaced; only the
+    renames at the end (each atomic) could be cut between files.
+
+    Parameters
+    ----------
+    files : list of (path, data, what)
+        ``what`` names the format in errors.
+    keep : tuple of paths
+        Files the set must not overwrite (the user's input mesh and image).
+
+    Returns
+    -------
+    list of pathlib.Path, in the order given
+
+    Raises
+    ------
+    MeshWriteError
+        A path that is one of ``keep``, a folder that cannot be written, or a failed write.
+    """
+    paths = [Path(path) for path, _, _ in files]
+    for q in paths:
+        for k in keep:
+            if q.exists() and Path(k).exists() and os.path.samefile(q, k):
+                raise MeshWriteError(f"{q}: refusing to overwrite an input ({k}); choose another output name")
+    temps: list[str] = []
+    try:
+        for q, (_, data, what) in zip(paths, files, strict=True):
+            folder = check_writable(q)
+            try:
+                fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{q.name}.", suffix=".tmp")
+            except OSError as exc:
+                raise MeshWriteError(f"{q}: cannot write in folder {folder}: {exc.strerror or exc}") from None
+            temps.append(tmp)
+            try:
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(data)
+            except OSError as exc:
+                raise MeshWriteError(f"{q}: cannot write {what}: {type(exc).__name__}: {exc}") from None
+        umask = os.umask(0)
+        os.umask(umask)
+        for tmp in temps:
+            os.chmod(tmp, 0o666 & ~umask)
+        for q, tmp in zip(paths, temps, strict=True):
+            os.replace(tmp, q)
+        temps = []
+    finally:
+        for tmp in temps:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+    return paths
 
 
 def check_writable(path: str | os.PathLike) -> Path:

@@ -26,9 +26,21 @@ def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False) -> None:
             help="colour by per-vertex values instead: FreeSurfer morphometry (lh.curv, "
             "lh.thickness), .mgh/.mgz, GIFTI shape (.gii), .npy or text, one per line",
         )
-    p.add_argument("--uv-scale", type=float, default=1.0, metavar="S", help="repeat the image S times (default 1)")
-    p.add_argument("--uv-rotate", type=float, default=0.0, metavar="DEG", help="rotate the image (degrees)")
-    p.add_argument("--uv-shift", type=float, nargs=2, default=(0.0, 0.0), metavar=("DU", "DV"), help="shift the image")
+    p.add_argument("--uv-scale", type=_finite, default=1.0, metavar="S", help="repeat the image S times (default 1)")
+    p.add_argument("--uv-rotate", type=_finite, default=0.0, metavar="DEG", help="rotate the image (degrees)")
+    shift = {"nargs": 2, "default": (0.0, 0.0), "metavar": ("DU", "DV"), "help": "shift the image"}
+    p.add_argument("--uv-shift", type=_finite, **shift)
+
+
+def _finite(text: str) -> float:
+    """A finite number (NaN or inf would make every texture coordinate NaN)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
 
 
 def pole_map(V: np.ndarray, F: np.ndarray, args: argparse.Namespace, progress=None) -> SphereMap:

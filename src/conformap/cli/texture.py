@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     progress("texture coordinates")
     t, trep = textured(mf.V, mf.F, m, args)
     progress("write")
-    files = export_textured(args.output, t, img)
+    files = export_textured(args.output, t, img, keep=[p for p in (args.input, getattr(args, "image", None)) if p])
     rep = map_report(m, mf.notes)
     rep.update(texture=name, **trep, output=[str(f) for f in files])
     progress.finish()
