@@ -42,7 +42,16 @@ def bad_meshes():
     )
     Fo = F.copy()
     Fo[3, 1] = 6
-    out.append(("out of range", V, Fo, FaceIndexError, r"1 faces use vertex indices outside 0..5 \(first faces: 3;"))
+    out.append(
+        (
+            "out of range",
+            V,
+            Fo,
+            FaceIndexError,
+            r"1 faces use vertex indices outside 0..5 \(0-based: an OBJ file.s 1 is 0 here\) "
+            r"\(first faces: 3;",
+        )
+    )
     Fr = F.copy()
     Fr[5] = [1, 1, 2]
     out.append(

@@ -275,7 +275,10 @@ def _check_indices(mesh: _Mesh) -> list[Problem]:
         _problem(
             FaceIndexError, f"faces {what}", idx, label="first faces", inner=f"; face {idx[0]} is {F[idx[0]].tolist()}"
         )
-        for idx, what in ((out, f"use vertex indices outside 0..{n - 1}"), (rep, "repeat a vertex index"))
+        for idx, what in (
+            (out, f"use vertex indices outside 0..{n - 1} (0-based: an OBJ file's 1 is 0 here)"),
+            (rep, "repeat a vertex index"),
+        )
         if idx.size
     ]
 
