@@ -184,3 +184,16 @@ def test_quads_are_not_triangles_in_every_format(tmp_path):
     for name in ("q.off", "q.obj", "q.ply"):
         with pytest.raises(NotTriangleMeshError):
             read_mesh(tmp_path / name)
+
+
+def test_a_truncated_binary_stl_says_so(tmp_path, mesh):
+    p = write_mesh(tmp_path / "m.stl", *mesh)
+    data = p.read_bytes()
+    cut = tmp_path / "cut.stl"
+    cut.write_bytes(data[:-20])  # (meshio then read it as ASCII and found no vertices)
+    with pytest.raises(MeshReadError, match=r"binary STL header says \d+ triangles .* truncated or corrupt"):
+        read_mesh(cut)
+    ascii_stl = tmp_path / "a.stl"
+    facet = "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
+    ascii_stl.write_text(f"solid t\n{facet}endsolid t\n")
+    assert read_mesh(ascii_stl).V.shape == (3, 3)

@@ -166,6 +166,8 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
         if not len(V):
             raise MeshReadError(f"{p}: no vertices: not an OBJ mesh (an empty file, or another format)")
         return MeshFile(V=V, F=F, path=p, format="obj", notes=notes)
+    if fmt == "stl":
+        _check_binary_stl(p)
     meshio = require("meshio", extra="io", feature="reading mesh files")
     try:
         # The format's own reader: meshio.read() prints and calls sys.exit() on a parse error.
@@ -199,6 +201,22 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
             "by exact position (vertex_map gives each corner's vertex)"
         )
     return out
+
+
+def _check_binary_stl(p: Path) -> None:
+    """A binary STL whose triangle count disagrees with its size is an error saying so (meshio then
+    took it for ASCII and found no vertices). ASCII files start with ``solid`` and are text."""
+    size = p.stat().st_size
+    with open(p, "rb") as fh:
+        head = fh.read(84)
+    if len(head) < 84 or (head.startswith(b"solid") and b"\x00" not in head[:80]):
+        return
+    count = int.from_bytes(head[80:84], "little")
+    if 84 + 50 * count != size:
+        raise MeshReadError(
+            f"{p}: binary STL header says {count} triangles ({84 + 50 * count} bytes) but the file has {size} bytes: "
+            "truncated or corrupt"
+        )
 
 
 def _one_line(exc: Exception) -> str:
