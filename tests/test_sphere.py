@@ -272,3 +272,21 @@ def test_a_scale_of_1e300_maps_and_reports_no_warning():
         d = m.distortion()
     ref = sphere_map(V, F, quality="fast").distortion()
     assert d["flipped"] == 0 and d["angle_mean"] == pytest.approx(ref["angle_mean"], rel=0.01)
+
+
+def test_a_failed_solve_names_the_needle_triangle():
+    # A vertex pushed onto the far edge of its fan leaves a 1e-14 sliver: valid to the checks, but its
+    # cotangent weights break every solver (residual 2e-4 with SuperLU and with CHOLMOD); the error
+    # names the triangle instead of suggesting the other solver.
+    from conformap import SolverError, validate
+    from conformap.geometry import shape_quality
+
+    V, F = gallery.icosphere(2)
+    face = int(np.flatnonzero(np.any(F == 0, axis=1))[0])
+    a, b = (int(x) for x in F[face] if x != 0)
+    W = V.copy()
+    W[0] = 0.5 * (V[a] + V[b]) + 1e-14 * (V[0] - 0.5 * (V[a] + V[b]))  # face `face` becomes a sliver
+    assert validate(W, F).valid
+    thin = int(np.argmin(shape_quality(W, F)))
+    with pytest.raises(SolverError, match=rf"needle or sliver triangles .* faces {thin}\b"):
+        sphere_map(W, F, quality="fast")

@@ -21,6 +21,7 @@ Two things differ from the paper taken literally:
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,11 +29,11 @@ from typing import Any
 
 import numpy as np
 
-from ._exceptions import OptionError
+from ._exceptions import OptionError, SolverError
 from .checks import MeshReport, check_mesh
 from .distortion import distortion_summary
 from .gauge import gauge_for, locate_on_surface
-from .geometry import unit_scale
+from .geometry import shape_quality, unit_scale
 from .laplacian import cotangent_laplacian
 from .options import METHODS, NORMALIZE, MapOptions, refine_schedule
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
@@ -239,7 +240,8 @@ class SphereMapper:
         self.D = cotangent_laplacian(Vu, self.F)
         t2 = time.perf_counter()
         say("factor")
-        self.solver = LaplacianSolver(self.D, solver, **({} if rtol is None else {"rtol": rtol}))
+        with _thin_triangles_named(Vu, self.F):
+            self.solver = LaplacianSolver(self.D, solver, **({} if rtol is None else {"rtol": rtol}))
         t3 = time.perf_counter()
         self.context = MapContext(Vu, self.F, self.D, self.solver)
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
@@ -285,7 +287,8 @@ class SphereMapper:
             face = default_puncture(ctx.V, F, ring)
         say = progress or _silent
         say("solve")
-        z, info, solved = solve_stage(ctx, face, opts.literal_orientation)
+        with _thin_triangles_named(ctx.V, F):
+            z, info, solved = solve_stage(ctx, face, opts.literal_orientation)
         say("project")
         S, z, c, scale, projected = project_stage(ctx, z)
         paper, steps = S, [solved, projected]
@@ -360,6 +363,33 @@ class SphereMapper:
             solve=info, timings=timings, report=self.report, poles=poles, normalize=opts.normalize,
             north_point=north_point, steps=steps, options=opts,
         )  # fmt: skip
+
+
+#: Shape quality (:func:`~conformap.geometry.shape_quality`) below which a triangle is named as a
+#: needle or sliver when a solve fails: its cotangent weights are then of order 1e6 or more.
+THIN_QUALITY = 1e-6
+
+
+@contextlib.contextmanager
+def _thin_triangles_named(V: np.ndarray, F: np.ndarray):
+    """A failed factorisation or solve names the mesh's needles and slivers, the usual cause.
+
+    (A mesh with a 1e-12 sliver passes the checks, but its cotangent weights reach 1e12 and no
+    solver copes; the other solver, which the bare error suggested, fails too.)
+    """
+    try:
+        yield
+    except SolverError as exc:
+        q = shape_quality(V, F)
+        thin = np.flatnonzero(q < THIN_QUALITY)
+        if not thin.size:
+            raise
+        worst = thin[np.argsort(q[thin], kind="stable")][:5]
+        raise SolverError(
+            f"{exc}; the mesh has {thin.size} needle or sliver triangles (shape quality below {THIN_QUALITY:g}; "
+            f"the thinnest: faces {', '.join(map(str, worst))}, quality {q[worst[0]]:.1e}), whose cotangent weights "
+            "no solver can take: collapse or remove them (merge their nearly coincident vertices), then map again"
+        ) from None
 
 
 def _silent(name: str) -> None:
