@@ -140,19 +140,25 @@ def test_texture_never_overwrites_the_users_image_and_writes_all_or_nothing(tmp_
 
     src = tmp_path / "spot.obj"
     shutil.copy(DATA / "spot.obj", src)
-    image = tmp_path / "T.png"  # the user's image, named as T.obj's texture would be
+    scratch = tmp_path / "scratch"  # which name T.obj's texture gets (trimesh's choice, by version)
+    scratch.mkdir()
+    assert main(["texture", str(src), "-o", str(scratch / "T.obj"), "--quality", "fast", "-q"]) == 0
+    (png,) = [p.name for p in scratch.iterdir() if p.suffix == ".png"]
+    shutil.rmtree(scratch)
+    capsys.readouterr()
+    image = tmp_path / png  # the user's image, named as T.obj's texture would be
     image.write_bytes(png_bytes(grid_texture(64)))
     before = image.read_bytes()
     assert main(["texture", str(src), "-o", str(tmp_path / "T.obj"), "--image", str(image), "-q"]) == 2
     assert "refusing to overwrite" in capsys.readouterr().err and image.read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["T.png", "spot.obj"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([png, "spot.obj"])
     # A set written once; a second run failing on its second file leaves the first set as it was.
     out = tmp_path / "out"
     out.mkdir()
     assert main(["texture", str(src), "-o", str(out / "S.obj"), "--quality", "fast", "-q"]) == 0
     capsys.readouterr()
     old = {p.name: p.read_bytes() for p in out.iterdir()}
-    assert set(old) == {"S.obj", "S.mtl", "S.png", "S.vertex_map.txt"}
+    assert {"S.obj", "S.mtl", "S.vertex_map.txt"} <= set(old) and len(old) == 4  # and the texture
     real, calls = cio.os.fdopen, []
 
     def full_disk(fd, mode):

@@ -154,20 +154,10 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     if p.suffix.lower() not in FORMATS and neuro.is_freesurfer(p):
         return neuro.read_freesurfer(p)
     fmt = format_of(p)
-    if fmt == "obj":  # our own reader: meshio's mishandles valid OBJ (see conformap._obj)
-        from ._obj import read_obj
-
-        try:
-            V, F, notes = read_obj(p)
-        except ConformapError:
-            raise
-        except (OSError, UnicodeError, MemoryError) as exc:
-            raise MeshReadError(f"{p}: cannot read as OBJ: {type(exc).__name__}: {exc}") from None
-        if not len(V):
-            raise MeshReadError(f"{p}: no vertices: not an OBJ mesh (an empty file, or another format)")
-        return MeshFile(V=V, F=F, path=p, format="obj", notes=notes)
-    if fmt == "stl":
-        _check_binary_stl(p)
+    if fmt == "obj":
+        return _read_obj_file(p)
+    if fmt in _PRECHECKS:
+        _PRECHECKS[fmt](p)
     meshio = require("meshio", extra="io", feature="reading mesh files")
     try:
         # The format's own reader: meshio.read() prints and calls sys.exit() on a parse error.
@@ -203,6 +193,35 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     return out
 
 
+def _read_obj_file(p: Path) -> MeshFile:
+    """OBJ through conformap's own reader: meshio's mishandles valid OBJ (see conformap._obj)."""
+    from ._obj import read_obj
+
+    try:
+        V, F, notes = read_obj(p)
+    except ConformapError:
+        raise
+    except (OSError, UnicodeError, MemoryError) as exc:
+        raise MeshReadError(f"{p}: cannot read as OBJ: {type(exc).__name__}: {exc}") from None
+    if not len(V):
+        raise MeshReadError(f"{p}: no vertices: not an OBJ mesh (an empty file, or another format)")
+    return MeshFile(V=V, F=F, path=p, format="obj", notes=notes)
+
+
+#: Bytes in which a PLY header must end (``end_header``); real headers take a few hundred.
+PLY_HEADER_MAX = 65536
+
+
+def _check_ply_header(p: Path) -> None:
+    """A PLY file whose header never ends is an error (meshio's reader waited for it forever)."""
+    with open(p, "rb") as fh:
+        head = fh.read(PLY_HEADER_MAX)
+    if b"end_header" not in head:
+        raise MeshReadError(
+            f"{p}: cannot read as PLY: no end_header in its first {len(head)} bytes (truncated, or not PLY)"
+        )
+
+
 def _check_binary_stl(p: Path) -> None:
     """A binary STL whose triangle count disagrees with its size is an error saying so (meshio then
     took it for ASCII and found no vertices). ASCII files start with ``solid`` and are text."""
@@ -217,6 +236,10 @@ def _check_binary_stl(p: Path) -> None:
             f"{p}: binary STL header says {count} triangles ({84 + 50 * count} bytes) but the file has {size} bytes: "
             "truncated or corrupt"
         )
+
+
+#: Checks before meshio reads a format: what its reader would misread or hang on.
+_PRECHECKS = {"stl": _check_binary_stl, "ply": _check_ply_header}
 
 
 def _one_line(exc: Exception) -> str:

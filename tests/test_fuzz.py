@@ -1,0 +1,170 @@
+"""Property-based robustness: corrupted files and random arrays give documented errors, never a crash.
+
+Every run of ``check`` and ``map`` on a mutated mesh file must end with exit 0, 1 (``check``: readable
+but invalid) or 2 (unusable input), with one line on stderr when it fails and nothing left behind; the
+Python API raises only :class:`conformap.ConformapError` subclasses. The quick suite tries a few hundred
+cases; ``-m slow`` tries thousands.
+"""
+
+import functools
+import itertools
+import signal
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+hypothesis = pytest.importorskip("hypothesis", reason="property-based tests need hypothesis (the test extra)")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from conformap import ConformapError, gallery, sphere_map, validate, write_mesh  # noqa: E402
+from conformap.cli import main  # noqa: E402
+
+FORMATS = (".obj", ".ply", ".off", ".stl")
+QUICK = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+LONG = settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@functools.cache
+def _originals() -> dict[str, bytes]:
+    """A small valid mesh in every format, as bytes (made once)."""
+    V, F = gallery.icosphere(1)
+    with tempfile.TemporaryDirectory() as folder:
+        return {s: write_mesh(Path(folder) / f"m{s}", V, F).read_bytes() for s in FORMATS}
+
+
+_CASES = itertools.count()
+
+
+def _mutate(data: bytes, cut: float, flips: list[tuple[float, int]], junk: bytes) -> bytes:
+    out = bytearray(data[: int(cut * len(data))] if cut < 1 else data)
+    for where, value in flips:
+        if out:
+            out[int(where * (len(out) - 1))] = value
+    return bytes(out) + junk
+
+
+#: Seconds a command may take on a case before it counts as hung (meshio's PLY reader once looped
+#: forever on a header cut short).
+HANG_SECONDS = 30
+
+
+def _hung(signum, frame):
+    raise TimeoutError(f"a command took more than {HANG_SECONDS} s: hung")
+
+
+def _run(argv, capsys):
+    previous = signal.signal(signal.SIGALRM, _hung)
+    signal.alarm(HANG_SECONDS)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # numpy's warnings must not reach stderr either
+            code = main(argv)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    return code, capsys.readouterr().err
+
+
+mutations = st.tuples(
+    st.sampled_from(FORMATS),
+    st.floats(0.0, 1.2),
+    st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(0, 255)), max_size=6),
+    st.binary(max_size=40),
+)
+
+
+def _check_file_case(case, tmp_path, capsys):
+    suffix, cut, flips, junk = case
+    folder = tmp_path / f"case{next(_CASES)}"
+    folder.mkdir()
+    path = folder / f"in{suffix}"
+    path.write_bytes(_mutate(_originals()[suffix], cut, flips, junk))
+    code, err = _run(["check", str(path)], capsys)
+    assert code in (0, 1, 2), err
+    if code == 2:
+        assert err.count("\n") == 1 and err.startswith("conformap check: error:"), err
+    out = folder / "out.obj"
+    code, err = _run(["map", str(path), "-o", str(out), "--quality", "fast", "-q"], capsys)
+    assert code in (0, 2), err
+    if code == 2:
+        assert err.count("\n") == 1 and err.startswith("conformap map: error:"), err
+        assert sorted(p.name for p in folder.iterdir()) == [path.name]  # no output, no temporary
+    else:
+        assert out.exists()
+
+
+@QUICK
+@given(case=mutations)
+def test_corrupted_files_give_documented_errors(case, tmp_path, capsys):
+    _check_file_case(case, tmp_path, capsys)
+
+
+@pytest.mark.slow
+@LONG
+@given(case=mutations)
+def test_corrupted_files_give_documented_errors_long(case, tmp_path, capsys):
+    _check_file_case(case, tmp_path, capsys)
+
+
+coordinates = st.floats(allow_nan=True, allow_infinity=True, width=64) | st.sampled_from([0.0, 1e-310, 1e308, -1e308])
+arrays = st.tuples(
+    st.integers(0, 14).flatmap(
+        lambda n: st.lists(st.tuples(coordinates, coordinates, coordinates), min_size=n, max_size=n)
+    ),
+    st.lists(st.tuples(st.integers(-2, 16), st.integers(-2, 16), st.integers(-2, 16)), max_size=30),
+)
+
+
+def _check_array_case(case):
+    V, F = case
+    V = np.array(V, dtype=float).reshape(-1, 3)
+    F = np.array(F, dtype=np.int64).reshape(-1, 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        rep = validate(V, F)
+        try:
+            m = sphere_map(V, F, quality="fast")
+        except ConformapError:
+            return  # (a documented error; a valid report may still fail the solve, naming why)
+    assert rep.valid
+    d = m.distortion()
+    assert d["flipped"] == 0 and abs(d["degree"] - 1.0) < 1e-6
+
+
+@QUICK
+@given(case=arrays)
+def test_random_arrays_give_documented_errors(case):
+    _check_array_case(case)
+
+
+@pytest.mark.slow
+@LONG
+@given(case=arrays)
+def test_random_arrays_give_documented_errors_long(case):
+    _check_array_case(case)
+
+
+@QUICK
+@given(case=st.tuples(st.sampled_from([gallery.octahedron, gallery.icosahedron]), st.data()))
+def test_valid_meshes_with_random_damage_map_or_say_why(case):
+    make, data = case
+    V, F = make()
+    V = V.copy()
+    F = F.copy()
+    k = data.draw(st.integers(0, len(F) - 1))
+    what = data.draw(st.sampled_from(["drop", "dup", "flip", "move", "nan"]))
+    if what == "drop":
+        F = np.delete(F, k, axis=0)
+    elif what == "dup":
+        F = np.vstack([F, F[k]])
+    elif what == "flip":
+        F[k] = F[k][::-1]
+    elif what == "move":
+        V[F[k, 0]] = V[F[k, 1]]
+    else:
+        V[F[k, 2], 1] = np.nan
+    _check_array_case((V.tolist(), F.tolist()))
