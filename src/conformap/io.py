@@ -156,9 +156,9 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     fmt = format_of(p)
     if fmt == "obj":
         return _read_obj_file(p)
+    meshio = require("meshio", extra="io", feature="reading mesh files")
     if fmt in _PRECHECKS:
         _PRECHECKS[fmt](p)
-    meshio = require("meshio", extra="io", feature="reading mesh files")
     try:
         # The format's own reader: meshio.read() prints and calls sys.exit() on a parse error.
         with np.errstate(over="ignore"):  # meshio's binary-STL size test overflows on text files
