@@ -330,17 +330,11 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], Any], *, what: 
         If the folder is missing or ``write`` fails; no temporary file remains.
     """
     p = Path(path)
-    folder = check_writable(p)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise MeshWriteError(f"{p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
+    fd, tmp = _temporary(p)
     os.close(fd)
     try:
         write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
+        _normal_permissions(tmp)
         os.replace(tmp, p)
     except BaseException as exc:
         try:
@@ -383,21 +377,15 @@ def write_all(files: list[tuple[str | os.PathLike, bytes, str]], *, keep: tuple 
     temps: list[str] = []
     try:
         for q, (_, data, what) in zip(paths, files, strict=True):
-            folder = check_writable(q)
-            try:
-                fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{q.name}.", suffix=".tmp")
-            except OSError as exc:
-                raise MeshWriteError(f"{q}: cannot write in folder {folder}: {exc.strerror or exc}") from None
+            fd, tmp = _temporary(q)
             temps.append(tmp)
             try:
                 with os.fdopen(fd, "wb") as fh:
                     fh.write(data)
             except OSError as exc:
                 raise MeshWriteError(f"{q}: cannot write {what}: {type(exc).__name__}: {exc}") from None
-        umask = os.umask(0)
-        os.umask(umask)
         for tmp in temps:
-            os.chmod(tmp, 0o666 & ~umask)
+            _normal_permissions(tmp)
         for q, tmp in zip(paths, temps, strict=True):
             os.replace(tmp, q)
         temps = []
@@ -408,6 +396,22 @@ def write_all(files: list[tuple[str | os.PathLike, bytes, str]], *, keep: tuple 
             except FileNotFoundError:
                 pass
     return paths
+
+
+def _temporary(p: Path) -> tuple[int, str]:
+    """A new temporary file beside ``p`` (``.NAME.*.tmp``): its descriptor and name."""
+    folder = check_writable(p)
+    try:
+        return tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise MeshWriteError(f"{p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
+
+
+def _normal_permissions(tmp: str) -> None:
+    """mkstemp makes 0600; give the file what the umask allows, as a plain open would."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
 
 
 def check_writable(path: str | os.PathLike) -> Path:
