@@ -197,3 +197,14 @@ def test_a_truncated_binary_stl_says_so(tmp_path, mesh):
     facet = "facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
     ascii_stl.write_text(f"solid t\n{facet}endsolid t\n")
     assert read_mesh(ascii_stl).V.shape == (3, 3)
+
+
+def test_a_huge_file_is_refused_at_once(tmp_path, monkeypatch):
+    p = tmp_path / "huge.obj"
+    with open(p, "wb") as f:
+        f.truncate(3 * 2**30)  # a sparse 3 GiB file: no disk used; refused by its size, never read
+    with pytest.raises(MeshReadError, match=r"3\.0 GiB, more than the 2 GiB"):
+        read_mesh(p)
+    monkeypatch.setenv("CONFORMAP_MAX_FILE_GB", "0.000001")
+    with pytest.raises(MeshReadError, match="CONFORMAP_MAX_FILE_GB"):
+        read_mesh(DATA / "spot.obj")

@@ -149,6 +149,7 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     p = Path(path)
     if not p.is_file():
         raise MeshReadError(f"{p}: no such file" if not p.exists() else f"{p}: not a regular file")
+    _check_size(p)
     if neuro.is_gifti(p):
         return neuro.read_gifti(p)
     if p.suffix.lower() not in FORMATS and neuro.is_freesurfer(p):
@@ -191,6 +192,21 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
             "by exact position (vertex_map gives each corner's vertex)"
         )
     return out
+
+
+#: Largest mesh file read, in GiB (``CONFORMAP_MAX_FILE_GB`` changes it): a 30-million-vertex OBJ
+#: takes about 2; a bigger file named like a mesh is refused at once instead of filling the memory.
+MAX_FILE_GB = 2.0
+
+
+def _check_size(p: Path) -> None:
+    limit = float(os.environ.get("CONFORMAP_MAX_FILE_GB", MAX_FILE_GB))
+    size = p.stat().st_size
+    if size > limit * 2**30:
+        raise MeshReadError(
+            f"{p}: {size / 2**30:.1f} GiB, more than the {limit:g} GiB conformap reads "
+            "(set CONFORMAP_MAX_FILE_GB to read it, with about ten times its size in memory)"
+        )
 
 
 def _read_obj_file(p: Path) -> MeshFile:
