@@ -7,7 +7,6 @@ import json
 import resource
 import sys
 import time
-import tracemalloc
 from typing import Any
 
 from ..sphere import SphereMap
@@ -18,9 +17,10 @@ class Progress:
 
     Call it with a stage's name when the stage starts (the map's stages call it through
     ``progress=``); the stage ends when the next one starts or at :meth:`finish`. With
-    ``profile`` each stage's seconds, the peak of the memory its numpy arrays took
-    (``tracemalloc``; C libraries' own buffers, such as SuperLU's factors, are not counted) and
-    the process's peak resident memory at its end are recorded and printed by :meth:`finish`.
+    ``profile`` each stage's seconds, the process's peak resident memory at its end and how much
+    the stage raised it are recorded and printed by :meth:`finish`. (Tracing allocations with
+    tracemalloc, as before, made Python-heavy stages several times slower: reading a brain's OBJ
+    6.3 s traced, 0.9 s not; the resident peak costs nothing.)
     """
 
     def __init__(self, enabled: bool, profile: bool = False):
@@ -28,8 +28,7 @@ class Progress:
         self.t0 = time.perf_counter()
         self.rows: list[tuple[str, float, float, float]] = []
         self._current: tuple[str, float] | None = None
-        if profile:
-            tracemalloc.start()
+        self._rss = _peak_rss_mb()
 
     @classmethod
     def from_args(cls, args: Any) -> Progress:
@@ -51,22 +50,25 @@ class Progress:
         name, start = self._current
         self._current = None
         if self.profile:
-            peak = tracemalloc.get_traced_memory()[1] / 2**20
-            tracemalloc.reset_peak()
-            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
-            self.rows.append((name, time.perf_counter() - start, peak, rss))
+            rss = _peak_rss_mb()
+            self.rows.append((name, time.perf_counter() - start, rss - self._rss, rss))
+            self._rss = rss
 
     def finish(self) -> None:
         """End the last stage; with ``profile``, print the table on stderr."""
         self._close()
         if not self.profile:
             return
-        tracemalloc.stop()
         width = max([len(r[0]) for r in self.rows] + [5])
-        lines = [f"{'stage':{width}s} {'seconds':>8s} {'arrays MB':>10s} {'peak RSS MB':>12s}"]
+        lines = [f"{'stage':{width}s} {'seconds':>8s} {'peak +MB':>10s} {'peak RSS MB':>12s}"]
         lines += [f"{n:{width}s} {t:8.3f} {a:10.1f} {r:12.0f}" for n, t, a, r in self.rows]
         lines.append(f"{'total':{width}s} {sum(r[1] for r in self.rows):8.3f}")
         print("profile:\n" + "\n".join("  " + line for line in lines), file=sys.stderr, flush=True)
+
+
+def _peak_rss_mb() -> float:
+    """The process's peak resident memory so far, MB (``ru_maxrss`` is in kB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def add_progress_args(p: argparse.ArgumentParser) -> None:
