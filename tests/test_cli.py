@@ -276,3 +276,24 @@ def test_bad_input_is_one_line_on_stderr_and_no_warning(tmp_path, capsys):
             assert main(["map", str(path)]) == 2
         err = capsys.readouterr().err
         assert what in err and err.count("\n") == 1, err
+
+
+def test_ctrl_c_while_starting_is_one_line_and_130(monkeypatch, capsys):
+    # The entry point (conformap.cli) loads no numpy or scipy, so Ctrl-C during those imports
+    # reaches main's handler; before, it was a KeyboardInterrupt traceback from the import.
+    import subprocess
+    import sys
+
+    import conformap.cli as cli
+
+    code = "import sys, conformap.cli; print(sorted(m for m in ('numpy', 'scipy') if m in sys.modules))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stderr
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "subcommands", interrupted)
+    assert main(["check", "x.obj"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and err.count("\n") == 1

@@ -15,7 +15,9 @@ True
 
 from __future__ import annotations
 
-from . import distortion, flatten, gallery, neuro
+import importlib
+from typing import Any
+
 from ._exceptions import (
     ConformapError,
     DegenerateFaceError,
@@ -38,13 +40,32 @@ from ._exceptions import (
     SolverError,
     UnreferencedVertexError,
 )
-from .checks import MeshReport, check_mesh, validate
-from .io import MeshFile, read_mesh, write_mesh
-from .laplacian import cotangent_laplacian
-from .options import MapOptions
-from .solve import LaplacianSolver, SolveInfo
-from .sphere import SphereMap, SphereMapper, sphere_map
-from .stages import Step
+
+# The rest is imported when first used (PEP 562): `import conformap` and the command's start-up then
+# load no numpy or scipy, so Ctrl-C during those imports lands in the command's own handler.
+_SUBMODULES = {"distortion", "flatten", "gallery", "neuro"}
+_NAMES = {
+    "MeshReport": "checks", "check_mesh": "checks", "validate": "checks",
+    "MeshFile": "io", "read_mesh": "io", "write_mesh": "io",
+    "cotangent_laplacian": "laplacian", "MapOptions": "options",
+    "LaplacianSolver": "solve", "SolveInfo": "solve",
+    "SphereMap": "sphere", "SphereMapper": "sphere", "sphere_map": "sphere", "Step": "stages",
+}  # fmt: skip
+
+
+def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    if name in _NAMES:
+        value = getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+        globals()[name] = value  # (found directly next time)
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | _SUBMODULES | set(_NAMES))
+
 
 __version__ = "0.1.0"
 

@@ -8,25 +8,25 @@ prints or exits, and any other exception is a bug, shown with its traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import signal
 import sys
 import threading
 from collections.abc import Sequence
 
 from .._exceptions import ConformapError
-from . import check, demo, flatten, gallery, map, render, texture
 
 __all__ = ["main"]
 
-SUBCOMMANDS = {
-    "map": map,
-    "check": check,
-    "texture": texture,
-    "render": render,
-    "flatten": flatten,
-    "demo": demo,
-    "gallery": gallery,
-}
+#: The subcommands in the order --help lists them, each a module of this package. They are imported
+#: by :func:`build_parser`, inside :func:`main`'s handlers: the entry point itself loads no numpy,
+#: so Ctrl-C while the command starts is one line and exit 130, not a traceback.
+SUBCOMMAND_NAMES = ("map", "check", "texture", "render", "flatten", "demo", "gallery")
+
+
+def subcommands() -> dict:
+    """The subcommand modules by name (imported on first call)."""
+    return {name: importlib.import_module(f".{name}", __name__) for name in SUBCOMMAND_NAMES}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"conformap {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name, mod in SUBCOMMANDS.items():
+    for name, mod in subcommands().items():
         p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__)
         mod.add_args(p)
         p.set_defaults(func=mod.run)
@@ -61,7 +61,11 @@ def _terminate(signum: int, frame) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code (0 ok, 1 invalid mesh for ``check``, 2 unusable input,
     130 on Ctrl-C, 128 + the signal on SIGTERM or SIGHUP; an interrupted write leaves no file behind)."""
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except KeyboardInterrupt:
+        print("conformap: interrupted while starting; nothing done", file=sys.stderr)
+        return 130
     args = parser.parse_args(argv)
     previous = {}
     if threading.current_thread() is threading.main_thread():  # (signals reach the main thread only)
