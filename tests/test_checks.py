@@ -84,7 +84,8 @@ def bad_meshes():
             r"1 edges are shared by more than two faces \(first: 0-2\)",
         )
     )
-    out.append(("hole", V, F[1:], NotClosedError, r"mesh has 3 boundary edges in 1 loop\(s\) \(first: 0-2, 0-4, 2-4\)"))
+    hole = r"3 boundary edges in 1 loop\(s\) \(edges per loop, largest first: \[3\]; first edges: 0-2, 0-4, 2-4\)"
+    out.append(("hole", V, F[1:], NotClosedError, hole))
     Vt, Ft = gallery.tetrahedron()
     # two tetrahedra touching at vertex 0; the second is a point reflection, so its faces are reversed
     Vb = np.concatenate([Vt, 2 * Vt[0] - Vt[1:]])
@@ -180,3 +181,12 @@ def test_coordinates_that_are_not_real_numbers_are_named(dtype):
     rep = validate(V.astype(dtype), F)
     assert not rep.valid and "vertices should be real numbers" in rep.problems[0].message
     assert validate(V.astype(np.float32), F).valid and validate(V.tolist(), F).valid
+
+
+def test_holes_are_listed_by_size():
+    V, F = gallery.icosphere(2)
+    fans = [np.flatnonzero(np.any(F == v, axis=1)) for v in (0, 40)]  # a 5-fan and a 6-fan, far apart
+    rep = validate(V, np.delete(F, np.concatenate(fans), axis=0))
+    (p,) = [p for p in rep.problems if p.error is NotClosedError]
+    sizes = sorted((len(f) for f in fans), reverse=True)
+    assert rep.n_boundary_loops == 2 and f"largest first: [{sizes[0]}, {sizes[1]}]" in p.message

@@ -323,6 +323,10 @@ def _check_edges(mesh: _Mesh) -> list[Problem]:
     )
 
 
+#: Loop sizes listed in a message before "...".
+MAX_LISTED = 8
+
+
 def _check_boundary(mesh: _Mesh) -> list[Problem]:
     E, _, count = mesh.edges
     Eb = E[count == 1]
@@ -333,10 +337,14 @@ def _check_boundary(mesh: _Mesh) -> list[Problem]:
     g = sp.coo_matrix((np.ones(len(Eb)), (Eb[:, 0], Eb[:, 1])), shape=(mesh.n, mesh.n))
     lab = connected_components(g, directed=False)[1]
     rep.n_boundary_loops = int(np.unique(lab[np.unique(Eb)]).size)
+    # edges per loop (a loop is a component of the boundary graph), largest first
+    sizes = np.sort(np.bincount(np.unique(lab[Eb[:, 0]], return_inverse=True)[1]))[::-1]
+    shown = ", ".join(map(str, sizes[:MAX_LISTED])) + (", ..." if len(sizes) > MAX_LISTED else "")
     first = _first_edges(Eb)
     msg = (
-        f"mesh has {len(Eb)} boundary edges in {rep.n_boundary_loops} loop(s) "
-        f"(first: {_fmt_edges(first)}); a sphere map needs a closed surface"
+        f"mesh has {len(Eb)} boundary edges in {rep.n_boundary_loops} loop(s) (edges per loop, largest first: "
+        f"[{shown}]; first edges: {_fmt_edges(first)}); a sphere map needs a closed surface: close the holes "
+        "(small ones are usually scanning gaps) or cut the surface to a disk"
     )
     return [Problem(NotClosedError, msg, len(Eb), first)]
 
