@@ -43,6 +43,8 @@ def test_python_examples_run(workdir, capsys):
     sphere = read_mesh(workdir / "lh.sphere")
     assert sphere.format == "freesurfer" and abs(float((sphere.V**2).sum(axis=1).max()) ** 0.5 - 100) < 1e-3
     assert len(read_overlay(workdir / "lh.curv", len(sphere.V))) == len(sphere.V)
+    flat = read_mesh(workdir / "lh.flat.obj")
+    assert (flat.V[:, 2] == 0).all() and len(flat.V) >= len(sphere.V)
 
 
 def test_cli_examples_run(workdir, capsys):
@@ -71,6 +73,7 @@ def test_rendering_examples_run(workdir, capsys):
         assert main(argv[1:]) == 0, cmd
     capsys.readouterr()
     assert (workdir / "spot.png").exists() and (workdir / "gallery" / "index.html").exists()
+    assert (workdir / "spot_flat.png").exists() and (workdir / "spot_flat.vertex_map.txt").exists()
 
 
 def _subparsers():
