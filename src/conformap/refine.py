@@ -312,9 +312,7 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, o
     w = np.maximum(cot, PRECOND_COT_FLOOR) / np.maximum(area2, np.finfo(float).tiny)[:, None]
     K = edge_weight_laplacian(F, w, n)
     K = K + sp.diags(PRECOND_SHIFT * K.diagonal())
-    f = old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
-    f.matrix = K
-    return f
+    return old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
 
 
 def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:

@@ -155,6 +155,12 @@ class SPDFactor:
     backend : {"auto", "cholmod", "superlu"}
         See :func:`cholesky_backend`.
 
+    Attributes
+    ----------
+    matrix : sparse matrix
+        The matrix last factorised.
+    backend : str
+
     Raises
     ------
     SolverError
@@ -178,6 +184,7 @@ class SPDFactor:
         self._factorise(A)
 
     def _factorise(self, A: sp.spmatrix) -> None:
+        self.matrix = A  # (what was factorised: the refinement's step scaling multiplies by it)
         if self.backend == "cholmod":
             cholmod = _cholmod()
             from cvxopt import spmatrix
