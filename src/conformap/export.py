@@ -16,7 +16,7 @@ import numpy as np
 
 from ._exceptions import MeshWriteError
 from ._optional import require
-from .io import check_writable, write_all, write_bytes
+from .io import write_all, write_bytes
 from .texture import UVMesh
 
 __all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png"]
@@ -89,7 +89,6 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray, *, keep
         raise MeshWriteError(
             f"{p}: unknown textured format {suffix or '(none)'}; use one of {', '.join(TEXTURED_FORMATS)}"
         )
-    check_writable(p)
     stem = p.with_suffix("")
     files: list[tuple[Path, bytes, str]] = []
     if suffix == ".glb":

@@ -141,7 +141,7 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     NotTriangleMeshError
         The file holds faces that are not triangles.
     MissingDependencyError
-        meshio (``pip install 'conformap[io]'``) or, for GIFTI and FreeSurfer, nibabel
+        meshio for PLY, OFF and STL (``pip install 'conformap[io]'``) or, for GIFTI and FreeSurfer, nibabel
         (``'conformap[neuro]'``) is not installed.
     """
     from . import neuro
@@ -155,8 +155,15 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     if p.suffix.lower() not in FORMATS and neuro.is_freesurfer(p):
         return neuro.read_freesurfer(p)
     fmt = format_of(p)
-    if fmt == "obj":
-        return _read_obj_file(p)
+    out = _read_obj_file(p) if fmt == "obj" else _read_with_meshio(p, fmt)
+    if not len(out.V):
+        article = "a" if fmt == "ply" else "an"
+        raise MeshReadError(f"{p}: no vertices: not {article} {fmt.upper()} mesh (an empty file, or another format)")
+    return out
+
+
+def _read_with_meshio(p: Path, fmt: str) -> MeshFile:
+    """PLY, OFF and STL through meshio's reader for the format, after the checks it needs."""
     meshio = require("meshio", extra="io", feature="reading mesh files")
     if fmt in _PRECHECKS:
         _PRECHECKS[fmt](p)
@@ -180,9 +187,6 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
             f"{p}: holds {what} cells besides triangles; conformap maps triangle meshes (triangulate first)"
         )
     V = np.asarray(m.points, dtype=np.float64)
-    if not len(V):
-        article = "a" if fmt == "ply" else "an"
-        raise MeshReadError(f"{p}: no vertices: not {article} {fmt.upper()} mesh (an empty file, or another format)")
     F = np.concatenate(tris).astype(np.int64) if tris else np.zeros((0, 3), np.int64)
     out = MeshFile(V=V, F=F, path=p, format=fmt)
     if fmt == "stl":
@@ -219,8 +223,6 @@ def _read_obj_file(p: Path) -> MeshFile:
         raise
     except (OSError, UnicodeError, MemoryError) as exc:
         raise MeshReadError(f"{p}: cannot read as OBJ: {type(exc).__name__}: {exc}") from None
-    if not len(V):
-        raise MeshReadError(f"{p}: no vertices: not an OBJ mesh (an empty file, or another format)")
     return MeshFile(V=V, F=F, path=p, format="obj", notes=notes)
 
 
@@ -414,11 +416,19 @@ def write_all(files: list[tuple[str | os.PathLike, bytes, str]], *, keep: tuple 
     return paths
 
 
-def _temporary(p: Path) -> tuple[int, str]:
-    """A new temporary file beside ``p`` (``.NAME.*.tmp``): its descriptor and name."""
-    folder = check_writable(p)
+def _temporary(p: Path, prefix: str | None = None) -> tuple[int, str]:
+    """A new temporary file beside ``p`` (``.NAME.*.tmp``): its descriptor and name.
+
+    Raises
+    ------
+    MeshWriteError
+        If the folder is missing or a file cannot be created in it (permissions, a read-only disk).
+    """
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise MeshWriteError(f"{p}: folder {folder} does not exist")
     try:
-        return tempfile.mkstemp(dir=folder, prefix=f".{p.name}.", suffix=".tmp")
+        return tempfile.mkstemp(dir=folder, prefix=prefix or f".{p.name}.", suffix=".tmp")
     except OSError as exc:
         raise MeshWriteError(f"{p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
 
@@ -441,16 +451,10 @@ def check_writable(path: str | os.PathLike) -> Path:
         If the folder is missing or a file cannot be created in it (permissions, a read-only disk).
     """
     p = Path(path)
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise MeshWriteError(f"{p}: folder {folder} does not exist")
-    try:
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=".conformap-probe-")
-    except OSError as exc:
-        raise MeshWriteError(f"{p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
+    fd, probe = _temporary(p, prefix=".conformap-probe-")
     os.close(fd)
     os.unlink(probe)
-    return folder
+    return Path(probe).parent
 
 
 def write_bytes(path: str | os.PathLike, data: bytes, *, what: str = "file") -> Path:
