@@ -72,8 +72,8 @@ def _vertices(path, lines, at) -> np.ndarray:
     except ValueError:
         pass
     V = np.empty((len(at), 3))
-    for k, i in enumerate(at):  # weights, colours or a bad number: line by line
-        parts = lines[i].split("#", 1)[0].split()[1:4]
+    for k, (i, b) in enumerate(zip(at, body, strict=True)):  # weights, colours or a bad number: line by line
+        parts = b.split()[:3]
         try:
             if len(parts) < 3:
                 raise ValueError(f"{len(parts)} numbers, not 3")
@@ -101,8 +101,8 @@ def _faces(path, lines, at, v_at) -> np.ndarray:
     try:
         idx = np.array(tokens, dtype=np.int64).reshape(-1, 3)
     except (ValueError, OverflowError):
-        for i in at:  # name the first bad corner
-            for t in lines[i].split("#", 1)[0].split()[1:]:
+        for i, b in zip(at, body, strict=True):  # name the first bad corner
+            for t in b.split():
                 try:
                     ok = -(2**63) < int(t.split("/", 1)[0]) < 2**63
                 except ValueError:

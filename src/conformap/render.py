@@ -287,9 +287,8 @@ def flat_figure(
     plt.close(fig)
     from PIL import Image
 
-    img = np.asarray(Image.open(_io.BytesIO(buf.getvalue())).convert("RGB"))
-    if path is not None:
-        from .export import write_png
+    if path is not None:  # matplotlib's PNG as it is (decoding and encoding again gained nothing)
+        from .io import write_bytes
 
-        write_png(Path(path), img)
-    return img
+        write_bytes(Path(path), buf.getvalue(), what="PNG")
+    return np.asarray(Image.open(_io.BytesIO(buf.getvalue())).convert("RGB"))

@@ -10,7 +10,6 @@ surface (a brain's superior side at the north); ``--pole V`` turns vertex V to t
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -97,8 +96,5 @@ def run(args: argparse.Namespace) -> int:
         output=written, projection=args.projection, pole=args.pole, overlay=label,
         overlay_range=[float(finite.min()), float(finite.max())] if finite.size else None,
     )  # fmt: skip
-    if args.json:
-        print(json.dumps(rep, indent=2))
-        return 0
-    print_map_report(rep, False)
+    print_map_report(rep, args.json)
     return 0
