@@ -498,10 +498,10 @@ def refine_angles(
         # slivers: 5.0 degrees where bb2 reaches 3.5): a short run that stops early is run again
         # with bb2 from the start, the better kept. (Long runs, best's, measured: bb1 alone ends
         # within 0.4% of bb2 or below it on all 16 shared meshes; a rerun doubled their time.)
-        P2, _, E2, it2, stopped2, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
-                                                           quasi_newton=True, scaling="bb2")  # fmt: skip
-        if E2 < E:
-            P, E, stopped = P2, E2, stopped2
+        P2, _, E2, it2, stopped2, walled2, trace2 = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
+                                                             quasi_newton=True, scaling="bb2")  # fmt: skip
+        if E2 < E:  # (the race below looks at the run kept, not at the last one run)
+            P, E, stopped, walled, trace = P2, E2, stopped2, walled2, trace2
         it += it2
     if stopped != "iterations" and walled > WALLED_SHARE and it < iterations:
         # Most quasi-Newton steps were cut short by triangles about to flip (input slivers,
