@@ -73,8 +73,11 @@ def _peer(V, F):
 def worker(spec: str, method: str) -> dict:
     """One run in this process: the figures as a dict."""
     import conformap
+    import conformap.sphere  # noqa: F401  (the package loads its modules when first used: not in the timed call)
     from conformap.distortion import distortion_summary
 
+    if method == "peer":
+        import lapy.conformal  # noqa: F401  (likewise)
     V, F = load(spec)
     out: dict = {"vertices": len(V)}
     if method == "cli":
