@@ -233,7 +233,7 @@ def test_an_unwritable_output_folder_fails_before_the_map(spot, tmp_path, capsys
         raise AssertionError("the map started although the output cannot be written")
 
     monkeypatch.setattr(cio.tempfile, "mkstemp", refuse)
-    monkeypatch.setattr(cli_map, "SphereMapper", never)
+    monkeypatch.setattr(cli_map, "sphere_or_disk", never)
     before = sorted(tmp_path.iterdir())
     assert main(["map", str(spot), "-o", str(tmp_path / "out.obj")]) == 2
     err = capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""conformap: conformal maps of closed genus-0 triangle surfaces onto the unit sphere.
+"""conformap: conformal maps of genus-0 triangle surfaces onto the unit sphere (closed) or the disk (open).
 
 The method is Angenent, Haker, Tannenbaum and Kikinis, "Conformal surface
 parameterization for texture mapping" (IEEE TVCG 2000), with its orientation
@@ -43,13 +43,14 @@ from ._exceptions import (
 
 # The rest is imported when first used (PEP 562): `import conformap` and the command's start-up then
 # load no numpy or scipy, so Ctrl-C during those imports lands in the command's own handler.
-_SUBMODULES = {"distortion", "flatten", "gallery", "neuro"}
+_SUBMODULES = {"distortion", "flatten", "gallery", "neuro", "prepare"}
 _NAMES = {
     "MeshReport": "checks", "check_mesh": "checks", "validate": "checks",
     "MeshFile": "io", "read_mesh": "io", "write_mesh": "io",
     "cotangent_laplacian": "laplacian", "MapOptions": "options",
     "LaplacianSolver": "solve", "SolveInfo": "solve",
     "SphereMap": "sphere", "SphereMapper": "sphere", "sphere_map": "sphere", "Step": "stages",
+    "DiskMap": "disk", "disk_map": "disk",
 }  # fmt: skip
 
 
@@ -73,6 +74,8 @@ __all__ = [
     "sphere_map",
     "SphereMapper",
     "SphereMap",
+    "disk_map",
+    "DiskMap",
     "MapOptions",
     "Step",
     "validate",
@@ -88,6 +91,7 @@ __all__ = [
     "distortion",
     "neuro",
     "flatten",
+    "prepare",
     "ConformapError",
     "MeshError",
     "NotTriangleMeshError",

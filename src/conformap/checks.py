@@ -39,6 +39,8 @@ from .geometry import double_areas, edge_vectors, edges, signed_volume, unit_sca
 
 __all__ = ["MeshReport", "Problem", "Check", "CHECKS", "CHECK_ORDER", "validate", "check_mesh"]
 
+#: What :func:`validate` can check a mesh for: a closed surface, or one with a single boundary loop.
+TARGETS = ("sphere", "disk")
 #: How many offending indices a message names.
 N_FIRST = 5
 
@@ -86,6 +88,7 @@ class MeshReport:
     n_edges: int | None = None
     n_boundary_edges: int | None = None
     n_boundary_loops: int | None = None
+    boundary_loop_edges: list[int] = field(default_factory=list)
     n_components: int | None = None
     euler_characteristic: int | None = None
     genus: int | None = None
@@ -120,6 +123,7 @@ class MeshReport:
             "edges": self.n_edges,
             "boundary_edges": self.n_boundary_edges,
             "boundary_loops": self.n_boundary_loops,
+            "boundary_loop_edges": list(self.boundary_loop_edges),
             "components": self.n_components,
             "euler_characteristic": self.euler_characteristic,
             "genus": self.genus,
@@ -214,8 +218,8 @@ def _as_arrays(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray]:
 class _Mesh:
     """The arrays under check and what several checks share, each computed once when first needed."""
 
-    def __init__(self, V: np.ndarray, F: np.ndarray, report: MeshReport):
-        self.V, self.F, self.report = V, F, report
+    def __init__(self, V: np.ndarray, F: np.ndarray, report: MeshReport, target: str = "sphere"):
+        self.V, self.F, self.report, self.target = V, F, report, target
         self.n, self.m = len(V), len(F)
         self.finite = True  # set by the coordinates check
         self.repeated = np.zeros(0, np.int64)  # faces repeating an index, set by the index check
@@ -339,14 +343,27 @@ def _check_boundary(mesh: _Mesh) -> list[Problem]:
     rep.n_boundary_loops = int(np.unique(lab[np.unique(Eb)]).size)
     # edges per loop (a loop is a component of the boundary graph), largest first
     sizes = np.sort(np.bincount(np.unique(lab[Eb[:, 0]], return_inverse=True)[1]))[::-1]
+    rep.boundary_loop_edges = sizes.tolist()
+    if mesh.target == "disk" and rep.n_boundary_loops == 1:
+        return []
     shown = ", ".join(map(str, sizes[:MAX_LISTED])) + (", ..." if len(sizes) > MAX_LISTED else "")
     first = _first_edges(Eb)
-    msg = (
+    found = (
         f"mesh has {len(Eb)} boundary edges in {rep.n_boundary_loops} loop(s) (edges per loop, largest first: "
-        f"[{shown}]; first edges: {_fmt_edges(first)}); a sphere map needs a closed surface: close the holes "
-        "(small ones are usually scanning gaps) or cut the surface to a disk"
+        f"[{shown}]; first edges: {_fmt_edges(first)})"
     )
-    return [Problem(NotClosedError, msg, len(Eb), first)]
+    if mesh.target == "disk":
+        way = (
+            "a disk map needs exactly one boundary loop: --fill-holes closes all loops but the largest "
+            "(in Python: conformap.prepare.pieces(V, F, fill=True, keep_loops=1))"
+        )
+    else:
+        way = "a sphere map needs a closed surface: --fill-holes closes the holes (conformap.prepare.pieces)" + (
+            ", or map the surface to the disk, as `conformap map` does by default for one loop (--target disk)"
+            if rep.n_boundary_loops == 1
+            else ", or close all but the largest and map to the disk (--target disk --fill-holes)"
+        )
+    return [Problem(NotClosedError, f"{found}; {way}", len(Eb), first)]
 
 
 def _check_orientation(mesh: _Mesh) -> list[Problem]:
@@ -390,7 +407,10 @@ def _check_unreferenced(mesh: _Mesh) -> list[Problem]:
     unref = np.flatnonzero(~mesh.used)
     if not unref.size:
         return []
-    tail = "; remove them (conformap keeps your vertex order, so it will not drop them silently)"
+    tail = (
+        "; remove them (conformap keeps your vertex order, so it will not drop them silently): "
+        "`conformap repair`, or --component largest, which maps the largest piece and writes the index map"
+    )
     return [_problem(UnreferencedVertexError, "vertices belong to no face", unref, tail=tail)]
 
 
@@ -403,7 +423,8 @@ def _check_components(mesh: _Mesh) -> list[Problem]:
     sizes = np.bincount(vlab[mesh.F[:, 0]], minlength=vlab.max() + 1)[comp]
     msg = (
         f"mesh has {comp.size} connected components (faces per component, largest first: "
-        f"{sorted(sizes.tolist(), reverse=True)[:N_FIRST]}); map each one separately"
+        f"{sorted(sizes.tolist(), reverse=True)[:N_FIRST]}); map the largest with --component largest, "
+        "each one separately with --component all, or one by number with --component N (conformap.prepare.pieces)"
     )
     return [Problem(DisconnectedError, msg, int(comp.size), [])]
 
@@ -418,13 +439,17 @@ def _check_genus(mesh: _Mesh) -> list[Problem]:
     )
     if not topology_defined:
         return []
-    rep.genus = (2 - chi) // 2
-    rep.signed_volume = signed_volume(mesh.V, mesh.F)
-    if chi == 2:
+    loops = rep.n_boundary_loops or 0
+    rep.genus = (2 - loops - chi) // 2
+    if not loops:
+        rep.signed_volume = signed_volume(mesh.V, mesh.F)
+    if rep.genus == 0:
         return []
+    target = "the disk" if loops else "the sphere"
     msg = (
-        f"surface has genus {rep.genus} (Euler characteristic {chi}, expected 2): "
-        "it has handles and cannot be mapped to the sphere without cuts"
+        f"surface has genus {rep.genus} (Euler characteristic {chi}, expected {2 - loops}): it has handles, and a "
+        f"map to {target} needs genus 0: cut the surface along each handle first, or, if the handles are tiny "
+        "(scanning or remeshing artefacts), remove them in a mesh editor (conformap repair does not)"
     )
     return [Problem(GenusError, msg, rep.genus, [])]
 
@@ -456,8 +481,8 @@ CHECKS: tuple[Check, ...] = (
 CHECK_ORDER: tuple[type[MeshError], ...] = (NotTriangleMeshError, *(c.error for c in CHECKS))
 
 
-def validate(V: Any, F: Any) -> MeshReport:
-    """Check that a triangle mesh is a closed, manifold, connected genus-0 surface.
+def validate(V: Any, F: Any, target: str = "sphere") -> MeshReport:
+    """Check that a triangle mesh is a closed (or disk-like), manifold, connected genus-0 surface.
 
     Every problem found is listed (not just the first) with counts and the first
     offending indices, in the order of :data:`CHECK_ORDER`. Checks that an earlier
@@ -469,11 +494,14 @@ def validate(V: Any, F: Any) -> MeshReport:
         Vertex positions.
     F : (m, 3) int array
         Triangles, indices into ``V``.
+    target : {"sphere", "disk"}
+        ``"disk"``: one boundary loop is expected instead of none (:func:`conformap.disk_map`).
 
     Returns
     -------
     report : MeshReport
-        ``report.valid`` is True for a mesh :func:`conformap.sphere_map` accepts.
+        ``report.valid`` is True for a mesh :func:`conformap.sphere_map` (or, for ``"disk"``,
+        :func:`conformap.disk_map`) accepts.
 
     Examples
     --------
@@ -493,7 +521,9 @@ def validate(V: Any, F: Any) -> MeshReport:
         rep.problems.append(Problem(NotTriangleMeshError, str(exc), 1))
         return rep
     rep.n_vertices, rep.n_faces = len(V), len(F)
-    mesh = _Mesh(unit_scale(V), F, rep)  # (a valid mesh at 1e160 or 1e-100 is not degenerate)
+    if target not in TARGETS:
+        raise ValueError(f"target must be one of {', '.join(TARGETS)}, not {target!r}")
+    mesh = _Mesh(unit_scale(V), F, rep, target)  # (a valid mesh at 1e160 or 1e-100 is not degenerate)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # NaN or inf input: reported, not warned
         for check in CHECKS:
             rep.problems.extend(check.run(mesh))
@@ -502,13 +532,15 @@ def validate(V: Any, F: Any) -> MeshReport:
     return rep
 
 
-def check_mesh(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray, MeshReport]:
+def check_mesh(V: Any, F: Any, target: str = "sphere") -> tuple[np.ndarray, np.ndarray, MeshReport]:
     """Validate a mesh and return it as ``float64`` / ``int64`` arrays, or raise.
 
     Parameters
     ----------
     V : (n, 3) array_like
     F : (m, 3) array_like of int
+    target : {"sphere", "disk"}
+        See :func:`validate`.
 
     Returns
     -------
@@ -522,7 +554,7 @@ def check_mesh(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray, MeshReport]:
     MeshError
         The subclass that names the first problem :func:`validate` found.
     """
-    rep = validate(V, F)
+    rep = validate(V, F, target)
     rep.raise_first()
     Va, Fa = _as_arrays(V, F)
     return np.array(Va, dtype=np.float64, order="C"), np.array(Fa, order="C"), rep

@@ -20,6 +20,9 @@ __all__ = [
     "angle_distortion",
     "log_area_ratio",
     "distortion_summary",
+    "planar_areas",
+    "winding_number",
+    "planar_summary",
 ]
 
 
@@ -245,3 +248,75 @@ def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
         "log_area_p99_abs": float(np.percentile(la, 99)),
         "max_radius_error": float(np.abs(np.linalg.norm(S, axis=1) - 1.0).max()),
     }
+
+
+def planar_areas(w: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Twice the signed area of each face of a planar map, positive counter-clockwise.
+
+    Parameters
+    ----------
+    w : (n,) complex array, the map's points
+    F : (m, 3) int array
+
+    Returns
+    -------
+    a2 : (m,) float array
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> planar_areas(np.array([0, 1, 1j]), np.array([[0, 1, 2], [0, 2, 1]])).tolist()
+    [1.0, -1.0]
+    """
+    w = np.asarray(w, dtype=complex)
+    a, b, c = (w[F[:, k]] for k in range(3))
+    return ((b - a).conjugate() * (c - a)).imag
+
+
+def winding_number(w: np.ndarray, loop: np.ndarray, c: complex) -> float:
+    """How many times the closed polygon ``w[loop]`` winds counter-clockwise around ``c``."""
+    z = w[loop] - c
+    return float(np.angle(np.roll(z, -1) / z).sum() / (2.0 * np.pi))
+
+
+def planar_summary(V: np.ndarray, w: np.ndarray, F: np.ndarray, loop: np.ndarray, circle: bool = False) -> dict:
+    """The distortion figures of a planar map (:func:`conformap.disk_map`), as :func:`distortion_summary`'s.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    w : (n,) complex array, the map
+    F : (m, 3) int array, oriented as the map used them
+    loop : (k,) int array, the boundary loop in its faces' direction
+    circle : bool
+        The boundary belongs on the unit circle: ``max_radius_error`` is reported.
+
+    Returns
+    -------
+    summary : dict
+        ``degree`` (the boundary's winding number around a point inside the image: +1 for a map
+        that keeps orientation), ``flipped`` (faces with signed area <= 0), ``flipped_area``
+        (their share of the image's unsigned area), ``angle_mean``, ``angle_p99``, ``angle_max``
+        (degrees), ``log_area_mean_abs``, ``log_area_p99_abs`` and, with ``circle``,
+        ``max_radius_error``.
+    """
+    V = unit_scale(V)
+    P = np.stack([w.real, w.imag, np.zeros(len(w))], axis=1)
+    ang = angle_distortion(V, P, F)
+    la = np.abs(log_area_ratio(V, P, F))
+    a2 = planar_areas(w, F)
+    bad = ~(a2 > 0)
+    inside = w[F[int(np.argmax(a2))]].mean()  # (the largest positive triangle's centroid lies inside)
+    out = {
+        "degree": winding_number(w, loop, inside),
+        "flipped": int(np.count_nonzero(bad)),
+        "flipped_area": float(np.abs(a2[bad]).sum() / np.abs(a2).sum()),
+        "angle_mean": float(ang.mean()),
+        "angle_p99": float(np.percentile(ang, 99)),
+        "angle_max": float(ang.max()),
+        "log_area_mean_abs": float(la.mean()),
+        "log_area_p99_abs": float(np.percentile(la, 99)),
+    }
+    if circle:
+        out["max_radius_error"] = float(np.abs(np.abs(w[loop]) - 1.0).max())
+    return out

@@ -2,6 +2,8 @@
 
 Every closed surface here is genus 0 and oriented with outward normals unless its
 docstring says otherwise; :func:`torus` and :func:`two_spheres` exist to be rejected.
+:func:`disk_patch`, :func:`face_patch`, :func:`hemisphere` and :func:`strip` are disks (one
+boundary loop) for :func:`conformap.disk_map`; :func:`holed_sphere` has holes for ``fill_holes``.
 :func:`pycortex_brain` is a real cortical surface shipped with the package (BSD-2-Clause).
 """
 
@@ -24,6 +26,11 @@ __all__ = [
     "vase",
     "torus",
     "two_spheres",
+    "disk_patch",
+    "face_patch",
+    "hemisphere",
+    "strip",
+    "holed_sphere",
 ]
 
 
@@ -348,3 +355,98 @@ def two_spheres(subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """
     V, F = icosphere(subdivisions)
     return np.concatenate([V, V + [3.0, 0, 0]]), np.concatenate([F, F + len(V)])
+
+
+def _upward(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``F`` with every face turned counter-clockwise seen from +z (for surfaces over the xy plane)."""
+    a, b, c = (V[F[:, k], :2] for k in range(3))
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    return np.where((det < 0)[:, None], F[:, [0, 2, 1]], F)
+
+
+def disk_patch(rings: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """A flat triangulated unit disk in the plane ``z = 0``: ring ``k`` of ``rings`` has ``6k`` vertices.
+
+    Returns
+    -------
+    V : (1 + 3 rings (rings + 1), 3) float array; vertex 0 at the centre
+    F : (m, 3) int array, counter-clockwise seen from +z
+    """
+    from scipy.spatial import Delaunay
+
+    pts = [np.zeros((1, 2))]
+    for k in range(1, rings + 1):
+        t = 2 * np.pi * (np.arange(6 * k) + 0.5 * (k % 2)) / (6 * k)
+        pts.append(k / rings * np.stack([np.cos(t), np.sin(t)], axis=1))
+    xy = np.concatenate(pts)
+    F = Delaunay(xy).simplices.astype(np.int64)
+    V = np.column_stack([xy, np.zeros(len(xy))])
+    return V, _upward(V, F)
+
+
+def face_patch(rings: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """A face-like open surface: :func:`disk_patch` lifted by a domed height with a nose and eye sockets.
+
+    Returns
+    -------
+    V : (n, 3) float array
+    F : (m, 3) int array, counter-clockwise seen from +z (the face looks up)
+    """
+    V, F = disk_patch(rings)
+    x, y = V[:, 0], V[:, 1]
+    z = 0.5 * (1 - x * x - y * y) + 0.35 * np.exp(-(x * x + (y + 0.05) ** 2) / 0.02)
+    for ex in (-0.35, 0.35):
+        z -= 0.12 * np.exp(-((x - ex) ** 2 + (y - 0.3) ** 2) / 0.015)
+    V[:, 2] = z
+    return V, F
+
+
+def hemisphere(subdivisions: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """The faces of :func:`icosphere` with their centroid below the equator, reindexed: a bowl.
+
+    Returns
+    -------
+    V : (n, 3) float array on the unit sphere
+    F : (m, 3) int array, outward (clockwise seen from above)
+    """
+    V, F = icosphere(subdivisions)
+    keep = F[V[F].mean(axis=1)[:, 2] < 0]
+    used, F2 = np.unique(keep, return_inverse=True)
+    return V[used], F2.reshape(-1, 3)
+
+
+def strip(length: float = 10.0, n_along: int = 100, n_across: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """A long rectangle ``length`` by 1, bent into a half-turn helix (not planar), as a disk's extreme case.
+
+    Returns
+    -------
+    V : ((n_along + 1) (n_across + 1), 3) float array
+    F : (2 n_along n_across, 3) int array
+    """
+    s, t = np.meshgrid(np.linspace(0, length, n_along + 1), np.linspace(0, 1, n_across + 1), indexing="ij")
+    phi = np.pi * s / length
+    V = np.stack([s, (t - 0.5) * np.cos(phi), (t - 0.5) * np.sin(phi)], -1).reshape(-1, 3)
+    idx = np.arange(len(V)).reshape(n_along + 1, n_across + 1)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    F = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    return V, F
+
+
+def holed_sphere(subdivisions: int = 3, holes: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`icosphere` with the triangles around ``holes`` (at most 6) vertices removed: small holes.
+
+    The holes are around the vertices nearest ``+x, -x, +y, -y, +z, -z``, in that order; the
+    removed vertices are dropped and the rest reindexed in order.
+
+    Returns
+    -------
+    V : (n, 3) float array
+    F : (m, 3) int array, outward
+    """
+    V, F = icosphere(subdivisions)
+    if not 0 <= holes <= 6:
+        raise OptionError(f"holes must be 0 to 6, got {holes!r}")
+    centres = np.argmax(V @ np.concatenate([np.eye(3), -np.eye(3)])[[0, 3, 1, 4, 2, 5][:holes]].T, axis=0)
+    keep = F[~np.isin(F, centres).any(axis=1)]
+    used, F2 = np.unique(keep, return_inverse=True)
+    return V[used], F2.reshape(-1, 3)

@@ -14,6 +14,7 @@ from ._numeric import cross_rows, dot_rows
 __all__ = [
     "unit_scale",
     "edges",
+    "boundary_loops",
     "edge_vectors",
     "corner_products",
     "double_areas",
@@ -89,6 +90,49 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     E_keys, he_edge, count = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
     E = np.stack([E_keys // n, E_keys % n], axis=1) if n else np.zeros((0, 2), np.int64)
     return E, he_edge.ravel(), count
+
+
+def boundary_loops(F: np.ndarray) -> list[np.ndarray]:
+    """The boundary loops of a manifold triangle mesh, largest first.
+
+    Each loop lists its vertices in the direction of its faces' half-edges, so for
+    counter-clockwise faces the surface lies to the loop's left.
+
+    Parameters
+    ----------
+    F : (m, 3) int array, edge-manifold, without pinched boundary vertices
+
+    Returns
+    -------
+    loops : list of (k,) int arrays
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> [loop.tolist() for loop in boundary_loops(np.array([[0, 1, 2], [0, 2, 3]]))]
+    [[0, 1, 2, 3]]
+    """
+    F = np.asarray(F, dtype=np.int64)
+    _, he_edge, count = edges(F)
+    on_boundary = count[he_edge] == 1
+    src = F.ravel()[on_boundary]
+    dst = np.roll(F, -1, axis=1).ravel()[on_boundary]
+    if not src.size:
+        return []
+    nxt = np.full(int(F.max()) + 1, -1, np.int64)
+    nxt[src] = dst
+    seen = np.zeros(len(nxt), bool)
+    loops = []
+    for start in src:  # (a walk per loop: boundaries are short next to the mesh)
+        if seen[start]:
+            continue
+        loop, v = [], int(start)
+        while not seen[v] and v >= 0:
+            seen[v] = True
+            loop.append(v)
+            v = int(nxt[v])
+        loops.append(np.array(loop, np.int64))
+    return sorted(loops, key=len, reverse=True)
 
 
 def edge_vectors(V: np.ndarray, F: np.ndarray) -> np.ndarray:

@@ -46,6 +46,7 @@ __all__ = [
     "angle_energy",
     "mean_error_loss",
     "log_area_energy",
+    "SphereSpace",
 ]
 
 #: Corner errors beyond this many radians are penalised quartically (keeps the worst corner down).
@@ -350,6 +351,31 @@ def _tangent(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     return X - np.einsum("ij,ij->i", X, P)[:, None] * P
 
 
+class SphereSpace:
+    """Where :func:`refine_angles` moves the points: the unit sphere, up to its Moebius motions.
+
+    A space gives the steps' tangent part (``tangent``), the point a step lands on
+    (``retract``) and the step without its gauge motions (``gauge_free``). The planar maps of
+    :mod:`conformap.disk` give their own (points ``(x, y, 1)``, on which the chord triangles'
+    angles and ``det(p0, p1, p2)`` are the plane's), so one refinement serves every target.
+    """
+
+    @staticmethod
+    def tangent(X: np.ndarray, P: np.ndarray) -> np.ndarray:
+        return _tangent(X, P)
+
+    @staticmethod
+    def retract(Q: np.ndarray) -> np.ndarray:
+        return Q / np.linalg.norm(Q, axis=1, keepdims=True)
+
+    @staticmethod
+    def gauge_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
+        return _mobius_free(X, P)
+
+
+SPHERE = SphereSpace()
+
+
 def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     """Remove from a tangent field its part along the six infinitesimal Moebius motions.
 
@@ -432,6 +458,7 @@ def refine_angles(
     theta0: np.ndarray | None = None,
     cot: np.ndarray | None = None,
     scaling: str = "bb2",
+    space: SphereSpace = SPHERE,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -458,6 +485,8 @@ def refine_angles(
     scaling : {"bb2", "bb1"}
         How the quasi-Newton start is scaled (see ``_lbfgs_direction``); the mean-error
         refinement uses ``"bb1"``.
+    space : SphereSpace, optional
+        Where the points move (default the unit sphere; :mod:`conformap.disk` gives the plane's).
 
     Returns
     -------
@@ -492,14 +521,14 @@ def refine_angles(
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
     energy = _objective(V, F, theta0, tau, loss, area_weight)
     P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
-                                                    quasi_newton=True, scaling=scaling)  # fmt: skip
+                                                    quasi_newton=True, scaling=scaling, space=space)  # fmt: skip
     if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
         # bb1's long steps can stall against slivers about to flip (a bumpy sphere with 150
         # slivers: 5.0 degrees where bb2 reaches 3.5): a short run that stops early is run again
         # with bb2 from the start, the better kept. (Long runs, best's, measured: bb1 alone ends
         # within 0.4% of bb2 or below it on all 16 shared meshes; a rerun doubled their time.)
         P2, _, E2, it2, stopped2, walled2, trace2 = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
-                                                             quasi_newton=True, scaling="bb2")  # fmt: skip
+                                                             quasi_newton=True, scaling="bb2", space=space)  # fmt: skip
         if E2 < E:  # (the race below looks at the run kept, not at the last one run)
             P, E, stopped, walled, trace = P2, E2, stopped2, walled2, trace2
         it += it2
@@ -509,7 +538,7 @@ def refine_angles(
         # that wall, so race plain preconditioned steps against it from the start, given up
         # once they fall behind, and keep the better. Both runs share the step budget.
         P2, _, E2, it2, stopped2, _, _ = _descend(P0, F, energy, cot, iterations - it, rtol, refactor_every,
-                                                  quasi_newton=False, rival=trace)  # fmt: skip
+                                                  quasi_newton=False, rival=trace, space=space)  # fmt: skip
         if E2 < E:
             P, E, it, stopped = P2, E2, it + it2, stopped2
     return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
@@ -531,7 +560,8 @@ def _objective(V, F, theta0, tau, loss, area_weight):
     return energy
 
 
-def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2"):
+def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2",
+             space=SPHERE):  # fmt: skip
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
@@ -545,27 +575,27 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     lu = None
     history: list[tuple[np.ndarray, np.ndarray, float]] = []  # L-BFGS pairs (s, y, 1 / y.s)
     qn_on = False  # plain preconditioned steps first: they take the large early corrections best
-    G = _tangent(G, P)
+    G = space.tangent(G, P)
     trace: list[float] = []
     stall = 0
     for it in range(1, iterations + 1):
         if lu is None or (it - 1) % refactor_every == 0:
             lu = _preconditioner(F, cot, area2, len(P), lu)
-        d = _mobius_free(_tangent(-_lbfgs_direction(G, history if qn_on else [], lu, scaling), P), P)
+        d = space.gauge_free(space.tangent(-_lbfgs_direction(G, history if qn_on else [], lu, scaling), P), P)
         slope = float(np.sum(G * d))
         if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
             history.clear()
-            d = _mobius_free(_tangent(-lu.solve(G), P), P)
+            d = space.gauge_free(space.tangent(-lu.solve(G), P), P)
             slope = float(np.sum(G * d))
         if slope >= 0:
             stopped = "converged"
             break
         step = 1.0 if qn_on and history else min(1.0, 2.0 * step)
         cubic = _orientation_cubic(P, d, F)
-        found, blocked = _line_search(P, d, slope, step, E, F, energy, cubic)
+        found, blocked = _line_search(P, d, slope, step, E, F, energy, cubic, space=space)
         walled += blocked
         if blocked:
-            found = _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found)
+            found = _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space)
         if found is None:
             if qn_on:  # the quasi-Newton direction led nowhere: go on with plain preconditioned steps
                 qn_on = quasi_newton = False
@@ -576,9 +606,9 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
             break
         Q, E2, step = found
         E2, G2, _, a2 = energy(Q, gradient=True)
-        G2 = _tangent(G2, Q)
+        G2 = space.tangent(G2, Q)
         if quasi_newton:  # (switched off for good after a stall)
-            _remember(history, P, Q, G, G2)
+            _remember(history, P, Q, G, G2, space)
         P, G, area2 = Q, G2, a2
         gain = (E - E2) / E if E > 0 else 0.0
         E = E2
@@ -605,7 +635,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     return P, E0, E, it, stopped, walled / max(it, 1), trace
 
 
-def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found):
+def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):
     """A step blocked by near-degenerate triangles, tried again with their corners held still.
 
     Near-degenerate triangles can cut every step short; the full step is also tried with the
@@ -625,22 +655,22 @@ def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found):
         near = np.flatnonzero(held[F].any(axis=1))  # only these faces' cubics change
         c[:, near] = _orientation_cubic(P, d2, F[near])
     if slope2 < 0 and d2 is not d:
-        other, _ = _line_search(P, d2, slope2, step, E, F, energy, c, halvings=2)
+        other, _ = _line_search(P, d2, slope2, step, E, F, energy, c, halvings=2, space=space)
         if other is not None and (found is None or other[1] < found[1]):
             return other
     return found
 
 
-def _remember(history: list, P: np.ndarray, Q: np.ndarray, G: np.ndarray, G2: np.ndarray) -> None:
+def _remember(history: list, P: np.ndarray, Q: np.ndarray, G: np.ndarray, G2: np.ndarray, space=SPHERE) -> None:
     """Add the L-BFGS pair of the step ``P -> Q`` (gradients ``G``, ``G2``) if its curvature is positive."""
-    sk, yk = _tangent(Q - P, Q), G2 - _tangent(G, Q)
+    sk, yk = space.tangent(Q - P, Q), G2 - space.tangent(G, Q)
     ys = float(np.sum(yk * sk))
     if ys > CURVATURE_RTOL * float(np.sqrt(np.sum(yk * yk) * np.sum(sk * sk))):  # curvature condition
         history.append((sk, yk, 1.0 / ys))
         del history[:-LBFGS_MEMORY]
 
 
-def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40):
+def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40, space=SPHERE):
     """Backtrack from ``step`` along ``d`` to a point that lowers the energy enough and flips nothing.
 
     Returns ``((Q, E2, step) or None, blocked)``, ``blocked`` when the first trial would have
@@ -651,8 +681,7 @@ def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40):
         if not np.all(_keeps_orientation(cubic, step)):
             blocked = True if blocked is None else blocked
         else:
-            Q = P + step * d
-            Q /= np.linalg.norm(Q, axis=1, keepdims=True)
+            Q = space.retract(P + step * d)
             E2, _, det2, _ = energy(Q)  # trial: no gradient
             feasible = bool(np.all(det2 > 0))  # the cubic's sign, checked once more after rounding
             blocked = (not feasible) if blocked is None else blocked

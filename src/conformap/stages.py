@@ -31,7 +31,16 @@ from .geometry import face_areas, shape_quality, vertex_areas
 from .laplacian import cotangents
 from .mobius import mobius_apply_sphere, optimal_mobius
 from .projection import HALF_TURN, inverse_stereographic, sphere_to_plane
-from .refine import RefineInfo, RepairInfo, angle_energy, mean_error_loss, refine_angles, repair_flips
+from .refine import (
+    SPHERE,
+    RefineInfo,
+    RepairInfo,
+    SphereSpace,
+    angle_energy,
+    mean_error_loss,
+    refine_angles,
+    repair_flips,
+)
 from .solve import LaplacianSolver, SolveInfo, solve_dirichlet
 
 __all__ = [
@@ -131,11 +140,16 @@ class MapContext:
     V : (n, 3) float array
     F : (m, 3) int array, outward oriented
     D : (n, n) sparse matrix, the cotangent matrix
-    solver : LaplacianSolver, its factorisation
+    solver : LaplacianSolver or None, its factorisation (None where no stage needs it)
+    space : SphereSpace, optional
+        Where the refinements move the points: the unit sphere, or a planar map's
+        (:class:`conformap.disk.PlaneSpace`, points ``(x, y, 1)``).
     """
 
-    def __init__(self, V: np.ndarray, F: np.ndarray, D: sp.spmatrix, solver: LaplacianSolver):
-        self.V, self.F, self.D, self.solver = V, F, D, solver
+    def __init__(
+        self, V: np.ndarray, F: np.ndarray, D: sp.spmatrix, solver: LaplacianSolver | None, space: SphereSpace = SPHERE
+    ):
+        self.V, self.F, self.D, self.solver, self.space = V, F, D, solver, space
         self.vertex_areas = vertex_areas(V, F)
 
     @cached_property
@@ -169,7 +183,9 @@ class MapContext:
 
     def refine(self, S: np.ndarray, iterations: int, **kw: Any) -> tuple[np.ndarray, RefineInfo]:
         """:func:`conformap.refine.refine_angles` of ``S`` with this mesh's angles and cotangents."""
-        return refine_angles(self.V, self.F, S, iterations=iterations, theta0=self.theta0, cot=self.cotangents, **kw)
+        return refine_angles(
+            self.V, self.F, S, iterations=iterations, theta0=self.theta0, cot=self.cotangents, space=self.space, **kw
+        )
 
     @cached_property
     def geodesics(self) -> HeatGeodesics:

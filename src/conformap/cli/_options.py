@@ -42,3 +42,91 @@ def map_options(args: argparse.Namespace, north_default: Callable[[], int] | Non
     if north_default is not None and "north" not in values and "north_point" not in values:
         values["north"] = north_default()
     return MapOptions(**values)
+
+
+#: ``--target``: what ``auto`` picks is said in :func:`prepared_pieces`.
+TARGET_CHOICES = ("auto", "sphere", "disk", "plane")
+
+
+def add_surface_options(p: argparse.ArgumentParser) -> None:
+    """``--target``, ``--boundary``, ``--fill-holes`` and ``--component``: what surfaces a command takes."""
+    g = p.add_argument_group("surface options")
+    g.add_argument(
+        "--target", choices=TARGET_CHOICES, default="auto",
+        help="map onto the sphere, the unit disk or into the plane (free boundary); auto (default): the sphere for a "
+        "closed surface (or with --fill-holes), the disk for one with one boundary loop",
+    )  # fmt: skip
+    g.add_argument(
+        "--boundary", choices=("conformal", "arclength"), default="conformal",
+        help="disk maps: the boundary slides along the circle as the refinement lowers the angle error "
+        "(conformal, default) or stays where arc length puts it",
+    )  # fmt: skip
+    g.add_argument(
+        "--fill-holes", nargs="?", type=int, const=-1, default=None, metavar="MAX_EDGES",
+        help="close boundary loops (of at most MAX_EDGES edges, if given) with a fan around an added vertex, "
+        "which the output leaves out; for --target disk all but the largest loop",
+    )  # fmt: skip
+    g.add_argument(
+        "--component", metavar="largest|all|N",
+        help="map only the largest connected piece, each piece (NAME.partK.EXT each), or piece N (0 the "
+        "largest); what is left out is reported, and NAME.vertex_map.txt gives each output vertex's input index",
+    )  # fmt: skip
+
+
+def prepared_pieces(args: argparse.Namespace, mf):
+    """The pieces to map (:func:`conformap.prepare.pieces`), from the surface options."""
+    from .._exceptions import OptionError
+    from ..prepare import pieces
+
+    fill = args.fill_holes is not None
+    if fill and args.fill_holes != -1 and args.fill_holes < 3:
+        raise OptionError(f"--fill-holes MAX_EDGES must be at least 3 got {args.fill_holes}")
+    component = args.component
+    if component is not None and component not in ("largest", "all"):
+        component = _whole_number(component)
+    return pieces(
+        mf.V, mf.F, component=component, fill=fill, max_hole_edges=None if args.fill_holes in (None, -1) else
+        args.fill_holes, keep_loops=1 if args.target in ("disk", "plane") else 0,
+    )  # fmt: skip
+
+
+def piece_target(args: argparse.Namespace, piece) -> str:
+    """``--target``, with ``auto`` resolved for a piece: the disk for one boundary loop, else the sphere."""
+    from ..prepare import boundary_loop_count
+
+    if args.target != "auto":
+        return args.target
+    return "disk" if len(piece.F) and boundary_loop_count(piece.F) == 1 else "sphere"
+
+
+def _whole_number(text: str) -> int:
+    from .._exceptions import OptionError
+
+    try:
+        return int(text)
+    except ValueError:
+        raise OptionError(f"--component must be largest, all or a piece's number, got {text!r}") from None
+
+
+#: The map options a disk or plane map takes (the rest place the sphere's puncture, poles and gauge).
+DISK_FIELDS = ("quality", "refine_iterations")
+
+
+def sphere_or_disk(args: argparse.Namespace, piece, progress):
+    """Map one piece onto its target (:func:`piece_target`) with the command's options: a SphereMap or a DiskMap."""
+    from .._exceptions import OptionError
+
+    target = piece_target(args, piece)
+    if target == "sphere":
+        from ..sphere import SphereMapper
+
+        opts = map_options(args)
+        mapper = SphereMapper(piece.V, piece.F, solver=opts.solver, progress=progress)
+        return mapper.map(options=opts, progress=progress)
+    from ..disk import disk_map
+
+    given = [CLI_FIELDS[n]["flag"] for n in CLI_FIELDS if n not in DISK_FIELDS and getattr(args, n, None) is not None]
+    if given:
+        raise OptionError(f"{', '.join(given)} apply to sphere maps only, not to --target {target}")
+    kw = {n: getattr(args, n) for n in DISK_FIELDS if getattr(args, n, None) is not None}
+    return disk_map(piece.V, piece.F, target=target, boundary=args.boundary, progress=progress, **kw)

@@ -9,6 +9,7 @@ import sys
 import time
 from typing import Any
 
+from ..disk import DiskMap
 from ..sphere import SphereMap
 
 
@@ -81,9 +82,14 @@ def add_progress_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def map_report(m: SphereMap, notes: list[str] | None = None) -> dict[str, Any]:
+def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[str, Any]:
     """Everything ``conformap map`` reports, as JSON-ready values."""
     d = m.to_dict()
+    if isinstance(m, DiskMap):
+        d["distortion"] = m.distortion()
+        d["notes"] = list(notes or [])
+        return d
+    d["target"] = "sphere"
     d["distortion"] = m.distortion()
     d["notes"] = list(notes or [])
     if d["distortion"]["flipped"]:
@@ -97,9 +103,60 @@ def map_report(m: SphereMap, notes: list[str] | None = None) -> dict[str, Any]:
     return d
 
 
+def print_map_reports(reports: list[dict[str, Any]], as_json: bool) -> None:
+    """Several pieces' reports: a JSON list, or each report under its piece's label."""
+    if as_json:
+        print(json.dumps(reports, indent=2))
+        return
+    for i, rep in enumerate(reports):
+        print(("\n" if i else "") + f"piece:             {rep['piece']['label']}")
+        print_map_report(rep, False)
+
+
+def _tail(rep: dict[str, Any]) -> list[str]:
+    """The report's last lines, the same for every target: what was written, the steps, the notes."""
+    lines = [f"overlay {name + ':':11s}{o['path']} (mean {o['mean']:.4g}, mean |value| {o['mean_abs']:.4g})"
+             for name, o in (rep.get("distortion_overlays") or {}).items()]  # fmt: skip
+    written = rep.get("output")
+    lines += [f"wrote:             {f}" for f in ([written] if isinstance(written, str) else written or [])]
+    lines += [f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None]
+    lines += [f"note:              {n}" for n in rep["notes"]]
+    return lines
+
+
+def _distortion_lines(dist: dict[str, Any]) -> list[str]:
+    return [
+        f"angle distortion:  mean {dist['angle_mean']:.2f}, p99 {dist['angle_p99']:.2f}, "
+        f"max {dist['angle_max']:.2f} degrees",
+        f"area distortion:   mean |log area ratio| {dist['log_area_mean_abs']:.3f}, p99 {dist['log_area_p99_abs']:.3f}",
+    ]
+
+
+def print_disk_report(rep: dict[str, Any]) -> None:
+    """The text report of a disk or plane map."""
+    dist = rep["distortion"]
+    where = "the unit disk" if rep["target"] == "disk" else "the plane (free boundary)"
+    boundary = f", boundary {rep['boundary']}" if rep["target"] == "disk" else ""
+    radius = f", max |radius - 1| on the boundary {dist['max_radius_error']:.1e}" if "max_radius_error" in dist else ""
+    lines = [
+        f"vertices:          {rep['vertices']}",
+        f"faces:             {rep['faces']}",
+        f"target:            {where}{boundary} ({rep['boundary_vertices']} boundary vertices)",
+        f"quality:           {rep['quality']}",
+        f"stage times:       {stage_times(rep)}",
+        f"degree:            {dist['degree']:+.6f} (the boundary's winding number)",
+        f"flipped triangles: {dist['flipped']} ({100 * dist['flipped_area']:.3f}% of the image's area){radius}",
+        *_distortion_lines(dist),
+    ]
+    print("\n".join(lines + _tail(rep)))
+
+
 def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
     if as_json:
         print(json.dumps(rep, indent=2))
+        return
+    if rep.get("target") in ("disk", "plane"):
+        print_disk_report(rep)
         return
     dist, solver = rep["distortion"], rep["solver"]
     its = "" if solver["method"] == "direct" else f", {'+'.join(map(str, solver['iterations']))} iterations"
@@ -127,9 +184,7 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         f"degree:            {dist['degree']:+.6f}",
         f"flipped triangles: {dist['flipped']} ({100 * dist['flipped_area']:.3f}% of the sphere's area); "
         f"sphere covered {100 * dist['sphere_covered']:.2f}%",
-        f"angle distortion:  mean {dist['angle_mean']:.2f}, p99 {dist['angle_p99']:.2f}, "
-        f"max {dist['angle_max']:.2f} degrees",
-        f"area distortion:   mean |log area ratio| {dist['log_area_mean_abs']:.3f}, p99 {dist['log_area_p99_abs']:.3f}",
+        *_distortion_lines(dist),
     ]
     if "texture" in rep:
         lines += [
@@ -139,13 +194,7 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
             f"{rep['seam_faces']} seam, {rep['pole_faces']} pole triangles, {rep['pole_inside']} with a pole inside; "
             f"max u-span {rep['max_u_span']:.3f})",
         ]
-    for name, o in (rep.get("distortion_overlays") or {}).items():
-        lines.append(f"overlay {name + ':':11s}{o['path']} (mean {o['mean']:.4g}, mean |value| {o['mean_abs']:.4g})")
-    written = rep.get("output")
-    lines += [f"wrote:             {f}" for f in ([written] if isinstance(written, str) else written or [])]
-    lines += [f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None]
-    lines += [f"note:              {n}" for n in rep["notes"]]
-    print("\n".join(lines))
+    print("\n".join(lines + _tail(rep)))
 
 
 def stage_times(rep: dict[str, Any]) -> str:

@@ -11,11 +11,12 @@ import numpy as np
 from .._exceptions import MeshWriteError
 from ..io import FORMATS, WRITE_FORMATS, check_writable, output_format, read_mesh, write_mesh
 from ..neuro import SPHERE_RADIUS
-from ..sphere import SphereMapper
-from ._options import add_map_options, map_options
-from ._report import Progress, add_progress_args, map_report, print_map_report
+from ..prepare import Piece
+from ..sphere import SphereMap
+from ._options import add_map_options, add_surface_options, prepared_pieces, sphere_or_disk
+from ._report import Progress, add_progress_args, map_report, print_map_report, print_map_reports
 
-HELP = "map a mesh to the sphere"
+HELP = "map a mesh to the sphere (closed) or the disk (one boundary loop)"
 NEURO = ("freesurfer", "gifti")
 
 
@@ -35,6 +36,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
         help="GIFTI AnatomicalStructurePrimary (default: the input's, or from an lh./rh. name)",
     )  # fmt: skip
     add_map_options(p, aliases=True)
+    add_surface_options(p)
     p.add_argument(
         "--write-distortion", metavar="PREFIX", help="also write per-vertex overlays PREFIX.areal (log2 area "
         "ratio), PREFIX.angle (mean corner error, degrees) and PREFIX.curv (mean curvature of the input)",
@@ -71,27 +73,65 @@ def run(args: argparse.Namespace) -> int:
     progress = Progress.from_args(args)
     progress("read")
     mf = read_mesh(args.input)
-    opts = map_options(args)
-    mapper = SphereMapper(mf.V, mf.F, solver=opts.solver, progress=progress)
-    m = mapper.map(options=opts, progress=progress)
-    progress("measure distortion")
-    rep = map_report(m, mf.notes)
-    if args.output:
-        progress("write")
-        radius = args.radius if args.radius is not None else (SPHERE_RADIUS if fmt in NEURO else 1.0)
-        meta = dict(mf.meta, structure=args.structure or mf.meta.get("structure"))
-        write_mesh(args.output, radius * m.S, mf.F, point_data={"lon": m.lon, "lat": m.lat}, format=fmt, meta=meta)
-        rep["output"] = str(args.output)
-        rep["output_format"], rep["radius"] = fmt, radius
-    if args.write_distortion:
-        progress("write distortion")
-        structure = args.structure or mf.meta.get("structure")  # the sphere's side, as written
-        overlays = write_distortion(args.write_distortion, args.overlay_format, structure, m)
-        rep["distortion_overlays"] = overlays
-        rep["output"] = [*([rep["output"]] if "output" in rep else []), *(o["path"] for o in overlays.values())]
+    parts = prepared_pieces(args, mf)
+    reports = []
+    for piece in parts:
+        out = part_path(args.output, piece, len(parts))
+        m = sphere_or_disk(args, piece, progress)
+        progress("measure distortion")
+        rep = map_report(m, [*mf.notes, *piece.notes])
+        if piece.label:
+            rep["piece"] = piece.to_dict()
+        if out:
+            progress("write")
+            rep.update(write_map(out, m, mf, piece, fmt, args))
+        if args.write_distortion and isinstance(m, SphereMap):
+            progress("write distortion")
+            structure = args.structure or mf.meta.get("structure")  # the sphere's side, as written
+            prefix = args.write_distortion if len(parts) == 1 else f"{args.write_distortion}.part{piece.number}"
+            overlays = write_distortion(prefix, args.overlay_format, structure, m)
+            rep["distortion_overlays"] = overlays
+            rep["output"] = [*_listed(rep.get("output")), *(o["path"] for o in overlays.values())]
+        reports.append(rep)
     progress.finish()
-    print_map_report(rep, args.json)
+    if len(reports) == 1:
+        print_map_report(reports[0], args.json)
+    else:
+        print_map_reports(reports, args.json)
     return 0
+
+
+def _listed(output) -> list:
+    return [] if output is None else [output] if isinstance(output, str) else list(output)
+
+
+def part_path(output: str | None, piece: Piece, count: int) -> str | None:
+    """Where a piece's map goes: the output itself for one piece, ``NAME.partK.EXT`` for each of several."""
+    if output is None or count == 1:
+        return output
+    p = Path(output)
+    return str(p.with_suffix("")) + f".part{piece.number}" + p.suffix
+
+
+def write_map(out: str, m, mf, piece: Piece, fmt: str | None, args: argparse.Namespace) -> dict:
+    """Write a piece's map in the input's vertex order (and its index map when it is not the whole input)."""
+    k = piece.n_input_vertices
+    meta = dict(mf.meta, structure=args.structure or mf.meta.get("structure"))
+    if isinstance(m, SphereMap):
+        radius = args.radius if args.radius is not None else (SPHERE_RADIUS if fmt in NEURO else 1.0)
+        P, data = radius * m.S[:k], {"lon": m.lon[:k], "lat": m.lat[:k]}
+    else:
+        radius = args.radius if args.radius is not None else 1.0
+        P, data = radius * m.P[:k], {"u": m.uv[:k, 0], "v": m.uv[:k, 1]}
+        meta["geometric_type"] = "Flat"
+    F = mf.F if piece.is_whole(len(mf.V)) else piece.F_input
+    write_mesh(out, P, F, point_data=data, format=fmt, meta=meta)
+    written = {"output": str(out), "output_format": fmt, "radius": radius}
+    if not piece.is_whole(len(mf.V)):
+        from ..export import write_vertex_map
+
+        written["output"] = [str(out), str(write_vertex_map(out, piece.vertices))]
+    return written
 
 
 #: ``--overlay-format``: the suffix each overlay file gets (FreeSurfer morphometry has none).
