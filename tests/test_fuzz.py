@@ -22,6 +22,10 @@ from hypothesis import strategies as st  # noqa: E402
 
 from conformap import ConformapError, gallery, sphere_map, validate, write_mesh  # noqa: E402
 from conformap.cli import main  # noqa: E402
+from conformap.repair import repair_mesh  # noqa: E402
+
+#: What a repaired mesh may still be (repair does not close holes, join pieces or cut handles).
+REPAIR_LEAVES = {"NotClosedError", "DisconnectedError", "GenusError", "OrientationError", "NonFiniteCoordinatesError"}
 
 FORMATS = (".obj", ".ply", ".off", ".stl")
 QUICK = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -95,6 +99,19 @@ def _check_file_case(case, tmp_path, capsys):
         assert sorted(p.name for p in folder.iterdir()) == [path.name]  # no output, no temporary
     else:
         assert out.exists()
+    # repair, and a map with every option that makes a map possible: documented outcomes only
+    fixed = folder / "fixed.obj"
+    code, err = _run(["repair", str(path), "-o", str(fixed), "-q"], capsys)
+    assert code in (0, 2), err
+    if code == 2:
+        assert err.count("\n") == 1 and err.startswith("conformap repair: error:"), err
+        assert not fixed.exists()
+    saved = folder / "saved.obj"
+    argv = ["map", str(path), "-o", str(saved), "--repair", "--fill-holes", "--component", "largest", "-q"]
+    code, err = _run([*argv, "--quality", "fast"], capsys)
+    assert code in (0, 2), err
+    if code == 2:
+        assert err.count("\n") == 1 and not saved.exists(), err
 
 
 @QUICK
@@ -125,6 +142,10 @@ def _check_array_case(case):
     F = np.array(F, dtype=np.int64).reshape(-1, 3)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
+        W, G, vmap, _ = repair_mesh(V, F)  # never raises: what it cannot use, it drops
+        assert np.array_equal(W, V[vmap], equal_nan=True) and (G.size == 0 or (G.min() >= 0 and G.max() < len(W)))
+        if G.size:
+            assert validate(W, G).problems[:1] == [] or validate(W, G).problems[0].error.__name__ in REPAIR_LEAVES
         rep = validate(V, F)
         try:
             m = sphere_map(V, F, quality="fast")

@@ -140,3 +140,56 @@ def _centroid_directions(V, F):
     w = vertex_areas(V, F)
     d = V - (w @ V) / w.sum()
     return d / np.linalg.norm(d, axis=1, keepdims=True), w
+
+
+#: What each invalid shared mesh's rejection must point to.
+INVALID_WAY_OUT = {
+    "bunny_open": "--fill-holes",
+    "cow_nonmanifold_vertex": "conformap repair",
+    "rocker_arm_genus1": "cut",
+}
+
+
+@pytest.mark.parametrize("name", sorted(SHARED_INVALID))
+def test_invalid_mesh_rejection_names_the_way_out(name, capsys):
+    assert main(["map", str(shared_mesh(f"invalid/{name}"))]) == 2
+    assert INVALID_WAY_OUT[name] in capsys.readouterr().err
+
+
+def test_bunny_open_maps_to_the_sphere_with_fill_holes(tmp_path, capsys):
+    path = shared_mesh("invalid/bunny_open")
+    out = tmp_path / "bunny_sphere.obj"
+    assert main(["map", str(path), "-o", str(out), "--fill-holes", "--json", "-q"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["distortion"]["flipped"] == 0 and rep["distortion"]["degree"] == pytest.approx(1.0, abs=1e-9)
+    mf, res = read_mesh(path), read_mesh(out)
+    vmap = np.loadtxt(tmp_path / "bunny_sphere.vertex_map.txt", dtype=int)
+    used = np.unique(mf.F)
+    assert np.array_equal(vmap, used) and len(res.V) == len(used)  # the input's (used) vertices only, in order
+    assert np.array_equal(vmap[res.F], mf.F)  # the input's faces, on those vertices
+    assert np.abs(np.linalg.norm(res.V, axis=1) - 1).max() < 1e-9
+    assert flipped_faces(res.V, res.F).size == 0
+
+
+def test_bunny_open_maps_to_the_disk_inside_its_largest_hole():
+    from conformap import disk_map
+    from conformap.disk import tutte_map
+    from conformap.distortion import planar_summary
+    from conformap.prepare import pieces
+
+    mf = read_mesh(shared_mesh("invalid/bunny_open"))
+    (piece,) = pieces(mf.V, mf.F, fill=True, keep_loops=1)
+    m = disk_map(piece.V, piece.F)
+    d = m.distortion()
+    assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9) and d["max_radius_error"] < 1e-12
+    tutte = planar_summary(piece.V, tutte_map(piece.V, piece.F, m.boundary), piece.F, m.boundary, circle=True)
+    assert d["angle_mean"] < tutte["angle_mean"]
+
+
+def test_cow_maps_after_repair(tmp_path, capsys):
+    fixed = tmp_path / "cow.obj"
+    assert main(["repair", str(shared_mesh("invalid/cow_nonmanifold_vertex")), "-o", str(fixed), "-q"]) == 0
+    assert "split 1 pinched vertices" in capsys.readouterr().out
+    assert main(["map", str(fixed), "-o", str(tmp_path / "s.obj"), "--json", "-q"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["distortion"]["flipped"] == 0 and rep["distortion"]["degree"] == pytest.approx(1.0, abs=1e-9)

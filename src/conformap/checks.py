@@ -19,7 +19,6 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from . import _tol
 from ._exceptions import (
     DegenerateFaceError,
     DisconnectedError,
@@ -35,7 +34,7 @@ from ._exceptions import (
     OrientationError,
     UnreferencedVertexError,
 )
-from .geometry import double_areas, edge_vectors, edges, signed_volume, unit_scale
+from .geometry import corner_fans, edges, half_edge_pairs, signed_volume, unit_scale, zero_area_faces
 
 __all__ = ["MeshReport", "Problem", "Check", "CHECKS", "CHECK_ORDER", "validate", "check_mesh"]
 
@@ -232,13 +231,7 @@ class _Mesh:
     @cached_property
     def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The two half-edges ``h1, h2`` of every interior edge ``two``, and whether they run the same way."""
-        _, he_edge, ecount = self.edges
-        order = np.argsort(he_edge, kind="stable")
-        starts = np.concatenate([[0], np.cumsum(ecount)[:-1]])
-        two = np.flatnonzero(ecount == 2)
-        h1, h2 = order[starts[two]], order[starts[two] + 1]
-        src = self.F.ravel()
-        return two, h1, h2, src[h1] == src[h2]
+        return half_edge_pairs(self.F, self.edges)
 
     @cached_property
     def used(self) -> np.ndarray:
@@ -267,7 +260,12 @@ def _problem(
 def _check_coordinates(mesh: _Mesh) -> list[Problem]:
     bad = np.flatnonzero(~np.all(np.isfinite(mesh.V), axis=1))
     mesh.finite = not bad.size
-    return [_problem(NonFiniteCoordinatesError, "vertices have NaN or infinite coordinates", bad)] if bad.size else []
+    tail = "; conformap repair (or map --repair) drops the faces on them"
+    return (
+        [_problem(NonFiniteCoordinatesError, "vertices have NaN or infinite coordinates", bad, tail=tail)]
+        if bad.size
+        else []
+    )
 
 
 def _check_indices(mesh: _Mesh) -> list[Problem]:
@@ -277,11 +275,16 @@ def _check_indices(mesh: _Mesh) -> list[Problem]:
     mesh.repeated, mesh.stop = rep, bool(out.size)  # nothing below is meaningful with indices out of range
     return [
         _problem(
-            FaceIndexError, f"faces {what}", idx, label="first faces", inner=f"; face {idx[0]} is {F[idx[0]].tolist()}"
-        )
-        for idx, what in (
-            (out, f"use vertex indices outside 0..{n - 1} (0-based: an OBJ file's 1 is 0 here)"),
-            (rep, "repeat a vertex index"),
+            FaceIndexError,
+            f"faces {what}",
+            idx,
+            label="first faces",
+            inner=f"; face {idx[0]} is {F[idx[0]].tolist()}",
+            tail=tail,
+        )  # fmt: skip
+        for idx, what, tail in (
+            (out, f"use vertex indices outside 0..{n - 1} (0-based: an OBJ file's 1 is 0 here)", ""),
+            (rep, "repeat a vertex index", "; conformap repair (or map --repair) drops them"),
         )
         if idx.size
     ]
@@ -290,13 +293,15 @@ def _check_indices(mesh: _Mesh) -> list[Problem]:
 def _check_degenerate(mesh: _Mesh) -> list[Problem]:
     if not mesh.finite:
         return []
-    Ev = edge_vectors(mesh.V, mesh.F)
-    dbl = double_areas(Ev[:, 0], Ev[:, 1])
-    degen = np.flatnonzero(dbl <= _tol.DEGENERATE_AREA_EPS * (Ev**2).sum(axis=2).max(axis=1))
+    degen = np.flatnonzero(zero_area_faces(mesh.V, mesh.F))
     degen = np.setdiff1d(degen, mesh.repeated)  # repeated indices already reported
     if not degen.size:
         return []
-    return [_problem(DegenerateFaceError, "faces have zero area", degen, tail="; remove them or repair the mesh")]
+    return [
+        _problem(
+            DegenerateFaceError, "faces have zero area", degen, tail="; conformap repair (or map --repair) drops them"
+        )
+    ]
 
 
 def _check_duplicates(mesh: _Mesh) -> list[Problem]:
@@ -313,7 +318,8 @@ def _check_duplicates(mesh: _Mesh) -> list[Problem]:
     if not dup.size:
         return []
     inner = f"; face {dup[0]} duplicates face {first_of[dup[0]]}"
-    return [_problem(DuplicateFaceError, "faces repeat the vertices of an earlier face", dup, inner=inner)]
+    tail = "; conformap repair (or map --repair) drops them"
+    return [_problem(DuplicateFaceError, "faces repeat the vertices of an earlier face", dup, inner=inner, tail=tail)]
 
 
 def _check_edges(mesh: _Mesh) -> list[Problem]:
@@ -321,7 +327,15 @@ def _check_edges(mesh: _Mesh) -> list[Problem]:
     mesh.report.n_edges = len(E)
     nm = np.flatnonzero(count > 2)
     return (
-        [_problem(NonManifoldEdgeError, "edges are shared by more than two faces", E[nm], edges_=True)]
+        [
+            _problem(
+                NonManifoldEdgeError,
+                "edges are shared by more than two faces",
+                E[nm],
+                edges_=True,
+                tail="; conformap repair (or map --repair) keeps the first two faces of each",
+            )
+        ]
         if nm.size
         else []
     )
@@ -372,24 +386,17 @@ def _check_orientation(mesh: _Mesh) -> list[Problem]:
     if not len(bad):
         return []
     what = "edges are used twice in the same direction"
-    tail = ": faces are oriented inconsistently or the surface is non-orientable"
+    tail = (
+        ": faces are oriented inconsistently or the surface is non-orientable; "
+        "conformap repair (or map --repair) orients each piece consistently"
+    )
     return [_problem(OrientationError, what, bad, edges_=True, tail=tail)]
 
 
 def _fans(mesh: _Mesh) -> np.ndarray:
     """Number of corner fans around each vertex: the corners of a vertex linked across shared edges."""
-    two, h1, h2, same_dir = mesh.pairs
-    m, src = mesh.m, mesh.F.ravel()
-
-    def nxt(h: np.ndarray) -> np.ndarray:
-        return 3 * (h // 3) + (h % 3 + 1) % 3
-
-    a1, b1, a2, b2 = h1, nxt(h1), h2, nxt(h2)  # corners of src and dst of each half-edge
-    ra, rb = np.where(same_dir, a2, b2), np.where(same_dir, b2, a2)
-    rows, cols = np.concatenate([a1, b1]), np.concatenate([ra, rb])
-    g = sp.coo_matrix((np.ones(2 * len(two)), (rows, cols)), shape=(3 * m, 3 * m))
-    corner_lab = connected_components(g, directed=False)[1]
-    fans = np.unique(src * np.int64(3 * m) + corner_lab)  # distinct (vertex, fan) pairs
+    m = mesh.m
+    fans = np.unique(mesh.F.ravel() * np.int64(3 * m) + corner_fans(mesh.F, mesh.pairs))  # distinct (vertex, fan)
     return np.bincount(fans // (3 * m), minlength=mesh.n)
 
 
@@ -400,7 +407,8 @@ def _check_vertices(mesh: _Mesh) -> list[Problem]:
         return []
     what = "vertices are pinched: their faces form more than one fan"
     inner = f"; vertex {pinched[0]} has {nfans[pinched[0]]} fans"
-    return [_problem(NonManifoldVertexError, what, pinched, inner=inner)]
+    tail = "; conformap repair (or map --repair) gives each fan its own copy of the vertex"
+    return [_problem(NonManifoldVertexError, what, pinched, inner=inner, tail=tail)]
 
 
 def _check_unreferenced(mesh: _Mesh) -> list[Problem]:

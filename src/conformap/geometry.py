@@ -8,13 +8,18 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
+from . import _tol
 from ._numeric import cross_rows, dot_rows
 
 __all__ = [
     "unit_scale",
     "edges",
     "boundary_loops",
+    "half_edge_pairs",
+    "corner_fans",
+    "zero_area_faces",
     "edge_vectors",
     "corner_products",
     "double_areas",
@@ -133,6 +138,58 @@ def boundary_loops(F: np.ndarray) -> list[np.ndarray]:
             v = int(nxt[v])
         loops.append(np.array(loop, np.int64))
     return sorted(loops, key=len, reverse=True)
+
+
+def half_edge_pairs(F: np.ndarray, edge_data: tuple | None = None) -> tuple[np.ndarray, ...]:
+    """The two half-edges ``h1, h2`` of every edge with two faces, ``two`` those edges' rows in
+    :func:`edges`, and whether the two run the same way (an orientation conflict).
+
+    Half-edge ``3 f + c`` runs from ``F[f, c]`` to ``F[f, (c + 1) % 3]``; ``edge_data`` is
+    :func:`edges` of ``F`` when already at hand.
+    """
+    F = np.asarray(F, dtype=np.int64)
+    _, he_edge, ecount = edges(F) if edge_data is None else edge_data
+    order = np.argsort(he_edge, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(ecount)[:-1]])
+    two = np.flatnonzero(ecount == 2)
+    h1, h2 = order[starts[two]], order[starts[two] + 1]
+    src = F.ravel()
+    return two, h1, h2, src[h1] == src[h2]
+
+
+def corner_fans(F: np.ndarray, pairs: tuple | None = None) -> np.ndarray:
+    """A fan label for every corner: corners of one vertex linked across its shared edges share a label.
+
+    A vertex whose corners carry more than one label is pinched (its faces form several fans).
+
+    Parameters
+    ----------
+    F : (m, 3) int array
+    pairs : tuple, optional
+        :func:`half_edge_pairs` of ``F``, when already at hand.
+
+    Returns
+    -------
+    labels : (3 m,) int array, corner ``3 f + c`` is ``F[f, c]``
+    """
+    F = np.asarray(F, dtype=np.int64)
+    m = len(F)
+    two, h1, h2, same_dir = half_edge_pairs(F) if pairs is None else pairs
+
+    def nxt(h: np.ndarray) -> np.ndarray:
+        return 3 * (h // 3) + (h % 3 + 1) % 3
+
+    a1, b1, a2, b2 = h1, nxt(h1), h2, nxt(h2)  # corners of src and dst of each half-edge
+    ra, rb = np.where(same_dir, a2, b2), np.where(same_dir, b2, a2)
+    rows, cols = np.concatenate([a1, b1]), np.concatenate([ra, rb])
+    g = sp.coo_matrix((np.ones(2 * len(two)), (rows, cols)), shape=(3 * m, 3 * m))
+    return connected_components(g, directed=False)[1]
+
+
+def zero_area_faces(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Faces whose doubled area is at the level of rounding (the checks' ``DegenerateFaceError``), (m,) bool."""
+    Ev = edge_vectors(V, F)
+    return double_areas(Ev[:, 0], Ev[:, 1]) <= _tol.DEGENERATE_AREA_EPS * (Ev**2).sum(axis=2).max(axis=1)
 
 
 def edge_vectors(V: np.ndarray, F: np.ndarray) -> np.ndarray:

@@ -56,6 +56,8 @@ class Piece:
     holes : list of FilledHole
     notes : list of str
         What was left out or added, one line each.
+    faces_changed : bool
+        The input's faces were changed (by a repair) even if every vertex is kept.
     """
 
     V: np.ndarray
@@ -66,6 +68,7 @@ class Piece:
     number: int | None = None
     holes: list[FilledHole] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    faces_changed: bool = False
 
     @property
     def n_input_vertices(self) -> int:
@@ -77,8 +80,13 @@ class Piece:
         return self.F[: self.n_faces_input]
 
     def is_whole(self, n: int) -> bool:
-        """True when the piece is the whole input (all ``n`` vertices, in order) with nothing added."""
-        return not self.holes and len(self.vertices) == n and bool(np.all(self.vertices == np.arange(n)))
+        """True when the piece is the whole input (all ``n`` vertices, in order, its faces) with nothing added."""
+        return (
+            not self.holes
+            and not self.faces_changed
+            and len(self.vertices) == n
+            and bool(np.all(self.vertices == np.arange(n)))
+        )
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -49,7 +49,7 @@ TARGET_CHOICES = ("auto", "sphere", "disk", "plane")
 
 
 def add_surface_options(p: argparse.ArgumentParser) -> None:
-    """``--target``, ``--boundary``, ``--fill-holes`` and ``--component``: what surfaces a command takes."""
+    """``--target``, ``--boundary``, ``--fill-holes``, ``--repair``, ``--component``: the surfaces a command takes."""
     g = p.add_argument_group("surface options")
     g.add_argument(
         "--target", choices=TARGET_CHOICES, default="auto",
@@ -65,6 +65,11 @@ def add_surface_options(p: argparse.ArgumentParser) -> None:
         "--fill-holes", nargs="?", type=int, const=-1, default=None, metavar="MAX_EDGES",
         help="close boundary loops (of at most MAX_EDGES edges, if given) with a fan around an added vertex, "
         "which the output leaves out; for --target disk all but the largest loop",
+    )  # fmt: skip
+    g.add_argument(
+        "--repair", action="store_true",
+        help="repair the mesh first, as conformap repair does (merge duplicate vertices, drop degenerate, duplicate "
+        "and stray elements, orient consistently, split pinched vertices); the changes are reported",
     )  # fmt: skip
     g.add_argument(
         "--component", metavar="largest|all|N",
@@ -84,10 +89,23 @@ def prepared_pieces(args: argparse.Namespace, mf):
     component = args.component
     if component is not None and component not in ("largest", "all"):
         component = _whole_number(component)
-    return pieces(
-        mf.V, mf.F, component=component, fill=fill, max_hole_edges=None if args.fill_holes in (None, -1) else
+    V, F, vertex_map, said, changed = mf.V, mf.F, None, [], False
+    if getattr(args, "repair", False):
+        from ..repair import repair_mesh
+
+        V, F, vertex_map, rep = repair_mesh(V, F)
+        changed = rep.changed
+        said = [f"repair: {line}" for line in rep.lines()] or ["repair: nothing to repair"]
+    parts = pieces(
+        V, F, component=component, fill=fill, max_hole_edges=None if args.fill_holes in (None, -1) else
         args.fill_holes, keep_loops=1 if args.target in ("disk", "plane") else 0,
     )  # fmt: skip
+    if vertex_map is not None:
+        for p in parts:
+            p.vertices = vertex_map[p.vertices]
+            p.faces_changed = p.faces_changed or changed
+            p.notes[:0] = said
+    return parts
 
 
 def piece_target(args: argparse.Namespace, piece) -> str:

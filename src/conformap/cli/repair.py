@@ -1,0 +1,72 @@
+"""Repair a mesh: merge duplicate vertices, drop degenerate, duplicate and stray elements, orient
+consistently, split pinched vertices; print what changed and write the index map.
+
+The output keeps the input's vertices in their order (merged ones by their first), copies of
+split vertices after them; OUTPUT.vertex_map.txt gives each output vertex's input index.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ..checks import validate
+from ..export import write_vertex_map
+from ..io import FORMATS, WRITE_FORMATS, read_mesh, write_mesh
+from ..repair import MERGE_TOLERANCE, repair_mesh
+from ._report import Progress, add_progress_args
+from .map import check_output
+
+HELP = "repair a mesh (duplicates, degenerate faces, orientation, pinched vertices) and say what changed"
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)}, .gii, or a FreeSurfer surface)")
+    p.add_argument("-o", "--output", required=True, help="the repaired mesh; OUTPUT.vertex_map.txt beside it")
+    p.add_argument("--format", choices=WRITE_FORMATS, help="write this format whatever the output's name")
+    p.add_argument(
+        "--tolerance", type=float, default=MERGE_TOLERANCE, metavar="T",
+        help=f"merge vertices closer than T times the bounding box's diagonal (default {MERGE_TOLERANCE:g}; 0: only "
+        "identical ones)",
+    )  # fmt: skip
+    p.add_argument("--largest", action="store_true", help="keep only the largest connected piece")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    add_progress_args(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .._exceptions import OptionError
+
+    if not args.tolerance >= 0 or args.tolerance == float("inf"):
+        raise OptionError(f"--tolerance must be a finite number >= 0, got {args.tolerance!r}")
+    fmt = check_output(args.output, args.input, args.format)
+    progress = Progress.from_args(args)
+    progress("read")
+    mf = read_mesh(args.input)
+    progress("repair")
+    V, F, vertex_map, rep = repair_mesh(mf.V, mf.F, tolerance=args.tolerance, largest_only=args.largest)
+    progress("check")
+    after = validate(V, F)
+    progress("write")
+    write_mesh(args.output, V, F, format=fmt, meta=mf.meta)
+    vm = write_vertex_map(args.output, vertex_map)
+    progress.finish()
+    report = dict(rep.to_dict(), input=str(args.input), output=[str(args.output), str(vm)],
+                  valid=after.valid, problems=[p.to_dict() for p in after.problems], notes=list(mf.notes))  # fmt: skip
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    lines = [
+        f"input:             {args.input} ({rep.vertices_in} vertices, {rep.faces_in} faces)",
+        *(f"changed:           {line}" for line in rep.lines() or ["nothing: no problem repair fixes was found"]),
+        f"output:            {rep.vertices_out} vertices, {rep.faces_out} faces",
+        f"wrote:             {args.output}",
+        f"wrote:             {vm}",
+    ]
+    if after.valid:
+        lines.append("now:               a closed genus-0 surface: conformap map maps it to the sphere")
+    else:
+        lines += [f"still:             {p.message}" for p in after.problems]
+    lines += [f"note:              {n}" for n in mf.notes]
+    print("\n".join(lines))
+    return 0
