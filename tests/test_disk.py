@@ -96,3 +96,26 @@ def test_a_sphere_map_of_an_open_surface_names_the_disk_and_the_holes():
         sphere_map(*gallery.face_patch(4))
     with pytest.raises(NotClosedError, match="--fill-holes"):
         sphere_map(*gallery.holed_sphere(2, holes=3))
+
+
+def test_texture_of_a_disk_comes_straight_from_the_map(tmp_path, capsys):
+    import json
+
+    from conformap import write_mesh
+    from conformap.cli import main
+
+    V, F = gallery.face_patch(8)
+    src = tmp_path / "face.obj"
+    write_mesh(src, V, F)
+    out = tmp_path / "face_tex.obj"
+    assert main(["texture", str(src), "-o", str(out), "--checker", "--json", "-q"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["target"] == "disk" and rep["output_vertices"] == len(V) and rep["seam_faces"] == 0
+    vmap = np.loadtxt(tmp_path / "face_tex.vertex_map.txt", dtype=int)
+    assert np.array_equal(vmap, np.arange(len(V)))  # no seam: no vertex split
+    vt = np.array([ln.split()[1:3] for ln in out.read_text().splitlines() if ln.startswith("vt ")], float)
+    m = disk_map(V, F)
+    assert len(vt) == len(V) and np.abs(vt - m.uv).max() < 1e-6
+    # a sphere's options do not apply to a disk
+    assert main(["texture", str(src), "-o", str(out), "--north", "3"]) == 2
+    assert "apply to sphere maps only" in capsys.readouterr().err

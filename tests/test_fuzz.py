@@ -142,9 +142,16 @@ def _check_array_case(case):
     F = np.array(F, dtype=np.int64).reshape(-1, 3)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
-        W, G, vmap, _ = repair_mesh(V, F)  # never raises: what it cannot use, it drops
-        assert np.array_equal(W, V[vmap], equal_nan=True) and (G.size == 0 or (G.min() >= 0 and G.max() < len(W)))
-        if G.size:
+        try:
+            W, G, vmap, _ = repair_mesh(V, F)  # what it cannot use, it drops
+        except ConformapError:
+            W = None  # (arrays that are no triangle mesh at all: a documented error)
+        assert (
+            W is None
+            or np.array_equal(W, V[vmap], equal_nan=True)
+            and (G.size == 0 or (G.min() >= 0 and G.max() < len(W)))
+        )
+        if W is not None and G.size:
             assert validate(W, G).problems[:1] == [] or validate(W, G).problems[0].error.__name__ in REPAIR_LEAVES
         rep = validate(V, F)
         try:

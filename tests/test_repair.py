@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from _common import DATA
-from conformap import gallery, read_mesh, sphere_map, validate, write_mesh
+from conformap import NotTriangleMeshError, gallery, read_mesh, sphere_map, validate, write_mesh
 from conformap.cli import main
 from conformap.repair import repair_mesh
 
@@ -128,7 +128,23 @@ def test_spot_holes_is_told_it_is_still_open(tmp_path, capsys):
     assert "changed:           nothing" in out and "still:" in out and "--fill-holes" in out
 
 
-@pytest.mark.parametrize("junk", [np.zeros((0, 3)), np.full((3, 3), np.nan)])
-def test_repair_of_nothing_usable_is_empty_not_a_crash(junk):
-    W, G, vmap, rep = repair_mesh(junk, np.zeros((0, 3), int) if not len(junk) else [[0, 1, 2]])
-    assert len(G) == 0 and len(W) == 0 and len(vmap) == 0
+def test_repair_of_nothing_usable_is_empty_or_a_documented_error():
+    W, G, vmap, rep = repair_mesh(np.full((3, 3), np.nan), [[0, 1, 2]])
+    assert len(G) == 0 and len(W) == 0 and len(vmap) == 0 and rep.nonfinite_faces == 1
+    for V, F in ((np.zeros((0, 3)), np.zeros((0, 3), int)), (np.eye(3), [[0, 1, 2, 0]]), (np.eye(3), [[0.5, 1, 2]])):
+        with pytest.raises(NotTriangleMeshError):
+            repair_mesh(V, F)
+
+
+def test_pieces_of_arrays_with_bad_indices_is_a_documented_error():
+    from conformap import FaceIndexError
+    from conformap.prepare import pieces
+
+    V, F = gallery.icosphere(1)
+    for bad in (-1, 10**12):
+        F2 = F.copy()
+        F2[3, 1] = bad
+        with pytest.raises(FaceIndexError):
+            pieces(V, F2, fill=True)
+        with pytest.raises(FaceIndexError):
+            pieces(V, F2, component="largest")

@@ -36,7 +36,10 @@ from ._exceptions import (
 )
 from .geometry import corner_fans, edges, half_edge_pairs, signed_volume, unit_scale, zero_area_faces
 
-__all__ = ["MeshReport", "Problem", "Check", "CHECKS", "CHECK_ORDER", "validate", "check_mesh"]
+__all__ = [
+    "MeshReport", "Problem", "Check", "CHECKS", "CHECK_ORDER", "validate", "check_mesh", "check_arrays",
+    "as_mesh_arrays",
+]  # fmt: skip
 
 #: What :func:`validate` can check a mesh for: a closed surface, or one with a single boundary loop.
 TARGETS = ("sphere", "disk")
@@ -185,7 +188,7 @@ def _all_real(V: np.ndarray) -> bool:
     return all(isinstance(x, real) and not isinstance(x, (bool, np.bool_)) for x in V.ravel())
 
 
-def _as_arrays(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray]:
+def as_mesh_arrays(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray]:
     """Convert to ``float64 (n,3)`` and ``int64 (m,3)`` or raise NotTriangleMeshError."""
     try:
         raw = np.asarray(V)
@@ -524,7 +527,7 @@ def validate(V: Any, F: Any, target: str = "sphere") -> MeshReport:
     """
     rep = MeshReport()
     try:
-        V, F = _as_arrays(V, F)
+        V, F = as_mesh_arrays(V, F)
     except NotTriangleMeshError as exc:
         rep.problems.append(Problem(NotTriangleMeshError, str(exc), 1))
         return rep
@@ -538,6 +541,25 @@ def validate(V: Any, F: Any, target: str = "sphere") -> MeshReport:
             if mesh.stop:
                 break
     return rep
+
+
+def check_arrays(V: Any, F: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The arrays as ``float64`` / ``int64`` after the checks nothing else can do without: shapes, indices in range.
+
+    For the steps that work on a mesh before it is fully valid (repair, closing holes, picking
+    pieces): they need no more, and every later problem is theirs to handle or the map's to report.
+
+    Raises
+    ------
+    NotTriangleMeshError, FaceIndexError
+        As :func:`validate` names them.
+    """
+    Va, Fa = as_mesh_arrays(V, F)
+    mesh = _Mesh(Va, Fa, MeshReport())
+    out = [p for p in _check_indices(mesh) if mesh.stop]
+    if out:
+        raise FaceIndexError(out[0].message)
+    return Va, Fa
 
 
 def check_mesh(V: Any, F: Any, target: str = "sphere") -> tuple[np.ndarray, np.ndarray, MeshReport]:
@@ -564,5 +586,5 @@ def check_mesh(V: Any, F: Any, target: str = "sphere") -> tuple[np.ndarray, np.n
     """
     rep = validate(V, F, target)
     rep.raise_first()
-    Va, Fa = _as_arrays(V, F)
+    Va, Fa = as_mesh_arrays(V, F)
     return np.array(Va, dtype=np.float64, order="C"), np.array(Fa, order="C"), rep

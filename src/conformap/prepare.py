@@ -18,6 +18,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from ._exceptions import NonManifoldVertexError, OptionError
+from .checks import check_arrays
 from .geometry import boundary_loops, edges
 
 __all__ = ["Piece", "FilledHole", "fill_holes", "pieces", "boundary_loop_count", "COMPONENT_CHOICES"]
@@ -238,6 +239,13 @@ def pieces(
     list of Piece
         Largest first.
 
+    Raises
+    ------
+    NotTriangleMeshError, FaceIndexError
+        With ``component`` or ``fill``, for arrays no piece can be cut from.
+    OptionError
+        For a ``component`` that does not exist.
+
     Examples
     --------
     >>> from conformap import gallery
@@ -245,10 +253,11 @@ def pieces(
     >>> [(p.label, len(p.vertices)) for p in pieces(V, F, component="all")]
     [('component 0 of 2', 42), ('component 1 of 2', 42)]
     """
-    V, F = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64)
-    n = len(V)
     if component is None and not fill:
-        return [Piece(V, F, np.arange(n), len(F))]
+        V, F = np.asarray(V), np.asarray(F)
+        return [Piece(V, F, np.arange(len(V)), len(F))]  # (untouched: the map's checks say what is wrong)
+    V, F = check_arrays(V, F)
+    n = len(V)
     flab, sizes = _component_labels(F, n)
     chosen = _parse_component(component, len(sizes))
     used = np.zeros(n, bool)

@@ -24,6 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from .checks import as_mesh_arrays
 from .geometry import corner_fans, edges, half_edge_pairs, unit_scale, zero_area_faces
 
 __all__ = ["RepairReport", "repair_mesh", "MERGE_TOLERANCE"]
@@ -206,6 +207,11 @@ def repair_mesh(
         The input vertex of each output vertex (increasing, then the split copies' originals).
     report : RepairReport
 
+    Raises
+    ------
+    NotTriangleMeshError
+        For arrays that are not a triangle mesh at all (wrong shapes or types, no vertex or face).
+
     Examples
     --------
     >>> import numpy as np
@@ -219,8 +225,7 @@ def repair_mesh(
     >>> validate(W, G).valid, bool(np.array_equal(W, V2[vmap]))
     (True, True)
     """
-    V = np.array(V, dtype=float)
-    F = np.array(F, dtype=np.int64).reshape(-1, 3)
+    V, F = as_mesh_arrays(V, F)
     n = len(V)
     rep = RepairReport(vertices_in=n, faces_in=len(F))
     inside = np.all((F >= 0) & (F < n), axis=1)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
+import numpy as np
+
 from ..options import CLI_FIELDS, MapOptions
 
 #: Old spellings kept for one release: (command, old flag) -> field.
@@ -48,8 +50,8 @@ def map_options(args: argparse.Namespace, north_default: Callable[[], int] | Non
 TARGET_CHOICES = ("auto", "sphere", "disk", "plane")
 
 
-def add_surface_options(p: argparse.ArgumentParser) -> None:
-    """``--target``, ``--boundary``, ``--fill-holes``, ``--repair``, ``--component``: the surfaces a command takes."""
+def add_surface_options(p: argparse.ArgumentParser, *, pieces: bool = True) -> None:
+    """``--target``, ``--boundary`` and (``pieces``) ``--fill-holes``, ``--repair``, ``--component``."""
     g = p.add_argument_group("surface options")
     g.add_argument(
         "--target", choices=TARGET_CHOICES, default="auto",
@@ -61,6 +63,8 @@ def add_surface_options(p: argparse.ArgumentParser) -> None:
         help="disk maps: the boundary slides along the circle as the refinement lowers the angle error "
         "(conformal, default) or stays where arc length puts it",
     )  # fmt: skip
+    if not pieces:
+        return
     g.add_argument(
         "--fill-holes", nargs="?", type=int, const=-1, default=None, metavar="MAX_EDGES",
         help="close boundary loops (of at most MAX_EDGES edges, if given) with a fan around an added vertex, "
@@ -108,13 +112,21 @@ def prepared_pieces(args: argparse.Namespace, mf):
     return parts
 
 
-def piece_target(args: argparse.Namespace, piece) -> str:
-    """``--target``, with ``auto`` resolved for a piece: the disk for one boundary loop, else the sphere."""
+def resolve_target(args: argparse.Namespace, V, F) -> str:
+    """``--target``, with ``auto`` resolved for a mesh: the disk for one boundary loop, else the sphere.
+
+    (A mesh whose faces do not index its vertices goes to the sphere map, whose checks name the problem.)
+    """
     from ..prepare import boundary_loop_count
 
     if args.target != "auto":
         return args.target
-    return "disk" if len(piece.F) and boundary_loop_count(piece.F) == 1 else "sphere"
+    F = np.asarray(F)
+    if F.ndim != 2 or F.shape[1:] != (3,) or not len(F) or F.dtype.kind not in "iu":
+        return "sphere"
+    if F.min() < 0 or F.max() >= len(V):
+        return "sphere"
+    return "disk" if boundary_loop_count(F) == 1 else "sphere"
 
 
 def _whole_number(text: str) -> int:
@@ -130,16 +142,19 @@ def _whole_number(text: str) -> int:
 DISK_FIELDS = ("quality", "refine_iterations")
 
 
-def sphere_or_disk(args: argparse.Namespace, piece, progress):
-    """Map one piece onto its target (:func:`piece_target`) with the command's options: a SphereMap or a DiskMap."""
+def sphere_or_disk(args: argparse.Namespace, V, F, progress, north_default: Callable[[], int] | None = None):
+    """Map a mesh onto its target (:func:`resolve_target`) with the command's options: a SphereMap or a DiskMap.
+
+    ``north_default`` as for :func:`map_options` (sphere maps only).
+    """
     from .._exceptions import OptionError
 
-    target = piece_target(args, piece)
+    target = resolve_target(args, V, F)
     if target == "sphere":
         from ..sphere import SphereMapper
 
-        opts = map_options(args)
-        mapper = SphereMapper(piece.V, piece.F, solver=opts.solver, progress=progress)
+        opts = map_options(args, north_default)
+        mapper = SphereMapper(V, F, solver=opts.solver, progress=progress)
         return mapper.map(options=opts, progress=progress)
     from ..disk import disk_map
 
@@ -147,4 +162,4 @@ def sphere_or_disk(args: argparse.Namespace, piece, progress):
     if given:
         raise OptionError(f"{', '.join(given)} apply to sphere maps only, not to --target {target}")
     kw = {n: getattr(args, n) for n in DISK_FIELDS if getattr(args, n, None) is not None}
-    return disk_map(piece.V, piece.F, target=target, boundary=args.boundary, progress=progress, **kw)
+    return disk_map(V, F, target=target, boundary=args.boundary, progress=progress, **kw)

@@ -124,6 +124,20 @@ def _tail(rep: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _texture_lines(rep: dict[str, Any]) -> list[str]:
+    if "texture" not in rep:
+        return []
+    if rep.get("target") in ("disk", "plane"):
+        return [f"texture:           {rep['texture']} (coordinates straight from the {rep['target']} map, no seam)"]
+    return [
+        f"texture:           {rep['texture']}",
+        f"texture vertices:  {rep['output_vertices']} "
+        f"({rep['output_vertices'] - rep['vertices']} seam/pole copies; "
+        f"{rep['seam_faces']} seam, {rep['pole_faces']} pole triangles, {rep['pole_inside']} with a pole inside; "
+        f"max u-span {rep['max_u_span']:.3f})",
+    ]
+
+
 def _distortion_lines(dist: dict[str, Any]) -> list[str]:
     return [
         f"angle distortion:  mean {dist['angle_mean']:.2f}, p99 {dist['angle_p99']:.2f}, "
@@ -147,6 +161,7 @@ def print_disk_report(rep: dict[str, Any]) -> None:
         f"degree:            {dist['degree']:+.6f} (the boundary's winding number)",
         f"flipped triangles: {dist['flipped']} ({100 * dist['flipped_area']:.3f}% of the image's area){radius}",
         *_distortion_lines(dist),
+        *_texture_lines(rep),
     ]
     print("\n".join(lines + _tail(rep)))
 
@@ -186,14 +201,7 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
         f"sphere covered {100 * dist['sphere_covered']:.2f}%",
         *_distortion_lines(dist),
     ]
-    if "texture" in rep:
-        lines += [
-            f"texture:           {rep['texture']}",
-            f"texture vertices:  {rep['output_vertices']} "
-            f"({rep['output_vertices'] - rep['vertices']} seam/pole copies; "
-            f"{rep['seam_faces']} seam, {rep['pole_faces']} pole triangles, {rep['pole_inside']} with a pole inside; "
-            f"max u-span {rep['max_u_span']:.3f})",
-        ]
+    lines += _texture_lines(rep)
     print("\n".join(lines + _tail(rep)))
 
 

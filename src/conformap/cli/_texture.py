@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 
 from .. import texture as tx
+from ..disk import DiskMap
 from ..sphere import SphereMap, SphereMapper
-from ._options import map_options
+from ._options import map_options, sphere_or_disk
 
 PHOTO = "photograph (Grace Hopper, from matplotlib's sample data)"
 
@@ -43,25 +44,39 @@ def _finite(text: str) -> float:
     return value
 
 
-def pole_map(V: np.ndarray, F: np.ndarray, args: argparse.Namespace, progress=None) -> SphereMap:
-    """The sphere map of the command's options, its north pole at a vertex (default: the highest)."""
+def pole_map(V: np.ndarray, F: np.ndarray, args: argparse.Namespace, progress=None) -> SphereMap | DiskMap:
+    """The map of the command's options: on the sphere, its north pole at a vertex (default: the highest),
+    or (``--target``) the disk or plane."""
+    if getattr(args, "target", "sphere") != "sphere":
+        return sphere_or_disk(args, V, F, progress, north_default=lambda: int(np.argmax(np.asarray(V)[:, 2])))
     opts = map_options(args, north_default=lambda: int(np.argmax(np.asarray(V)[:, 2])))
     return SphereMapper(V, F, solver=opts.solver, progress=progress).map(options=opts, progress=progress)
 
 
-def choose_image(args: argparse.Namespace) -> tuple[np.ndarray, str]:
+def choose_image(args: argparse.Namespace, square: bool = False) -> tuple[np.ndarray, str]:
+    """The texture image of the options; ``square``: for texture coordinates of equal scale in u and v
+    (a disk map's), whose checkerboard then has square cells (a sphere's has twice as many across)."""
     if getattr(args, "image", None):
         return tx.load_image(args.image), str(args.image)
     if getattr(args, "grid", False):
         return tx.grid_texture(), "grid"
     if getattr(args, "checker", False):
-        return tx.checkerboard(), "checkerboard"
+        return tx.checkerboard(squares=(16, 16) if square else (16, 8)), "checkerboard"
     return tx.photo_texture(), PHOTO
 
 
-def textured(V: np.ndarray, F: np.ndarray, m: SphereMap, args: argparse.Namespace) -> tuple[tx.UVMesh, dict[str, Any]]:
-    """Texture coordinates of the map, with the affine change of the options, and their report."""
-    t = tx.texture_coordinates(V, F, m.S)
+def textured(
+    V: np.ndarray, F: np.ndarray, m: SphereMap | DiskMap, args: argparse.Namespace
+) -> tuple[tx.UVMesh, dict[str, Any]]:
+    """Texture coordinates of the map, with the affine change of the options, and their report.
+
+    A sphere map's are its longitude and latitude (split at the date line and the poles); a disk
+    or plane map's come straight from it, no vertex split.
+    """
+    if isinstance(m, DiskMap):
+        t = tx.UVMesh(np.asarray(V, dtype=float), np.asarray(F), m.uv, np.arange(len(V)))
+    else:
+        t = tx.texture_coordinates(V, F, m.S)
     t.UV = tx.affine_uv(t.UV, scale=args.uv_scale, rotate=args.uv_rotate, shift=tuple(args.uv_shift))
     return t, texture_report(t)
 

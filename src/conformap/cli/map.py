@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     reports = []
     for piece in parts:
         out = part_path(args.output, piece, len(parts))
-        m = sphere_or_disk(args, piece, progress)
+        m = sphere_or_disk(args, piece.V, piece.F, progress)
         progress("measure distortion")
         rep = map_report(m, [*mf.notes, *piece.notes])
         if piece.label:

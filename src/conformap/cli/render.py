@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from .._exceptions import MeshReadError
+from ..disk import DiskMap
 from ..io import read_mesh
 from ..neuro import read_overlay
 from ..render import VIEWS, render_surface
-from ._options import add_map_options
+from ._options import add_map_options, add_surface_options
 from ._report import Progress, add_progress_args, map_report
 from ._texture import add_image_args, choose_image, pole_map, textured
 from .map import check_output_path
@@ -39,6 +40,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="output PNG")
     add_image_args(p, scalar=True)
     add_map_options(p, north_default="the highest vertex (largest z)", aliases=True)
+    add_surface_options(p, pieces=False)
     p.add_argument("--view", type=parse_view, nargs="+", default=["front"], help="views (default: front)")
     p.add_argument("--inside", action="store_true", help="cut away the near half to show the inside")
     p.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="pixels per view")
@@ -68,8 +70,9 @@ def run(args: argparse.Namespace) -> int:
             size=tuple(args.size), inside=args.inside, path=args.output,
         )  # fmt: skip
     else:
-        img, name = choose_image(args)
+        choose_image(args)  # (an unreadable image fails before the map)
         m = pole_map(mf.V, mf.F, args, progress)
+        img, name = choose_image(args, square=isinstance(m, DiskMap))
         progress("texture coordinates")
         t, trep = textured(mf.V, mf.F, m, args)
         progress("rendering")

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import argparse
 
+from ..disk import DiskMap
 from ..export import TEXTURED_FORMATS, export_textured
 from ..io import read_mesh
-from ._options import add_map_options
+from ._options import add_map_options, add_surface_options
 from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, choose_image, pole_map, textured
 from .map import check_output_path
@@ -24,6 +25,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help=f"output ({', '.join(TEXTURED_FORMATS)})")
     add_image_args(p)
     add_map_options(p, north_default="the highest vertex (largest z)", aliases=True)
+    add_surface_options(p, pieces=False)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
 
@@ -33,8 +35,9 @@ def run(args: argparse.Namespace) -> int:
     progress = Progress.from_args(args)
     progress("read")
     mf = read_mesh(args.input)
-    img, name = choose_image(args)
+    choose_image(args)  # (an unreadable image fails before the map)
     m = pole_map(mf.V, mf.F, args, progress)
+    img, name = choose_image(args, square=isinstance(m, DiskMap))
     progress("texture coordinates")
     t, trep = textured(mf.V, mf.F, m, args)
     progress("write")
