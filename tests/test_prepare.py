@@ -143,3 +143,47 @@ def test_rejections_name_the_options_that_help(tmp_path, capsys):
     V, F = gallery.holed_sphere(2, holes=3)
     assert main(["map", _obj(tmp_path / "holes.obj", V, F)]) == 2
     assert "--fill-holes" in capsys.readouterr().err
+
+
+def test_remove_handles_cuts_a_tiny_handle_only():
+    from conformap.prepare import remove_handles, shortest_handle_loop
+
+    V, F = gallery.sphere_with_handle()
+    assert validate(V, F).genus == 1
+    length, cycle = shortest_handle_loop(V, F)
+    assert len(cycle) == 6 and length / np.linalg.norm(np.ptp(V, axis=0)) < 0.05
+    V2, F2, extra, handles = remove_handles(V, F)
+    assert len(handles) == 1 and validate(V2, F2).valid
+    assert np.array_equal(V2[: len(V)], V) and len(extra) == len(V2) - len(V)
+    copies = extra[extra >= 0]
+    assert len(copies) == 6 and np.array_equal(V2[len(V) : len(V) + 6], V[copies])
+    assert sphere_map(V2, F2, quality="fast").distortion()["flipped"] == 0
+    assert remove_handles(V, F, max_size=0.01)[3] == []  # a smaller limit: left alone
+    assert shortest_handle_loop(*gallery.icosphere(2)) is None
+
+
+def test_map_remove_handles_writes_the_input_faces(tmp_path, capsys):
+    V, F = gallery.sphere_with_handle()
+    src = _obj(tmp_path / "h.obj", V, F)
+    assert main(["map", src, "-q"]) == 2
+    assert "--remove-handles" in capsys.readouterr().err
+    out = tmp_path / "s.obj"
+    assert main(["map", src, "-o", str(out), "--remove-handles", "--json", "-q"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert any(n.startswith("cut 1 tiny handles") for n in rep["notes"]) and rep["distortion"]["flipped"] == 0
+    res = read_mesh(out)
+    assert res.V.shape == V.shape and np.array_equal(res.F, F)
+    assert main(["map", src, "--remove-handles", "0"]) == 2 and "positive" in capsys.readouterr().err
+
+
+def test_repair_remove_handles_marks_new_vertices(tmp_path, capsys):
+    V, F = gallery.sphere_with_handle()
+    src = _obj(tmp_path / "h.obj", V, F)
+    out = tmp_path / "r.obj"
+    assert main(["repair", src, "-o", str(out), "--remove-handles", "-q"]) == 0
+    assert "now:               a closed genus-0 surface" in capsys.readouterr().out
+    res = read_mesh(out)
+    vmap = np.loadtxt(tmp_path / "r.vertex_map.txt", dtype=int)
+    assert len(vmap) == len(res.V) and validate(res.V, res.F).valid
+    known = vmap >= 0
+    assert np.allclose(res.V[known], V[vmap[known]]) and (~known).sum() == 2  # the two caps' centres

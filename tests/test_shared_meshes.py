@@ -193,3 +193,9 @@ def test_cow_maps_after_repair(tmp_path, capsys):
     assert main(["map", str(fixed), "-o", str(tmp_path / "s.obj"), "--json", "-q"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["distortion"]["flipped"] == 0 and rep["distortion"]["degree"] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_rocker_arm_handle_is_no_tiny_handle(capsys):
+    path = shared_mesh("invalid/rocker_arm_genus1")
+    assert main(["map", str(path), "--remove-handles", "-q"]) == 2
+    assert "GenusError" in capsys.readouterr().err  # its handle's loop is 62% of its size: a real one

@@ -460,7 +460,8 @@ def _check_genus(mesh: _Mesh) -> list[Problem]:
     msg = (
         f"surface has genus {rep.genus} (Euler characteristic {chi}, expected {2 - loops}): it has handles, and a "
         f"map to {target} needs genus 0: cut the surface along each handle first, or, if the handles are tiny "
-        "(scanning or remeshing artefacts), remove them in a mesh editor (conformap repair does not)"
+        "(scanning or remeshing artefacts), cut and cap them with --remove-handles [SIZE] on map or repair "
+        "(conformap.prepare.remove_handles)"
     )
     return [Problem(GenusError, msg, rep.genus, [])]
 

@@ -31,6 +31,7 @@ __all__ = [
     "hemisphere",
     "strip",
     "holed_sphere",
+    "sphere_with_handle",
 ]
 
 
@@ -450,3 +451,55 @@ def holed_sphere(subdivisions: int = 3, holes: int = 3) -> tuple[np.ndarray, np.
     keep = F[~np.isin(F, centres).any(axis=1)]
     used, F2 = np.unique(keep, return_inverse=True)
     return V[used], F2.reshape(-1, 3)
+
+
+def sphere_with_handle(
+    subdivisions: int = 3, rings: int = 4, bulge: float = 0.25, neck: float = 0.2
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`icosphere` with a thin tube from near its north pole to a point beside it: genus 1, a tiny handle.
+
+    The fans of the north pole and of a vertex of the same valence nearby are removed and their
+    two holes joined by a tube of ``rings`` rings bowed ``bulge`` outwards, its inner rings
+    shrunk to ``neck`` of the holes' size (the default's thinnest loop: about 3.5% of the
+    bounding box's diagonal). For :func:`conformap.prepare.remove_handles`.
+
+    Returns
+    -------
+    V : (n, 3) float array
+    F : (m, 3) int array, outward, closed, genus 1
+    """
+    from .geometry import boundary_loops
+
+    V, F = icosphere(subdivisions)
+    valence = np.bincount(F.ravel(), minlength=len(V))
+    a = int(np.argmax(V[:, 2]))
+    near = np.argsort(np.linalg.norm(V - V[a], axis=1))
+    b = int(next(v for v in near[1:] if valence[v] == valence[a] and np.linalg.norm(V[v] - V[a]) > 0.5))
+    keep = F[~np.isin(F, [a, b]).any(axis=1)]
+    loops = boundary_loops(keep)
+    A = next(
+        lp for lp in loops if np.linalg.norm(V[lp].mean(axis=0) - V[a]) < np.linalg.norm(V[lp].mean(axis=0) - V[b])
+    )
+    B = next(lp for lp in loops if lp is not A)[::-1]
+    shift = min(range(len(B)), key=lambda k: float(np.linalg.norm(V[np.roll(B, -k)] - V[A], axis=1).sum()))
+    B = np.roll(B, -shift)
+    up = V[A].mean(axis=0) + V[B].mean(axis=0)
+    up /= np.linalg.norm(up)
+    ring_ids, new = [A], []
+    for j in range(1, rings):
+        t = j / rings
+        pts = (1 - t) * V[A] + t * V[B]
+        pts = pts.mean(axis=0) + neck * (pts - pts.mean(axis=0)) + bulge * np.sin(np.pi * t) * up
+        ring_ids.append(len(V) + len(new) * len(A) + np.arange(len(A)))
+        new.append(pts)
+    ring_ids.append(B)
+    V = np.concatenate([V, *new])
+    tube = []
+    k = len(A)
+    for r0, r1 in zip(ring_ids[:-1], ring_ids[1:], strict=True):
+        for i in range(k):
+            i1 = (i + 1) % k
+            tube += [[r0[i1], r0[i], r1[i]], [r0[i1], r1[i], r1[i1]]]
+    F = np.concatenate([keep, np.array(tube)])
+    used, F = np.unique(F, return_inverse=True)
+    return V[used], F.reshape(-1, 3)

@@ -19,6 +19,7 @@ __all__ = [
     "boundary_loops",
     "half_edge_pairs",
     "corner_fans",
+    "split_fans",
     "zero_area_faces",
     "edge_vectors",
     "corner_products",
@@ -184,6 +185,39 @@ def corner_fans(F: np.ndarray, pairs: tuple | None = None) -> np.ndarray:
     rows, cols = np.concatenate([a1, b1]), np.concatenate([ra, rb])
     g = sp.coo_matrix((np.ones(2 * len(two)), (rows, cols)), shape=(3 * m, 3 * m))
     return connected_components(g, directed=False)[1]
+
+
+def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Give every fan of a vertex but its first its own copy of the vertex, numbered from ``n`` on.
+
+    With the mesh's own :func:`half_edge_pairs` this splits pinched vertices; with pairs left
+    out along a path of edges it cuts the surface along that path.
+
+    Parameters
+    ----------
+    F : (m, 3) int array, into ``n`` vertices
+    n : int
+    pairs : tuple, optional
+        :func:`half_edge_pairs` to link fans across (default: all of ``F``'s).
+
+    Returns
+    -------
+    F2 : (m, 3) int array
+    originals : (c,) int array, the vertex each copy ``n + i`` copies
+    """
+    F = np.asarray(F, dtype=np.int64)
+    m = len(F)
+    if not m:
+        return F, np.zeros(0, np.int64)
+    lab = corner_fans(F, pairs)
+    key = F.ravel() * np.int64(3 * m) + lab
+    uniq, inv = np.unique(key, return_inverse=True)
+    vert = uniq // (3 * m)
+    # the first fan of each vertex (lowest key) keeps the vertex; the others get copies
+    copies = np.flatnonzero(np.concatenate([[False], vert[1:] == vert[:-1]]))
+    new_index = vert.copy()
+    new_index[copies] = n + np.arange(len(copies))
+    return new_index[inv.ravel()].reshape(-1, 3), vert[copies]
 
 
 def zero_area_faces(V: np.ndarray, F: np.ndarray) -> np.ndarray:

@@ -18,10 +18,19 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from ._exceptions import NonManifoldVertexError, OptionError
+from ._numeric import fixed_sample
 from .checks import check_arrays
-from .geometry import boundary_loops, edges
+from .geometry import boundary_loops, edges, half_edge_pairs, split_fans
 
-__all__ = ["Piece", "FilledHole", "fill_holes", "pieces", "boundary_loop_count", "COMPONENT_CHOICES"]
+__all__ = [
+    "Piece", "FilledHole", "Handle", "fill_holes", "remove_handles", "shortest_handle_loop", "pieces",
+    "boundary_loop_count", "COMPONENT_CHOICES", "HANDLE_SIZE",
+]  # fmt: skip
+
+#: ``remove_handles``'s default: loops around a handle up to this share of the bounding box's diagonal.
+HANDLE_SIZE = 0.05
+#: Roots from which :func:`shortest_handle_loop` grows its shortest-path trees.
+HANDLE_ROOTS = 24
 
 #: ``component=`` words (or give a piece's number, 0 the largest).
 COMPONENT_CHOICES = ("largest", "all")
@@ -33,6 +42,16 @@ class FilledHole:
 
     edges: int
     vertex: int
+    first_vertex: int
+
+
+@dataclass(frozen=True)
+class Handle:
+    """One handle cut by :func:`remove_handles`: its loop's length (relative to the bounding box's
+    diagonal), its vertices, and the first of them (a piece vertex)."""
+
+    length: float
+    vertices: int
     first_vertex: int
 
 
@@ -59,6 +78,11 @@ class Piece:
         What was left out or added, one line each.
     faces_changed : bool
         The input's faces were changed (by a repair) even if every vertex is kept.
+    handles : list of Handle
+        Tiny handles cut (:func:`remove_handles`).
+    extra : (h,) int array
+        For each vertex after the first ``k``: the piece vertex it is a copy of (a handle's cut),
+        or -1 for a new one (a hole's or a cap's centre).
     """
 
     V: np.ndarray
@@ -70,6 +94,8 @@ class Piece:
     holes: list[FilledHole] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     faces_changed: bool = False
+    handles: list[Handle] = field(default_factory=list)
+    extra: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def n_input_vertices(self) -> int:
@@ -77,13 +103,21 @@ class Piece:
 
     @property
     def F_input(self) -> np.ndarray:
-        """The piece's faces from the input (no hole's), into its first ``k`` vertices."""
+        """The piece's faces from the input (no hole's), as mapped: a handle's cut copies included."""
         return self.F[: self.n_faces_input]
+
+    @property
+    def F_output(self) -> np.ndarray:
+        """The input's faces of the piece into its first ``k`` vertices (cut copies put back)."""
+        k = len(self.vertices)
+        extra = np.where(self.extra >= 0, self.extra, 0)  # (centres are in no input face)
+        return np.concatenate([np.arange(k), extra])[self.F_input]
 
     def is_whole(self, n: int) -> bool:
         """True when the piece is the whole input (all ``n`` vertices, in order, its faces) with nothing added."""
         return (
             not self.holes
+            and not self.handles
             and not self.faces_changed
             and len(self.vertices) == n
             and bool(np.all(self.vertices == np.arange(n)))
@@ -96,6 +130,7 @@ class Piece:
             "input_vertices": int(len(self.vertices)),
             "faces": int(self.n_faces_input),
             "holes_filled": [{"edges": h.edges, "vertex": h.vertex} for h in self.holes],
+            "handles_cut": [{"length": h.length, "vertices": h.vertices} for h in self.handles],
             "notes": list(self.notes),
         }
 
@@ -160,6 +195,149 @@ def fill_holes(
     return np.concatenate(newV), np.concatenate(newF), holes
 
 
+def _tree_cotree_loops(V, F, E, he_edge, lengths, root):
+    """The cycles a tree-cotree decomposition rooted at ``root`` leaves: (cycle length, vertex list) each.
+
+    Shortest paths from ``root`` (tree), a spanning tree of the dual graph on the other edges,
+    heaviest loops first (cotree, Erickson and Whittlesey's greedy system); each edge in neither
+    closes one non-separating cycle: the two tree paths from its ends to where they meet.
+    """
+    from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
+
+    n, m = len(V), len(F)
+    g = sp.coo_matrix((lengths, (E[:, 0], E[:, 1])), shape=(n, n)).tocsr()
+    dist, pred = dijkstra(g, directed=False, indices=root, return_predecessors=True)
+    child = np.flatnonzero(pred >= 0)
+    lo, hi = np.minimum(child, pred[child]), np.maximum(child, pred[child])
+    key = E[:, 0] * np.int64(n) + E[:, 1]
+    in_tree = np.zeros(len(E), bool)
+    in_tree[np.searchsorted(key, lo * np.int64(n) + hi)] = True
+    # the dual edge of every edge not in the tree, weighted by the loop it would close
+    order = np.argsort(he_edge, kind="stable")
+    f1, f2 = order[0::2] // 3, order[1::2] // 3  # (closed manifold: two half-edges per edge, in edge order)
+    loop_len = dist[E[:, 0]] + dist[E[:, 1]] + lengths
+    free = np.flatnonzero(~in_tree)
+    w = loop_len.max() + 1.0 - loop_len[free]  # positive, heaviest loop lightest: a maximum spanning tree
+    dual = sp.coo_matrix((w, (f1[free], f2[free])), shape=(m, m)).tocsr()
+    cot = minimum_spanning_tree(dual).tocoo()
+    in_cotree = np.zeros(len(E), bool)
+    pair_key = np.minimum(f1[free], f2[free]) * np.int64(m) + np.maximum(f1[free], f2[free])
+    cot_key = np.minimum(cot.row, cot.col) * np.int64(m) + np.maximum(cot.row, cot.col)
+    in_cotree[free[np.isin(pair_key, cot_key)]] = True
+    loops = []
+    for e in np.flatnonzero(~in_tree & ~in_cotree):
+        a, b = int(E[e, 0]), int(E[e, 1])
+        up_a, up_b = [a], [b]
+        while up_a[-1] != root:
+            up_a.append(int(pred[up_a[-1]]))
+        while up_b[-1] != root:
+            up_b.append(int(pred[up_b[-1]]))
+        while len(up_a) > 1 and len(up_b) > 1 and up_a[-2] == up_b[-2]:  # drop the shared tail to the root
+            up_a.pop()
+            up_b.pop()
+        cycle = up_a + up_b[-2::-1]  # a .. meeting point .. b, then the edge b - a closes it
+        loops.append((float(loop_len[e] - 2.0 * dist[up_a[-1]]), cycle))
+    return loops
+
+
+def shortest_handle_loop(V: np.ndarray, F: np.ndarray, roots: int = HANDLE_ROOTS) -> tuple[float, list[int]] | None:
+    """The shortest non-separating edge cycle found from ``roots`` tree-cotree roots, or None for genus 0.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array, a closed, manifold, connected, oriented surface
+
+    Returns
+    -------
+    (length, vertices) or None
+        The cycle's length (in ``V``'s units) and its vertices in order.
+    """
+    V, F = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64)
+    E, he_edge, _ = edges(F)
+    if len(V) - len(E) + len(F) >= 2:
+        return None
+    lengths = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+    used = np.unique(F)
+    picks = used[fixed_sample(len(used), min(roots, len(used)))]
+    best = None
+    for r in picks:
+        for length, cycle in _tree_cotree_loops(V, F, E, he_edge, lengths, int(r)):
+            if best is None or length < best[0]:
+                best = (length, cycle)
+    return best
+
+
+def _cut_along(F: np.ndarray, n: int, cycle: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Cut the surface along a closed edge cycle: one side's corners get copies of the cycle's vertices."""
+    c = np.asarray(cycle, np.int64)
+    a, b = c, np.roll(c, -1)
+    E, he_edge, count = edges(F)
+    pairs = half_edge_pairs(F, (E, he_edge, count))
+    two = pairs[0]
+    n_e = int(F.max()) + 1
+    key = E[two, 0] * np.int64(n_e) + E[two, 1]
+    cut = np.isin(key, np.minimum(a, b) * np.int64(n_e) + np.maximum(a, b))
+    kept = tuple(x[~cut] for x in pairs)
+    return split_fans(F, n, kept)
+
+
+def remove_handles(
+    V: np.ndarray, F: np.ndarray, max_size: float = HANDLE_SIZE, roots: int = HANDLE_ROOTS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Handle]]:
+    """Cut tiny handles, shortest first, and cap both sides of each cut: genus down by one per handle.
+
+    A handle counts as tiny when the shortest loop around it found (:func:`shortest_handle_loop`)
+    is at most ``max_size`` times the bounding box's diagonal: scanning and remeshing leave such
+    bridges; a real handle (a mug's) is longer and stays, and the map then says the genus.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array, a closed, manifold, connected, oriented surface
+    max_size : float
+    roots : int
+
+    Returns
+    -------
+    V2 : (n + h, 3) float array
+        ``V``, then the cut's copies, then the caps' centres.
+    F2 : (m + f, 3) int array
+        ``F`` (its faces on one side of each cut on the copies), then the caps.
+    extra : (h,) int array
+        The vertex each added vertex copies, -1 for a cap's centre.
+    handles : list of Handle
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.torus(r=0.05, n_minor=6)  # a thin ring: a handle 0.3 around in a 2.1-wide box
+    >>> V2, F2, extra, handles = remove_handles(V, F, max_size=0.2)
+    >>> len(handles), len(V2) - len(V) == len(extra)
+    (1, True)
+    >>> from conformap import validate
+    >>> validate(V2, F2).valid
+    True
+    """
+    V, F = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64)
+    diag = float(np.linalg.norm(np.ptp(V, axis=0)))
+    n0 = len(V)
+    extra = np.zeros(0, np.int64)
+    handles: list[Handle] = []
+    while True:
+        found = shortest_handle_loop(V, F, roots)
+        if found is None or found[0] > max_size * diag:
+            return V, F, extra, handles
+        length, cycle = found
+        n = len(V)
+        F, originals = _cut_along(F, n, cycle)
+        V = np.concatenate([V, V[originals]])
+        V, F, holes = fill_holes(V, F)
+        lookup = np.concatenate([np.arange(n0), extra])  # (a copy of an added vertex copies what it copies)
+        extra = np.concatenate([extra, lookup[originals], np.full(len(holes), -1)])
+        handles.append(Handle(length / diag, len(cycle), int(cycle[0])))
+
+
 def boundary_loop_count(F: np.ndarray) -> int:
     """How many loops the boundary edges form (components of the boundary graph; any mesh).
 
@@ -213,14 +391,15 @@ def _parse_component(component: Any, count: int) -> list[int]:
 
 def pieces(
     V: Any, F: Any, *, component: Any = None, fill: bool = False, max_hole_edges: int | None = None,
-    keep_loops: int = 0,
+    keep_loops: int = 0, handles: float | None = None,
 ) -> list[Piece]:  # fmt: skip
     """The pieces of a mesh to map, after the options that make a map possible.
 
     With neither ``component`` nor ``fill`` the whole mesh is one piece, untouched (its checks
     then say what is wrong). Otherwise vertices that no face uses are left out, ``component``
     picks the connected pieces (``"largest"``, ``"all"`` or a number, 0 the largest by faces)
-    and ``fill`` closes each piece's holes (:func:`fill_holes`).
+    and ``fill`` closes each piece's holes (:func:`fill_holes`); ``handles`` then cuts each closed
+    piece's tiny handles (:func:`remove_handles`).
 
     Parameters
     ----------
@@ -233,6 +412,8 @@ def pieces(
         Only holes of at most this many edges.
     keep_loops : int
         Leave this many of each piece's largest loops open (1 for a disk map).
+    handles : float, optional
+        Cut handles whose loop is at most this share of the bounding box's diagonal (closed pieces).
 
     Returns
     -------
@@ -253,7 +434,7 @@ def pieces(
     >>> [(p.label, len(p.vertices)) for p in pieces(V, F, component="all")]
     [('component 0 of 2', 42), ('component 1 of 2', 42)]
     """
-    if component is None and not fill:
+    if component is None and not fill and handles is None:
         V, F = np.asarray(V), np.asarray(F)
         return [Piece(V, F, np.arange(len(V)), len(F))]  # (untouched: the map's checks say what is wrong)
     V, F = check_arrays(V, F)
@@ -281,6 +462,31 @@ def pieces(
             sizes_ = [h.edges for h in holes][:8]
             notes.append(f"closed {len(holes)} holes ({sum(h.edges for h in holes)} boundary edges; edges per hole: "
                          f"{sizes_}) with {len(holes)} added vertices, left out of the output")  # fmt: skip
+        extra, cut = np.full(len(holes), -1, np.int64), []
+        if handles is not None:
+            Vp, Fp2, extra, cut, said = _cut_handles(Vp, Fp2, extra, handles)
+            notes += [line.replace("vertices added)", "vertices added, left out of the output)") for line in said]
         label = f"component {k} of {len(sizes)}" if component is not None else ""
-        out.append(Piece(Vp, Fp2, verts, len(Fp), label, k if component is not None else None, holes, notes))
+        number = k if component is not None else None
+        out.append(Piece(Vp, Fp2, verts, len(Fp), label, number, holes, notes, handles=cut, extra=extra))
     return out
+
+
+def _cut_handles(V, F, extra, max_size):
+    """:func:`remove_handles` on a piece when it is a closed surface, and what to say about it."""
+    from .checks import validate
+
+    problems = validate(V, F).problems
+    if problems and problems[0].error.__name__ != "GenusError":
+        return V, F, extra, [], [f"handles not looked for: {problems[0].message}"]
+    if not problems:
+        return V, F, extra, [], []
+    V2, F2, more, cut = remove_handles(V, F, max_size)
+    said = []
+    if cut:
+        said.append(f"cut {len(cut)} tiny handles (loops of {', '.join(f'{h.length:.3g}' for h in cut)} of the "
+                    f"bounding box's diagonal; {len(more)} vertices added)")  # fmt: skip
+    if validate(V2, F2).genus:
+        said.append(f"handles longer than {max_size:g} of the bounding box's diagonal were left (genus still "
+                    f"{validate(V2, F2).genus})")  # fmt: skip
+    return V2, F2, np.concatenate([extra, more]), cut, said

@@ -10,9 +10,10 @@ split vertices after them, and ``vertex_map`` names the input vertex of every ou
 
 Measured first (``benchmarks/repair_libraries.py``): trimesh (merge, degenerate and duplicate
 faces, winding) leaves the pinched cow invalid; pymeshfix makes it valid by deleting 177 of its
-2903 vertices and 356 faces, and fills holes unasked; pymeshlab (GPL, a 100 MB wheel) splits the
-pinch but returns no index map and reorders when it drops vertices. Each step here is a few
-vectorised numpy and scipy calls, so the index map comes for free.
+2903 vertices and 356 faces, fills holes unasked and turns a triangle soup of spot into one
+triangle; pymeshlab (GPL, a large wheel) splits the pinch but returns no index map and
+reorders when it drops vertices. Each step here is a few vectorised numpy and scipy calls, so
+the index map comes for free.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from .checks import as_mesh_arrays
-from .geometry import corner_fans, edges, half_edge_pairs, unit_scale, zero_area_faces
+from .geometry import edges, half_edge_pairs, split_fans, unit_scale, zero_area_faces
 
 __all__ = ["RepairReport", "repair_mesh", "MERGE_TOLERANCE"]
 
@@ -167,24 +168,6 @@ def _orient(F: np.ndarray) -> tuple[np.ndarray, int, int]:
     return out, int(flip.sum()), int(np.unique(piece[~orientable]).size)
 
 
-def _split_pinched(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """Give each extra fan of a pinched vertex its own copy; new faces, each copy's original, split count."""
-    m = len(F)
-    if not m:
-        return F, np.zeros(0, np.int64), 0
-    lab = corner_fans(F)
-    src = F.ravel()
-    key = src * np.int64(3 * m) + lab
-    uniq, inv = np.unique(key, return_inverse=True)
-    vert = uniq // (3 * m)
-    # the first fan of each vertex (lowest key) keeps the vertex; the others get copies
-    firsts = np.concatenate([[True], vert[1:] != vert[:-1]])
-    copies = np.flatnonzero(~firsts)
-    new_index = vert.copy()
-    new_index[copies] = n + np.arange(len(copies))
-    return new_index[inv.ravel()].reshape(-1, 3), vert[copies], int(np.unique(vert[copies]).size)
-
-
 def repair_mesh(
     V: Any, F: Any, *, tolerance: float = MERGE_TOLERANCE, largest_only: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, RepairReport]:
@@ -259,8 +242,8 @@ def repair_mesh(
     F = F[keep]
     if len(F):
         F, rep.reoriented_faces, rep.nonorientable_pieces = _orient(F)
-    F, originals, rep.split_vertices = _split_pinched(F, n)
-    rep.vertex_copies = len(originals)
+    F, originals = split_fans(F, n)
+    rep.split_vertices, rep.vertex_copies = int(np.unique(originals).size), len(originals)
     if largest_only and len(F):
         E = edges(F)[0]
         g = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n + len(originals), n + len(originals)))

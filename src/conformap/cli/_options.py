@@ -46,6 +46,8 @@ def map_options(args: argparse.Namespace, north_default: Callable[[], int] | Non
     return MapOptions(**values)
 
 
+#: ``--remove-handles``'s default SIZE (:data:`conformap.prepare.HANDLE_SIZE`, kept here so the parser loads no numpy).
+HANDLE_SIZE_DEFAULT = 0.05
 #: ``--target``: what ``auto`` picks is said in :func:`prepared_pieces`.
 TARGET_CHOICES = ("auto", "sphere", "disk", "plane")
 
@@ -71,6 +73,11 @@ def add_surface_options(p: argparse.ArgumentParser, *, pieces: bool = True) -> N
         "which the output leaves out; for --target disk all but the largest loop",
     )  # fmt: skip
     g.add_argument(
+        "--remove-handles", nargs="?", type=float, const=HANDLE_SIZE_DEFAULT, default=None, metavar="SIZE",
+        help="cut tiny handles (loops around them at most SIZE times the bounding box's diagonal, default "
+        f"{HANDLE_SIZE_DEFAULT:g}) and cap both sides; the added vertices are left out of the output",
+    )  # fmt: skip
+    g.add_argument(
         "--repair", action="store_true",
         help="repair the mesh first, as conformap repair does (merge duplicate vertices, drop degenerate, duplicate "
         "and stray elements, orient consistently, split pinched vertices); the changes are reported",
@@ -89,7 +96,7 @@ def prepared_pieces(args: argparse.Namespace, mf):
 
     fill = args.fill_holes is not None
     if fill and args.fill_holes != -1 and args.fill_holes < 3:
-        raise OptionError(f"--fill-holes MAX_EDGES must be at least 3 got {args.fill_holes}")
+        raise OptionError(f"--fill-holes MAX_EDGES must be at least 3, got {args.fill_holes}")
     component = args.component
     if component is not None and component not in ("largest", "all"):
         component = _whole_number(component)
@@ -100,9 +107,12 @@ def prepared_pieces(args: argparse.Namespace, mf):
         V, F, vertex_map, rep = repair_mesh(V, F)
         changed = rep.changed
         said = [f"repair: {line}" for line in rep.lines()] or ["repair: nothing to repair"]
+    handles = getattr(args, "remove_handles", None)
+    if handles is not None and not 0 < handles < float("inf"):
+        raise OptionError(f"--remove-handles SIZE must be a positive number, got {handles!r}")
     parts = pieces(
         V, F, component=component, fill=fill, max_hole_edges=None if args.fill_holes in (None, -1) else
-        args.fill_holes, keep_loops=1 if args.target in ("disk", "plane") else 0,
+        args.fill_holes, keep_loops=1 if args.target in ("disk", "plane") else 0, handles=handles,
     )  # fmt: skip
     if vertex_map is not None:
         for p in parts:

@@ -124,7 +124,7 @@ def write_map(out: str, m, mf, piece: Piece, fmt: str | None, args: argparse.Nam
         radius = args.radius if args.radius is not None else 1.0
         P, data = radius * m.P[:k], {"u": m.uv[:k, 0], "v": m.uv[:k, 1]}
         meta["geometric_type"] = "Flat"
-    F = mf.F if piece.is_whole(len(mf.V)) else piece.F_input
+    F = mf.F if piece.is_whole(len(mf.V)) else piece.F_output
     write_mesh(out, P, F, point_data=data, format=fmt, meta=meta)
     written = {"output": str(out), "output_format": fmt, "radius": radius}
     if not piece.is_whole(len(mf.V)):

@@ -13,6 +13,7 @@ import json
 from ..checks import validate
 from ..export import write_vertex_map
 from ..io import FORMATS, WRITE_FORMATS, read_mesh, write_mesh
+from ..prepare import HANDLE_SIZE
 from ..repair import MERGE_TOLERANCE, repair_mesh
 from ._report import Progress, add_progress_args
 from .map import check_output
@@ -30,6 +31,12 @@ def add_args(p: argparse.ArgumentParser) -> None:
         "identical ones)",
     )  # fmt: skip
     p.add_argument("--largest", action="store_true", help="keep only the largest connected piece")
+    p.add_argument(
+        "--remove-handles", nargs="?", type=float, const=HANDLE_SIZE, default=None, metavar="SIZE",
+        help="then cut tiny handles (loops around them at most SIZE times the bounding box's diagonal, default "
+        f"{HANDLE_SIZE:g}) and cap both sides: the cut's copies and the caps' centres are added after the other "
+        "vertices (index -1 in the index map for a centre)",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
 
@@ -45,21 +52,30 @@ def run(args: argparse.Namespace) -> int:
     mf = read_mesh(args.input)
     progress("repair")
     V, F, vertex_map, rep = repair_mesh(mf.V, mf.F, tolerance=args.tolerance, largest_only=args.largest)
+    handles_said = []
+    if args.remove_handles is not None:
+        if not 0 < args.remove_handles < float("inf"):
+            raise OptionError(f"--remove-handles SIZE must be a positive number, got {args.remove_handles!r}")
+        progress("remove handles")
+        V, F, vertex_map, handles_said = _remove_handles(V, F, vertex_map, args.remove_handles)
     progress("check")
     after = validate(V, F)
     progress("write")
     write_mesh(args.output, V, F, format=fmt, meta=mf.meta)
     vm = write_vertex_map(args.output, vertex_map)
     progress.finish()
-    report = dict(rep.to_dict(), input=str(args.input), output=[str(args.output), str(vm)],
+    report = dict(rep.to_dict(), input=str(args.input), output=[str(args.output), str(vm)], handles=handles_said,
                   valid=after.valid, problems=[p.to_dict() for p in after.problems], notes=list(mf.notes))  # fmt: skip
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
     lines = [
         f"input:             {args.input} ({rep.vertices_in} vertices, {rep.faces_in} faces)",
-        *(f"changed:           {line}" for line in rep.lines() or ["nothing: no problem repair fixes was found"]),
-        f"output:            {rep.vertices_out} vertices, {rep.faces_out} faces",
+        *(
+            f"changed:           {line}"
+            for line in rep.lines() + handles_said or ["nothing: no problem repair fixes was found"]
+        ),  # fmt: skip
+        f"output:            {len(V)} vertices, {len(F)} faces",
         f"wrote:             {args.output}",
         f"wrote:             {vm}",
     ]
@@ -70,3 +86,16 @@ def run(args: argparse.Namespace) -> int:
     lines += [f"note:              {n}" for n in mf.notes]
     print("\n".join(lines))
     return 0
+
+
+def _remove_handles(V, F, vertex_map, size):
+    """Cut tiny handles of a repaired closed surface; the index map grows with the copies (and -1 per centre)."""
+    import numpy as np
+
+    from ..prepare import _cut_handles
+
+    V2, F2, extra, cut, said = _cut_handles(V, F, np.zeros(0, np.int64), size)
+    if not cut:
+        return V, F, vertex_map, said
+    lookup = np.concatenate([vertex_map, [-1]])  # (extra -1: a centre stays -1)
+    return V2, F2, np.concatenate([vertex_map, lookup[np.where(extra >= 0, extra, -1)]]), said
