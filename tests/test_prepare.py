@@ -187,3 +187,12 @@ def test_repair_remove_handles_marks_new_vertices(tmp_path, capsys):
     assert len(vmap) == len(res.V) and validate(res.V, res.F).valid
     known = vmap >= 0
     assert np.allclose(res.V[known], V[vmap[known]]) and (~known).sum() == 2  # the two caps' centres
+
+
+def test_check_accepts_a_disk_and_says_so(tmp_path, capsys):
+    src = _obj(tmp_path / "face.obj", *gallery.face_patch(4))
+    assert main(["check", src]) == 0
+    assert "maps to the disk" in capsys.readouterr().out
+    assert main(["check", src, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["target"] == "disk"
+    assert main(["check", str(DATA / "spot_holes.obj")]) == 1

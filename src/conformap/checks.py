@@ -158,7 +158,9 @@ class MeshReport:
                     else "outward"
                 )
             )
-        if self.valid:
+        if self.valid and self.n_boundary_loops:
+            lines.append("valid:           yes, a genus-0 surface with one boundary loop: it maps to the disk")
+        elif self.valid:
             lines.append("valid:           yes, a closed genus-0 surface")
         else:
             lines.append(f"valid:           no, {len(self.problems)} problem(s)")

@@ -1,4 +1,5 @@
-"""Report whether a mesh is a closed genus-0 triangle surface, with its topology.
+"""Report whether a mesh can be mapped (a closed genus-0 triangle surface, or a disk: one boundary loop),
+with its topology.
 
 Exit status: 0 for a valid mesh, 1 for an invalid one, 2 for a file that cannot be read.
 """
@@ -12,7 +13,7 @@ from .._exceptions import MeshError
 from ..checks import MeshReport, Problem, validate
 from ..io import FORMATS, read_mesh
 
-HELP = "check a mesh's validity and topology"
+HELP = "check a mesh's validity and topology (closed or disk-like)"
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
@@ -28,9 +29,13 @@ def run(args: argparse.Namespace) -> int:
         rep = MeshReport(problems=[Problem(type(exc), str(exc), 1)])
     else:
         rep = validate(mf.V, mf.F)
+        if rep.n_boundary_loops == 1 and rep.problems and rep.problems[0].error.__name__ == "NotClosedError":
+            disk = validate(mf.V, mf.F, target="disk")  # (one loop: a disk map is possible)
+            rep = disk if disk.valid else rep
         notes = mf.notes
     if args.json:
-        print(json.dumps(dict(rep.to_dict(), input=str(args.input), notes=notes), indent=2))
+        target = None if not rep.valid else ("disk" if rep.n_boundary_loops else "sphere")
+        print(json.dumps(dict(rep.to_dict(), input=str(args.input), target=target, notes=notes), indent=2))
     else:
         print(f"input:           {args.input}")
         print(rep.format())
