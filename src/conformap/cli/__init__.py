@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -21,7 +22,7 @@ __all__ = ["main"]
 #: The subcommands in the order --help lists them, each a module of this package. They are imported
 #: by :func:`build_parser`, inside :func:`main`'s handlers: the entry point itself loads no numpy,
 #: so Ctrl-C while the command starts is one line and exit 130, not a traceback.
-SUBCOMMAND_NAMES = ("map", "check", "repair", "texture", "render", "flatten", "demo", "gallery")
+SUBCOMMAND_NAMES = ("map", "check", "repair", "batch", "texture", "render", "flatten", "demo", "gallery")
 
 
 def subcommands() -> dict:
@@ -80,6 +81,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"conformap {args.command}: interrupted; no output written", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # (the report piped into `head`, which has closed the pipe): not an error
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # (Python's own flush at exit would fail again)
+        return 141
     except Terminated as exc:
         name = signal.Signals(exc.signum).name
         print(f"conformap {args.command}: stopped by {name}; no partial output left", file=sys.stderr)

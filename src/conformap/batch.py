@@ -1,0 +1,368 @@
+"""Map many surfaces on Dask: one task per surface, a manifest written as results arrive, resumable.
+
+:func:`map_many` maps every input in its own task on a Dask ``distributed`` cluster: a local one
+of ``workers`` processes (one thread each) by default, or the ``client`` given (an existing
+scheduler, a SLURM or PBS cluster through dask-jobqueue). Each task runs exactly what
+``conformap map`` runs on the surface alone (and ``texture`` or ``flatten`` when asked), so a
+surface's output is the same in a batch as on its own; a bad surface fails alone, with its error
+in the manifest. Each result is appended to ``OUTDIR/manifest.csv`` as it arrives (and the
+manifest rewritten whole, atomically, at the end), so a crash loses nothing already done;
+``resume=True`` skips the inputs whose row says ``ok`` for the same options and whose outputs
+exist. A worker that dies has its tasks run again elsewhere (Dask's scheduler does that).
+
+Dask is the ``batch`` extra (``pip install 'conformap[batch]'``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import glob
+import io as _io
+import json
+import os
+import shlex
+import threading
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ._exceptions import MissingDependencyError, OptionError
+from .io import FORMATS
+
+__all__ = [
+    "BatchInput", "find_inputs", "map_many", "map_one", "local_cluster", "MANIFEST_FIELDS", "read_manifest",
+    "output_name",
+]  # fmt: skip
+
+#: The manifest's columns, in order.
+MANIFEST_FIELDS = (
+    "input", "output", "status", "error", "vertices", "faces", "seconds", "target", "degree", "flipped",
+    "angle_mean", "angle_max", "log_area_mean_abs", "worker", "conformap_version", "options",
+)  # fmt: skip
+#: Suffixes of the files a folder input contributes (and FreeSurfer surfaces, found by content).
+MESH_SUFFIXES = (*FORMATS, ".gii")
+#: map_one's commands print their reports on stdout, which a process has one of: a worker with
+#: several threads runs them one after another (give workers one thread each).
+_ONE_AT_A_TIME = threading.Lock()
+#: The suffix each forced ``--format`` writes.
+FORMAT_SUFFIX = {**{fmt: s for s, fmt in FORMATS.items()}, "gifti": ".gii", "freesurfer": ""}
+
+
+@dataclass(frozen=True)
+class BatchInput:
+    """One surface of a batch: where it is and where, under the output folder, its map goes."""
+
+    path: Path
+    relative: Path
+
+
+def _mesh_suffix(name: str) -> str:
+    low = name.lower()
+    for s in (".gii.gz", ".gii", *FORMATS):
+        if low.endswith(s):
+            return name[len(name) - len(s) :]
+    return ""
+
+
+def _is_surface(p: Path) -> bool:
+    from .neuro import is_freesurfer
+
+    if _mesh_suffix(p.name):
+        return True
+    try:
+        return is_freesurfer(p)
+    except OSError:
+        return False
+
+
+def find_inputs(items: Iterable[str | os.PathLike]) -> list[BatchInput]:
+    """The surfaces of files, folders (searched recursively) and glob patterns, in a stable order.
+
+    A folder gives its mesh files (OBJ, PLY, OFF, STL, GIFTI, and FreeSurfer surfaces found by
+    content) with their paths relative to it; a file or a glob's match gives its name (a glob's,
+    relative to the pattern's fixed part). A file named directly is taken whatever it holds (a
+    bad one fails in the manifest).
+
+    Raises
+    ------
+    OptionError
+        For an input that does not exist or matches nothing, or two inputs with one output path.
+    """
+    out: list[BatchInput] = []
+    for item in items:
+        text = str(item)
+        p = Path(text)
+        if glob.has_magic(text):
+            matches = sorted(glob.glob(text, recursive=True))
+            if not matches:
+                raise OptionError(f"{text}: matches no file")
+            root = Path(text.split("*")[0].split("?")[0].split("[")[0])
+            root = root if root.is_dir() and text.split("*")[0].endswith(os.sep) else root.parent
+            out += [BatchInput(Path(m), Path(m).relative_to(root)) for m in matches if Path(m).is_file()]
+        elif p.is_dir():
+            found = sorted(q for q in p.rglob("*") if q.is_file() and not q.name.startswith(".") and _is_surface(q))
+            out += [BatchInput(q, q.relative_to(p)) for q in found]
+        elif p.is_file():
+            out.append(BatchInput(p, Path(p.name)))
+        else:
+            raise OptionError(f"{text}: no such file or folder")
+    seen: dict[Path, Path] = {}
+    for b in out:
+        if b.relative in seen and seen[b.relative] != b.path:
+            raise OptionError(f"{b.path} and {seen[b.relative]} would both be written as {b.relative}; "
+                              "give their folders instead, so the layout below them keeps them apart")  # fmt: skip
+        seen[b.relative] = b.path
+    return out
+
+
+def output_name(relative: Path, fmt: str | None = None, what: str = "sphere", suffix: str | None = None) -> Path:
+    """Where a surface's output goes under the output folder: ``name.sphere.ext`` (``lh.white.sphere``
+    for a FreeSurfer surface), in the input's format or ``fmt``'s, or with ``suffix``."""
+    own = _mesh_suffix(relative.name)
+    base = relative.name[: len(relative.name) - len(own)]
+    if suffix is None:
+        suffix = FORMAT_SUFFIX[fmt] if fmt is not None else (".gii" if own.lower() == ".gii.gz" else own)
+    return relative.with_name(f"{base}.{what}{suffix}")
+
+
+def map_one(path: str, output: str, map_args: Sequence[str], extra: Sequence[tuple[str, str, Sequence[str]]] = ()):
+    """Map one surface as ``conformap map`` does (then ``texture`` / ``flatten`` runs ``extra``): a manifest row.
+
+    Runs in a Dask worker (or anywhere); never raises for a bad surface: its error goes in the row.
+
+    Parameters
+    ----------
+    path, output : str
+    map_args : list of str
+        ``conformap map``'s options (``--quality fast``, ``--fill-holes``, ...).
+    extra : list of (command, output, options)
+        Further commands on the same input, e.g. ``("texture", "a.glb", ["--grid"])``.
+
+    Returns
+    -------
+    dict
+        The row's fields (:data:`MANIFEST_FIELDS`).
+    """
+    import conformap
+
+    from .cli import main
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = dict.fromkeys(MANIFEST_FIELDS, "")
+    row.update(input=path, output=output, conformap_version=conformap.__version__,
+               options=shlex.join(map_args), worker=_worker_name())  # fmt: skip
+    Path(output).parent.mkdir(parents=True, exist_ok=True)
+    outputs = [output]
+    for command, out, args in [("map", output, list(map_args)), *extra]:
+        stdout, stderr = _io.StringIO(), _io.StringIO()
+        # (the command prints its report: one at a time per process, as stdout is the process's)
+        with _ONE_AT_A_TIME, contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            code = main([command, path, "-o", out, *args, "--json", "-q"])
+        if code != 0:
+            lines = [ln for ln in stderr.getvalue().splitlines() if ln.strip()]
+            message = lines[-1] if lines else f"exit status {code}"
+            row.update(status="failed", error=message.split(": error: ", 1)[-1], seconds=time.perf_counter() - t0)
+            return row
+        if command == "map":
+            rep = json.loads(stdout.getvalue())
+            rep = rep[0] if isinstance(rep, list) else rep  # (--component all: the largest piece's figures)
+            d = rep["distortion"]
+            row.update(vertices=rep["vertices"], faces=rep["faces"], target=rep.get("target", "sphere"),
+                       degree=d["degree"], flipped=d["flipped"], angle_mean=d["angle_mean"],
+                       angle_max=d["angle_max"], log_area_mean_abs=d["log_area_mean_abs"])  # fmt: skip
+        else:
+            outputs.append(out)
+    row.update(status="ok", output=";".join(outputs), seconds=time.perf_counter() - t0)
+    return row
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"local pid {os.getpid()}"
+
+
+def read_manifest(path: str | os.PathLike) -> list[dict[str, str]]:
+    """The rows of a manifest (a row cut short by a crash is left out); ``[]`` if there is none."""
+    p = Path(path)
+    if not p.exists():
+        return []
+    with open(p, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [r for r in rows if r.get("status") in ("ok", "failed", "skipped") and r.get("options") is not None]
+
+
+def _needs_dask():
+    try:
+        import distributed
+    except ImportError:
+        raise MissingDependencyError("batch mapping needs Dask: pip install 'conformap[batch]'") from None
+    return distributed
+
+
+class _Manifest:
+    """The manifest, one row appended (and flushed to disk) per result; rewritten whole at the end."""
+
+    def __init__(self, path: Path, keep: list[dict]):
+        self.path = path
+        self.rows: dict[str, dict] = {r["input"]: r for r in keep}
+        new = not path.exists()
+        self.f = open(path, "a", newline="")  # noqa: SIM115 (held open across results)
+        self.writer = csv.DictWriter(self.f, fieldnames=MANIFEST_FIELDS, extrasaction="ignore")
+        if new:
+            self.writer.writeheader()
+
+    def add(self, row: dict) -> None:
+        self.rows[row["input"]] = row
+        self.writer.writerow(row)
+        self.f.flush()
+        os.fsync(self.f.fileno())
+
+    def close(self, order: list[str]) -> list[dict]:
+        """Rewrite the manifest with one row per input, in input order (atomically); the rows."""
+        from .io import atomic_write
+
+        self.f.close()
+        rows = [self.rows[i] for i in order if i in self.rows]
+
+        def write(tmp: str) -> None:
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=MANIFEST_FIELDS, extrasaction="ignore")
+                w.writeheader()
+                w.writerows(rows)
+
+        atomic_write(self.path, write, what="manifest")
+        return rows
+
+
+def local_cluster(workers: int | None = None):
+    """A Dask cluster on this machine: ``workers`` processes (default the CPU count) of one thread each,
+    listening on the loopback interface only (``distributed.LocalCluster``; close it when done).
+
+    Dask's workers start with ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS``
+    set to 1 (``distributed.nanny.pre-spawn-environ``): every surface is computed with the same
+    single-threaded BLAS, so its map does not depend on the worker it ran on.
+    """
+    distributed = _needs_dask()
+    return distributed.LocalCluster(
+        n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+        dashboard_address="127.0.0.1:0", worker_dashboard_address="127.0.0.1:0", host="127.0.0.1",
+    )  # fmt: skip
+
+
+def map_many(
+    inputs: Iterable[str | os.PathLike],
+    outdir: str | os.PathLike,
+    *,
+    client: Any = None,
+    workers: int | None = None,
+    map_args: Sequence[str] = (),
+    texture: tuple[str, Sequence[str]] | None = None,
+    flatten: Sequence[str] | None = None,
+    fmt: str | None = None,
+    resume: bool = False,
+    progress: Callable[[dict, int, int], None] | None = None,
+) -> list[dict]:
+    """Map every surface of ``inputs`` (files, folders, globs) under ``outdir``, one Dask task each.
+
+    Parameters
+    ----------
+    inputs : iterable of paths or glob patterns
+    outdir : path
+        Maps go to the inputs' relative layout below it (:func:`output_name`), with ``manifest.csv``.
+    client : distributed.Client, optional
+        Where to run (default: a local cluster of ``workers`` processes, closed at the end).
+    workers : int, optional
+        The local cluster's processes (default: the CPU count).
+    map_args : list of str
+        ``conformap map``'s options for every surface.
+    texture : (suffix, options), optional
+        Also write ``name.texture.SUFFIX`` as ``conformap texture`` does with ``options``.
+    flatten : list of str, optional
+        Also write ``name.flat.png`` as ``conformap flatten`` does with these options.
+    fmt : str, optional
+        The maps' format (``obj``, ``gifti``, ``freesurfer``, ...; default the input's).
+    resume : bool
+        Skip inputs whose manifest row is ``ok`` for the same options and whose outputs exist.
+    progress : callable, optional
+        ``progress(row, done, total)`` after each result (an exception it raises stops the batch,
+        the rows so far kept).
+
+    Returns
+    -------
+    list of dict
+        One manifest row per input, in input order.
+
+    Raises
+    ------
+    MissingDependencyError
+        Without Dask (``pip install 'conformap[batch]'``).
+    OptionError
+        For inputs that do not exist or collide.
+    """
+    distributed = _needs_dask()
+    found = find_inputs(inputs)
+    if not found:
+        raise OptionError("no surface found in the inputs")
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    options = shlex.join(map_args)
+    previous = {r["input"]: r for r in read_manifest(out / "manifest.csv")} if resume else {}
+    if not resume and (out / "manifest.csv").exists():
+        (out / "manifest.csv").unlink()  # (a fresh batch: a fresh manifest)
+    jobs, skipped = [], []
+    for b in found:
+        target = out / output_name(b.relative, fmt)
+        extra = []
+        if texture is not None:
+            extra.append(("texture", str(out / output_name(b.relative, None, "texture", texture[0])), list(texture[1])))
+        if flatten is not None:
+            extra.append(("flatten", str(out / output_name(b.relative, None, "flat", ".png")), list(flatten)))
+        old = previous.get(str(b.path))
+        done = old is not None and old["status"] == "ok" and old["options"] == options
+        if done and all(Path(p).exists() for p in old["output"].split(";")):
+            skipped.append(dict(old, status="skipped"))
+        else:
+            jobs.append((str(b.path), str(target), list(map_args), extra))
+    manifest = _Manifest(out / "manifest.csv", [] if not resume else list(previous.values()))
+    total, count = len(found), 0
+    for row in skipped:
+        manifest.rows[row["input"]] = row
+        count += 1
+        if progress:
+            progress(row, count, total)
+    own = client is None and bool(jobs)
+    cluster, futures = None, []
+    try:
+        if own:
+            cluster = local_cluster(workers)
+            client = distributed.Client(cluster)
+        futures = [client.submit(map_one, *job, pure=False, key=f"conformap-map-{i}") for i, job in enumerate(jobs)]
+        job_of = {f.key: job for f, job in zip(futures, jobs, strict=True)}
+        for fut in distributed.as_completed(futures):
+            try:
+                row = fut.result()
+            except Exception as exc:  # (not the surface's error, which map_one reports: e.g. a worker killed
+                # again and again, distributed.KilledWorker): that task fails alone
+                path, target, args, _ = job_of[fut.key]
+                row = dict.fromkeys(MANIFEST_FIELDS, "")
+                row.update(input=path, output=target, status="failed", error=f"{type(exc).__name__}: {exc}",
+                           options=shlex.join(args))  # fmt: skip
+            manifest.add(row)
+            count += 1
+            if progress:
+                progress(row, count, total)
+    finally:
+        if own:
+            client.close()
+            cluster.close()
+        elif jobs and client is not None:
+            client.cancel(futures)  # (a batch stopped early leaves nothing running on the user's cluster)
+        rows = manifest.close([str(b.path) for b in found])
+    return rows

@@ -1,0 +1,151 @@
+"""Map many surfaces on Dask, locally or on a cluster: one task per surface, a manifest as results arrive.
+
+Inputs are files, folders (searched recursively) and glob patterns; each surface's map is written
+below OUTDIR with the inputs' relative layout (NAME.sphere.EXT), and OUTDIR/manifest.csv gets a row
+per surface (status ok / failed / skipped, its error, size, seconds and distortion figures). A bad
+surface fails alone; --resume skips the surfaces already done.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from ..io import WRITE_FORMATS
+from ._options import add_map_options, add_surface_options
+
+HELP = "map many surfaces on Dask (a local cluster or --scheduler), with a manifest"
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="mesh files, folders or glob patterns (quoted)")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="output folder (with manifest.csv)")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the CPU count)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (tcp://host:8786) instead")
+    p.add_argument("--format", choices=WRITE_FORMATS, help="the maps' format (default: each input's)")
+    p.add_argument("--resume", action="store_true", help="skip the surfaces the manifest has done with these options")
+    p.add_argument(
+        "--texture", metavar="EXT", choices=("glb", "obj", "ply"),
+        help="also write NAME.texture.EXT as conformap texture does (with --grid, --checker or --image)",
+    )  # fmt: skip
+    p.add_argument("--flatten", action="store_true", help="also write NAME.flat.png as conformap flatten does")
+    g = p.add_argument_group("texture and flat map options")
+    tex = g.add_mutually_exclusive_group()
+    tex.add_argument("--image", metavar="IMG", help="texture image for --texture")
+    tex.add_argument("--grid", action="store_true", help="latitude/longitude grid for --texture")
+    tex.add_argument("--checker", action="store_true", help="checkerboard for --texture")
+    g.add_argument("--projection", choices=("latlong", "mollweide", "stereographic"), help="for --flatten")
+    add_map_options(p)
+    add_surface_options(p)
+    p.add_argument("--json", action="store_true", help="print the manifest's rows as JSON")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("-v", "--verbose", action="store_true", help="a line per surface on stderr (default on a terminal)")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
+
+def map_argv(args: argparse.Namespace, parts: str = "map") -> list[str]:
+    """Options of ``conformap map`` (``parts="map"``), ``texture`` or ``flatten`` from the parsed ones
+    (the same flags): the map options for all, the surface options for ``map`` (and ``--target``,
+    ``--boundary`` for ``texture``), ``--format`` for ``map``."""
+    from ..options import CLI_FIELDS
+
+    argv: list[str] = []
+    for name, spec in CLI_FIELDS.items():
+        value = getattr(args, name, None)
+        if value is not None:
+            argv += [spec["flag"], *map(str, value if isinstance(value, (list, tuple)) else [value])]
+    if parts in ("map", "texture"):
+        argv += ["--target", args.target] if args.target != "auto" else []
+        argv += ["--boundary", args.boundary] if args.boundary != "conformal" else []
+    if parts != "map":
+        return argv
+    if args.fill_holes is not None:
+        argv += ["--fill-holes"] + ([] if args.fill_holes == -1 else [str(args.fill_holes)])
+    if args.remove_handles is not None:
+        argv += ["--remove-handles", str(args.remove_handles)]
+    if args.repair:
+        argv.append("--repair")
+    if args.component is not None:
+        argv += ["--component", args.component]
+    if args.format is not None:
+        argv += ["--format", args.format]
+    return argv
+
+
+class _Bar:
+    """Progress on stderr: a line per surface (verbose) or one line redrawn (a terminal)."""
+
+    def __init__(self, args: argparse.Namespace):
+        self.tty = sys.stderr.isatty()
+        self.on = not args.quiet and (args.verbose or self.tty)
+        self.verbose = args.verbose
+        self.t0 = time.perf_counter()
+        self.counts = {"ok": 0, "failed": 0, "skipped": 0}
+
+    def __call__(self, row: dict, done: int, total: int) -> None:
+        self.counts[row["status"]] = self.counts.get(row["status"], 0) + 1
+        if not self.on:
+            return
+        rate = done / max(time.perf_counter() - self.t0, 1e-9)
+        head = f"[{done:{len(str(total))}d}/{total}] {rate:.2f} surfaces/s; " + ", ".join(
+            f"{k} {v}" for k, v in self.counts.items()
+        )
+        if self.verbose or not self.tty:
+            print(f"{head}: {row['status']} {row['input']}", file=sys.stderr, flush=True)
+        else:
+            print(f"\r{head}", end="\n" if done == total else "", file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .._exceptions import OptionError
+    from ..batch import map_many
+
+    if args.workers is not None and args.workers < 1:
+        raise OptionError(f"--workers must be at least 1, got {args.workers}")
+    if args.scheduler and args.workers:
+        raise OptionError("give --workers (a local cluster) or --scheduler (an existing one), not both")
+    image = [*(["--image", args.image] if args.image else []), *(["--grid"] if args.grid else []),
+             *(["--checker"] if args.checker else [])]  # fmt: skip
+    if image and not args.texture:
+        raise OptionError("--image, --grid and --checker go with --texture")
+    if args.projection and not args.flatten:
+        raise OptionError("--projection goes with --flatten")
+    client = None
+    if args.scheduler:
+        from ..batch import _needs_dask
+
+        client = _needs_dask().Client(args.scheduler)
+    bar = _Bar(args)
+    t0 = time.perf_counter()
+    try:
+        rows = map_many(
+            args.inputs, args.output, client=client, workers=args.workers, map_args=map_argv(args),
+            texture=(f".{args.texture}", [*image, *map_argv(args, "texture")]) if args.texture else None,
+            flatten=[*(["--projection", args.projection] if args.projection else []), *map_argv(args, "flatten")]
+            if args.flatten else None, fmt=args.format, resume=args.resume, progress=bar,
+        )  # fmt: skip
+    finally:
+        if client is not None:
+            client.close()
+    seconds = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print_summary(rows, seconds, args.output)
+    return 0 if all(r["status"] != "failed" for r in rows) else 1
+
+
+def print_summary(rows: list[dict], seconds: float, outdir: str) -> None:
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "failed", "skipped")}
+    done = [r for r in rows if r["status"] == "ok" and r["seconds"] != ""]
+    slowest = sorted(done, key=lambda r: -float(r["seconds"]))[:3]
+    lines = [
+        f"batch:             {len(rows)} surfaces: {counts['ok']} ok, {counts['failed']} failed, "
+        f"{counts['skipped']} skipped (done before) in {seconds:.1f} s ({len(rows) / max(seconds, 1e-9):.2f} per s)",
+        *(f"slowest:           {r['input']} ({float(r['seconds']):.1f} s)" for r in slowest),
+        *(f"failed:            {r['input']}: {r['error']}" for r in rows if r["status"] == "failed"),
+        f"manifest:          {outdir}/manifest.csv",
+    ]
+    print("\n".join(lines))

@@ -1,0 +1,165 @@
+"""Batch mapping on a local Dask cluster (loopback only): every surface in its own task, a manifest,
+faults contained, resumable, and each surface's map the same as ``conformap map`` gives it alone."""
+
+import csv
+import json
+import os
+import shutil
+import signal
+
+import numpy as np
+import pytest
+
+from _common import DATA, REFINED_ATOL, SHARED
+from conformap import MissingDependencyError, OptionError, gallery, read_mesh, write_mesh
+from conformap.cli import main
+from conformap.distortion import degree, flipped_faces
+
+distributed = pytest.importorskip("distributed", reason="batch mapping needs Dask (the batch extra)")
+from conformap.batch import find_inputs, local_cluster, map_many, output_name, read_manifest  # noqa: E402
+
+FAST = ["--quality", "fast"]
+
+
+@pytest.fixture
+def folder(tmp_path):
+    """Generated surfaces in a small tree, a shared mesh when ../shared is there, and one invalid file."""
+    src = tmp_path / "in"
+    (src / "sub").mkdir(parents=True)
+    shutil.copy(DATA / "spot.obj", src / "spot.obj")
+    write_mesh(src / "sub" / "ico.ply", *gallery.icosphere(3))
+    V, F = gallery.brain_like(3)
+    write_mesh(src / "sub" / "lh.white", 60 * V, F)
+    write_mesh(src / "sub" / "torus.obj", *gallery.torus())  # invalid: genus 1
+    if (SHARED / "decimated_knight.obj").exists():
+        shutil.copy(SHARED / "decimated_knight.obj", src / "knight.obj")
+    return src
+
+
+@pytest.fixture(scope="module")
+def client():
+    with local_cluster(2) as cluster, distributed.Client(cluster) as c:
+        yield c
+
+
+def _check_sphere(path, source):
+    out, mf = read_mesh(path), read_mesh(source)
+    assert out.V.shape == mf.V.shape and np.array_equal(out.F, mf.F)
+    r = np.linalg.norm(out.V, axis=1)
+    S = out.V / r[:, None]
+    assert np.abs(r / r.mean() - 1).max() < 1e-6
+    assert degree(S, out.F) == pytest.approx(1.0, abs=1e-6) and flipped_faces(S, out.F).size == 0
+
+
+def test_a_folder_maps_with_its_invalid_file_failed_alone(folder, tmp_path, client):
+    out = tmp_path / "out"
+    rows = map_many([folder], out, client=client, map_args=FAST)
+    by_name = {os.path.basename(r["input"]): r for r in rows}
+    assert len(rows) == len(find_inputs([folder])) == 4 + (folder / "knight.obj").exists()
+    assert by_name["torus.obj"]["status"] == "failed" and by_name["torus.obj"]["error"].startswith("GenusError:")
+    for name, r in by_name.items():
+        if name == "torus.obj":
+            continue
+        assert r["status"] == "ok" and r["flipped"] == 0 and r["conformap_version"] and r["options"] == "--quality fast"
+        _check_sphere(r["output"], r["input"])
+    assert (out / "sub" / "lh.white.sphere").exists() and (out / "sub" / "ico.sphere.ply").exists()
+    on_disk = read_manifest(out / "manifest.csv")
+    assert [r["input"] for r in on_disk] == [r["input"] for r in rows]
+    assert [r["status"] for r in on_disk] == [r["status"] for r in rows]
+
+
+def test_a_surface_maps_in_a_batch_as_on_its_own(tmp_path, client, capsys):
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copy(DATA / "spot.obj", src / "spot.obj")
+    rows = map_many([src / "spot.obj"], tmp_path / "a", client=client)
+    alone = tmp_path / "alone.obj"
+    assert main(["map", str(src / "spot.obj"), "-o", str(alone), "-q"]) == 0
+    capsys.readouterr()
+    batch, single = read_mesh(rows[0]["output"]).V, read_mesh(alone).V
+    assert np.abs(batch - single).max() < REFINED_ATOL  # (rounding only: BLAS threads may differ here)
+    again = map_many([src / "spot.obj"], tmp_path / "b", client=client)
+    assert np.array_equal(read_mesh(again[0]["output"]).V, batch)  # workers pinned alike: the same bits
+
+
+def test_an_interrupted_batch_resumes_without_redoing(folder, tmp_path, client):
+    out = tmp_path / "out"
+    seen = []
+
+    def stop_after_two(row, done, total):
+        seen.append(row)
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        map_many([folder], out, client=client, map_args=FAST, progress=stop_after_two)
+    first = read_manifest(out / "manifest.csv")
+    assert len(first) == 2 and {r["input"] for r in first} == {r["input"] for r in seen}
+    stamps = {r["input"]: os.stat(r["output"]).st_mtime_ns for r in first if r["status"] == "ok"}
+    rows = map_many([folder], out, client=client, map_args=FAST, resume=True)
+    assert len(rows) == len(find_inputs([folder]))
+    for r in rows:
+        if r["input"] in stamps:
+            assert r["status"] == "skipped" and os.stat(r["output"]).st_mtime_ns == stamps[r["input"]]
+        else:
+            assert r["status"] in ("ok", "failed")
+    # other options: nothing is skipped
+    assert all(r["status"] != "skipped" for r in map_many([folder], out, client=client, resume=True))
+
+
+@pytest.mark.slow
+def test_a_killed_worker_loses_no_surface(tmp_path):
+    src = tmp_path / "in"
+    src.mkdir()
+    for k in range(6):
+        write_mesh(src / f"bumpy{k}.obj", *gallery.bumpy_sphere(4, amplitude=0.2 + 0.02 * k))
+    killed = []
+    with local_cluster(2) as cluster, distributed.Client(cluster) as c:
+        pids = c.run(os.getpid)
+
+        def kill_one(row, done, total):
+            if not killed:  # after the first result, while others run: one worker process dies
+                victim = sorted(pids)[0]
+                killed.append(victim)
+                os.kill(pids[victim], signal.SIGKILL)
+
+        rows = map_many([src], tmp_path / "out", client=c, progress=kill_one)
+    assert killed and len(rows) == 6 and all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
+    for r in rows:
+        _check_sphere(r["output"], r["input"])
+
+
+def test_the_command_reports_and_exits_1_when_a_surface_failed(folder, tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["batch", str(folder / "sub"), "-o", str(out), "--workers", "2", "--quality", "fast", "-q"])
+    text = capsys.readouterr().out
+    assert code == 1 and "batch:" in text and "1 failed" in text and "GenusError" in text
+    with open(out / "manifest.csv", newline="") as f:
+        assert len(list(csv.DictReader(f))) == 3
+    assert main(["batch", str(folder / "spot.obj"), "-o", str(out), "--workers", "1", "--json", "-q",
+                 "--texture", "obj", "--checker", *FAST]) == 0  # fmt: skip
+    (row,) = json.loads(capsys.readouterr().out)
+    assert row["status"] == "ok" and len(row["output"].split(";")) == 2
+    assert (out / "spot.texture.obj").exists() and (out / "spot.texture.png").exists()
+
+
+def test_inputs_and_names():
+    assert output_name(__import__("pathlib").Path("a/lh.white")).as_posix() == "a/lh.white.sphere"
+    assert output_name(__import__("pathlib").Path("b.surf.gii.gz")).name == "b.surf.sphere.gii"
+    assert output_name(__import__("pathlib").Path("c.ply"), "obj").name == "c.sphere.obj"
+    with pytest.raises(OptionError, match="no such file"):
+        find_inputs(["/no/such/place"])
+    with pytest.raises(OptionError, match="matches no file"):
+        find_inputs(["/no/such/*.obj"])
+    assert [b.relative.name for b in find_inputs([str(DATA / "*.obj")])] == ["david_choi.obj", "spot.obj",
+                                                                            "spot_holes.obj"]  # fmt: skip
+
+
+def test_without_dask_the_command_says_how_to_install(monkeypatch, tmp_path, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(MissingDependencyError, match=r"conformap\[batch\]"):
+        map_many([DATA / "spot.obj"], tmp_path)
+    assert main(["batch", str(DATA / "spot.obj"), "-o", str(tmp_path)]) == 2
+    assert "pip install 'conformap[batch]'" in capsys.readouterr().err
