@@ -10,7 +10,7 @@ import signal
 import numpy as np
 import pytest
 
-from _common import DATA, REFINED_ATOL, SHARED
+from _common import DATA, SHARED
 from conformap import MissingDependencyError, OptionError, gallery, read_mesh, write_mesh
 from conformap.cli import main
 from conformap.distortion import degree, flipped_faces
@@ -66,20 +66,25 @@ def test_a_folder_maps_with_its_invalid_file_failed_alone(folder, tmp_path, clie
     on_disk = read_manifest(out / "manifest.csv")
     assert [r["input"] for r in on_disk] == [r["input"] for r in rows]
     assert [r["status"] for r in on_disk] == [r["status"] for r in rows]
+    assert [r["input"] for r in json.loads((out / "manifest.json").read_text())] == [r["input"] for r in rows]
 
 
-def test_a_surface_maps_in_a_batch_as_on_its_own(tmp_path, client, capsys):
+def test_a_surface_maps_in_a_batch_as_on_its_own(tmp_path, client):
+    import subprocess
+    import sys
+
     src = tmp_path / "in"
     src.mkdir()
     shutil.copy(DATA / "spot.obj", src / "spot.obj")
     rows = map_many([src / "spot.obj"], tmp_path / "a", client=client)
     alone = tmp_path / "alone.obj"
-    assert main(["map", str(src / "spot.obj"), "-o", str(alone), "-q"]) == 0
-    capsys.readouterr()
-    batch, single = read_mesh(rows[0]["output"]).V, read_mesh(alone).V
-    assert np.abs(batch - single).max() < REFINED_ATOL  # (rounding only: BLAS threads may differ here)
+    pinned = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "conformap", "map", str(src / "spot.obj"), "-o", str(alone), "-q"]
+    subprocess.run(cmd, env=pinned, check=True, capture_output=True)
+    batch = read_mesh(rows[0]["output"]).V
+    assert np.array_equal(batch, read_mesh(alone).V)  # single-threaded BLAS both: the same bits
     again = map_many([src / "spot.obj"], tmp_path / "b", client=client)
-    assert np.array_equal(read_mesh(again[0]["output"]).V, batch)  # workers pinned alike: the same bits
+    assert np.array_equal(read_mesh(again[0]["output"]).V, batch)
 
 
 def test_an_interrupted_batch_resumes_without_redoing(folder, tmp_path, client):

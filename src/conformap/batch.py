@@ -6,7 +6,8 @@ scheduler, a SLURM or PBS cluster through dask-jobqueue). Each task runs exactly
 ``conformap map`` runs on the surface alone (and ``texture`` or ``flatten`` when asked), so a
 surface's output is the same in a batch as on its own; a bad surface fails alone, with its error
 in the manifest. Each result is appended to ``OUTDIR/manifest.csv`` as it arrives (and the
-manifest rewritten whole, atomically, at the end), so a crash loses nothing already done;
+manifest rewritten whole, atomically, at the end, with ``manifest.json`` beside it), so a crash
+loses nothing already done;
 ``resume=True`` skips the inputs whose row says ``ok`` for the same options and whose outputs
 exist. A worker that dies has its tasks run again elsewhere (Dask's scheduler does that).
 
@@ -238,6 +239,8 @@ class _Manifest:
                 w.writerows(rows)
 
         atomic_write(self.path, write, what="manifest")
+        data = json.dumps(rows, indent=2).encode()
+        atomic_write(self.path.with_suffix(".json"), lambda tmp: Path(tmp).write_bytes(data), what="manifest")
         return rows
 
 
