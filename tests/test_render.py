@@ -98,10 +98,19 @@ def test_render_command_image_and_scalar(tmp_path, capsys):
     img = load_image(out)
     assert img.shape == (150, 400, 3)
     _not_blank(img[:, :200])
+    text = capsys.readouterr().out  # the map's report, as map and texture give it, and what it wrote
+    assert (
+        "degree:            +1.0" in text and "texture:           grid" in text and f"wrote:             {out}" in text
+    )
     values = tmp_path / "height.txt"
     np.savetxt(values, read_mesh(DATA / "spot.obj").V[:, 2])
     assert main(["render", str(DATA / "spot.obj"), "-o", str(out), "--scalar", str(values)]) == 0
     _not_blank(load_image(out))
+    text = capsys.readouterr().out
+    assert "coloured by:       " in text and "wrote:             " in text
+    assert main(["render", str(DATA / "spot.obj"), "-o", str(out), "--scalar", str(values), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["output"] == [str(out)] and rep["vertices"] == 2930 and rep["range"][0] < rep["range"][1]
     np.savetxt(values, np.ones(5))
     assert main(["render", str(DATA / "spot.obj"), "-o", str(out), "--scalar", str(values)]) == 2
     assert "5 values for a surface with 2930 vertices" in capsys.readouterr().err
@@ -179,3 +188,20 @@ def test_non_finite_uv_changes_are_refused(flag, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["texture", str(DATA / "spot.obj"), "-o", "x.glb", *flag])
     assert exc.value.code == 2 and "not a finite number" in capsys.readouterr().err
+
+
+@needs_renderer
+@pytest.mark.parametrize(
+    "command", [["render", "--size", "64", "48"], ["texture"], ["flatten", "--size", "200", "100"]]
+)
+def test_no_vtk_line_on_stderr(command, tmp_path):
+    import subprocess
+    import sys
+
+    suffix = {"render": ".png", "texture": ".glb", "flatten": ".png"}[command[0]]
+    out = tmp_path / f"x{suffix}"
+    argv = [sys.executable, "-m", "conformap", command[0], str(DATA / "spot.obj"), "-o", str(out), *command[1:],
+            "--quality", "fast", "-q"]  # fmt: skip
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "vtk" not in r.stderr.lower() and r.stderr.strip() == "", r.stderr

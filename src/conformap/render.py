@@ -59,8 +59,25 @@ def offscreen_available() -> tuple[bool, str]:
     return True, "ok"
 
 
-def _polydata(V: np.ndarray, F: np.ndarray):
+@functools.cache
+def pyvista():
+    """PyVista, with VTK's logger told to print only errors on stderr.
+
+    Offscreen, VTK first tries an X display and logs a warning when there is none
+    (``vtkXOpenGLRenderWindow ... bad X server connection``) before it renders with EGL or OSMesa
+    all the same: noise on every command's stderr. Real errors still show.
+    """
     pv = require("pyvista", extra="render", feature="rendering")
+    try:
+        from vtkmodules.vtkCommonCore import vtkLogger
+    except ImportError:  # (a VTK without its logger: nothing to quieten)
+        return pv
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_ERROR)
+    return pv
+
+
+def _polydata(V: np.ndarray, F: np.ndarray):
+    pv = pyvista()
     faces = np.hstack([np.full((len(F), 1), 3), np.asarray(F)]).ravel()
     return pv.PolyData(np.asarray(V, dtype=float), faces)
 
@@ -111,7 +128,7 @@ def render_surface(
     -------
     img : (height, width * len(views), 3) uint8 array
     """
-    pv = require("pyvista", extra="render", feature="rendering")
+    pv = pyvista()
     mesh = _polydata(V, F)
     texture = None
     if uv is not None and image is not None:

@@ -242,10 +242,10 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
 
 def _decimated(mesh: tuple[np.ndarray, np.ndarray], targets) -> list[tuple[np.ndarray, np.ndarray]]:
     """The surface decimated to about each target triangle count (VTK quadric decimation)."""
-    from .._optional import require
     from ..checks import validate
+    from ..render import pyvista
 
-    pv = require("pyvista", extra="render", feature="decimation")
+    pv = pyvista()
     V, F = mesh
     poly = pv.PolyData(V, np.hstack([np.full((len(F), 1), 3), F]).ravel())
     out = []

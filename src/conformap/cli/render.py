@@ -18,7 +18,7 @@ from ..io import read_mesh
 from ..neuro import read_overlay
 from ..render import VIEWS, render_surface
 from ._options import add_map_options, add_surface_options
-from ._report import Progress, add_progress_args, map_report
+from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, choose_image, pole_map, textured
 from .map import check_output_path
 
@@ -80,11 +80,21 @@ def run(args: argparse.Namespace) -> int:
             t.V, t.F, uv=t.UV, image=img, views=args.view, size=tuple(args.size), inside=args.inside, path=args.output
         )
     progress.finish()
-    if args.json:
-        rep = {"output": [str(args.output)]}
-        if not args.scalar:
-            rep = map_report(m, mf.notes) | {"texture": name, **trep, **rep}
-        print(json.dumps(rep, indent=2))
-    else:
-        print(f"wrote {args.output}")
+    if args.scalar:
+        rep = {"vertices": int(len(mf.V)), "faces": int(len(mf.F)), "scalar": str(args.scalar),
+               "range": [float(values.min()), float(values.max())], "views": [str(v) for v in args.view],
+               "output": [str(args.output)]}  # fmt: skip
+        if args.json:
+            print(json.dumps(rep, indent=2))
+        else:
+            print("\n".join([
+                f"vertices:          {rep['vertices']}",
+                f"faces:             {rep['faces']}",
+                f"coloured by:       {rep['scalar']} (from {rep['range'][0]:.4g} to {rep['range'][1]:.4g})",
+                f"views:             {', '.join(rep['views'])}",
+                f"wrote:             {args.output}",
+            ]))  # fmt: skip
+        return 0
+    rep = map_report(m, mf.notes) | {"texture": name, **trep, "output": [str(args.output)]}
+    print_map_report(rep, args.json)
     return 0
