@@ -204,7 +204,11 @@ def test_render_reports_as_json(spot, tmp_path, capsys):
     assert main(args) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["output"] == [str(out)] and rep["options"]["refine_iterations"] == 0 and out.exists()
-    assert rep["poles"]["north"] == int(np.argmax(read_mesh(spot).V[:, 2]))
+    assert rep["up"] == "y" and rep["up_reason"].startswith("auto: OBJ")  # (spot is y-up, as most OBJ files)
+    assert rep["poles"]["north"] == int(np.argmax(read_mesh(spot).V[:, 1]))  # the highest vertex along up
+    assert main([*args, "--up", "z"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["up"] == "z" and rep["poles"]["north"] == int(np.argmax(read_mesh(spot).V[:, 2]))
 
 
 def test_map_quality_preset_is_reported_with_the_stage_times(spot, tmp_path, capsys):

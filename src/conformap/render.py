@@ -18,12 +18,28 @@ import numpy as np
 
 from ._optional import require
 
-__all__ = ["View", "render_surface", "flat_figure", "colour_range", "offscreen_available", "tile"]
+__all__ = [
+    "View", "render_surface", "flat_figure", "colour_range", "offscreen_available", "tile", "up_rotation",
+    "UP_BY_FORMAT", "up_axis",
+]  # fmt: skip
 
 #: A camera direction: (azimuth, elevation) in degrees about the surface's centre;
 #: (0, 0) looks along -y at the xz-plane (front), (90, 0) from the side, (0, 90) from above.
 View = tuple[float, float]
 
+#: The up axis ``--up auto`` takes for each file format, and why: glTF is y-up by its specification;
+#: OBJ and PLY most often come y-up (Blender's and Maya's exports, the Stanford scans, spot and the
+#: armadillo); STL (CAD and 3D printing) and the neuroimaging formats (RAS: superior is +z) z-up.
+UP_BY_FORMAT = {
+    "gltf": ("y", "glTF is y-up by its specification"),
+    "obj": ("y", "OBJ files are most often y-up"),
+    "ply": ("y", "PLY files are most often y-up"),
+    "off": ("z", "OFF files say nothing; z taken"),
+    "stl": ("z", "STL files are most often z-up"),
+    "freesurfer": ("z", "FreeSurfer surfaces are RAS: superior is +z"),
+    "gifti": ("z", "GIFTI surfaces are RAS: superior is +z"),
+}
+UP_AXES = ("x", "y", "z")
 VIEWS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "back": (180.0, 0.0), "top": (0.0, 89.0), "bottom": (0.0, -89.0)}
 #: The camera sits this many bounding radii from the centre (before the view is fitted), and views
 #: within 90 - POLAR_VIEW degrees of a pole look with y up instead of z.
@@ -57,6 +73,44 @@ def offscreen_available() -> tuple[bool, str]:
         last = (r.stderr.strip().splitlines() or ["no output"])[-1]
         return False, f"no offscreen renderer (pyvista/VTK): {last}"
     return True, "ok"
+
+
+def up_axis(up: str, fmt: str | None = None) -> tuple[str, str]:
+    """The up axis for ``up`` (``"x"``, ``"y"``, ``"z"`` or ``"auto"``, by the file format ``fmt``) and why.
+
+    Examples
+    --------
+    >>> up_axis("auto", "gltf")
+    ('y', 'auto: glTF is y-up by its specification')
+    >>> up_axis("z", "obj")
+    ('z', 'given')
+    """
+    if up == "auto":
+        axis, why = UP_BY_FORMAT.get(fmt or "", ("z", "the format says nothing; z taken"))
+        return axis, f"auto: {why}"
+    if up not in UP_AXES:
+        raise ValueError(f"up must be x, y, z or auto, not {up!r}")
+    return up, "given"
+
+
+def up_rotation(up: str) -> np.ndarray:
+    """The rotation (3, 3) that turns axis ``up`` to +z, as the views expect, with the model's front to the camera.
+
+    For ``"y"``, a quarter turn about x: +y goes to +z and +z (a y-up model's front, glTF's) to -y,
+    where the front view looks from. For ``"x"``: +x to +z, +z to -x.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> R = up_rotation("y")
+    >>> (R @ [0, 1, 0]).tolist(), (R @ [0, 0, 1]).tolist(), round(float(np.linalg.det(R)), 12)
+    ([0.0, 0.0, 1.0], [0.0, -1.0, 0.0], 1.0)
+    """
+    return {
+        "z": np.eye(3),
+        "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+        "x": np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]]),
+    }[up]
 
 
 @functools.cache
@@ -98,6 +152,7 @@ def render_surface(
     title: str | None = None,
     path: str | os.PathLike | None = None,
     scalar_bar: bool = True,
+    up: str = "z",
 ) -> np.ndarray:
     """Render a surface offscreen from one or more views, side by side.
 
@@ -123,12 +178,15 @@ def render_surface(
         Also write the image there as PNG (atomically).
     scalar_bar : bool
         Draw a colour bar with ``scalars`` (off when a figure draws one of its own).
+    up : {"x", "y", "z"}
+        The model's up axis: the views turn with it (:func:`up_rotation`), so ``top`` looks down on it.
 
     Returns
     -------
     img : (height, width * len(views), 3) uint8 array
     """
     pv = pyvista()
+    V = np.asarray(V, dtype=float) @ up_rotation(up).T
     mesh = _polydata(V, F)
     texture = None
     if uv is not None and image is not None:

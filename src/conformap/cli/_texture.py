@@ -44,12 +44,30 @@ def _finite(text: str) -> float:
     return value
 
 
-def pole_map(V: np.ndarray, F: np.ndarray, args: argparse.Namespace, progress=None) -> SphereMap | DiskMap:
-    """The map of the command's options: on the sphere, its north pole at a vertex (default: the highest),
-    or (``--target``) the disk or plane."""
+def add_up_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--up", choices=("x", "y", "z", "auto"), default="auto",
+        help="the model's up axis, for the views and the default pole (auto: by the file format, y for glTF, OBJ "
+        "and PLY, z for STL, OFF and neuroimaging formats; the report says which)",
+    )  # fmt: skip
+
+
+def resolved_up(args: argparse.Namespace, mf) -> tuple[str, str]:
+    """``--up`` for a file read (``auto`` by its format) and why."""
+    from ..render import up_axis
+
+    return up_axis(getattr(args, "up", "z"), mf.format)
+
+
+def pole_map(
+    V: np.ndarray, F: np.ndarray, args: argparse.Namespace, progress=None, up: str = "z"
+) -> SphereMap | DiskMap:
+    """The map of the command's options: on the sphere, its north pole at a vertex (default: the highest
+    along ``up``), or (``--target``) the disk or plane."""
+    axis = "xyz".index(up)
     if getattr(args, "target", "sphere") != "sphere":
-        return sphere_or_disk(args, V, F, progress, north_default=lambda: int(np.argmax(np.asarray(V)[:, 2])))
-    opts = map_options(args, north_default=lambda: int(np.argmax(np.asarray(V)[:, 2])))
+        return sphere_or_disk(args, V, F, progress, north_default=lambda: int(np.argmax(np.asarray(V)[:, axis])))
+    opts = map_options(args, north_default=lambda: int(np.argmax(np.asarray(V)[:, axis])))
     return SphereMapper(V, F, solver=opts.solver, progress=progress).map(options=opts, progress=progress)
 
 

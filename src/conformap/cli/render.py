@@ -19,7 +19,7 @@ from ..neuro import read_overlay
 from ..render import VIEWS, render_surface
 from ._options import add_map_options, add_surface_options
 from ._report import Progress, add_progress_args, map_report, print_map_report
-from ._texture import add_image_args, choose_image, pole_map, textured
+from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
 from .map import check_output_path
 
 HELP = "render a textured or coloured mesh to PNG"
@@ -39,7 +39,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="input mesh")
     p.add_argument("-o", "--output", required=True, help="output PNG")
     add_image_args(p, scalar=True)
-    add_map_options(p, north_default="the highest vertex (largest z)", aliases=True)
+    add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
+    add_up_arg(p)
     add_surface_options(p, pieces=False)
     p.add_argument("--view", type=parse_view, nargs="+", default=["front"], help="views (default: front)")
     p.add_argument("--inside", action="store_true", help="cut away the near half to show the inside")
@@ -62,28 +63,30 @@ def run(args: argparse.Namespace) -> int:
     progress = Progress.from_args(args)
     progress("read")
     mf = read_mesh(args.input)
+    up, up_why = resolved_up(args, mf)
     if args.scalar:
         values = load_scalars(args.scalar, len(mf.V))
         progress("rendering")
         render_surface(
             mf.V, mf.F, scalars=values, scalar_name=Path(args.scalar).stem, views=args.view,
-            size=tuple(args.size), inside=args.inside, path=args.output,
+            size=tuple(args.size), inside=args.inside, path=args.output, up=up,
         )  # fmt: skip
     else:
         choose_image(args)  # (an unreadable image fails before the map)
-        m = pole_map(mf.V, mf.F, args, progress)
+        m = pole_map(mf.V, mf.F, args, progress, up)
         img, name = choose_image(args, square=isinstance(m, DiskMap))
         progress("texture coordinates")
         t, trep = textured(mf.V, mf.F, m, args)
         progress("rendering")
         render_surface(
-            t.V, t.F, uv=t.UV, image=img, views=args.view, size=tuple(args.size), inside=args.inside, path=args.output
-        )
+            t.V, t.F, uv=t.UV, image=img, views=args.view, size=tuple(args.size), inside=args.inside,
+            path=args.output, up=up,
+        )  # fmt: skip
     progress.finish()
     if args.scalar:
         rep = {"vertices": int(len(mf.V)), "faces": int(len(mf.F)), "scalar": str(args.scalar),
                "range": [float(values.min()), float(values.max())], "views": [str(v) for v in args.view],
-               "output": [str(args.output)]}  # fmt: skip
+               "up": up, "up_reason": up_why, "output": [str(args.output)]}  # fmt: skip
         if args.json:
             print(json.dumps(rep, indent=2))
         else:
@@ -92,9 +95,11 @@ def run(args: argparse.Namespace) -> int:
                 f"faces:             {rep['faces']}",
                 f"coloured by:       {rep['scalar']} (from {rep['range'][0]:.4g} to {rep['range'][1]:.4g})",
                 f"views:             {', '.join(rep['views'])}",
+                f"up axis:           {up} ({up_why})",
                 f"wrote:             {args.output}",
             ]))  # fmt: skip
         return 0
-    rep = map_report(m, mf.notes) | {"texture": name, **trep, "output": [str(args.output)]}
+    rep = map_report(m, mf.notes) | {"texture": name, **trep, "output": [str(args.output)], "up": up,
+                                     "up_reason": up_why}  # fmt: skip
     print_map_report(rep, args.json)
     return 0

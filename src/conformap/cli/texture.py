@@ -14,7 +14,7 @@ from ..export import TEXTURED_FORMATS, export_textured
 from ..io import read_mesh
 from ._options import add_map_options, add_surface_options
 from ._report import Progress, add_progress_args, map_report, print_map_report
-from ._texture import add_image_args, choose_image, pole_map, textured
+from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
 from .map import check_output_path
 
 HELP = "write a textured mesh (.glb, .obj, .ply)"
@@ -24,7 +24,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="input mesh")
     p.add_argument("-o", "--output", required=True, help=f"output ({', '.join(TEXTURED_FORMATS)})")
     add_image_args(p)
-    add_map_options(p, north_default="the highest vertex (largest z)", aliases=True)
+    add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
+    add_up_arg(p)
     add_surface_options(p, pieces=False)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
@@ -36,14 +37,15 @@ def run(args: argparse.Namespace) -> int:
     progress("read")
     mf = read_mesh(args.input)
     choose_image(args)  # (an unreadable image fails before the map)
-    m = pole_map(mf.V, mf.F, args, progress)
+    up, up_why = resolved_up(args, mf)
+    m = pole_map(mf.V, mf.F, args, progress, up)
     img, name = choose_image(args, square=isinstance(m, DiskMap))
     progress("texture coordinates")
     t, trep = textured(mf.V, mf.F, m, args)
     progress("write")
     files = export_textured(args.output, t, img, keep=[p for p in (args.input, getattr(args, "image", None)) if p])
     rep = map_report(m, mf.notes)
-    rep.update(texture=name, **trep, output=[str(f) for f in files])
+    rep.update(texture=name, **trep, output=[str(f) for f in files], up=up, up_reason=up_why)
     progress.finish()
     print_map_report(rep, args.json)
     return 0
