@@ -1,5 +1,7 @@
 """Textured export: glTF, OBJ + MTL + PNG and PLY round trips, PNG writing, and refusals that leave nothing."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -51,3 +53,51 @@ def test_write_png_round_trips_and_is_atomic(tmp_path):
     with pytest.raises(MeshWriteError):
         write_png(tmp_path / "no" / "such" / "b.png", img)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]
+
+
+def test_a_glb_read_back_retextured_as_gltf_loads_in_trimesh(tmp_path, capsys):
+    trimesh = pytest.importorskip("trimesh")
+    from conformap.cli import main
+
+    spot = read_mesh(DATA / "spot.obj")
+    glb = tmp_path / "a.glb"
+    assert main(["texture", str(DATA / "spot.obj"), "-o", str(glb), "--grid", "--quality", "fast", "-q"]) == 0
+    capsys.readouterr()
+    back = read_mesh(glb)
+    assert back.format == "gltf" and np.array_equal(back.F, spot.F)  # seams merged back: the input's mesh
+    assert np.abs(back.V - spot.V).max() < 1e-6  # (glTF stores float32)
+    assert any("merged into 2930" in n for n in back.notes)
+    gltf = tmp_path / "b.gltf"
+    assert main(["texture", str(glb), "-o", str(gltf), "--checker", "--quality", "fast", "--json", "-q"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["up"] == "y" and rep["up_reason"].startswith("auto: glTF")
+    loaded = trimesh.load(gltf, force="mesh", process=False)
+    vmap = np.loadtxt(tmp_path / "b.vertex_map.txt", dtype=int)
+    assert len(loaded.vertices) == len(vmap) == rep["output_vertices"] and len(loaded.faces) == len(spot.F)
+    assert np.abs(np.asarray(loaded.vertices) - back.V[vmap]).max() < 1e-6
+    assert np.array_equal(vmap[np.asarray(loaded.faces)], back.F)  # each face on copies of its own vertices
+    uv = np.asarray(loaded.visual.uv)
+    assert uv.shape == (len(vmap), 2) and np.isfinite(uv).all()
+    assert not list(tmp_path.glob("*.bin"))  # buffers embedded: one file
+
+
+def test_gltf_scene_meshes_are_merged_or_chosen(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    from conformap import MeshReadError, gallery
+
+    a, fa = gallery.icosphere(1)
+    b, fb = gallery.octahedron()
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.Trimesh(a, fa, process=False), node_name="ball", geom_name="ball_mesh")
+    scene.add_geometry(trimesh.Trimesh(b, fb, process=False), node_name="diamond", geom_name="diamond_mesh",
+                       transform=trimesh.transformations.translation_matrix([5.0, 0, 0]))  # fmt: skip
+    path = tmp_path / "scene.glb"
+    path.write_bytes(trimesh.exchange.gltf.export_glb(scene))
+    both = read_mesh(path)
+    assert len(both.V) == len(a) + len(b) and len(both.F) == len(fa) + len(fb)
+    one = read_mesh(path, mesh="diamond")
+    assert len(one.V) == len(b) and np.abs(one.V - (b + [5.0, 0, 0])).max() < 1e-6
+    with pytest.raises(MeshReadError, match="no mesh named 'cube'.*ball"):
+        read_mesh(path, mesh="cube")
+    with pytest.raises(MeshReadError, match="for glTF scenes"):
+        read_mesh(DATA / "spot.obj", mesh="ball")

@@ -21,7 +21,7 @@ from .texture import UVMesh
 
 __all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png"]
 
-TEXTURED_FORMATS = (".glb", ".obj", ".ply")
+TEXTURED_FORMATS = (".glb", ".gltf", ".obj", ".ply")
 
 
 def write_png(path: str | os.PathLike, img: np.ndarray) -> Path:
@@ -60,7 +60,8 @@ def _trimesh(t: UVMesh, img: np.ndarray, name: str):
 def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray, *, keep=()) -> list[Path]:
     """Write a textured mesh; the suffix picks the format.
 
-    ``.glb``: one binary glTF file with the image embedded. ``.obj``: the OBJ with
+    ``.glb``: one binary glTF file with the image embedded; ``.gltf``: glTF's JSON form, its
+    buffers and the image embedded as data URIs (one file, nothing beside it to lose). ``.obj``: the OBJ with
     ``vt`` coordinates, ``<name>.mtl`` and ``<name>.png`` beside it. ``.ply``: the
     mesh with per-vertex ``texture_u``/``texture_v`` (and ``input_index``), plus
     ``<name>.png``. All formats also get ``<name>.vertex_map.txt``.
@@ -94,6 +95,11 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray, *, keep
     if suffix == ".glb":
         trimesh = require("trimesh", extra="texture", feature="textured export")
         files.append((p, trimesh.exchange.gltf.export_glb(trimesh.Scene(_trimesh(t, img, p.stem))), "GLB"))
+    elif suffix == ".gltf":
+        trimesh = require("trimesh", extra="texture", feature="textured export")
+        parts = trimesh.exchange.gltf.export_gltf(trimesh.Scene(_trimesh(t, img, p.stem)), embed_buffers=True)
+        (data,) = (v for k, v in parts.items() if k.endswith(".gltf"))  # (embedded: the JSON is all)
+        files.append((p, data, "glTF"))
     elif suffix == ".obj":
         trimesh = require("trimesh", extra="texture", feature="textured export")
         text, extra = trimesh.exchange.obj.export_obj(

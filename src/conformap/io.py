@@ -26,6 +26,7 @@ from ._optional import require
 
 __all__ = [
     "FORMATS",
+    "GLTF_SUFFIXES",
     "WRITE_FORMATS",
     "MeshFile",
     "read_mesh",
@@ -40,6 +41,8 @@ __all__ = [
 
 #: Registry: file suffix -> meshio format name. The CLI's help is built from it.
 FORMATS: dict[str, str] = {".obj": "obj", ".ply": "ply", ".off": "off", ".stl": "stl"}
+#: glTF's suffixes: read (through trimesh, the texture extra), written textured by ``conformap texture``.
+GLTF_SUFFIXES = (".glb", ".gltf")
 #: Every format ``write_mesh`` can be told to write (``format=``, ``conformap map --format``).
 WRITE_FORMATS = (*FORMATS.values(), "freesurfer", "gifti")
 
@@ -119,15 +122,21 @@ def output_format(path: str | os.PathLike, forced: str | None = None) -> str:
         raise MeshWriteError(str(exc)) from None
 
 
-def read_mesh(path: str | os.PathLike) -> MeshFile:
-    """Read a triangle mesh from an OBJ, PLY, OFF, STL, GIFTI or FreeSurfer file.
+def read_mesh(path: str | os.PathLike, *, mesh: str | None = None) -> MeshFile:
+    """Read a triangle mesh from an OBJ, PLY, OFF, STL, glTF, GIFTI or FreeSurfer file.
 
     GIFTI is recognised by its name (``.gii``, ``.gii.gz``), a FreeSurfer surface by its first
     bytes (:mod:`conformap.neuro`; FreeSurfer files have no suffix), the others by their suffix.
+    A glTF scene's meshes are merged (in the scene's order, each placed by its node's transform)
+    unless ``mesh`` names one, and its vertices that glTF splits at seams (same position, other
+    normal or uv) are merged back by exact position, as STL's, said in the notes with the
+    corner-to-vertex map.
 
     Parameters
     ----------
     path : str or path-like
+    mesh : str, optional
+        glTF only: the node or mesh of the scene to read.
 
     Returns
     -------
@@ -152,6 +161,10 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     _check_size(p)
     if neuro.is_gifti(p):
         return neuro.read_gifti(p)
+    if p.suffix.lower() in GLTF_SUFFIXES:
+        return _read_gltf(p, mesh)
+    if mesh is not None:
+        raise MeshReadError(f"{p}: a mesh name ({mesh!r}) is for glTF scenes; this file holds one mesh")
     if p.suffix.lower() not in FORMATS and neuro.is_freesurfer(p):
         return neuro.read_freesurfer(p)
     fmt = format_of(p)
@@ -159,6 +172,44 @@ def read_mesh(path: str | os.PathLike) -> MeshFile:
     if not len(out.V):
         article = "a" if fmt == "ply" else "an"
         raise MeshReadError(f"{p}: no vertices: not {article} {fmt.upper()} mesh (an empty file, or another format)")
+    return out
+
+
+def _read_gltf(p: Path, name: str | None) -> MeshFile:
+    """A glTF scene's triangle meshes through trimesh, placed by their nodes, merged or the one named."""
+    trimesh = require("trimesh", extra="texture", feature="reading glTF")
+    try:
+        scene = trimesh.load(str(p), force="scene", process=False)
+        nodes = list(scene.graph.nodes_geometry)
+        parts = []
+        for node in nodes:
+            transform, geom = scene.graph[node]
+            g = scene.geometry[geom]
+            if isinstance(g, trimesh.Trimesh) and len(g.faces):
+                parts.append((node, geom, trimesh.transform_points(np.asarray(g.vertices), transform), g.faces))
+    except Exception as exc:  # trimesh's loaders raise many types on a damaged file
+        raise MeshReadError(f"{p}: cannot read as glTF: {type(exc).__name__}: {_one_line(exc)}") from None
+    if name is not None:
+        chosen = [q for q in parts if name in (q[0], q[1])]
+        if not chosen:
+            names = sorted({q[0] for q in parts} | {q[1] for q in parts})
+            raise MeshReadError(f"{p}: no mesh named {name!r} in the scene; it has {', '.join(names) or 'none'}")
+        parts = chosen[:1]
+    if not parts:
+        raise MeshReadError(f"{p}: no triangle mesh in the glTF scene")
+    V = np.concatenate([q[2] for q in parts]).astype(np.float64)
+    offsets = np.cumsum([0] + [len(q[2]) for q in parts[:-1]])
+    F_file = np.concatenate([np.asarray(q[3], np.int64) + o for q, o in zip(parts, offsets, strict=True)])
+    # glTF splits a vertex wherever its normal or uv changes: merge exact positions, first come first
+    _, first, inv = np.unique(V, axis=0, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    new = rank[inv.ravel()]
+    out = MeshFile(V=V[np.sort(first)], F=new[F_file], path=p, format="gltf")
+    out.vertex_map = new[F_file].ravel().copy()
+    what = f"{len(parts)} meshes of the scene merged" if len(parts) > 1 else f"mesh {parts[0][0]!r}"
+    out.notes.append(f"glTF ({what}): {len(V)} stored vertices merged into {len(out.V)} by exact position "
+                     "(glTF splits them at seams; vertex_map gives each corner's vertex)")  # fmt: skip
     return out
 
 

@@ -173,3 +173,18 @@ def sphere_or_disk(args: argparse.Namespace, V, F, progress, north_default: Call
         raise OptionError(f"{', '.join(given)} apply to sphere maps only, not to --target {target}")
     kw = {n: getattr(args, n) for n in DISK_FIELDS if getattr(args, n, None) is not None}
     return disk_map(V, F, target=target, boundary=args.boundary, progress=progress, **kw)
+
+
+def add_scene_mesh_arg(p: argparse.ArgumentParser) -> None:
+    """``--scene-mesh NAME``: the mesh of a glTF scene to read (default: all of them, merged)."""
+    p.add_argument(
+        "--scene-mesh", metavar="NAME",
+        help="glTF input: read only this node or mesh of the scene (default: every mesh, merged in the scene's order)",
+    )  # fmt: skip
+
+
+def read_input(args: argparse.Namespace):
+    """The command's input mesh (with ``--scene-mesh`` for a glTF scene)."""
+    from ..io import read_mesh
+
+    return read_mesh(args.input, mesh=getattr(args, "scene_mesh", None))

@@ -11,20 +11,22 @@ import json
 
 from .._exceptions import MeshError
 from ..checks import MeshReport, Problem, validate
-from ..io import FORMATS, read_mesh
+from ..io import FORMATS
+from ._options import add_scene_mesh_arg, read_input
 
 HELP = "check a mesh's validity and topology (closed or disk-like)"
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)})")
+    add_scene_mesh_arg(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
     notes: list[str] = []
     try:
-        mf = read_mesh(args.input)  # MeshReadError propagates: exit 2
+        mf = read_input(args)  # MeshReadError propagates: exit 2
     except MeshError as exc:  # readable, but not a triangle mesh: invalid, exit 1
         rep = MeshReport(problems=[Problem(type(exc), str(exc), 1)])
     else:

@@ -17,10 +17,10 @@ import numpy as np
 from .._exceptions import OptionError
 from ..export import write_vertex_map
 from ..flatten import PROJECTIONS, flat_mesh, pole_rotation
-from ..io import FORMATS, read_mesh, write_mesh
+from ..io import FORMATS, write_mesh
 from ..laplacian import mean_curvature
 from ..sphere import SphereMapper
-from ._options import add_map_options, map_options
+from ._options import add_map_options, add_scene_mesh_arg, map_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
 from .map import check_output_path
 from .render import load_scalars
@@ -30,6 +30,7 @@ HELP = "flatten a surface through its sphere: a three-panel image and a flat mes
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="input mesh")
+    add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help="output PNG")
     p.add_argument(
         "--overlay",
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         check_output_path(args.mesh, args.input, tuple(FORMATS))
     progress = Progress.from_args(args)
     progress("read")
-    mf = read_mesh(args.input)
+    mf = read_input(args)
     n = len(mf.V)
     if args.pole is not None and not 0 <= args.pole < n:
         raise OptionError(f"--pole {args.pole}: the mesh has vertices 0 to {n - 1}")

@@ -9,11 +9,18 @@ from pathlib import Path
 import numpy as np
 
 from .._exceptions import MeshWriteError
-from ..io import FORMATS, WRITE_FORMATS, check_writable, output_format, read_mesh, write_mesh
+from ..io import FORMATS, WRITE_FORMATS, check_writable, output_format, write_mesh
 from ..neuro import SPHERE_RADIUS
 from ..prepare import Piece
 from ..sphere import SphereMap
-from ._options import add_map_options, add_surface_options, prepared_pieces, sphere_or_disk
+from ._options import (
+    add_map_options,
+    add_scene_mesh_arg,
+    add_surface_options,
+    prepared_pieces,
+    read_input,
+    sphere_or_disk,
+)
 from ._report import Progress, add_progress_args, map_report, print_map_report, print_map_reports
 
 HELP = "map a mesh to the sphere (closed) or the disk (one boundary loop)"
@@ -22,6 +29,7 @@ NEURO = ("freesurfer", "gifti")
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)}, .gii, or a FreeSurfer surface such as lh.white)")
+    add_scene_mesh_arg(p)
     p.add_argument(
         "-o", "--output", help="write the sphere mesh here, same vertex order; format from the name (lh.sphere: "
         "FreeSurfer, .gii: GIFTI, .obj .ply .off .stl)",
@@ -72,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     fmt = check_output(args.output, args.input, args.format)
     progress = Progress.from_args(args)
     progress("read")
-    mf = read_mesh(args.input)
+    mf = read_input(args)
     parts = prepared_pieces(args, mf)
     reports = []
     for piece in parts:

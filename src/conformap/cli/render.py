@@ -14,10 +14,9 @@ import numpy as np
 
 from .._exceptions import MeshReadError
 from ..disk import DiskMap
-from ..io import read_mesh
 from ..neuro import read_overlay
 from ..render import VIEWS, render_surface
-from ._options import add_map_options, add_surface_options
+from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
 from .map import check_output_path
@@ -37,6 +36,7 @@ def parse_view(text: str):
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="input mesh")
+    add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help="output PNG")
     add_image_args(p, scalar=True)
     add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.input, (".png",))
     progress = Progress.from_args(args)
     progress("read")
-    mf = read_mesh(args.input)
+    mf = read_input(args)
     up, up_why = resolved_up(args, mf)
     if args.scalar:
         values = load_scalars(args.scalar, len(mf.V))

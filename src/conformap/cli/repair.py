@@ -12,9 +12,10 @@ import json
 
 from ..checks import validate
 from ..export import write_vertex_map
-from ..io import FORMATS, WRITE_FORMATS, read_mesh, write_mesh
+from ..io import FORMATS, WRITE_FORMATS, write_mesh
 from ..prepare import HANDLE_SIZE
 from ..repair import MERGE_TOLERANCE, repair_mesh
+from ._options import add_scene_mesh_arg, read_input
 from ._report import Progress, add_progress_args
 from .map import check_output
 
@@ -23,6 +24,7 @@ HELP = "repair a mesh (duplicates, degenerate faces, orientation, pinched vertic
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)}, .gii, or a FreeSurfer surface)")
+    add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help="the repaired mesh; OUTPUT.vertex_map.txt beside it")
     p.add_argument("--format", choices=WRITE_FORMATS, help="write this format whatever the output's name")
     p.add_argument(
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     fmt = check_output(args.output, args.input, args.format)
     progress = Progress.from_args(args)
     progress("read")
-    mf = read_mesh(args.input)
+    mf = read_input(args)
     progress("repair")
     V, F, vertex_map, rep = repair_mesh(mf.V, mf.F, tolerance=args.tolerance, largest_only=args.largest)
     handles_said = []

@@ -11,8 +11,7 @@ import argparse
 
 from ..disk import DiskMap
 from ..export import TEXTURED_FORMATS, export_textured
-from ..io import read_mesh
-from ._options import add_map_options, add_surface_options
+from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
 from .map import check_output_path
@@ -22,6 +21,7 @@ HELP = "write a textured mesh (.glb, .obj, .ply)"
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="input mesh")
+    add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help=f"output ({', '.join(TEXTURED_FORMATS)})")
     add_image_args(p)
     add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.input, TEXTURED_FORMATS)
     progress = Progress.from_args(args)
     progress("read")
-    mf = read_mesh(args.input)
+    mf = read_input(args)
     choose_image(args)  # (an unreadable image fails before the map)
     up, up_why = resolved_up(args, mf)
     m = pole_map(mf.V, mf.F, args, progress, up)
