@@ -145,7 +145,7 @@ def test_the_command_reports_and_exits_1_when_a_surface_failed(folder, tmp_path,
                  "--texture", "obj", "--checker", *FAST]) == 0  # fmt: skip
     (row,) = json.loads(capsys.readouterr().out)
     assert row["status"] == "ok" and len(row["output"].split(";")) == 2
-    assert (out / "spot.texture.obj").exists() and (out / "spot.texture.png").exists()
+    assert (out / "spot.texture.obj").exists() and list(out.glob("*.png"))  # (the image's name is trimesh's)
 
 
 def test_inputs_and_names():

@@ -55,7 +55,7 @@ def test_cli_examples_run(workdir, capsys):
         assert argv[0] == "conformap"
         assert main(argv[1:]) == 0, cmd
     capsys.readouterr()
-    assert (workdir / "spot_sphere.obj").exists() and (workdir / "spot_sphere.ply").exists()
+    assert (workdir / "spot_sphere.obj").exists() and (workdir / "spot_cg.ply").exists()
 
 
 @pytest.mark.slow  # (the gallery: half a minute)
@@ -72,7 +72,7 @@ def test_rendering_examples_run(workdir, capsys):
         argv = shlex.split(cmd)
         assert main(argv[1:]) == 0, cmd
     capsys.readouterr()
-    assert (workdir / "spot.png").exists() and (workdir / "gallery" / "index.html").exists()
+    assert (workdir / "spot_views.png").exists() and (workdir / "gallery" / "index.html").exists()
     assert (workdir / "spot_flat.png").exists() and (workdir / "spot_flat.vertex_map.txt").exists()
 
 
@@ -113,3 +113,40 @@ def test_checks_are_listed_in_the_order_they_run():
     section = README[README.index("## What it checks") : README.index("Inward-oriented input")]
     listed = [e for e in re.findall(r"`(?:conformap\.)?(\w+Error)`", section) if e not in ("MeshError", "ValueError")]
     assert listed == [e.__name__ for e in CHECK_ORDER]
+
+
+@pytest.mark.slow  # (every example, the gallery too)
+def test_every_example_runs_in_order_in_one_folder_and_none_overwrites_another(workdir, capsys):
+    """The README's examples as a reader runs them, top to bottom in one folder: each writes what it
+    says (its -o files) and no example overwrites a file an earlier one wrote."""
+    pytest.importorskip("pyvista", reason="rendering needs the render extra (pyvista)")
+    from conformap.render import offscreen_available
+
+    ok, why = offscreen_available()
+    if not ok:
+        pytest.skip(why)
+    steps = []
+    for lang, block in BLOCKS[2:]:
+        if lang == "python":
+            steps.append(("python", block))
+        elif lang in ("console", "sh"):
+            steps += [
+                ("cli", ln.removeprefix("$ "))
+                for ln in block.splitlines()
+                if ln.removeprefix("$ ").startswith("conformap ")
+            ]
+    seen: dict = {}
+    for kind, step in steps:
+        if kind == "python":
+            exec(compile(step, "README.md", "exec"), {})
+        else:
+            argv = shlex.split(step)
+            assert main(argv[1:]) == 0, step
+            if "-o" in argv:
+                assert (workdir / argv[argv.index("-o") + 1]).exists(), step
+        for f in workdir.rglob("*"):
+            if f.is_file() and "tests" not in f.parts:
+                stamp = (f.stat().st_mtime_ns, f.stat().st_ino)
+                before = seen.setdefault(f, (stamp, step))
+                assert before[0] == stamp, f"{step!r} overwrote {f.name}, written by {before[1]!r}"
+    capsys.readouterr()

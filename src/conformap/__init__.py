@@ -43,7 +43,19 @@ from ._exceptions import (
 
 # The rest is imported when first used (PEP 562): `import conformap` and the command's start-up then
 # load no numpy or scipy, so Ctrl-C during those imports lands in the command's own handler.
-_SUBMODULES = {"distortion", "flatten", "gallery", "neuro", "prepare"}
+_SUBMODULES = {
+    "batch",
+    "disk",
+    "distortion",
+    "export",
+    "flatten",
+    "gallery",
+    "neuro",
+    "prepare",
+    "render",
+    "repair",
+    "texture",
+}
 _NAMES = {
     "MeshReport": "checks", "check_mesh": "checks", "validate": "checks",
     "MeshFile": "io", "read_mesh": "io", "write_mesh": "io",
@@ -51,6 +63,7 @@ _NAMES = {
     "LaplacianSolver": "solve", "SolveInfo": "solve",
     "SphereMap": "sphere", "SphereMapper": "sphere", "sphere_map": "sphere", "Step": "stages",
     "DiskMap": "disk", "disk_map": "disk",
+    "texture_mesh": "textured", "UVMesh": "texture", "export_textured": "export", "render_mesh": "render",
 }  # fmt: skip
 
 
@@ -76,6 +89,10 @@ __all__ = [
     "SphereMap",
     "disk_map",
     "DiskMap",
+    "texture_mesh",
+    "UVMesh",
+    "export_textured",
+    "render_mesh",
     "MapOptions",
     "Step",
     "validate",

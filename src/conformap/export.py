@@ -57,7 +57,7 @@ def _trimesh(t: UVMesh, img: np.ndarray, name: str):
     return trimesh.Trimesh(t.V, t.F, visual=visual, process=False)
 
 
-def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray, *, keep=()) -> list[Path]:
+def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, *, keep=()) -> list[Path]:
     """Write a textured mesh; the suffix picks the format.
 
     ``.glb``: one binary glTF file with the image embedded; ``.gltf``: glTF's JSON form, its
@@ -69,8 +69,9 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray, *, keep
     Parameters
     ----------
     path : str or path-like
-    t : UVMesh, from :func:`conformap.texture.texture_coordinates`
-    img : (h, w, 3) uint8 array
+    t : UVMesh, from :func:`conformap.texture_mesh` or :func:`conformap.texture.texture_coordinates`
+    img : (h, w, 3) uint8 array, optional
+        The texture (default: the built-in photograph, :func:`conformap.texture.photo_texture`).
     keep : sequence of paths
         Files the set must not overwrite (``conformap texture`` passes its input mesh and image).
 
@@ -83,8 +84,22 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray, *, keep
     MeshWriteError
         Unknown suffix, missing folder, an output that is one of ``keep``, or a failed write:
         then no file of the set is new and none is replaced.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import conformap
+    >>> t = conformap.texture_mesh(*conformap.gallery.icosphere(2), quality="fast")
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     files = conformap.export_textured(pathlib.Path(d) / "ball.glb", t)
+    ...     [f.name for f in files]
+    ['ball.glb', 'ball.vertex_map.txt']
     """
     p = Path(path)
+    if img is None:
+        from .texture import photo_texture
+
+        img = photo_texture()
     suffix = p.suffix.lower()
     if suffix not in TEXTURED_FORMATS:
         raise MeshWriteError(

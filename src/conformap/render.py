@@ -13,14 +13,15 @@ import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ._optional import require
 
 __all__ = [
-    "View", "render_surface", "flat_figure", "colour_range", "offscreen_available", "tile", "up_rotation",
-    "UP_BY_FORMAT", "up_axis",
+    "render_mesh", "View", "render_surface", "flat_figure", "colour_range", "offscreen_available", "tile",
+    "up_rotation", "UP_BY_FORMAT", "up_axis",
 ]  # fmt: skip
 
 #: A camera direction: (azimuth, elevation) in degrees about the surface's centre;
@@ -211,6 +212,68 @@ def render_surface(
 
         write_png(Path(path), img)
     return img
+
+
+def render_mesh(
+    mesh: Any,
+    F: np.ndarray | None = None,
+    *,
+    image: np.ndarray | None = None,
+    scalars: np.ndarray | None = None,
+    views: Sequence[View | str] = ("front",),
+    size: tuple[int, int] = (640, 480),
+    up: str = "z",
+    inside: bool = False,
+    path: str | os.PathLike | None = None,
+) -> np.ndarray:
+    """Render a textured mesh (a :class:`~conformap.texture.UVMesh`) or a surface ``V, F`` offscreen: an image.
+
+    Parameters
+    ----------
+    mesh : UVMesh or (n, 3) float array
+        A textured mesh from :func:`conformap.texture_mesh`, or vertex positions (then ``F``).
+    F : (m, 3) int array, optional
+    image : (h, w, 3) uint8 array, optional
+        The texture (default: the built-in photograph, :func:`conformap.texture.photo_texture`).
+    scalars : (n,) float array, optional
+        Colour the surface by these per-vertex values instead (with a colour bar).
+    views, size, up, inside, path
+        As :func:`render_surface`.
+
+    Returns
+    -------
+    img : (height, width * len(views), 3) uint8 array
+
+    Examples
+    --------
+    >>> import conformap
+    >>> from conformap.render import offscreen_available
+    >>> t = conformap.texture_mesh(*conformap.gallery.icosphere(2), quality="fast")
+    >>> img = conformap.render_mesh(t, views=["front", "side"], size=(64, 48)) if offscreen_available()[0] else None
+    >>> img is None or img.shape == (48, 128, 3)
+    True
+    """
+    from .texture import UVMesh, grid_texture, photo_texture
+
+    if isinstance(mesh, UVMesh):
+        if scalars is not None:
+            scalars = np.asarray(scalars)[mesh.vertex_map]
+            return render_surface(mesh.V, mesh.F, scalars=scalars, views=views, size=size, up=up, inside=inside,
+                                  path=path)  # fmt: skip
+        img = image if image is not None else (photo_texture() if _has_photo() else grid_texture())
+        return render_surface(mesh.V, mesh.F, uv=mesh.UV, image=img, views=views, size=size, up=up, inside=inside,
+                              path=path)  # fmt: skip
+    if F is None:
+        raise ValueError("render_mesh needs F with vertex positions (or a UVMesh from texture_mesh)")
+    return render_surface(mesh, F, scalars=scalars, views=views, size=size, up=up, inside=inside, path=path)
+
+
+def _has_photo() -> bool:
+    try:
+        import matplotlib  # noqa: F401  (the photograph is matplotlib's sample data)
+    except ImportError:
+        return False
+    return True
 
 
 def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | None) -> np.ndarray:
