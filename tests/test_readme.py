@@ -150,3 +150,15 @@ def test_every_example_runs_in_order_in_one_folder_and_none_overwrites_another(w
                 before = seen.setdefault(f, (stamp, step))
                 assert before[0] == stamp, f"{step!r} overwrote {f.name}, written by {before[1]!r}"
     capsys.readouterr()
+
+
+def test_the_report_glosses_are_the_same_in_help_and_readme(capsys):
+    from conformap.cli import build_parser
+    from conformap.cli._report import GLOSSES
+
+    for name, text in GLOSSES.items():
+        assert f"- **{name}**: {text}." in README, name
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["map", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert all(" ".join(text.split()) in out for text in GLOSSES.values())

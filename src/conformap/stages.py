@@ -465,14 +465,18 @@ def angle_gauge_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[
     figures = ({"energy": before}, {"energy": after})
     if not (after < before and flipped_faces(T, ctx.F).size == 0):
         return S, [Step("angle gauge", time.perf_counter() - t0, *figures, kept=False)]
-    line = f"angle gauge: energy {before:.4g} -> {after:.4g} (Moebius)"
+    sampled = min(len(ctx.F), ANGLE_GAUGE_FACES)
+    where = "all faces" if sampled == len(ctx.F) else f"{sampled} sampled faces"
+    line = f"angle gauge: the Moebius map of least angle energy, {before:.4g} -> {after:.4g} on {where}"
+    steps = [Step("angle gauge", time.perf_counter() - t0, *figures, line=line)]
     if iterations == 0:
-        return T, [Step("angle gauge", time.perf_counter() - t0, *figures, line=line)]
+        return T, steps
     T, again = ctx.refine(T, iterations)
-    line += f"; refinement: {again.iterations} steps, energy -> {again.energy_end:.4g} ({again.stopped})"
-    seconds = time.perf_counter() - t0
-    return T, [Step("angle gauge", seconds, *figures, iterations=again.iterations, stopped=again.stopped,
-                    detail={"energy_refined": again.energy_end}, line=line, info=again)]  # fmt: skip
+    line = (
+        f"refinement after the gauge: {again.iterations} steps, energy {again.energy_start:.4g} -> "
+        f"{again.energy_end:.4g} ({again.stopped})"
+    )
+    return T, [*steps, _refine_step("gauge refinement", again, line)]
 
 
 def _mean_error_refine(ctx: MapContext, S: np.ndarray, iterations: int, area_trade: float = 0.0):
@@ -546,7 +550,7 @@ def chain_refine_info(steps: list[Step]) -> RefineInfo | None:
     infos = [
         s.info
         for s in steps
-        if s.name in ("angle refinement", "angle gauge", "mean-error refinement") and s.kept and s.info is not None
+        if s.name in ("angle refinement", "gauge refinement", "mean-error refinement") and s.kept and s.info is not None
     ]
     if not infos:
         return None

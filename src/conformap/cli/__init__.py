@@ -32,6 +32,7 @@ def subcommands() -> dict:
 
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
+    from ._report import glossary
 
     parser = argparse.ArgumentParser(
         prog="conformap",
@@ -41,7 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, mod in subcommands().items():
-        p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__)
+        epilog = glossary() if getattr(mod, "REPORTS_A_MAP", False) else None
+        p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__, epilog=epilog,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
         mod.add_args(p)
         p.set_defaults(func=mod.run)
     return parser

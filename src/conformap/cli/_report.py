@@ -82,9 +82,36 @@ def add_progress_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+#: What each figure of a map's report measures and what good looks like: ``--help`` of every command
+#: that maps and the README's "Reading the report" print these same words (a test holds them equal).
+GLOSSES = {
+    "degree": "how many times the map wraps the target, counting orientation: +1 keeps it (-1 is a mirror "
+    "image); for a disk or plane map, the boundary's winding number. Good: +1.000000",
+    "flipped triangles": "triangles whose image is folded over (signed area <= 0), with their share of the "
+    "area. Good: 0, a map that is one-to-one",
+    "sphere covered": "the share of the sphere the image covers. Good: 100%",
+    "angle distortion": "|corner angle on the image - corner angle on the surface| in degrees, over every "
+    "triangle corner: mean, 99th percentile, max. Good: a mean of a few tenths of a degree on a fine, smooth "
+    "mesh, a few degrees on a coarse one; the max sits at slivers",
+    "area distortion": "|log (a triangle's share of the image's area / its share of the surface's)|: 0 keeps "
+    "every share. A conformal map must trade area for angles: 0.1-0.5 is usual for blob-like shapes, several "
+    "units where long protrusions (limbs, ears) shrink; --normalize area lowers it",
+}
+
+
+def glossary() -> str:
+    """The figures' glosses as ``--help`` shows them."""
+    import textwrap
+
+    items = [textwrap.fill(f"{name}: {text}", 100, initial_indent="  ", subsequent_indent="    ")
+             for name, text in GLOSSES.items()]  # fmt: skip
+    return "the report's figures:\n" + "\n".join(items)
+
+
 def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[str, Any]:
     """Everything ``conformap map`` reports, as JSON-ready values."""
     d = m.to_dict()
+    d["warnings"] = budget_warnings(d["steps"])
     if isinstance(m, DiskMap):
         d["distortion"] = m.distortion()
         d["notes"] = list(notes or [])
@@ -113,13 +140,29 @@ def print_map_reports(reports: list[dict[str, Any]], as_json: bool) -> None:
         print_map_report(rep, False)
 
 
+def budget_warnings(steps: list[dict[str, Any]]) -> list[str]:
+    """The warnings of a map's steps: triangles still flipped, refinements stopped by their budget."""
+    out = [st["line"].removeprefix("WARNING: ") for st in steps if st["name"] == "warning" and st["line"]]
+    spent = [st["name"] for st in steps if st["stopped"] == "iterations" and st["kept"]]
+    if spent:
+        out.append(
+            f"{len(spent)} refinement pass{'es' if len(spent) > 1 else ''} ({', '.join(spent)}) stopped at "
+            "the step budget, not converged: more steps would lower the angle error further "
+            "(--quality best, or --refine-iterations N)"
+        )
+    return out
+
+
 def _tail(rep: dict[str, Any]) -> list[str]:
     """The report's last lines, the same for every target: what was written, the steps, the notes."""
     lines = [f"overlay {name + ':':11s}{o['path']} (mean {o['mean']:.4g}, mean |value| {o['mean_abs']:.4g})"
              for name, o in (rep.get("distortion_overlays") or {}).items()]  # fmt: skip
     written = rep.get("output")
     lines += [f"wrote:             {f}" for f in ([written] if isinstance(written, str) else written or [])]
-    lines += [f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None]
+    lines += [
+        f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None and st["name"] != "warning"
+    ]
+    lines += [f"warning:           {w}" for w in rep.get("warnings", [])]
     lines += [f"note:              {n}" for n in rep["notes"]]
     return lines
 

@@ -16,6 +16,8 @@ import time
 from ..io import WRITE_FORMATS
 from ._options import add_map_options, add_surface_options
 
+#: --help ends with the glosses of the report's figures.
+REPORTS_A_MAP = True
 HELP = "map many surfaces on Dask (a local cluster or --scheduler), with a manifest"
 
 

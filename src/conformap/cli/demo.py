@@ -17,6 +17,8 @@ from ..io import write_mesh
 from ..sphere import sphere_map
 from ._report import Progress, map_report, print_map_report
 
+#: --help ends with the glosses of the report's figures.
+REPORTS_A_MAP = True
 HELP = "map, texture and render a built-in surface"
 
 

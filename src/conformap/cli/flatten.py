@@ -25,6 +25,8 @@ from ._report import Progress, add_progress_args, map_report, print_map_report
 from .map import check_output_path
 from .render import load_scalars
 
+#: --help ends with the glosses of the report's figures.
+REPORTS_A_MAP = True
 HELP = "flatten a surface through its sphere: a three-panel image and a flat mesh"
 
 

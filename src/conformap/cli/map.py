@@ -23,6 +23,8 @@ from ._options import (
 )
 from ._report import Progress, add_progress_args, map_report, print_map_report, print_map_reports
 
+#: --help ends with the glosses of the report's figures.
+REPORTS_A_MAP = True
 HELP = "map a mesh to the sphere (closed) or the disk (one boundary loop)"
 NEURO = ("freesurfer", "gifti")
 

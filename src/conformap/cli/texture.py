@@ -16,6 +16,8 @@ from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
 from .map import check_output_path
 
+#: --help ends with the glosses of the report's figures.
+REPORTS_A_MAP = True
 HELP = "write a textured mesh (.glb, .obj, .ply)"
 
 
