@@ -125,6 +125,9 @@ def test_demo_writes_glb_and_png(tmp_path, capsys):
     g = trimesh.load(tmp_path / "demo.glb", force="mesh", process=False)
     assert g.visual.uv is not None and g.visual.material.baseColorTexture is not None
     _not_blank(load_image(tmp_path / "demo.png"), 0.1)
+    assert main(["demo", "-o", str(tmp_path / "again"), "--subdivisions", "3"]) == 0  # the README's set-up: text
+    text = capsys.readouterr().out
+    assert "degree:            +1.0" in text and "texture:" in text and "wrote:" in text
 
 
 @pytest.mark.slow

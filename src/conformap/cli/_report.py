@@ -170,8 +170,10 @@ def _tail(rep: dict[str, Any]) -> list[str]:
 def _texture_lines(rep: dict[str, Any]) -> list[str]:
     if "texture" not in rep:
         return []
-    up = [f"up axis:           {rep['up']} ({rep['up_reason']}; the default pole is the highest vertex along it)"]
-    return up * ("up" in rep) + _texture_lines_only(rep)
+    up = []
+    if "up" in rep:
+        up = [f"up axis:           {rep['up']} ({rep['up_reason']}; the default pole is the highest vertex along it)"]
+    return up + _texture_lines_only(rep)
 
 
 def _texture_lines_only(rep: dict[str, Any]) -> list[str]:
