@@ -154,8 +154,9 @@ def render_surface(
     path: str | os.PathLike | None = None,
     scalar_bar: bool = True,
     up: str = "z",
+    labels: bool = True,
 ) -> np.ndarray:
-    """Render a surface offscreen from one or more views, side by side.
+    """Render a surface offscreen from one or more views, side by side, each filling its panel.
 
     Parameters
     ----------
@@ -181,6 +182,8 @@ def render_surface(
         Draw a colour bar with ``scalars`` (off when a figure draws one of its own).
     up : {"x", "y", "z"}
         The model's up axis: the views turn with it (:func:`up_rotation`), so ``top`` looks down on it.
+    labels : bool
+        Name each panel's view in its lower left corner.
 
     Returns
     -------
@@ -202,10 +205,12 @@ def render_surface(
             "bar": scalar_bar}  # fmt: skip
     centre = np.asarray(V, dtype=float).mean(axis=0)
     look["frame"] = (centre, float(np.linalg.norm(np.asarray(V) - centre, axis=1).max()))
-    panels = [
-        _panel(pv, mesh, VIEWS[view] if isinstance(view, str) else view, size, inside, look, title if i == 0 else None)
-        for i, view in enumerate(views)
-    ]
+    panels = []
+    for i, view in enumerate(views):
+        look["bar"] = scalar_bar and i == len(views) - 1  # one colour bar per figure: in the last panel
+        look["label"] = view_label(view) if labels else None
+        angles = VIEWS[view] if isinstance(view, str) else view
+        panels.append(_panel(pv, mesh, angles, size, inside, look, title if i == 0 else None))
     img = tile(panels)
     if path is not None:
         from .export import write_png
@@ -276,8 +281,19 @@ def _has_photo() -> bool:
     return True
 
 
+def view_label(view: View | str) -> str:
+    """A panel's name for its view: ``"front"``, or ``"azimuth 30, elevation 20"``."""
+    if isinstance(view, str):
+        return view
+    return f"azimuth {view[0]:g}, elevation {view[1]:g}"
+
+
+#: The share of a panel's width or height the surface fills (the rest is margin).
+FILL = 0.9
+
+
 def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | None) -> np.ndarray:
-    """One view of the surface: camera on ``(azimuth, elevation)``, textured, coloured or plain."""
+    """One view of the surface: camera on ``(azimuth, elevation)``, textured, coloured or plain, framed to fill."""
     centre, radius = look["frame"]
     az, el = view
     a, e = np.radians(az), np.radians(el)
@@ -290,20 +306,56 @@ def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | No
         p.add_mesh(shown, texture=look["texture"], **kw)
     elif look["scalars"] is not None:
         name = look["scalars"]
-        bar = {"title": name, "color": "black", "vertical": True}
+        bar = {"title": name, "color": "black", "vertical": True, "position_x": 0.84, "position_y": 0.12,
+               "width": 0.07, "height": 0.76, "fmt": "%.3g", "title_font_size": 12, "label_font_size": 11}  # fmt: skip
         p.add_mesh(shown, scalars=name, cmap=look["cmap"], clim=look["clim"], scalar_bar_args=bar,
                    show_scalar_bar=look["bar"], **kw)  # fmt: skip
     else:
         p.add_mesh(shown, color="lightsteelblue", **kw)
+    if inside:  # the cut, drawn as a dark outline so that it reads as cut open
+        rim = mesh.slice(normal=direction, origin=centre)
+        if rim.n_points:
+            p.add_mesh(rim, color="black", line_width=3)
     p.camera.focal_point = centre
     p.camera.position = centre + CAMERA_DISTANCE * radius * direction
     p.camera.up = (0, 0, 1) if abs(el) < POLAR_VIEW else (0, 1, 0)
-    p.reset_camera()  # keeps the direction, fits the surface in the frame
+    p.reset_camera()  # keeps the direction, fits the surface's bounding sphere in the frame
+    _fill_frame(p, p.screenshot(return_img=True)[..., :3], size, look["bar"] and look["scalars"] is not None)
     if title:
-        p.add_text(title, font_size=10, color="black")
+        p.add_text(title, font_size=10, color="black", position="upper_left")
+    if look.get("label"):
+        p.add_text(look["label"], font_size=9, color="dimgray", position="lower_left")
     img = p.screenshot(return_img=True)[..., :3]
     p.close()
     return img
+
+
+def _fill_frame(p, img: np.ndarray, size, bar: bool) -> None:
+    """Pan and zoom the camera so the surface in ``img`` (a first render) fills :data:`FILL` of the panel.
+
+    (The bounding sphere ``reset_camera`` fits leaves long thin shapes small and off centre.)
+    A colour bar keeps the panel's right sixth for itself.
+    """
+    ink = np.flatnonzero(np.any(img < 250, axis=2).any(axis=0)), np.flatnonzero(np.any(img < 250, axis=2).any(axis=1))
+    if not ink[0].size or not ink[1].size:
+        return
+    w, h = size
+    usable_w = w * (0.8 if bar else 1.0)
+    (x0, x1), (y0, y1) = (ink[0][[0, -1]]), (ink[1][[0, -1]])
+    cam = p.camera
+    distance = float(np.linalg.norm(np.subtract(cam.position, cam.focal_point)))
+    per_pixel = 2.0 * distance * np.tan(np.radians(cam.view_angle) / 2.0) / h
+    forward = np.subtract(cam.focal_point, cam.position) / distance
+    up = np.asarray(cam.up, dtype=float)
+    up = up - forward * float(up @ forward)
+    up /= np.linalg.norm(up)
+    right = np.cross(forward, up)
+    dx = ((x0 + x1) / 2.0 - usable_w / 2.0) * per_pixel
+    dy = -((y0 + y1) / 2.0 - h / 2.0) * per_pixel  # (image rows run down)
+    shift = dx * right + dy * up
+    cam.focal_point = tuple(np.add(cam.focal_point, shift))
+    cam.position = tuple(np.add(cam.position, shift))
+    cam.zoom(FILL * min(usable_w / max(x1 - x0 + 1, 1), h / max(y1 - y0 + 1, 1)))
 
 
 def tile(images: Sequence[np.ndarray], columns: int | None = None) -> np.ndarray:

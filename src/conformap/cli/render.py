@@ -15,7 +15,7 @@ import numpy as np
 from .._exceptions import MeshReadError
 from ..disk import DiskMap
 from ..neuro import read_overlay
-from ..render import VIEWS, render_surface
+from ..render import VIEWS, colour_range, render_surface
 from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
@@ -69,8 +69,9 @@ def run(args: argparse.Namespace) -> int:
     if args.scalar:
         values = load_scalars(args.scalar, len(mf.V))
         progress("rendering")
+        clim, cmap = colour_range(values)  # (2nd-98th percentiles: a few outliers do not wash the colours out)
         render_surface(
-            mf.V, mf.F, scalars=values, scalar_name=Path(args.scalar).stem, views=args.view,
+            mf.V, mf.F, scalars=values, scalar_name=Path(args.scalar).stem, views=args.view, clim=clim, cmap=cmap,
             size=tuple(args.size), inside=args.inside, path=args.output, up=up,
         )  # fmt: skip
     else:
