@@ -289,7 +289,7 @@ def view_label(view: View | str) -> str:
 
 
 #: The share of a panel's width or height the surface fills (the rest is margin).
-FILL = 0.9
+FILL = 0.82
 
 
 def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | None) -> np.ndarray:
@@ -336,7 +336,8 @@ def _fill_frame(p, img: np.ndarray, size, bar: bool) -> None:
     (The bounding sphere ``reset_camera`` fits leaves long thin shapes small and off centre.)
     A colour bar keeps the panel's right sixth for itself.
     """
-    ink = np.flatnonzero(np.any(img < 250, axis=2).any(axis=0)), np.flatnonzero(np.any(img < 250, axis=2).any(axis=1))
+    drawn = np.any(img != 255, axis=2)  # (the background is pure white; a lit white square is not quite)
+    ink = np.flatnonzero(drawn.any(axis=0)), np.flatnonzero(drawn.any(axis=1))
     if not ink[0].size or not ink[1].size:
         return
     w, h = size
