@@ -69,6 +69,13 @@ def test_a_folder_maps_with_its_invalid_file_failed_alone(folder, tmp_path, clie
     assert [r["input"] for r in json.loads((out / "manifest.json").read_text())] == [r["input"] for r in rows]
 
 
+def test_local_workers_run_single_threaded_blas_and_keep_their_memory(client):
+    from conformap.batch import MALLOC_TRIM
+
+    env = client.run(lambda: {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")})
+    assert all(e == {"OMP_NUM_THREADS": "1", "MALLOC_TRIM_THRESHOLD_": str(MALLOC_TRIM)} for e in env.values()), env
+
+
 def test_a_surface_maps_in_a_batch_as_on_its_own(tmp_path, client):
     import subprocess
     import sys

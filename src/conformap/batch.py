@@ -48,6 +48,9 @@ MESH_SUFFIXES = (*FORMATS, ".gii")
 #: map_one's commands print their reports on stdout, which a process has one of: a worker with
 #: several threads runs them one after another (give workers one thread each).
 _ONE_AT_A_TIME = threading.Lock()
+#: glibc's ``MALLOC_TRIM_THRESHOLD_`` for local workers (Dask's 64 KiB made a 1-worker batch of 12 small
+#: surfaces 61% slower than mapping them in one process, 9.7 s against 6.0; with 1 GiB, 5.6 s).
+MALLOC_TRIM = 2**30
 #: The suffix each forced ``--format`` writes.
 FORMAT_SUFFIX = {**{fmt: s for s, fmt in FORMATS.items()}, "gifti": ".gii", "freesurfer": ""}
 
@@ -250,13 +253,19 @@ def local_cluster(workers: int | None = None):
 
     Dask's workers start with ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS``
     set to 1 (``distributed.nanny.pre-spawn-environ``): every surface is computed with the same
-    single-threaded BLAS, so its map does not depend on the worker it ran on.
+    single-threaded BLAS, so its map does not depend on the worker it ran on. Dask also sets
+    glibc's ``MALLOC_TRIM_THRESHOLD_`` to 64 KiB, which hands every large temporary array back to the
+    system and costs the map's numpy work page faults: these workers get :data:`MALLOC_TRIM`.
     """
     distributed = _needs_dask()
-    return distributed.LocalCluster(
-        n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-        dashboard_address="127.0.0.1:0", worker_dashboard_address="127.0.0.1:0", host="127.0.0.1",
-    )  # fmt: skip
+    import dask
+
+    # (the nannies take their environment from this setting when they start their workers)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": MALLOC_TRIM}):
+        return distributed.LocalCluster(
+            n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+            dashboard_address="127.0.0.1:0", worker_dashboard_address="127.0.0.1:0", host="127.0.0.1",
+        )  # fmt: skip
 
 
 def map_many(
