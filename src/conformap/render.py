@@ -451,14 +451,15 @@ def flat_figure(
     flat, extent = flat_raster(S, F, values, projection, width=900)
     aspect = (extent[1] - extent[0]) / (extent[3] - extent[2])
     w, h = size
-    fig = plt.figure(figsize=((2 * w + h * aspect) / 100 + 1.2, h / 100 + 0.6), dpi=100)
-    grid = fig.add_gridspec(1, 4, width_ratios=[w / h, w / h, aspect, 0.06], wspace=0.08)
+    fig = plt.figure(figsize=((2 * w + h * aspect) / 100 + 2.0, h / 100 + 0.6), dpi=100)
+    # (a spacer column before the flat map holds its latitude label clear of the sphere's panel)
+    grid = fig.add_gridspec(1, 5, width_ratios=[w / h, w / h, 0.22, aspect, 0.06], wspace=0.08)
     for k, (img, name) in enumerate(((surface, "surface"), (sphere, "conformal sphere"))):
         ax = fig.add_subplot(grid[0, k])
         ax.imshow(img)
         ax.set_title(name)
         ax.set_axis_off()
-    ax = fig.add_subplot(grid[0, 2])
+    ax = fig.add_subplot(grid[0, 3])
     ax.imshow(np.ma.masked_invalid(flat), extent=extent, cmap=cmap, vmin=clim[0], vmax=clim[1],
               interpolation="nearest")  # fmt: skip
     ax.set_title(f"flat map ({projection})")
@@ -469,7 +470,7 @@ def flat_figure(
         ax.set_ylabel("latitude (degrees)")
     else:
         ax.set_axis_off()
-    bar = fig.colorbar(plt.cm.ScalarMappable(Normalize(*clim), cmap), cax=fig.add_subplot(grid[0, 3]))
+    bar = fig.colorbar(plt.cm.ScalarMappable(Normalize(*clim), cmap), cax=fig.add_subplot(grid[0, 4]))
     bar.set_label(label)
     if title:
         fig.suptitle(title)
