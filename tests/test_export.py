@@ -101,3 +101,31 @@ def test_gltf_scene_meshes_are_merged_or_chosen(tmp_path):
         read_mesh(path, mesh="cube")
     with pytest.raises(MeshReadError, match="for glTF scenes"):
         read_mesh(DATA / "spot.obj", mesh="ball")
+
+
+def test_keep_attributes_writes_uv_into_a_copy_of_the_users_obj(tmp_path, capsys):
+    from conformap import gallery
+    from conformap.cli import main
+
+    V, F = gallery.icosphere(2)
+    head = ["# my own file", "mtllib mine.mtl", "o ball", "g shell"]
+    body = [f"v {x!r} {y!r} {z!r} 0.5 0.5 0.5" for x, y, z in V.tolist()] + ["vn 0 0 1", "vt 0 0", "usemtl red", "s 1"]
+    faces = [f"f {a + 1}/1/1 {b + 1}/1/1 {c + 1}/1/1" for a, b, c in F.tolist()]
+    src = tmp_path / "mine.obj"
+    src.write_text("\n".join(head + body + faces) + "\n")
+    out = tmp_path / "copy.obj"
+    assert main(["texture", str(src), "-o", str(out), "--keep-attributes", "--grid", "--quality", "fast", "-q"]) == 0
+    capsys.readouterr()
+    lines = out.read_text().splitlines()
+    kept = [ln for ln in lines if not ln.startswith(("vt ", "f ", "mtllib copy", "usemtl conformap", "# mine.obj"))]
+    expected = [ln if not ln.startswith(("mtllib", "usemtl")) else f"# {ln}" for ln in head + body if ln != "vt 0 0"]
+    assert kept == expected  # every other line, in order (colours, normals, groups, comments)
+    back = read_mesh(out)
+    assert np.array_equal(back.V, V) and np.array_equal(back.F, F)  # the user's vertices and faces, in order
+    corners = [ln.split()[1:] for ln in lines if ln.startswith("f ")]
+    assert all(c.split("/")[2] == "1" for row in corners for c in row)  # normal indices as they were
+    vt = np.array([ln.split()[1:] for ln in lines if ln.startswith("vt ")], float)
+    assert np.isfinite(vt).all() and len(vt) >= len(V)
+    assert (tmp_path / "copy.mtl").exists() and (tmp_path / "copy.png").exists()
+    assert main(["texture", str(DATA / "spot.obj"), "-o", str(tmp_path / "x.glb"), "--keep-attributes"]) == 2
+    assert "--keep-attributes" in capsys.readouterr().err

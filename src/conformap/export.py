@@ -19,7 +19,7 @@ from ._optional import require
 from .io import write_all, write_bytes
 from .texture import UVMesh
 
-__all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png"]
+__all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png", "uv_into_obj"]
 
 TEXTURED_FORMATS = (".glb", ".gltf", ".obj", ".ply")
 
@@ -151,3 +151,69 @@ def write_vertex_map(path: str | os.PathLike, vertex_map: np.ndarray) -> Path:
         The index map's path.
     """
     return write_bytes(_vertex_map_path(Path(path)), _vertex_map_text(vertex_map), what="index map")
+
+
+def uv_into_obj(
+    source: str | os.PathLike, path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, *, keep=()
+) -> list[Path]:
+    """Write a copy of the user's own OBJ file with the texture coordinates in it, everything else kept.
+
+    The copy has the source's lines in order (vertices, normals, groups, smoothing, comments), its
+    own ``vt`` lines replaced by the map's (one per :class:`~conformap.texture.UVMesh` vertex, at the
+    top), each face corner's texture index pointing at them (OBJ gives every corner its own: no
+    vertex is split) with its vertex and normal indices as they were, and ``mtllib``/``usemtl``
+    naming ``<name>.mtl`` and ``<name>.png`` written beside it (the source's material lines are
+    kept as comments). Its vertex order is the source's, so no index map is needed.
+
+    Parameters
+    ----------
+    source : path, the OBJ ``t`` was made from (its faces in file order are ``t.F``'s rows)
+    path : path, the copy
+    t : UVMesh
+    img : (h, w, 3) uint8 array, optional (default: the built-in photograph)
+    keep : paths the set must not overwrite
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
+    from ._obj import BOM
+
+    src, p = Path(source), Path(path)
+    if p.suffix.lower() != ".obj" or src.suffix.lower() != ".obj":
+        raise MeshWriteError(f"{p}: texture coordinates go into a copy of an OBJ input as OBJ (got {src.name})")
+    if img is None:
+        from .texture import photo_texture
+
+        img = photo_texture()
+    text = src.read_bytes().removeprefix(BOM).decode("utf-8", errors="replace").splitlines()
+    out = [f"# {src.name} with texture coordinates from its conformal map (conformap); every other line kept",
+           f"mtllib {p.stem}.mtl"]  # fmt: skip
+    out += [f"vt {u:.9g} {v:.9g}" for u, v in t.UV]
+    face = 0
+    for line in text:
+        head = line[:2]
+        if head in ("vt", "vt\t") and line[:3].rstrip() == "vt":
+            continue  # (the map's replace the source's)
+        if line.startswith(("mtllib", "usemtl")):
+            out.append(f"# {line}")
+            continue
+        if head in ("f ", "f\t"):
+            if face == 0:
+                out.append("usemtl conformap_texture")
+            corners = line.split()[1:]
+            new = []
+            for k, corner in enumerate(corners):
+                parts = corner.split("/")
+                vn = parts[2] if len(parts) > 2 else ""
+                new.append(f"{parts[0]}/{t.F[face, k] + 1}" + (f"/{vn}" if vn else ""))
+            out.append("f " + " ".join(new))
+            face += 1
+            continue
+        out.append(line)
+    if face != len(t.F):
+        raise MeshWriteError(f"{src}: holds {face} faces, the textured mesh {len(t.F)}: not the file it was made from")
+    mtl = (f"newmtl conformap_texture\nKa 1 1 1\nKd 1 1 1\nmap_Kd {p.stem}.png\n").encode()
+    files = [(p.with_suffix(".png"), png_bytes(img), "PNG"), (p.with_suffix(".mtl"), mtl, "MTL"),
+             (p, ("\n".join(out) + "\n").encode(), "OBJ")]  # fmt: skip
+    return write_all(files, keep=tuple(keep))

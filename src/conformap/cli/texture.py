@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import argparse
 
+from .._exceptions import MeshWriteError
 from ..disk import DiskMap
-from ..export import TEXTURED_FORMATS, export_textured
+from ..export import TEXTURED_FORMATS, export_textured, uv_into_obj
 from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
@@ -28,6 +29,11 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_image_args(p)
     add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
     add_up_arg(p)
+    p.add_argument(
+        "--keep-attributes", action="store_true",
+        help="OBJ in and out: write a copy of the input with the texture coordinates in it and everything else "
+        "kept (normals, groups, comments; vertex order), instead of a new mesh",
+    )  # fmt: skip
     add_surface_options(p, pieces=False)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
@@ -35,6 +41,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.input, TEXTURED_FORMATS)
+    if args.keep_attributes and not (args.input.lower().endswith(".obj") and args.output.lower().endswith(".obj")):
+        raise MeshWriteError("--keep-attributes writes into a copy of an OBJ input: give an .obj input and output")
     progress = Progress.from_args(args)
     progress("read")
     mf = read_input(args)
@@ -45,7 +53,11 @@ def run(args: argparse.Namespace) -> int:
     progress("texture coordinates")
     t, trep = textured(mf.V, mf.F, m, args)
     progress("write")
-    files = export_textured(args.output, t, img, keep=[p for p in (args.input, getattr(args, "image", None)) if p])
+    keep = [p for p in (args.input, getattr(args, "image", None)) if p]
+    if args.keep_attributes:
+        files = uv_into_obj(args.input, args.output, t, img, keep=keep)
+    else:
+        files = export_textured(args.output, t, img, keep=keep)
     rep = map_report(m, mf.notes)
     rep.update(texture=name, **trep, output=[str(f) for f in files], up=up, up_reason=up_why)
     progress.finish()
