@@ -248,15 +248,18 @@ def test_an_unwritable_output_folder_fails_before_the_map(spot, tmp_path, capsys
 def test_sigterm_during_the_write_leaves_no_file(spot, tmp_path, capsys, monkeypatch):
     import os
     import signal
+    from pathlib import Path
 
-    import meshio
+    import conformap.io as cio
 
-    def killed_write(path, mesh, **kw):
-        with open(path, "w") as f:
-            f.write("v 0 0 0\n")  # half a file
-        os.kill(os.getpid(), signal.SIGTERM)
+    def killed_write(path, data, **kw):
+        def half(tmp):
+            Path(tmp).write_bytes(data[: len(data) // 2])  # half a file, then the signal
+            os.kill(os.getpid(), signal.SIGTERM)
 
-    monkeypatch.setattr(meshio.obj, "write", killed_write)
+        return cio.atomic_write(path, half, what="OBJ")
+
+    monkeypatch.setattr(cio, "write_bytes", killed_write)
     handler = signal.getsignal(signal.SIGTERM)
     out = tmp_path / "out.obj"
     assert main(["map", str(spot), "-o", str(out), "--quality", "fast"]) == 128 + signal.SIGTERM

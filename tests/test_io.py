@@ -88,20 +88,32 @@ def test_read_errors(tmp_path):
 
 def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, mesh, monkeypatch):
     V, F = mesh
-    target = tmp_path / "out.obj"
-    target.write_text("precious\n")
     import meshio
 
     def half_write(path, m, **kw):
         with open(path, "w") as fh:
-            fh.write("v 0 0 0\n")  # a partial file ...
+            fh.write("ply\n")  # a partial file ...
         raise OSError("disk full")  # ... then the failure
 
-    monkeypatch.setattr(meshio.obj, "write", half_write)
+    monkeypatch.setattr(meshio.ply, "write", half_write)
+    target = tmp_path / "out.ply"
+    target.write_text("precious\n")
     with pytest.raises(MeshWriteError, match="disk full"):
         write_mesh(target, V, F)
     assert target.read_text() == "precious\n"
-    assert sorted(os.listdir(tmp_path)) == ["out.obj"]
+    assert sorted(os.listdir(tmp_path)) == ["out.ply"]
+    # conformap's own OBJ writer: the same, through write_bytes
+    import conformap._obj
+
+    def fails(V, F):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(conformap._obj, "obj_bytes", fails)
+    target = tmp_path / "out.obj"
+    target.write_text("precious\n")
+    with pytest.raises((MeshWriteError, OSError), match="disk full"):
+        write_mesh(target, V, F)
+    assert target.read_text() == "precious\n" and sorted(os.listdir(tmp_path)) == ["out.obj", "out.ply"]
 
 
 def test_write_errors(tmp_path, mesh):
@@ -208,3 +220,12 @@ def test_a_huge_file_is_refused_at_once(tmp_path, monkeypatch):
     monkeypatch.setenv("CONFORMAP_MAX_FILE_GB", "0.000001")
     with pytest.raises(MeshReadError, match="CONFORMAP_MAX_FILE_GB"):
         read_mesh(DATA / "spot.obj")
+
+
+def test_obj_written_by_conformap_reads_back_bit_for_bit_and_is_reproducible(tmp_path, mesh):
+    V, F = mesh
+    V = V * np.pi + 1e-17  # (digits that a fixed-width format would round)
+    a, b = write_mesh(tmp_path / "a.obj", V, F), write_mesh(tmp_path / "b.obj", V, F)
+    back = read_mesh(a)
+    assert np.array_equal(back.V, V) and np.array_equal(back.F, F)
+    assert a.read_bytes() == b.read_bytes()  # no timestamp: the same mesh, the same file

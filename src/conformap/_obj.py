@@ -16,7 +16,7 @@ import numpy as np
 
 from ._exceptions import MeshReadError, NotTriangleMeshError
 
-__all__ = ["read_obj"]
+__all__ = ["read_obj", "obj_bytes"]
 
 BOM = b"\xef\xbb\xbf"
 #: Bytes at the start of a file checked for NUL bytes (a binary file, not OBJ text).
@@ -122,3 +122,21 @@ def _faces(path, lines, at, v_at) -> np.ndarray:
         before = np.searchsorted(np.asarray(v_at), np.asarray(at))
         F = np.where(neg, before[:, None] + idx, F)
     return F
+
+
+def obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
+    """An OBJ file's bytes: ``v`` lines with each coordinate's shortest exact decimal (it reads back
+    bit for bit), then 1-based ``f`` lines. No timestamp: the same mesh gives the same bytes.
+
+    (meshio's writer took twice as long on a 151k-vertex brain, 1.04 s against 0.55, and stamps
+    every file with the time.)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> obj_bytes(np.array([[0.1, 0, 1e-20], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]])).decode().splitlines()
+    ['v 0.1 0.0 1e-20', 'v 1.0 0.0 0.0', 'v 0.0 1.0 0.0', 'f 1 2 3']
+    """
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(V, dtype=np.float64).tolist()]
+    lines += [f"f {a} {b} {c}" for a, b, c in (np.asarray(F, dtype=np.int64) + 1).tolist()]
+    return ("\n".join(lines) + "\n").encode()

@@ -365,6 +365,10 @@ def write_mesh(
     if fmt == "gifti":
         return neuro.write_gifti(p, V, F, structure=meta.get("structure"), meta=meta.get("gifti"),
                                  geometric_type=meta.get("geometric_type", "Spherical"))  # fmt: skip
+    if fmt == "obj":  # (conformap's own writer: exact, reproducible, no meshio needed)
+        from ._obj import obj_bytes
+
+        return write_bytes(p, obj_bytes(V, F), what="OBJ")
     meshio = require("meshio", extra="io", feature="writing mesh files")
     pd: dict[str, Any] = {}
     if point_data and fmt == "ply":
