@@ -44,6 +44,10 @@ __all__ = ["DiskMap", "PlaneSpace", "disk_map", "lscm", "tutte_map", "TARGETS", 
 
 #: Where :func:`disk_map` maps: onto the unit disk, or into the plane with a free boundary.
 TARGETS = ("disk", "plane")
+#: The mean-error pass is skipped when the angle pass lowered its energy by less than this share: the
+#: harmonic start of a smooth, fine disk is then already close to its best (a 77k-vertex face patch:
+#: 0.5% gained, and the mean-error pass's 2.4 s changed the mean error by 1e-5 degrees).
+SKIP_MEAN_GAIN = 0.01
 #: How the disk map places its boundary on the circle.
 BOUNDARIES = ("conformal", "arclength")
 
@@ -364,10 +368,18 @@ def disk_map(
     say(f"{target} start")
     w, steps = (plane_start if target == "plane" else disk_start)(ctx, loop)
     P = lifted(w)
-    for stage, its in ((refine_stage, caps.get("angle", 0) + caps.get("gauge", 0)),
-                       (mean_error_stage, caps.get("mean-error", 0))):  # fmt: skip
-        say(stage.__name__.removesuffix("_stage").replace("_", " "))
-        P, more = stage(ctx, P, its)
+    say("refine")
+    P, more = refine_stage(ctx, P, caps.get("angle", 0) + caps.get("gauge", 0))
+    steps += more
+    gain = next(((s.before["energy"] - s.after["energy"]) / s.before["energy"] for s in more
+                 if s.name == "angle refinement" and s.before.get("energy")), 1.0)  # fmt: skip
+    if caps.get("mean-error", 0) and gain < SKIP_MEAN_GAIN:
+        line = (f"mean-error refinement skipped: the angle refinement gained {100 * gain:.2g}% "
+                f"(below {100 * SKIP_MEAN_GAIN:g}%): the start was already close to its best")  # fmt: skip
+        steps.append(Step("mean-error refinement skipped", line=line))
+    else:
+        say("mean error refinement")
+        P, more = mean_error_stage(ctx, P, caps.get("mean-error", 0))
         steps += more
     w = P[:, 0] + 1j * P[:, 1]
     if target == "plane":  # centred, and as large as the input (the angles fix the shape only)
