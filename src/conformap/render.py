@@ -321,10 +321,12 @@ def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | No
     p.camera.up = (0, 0, 1) if abs(el) < POLAR_VIEW else (0, 1, 0)
     p.reset_camera()  # keeps the direction, fits the surface's bounding sphere in the frame
     _fill_frame(p, p.screenshot(return_img=True)[..., :3], size, look["bar"] and look["scalars"] is not None)
-    if title:
-        p.add_text(title, font_size=10, color="black", position="upper_left")
+    # (pixel positions: a corner annotation scales its font with the text's length, so labels differed)
+    if title:  # (as large as fits the panel whole: about one font size per character, in pixels)
+        font = int(max(8, min(13, 0.9 * (size[0] - 16) / max(len(title), 1))))
+        p.add_text(title, font_size=font, color="black", position=(8, size[1] - 2 * font - 4))
     if look.get("label"):
-        p.add_text(look["label"], font_size=9, color="dimgray", position="lower_left")
+        p.add_text(look["label"], font_size=10, color="dimgray", position=(8, 6))
     img = p.screenshot(return_img=True)[..., :3]
     p.close()
     return img

@@ -15,7 +15,7 @@ from .. import gallery
 from .._exceptions import MeshWriteError
 from ..io import write_mesh
 from ..sphere import sphere_map
-from ._report import Progress, map_report, print_map_report
+from ._report import Progress, add_progress_args, map_report, print_map_report
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -26,11 +26,11 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--subdivisions", type=int, default=4, help="icosphere level of the surface (4: 2,562 vertices)")
     p.add_argument("-o", "--output", metavar="DIR", help="write demo.glb, demo.png and demo_sphere.ply into DIR")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+    add_progress_args(p)
 
 
 def run(args: argparse.Namespace) -> int:
-    progress = Progress(args.verbose)
+    progress = Progress.from_args(args)
     V, F = gallery.bumpy_sphere(args.subdivisions)
     notes = [f"built-in surface: gallery.bumpy_sphere({args.subdivisions})"]
     if not args.output:

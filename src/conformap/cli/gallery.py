@@ -23,7 +23,7 @@ from .. import gallery as surfaces
 from .._exceptions import MeshWriteError
 from ..io import write_bytes
 from ..sphere import sphere_map
-from ._report import Progress
+from ._report import Progress, add_progress_args
 
 HELP = "regenerate the paper's experiments as images and an index.html"
 
@@ -33,7 +33,7 @@ DECIMATION_TARGETS = (32512, 8128, 2032, 508)
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the images and index.html")
     p.add_argument("--size", type=int, nargs=2, default=(420, 380), metavar=("W", "H"), help="pixels per view")
-    p.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr")
+    add_progress_args(p)
 
 
 def _figure1(kit: _Kit):
@@ -288,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise MeshWriteError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    progress = Progress(True if args.verbose else False)
+    progress = Progress.from_args(args)
     t0 = time.perf_counter()
     figs = _figures(tuple(args.size), progress)
     for f in figs:
