@@ -129,3 +129,11 @@ def test_keep_attributes_writes_uv_into_a_copy_of_the_users_obj(tmp_path, capsys
     assert (tmp_path / "copy.mtl").exists() and (tmp_path / "copy.png").exists()
     assert main(["texture", str(DATA / "spot.obj"), "-o", str(tmp_path / "x.glb"), "--keep-attributes"]) == 2
     assert "--keep-attributes" in capsys.readouterr().err
+
+
+def test_index_map_names_keep_a_freesurfer_name_whole(tmp_path):
+    from conformap.export import write_vertex_map
+
+    assert write_vertex_map(tmp_path / "lh.sphere", np.arange(3)).name == "lh.sphere.vertex_map.txt"
+    assert write_vertex_map(tmp_path / "s.obj", np.arange(3)).name == "s.vertex_map.txt"
+    assert write_vertex_map(tmp_path / "b.surf.gii", np.arange(3)).name == "b.surf.vertex_map.txt"
