@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ._exceptions import MissingDependencyError, OptionError
-from .io import FORMATS
+from .io import FORMATS, mesh_suffix
 
 __all__ = [
     "BatchInput", "find_inputs", "map_many", "map_one", "local_cluster", "MANIFEST_FIELDS", "read_manifest",
@@ -43,8 +43,6 @@ MANIFEST_FIELDS = (
     "input", "output", "status", "error", "vertices", "faces", "seconds", "target", "degree", "flipped",
     "angle_mean", "angle_max", "log_area_mean_abs", "worker", "conformap_version", "options",
 )  # fmt: skip
-#: Suffixes of the files a folder input contributes (and FreeSurfer surfaces, found by content).
-MESH_SUFFIXES = (*FORMATS, ".gii")
 #: map_one's commands print their reports on stdout, which a process has one of: a worker with
 #: several threads runs them one after another (give workers one thread each).
 _ONE_AT_A_TIME = threading.Lock()
@@ -64,11 +62,8 @@ class BatchInput:
 
 
 def _mesh_suffix(name: str) -> str:
-    low = name.lower()
-    for s in (".gii.gz", ".gii", *FORMATS):
-        if low.endswith(s):
-            return name[len(name) - len(s) :]
-    return ""
+    """The suffix of a mesh a batch maps (glTF is not one: a map cannot be written as glTF)."""
+    return mesh_suffix(name, gltf=False)
 
 
 def _is_surface(p: Path) -> bool:
@@ -150,14 +145,11 @@ def map_one(path: str, output: str, map_args: Sequence[str], extra: Sequence[tup
     dict
         The row's fields (:data:`MANIFEST_FIELDS`).
     """
-    import conformap
 
     from .cli import main
 
     t0 = time.perf_counter()
-    row: dict[str, Any] = dict.fromkeys(MANIFEST_FIELDS, "")
-    row.update(input=path, output=output, conformap_version=conformap.__version__,
-               options=shlex.join(map_args), worker=_worker_name())  # fmt: skip
+    row = _row(path, output, map_args, worker=_worker_name())
     Path(output).parent.mkdir(parents=True, exist_ok=True)
     outputs = [output]
     for command, out, args in [("map", output, list(map_args)), *extra]:
@@ -180,6 +172,15 @@ def map_one(path: str, output: str, map_args: Sequence[str], extra: Sequence[tup
         else:
             outputs.append(out)
     row.update(status="ok", output=";".join(outputs), seconds=time.perf_counter() - t0)
+    return row
+
+
+def _row(path: str, output: str, map_args: Sequence[str], **fields: Any) -> dict[str, Any]:
+    """A manifest row for a surface, its figures empty until the map fills them."""
+    from . import __version__
+
+    row: dict[str, Any] = dict.fromkeys(MANIFEST_FIELDS, "")
+    row.update(input=path, output=output, conformap_version=__version__, options=shlex.join(map_args), **fields)
     return row
 
 
@@ -230,7 +231,7 @@ class _Manifest:
 
     def close(self, order: list[str]) -> list[dict]:
         """Rewrite the manifest with one row per input, in input order (atomically); the rows."""
-        from .io import atomic_write
+        from .io import atomic_write, write_bytes
 
         self.f.close()
         rows = [self.rows[i] for i in order if i in self.rows]
@@ -242,8 +243,7 @@ class _Manifest:
                 w.writerows(rows)
 
         atomic_write(self.path, write, what="manifest")
-        data = json.dumps(rows, indent=2).encode()
-        atomic_write(self.path.with_suffix(".json"), lambda tmp: Path(tmp).write_bytes(data), what="manifest")
+        write_bytes(self.path.with_suffix(".json"), json.dumps(rows, indent=2).encode(), what="manifest")
         return rows
 
 
@@ -363,9 +363,7 @@ def map_many(
             except Exception as exc:  # (not the surface's error, which map_one reports: e.g. a worker killed
                 # again and again, distributed.KilledWorker): that task fails alone
                 path, target, args, _ = job_of[fut.key]
-                row = dict.fromkeys(MANIFEST_FIELDS, "")
-                row.update(input=path, output=target, status="failed", error=f"{type(exc).__name__}: {exc}",
-                           options=shlex.join(args))  # fmt: skip
+                row = _row(path, target, args, status="failed", error=f"{type(exc).__name__}: {exc}")
             manifest.add(row)
             count += 1
             if progress:

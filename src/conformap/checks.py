@@ -16,8 +16,6 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from ._exceptions import (
     DegenerateFaceError,
@@ -34,7 +32,17 @@ from ._exceptions import (
     OrientationError,
     UnreferencedVertexError,
 )
-from .geometry import corner_fans, edges, half_edge_pairs, signed_volume, unit_scale, zero_area_faces
+from .geometry import (
+    boundary_loop_sizes,
+    corner_fans,
+    edges,
+    first_same_face,
+    half_edge_pairs,
+    signed_volume,
+    unit_scale,
+    vertex_components,
+    zero_area_faces,
+)
 
 __all__ = [
     "MeshReport", "Problem", "Check", "CHECKS", "CHECK_ORDER", "validate", "check_mesh", "check_arrays",
@@ -247,9 +255,7 @@ class _Mesh:
     @cached_property
     def components(self) -> np.ndarray:
         """The component label of every vertex (through the edges)."""
-        E = self.edges[0]
-        g = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(self.n, self.n))
-        return connected_components(g, directed=False)[1]
+        return vertex_components(self.edges[0], self.n)
 
 
 def _problem(
@@ -310,16 +316,8 @@ def _check_degenerate(mesh: _Mesh) -> list[Problem]:
 
 
 def _check_duplicates(mesh: _Mesh) -> list[Problem]:
-    # Sort each face's indices, then the faces (lexsort is far faster than np.unique(axis=0));
-    # a face equal to its predecessor in that order is a repeat.
-    m = mesh.m
-    Fs = np.sort(mesh.F, axis=1)
-    order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
-    same = np.all(Fs[order[1:]] == Fs[order[:-1]], axis=1)
-    group_start = np.maximum.accumulate(np.where(np.concatenate([[True], ~same]), np.arange(m), 0))
-    first_of = np.empty(m, np.int64)
-    first_of[order] = order[group_start]  # earliest face with the same vertices
-    dup = np.flatnonzero(first_of != np.arange(m))
+    first_of = first_same_face(mesh.F)  # earliest face with the same vertices
+    dup = np.flatnonzero(first_of != np.arange(mesh.m))
     if not dup.size:
         return []
     inner = f"; face {dup[0]} duplicates face {first_of[dup[0]]}"
@@ -357,11 +355,8 @@ def _check_boundary(mesh: _Mesh) -> list[Problem]:
     rep.n_boundary_edges, rep.n_boundary_loops = len(Eb), 0
     if not len(Eb):
         return []
-    g = sp.coo_matrix((np.ones(len(Eb)), (Eb[:, 0], Eb[:, 1])), shape=(mesh.n, mesh.n))
-    lab = connected_components(g, directed=False)[1]
-    rep.n_boundary_loops = int(np.unique(lab[np.unique(Eb)]).size)
-    # edges per loop (a loop is a component of the boundary graph), largest first
-    sizes = np.sort(np.bincount(np.unique(lab[Eb[:, 0]], return_inverse=True)[1]))[::-1]
+    sizes = boundary_loop_sizes(mesh.F, mesh.n, mesh.edges)  # (edges per loop, largest first)
+    rep.n_boundary_loops = len(sizes)
     rep.boundary_loop_edges = sizes.tolist()
     if mesh.target == "disk" and rep.n_boundary_loops == 1:
         return []

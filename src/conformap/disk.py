@@ -265,18 +265,23 @@ def _start_step(name: str, t0: float, line: str, **detail: Any) -> Step:
     return Step(name, time.perf_counter() - t0, detail=detail, line=line, timing="solve")
 
 
+def _flipped(w: np.ndarray, F: np.ndarray) -> int:
+    """Faces a planar map folds or collapses (signed area <= 0)."""
+    return int(np.count_nonzero(~(planar_areas(w, F) > 0)))
+
+
 def disk_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Step]]:
     """The harmonic map onto the disk, boundary by arc length; clamped weights where cotangents fold it."""
     t0 = time.perf_counter()
     values = arclength_circle(ctx.V, loop)
     w, _ = solve_dirichlet(ctx.D, loop, values)
-    flipped = int(np.count_nonzero(~(planar_areas(w, ctx.F) > 0)))
+    flipped = _flipped(w, ctx.F)
     if not flipped:
         return w, [_start_step("disk start", t0, "disk start: harmonic (cotangent weights), 0 flipped", flipped=0)]
     # Positive weights cannot fold a disk with a convex boundary (Tutte, Floater).
     L = edge_weight_laplacian(ctx.F, np.clip(ctx.cotangents, WEIGHT_FLOOR, WEIGHT_CAP) / 2.0, len(ctx.V))
     w, _ = solve_dirichlet(L, loop, values)
-    after = int(np.count_nonzero(~(planar_areas(w, ctx.F) > 0)))
+    after = _flipped(w, ctx.F)
     line = f"disk start: harmonic, {flipped} flipped with cotangent weights -> {after} with clamped weights"
     return w, [_start_step("disk start", t0, line, flipped=after, flipped_cotangent=flipped)]
 
@@ -285,7 +290,7 @@ def plane_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Ste
     """LSCM, or the disk's start where LSCM folds a triangle."""
     t0 = time.perf_counter()
     w = lscm(ctx.V, ctx.F, loop, ctx.D)
-    flipped = int(np.count_nonzero(~(planar_areas(w, ctx.F) > 0)))
+    flipped = _flipped(w, ctx.F)
     if not flipped:
         return w, [_start_step("plane start", t0, "plane start: least-squares conformal map, 0 flipped", flipped=0)]
     w, steps = disk_start(ctx, loop)

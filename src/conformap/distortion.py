@@ -231,9 +231,6 @@ def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
         :func:`coverage`), ``angle_mean``, ``angle_p99``, ``angle_max`` (degrees),
         ``log_area_mean_abs``, ``log_area_p99_abs``, ``max_radius_error``.
     """
-    V = unit_scale(V)  # (scale-invariant figures; squares of 1e160 would overflow)
-    ang = angle_distortion(V, S, F)
-    la = np.abs(log_area_ratio(V, S, F))
     omega = solid_angles(S, F)
     covered, flipped_area = coverage(omega)
     return {
@@ -241,12 +238,22 @@ def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
         "flipped": int(np.count_nonzero(~(omega > 0))),
         "flipped_area": flipped_area,
         "sphere_covered": covered,
+        **_angle_and_area(V, S, F),
+        "max_radius_error": float(np.abs(np.linalg.norm(S, axis=1) - 1.0).max()),
+    }
+
+
+def _angle_and_area(V: np.ndarray, P: np.ndarray, F: np.ndarray) -> dict:
+    """The angle and area figures every summary reports, of the image ``P`` of the surface ``V``."""
+    V = unit_scale(V)  # (scale-invariant figures; squares of 1e160 would overflow)
+    ang = angle_distortion(V, P, F)
+    la = np.abs(log_area_ratio(V, P, F))
+    return {
         "angle_mean": float(ang.mean()),
         "angle_p99": float(np.percentile(ang, 99)),
         "angle_max": float(ang.max()),
         "log_area_mean_abs": float(la.mean()),
         "log_area_p99_abs": float(np.percentile(la, 99)),
-        "max_radius_error": float(np.abs(np.linalg.norm(S, axis=1) - 1.0).max()),
     }
 
 
@@ -300,10 +307,6 @@ def planar_summary(V: np.ndarray, w: np.ndarray, F: np.ndarray, loop: np.ndarray
         (degrees), ``log_area_mean_abs``, ``log_area_p99_abs`` and, with ``circle``,
         ``max_radius_error``.
     """
-    V = unit_scale(V)
-    P = np.stack([w.real, w.imag, np.zeros(len(w))], axis=1)
-    ang = angle_distortion(V, P, F)
-    la = np.abs(log_area_ratio(V, P, F))
     a2 = planar_areas(w, F)
     bad = ~(a2 > 0)
     inside = w[F[int(np.argmax(a2))]].mean()  # (the largest positive triangle's centroid lies inside)
@@ -311,11 +314,7 @@ def planar_summary(V: np.ndarray, w: np.ndarray, F: np.ndarray, loop: np.ndarray
         "degree": winding_number(w, loop, inside),
         "flipped": int(np.count_nonzero(bad)),
         "flipped_area": float(np.abs(a2[bad]).sum() / np.abs(a2).sum()),
-        "angle_mean": float(ang.mean()),
-        "angle_p99": float(np.percentile(ang, 99)),
-        "angle_max": float(ang.max()),
-        "log_area_mean_abs": float(la.mean()),
-        "log_area_p99_abs": float(np.percentile(la, 99)),
+        **_angle_and_area(V, np.stack([w.real, w.imag, np.zeros(len(w))], axis=1), F),
     }
     if circle:
         out["max_radius_error"] = float(np.abs(np.abs(w[loop]) - 1.0).max())

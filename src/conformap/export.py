@@ -16,7 +16,7 @@ import numpy as np
 
 from ._exceptions import MeshWriteError
 from ._optional import require
-from .io import write_all, write_bytes
+from .io import mesh_suffix, write_all, write_bytes
 from .texture import UVMesh
 
 __all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png", "uv_into_obj"]
@@ -137,14 +137,8 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
 def _vertex_map_path(path: Path) -> Path:
     """``NAME.vertex_map.txt`` for ``NAME.EXT``; a name without a mesh suffix (FreeSurfer's ``lh.sphere``)
     keeps its whole name: ``lh.sphere.vertex_map.txt``, not ``lh.vertex_map.txt``."""
-    from .io import FORMATS, GLTF_SUFFIXES
-
     p = Path(path)
-    low = p.name.lower()
-    for suffix in (".gii.gz", ".gii", *FORMATS, *GLTF_SUFFIXES):
-        if low.endswith(suffix):
-            return p.with_name(p.name[: len(p.name) - len(suffix)] + ".vertex_map.txt")
-    return p.with_name(p.name + ".vertex_map.txt")
+    return p.with_name(p.name[: len(p.name) - len(mesh_suffix(p.name))] + ".vertex_map.txt")
 
 
 def _vertex_map_text(vertex_map: np.ndarray) -> bytes:

@@ -17,6 +17,10 @@ __all__ = [
     "unit_scale",
     "edges",
     "boundary_loops",
+    "boundary_loop_sizes",
+    "vertex_components",
+    "face_components",
+    "first_same_face",
     "half_edge_pairs",
     "corner_fans",
     "split_fans",
@@ -98,7 +102,7 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return E, he_edge.ravel(), count
 
 
-def boundary_loops(F: np.ndarray) -> list[np.ndarray]:
+def boundary_loops(F: np.ndarray, edge_data: tuple | None = None) -> list[np.ndarray]:
     """The boundary loops of a manifold triangle mesh, largest first.
 
     Each loop lists its vertices in the direction of its faces' half-edges, so for
@@ -107,6 +111,8 @@ def boundary_loops(F: np.ndarray) -> list[np.ndarray]:
     Parameters
     ----------
     F : (m, 3) int array, edge-manifold, without pinched boundary vertices
+    edge_data : tuple, optional
+        :func:`edges` of ``F``, when already at hand.
 
     Returns
     -------
@@ -119,7 +125,7 @@ def boundary_loops(F: np.ndarray) -> list[np.ndarray]:
     [[0, 1, 2, 3]]
     """
     F = np.asarray(F, dtype=np.int64)
-    _, he_edge, count = edges(F)
+    _, he_edge, count = edges(F) if edge_data is None else edge_data
     on_boundary = count[he_edge] == 1
     src = F.ravel()[on_boundary]
     dst = np.roll(F, -1, axis=1).ravel()[on_boundary]
@@ -139,6 +145,101 @@ def boundary_loops(F: np.ndarray) -> list[np.ndarray]:
             v = int(nxt[v])
         loops.append(np.array(loop, np.int64))
     return sorted(loops, key=len, reverse=True)
+
+
+def boundary_loop_sizes(F: np.ndarray, n: int | None = None, edge_data: tuple | None = None) -> np.ndarray:
+    """The edges of each boundary loop, largest first: loops are the components of the boundary edges'
+    graph, so any mesh has them (non-manifold ones too, unlike :func:`boundary_loops`).
+
+    Parameters
+    ----------
+    F : (m, 3) int array
+    n : int, optional
+        Number of vertices (default: the largest index + 1).
+    edge_data : tuple, optional
+        :func:`edges` of ``F``, when already at hand.
+
+    Returns
+    -------
+    sizes : (loops,) int array
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> boundary_loop_sizes(np.array([[0, 1, 2], [0, 2, 3]])).tolist()
+    [4]
+    """
+    F = np.asarray(F, dtype=np.int64)
+    E, _, count = edges(F) if edge_data is None else edge_data
+    Eb = E[count == 1]
+    if not len(Eb):
+        return np.zeros(0, np.int64)
+    n = int(F.max()) + 1 if n is None else n
+    lab = vertex_components(Eb, n)
+    return np.sort(np.bincount(np.unique(lab[Eb[:, 0]], return_inverse=True)[1].ravel()))[::-1]
+
+
+def vertex_components(E: np.ndarray, n: int) -> np.ndarray:
+    """The connected component of each of ``n`` vertices through the edges ``E`` (k, 2), (n,) labels."""
+    g = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
+    return connected_components(g, directed=False)[1]
+
+
+def face_components(F: np.ndarray, n: int, E: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each face's connected piece, numbered largest first (by faces; ties by the earliest face), and
+    the faces of each piece in that order.
+
+    Parameters
+    ----------
+    F : (m, 3) int array, into ``n`` vertices
+    n : int
+    E : (k, 2) int array, optional
+        :func:`edges` of ``F``, when already at hand.
+
+    Returns
+    -------
+    piece : (m,) int array, 0 for the largest piece
+    sizes : (pieces,) int array
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> piece, sizes = face_components(np.array([[0, 1, 2], [3, 4, 5], [3, 5, 6]]), 7)
+    >>> piece.tolist(), sizes.tolist()
+    ([1, 0, 0], [2, 1])
+    """
+    F = np.asarray(F, dtype=np.int64)
+    flab = vertex_components(edges(F)[0] if E is None else E, n)[F[:, 0]]
+    labels, first, sizes = np.unique(flab, return_index=True, return_counts=True)
+    order = np.lexsort((first, -sizes))  # largest first, then by the first face
+    rank = np.empty(len(labels), np.int64)
+    rank[order] = np.arange(len(labels))
+    return rank[np.searchsorted(labels, flab)], sizes[order]
+
+
+def first_same_face(F: np.ndarray) -> np.ndarray:
+    """For each face, the earliest face on the same three vertices (itself when it is the first), (m,) int.
+
+    Each face's indices are sorted, then the faces (lexsort: far faster than ``np.unique(axis=0)``);
+    a face equal to its predecessor in that order repeats it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> first_same_face(np.array([[0, 1, 2], [1, 2, 3], [2, 0, 1]])).tolist()
+    [0, 1, 0]
+    """
+    F = np.asarray(F)
+    m = len(F)
+    if not m:
+        return np.zeros(0, np.int64)
+    Fs = np.sort(F, axis=1)
+    order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
+    same = np.all(Fs[order[1:]] == Fs[order[:-1]], axis=1)
+    group_start = np.maximum.accumulate(np.where(np.concatenate([[True], ~same]), np.arange(m), 0))
+    first_of = np.empty(m, np.int64)
+    first_of[order] = order[group_start]
+    return first_of
 
 
 def half_edge_pairs(F: np.ndarray, edge_data: tuple | None = None) -> tuple[np.ndarray, ...]:

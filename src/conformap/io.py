@@ -32,6 +32,7 @@ __all__ = [
     "read_mesh",
     "write_mesh",
     "format_of",
+    "mesh_suffix",
     "output_format",
     "atomic_write",
     "check_writable",
@@ -95,6 +96,22 @@ def format_of(path: str | os.PathLike) -> str:
             "surfaces (lh.white, rh.sphere, ...)"
         )
     return FORMATS[suffix]
+
+
+def mesh_suffix(name: str, gltf: bool = True) -> str:
+    """The mesh-format suffix a file name ends with, as spelt there: ``.gii.gz``, ``.gii``, a suffix of
+    :data:`FORMATS` or (``gltf``) of :data:`GLTF_SUFFIXES`; ``""`` for none (FreeSurfer's ``lh.white``).
+
+    Examples
+    --------
+    >>> mesh_suffix("lh.white.surf.GII"), mesh_suffix("spot.obj"), mesh_suffix("lh.sphere"), mesh_suffix("a.glb", False)
+    ('.GII', '.obj', '', '')
+    """
+    low = name.lower()
+    for suffix in (".gii.gz", ".gii", *FORMATS, *(GLTF_SUFFIXES if gltf else ())):
+        if low.endswith(suffix):
+            return name[len(name) - len(suffix) :]
+    return ""
 
 
 def output_format(path: str | os.PathLike, forced: str | None = None) -> str:

@@ -15,12 +15,11 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from ._exceptions import NonManifoldVertexError, OptionError
 from ._numeric import fixed_sample
 from .checks import check_arrays
-from .geometry import boundary_loops, edges, half_edge_pairs, split_fans
+from .geometry import boundary_loop_sizes, boundary_loops, edges, face_components, half_edge_pairs, split_fans
 
 __all__ = [
     "Piece", "FilledHole", "Handle", "fill_holes", "remove_handles", "shortest_handle_loop", "pieces",
@@ -172,7 +171,8 @@ def fill_holes(
     (3, 3, True)
     """
     V, F = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64)
-    _, he_edge, count = edges(F)
+    edge_data = edges(F)
+    _, he_edge, count = edge_data
     src = F.ravel()[count[he_edge] == 1]
     twice = np.flatnonzero(np.bincount(src, minlength=len(V)) > 1)
     if twice.size:
@@ -182,7 +182,7 @@ def fill_holes(
         )
     newV, newF, holes = [V], [F], []
     n = len(V)
-    for loop in boundary_loops(F)[keep:]:
+    for loop in boundary_loops(F, edge_data)[keep:]:
         if max_edges is not None and len(loop) > max_edges:
             continue
         nxt = np.roll(loop, -1)
@@ -347,28 +347,7 @@ def boundary_loop_count(F: np.ndarray) -> int:
     >>> boundary_loop_count(gallery.holed_sphere(2, holes=3)[1]), boundary_loop_count(gallery.icosphere(1)[1])
     (3, 0)
     """
-    F = np.asarray(F, dtype=np.int64)
-    E, _, count = edges(F)
-    Eb = E[count == 1]
-    if not len(Eb):
-        return 0
-    n = int(F.max()) + 1
-    g = sp.coo_matrix((np.ones(len(Eb)), (Eb[:, 0], Eb[:, 1])), shape=(n, n))
-    lab = connected_components(g, directed=False)[1]
-    return int(np.unique(lab[Eb[:, 0]]).size)
-
-
-def _component_labels(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Each face's component (largest first, by faces; ties by first face) and the faces per component."""
-    E = edges(F)[0]
-    g = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
-    vlab = connected_components(g, directed=False)[1]
-    flab = vlab[F[:, 0]]
-    labels, first, sizes = np.unique(flab, return_index=True, return_counts=True)
-    order = np.lexsort((first, -sizes))  # largest first, then by the first face
-    rank = np.empty(len(labels), np.int64)
-    rank[order] = np.arange(len(labels))
-    return rank[np.searchsorted(labels, flab)], sizes[order]
+    return len(boundary_loop_sizes(F))
 
 
 def _parse_component(component: Any, count: int) -> list[int]:
@@ -439,7 +418,7 @@ def pieces(
         return [Piece(V, F, np.arange(len(V)), len(F))]  # (untouched: the map's checks say what is wrong)
     V, F = check_arrays(V, F)
     n = len(V)
-    flab, sizes = _component_labels(F, n)
+    flab, sizes = face_components(F, n)
     chosen = _parse_component(component, len(sizes))
     used = np.zeros(n, bool)
     used[F.ravel()] = True
@@ -486,7 +465,8 @@ def _cut_handles(V, F, extra, max_size):
     if cut:
         said.append(f"cut {len(cut)} tiny handles (loops of {', '.join(f'{h.length:.3g}' for h in cut)} of the "
                     f"bounding box's diagonal; {len(more)} vertices added)")  # fmt: skip
-    if validate(V2, F2).genus:
+    genus = validate(V2, F2).genus
+    if genus:
         said.append(f"handles longer than {max_size:g} of the bounding box's diagonal were left (genus still "
-                    f"{validate(V2, F2).genus})")  # fmt: skip
+                    f"{genus})")  # fmt: skip
     return V2, F2, np.concatenate([extra, more]), cut, said

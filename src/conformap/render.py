@@ -258,27 +258,17 @@ def render_mesh(
     >>> img is None or img.shape == (48, 128, 3)
     True
     """
-    from .texture import UVMesh, grid_texture, photo_texture
+    from .texture import UVMesh, photo_texture
 
-    if isinstance(mesh, UVMesh):
-        if scalars is not None:
-            scalars = np.asarray(scalars)[mesh.vertex_map]
-            return render_surface(mesh.V, mesh.F, scalars=scalars, views=views, size=size, up=up, inside=inside,
-                                  path=path)  # fmt: skip
-        img = image if image is not None else (photo_texture() if _has_photo() else grid_texture())
-        return render_surface(mesh.V, mesh.F, uv=mesh.UV, image=img, views=views, size=size, up=up, inside=inside,
-                              path=path)  # fmt: skip
-    if F is None:
-        raise ValueError("render_mesh needs F with vertex positions (or a UVMesh from texture_mesh)")
-    return render_surface(mesh, F, scalars=scalars, views=views, size=size, up=up, inside=inside, path=path)
-
-
-def _has_photo() -> bool:
-    try:
-        import matplotlib  # noqa: F401  (the photograph is matplotlib's sample data)
-    except ImportError:
-        return False
-    return True
+    look = {"views": views, "size": size, "up": up, "inside": inside, "path": path}
+    if not isinstance(mesh, UVMesh):
+        if F is None:
+            raise ValueError("render_mesh needs F with vertex positions (or a UVMesh from texture_mesh)")
+        return render_surface(mesh, F, scalars=scalars, **look)
+    if scalars is not None:
+        return render_surface(mesh.V, mesh.F, scalars=np.asarray(scalars)[mesh.vertex_map], **look)
+    img = image if image is not None else photo_texture()
+    return render_surface(mesh.V, mesh.F, uv=mesh.UV, image=img, **look)
 
 
 def view_label(view: View | str) -> str:

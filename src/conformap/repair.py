@@ -26,7 +26,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from .checks import as_mesh_arrays
-from .geometry import edges, half_edge_pairs, split_fans, unit_scale, zero_area_faces
+from .geometry import edges, face_components, first_same_face, half_edge_pairs, split_fans, unit_scale, zero_area_faces
 
 __all__ = ["RepairReport", "repair_mesh", "MERGE_TOLERANCE"]
 
@@ -109,14 +109,6 @@ def _merge(V: np.ndarray, tol: float) -> np.ndarray:
     np.minimum.at(first, lab, np.arange(len(idx)))
     rep[idx] = idx[first[lab]]
     return rep
-
-
-def _drop_duplicate_faces(F: np.ndarray) -> np.ndarray:
-    """Mask of faces to keep: the first of each set of faces on the same three vertices."""
-    _, first = np.unique(np.sort(F, axis=1), axis=0, return_index=True)
-    keep = np.zeros(len(F), bool)
-    keep[first] = True
-    return keep
 
 
 def _drop_nonmanifold_edge_faces(F: np.ndarray) -> np.ndarray:
@@ -234,7 +226,7 @@ def repair_mesh(
     zero = zero_area_faces(Vu, F) if len(F) else np.zeros(0, bool)
     rep.zero_area_faces = int(zero.sum())
     F = F[~zero]
-    keep = _drop_duplicate_faces(F) if len(F) else np.zeros(0, bool)
+    keep = first_same_face(F) == np.arange(len(F))  # (the first of each set of faces on the same vertices)
     rep.duplicate_faces = int((~keep).sum())
     F = F[keep]
     keep = _drop_nonmanifold_edge_faces(F) if len(F) else np.zeros(0, bool)
@@ -245,13 +237,9 @@ def repair_mesh(
     F, originals = split_fans(F, n)
     rep.split_vertices, rep.vertex_copies = int(np.unique(originals).size), len(originals)
     if largest_only and len(F):
-        E = edges(F)[0]
-        g = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n + len(originals), n + len(originals)))
-        flab = connected_components(g, directed=False)[1][F[:, 0]]
-        labels, first, sizes = np.unique(flab, return_index=True, return_counts=True)
-        big = labels[np.lexsort((first, -sizes))[0]]
-        rep.removed_pieces, rep.removed_piece_faces = len(labels) - 1, int((flab != big).sum())
-        F = F[flab == big]
+        piece, sizes = face_components(F, n + len(originals))
+        rep.removed_pieces, rep.removed_piece_faces = len(sizes) - 1, int((piece != 0).sum())
+        F = F[piece == 0]
     used = np.zeros(n + len(originals), bool)
     used[F.ravel()] = True
     merged_away = np.zeros(n, bool)

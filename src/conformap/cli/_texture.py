@@ -9,8 +9,8 @@ import numpy as np
 
 from .. import texture as tx
 from ..disk import DiskMap
-from ..sphere import SphereMap, SphereMapper
-from ._options import map_options, sphere_or_disk
+from ..sphere import SphereMap
+from ._options import sphere_or_disk
 
 PHOTO = "photograph (Grace Hopper, from matplotlib's sample data)"
 
@@ -65,17 +65,16 @@ def pole_map(
     """The map of the command's options: on the sphere, its north pole at a vertex (default: the highest
     along ``up``), or (``--target``) the disk or plane."""
     axis = "xyz".index(up)
-    if getattr(args, "target", "sphere") != "sphere":
-        return sphere_or_disk(args, V, F, progress, north_default=lambda: int(np.argmax(np.asarray(V)[:, axis])))
-    opts = map_options(args, north_default=lambda: int(np.argmax(np.asarray(V)[:, axis])))
-    return SphereMapper(V, F, solver=opts.solver, progress=progress).map(options=opts, progress=progress)
+    return sphere_or_disk(args, V, F, progress, north_default=lambda: int(np.argmax(np.asarray(V)[:, axis])))
 
 
-def choose_image(args: argparse.Namespace, square: bool = False) -> tuple[np.ndarray, str]:
-    """The texture image of the options; ``square``: for texture coordinates of equal scale in u and v
-    (a disk map's), whose checkerboard then has square cells (a sphere's has twice as many across)."""
+def choose_image(args: argparse.Namespace, square: bool = False, loaded: np.ndarray | None = None):
+    """The texture image of the options and its name; ``square``: for texture coordinates of equal scale
+    in u and v (a disk map's), whose checkerboard then has square cells (a sphere's has twice as many
+    across); ``loaded``: ``--image`` already read (commands read it before the map, so a bad image
+    fails at once)."""
     if getattr(args, "image", None):
-        return tx.load_image(args.image), str(args.image)
+        return (tx.load_image(args.image) if loaded is None else loaded), str(args.image)
     if getattr(args, "grid", False):
         return tx.grid_texture(), "grid"
     if getattr(args, "checker", False):

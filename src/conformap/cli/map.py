@@ -134,10 +134,10 @@ def write_map(out: str, m, mf, piece: Piece, fmt: str | None, args: argparse.Nam
         radius = args.radius if args.radius is not None else 1.0
         P, data = radius * m.P[:k], {"u": m.uv[:k, 0], "v": m.uv[:k, 1]}
         meta["geometric_type"] = "Flat"
-    F = mf.F if piece.is_whole(len(mf.V)) else piece.F_output
-    write_mesh(out, P, F, point_data=data, format=fmt, meta=meta)
+    whole = piece.is_whole(len(mf.V))
+    write_mesh(out, P, mf.F if whole else piece.F_output, point_data=data, format=fmt, meta=meta)
     written = {"output": str(out), "output_format": fmt, "radius": radius}
-    if not piece.is_whole(len(mf.V)):
+    if not whole:
         from ..export import write_vertex_map
 
         written["output"] = [str(out), str(write_vertex_map(out, piece.vertices))]

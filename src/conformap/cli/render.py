@@ -16,6 +16,7 @@ from .._exceptions import MeshReadError
 from ..disk import DiskMap
 from ..neuro import read_overlay
 from ..render import VIEWS, colour_range, render_surface
+from ..texture import load_image
 from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
@@ -75,9 +76,9 @@ def run(args: argparse.Namespace) -> int:
             size=tuple(args.size), inside=args.inside, path=args.output, up=up,
         )  # fmt: skip
     else:
-        choose_image(args)  # (an unreadable image fails before the map)
+        image = load_image(args.image) if args.image else None  # (an unreadable image fails before the map)
         m = pole_map(mf.V, mf.F, args, progress, up)
-        img, name = choose_image(args, square=isinstance(m, DiskMap))
+        img, name = choose_image(args, square=isinstance(m, DiskMap), loaded=image)
         progress("texture coordinates")
         t, trep = textured(mf.V, mf.F, m, args)
         progress("rendering")

@@ -12,6 +12,7 @@ import argparse
 from .._exceptions import MeshWriteError
 from ..disk import DiskMap
 from ..export import TEXTURED_FORMATS, export_textured, uv_into_obj
+from ..texture import load_image
 from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
 from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
@@ -46,10 +47,10 @@ def run(args: argparse.Namespace) -> int:
     progress = Progress.from_args(args)
     progress("read")
     mf = read_input(args)
-    choose_image(args)  # (an unreadable image fails before the map)
+    image = load_image(args.image) if args.image else None  # (an unreadable image fails before the map)
     up, up_why = resolved_up(args, mf)
     m = pole_map(mf.V, mf.F, args, progress, up)
-    img, name = choose_image(args, square=isinstance(m, DiskMap))
+    img, name = choose_image(args, square=isinstance(m, DiskMap), loaded=image)
     progress("texture coordinates")
     t, trep = textured(mf.V, mf.F, m, args)
     progress("write")
