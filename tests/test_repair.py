@@ -148,3 +148,15 @@ def test_pieces_of_arrays_with_bad_indices_is_a_documented_error():
             pieces(V, F2, fill=True)
         with pytest.raises(FaceIndexError):
             pieces(V, F2, component="largest")
+
+
+def test_a_repair_that_leaves_nothing_is_an_error_and_writes_nothing(tmp_path, capsys):
+    src = tmp_path / "idx.obj"
+    src.write_text("v 0 0 0\nf 1 2 3\n")  # one face, on vertices that do not exist
+    for argv in (["repair", str(src), "-o", str(tmp_path / "r.obj")], ["map", str(src), "-o", str(tmp_path / "m.obj"),
+                                                                       "--repair"]):  # fmt: skip
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "the repair left no face: dropped 1 faces with vertex indices out of range" in err
+        assert err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["idx.obj"]

@@ -25,10 +25,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from ._exceptions import NotTriangleMeshError
 from .checks import as_mesh_arrays
 from .geometry import edges, face_components, first_same_face, half_edge_pairs, split_fans, unit_scale, zero_area_faces
 
-__all__ = ["RepairReport", "repair_mesh", "MERGE_TOLERANCE"]
+__all__ = ["RepairReport", "repair_mesh", "require_faces", "MERGE_TOLERANCE"]
 
 #: Vertices closer than this times the bounding box's diagonal are merged by default.
 MERGE_TOLERANCE = 1e-9
@@ -251,3 +252,15 @@ def repair_mesh(
     F2 = new[F]
     rep.vertices_out, rep.faces_out = len(vertex_map), len(F2)
     return V[vertex_map], F2, vertex_map, rep
+
+
+def require_faces(F: np.ndarray, report: RepairReport) -> None:
+    """Raise when a repair left no face: there is nothing to write or map, and the report says why.
+
+    Raises
+    ------
+    NotTriangleMeshError
+        Naming every change that emptied the mesh.
+    """
+    if not len(F):
+        raise NotTriangleMeshError(f"the repair left no face: {'; '.join(report.lines())}")

@@ -102,9 +102,10 @@ def prepared_pieces(args: argparse.Namespace, mf):
         component = _whole_number(component)
     V, F, vertex_map, said, changed = mf.V, mf.F, None, [], False
     if getattr(args, "repair", False):
-        from ..repair import repair_mesh
+        from ..repair import repair_mesh, require_faces
 
         V, F, vertex_map, rep = repair_mesh(V, F)
+        require_faces(F, rep)
         changed = rep.changed
         said = [f"repair: {line}" for line in rep.lines()] or ["repair: nothing to repair"]
     handles = getattr(args, "remove_handles", None)

@@ -14,7 +14,7 @@ from ..checks import validate
 from ..export import write_vertex_map
 from ..io import FORMATS, WRITE_FORMATS, write_mesh
 from ..prepare import HANDLE_SIZE
-from ..repair import MERGE_TOLERANCE, repair_mesh
+from ..repair import MERGE_TOLERANCE, repair_mesh, require_faces
 from ._options import add_scene_mesh_arg, read_input
 from ._report import Progress, add_progress_args
 from .map import check_output
@@ -54,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     mf = read_input(args)
     progress("repair")
     V, F, vertex_map, rep = repair_mesh(mf.V, mf.F, tolerance=args.tolerance, largest_only=args.largest)
+    require_faces(F, rep)  # (nothing is written for a mesh the repair emptied)
     handles_said = []
     if args.remove_handles is not None:
         if not 0 < args.remove_handles < float("inf"):
