@@ -144,7 +144,7 @@ def test_boost_is_its_moebius_matrix(v):
 
 
 def test_angle_gauge_search_finds_a_far_boost():
-    # a conformal map pushed far off: BFGS over the boost finds its way back
+    # a conformal map pushed far off: Newton over the boost finds its way back (several capped steps)
     from conformap.distortion import corner_angles
     from conformap.mobius import boost, optimal_mobius
     from conformap.refine import angle_energy

@@ -51,7 +51,9 @@ def test_texture_and_refine_use_these_projections_not_the_pipeline():
             assert used <= allowed, used
 
 
-@pytest.mark.parametrize("c", [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (1.0, 2.0, 2.0), (0.0, 1.0, 1e-9)])
+@pytest.mark.parametrize(
+    "c", [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (1.0, 2.0, 2.0), (0.0, 1.0, 1e-9), (1e-4, 1e-4, 1.0), (0.0, 1e-7, 1.0)]
+)
 def test_rotation_to_south_is_a_rotation_taking_c_down(c):
     from conformap.projection import rotation_to_south
 

@@ -139,8 +139,6 @@ def sphere_to_plane(S: np.ndarray) -> np.ndarray:
     return homogeneous_ratio(p, q)
 
 
-#: :func:`rotation_to_south` takes a unit vector whose z exceeds ``1 - ANTIPODE_ATOL`` for the north pole.
-ANTIPODE_ATOL = 1e-12
 #: A half turn about the x axis: it swaps the poles, is its own inverse and transpose (read-only).
 HALF_TURN = np.diag([1.0, -1.0, -1.0])
 HALF_TURN.flags.writeable = False
@@ -166,12 +164,15 @@ def rotation_to_south(c: np.ndarray) -> np.ndarray:
     >>> (rotation_to_south(c) @ c).round(12).tolist()
     [0.0, 0.0, -1.0]
     """
-    t = np.array([0.0, 0.0, -1.0])
-    v, s = np.cross(c, t), float(np.dot(c, t))
-    if s < -1.0 + ANTIPODE_ATOL:  # c is (numerically) the north pole
+    c = np.asarray(c, dtype=float)
+    q = float(c[0] ** 2 + c[1] ** 2)
+    if q == 0.0 and c[2] > 0:  # the north pole itself
         return HALF_TURN.copy()
+    v = np.array([-c[1], c[0], 0.0])  # c x (0, 0, -1)
     K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1.0 + s)
+    # 1 + c . (0, 0, -1) = 1 - c_z cancels near the north pole: (c_x^2 + c_y^2) / (1 + c_z) there
+    # (c 1e-4 from the north: R was orthogonal to 1e-8 only; now to 1e-16 up to the pole itself)
+    return np.eye(3) + K + K @ K / (q / (1.0 + c[2]) if c[2] > 0 else 1.0 - c[2])
 
 
 def spherical_coordinates(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
