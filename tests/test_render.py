@@ -208,3 +208,20 @@ def test_no_vtk_line_on_stderr(command, tmp_path):
     r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "vtk" not in r.stderr.lower() and r.stderr.strip() == "", r.stderr
+
+
+def test_inside_view_caps_the_cut_with_its_section():
+    # the cut through a sphere is a disk; through a shell (a sphere inside a sphere, inner one
+    # turned inwards, like a vase's wall) a ring: the cap fills the section and leaves the hole
+    import pyvista as pv
+
+    from conformap.render import _cut_cap
+
+    S, F = gallery.icosphere(4)
+    outer = pv.PolyData(S, np.hstack([np.full((len(F), 1), 3), F]).ravel())
+    shell = outer.merge(pv.PolyData(0.5 * S, np.hstack([np.full((len(F), 1), 3), F[:, ::-1]]).ravel()))
+    for mesh, area in ((outer, np.pi), (shell, np.pi * (1 - 0.25))):
+        rim = mesh.slice(normal=(0.3, -0.2, 1.0), origin=(0.0, 0.0, 0.0))
+        cap = _cut_cap(rim)
+        assert cap is not None
+        assert cap.area == pytest.approx(area, rel=0.02)

@@ -173,7 +173,8 @@ def render_surface(
     views : sequence of (azimuth, elevation) or names in :data:`VIEWS`
     size : (width, height) of each view in pixels
     inside : bool
-        Cut away the half of the surface facing the camera, to show the inside.
+        Cut away the half of the surface facing the camera, to show the inside; the cut's
+        section is drawn in see-through grey inside a black outline.
     title : str, optional
         Text in the first view's corner.
     path : str or path-like, optional
@@ -302,9 +303,12 @@ def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | No
                    show_scalar_bar=look["bar"], **kw)  # fmt: skip
     else:
         p.add_mesh(shown, color="lightsteelblue", **kw)
-    if inside:  # the cut, drawn as a dark outline so that it reads as cut open
+    if inside:  # the cut: a see-through grey section in a dark outline, so that it reads as cut open
         rim = mesh.slice(normal=direction, origin=centre)
         if rim.n_points:
+            cap = _cut_cap(rim)
+            if cap is not None:
+                p.add_mesh(cap, color=CAP_COLOUR, opacity=CAP_OPACITY, lighting=False)
             p.add_mesh(rim, color="black", line_width=3)
     p.camera.focal_point = centre
     p.camera.position = centre + CAMERA_DISTANCE * radius * direction
@@ -320,6 +324,29 @@ def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | No
     img = p.screenshot(return_img=True)[..., :3]
     p.close()
     return img
+
+
+#: The cut's section in an ``inside`` view: a grey unlike any texture's, see-through so that what
+#: lies inside a solid still shows (a vase's wall is a narrow ring, a cow's body a whole disk).
+CAP_COLOUR = "#8c8c8c"
+CAP_OPACITY = 0.55
+
+
+def _cut_cap(rim):
+    """The section bounded by the cut's lines ``rim`` (a slice), triangulated; None if it bounds nothing.
+
+    VTK's contour triangulator fills non-convex loops and leaves the holes of nested ones (a
+    vase's wall is a ring): it works on the seam-split meshes that carry a texture, where a
+    closed-surface clip would not.
+    """
+    import pyvista as pv
+    from vtkmodules.vtkFiltersGeneral import vtkContourTriangulator
+
+    fill = vtkContourTriangulator()
+    fill.SetInputData(rim)
+    fill.Update()
+    cap = pv.wrap(fill.GetOutput())
+    return cap if cap.n_cells else None
 
 
 def _fill_frame(p, img: np.ndarray, size, bar: bool) -> None:

@@ -46,7 +46,9 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_up_arg(p)
     add_surface_options(p, pieces=False)
     p.add_argument("--view", type=parse_view, nargs="+", default=["front"], help="views (default: front)")
-    p.add_argument("--inside", action="store_true", help="cut away the near half to show the inside")
+    p.add_argument(
+        "--inside", action="store_true", help="cut away the near half to show the inside (its section see-through grey)"
+    )
     p.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="pixels per view")
     p.add_argument("--json", action="store_true", help="print the report (the map's, when it maps) as JSON")
     add_progress_args(p)
