@@ -133,3 +133,21 @@ def test_flatten_bad_overlay_or_pole_is_one_line_and_writes_nothing(spot, tmp_pa
     assert main(["flatten", str(spot), "-o", str(out), "--pole", "99999"]) == 2
     assert "--pole 99999" in capsys.readouterr().err
     assert not out.exists() and sorted(tmp_path.iterdir()) == sorted([spot, bad])
+
+
+@pytest.mark.parametrize("up, axis", [("y", 1), ("z", 2)])
+def test_flatten_up_axis_is_the_flat_maps_north(spot, tmp_path, capsys, up, axis):
+    # spot is y-up: with --up y its height runs up the flat map, with --up z (the brains' default) its length
+    pytest.importorskip("pyvista", reason="the flat map's figure needs the render extra")
+    from conformap.render import offscreen_available
+
+    ok, why = offscreen_available()
+    if not ok:
+        pytest.skip(why)
+    mesh = tmp_path / "flat.obj"
+    argv = ["flatten", str(spot), "-o", str(tmp_path / "f.png"), "--mesh", str(mesh), "--up", up, "--quality", "fast"]
+    assert main(argv) == 0
+    assert f"up axis:           {up} (" in capsys.readouterr().out
+    V = read_mesh(spot).V
+    latitude = read_mesh(mesh).V[: len(V), 1]
+    assert np.corrcoef(V[:, axis], latitude)[0, 1] > 0.75

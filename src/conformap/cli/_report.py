@@ -169,6 +169,8 @@ def _tail(rep: dict[str, Any]) -> list[str]:
 
 def _texture_lines(rep: dict[str, Any]) -> list[str]:
     if "texture" not in rep:
+        if "up" in rep:  # (flatten: no texture, the flat map's north)
+            return [f"up axis:           {rep['up']} ({rep['up_reason']}; the flat map's north)"]
         return []
     up = []
     if "up" in rep:

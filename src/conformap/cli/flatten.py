@@ -19,6 +19,7 @@ from ..export import write_vertex_map
 from ..flatten import PROJECTIONS, flat_mesh, pole_rotation
 from ..io import FORMATS, write_mesh
 from ..laplacian import mean_curvature
+from ..render import up_axis, up_rotation
 from ..sphere import SphereMapper
 from ._options import add_map_options, add_scene_mesh_arg, map_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
@@ -44,6 +45,11 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--units", default=None, help="the values' units for the colour bar, e.g. mm")
     p.add_argument("--projection", choices=PROJECTIONS, default="latlong", help="flat map projection (default latlong)")
     p.add_argument("--pole", type=int, metavar="V", help="turn vertex V to the flat map's north (top or centre)")
+    p.add_argument(
+        "--up", choices=("x", "y", "z", "auto"), default="z",
+        help="the surface's up axis, the flat map's north and the views' up (default z: brains' RAS coordinates "
+        "put superior at +z; auto: by the file format, as texture and render take it)",
+    )  # fmt: skip
     p.add_argument(
         "--mesh",
         metavar="FILE",
@@ -75,8 +81,12 @@ def run(args: argparse.Namespace) -> int:
     label = f"{name} ({args.units})" if args.units else name
     opts = map_options(args)
     m = SphereMapper(mf.V, mf.F, solver=opts.solver, progress=progress).map(options=opts, progress=progress)
-    S = m.S if args.pole is None else m.S @ pole_rotation(m.S, args.pole).T
+    up, why = up_axis(args.up, mf.format)
+    R = up_rotation(up)  # (the views and the flat map see the surface and its sphere turned up to +z alike)
+    V, S = mf.V @ R.T, m.S @ R.T
+    S = S if args.pole is None else S @ pole_rotation(S, args.pole).T
     rep = map_report(m, mf.notes)
+    rep.update(up=up, up_reason="the default: brains' RAS coordinates" if why == "given" and args.up == "z" else why)
     written = []
     if args.mesh:
         progress("flat mesh")
@@ -89,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
     progress("render")
     from ..render import flat_figure
 
-    lateral = (-90.0, 0.0) if mf.V[:, 0].mean() < 0 else (90.0, 0.0)  # a left hemisphere's outside faces -x
-    flat_figure(mf.V, mf.F, S, values, projection=args.projection, label=label, views=[lateral],
+    lateral = (-90.0, 0.0) if V[:, 0].mean() < 0 else (90.0, 0.0)  # a left hemisphere's outside faces -x
+    flat_figure(V, mf.F, S, values, projection=args.projection, label=label, views=[lateral],
                 size=tuple(args.size), title=Path(args.input).name, path=args.output)  # fmt: skip
     written.insert(0, str(args.output))
     progress.finish()
