@@ -96,6 +96,11 @@ GLOSSES = {
     "area distortion": "|log (a triangle's share of the image's area / its share of the surface's)|: 0 keeps "
     "every share. A conformal map must trade area for angles: 0.1-0.5 is usual for blob-like shapes, several "
     "units where long protrusions (limbs, ears) shrink; --normalize area lowers it",
+    "texture vertices": "(texture, render) the textured mesh's vertices: the input's, then a copy wherever a "
+    "vertex needs a second (u, v), along the date-line seam and at the poles (the index map names each copy's "
+    "vertex); seam and pole triangles are those that needed copies, 'with a pole inside' those no "
+    "latitude/longitude image can draw (they show one column of it); max u-span: the widest a triangle spans in "
+    "u after the split. Good: copies a few percent of the vertices, 0 with a pole inside, a u-span far below 0.5",
 }
 
 
