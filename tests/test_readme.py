@@ -162,3 +162,20 @@ def test_the_report_glosses_are_the_same_in_help_and_readme(capsys):
         build_parser().parse_args(["map", "--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert all(" ".join(text.split()) in out for text in GLOSSES.values())
+
+
+def test_the_readme_timings_are_the_benchmarks_output():
+    # every timing block of the README is what benchmarks/readme_timings.py rendered from its
+    # recorded figures (benchmarks/readme_timings.json), not typed in
+    import importlib.util
+    import json
+
+    path = ROOT / "benchmarks" / "readme_timings.py"
+    spec = importlib.util.spec_from_file_location("readme_timings", path)
+    timings = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(timings)
+    expected = timings.blocks(json.loads(timings.FIGURES.read_text()))
+    found = timings.readme_blocks(README)
+    assert sorted(found) == sorted(expected)
+    for name, text in expected.items():
+        assert found[name] == text, name
