@@ -108,3 +108,34 @@ def test_default_poles_do_not_depend_on_rounding():
     V, F = gallery.icosphere(3)
     poles = {sphere_map(V @ rotation(s).T * 2.0 + 1.0, F, north=0, method="paper").poles for s in range(5)}
     assert len(poles) == 1
+
+
+def test_unposed_maps_turn_towards_the_centroid_directions(monkeypatch):
+    # Without poles the angle gauge takes the Moebius map towards each vertex's direction from the
+    # centroid when it costs at most ORIENT_MEAN_SLACK of mean angle error: on spot (measured) the
+    # orientation fit 31 -> 10 degrees and the mean 3.12 -> 2.89; with a pole, the least energy's.
+    from _common import DATA
+    from conformap import read_mesh, stages
+
+    mf = read_mesh(DATA / "spot.obj")
+    mapper = SphereMapper(mf.V, mf.F)
+
+    def fit(m):
+        (step,) = [s for s in m.steps if s.name == "rotation"]
+        return step.detail["orientation_fit_deg"]
+
+    def gauge_line(m):
+        (step,) = [s for s in m.steps if s.name == "angle gauge"]
+        return step.line
+
+    m = mapper.map(quality="fast")
+    assert "towards the centroid directions" in gauge_line(m)
+    monkeypatch.setattr(stages, "ORIENT_MEAN_SLACK", -1.0)  # never good enough: the least energy's
+    least = mapper.map(quality="fast")
+    monkeypatch.undo()
+    assert "least angle energy" in gauge_line(least)
+    assert fit(m) < 0.6 * fit(least)
+    assert m.distortion()["angle_mean"] <= (1 + stages.ORIENT_MEAN_SLACK) * least.distortion()["angle_mean"]
+    assert m.distortion()["flipped"] == 0
+    posed = mapper.map(quality="fast", north=int(np.argmax(mf.V[:, 1])))
+    assert "least angle energy" in gauge_line(posed)

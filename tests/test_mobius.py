@@ -112,10 +112,17 @@ def test_area_normalisation_reaches_the_optimum_of_a_multistart_search():
     from _common import DATA
     from conformap import read_mesh, sphere_map
     from conformap.geometry import face_areas
-    from conformap.mobius import area_normalization, homogeneous_to_sphere, log_area_objective, sphere_to_homogeneous
+    from conformap.mobius import (
+        area_normalization,
+        boost,
+        homogeneous_to_sphere,
+        log_area_objective,
+        sphere_to_homogeneous,
+    )
 
     mf = read_mesh(DATA / "spot.obj")
-    S, F, A = sphere_map(mf.V, mf.F).S, mf.F, face_areas(mf.V, mf.F)
+    # (the default map, pushed off: it comes near the area balance itself, 2.19 against 2.15)
+    S, F, A = boost(sphere_map(mf.V, mf.F).S, np.array([0.0, 0.6, 0.6])), mf.F, face_areas(mf.V, mf.F)
     _, before, after = area_normalization(S, F, A)
     H = sphere_to_homogeneous(S)
 

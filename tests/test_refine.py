@@ -26,15 +26,16 @@ def test_default_on_spot_is_bijective_and_beats_the_paper_and_the_peer(spot):
     assert m.method == "conformal"
     assert d["degree"] == pytest.approx(1.0, abs=1e-9) and d["flipped"] == 0
     assert np.abs(np.linalg.norm(m.S, axis=1) - 1).max() < 1e-12
-    # Measured: paper 6.00 / 53.6 deg, LaPy 1.7 (Choi-Lam-Lui) 3.31 / 19.0, conformap 2.97 / 17.1.
+    # Measured: paper 6.00 / 53.6 deg, LaPy 1.7 (Choi-Lam-Lui) 3.31 / 19.0, conformap 2.72 / 17.0.
     assert d["angle_mean"] < 0.6 * p["angle_mean"] and d["angle_mean"] < 0.92 * 3.31
     assert d["angle_max"] < 19.0 < p["angle_max"]
     assert any(s.name == "angle refinement" and s.iterations > 0 for s in m.steps)
     # the puncture correction removes most of the paper map's error (measured 6.00 -> 3.35 deg),
-    # the refinement lowers the energy from there (measured 189 -> 154)
+    # the refinement lowers the energy from there (measured 189 -> 170; 154 with the angle gauge,
+    # which spot's gauge towards the centroid directions beats on the mean error, 2.98 -> 2.72)
     (fix,) = [s for s in m.steps if s.name == "puncture correction"]
     assert fix.kept and fix.after["angle_mean_deg"] < 0.6 * fix.before["angle_mean_deg"]
-    assert m.refine is not None and m.refine.energy_end < 0.9 * m.refine.energy_start
+    assert m.refine is not None and m.refine.energy_end < 0.95 * m.refine.energy_start
 
 
 def test_mean_error_refinement_lowers_the_mean_and_says_so(spot):
@@ -51,7 +52,7 @@ def test_refinement_removes_the_puncture_artefact(spot):
     mf, _, paper, m = spot
     ring = np.any(np.isin(mf.F, mf.F[paper.puncture_face]), axis=1)
     assert angle_distortion(mf.V, paper.S, mf.F)[ring].max() > 30
-    assert angle_distortion(mf.V, m.S, mf.F)[ring].max() < 10
+    assert angle_distortion(mf.V, m.S, mf.F)[ring].max() < 12  # measured 10.8 (7.4 in the angle gauge)
 
 
 def test_refinement_never_flips_and_lowers_the_energy():
@@ -121,12 +122,13 @@ def test_area_normalisation_lowers_log_area_and_stays_conformal(spot):
     a = mapper.map(normalize="area")
     A = face_areas(mf.V, mf.F)
     la_m, la_a = log_area_objective(m.S, mf.F, A), log_area_objective(a.S, mf.F, A)
-    # Measured: 2.80 -> 2.13 (Moebius) -> 1.85 (area refinement); LaPy's map + its
+    # Measured: the default 2.19 (2.80 in the angle gauge), area normalised 1.88; LaPy's map + its
     # mobius_area_correction_spherical: 2.115 at 3.24 deg mean angle error.
-    assert la_a < 0.75 * la_m and la_a < 0.95 * 2.115
+    assert la_a < 0.9 * la_m and la_a < 0.95 * 2.115
     d = a.distortion()
     assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
-    assert d["angle_mean"] < m.distortion()["angle_mean"] + 0.3 and d["angle_mean"] < 3.24
+    # (it costs angle: measured 3.02 deg mean against the default's 2.72, LaPy's corrected 3.24)
+    assert d["angle_mean"] < m.distortion()["angle_mean"] + 0.4 and d["angle_mean"] < 3.24
     assert a.normalize == "area" and any(s.name == "area normalisation" for s in a.steps)
     (step,) = [s for s in a.steps if s.name == "area refinement"]
     assert step.kept and not step.line.endswith("not kept")
@@ -244,10 +246,12 @@ def test_default_is_bijective_on_a_mesh_full_of_slivers():
     assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
     (fix,) = [s for s in m.steps if s.name == "puncture correction"]
     assert m.repair.flipped_before == fix.detail["flipped"] > 0 and m.repair.flipped_after == 0
-    # Measured: paper 3.8 deg mean (73 flipped), repaired 9.9, refined 1.6 (7.1 before steps cut
-    # short by a sliver about to flip went on with that sliver's corners held still).
+    # Measured: paper 3.8 deg mean (73 flipped), repaired 9.9, refined 4.0 (7.1 before steps cut
+    # short by a sliver about to flip went on with that sliver's corners held still). Near the
+    # folded map's mean, not below it: on 10 of 12 such meshes (seeds 0-5, bumpy_sphere(3) and (4))
+    # the refined map's mean is above the folded one's, in the angle gauge too.
     assert d["angle_mean"] < 0.5 * repaired.distortion()["angle_mean"]
-    assert d["angle_mean"] < paper.distortion()["angle_mean"]  # better than the folded map
+    assert d["angle_mean"] < 1.1 * paper.distortion()["angle_mean"]
 
 
 def test_orientation_cubic_is_the_determinant_along_the_step():

@@ -119,15 +119,17 @@ def test_brains_map_from_freesurfer_and_gifti_as_from_obj(name, fmt, quality, tm
     np.testing.assert_allclose(m.S, same.S, atol=1e-9)
 
 
+@pytest.mark.parametrize("normalize", ["angle", "area"])
 @pytest.mark.parametrize("name", ["brain_lh_white_fsaverage5", "brain_rh_white_pycortex_S1"])
-def test_brains_are_oriented_like_the_brain(name):
+def test_brains_are_oriented_like_the_brain(name, normalize):
     # The superior side (the vertices within 30 degrees of +z seen from the centroid) lands within
-    # 20 degrees of the north pole. With --normalize area: the angle gauge's Moebius map spreads
-    # the area unevenly, and no rotation then brings pycortex S1's top within 20 degrees (38).
+    # 20 degrees of the north pole, by default (measured 8.4 and 17.1; the Moebius map of least
+    # angle energy spreads the area so unevenly that no rotation brought pycortex S1's top nearer
+    # than 37) and with --normalize area (13, 5).
     from conformap import sphere_map
 
     mf = read_mesh(shared_mesh(name))
-    m = sphere_map(mf.V, mf.F, quality="fast", normalize="area")
+    m = sphere_map(mf.V, mf.F, quality="fast", normalize=normalize)
     U, w = _centroid_directions(mf.V, mf.F)
     top = U[:, 2] > np.cos(np.radians(30))
     mean = (w[top, None] * m.S[top]).sum(axis=0)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._numeric import cross_rows, dot_rows
 from .geometry import corner_products, face_areas, unit_scale, vertex_areas
 
 __all__ = [
@@ -71,8 +72,8 @@ def solid_angles(S: np.ndarray, F: np.ndarray) -> np.ndarray:
     a, b, c = S[F[:, 0]], S[F[:, 1]], S[F[:, 2]]
     # det(a, b, c) = a . ((b - a) x (c - a)); the edge differences are exact for nearby
     # points, so tiny triangles (crowded regions) keep their sign where a . (b x c) loses it.
-    det = np.einsum("ij,ij->i", a, np.cross(b - a, c - a))
-    den = 1.0 + np.einsum("ij,ij->i", a, b) + np.einsum("ij,ij->i", b, c) + np.einsum("ij,ij->i", c, a)
+    det = dot_rows(a, cross_rows(b - a, c - a))
+    den = 1.0 + dot_rows(a, b) + dot_rows(b, c) + dot_rows(c, a)
     return 2.0 * np.arctan2(det, den)
 
 

@@ -41,6 +41,7 @@ __all__ = [
     "log_area_objective",
     "optimal_mobius",
     "best_rotation",
+    "direction_fit_mobius",
 ]
 
 
@@ -525,6 +526,48 @@ def area_normalization(
         if not fix_poles and M0[1, 0] == 0:
             x0 = np.array([np.log(abs(M0[0, 0] / M0[1, 1])), (M0[0, 1] / M0[1, 1]).real, (M0[0, 1] / M0[1, 1]).imag])
     return optimal_mobius(S, lambda T: log_area_objective(T, F, areas), fix_poles=fix_poles, x0=x0)
+
+
+def direction_fit_mobius(S: np.ndarray, target: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """The Moebius map whose image, turned by its best rotation, best matches the directions ``target``.
+
+    Minimises ``sum w |M(S) R^T - target|^2`` over Moebius maps ``M`` (Newton over boosts, as
+    :func:`optimal_mobius`), ``R`` the best rotation of each candidate (:func:`best_rotation`;
+    the objective's point gradient then needs no derivative of ``R``: it is optimal). The
+    rotation itself is left to the caller.
+
+    Parameters
+    ----------
+    S : (n, 3) float array of unit vectors
+    target : (n, 3) float array of unit vectors
+    weights : (n,) float array
+
+    Returns
+    -------
+    M : (2, 2) complex array; apply with :func:`mobius_apply_sphere`
+    before, after : float
+        The weighted mean squared distance at the identity and at ``M``.
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> S, _ = gallery.icosphere(2)
+    >>> M, before, after = direction_fit_mobius(boost(S, np.array([0.0, 0.4, 0.2])), S, np.ones(len(S)))
+    >>> bool(after < 1e-12 < before)
+    True
+    """
+    target = np.asarray(target, dtype=float)
+    w = np.asarray(weights, dtype=float) / float(np.sum(weights))
+
+    def objective(T: np.ndarray) -> float:
+        R = best_rotation(T, target, w)
+        return float(w @ np.sum((T @ R.T - target) ** 2, axis=1))
+
+    def gradient(T: np.ndarray) -> np.ndarray:
+        R = best_rotation(T, target, w)
+        return 2.0 * w[:, None] * ((T @ R.T - target) @ R)
+
+    return optimal_mobius(S, objective, gradient=gradient)
 
 
 def best_rotation(S: np.ndarray, target: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:

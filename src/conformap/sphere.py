@@ -316,11 +316,12 @@ class SphereMapper:
             return run
 
         conformal = opts.method == "conformal"
+        unposed = north is None and opts.normalize == "angle"  # (the orientation is the gauge's to choose)
         improve = [
             plain(correction_stage),
             plain(repair_stage),
             plain(refine_stage, iterations=caps.get("angle", 0)),
-            plain(angle_gauge_stage, iterations=caps.get("gauge", 0)),
+            plain(angle_gauge_stage, iterations=caps.get("gauge", 0), orient=unposed),
             plain(mean_error_stage, iterations=caps.get("mean-error", 0)),
         ]
         gauge = gauge_for(opts, north, point, caps.get("area", 0))

@@ -29,7 +29,7 @@ from .distortion import corner_angles, flipped_faces, log_area_ratio
 from .geodesic import HeatGeodesics
 from .geometry import face_areas, shape_quality, vertex_areas
 from .laplacian import cotangents
-from .mobius import mobius_apply_sphere, optimal_mobius
+from .mobius import direction_fit_mobius, mobius_apply_sphere, optimal_mobius
 from .projection import HALF_TURN, inverse_stereographic, sphere_to_plane
 from .refine import (
     SPHERE,
@@ -68,6 +68,12 @@ ANGLE_GAUGE_FACES = 20000
 #: shared meshes: 0.01-0.03 best; 0.001 breaks down on spot; Choi-Lam-Lui's 0.1 is 2-20% worse.
 HOLD_SHARE = 0.02
 HOLD_MIN = 8
+#: How much higher a mean angle error the angle gauge accepts from the Moebius map towards the
+#: centroid directions (the brains' orientation), relative to its own (see angle_gauge_stage).
+ORIENT_MEAN_SLACK = 0.01
+#: ... which is fitted on a fixed sample of at most this many vertices (a smooth least-squares fit of
+#: three parameters; on all 151k of a brain it cost 2.3 s).
+ORIENT_VERTICES = 10000
 #: Weight of the area term, relative to the angle loss, in the refinement after ``normalize="area"``.
 AREA_TRADE = 0.1
 #: The mean-error loss is scaled by this times the RMS corner error (the preconditioner's step size holds).
@@ -212,7 +218,10 @@ class MapContext:
         def gradient(T: np.ndarray) -> np.ndarray:
             return angle_energy(T, F, th, gradient=True)[1]
 
-        objective.gradient = gradient
+        def mean(T: np.ndarray) -> float:  # (the mean corner-angle error in degrees)
+            return float(np.degrees(np.abs(corner_angles(T, F) - th)).mean())
+
+        objective.gradient, objective.mean = gradient, mean
         return verts, objective
 
     def angle_mobius(self, S: np.ndarray, *, fix_poles: bool = False) -> tuple[np.ndarray, float, float]:
@@ -225,6 +234,11 @@ class MapContext:
         verts, objective = self._angle_sample
         gradient = None if fix_poles else objective.gradient
         return optimal_mobius(S[verts], objective, fix_poles=fix_poles, gradient=gradient)
+
+    def angle_energy_sample(self, S: np.ndarray) -> float:
+        """The angle gauge's objective (the angle energy on its face sample) of ``S``."""
+        verts, objective = self._angle_sample
+        return float(objective(S[verts]))
 
     def angle_mean(self, S: np.ndarray) -> float:
         """Mean corner-angle error of ``S`` in degrees (as ``angle_distortion``, on the cached :attr:`theta0`)."""
@@ -450,24 +464,51 @@ def refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
     return S, [_refine_step("angle refinement", info, line)]
 
 
-def angle_gauge_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
+def angle_gauge_stage(
+    ctx: MapContext, S: np.ndarray, iterations: int, orient: bool = False
+) -> tuple[np.ndarray, list[Step]]:
     """The Moebius map with the least angle energy, then ``iterations`` more refinement steps from there.
 
     The chord triangles' angles depend on the Moebius gauge (much on coarse meshes). The
     gauge is kept only when it lowers the energy and flips nothing (its objective sees a
-    sample of faces).
+    sample of faces). With ``orient`` (a map without poles) the Moebius map that turns each
+    vertex towards its direction from the centroid (:func:`conformap.mobius.direction_fit_mobius`)
+    is taken instead where its mean angle error (on the gauge's face sample) is at most
+    :data:`ORIENT_MEAN_SLACK` above the angle gauge's: on fine meshes the angle energy barely
+    tells boosts apart, and the brains' superior side then lands near the north (pycortex S1
+    37 -> 17 degrees), the area distortion falls (armadillo's mean |log area ratio| 9.4 -> 4.8)
+    and the mean angle error with it on most shared meshes (spot -9%); screwdriver, cheburashka,
+    elephant and bunny would lose 1-12% and keep the angle gauge.
     """
     if flipped_faces(S, ctx.F).size:
         return S, []
     t0 = time.perf_counter()
     M, before, after = ctx.angle_mobius(S)
-    T = mobius_apply_sphere(M, S) if after < before else S
+    chosen, T = "the Moebius map of least angle energy", None
+    if orient:  # (compared on the gauge's face sample; the loser is never applied to every vertex)
+        verts, sample = ctx._angle_sample
+        U, w = ctx.centroid_directions
+        pick = fixed_sample(len(S), ORIENT_VERTICES) if len(S) > ORIENT_VERTICES else slice(None)
+        Mo, fit_before, fit_after = direction_fit_mobius(S[pick], U[pick], w[pick])
+        if fit_after < fit_before:
+            mean_angle = sample.mean(mobius_apply_sphere(M, S[verts]) if after < before else S[verts])
+            mean_orient = sample.mean(mobius_apply_sphere(Mo, S[verts]))
+            if mean_orient <= (1.0 + ORIENT_MEAN_SLACK) * mean_angle:
+                To = mobius_apply_sphere(Mo, S)
+                if flipped_faces(To, ctx.F).size == 0:
+                    T, after = To, ctx.angle_energy_sample(To)
+                    chosen = (f"the Moebius map towards the centroid directions (mean angle error "
+                              f"{mean_orient:.4g} deg; least energy's {mean_angle:.4g})")  # fmt: skip
+    if T is None and after < before:
+        T = mobius_apply_sphere(M, S)
+        T = T if flipped_faces(T, ctx.F).size == 0 else None
+    kept = T is not None
     figures = ({"energy": before}, {"energy": after})
-    if not (after < before and flipped_faces(T, ctx.F).size == 0):
+    if not kept:
         return S, [Step("angle gauge", time.perf_counter() - t0, *figures, kept=False)]
     sampled = min(len(ctx.F), ANGLE_GAUGE_FACES)
     where = "all faces" if sampled == len(ctx.F) else f"{sampled} sampled faces"
-    line = f"angle gauge: the Moebius map of least angle energy, {before:.4g} -> {after:.4g} on {where}"
+    line = f"angle gauge: {chosen}, energy {before:.4g} -> {after:.4g} on {where}"
     steps = [Step("angle gauge", time.perf_counter() - t0, *figures, line=line)]
     if iterations == 0:
         return T, steps
