@@ -413,32 +413,35 @@ QN_SWITCH = 1e-2
 WALLED_SHARE = 0.5
 
 
-def _lbfgs_direction(G: np.ndarray, history: list, lu, scaling: str = "bb2") -> np.ndarray:
-    """``H G`` for the L-BFGS inverse Hessian built on ``lu`` (the preconditioner) as its start.
+def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: str = "bb2") -> np.ndarray:
+    """``H G`` for the L-BFGS inverse Hessian built on ``lu`` (the preconditioner ``K``) as its start.
 
-    The start is ``gamma K^-1`` with ``gamma`` from the newest pair: ``"bb2"`` ``s.y / y.K^-1 y``,
-    ``"bb1"`` ``s.K s / s.y`` (``lu.matrix`` is ``K``).
+    ``W`` is ``K^-1 G`` and each pair ``(s, y, 1 / y.s, K^-1 y)`` carries its own solve, so by
+    linearity the start's ``K^-1 q`` needs no solve here: one solve a step in all (the bb2
+    scaling's had been a second, of ``y``, every step: 6 columns where 3 do; the brain's map
+    4.4 -> 2.6 s of solves). The start is ``gamma K^-1`` with ``gamma`` from the newest pair:
+    ``"bb2"`` ``s.y / y.K^-1 y``, ``"bb1"`` ``s.K s / s.y`` (``lu.matrix`` is ``K``).
     """
-    q = G.copy()
+    q, u = G.copy(), W.copy()
     alphas = []
-    for s, y, rho in reversed(history):
+    for s, y, rho, Z in reversed(history):
         a = rho * float(np.sum(s * q))
         alphas.append(a)
         q -= a * y
+        u -= a * Z  # (u = K^-1 q throughout)
     if history:
         # Scale the start like the newest pair's curvature (s.y / y.K^-1 y, Nocedal and Wright 7.20
         # with K as the metric): unscaled, the steps overshot 4-8 times on armadillo.
-        # "bb1" (s.K s / s.y, the longer of Barzilai and Borwein's two) needs no second solve; on
-        # the mean error's long runs it goes on where "bb2" stalls (brain 1.119 -> 1.095 degrees).
-        s, y, rho = history[-1]
+        # "bb1" (s.K s / s.y, the longer of Barzilai and Borwein's two): on the mean error's long
+        # runs it goes on where "bb2" stalls (brain 1.119 -> 1.095 degrees).
+        s, y, rho, Z = history[-1]
         if scaling == "bb1":
-            r = lu.solve(q) * (float(np.sum(s * (lu.matrix @ s))) * rho)
+            r = u * (float(np.sum(s * (lu.matrix @ s))) * rho)
         else:
-            r, Ky = np.split(lu.solve(np.concatenate([q, y], axis=1)), 2, axis=1)
-            r *= 1.0 / (rho * float(np.sum(y * Ky)))
+            r = u * (1.0 / (rho * float(np.sum(y * Z))))
     else:
-        r = lu.solve(q)
-    for (s, y, rho), a in zip(history, reversed(alphas), strict=True):
+        r = u
+    for (s, y, rho, _), a in zip(history, reversed(alphas), strict=True):
         b = rho * float(np.sum(y * r))
         r += (a - b) * s
     return r
@@ -573,19 +576,22 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     E, G, _, area2 = energy(P, gradient=True)
     E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
     lu = None
-    history: list[tuple[np.ndarray, np.ndarray, float]] = []  # L-BFGS pairs (s, y, 1 / y.s)
+    history: list[tuple[np.ndarray, ...]] = []  # L-BFGS pairs (s, y, 1 / y.s, K^-1 y)
     qn_on = False  # plain preconditioned steps first: they take the large early corrections best
     G = space.tangent(G, P)
+    W = None  # K^-1 G, the step's one solve (done when the step before was taken)
     trace: list[float] = []
     stall = 0
     for it in range(1, iterations + 1):
         if lu is None or (it - 1) % refactor_every == 0:
             lu = _preconditioner(F, cot, area2, len(P), lu)
-        d = space.gauge_free(space.tangent(-_lbfgs_direction(G, history if qn_on else [], lu, scaling), P), P)
+            W = lu.solve(G)
+            _resolve_pairs(history, lu)
+        d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, history if qn_on else [], lu, scaling), P), P)
         slope = float(np.sum(G * d))
         if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
             history.clear()
-            d = space.gauge_free(space.tangent(-lu.solve(G), P), P)
+            d = space.gauge_free(space.tangent(-W, P), P)
             slope = float(np.sum(G * d))
         if slope >= 0:
             stopped = "converged"
@@ -608,9 +614,10 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
         if G2 is None:  # (a later trial, evaluated without its gradient)
             E2, G2, _, a2 = energy(Q, gradient=True)
         G2 = space.tangent(G2, Q)
+        W2 = lu.solve(G2)  # (the next step's solve, done here: the pair needs it)
         if quasi_newton:  # (switched off for good after a stall)
-            _remember(history, P, Q, G, G2, space)
-        P, G, area2 = Q, G2, a2
+            _remember(history, P, Q, G, G2, W, W2, space)
+        P, G, W, area2 = Q, G2, W2, a2
         gain = (E - E2) / E if E > 0 else 0.0
         E = E2
         trace.append(E)
@@ -662,12 +669,24 @@ def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):
     return found
 
 
-def _remember(history: list, P: np.ndarray, Q: np.ndarray, G: np.ndarray, G2: np.ndarray, space=SPHERE) -> None:
-    """Add the L-BFGS pair of the step ``P -> Q`` (gradients ``G``, ``G2``) if its curvature is positive."""
-    sk, yk = space.tangent(Q - P, Q), G2 - space.tangent(G, Q)
+def _resolve_pairs(history: list, lu) -> None:
+    """Give the L-BFGS pairs their ``K^-1 y`` anew, for a refactorised preconditioner ``lu`` (one solve)."""
+    if history:
+        Zs = np.split(lu.solve(np.concatenate([h[1] for h in history], axis=1)), len(history), axis=1)
+        history[:] = [(s, y, rho, Z) for (s, y, rho, _), Z in zip(history, Zs, strict=True)]
+
+
+def _remember(history: list, P, Q, G, G2, W, W2, space=SPHERE) -> None:
+    """Add the L-BFGS pair of the step ``P -> Q`` (gradients ``G``, ``G2``; their solves ``W``, ``W2``)
+    if its curvature is positive.
+
+    ``y = G2 - G`` without moving ``G`` to ``Q``'s tangent plane, so that ``K^-1 y = W2 - W``
+    costs no solve; ``s`` lies in that plane, so ``s.y`` is the same either way.
+    """
+    sk, yk = space.tangent(Q - P, Q), G2 - G
     ys = float(np.sum(yk * sk))
     if ys > CURVATURE_RTOL * float(np.sqrt(np.sum(yk * yk) * np.sum(sk * sk))):  # curvature condition
-        history.append((sk, yk, 1.0 / ys))
+        history.append((sk, yk, 1.0 / ys, W2 - W))
         del history[:-LBFGS_MEMORY]
 
 
