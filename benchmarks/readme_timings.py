@@ -1,9 +1,10 @@
 """Measure the timings the README quotes and write them into it, so that no figure there is typed in.
 
-Run: python benchmarks/readme_timings.py [--dry-run | --from-json]
+Run: python benchmarks/readme_timings.py [--dry-run | --from-json | --missing]
 
 Runs ``benchmarks/speed.py``'s workers (each its own process) for the README's speed table (every
-preset and LaPy's map on the meshes in :data:`ROWS`) and times the whole ``conformap demo -o`` and
+preset and LaPy's map on the meshes in :data:`ROWS`) and its accuracy table (the paper's map, the
+default and LaPy's on :data:`ACCURACY_ROWS`) and times the whole ``conformap demo -o`` and
 ``conformap gallery -o`` commands. Writes the raw figures, the date and the machine to
 ``benchmarks/readme_timings.json`` and rewrites each README block between ``<!-- timings:NAME -->``
 and ``<!-- /timings:NAME -->`` from them (``--dry-run``: prints the blocks instead). The tests
@@ -38,6 +39,10 @@ ROWS = [
     ("bumpy:8", "bumpy sphere, generated"),
 ]
 METHODS = ["fast", "balanced", "best", "peer"]
+#: The accuracy table's rows (shared meshes) and columns: the paper's map, the default, LaPy's.
+ACCURACY_ROWS = ["bumpy_cube", "david_choi", "spot", "vaselion_choi", "screwdriver", "brain_rh_white_pycortex_S1",
+                 "decimated_max", "cheburashka", "homer", "cube"]  # fmt: skip
+ACCURACY_METHODS = ["paper", "balanced", "peer"]
 #: ``best`` is left out above this many vertices (it takes minutes there).
 BEST_MAX = 200_000
 #: The whole commands timed, by the name of their README block.
@@ -48,22 +53,34 @@ COMMANDS = {
 _BLOCK = re.compile(r"<!-- timings:(\w+) -->(.*?)<!-- /timings:\1 -->", re.S)
 
 
-def measure() -> dict:
+def _runs() -> list[tuple[str, str]]:
+    """Every (mesh, method) the README's blocks show, in order, each once."""
+    speed = [(spec, m) for spec, _ in ROWS for m in METHODS]
+    return list(dict.fromkeys(speed + [(spec, m) for spec in ACCURACY_ROWS for m in ACCURACY_METHODS]))
+
+
+def measure(old: dict | None = None) -> dict:
+    """Run what the blocks show; with ``old`` (figures recorded before) only what it lacks."""
     sys.path.insert(0, str(HERE))
     import speed
 
+    have = {(r["mesh"], r["method"]): r for r in (old or {}).get("rows", [])}
+    sizes = {r["mesh"]: r["vertices"] for r in have.values() if "vertices" in r}
     rows = []
-    for spec, name in ROWS:
-        size = 0
-        for method in METHODS:
-            if method == "best" and size > BEST_MAX:
-                continue
-            r = speed.run(spec, method, timeout=1800.0)
-            size = r.get("vertices", size)
-            rows.append({"mesh": spec, "name": name, "method": method, **r})
-            print(spec, method, {k: r.get(k) for k in ("vertices", "seconds", "angle_mean", "angle_max")}, flush=True)
-    commands = {}
+    for spec, method in _runs():
+        if (spec, method) in have:
+            rows.append(have[(spec, method)])
+            continue
+        if method == "best" and sizes.get(spec, 0) > BEST_MAX:
+            continue
+        r = speed.run(spec, method, timeout=1800.0)
+        sizes[spec] = r.get("vertices", sizes.get(spec, 0))
+        rows.append({"mesh": spec, "method": method, **r})
+        print(spec, method, {k: r.get(k) for k in ("vertices", "seconds", "angle_mean", "angle_max")}, flush=True)
+    commands = dict((old or {}).get("commands", {}))
     for key, argv in COMMANDS.items():
+        if key in commands:
+            continue
         with tempfile.TemporaryDirectory() as tmp:
             t = time.perf_counter()
             args = [a.format(tmp=tmp) for a in argv]
@@ -78,35 +95,44 @@ def _seconds(s: float) -> str:
     return f"{s:.2f} s" if s < 1 else (f"{s:.1f} s" if s < 20 else f"{s:.0f} s")
 
 
-def _cell(r: dict | None) -> str:
+def _figures(r: dict) -> str:
+    mean, worst = r["angle_mean"], r["angle_max"]
+    text = f"{mean:.3f} / {worst:.2f}" if mean < 0.1 else f"{mean:.2f} / {worst:.1f}"
+    if r["flipped"]:
+        text += f", {int(r['flipped'])} flipped"
+    if round(r["degree"]) != 1:
+        text += f", degree {int(round(r['degree'])) + 0}"
+    return text
+
+
+def _cell(r: dict | None, seconds: bool = True) -> str:
     if r is None:
         return ""
     if "error" in r:
         return r["error"]
-    mean, worst = r["angle_mean"], r["angle_max"]
-    figures = f"{mean:.3f} / {worst:.2f}" if mean < 0.1 else f"{mean:.2f} / {worst:.1f}"
-    flips = f", {int(r['flipped'])} flipped" if r["flipped"] else ""
-    return f"{figures}{flips}, {_seconds(r['seconds'])}"
+    return f"{_figures(r)}, {_seconds(r['seconds'])}" if seconds else _figures(r)
+
+
+def _size(by: dict) -> str:
+    n = next((r["vertices"] for r in by.values() if "vertices" in r), None)
+    return f" ({n / 1000:.0f}k)" if n and n >= 1000 else (f" ({n})" if n else "")
 
 
 def blocks(figures: dict) -> dict[str, str]:
     """The README's blocks (their text between the markers) rendered from ``figures``."""
     rows = figures["rows"]
-    head = [
-        "",
-        "",
-        "| mesh | fast | balanced | best | LaPy (relaxed) |",
-        "|---|---|---|---|---|",
-    ]
-    lines = []
+    stamp = (f"\n(mean / max corner error in degrees{{}}; measured {figures['date']} on {figures['machine']} by "
+             "`python benchmarks/readme_timings.py`)\n")  # fmt: skip
+    lines = ["", "", "| mesh | fast | balanced | best | LaPy (relaxed) |", "|---|---|---|---|---|"]
     for spec, name in ROWS:
         by = {r["method"]: r for r in rows if r["mesh"] == spec}
-        n = next((r["vertices"] for r in by.values() if "vertices" in r), None)
-        size = f" ({n / 1000:.0f}k)" if n else ""
-        lines.append(f"| {name}{size} | " + " | ".join(_cell(by.get(m)) for m in METHODS) + " |")
-    stamp = (f"\n(mean / max corner error in degrees, seconds of the map call; measured {figures['date']} on "
-             f"{figures['machine']} by `python benchmarks/readme_timings.py`)\n")  # fmt: skip
-    out = {"speed": "\n".join(head + lines) + "\n" + stamp}
+        lines.append(f"| {name}{_size(by)} | " + " | ".join(_cell(by.get(m)) for m in METHODS) + " |")
+    out = {"speed": "\n".join(lines) + "\n" + stamp.format(", seconds of the map call")}
+    lines = ["", "", "| mesh | paper | conformap | LaPy (relaxed) |", "|---|---|---|---|"]
+    for spec in ACCURACY_ROWS:
+        by = {r["method"]: r for r in rows if r["mesh"] == spec}
+        lines.append(f"| {spec}{_size(by)} | " + " | ".join(_cell(by.get(m), False) for m in ACCURACY_METHODS) + " |")
+    out["accuracy"] = "\n".join(lines) + "\n" + stamp.format("")
     for key, seconds in figures["commands"].items():
         out[key] = _seconds(seconds)
     return out
@@ -125,11 +151,13 @@ def readme_blocks(text: str) -> dict[str, str]:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dry-run", action="store_true", help="print the blocks; write nothing")
+    ap.add_argument("--missing", action="store_true", help=f"measure only what {FIGURES.name} lacks")
     ap.add_argument(
         "--from-json", action="store_true", help=f"rewrite the README from {FIGURES.name}, measuring nothing"
     )
     args = ap.parse_args(argv)
-    figures = json.loads(FIGURES.read_text()) if args.from_json else measure()
+    old = json.loads(FIGURES.read_text()) if (args.from_json or args.missing) and FIGURES.exists() else None
+    figures = old if args.from_json else measure(old if args.missing else None)
     new = blocks(figures)
     if args.dry_run:
         for key, text in new.items():
