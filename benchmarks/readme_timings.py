@@ -43,6 +43,9 @@ METHODS = ["fast", "balanced", "best", "peer"]
 ACCURACY_ROWS = ["bumpy_cube", "david_choi", "spot", "vaselion_choi", "screwdriver", "brain_rh_white_pycortex_S1",
                  "decimated_max", "cheburashka", "homer", "cube"]  # fmt: skip
 ACCURACY_METHODS = ["paper", "balanced", "peer"]
+#: Whole ``conformap map rh.white -o rh.sphere`` runs on the 151k brain, by the name of their README block.
+FREESURFER = {"freesurfer": "cli-freesurfer", "freesurfer_fast": "cli-freesurfer-fast"}
+BRAIN = "brain_rh_white_pycortex_S1"
 #: ``best`` is left out above this many vertices (it takes minutes there).
 BEST_MAX = 200_000
 #: The whole commands timed, by the name of their README block.
@@ -56,7 +59,8 @@ _BLOCK = re.compile(r"<!-- timings:(\w+) -->(.*?)<!-- /timings:\1 -->", re.S)
 def _runs() -> list[tuple[str, str]]:
     """Every (mesh, method) the README's blocks show, in order, each once."""
     speed = [(spec, m) for spec, _ in ROWS for m in METHODS]
-    return list(dict.fromkeys(speed + [(spec, m) for spec in ACCURACY_ROWS for m in ACCURACY_METHODS]))
+    accuracy = [(spec, m) for spec in ACCURACY_ROWS for m in ACCURACY_METHODS]
+    return list(dict.fromkeys(speed + accuracy + [(BRAIN, m) for m in FREESURFER.values()]))
 
 
 def measure(old: dict | None = None) -> dict:
@@ -135,6 +139,10 @@ def blocks(figures: dict) -> dict[str, str]:
     out["accuracy"] = "\n".join(lines) + "\n" + stamp.format("")
     for key, seconds in figures["commands"].items():
         out[key] = _seconds(seconds)
+    for key, method in FREESURFER.items():
+        r = next((r for r in rows if r["mesh"] == BRAIN and r["method"] == method and "seconds" in r), None)
+        if r is not None:
+            out[key] = _seconds(r["seconds"])
     return out
 
 

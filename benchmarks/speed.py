@@ -16,7 +16,9 @@ Methods (``--methods``, default all but ``cli``):
   ``conformap texture`` (without writing);
 * ``peer``: LaPy 1.7's ``spherical_conformal_map`` (Choi-Lam-Lui) with its zero-area check
   relaxed to exact zeros, as the original behaves (``pip install lapy``);
-* ``cli``: the whole ``conformap map MESH -o OUT.obj`` process (start, read, check, map, write).
+* ``cli``: the whole ``conformap map MESH -o OUT.obj`` process (start, read, check, map, write);
+  ``cli-freesurfer``: the same from a FreeSurfer surface to its sphere (``map rh.white -o rh.sphere``),
+  ``cli-freesurfer-fast`` with ``--quality fast``.
 
 Each run is a fresh process (``--worker``), so its peak resident memory is its own. The
 table gives seconds (the map call alone, validation included; the whole process for ``cli``),
@@ -80,17 +82,23 @@ def worker(spec: str, method: str) -> dict:
         import lapy.conformal  # noqa: F401  (likewise)
     V, F = load(spec)
     out: dict = {"vertices": len(V)}
-    if method == "cli":
+    if method in ("cli", "cli-freesurfer", "cli-freesurfer-fast"):
         with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "in.obj"
-            conformap.write_mesh(path, V, F)
+            if method == "cli":
+                path, result = Path(tmp) / "in.obj", Path(tmp) / "out.obj"
+                conformap.write_mesh(path, V, F)
+            else:  # (a FreeSurfer surface in, its ?h.sphere out, as a neuroimaging user runs it)
+                path, result = Path(tmp) / "rh.white", Path(tmp) / "rh.sphere"
+                conformap.write_mesh(path, V, F, format="freesurfer")
             t = time.perf_counter()
+            fast = ["--quality", "fast"] if method.endswith("-fast") else []
             subprocess.run(
-                [sys.executable, "-m", "conformap", "map", str(path), "-o", str(Path(tmp) / "out.obj")],
+                [sys.executable, "-m", "conformap", "map", str(path), "-o", str(result), *fast],
                 check=True, capture_output=True,
             )  # fmt: skip
             out["seconds"] = time.perf_counter() - t
-            S = conformap.read_mesh(Path(tmp) / "out.obj").V
+            S = conformap.read_mesh(result).V
+            S = S / np.linalg.norm(S, axis=1, keepdims=True)  # (the FreeSurfer sphere has radius 100)
             out["peak_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     else:
         t = time.perf_counter()
