@@ -373,3 +373,23 @@ def test_steps_are_free_of_the_moebius_motions():
     assert np.abs(A.T @ Y.ravel()).max() < 1e-10 * np.abs(X).max()  # orthogonal to all six
     c, *_ = np.linalg.lstsq(A, (X - Y).ravel(), rcond=None)  # and X - Y lies in their span
     assert np.abs(A @ c - (X - Y).ravel()).max() < 1e-10 * np.abs(X).max()
+
+
+def test_the_passes_of_a_map_share_one_preconditioner(spot, monkeypatch):
+    # balanced runs three refinement passes; each refactorises the one preconditioner in place
+    # (CHOLMOD keeps its ordering and analysis), none builds its own
+    from conformap import refine
+
+    mf, mapper, _, _ = spot
+    built = []
+
+    class Counting(refine.SPDFactor):
+        def __init__(self, *args, **kw):
+            built.append(args[1] if len(args) > 1 else kw.get("what"))
+            super().__init__(*args, **kw)
+
+    monkeypatch.setattr(refine, "SPDFactor", Counting)
+    m = mapper.map(quality="balanced")
+    passes = [s for s in m.steps if s.name in ("angle refinement", "gauge refinement", "mean-error refinement")]
+    assert len(passes) >= 2
+    assert built.count("the refinement's preconditioner") == 1

@@ -367,7 +367,7 @@ def disk_map(
     say("laplacian")
     Vu = unit_scale(V)
     mode = "free" if target == "plane" else ("circle" if boundary == "conformal" else "fixed")
-    ctx = MapContext(Vu, F, cotangent_laplacian(Vu, F), None, space=PlaneSpace(loop, mode))
+    ctx = MapContext(Vu, F, cotangent_laplacian(Vu, F), None, space=PlaneSpace(loop, mode)).one_map()
     ctx.cotangents  # noqa: B018 (computed once, shared by the start and the refinement)
     t2 = time.perf_counter()
     say(f"{target} start")

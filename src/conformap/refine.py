@@ -306,14 +306,31 @@ def log_area_energy(
     return E, _corner_sums(F, grads, len(P))
 
 
-def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, old: SPDFactor | None = None):
-    """The preconditioner's factorisation; ``old`` (the last one) is refactorised in place, which
-    keeps CHOLMOD's ordering and analysis (same pattern: the mesh's edges)."""
+class PreconditionerSlot:
+    """The refinement's preconditioner, kept between the passes over one mesh.
+
+    Each pass refactorises it in place, so CHOLMOD's ordering and symbolic analysis of the
+    mesh's edge pattern are done once per map, not once per pass (the brain: 0.125 s each).
+    """
+
+    def __init__(self) -> None:
+        self.factor: SPDFactor | None = None
+
+
+def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, old: SPDFactor | None = None,
+                    slot: PreconditionerSlot | None = None):  # fmt: skip
+    """The preconditioner's factorisation; ``old`` (the last one, else the one ``slot`` keeps from
+    an earlier pass) is refactorised in place, which keeps CHOLMOD's ordering and analysis (same
+    pattern: the mesh's edges); ``slot`` keeps the result."""
     # The energy's Hessian scales like the mesh Laplacian divided by the image's triangle size.
     w = np.maximum(cot, PRECOND_COT_FLOOR) / np.maximum(area2, np.finfo(float).tiny)[:, None]
     K = edge_weight_laplacian(F, w, n)
     K = K + sp.diags(PRECOND_SHIFT * K.diagonal())
-    return old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
+    old = old if old is not None or slot is None else slot.factor
+    lu = old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
+    if slot is not None:
+        slot.factor = lu
+    return lu
 
 
 def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -462,6 +479,7 @@ def refine_angles(
     cot: np.ndarray | None = None,
     scaling: str = "bb2",
     space: SphereSpace = SPHERE,
+    preconditioner: PreconditionerSlot | None = None,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -490,6 +508,8 @@ def refine_angles(
         refinement uses ``"bb1"``.
     space : SphereSpace, optional
         Where the points move (default the unit sphere; :mod:`conformap.disk` gives the plane's).
+    preconditioner : PreconditionerSlot, optional
+        Where the preconditioner is kept for the next pass over the same mesh (the map's passes share one).
 
     Returns
     -------
@@ -523,15 +543,16 @@ def refine_angles(
     if np.any(det <= 0):
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
     energy = _objective(V, F, theta0, tau, loss, area_weight)
+    common = {"space": space, "slot": preconditioner}
     P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
-                                                    quasi_newton=True, scaling=scaling, space=space)  # fmt: skip
+                                                    quasi_newton=True, scaling=scaling, **common)  # fmt: skip
     if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
         # bb1's long steps can stall against slivers about to flip (a bumpy sphere with 150
         # slivers: 5.0 degrees where bb2 reaches 3.5): a short run that stops early is run again
         # with bb2 from the start, the better kept. (Long runs, best's, measured: bb1 alone ends
         # within 0.4% of bb2 or below it on all 16 shared meshes; a rerun doubled their time.)
         P2, _, E2, it2, stopped2, walled2, trace2 = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
-                                                             quasi_newton=True, scaling="bb2", space=space)  # fmt: skip
+                                                             quasi_newton=True, scaling="bb2", **common)  # fmt: skip
         if E2 < E:  # (the race below looks at the run kept, not at the last one run)
             P, E, stopped, walled, trace = P2, E2, stopped2, walled2, trace2
         it += it2
@@ -541,7 +562,7 @@ def refine_angles(
         # that wall, so race plain preconditioned steps against it from the start, given up
         # once they fall behind, and keep the better. Both runs share the step budget.
         P2, _, E2, it2, stopped2, _, _ = _descend(P0, F, energy, cot, iterations - it, rtol, refactor_every,
-                                                  quasi_newton=False, rival=trace, space=space)  # fmt: skip
+                                                  quasi_newton=False, rival=trace, **common)  # fmt: skip
         if E2 < E:
             P, E, it, stopped = P2, E2, it + it2, stopped2
     return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
@@ -564,7 +585,7 @@ def _objective(V, F, theta0, tau, loss, area_weight):
 
 
 def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2",
-             space=SPHERE):  # fmt: skip
+             space=SPHERE, slot=None):  # fmt: skip
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
@@ -584,7 +605,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     stall = 0
     for it in range(1, iterations + 1):
         if lu is None or (it - 1) % refactor_every == 0:
-            lu = _preconditioner(F, cot, area2, len(P), lu)
+            lu = _preconditioner(F, cot, area2, len(P), lu, slot)
             W = lu.solve(G)
             _resolve_pairs(history, lu)
         d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, history if qn_on else [], lu, scaling), P), P)

@@ -279,7 +279,7 @@ class SphereMapper:
             For options out of range for this mesh or that contradict each other.
         """
         opts = self._options(options, puncture, kw)
-        ctx, F = self.context, self.F
+        ctx, F = self.context.one_map(), self.F
         north, point = self._north(opts)
         face = opts.puncture
         if face is None:

@@ -33,6 +33,7 @@ from .mobius import direction_fit_mobius, mobius_apply_sphere, optimal_mobius
 from .projection import HALF_TURN, inverse_stereographic, sphere_to_plane
 from .refine import (
     SPHERE,
+    PreconditionerSlot,
     RefineInfo,
     RepairInfo,
     SphereSpace,
@@ -193,6 +194,10 @@ class MapContext:
             self.V, self.F, S, iterations=iterations, theta0=self.theta0, cot=self.cotangents, space=self.space, **kw
         )
 
+    def one_map(self) -> OneMap:
+        """A view of this context for one map, with what that map keeps to itself."""
+        return OneMap(self)
+
     @cached_property
     def geodesics(self) -> HeatGeodesics:
         """Heat-method distances for the default poles, on the map's factorisation."""
@@ -247,6 +252,24 @@ class MapContext:
     def log_area_mean(self, S: np.ndarray) -> float:
         """Mean ``|log area ratio|`` of ``S``."""
         return float(np.abs(log_area_ratio(self.V, S, self.F)).mean())
+
+
+class OneMap:
+    """One map's view of a :class:`MapContext`: everything the context shares between maps, plus
+    the refinement's preconditioner, which this map's passes refactorise in turn (CHOLMOD's
+    analysis done once per map; the mapper's maps never share it, so they cannot clobber it).
+    """
+
+    def __init__(self, context: MapContext):
+        self.context = context
+        self.preconditioner = PreconditionerSlot()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.context, name)
+
+    def refine(self, S: np.ndarray, iterations: int, **kw: Any) -> tuple[np.ndarray, RefineInfo]:
+        """:meth:`MapContext.refine` with this map's preconditioner."""
+        return self.context.refine(S, iterations, preconditioner=self.preconditioner, **kw)
 
 
 def puncture_rhs(V: np.ndarray, F: np.ndarray, face: int) -> tuple[np.ndarray, np.ndarray]:
