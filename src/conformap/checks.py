@@ -395,9 +395,10 @@ def _check_orientation(mesh: _Mesh) -> list[Problem]:
 
 def _fans(mesh: _Mesh) -> np.ndarray:
     """Number of corner fans around each vertex: the corners of a vertex linked across shared edges."""
-    m = mesh.m
-    fans = np.unique(mesh.F.ravel() * np.int64(3 * m) + corner_fans(mesh.F, mesh.pairs))  # distinct (vertex, fan)
-    return np.bincount(fans // (3 * m), minlength=mesh.n)
+    labels = corner_fans(mesh.F, mesh.pairs)
+    owner = np.empty(int(labels.max()) + 1 if labels.size else 0, dtype=np.int64)
+    owner[labels] = mesh.F.ravel()  # (a fan's corners are all one vertex's: no unique of pairs needed)
+    return np.bincount(owner, minlength=mesh.n)
 
 
 def _check_vertices(mesh: _Mesh) -> list[Problem]:

@@ -323,8 +323,11 @@ def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.nd
 
 def zero_area_faces(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Faces whose doubled area is at the level of rounding (the checks' ``DegenerateFaceError``), (m,) bool."""
-    Ev = edge_vectors(V, F)
-    return double_areas(Ev[:, 0], Ev[:, 1]) <= _tol.DEGENERATE_AREA_EPS * (Ev**2).sum(axis=2).max(axis=1)
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0  # (the edges opposite corners 0, 1, 2, as edge_vectors)
+    longest = np.maximum(np.maximum(dot_rows(e0, e0), dot_rows(e1, e1)), dot_rows(e2, e2))
+    return double_areas(e0, e1) <= _tol.DEGENERATE_AREA_EPS * longest
 
 
 def edge_vectors(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -462,6 +465,8 @@ def signed_volume(V: np.ndarray, F: np.ndarray) -> float:
     """
     V = np.asarray(V, dtype=float)
     F = np.asarray(F)
-    c = V[np.unique(F)].mean(axis=0)  # about the centroid, to avoid cancellation far from 0
+    used = np.zeros(len(V), dtype=bool)
+    used[F.ravel()] = True
+    c = V[used].mean(axis=0)  # about the centroid, to avoid cancellation far from 0
     a, b, d = V[F[:, 0]] - c, V[F[:, 1]] - c, V[F[:, 2]] - c
-    return float(np.einsum("ij,ij->i", a, np.cross(b, d)).sum() / 6.0)
+    return float(dot_rows(a, cross_rows(b, d)).sum() / 6.0)
