@@ -6,6 +6,7 @@ import pytest
 import conformap.io as cio
 from _common import DATA
 from conformap import MeshReadError, MeshWriteError, NotTriangleMeshError, gallery, read_mesh, write_mesh
+from conformap.cli import main
 
 
 @pytest.fixture
@@ -229,3 +230,23 @@ def test_obj_written_by_conformap_reads_back_bit_for_bit_and_is_reproducible(tmp
     back = read_mesh(a)
     assert np.array_equal(back.V, V) and np.array_equal(back.F, F)
     assert a.read_bytes() == b.read_bytes()  # no timestamp: the same mesh, the same file
+
+
+def test_a_signalling_nan_in_a_float32_file_is_named_not_warned(tmp_path, capsys):
+    # (found by the fuzz suite in CI: a binary STL with one coordinate's bytes 0x7f80.... widened
+    # to float64 raised numpy's invalid flag, a RuntimeWarning on stderr)
+    import struct
+    import warnings
+
+    V, F = gallery.octahedron()
+    path = tmp_path / "snan.stl"
+    meshio = pytest.importorskip("meshio")
+    meshio.write(str(path), meshio.Mesh(V, [("triangle", F)]), binary=True)
+    data = bytearray(path.read_bytes())
+    data[84 + 12 + 4 * 1 : 84 + 12 + 4 * 2] = struct.pack("<I", 0x7F800001)  # face 0, vertex 0, y: a signalling NaN
+    path.write_bytes(bytes(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        assert main(["check", str(path)]) == 1
+    out = capsys.readouterr()
+    assert out.err == "" and "NaN" in out.out, out

@@ -63,3 +63,13 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise dot product of (m, 3) arrays."""
     return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
+def as_float64(x) -> np.ndarray:
+    """``x`` as float64, for values read from a file.
+
+    A float32 file can hold signalling NaNs, and widening them raises numpy's invalid flag
+    (a RuntimeWarning on stderr): they are NaN all the same, and the checks name them.
+    """
+    with np.errstate(invalid="ignore"):
+        return np.asarray(x, dtype=np.float64)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ._exceptions import ConformapError, MeshReadError, MeshWriteError, NotTriangleMeshError
+from ._numeric import as_float64
 from ._optional import require
 
 __all__ = [
@@ -214,7 +215,7 @@ def _read_gltf(p: Path, name: str | None) -> MeshFile:
         parts = chosen[:1]
     if not parts:
         raise MeshReadError(f"{p}: no triangle mesh in the glTF scene")
-    V = np.concatenate([q[2] for q in parts]).astype(np.float64)
+    V = as_float64(np.concatenate([q[2] for q in parts]))
     offsets = np.cumsum([0] + [len(q[2]) for q in parts[:-1]])
     F_file = np.concatenate([np.asarray(q[3], np.int64) + o for q, o in zip(parts, offsets, strict=True)])
     # glTF splits a vertex wherever its normal or uv changes: merge exact positions, first come first
@@ -254,7 +255,7 @@ def _read_with_meshio(p: Path, fmt: str) -> MeshFile:
         raise NotTriangleMeshError(
             f"{p}: holds {what} cells besides triangles; conformap maps triangle meshes (triangulate first)"
         )
-    V = np.asarray(m.points, dtype=np.float64)
+    V = as_float64(m.points)
     F = np.concatenate(tris).astype(np.int64) if tris else np.zeros((0, 3), np.int64)
     out = MeshFile(V=V, F=F, path=p, format=fmt)
     if fmt == "stl":

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ._exceptions import MeshReadError, MeshWriteError
+from ._numeric import as_float64
 from ._optional import require
 
 __all__ = [
@@ -116,7 +117,7 @@ def read_freesurfer(path: str | os.PathLike):
         raise MeshReadError(f"{path}: cannot read as a FreeSurfer surface: {type(exc).__name__}: {exc}") from None
     meta = {"volume_info": dict(volume_info) if volume_info else {}, "stamp": stamp}
     meta["structure"] = structure_of(path)
-    return MeshFile(V=np.asarray(V, dtype=np.float64), F=np.asarray(F, dtype=np.int64), path=Path(path),
+    return MeshFile(V=as_float64(V), F=np.asarray(F, dtype=np.int64), path=Path(path),
                     format="freesurfer", meta=meta)  # fmt: skip
 
 
@@ -143,7 +144,7 @@ def read_gifti(path: str | os.PathLike):
         )
     meta = {**dict(img.meta), **dict(points[0].meta)}
     out = {"gifti": meta, "structure": structure_of(path, meta)}
-    return MeshFile(V=np.asarray(points[0].data, dtype=np.float64), F=np.asarray(tris[0].data, dtype=np.int64),
+    return MeshFile(V=as_float64(points[0].data), F=np.asarray(tris[0].data, dtype=np.int64),
                     path=Path(path), format="gifti", meta=out)  # fmt: skip
 
 
@@ -270,7 +271,7 @@ def read_overlay(path: str | os.PathLike, n: int | None = None) -> np.ndarray:
         raise
     except Exception as exc:
         raise MeshReadError(f"{p}: cannot read per-vertex values ({type(exc).__name__}: {exc})") from None
-    values = np.asarray(values, dtype=float).ravel()
+    values = as_float64(values).ravel()
     if n is not None and values.shape != (n,):
         raise MeshReadError(f"{p}: {values.size} values for a surface with {n} vertices")
     return values
