@@ -317,20 +317,17 @@ class PreconditionerSlot:
         self.factor: SPDFactor | None = None
 
 
-def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, old: SPDFactor | None = None,
-                    slot: PreconditionerSlot | None = None):  # fmt: skip
-    """The preconditioner's factorisation; ``old`` (the last one, else the one ``slot`` keeps from
-    an earlier pass) is refactorised in place, which keeps CHOLMOD's ordering and analysis (same
-    pattern: the mesh's edges); ``slot`` keeps the result."""
+def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, slot: PreconditionerSlot):
+    """The preconditioner's factorisation, kept in ``slot``: the one there (this pass's, or an earlier
+    pass's over the same mesh) is refactorised in place, which keeps CHOLMOD's ordering and analysis
+    (same pattern: the mesh's edges)."""
     # The energy's Hessian scales like the mesh Laplacian divided by the image's triangle size.
     w = np.maximum(cot, PRECOND_COT_FLOOR) / np.maximum(area2, np.finfo(float).tiny)[:, None]
     K = edge_weight_laplacian(F, w, n)
     K = K + sp.diags(PRECOND_SHIFT * K.diagonal())
-    old = old if old is not None or slot is None else slot.factor
-    lu = old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
-    if slot is not None:
-        slot.factor = lu
-    return lu
+    old = slot.factor
+    slot.factor = old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
+    return slot.factor
 
 
 def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -543,7 +540,8 @@ def refine_angles(
     if np.any(det <= 0):
         raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
     energy = _objective(V, F, theta0, tau, loss, area_weight)
-    common = {"space": space, "slot": preconditioner}
+    # (one preconditioner for every run below, and for the caller's next pass when it gives a slot)
+    common = {"space": space, "slot": PreconditionerSlot() if preconditioner is None else preconditioner}
     P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
                                                     quasi_newton=True, scaling=scaling, **common)  # fmt: skip
     if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
@@ -585,7 +583,7 @@ def _objective(V, F, theta0, tau, loss, area_weight):
 
 
 def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2",
-             space=SPHERE, slot=None):  # fmt: skip
+             space=SPHERE, slot):  # fmt: skip
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
@@ -605,7 +603,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     stall = 0
     for it in range(1, iterations + 1):
         if lu is None or (it - 1) % refactor_every == 0:
-            lu = _preconditioner(F, cot, area2, len(P), lu, slot)
+            lu = _preconditioner(F, cot, area2, len(P), slot)
             W = lu.solve(G)
             _resolve_pairs(history, lu)
         d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, history if qn_on else [], lu, scaling), P), P)
