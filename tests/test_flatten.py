@@ -147,7 +147,7 @@ def test_flatten_up_axis_is_the_flat_maps_north(spot, tmp_path, capsys, up, axis
     mesh = tmp_path / "flat.obj"
     argv = ["flatten", str(spot), "-o", str(tmp_path / "f.png"), "--mesh", str(mesh), "--up", up, "--quality", "fast"]
     assert main(argv) == 0
-    assert f"up axis:           {up} (" in capsys.readouterr().out
+    assert f"up axis:           {up} (given;" in capsys.readouterr().out  # (given, even where it is the default)
     V = read_mesh(spot).V
     latitude = read_mesh(mesh).V[: len(V), 1]
     assert np.corrcoef(V[:, axis], latitude)[0, 1] > 0.75

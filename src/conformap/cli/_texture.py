@@ -44,19 +44,29 @@ def _finite(text: str) -> float:
     return value
 
 
-def add_up_arg(p: argparse.ArgumentParser) -> None:
+def add_up_arg(
+    p: argparse.ArgumentParser,
+    purpose: str = "for the views and the default pole",
+    default: tuple[str, str] | None = None,
+) -> None:
+    """``--up``; ``default``: an axis and why, for a command whose inputs have a usual one (else ``auto``)."""
+    said = f"default {default[0]}: {default[1]}; auto" if default else "auto (the default)"
     p.add_argument(
-        "--up", choices=("x", "y", "z", "auto"), default="auto",
-        help="the model's up axis, for the views and the default pole (auto: by the file format, y for glTF, OBJ "
-        "and PLY, z for STL, OFF and neuroimaging formats; the report says which)",
+        "--up", choices=("x", "y", "z", "auto"), default=None,
+        help=f"the model's up axis, {purpose} ({said}: by the file format, y for glTF, OBJ and PLY, z for STL, OFF "
+        "and neuroimaging formats; the report says which)",
     )  # fmt: skip
+    p.set_defaults(up_default=default)
 
 
 def resolved_up(args: argparse.Namespace, mf) -> tuple[str, str]:
-    """``--up`` for a file read (``auto`` by its format) and why."""
+    """``--up`` for a file read (``auto`` by its format; not given: the command's default) and why."""
     from ..render import up_axis
 
-    return up_axis(getattr(args, "up", "z"), mf.format)
+    up, default = getattr(args, "up", None), getattr(args, "up_default", None)
+    if up is None and default is not None:
+        return default[0], f"the default: {default[1]}"
+    return up_axis(up or "auto", mf.format)
 
 
 def pole_map(

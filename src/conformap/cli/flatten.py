@@ -19,10 +19,11 @@ from ..export import write_vertex_map
 from ..flatten import PROJECTIONS, flat_mesh, pole_rotation
 from ..io import FORMATS, write_mesh
 from ..laplacian import mean_curvature
-from ..render import up_axis, up_rotation
+from ..render import up_rotation
 from ..sphere import SphereMapper
 from ._options import add_map_options, add_scene_mesh_arg, map_options, read_input
 from ._report import Progress, add_progress_args, map_report, print_map_report
+from ._texture import add_up_arg, resolved_up
 from .map import check_output_path
 from .render import load_scalars
 
@@ -45,11 +46,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--units", default=None, help="the values' units for the colour bar, e.g. mm")
     p.add_argument("--projection", choices=PROJECTIONS, default="latlong", help="flat map projection (default latlong)")
     p.add_argument("--pole", type=int, metavar="V", help="turn vertex V to the flat map's north (top or centre)")
-    p.add_argument(
-        "--up", choices=("x", "y", "z", "auto"), default="z",
-        help="the surface's up axis, the flat map's north and the views' up (default z: brains' RAS coordinates "
-        "put superior at +z; auto: by the file format, as texture and render take it)",
-    )  # fmt: skip
+    add_up_arg(p, "for the views and the flat map's north", default=("z", "brains' RAS coordinates put superior at +z"))
     p.add_argument(
         "--mesh",
         metavar="FILE",
@@ -81,12 +78,12 @@ def run(args: argparse.Namespace) -> int:
     label = f"{name} ({args.units})" if args.units else name
     opts = map_options(args)
     m = SphereMapper(mf.V, mf.F, solver=opts.solver, progress=progress).map(options=opts, progress=progress)
-    up, why = up_axis(args.up, mf.format)
+    up, why = resolved_up(args, mf)
     R = up_rotation(up)  # (the views and the flat map see the surface and its sphere turned up to +z alike)
     V, S = mf.V @ R.T, m.S @ R.T
     S = S if args.pole is None else S @ pole_rotation(S, args.pole).T
     rep = map_report(m, mf.notes)
-    rep.update(up=up, up_reason="the default: brains' RAS coordinates" if why == "given" and args.up == "z" else why)
+    rep.update(up=up, up_reason=why)
     written = []
     if args.mesh:
         progress("flat mesh")
