@@ -222,6 +222,6 @@ def test_inside_view_caps_the_cut_with_its_section():
     shell = outer.merge(pv.PolyData(0.5 * S, np.hstack([np.full((len(F), 1), 3), F[:, ::-1]]).ravel()))
     for mesh, area in ((outer, np.pi), (shell, np.pi * (1 - 0.25))):
         rim = mesh.slice(normal=(0.3, -0.2, 1.0), origin=(0.0, 0.0, 0.0))
-        cap = _cut_cap(rim)
+        cap = _cut_cap(pv, rim)
         assert cap is not None
         assert cap.area == pytest.approx(area, rel=0.02)

@@ -429,9 +429,10 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     the 3 x 3 Hessian from forward differences of the slopes over :data:`HESSIAN_STEP`, its
     eigenvalues taken by magnitude (a saddle or a flat direction still gives a descent step),
     then an Armijo backtracking on the objective. Stops when the Newton decrement or a step's
-    gain is below :data:`SEARCH_FTOL` of the objective. Measured on the 16 shared meshes: the
-    same gauge as BFGS to 1e-6 of the energy in 4-6 iterations of 4 gradients each (BFGS took
-    100-150 evaluations: screwdriver's gauge 0.42 -> 0.05 s).
+    gain is below :data:`SEARCH_FTOL` of the objective. Measured (the angle gauge): 3-10
+    iterations of 4 gradients each (the brain 3, armadillo 5, screwdriver 10) where BFGS took
+    100-150 evaluations, the gauge step 0.39 -> 0.07 s on screwdriver; the maps' mean angle
+    errors within 0.5% of BFGS's on the 16 shared meshes.
     """
     M, T, value = np.eye(2, dtype=complex), S, before
     for _ in range(NEWTON_MAXITER):

@@ -306,7 +306,7 @@ def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | No
     if inside:  # the cut: a see-through grey section in a dark outline, so that it reads as cut open
         rim = mesh.slice(normal=direction, origin=centre)
         if rim.n_points:
-            cap = _cut_cap(rim)
+            cap = _cut_cap(pv, rim)
             if cap is not None:
                 p.add_mesh(cap, color=CAP_COLOUR, opacity=CAP_OPACITY, lighting=False)
             p.add_mesh(rim, color="black", line_width=3)
@@ -332,14 +332,13 @@ CAP_COLOUR = "#8c8c8c"
 CAP_OPACITY = 0.55
 
 
-def _cut_cap(rim):
+def _cut_cap(pv, rim):
     """The section bounded by the cut's lines ``rim`` (a slice), triangulated; None if it bounds nothing.
 
     VTK's contour triangulator fills non-convex loops and leaves the holes of nested ones (a
     vase's wall is a ring): it works on the seam-split meshes that carry a texture, where a
     closed-surface clip would not.
     """
-    import pyvista as pv
     from vtkmodules.vtkFiltersGeneral import vtkContourTriangulator
 
     fill = vtkContourTriangulator()

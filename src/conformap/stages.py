@@ -62,7 +62,7 @@ __all__ = [
 ]
 
 #: The angle gauge's objective is evaluated on a fixed sample of at most this many faces:
-#: enough to fix three parameters, and it keeps each BFGS evaluation cheap on large meshes.
+#: enough to fix three parameters, and it keeps each evaluation of the search cheap on large meshes.
 ANGLE_GAUGE_FACES = 20000
 #: The puncture correction holds this share of the vertices, those farthest from the puncture,
 #: where the paper's map is most accurate (and at least HOLD_MIN of them). Measured on seven
@@ -223,10 +223,7 @@ class MapContext:
         def gradient(T: np.ndarray) -> np.ndarray:
             return angle_energy(T, F, th, gradient=True)[1]
 
-        def mean(T: np.ndarray) -> float:  # (the mean corner-angle error in degrees)
-            return float(np.degrees(np.abs(corner_angles(T, F) - th)).mean())
-
-        objective.gradient, objective.mean = gradient, mean
+        objective.gradient, objective.mean = gradient, lambda T: _mean_angle_error(T, F, th)
         return verts, objective
 
     def angle_mobius(self, S: np.ndarray, *, fix_poles: bool = False) -> tuple[np.ndarray, float, float]:
@@ -234,7 +231,7 @@ class MapContext:
 
         Only the sample's vertices are transformed while searching (a 150k-vertex map: 20 times
         fewer points per evaluation). ``fix_poles``: a dilation about the poles only, by Brent
-        instead of BFGS.
+        instead of Newton's method over boosts.
         """
         verts, objective = self._angle_sample
         gradient = None if fix_poles else objective.gradient
@@ -247,11 +244,16 @@ class MapContext:
 
     def angle_mean(self, S: np.ndarray) -> float:
         """Mean corner-angle error of ``S`` in degrees (as ``angle_distortion``, on the cached :attr:`theta0`)."""
-        return float(np.degrees(np.abs(corner_angles(S, self.F) - self.theta0)).mean())
+        return _mean_angle_error(S, self.F, self.theta0)
 
     def log_area_mean(self, S: np.ndarray) -> float:
         """Mean ``|log area ratio|`` of ``S``."""
         return float(np.abs(log_area_ratio(self.V, S, self.F)).mean())
+
+
+def _mean_angle_error(S: np.ndarray, F: np.ndarray, theta0: np.ndarray) -> float:
+    """Mean |corner angle of ``S`` - ``theta0``| over the faces ``F``, in degrees."""
+    return float(np.degrees(np.abs(corner_angles(S, F) - theta0)).mean())
 
 
 class OneMap:
