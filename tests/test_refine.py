@@ -359,6 +359,69 @@ def test_kernels_as_plain_python_match_numpy():
     np.testing.assert_allclose(out, _orientation_cubic(P, D, F), rtol=1e-12, atol=1e-15)
 
 
+def _step_parts(P, X, D):
+    from conformap.refine import SPHERE, _all_keep_orientation, _axpy, _mobius_free, _orientation_cubic, _tangent
+
+    Y = X.copy()
+    _axpy(-0.3, D, Y)
+    cubic = _orientation_cubic(P, D, gallery.icosphere(3)[1])
+    return (_tangent(X, P), _mobius_free(X, P), SPHERE.retract(P, 0.7, D), Y,
+            [_all_keep_orientation(cubic, t) for t in (1e-3, 1.0, 50.0)])  # fmt: skip
+
+
+@pytest.mark.parametrize("fortran", [False, True])
+def test_vertex_kernels_match_numpy(fortran, monkeypatch):
+    # the step's tangent projection, Moebius-free projection, retraction, axpy and the
+    # orientation test, compiled (arrays in either memory order) and in numpy
+    pytest.importorskip("numba", reason="numba is not installed (the fast extra); the numpy code ran instead")
+    import conformap._kernels as kernels
+
+    S, F = gallery.icosphere(3)
+    rng = np.random.default_rng(4)
+    P = S + 0.002 * rng.normal(size=S.shape)  # (no triangle flipped)
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    X, D = rng.normal(size=S.shape), 0.05 * rng.normal(size=S.shape)
+    if fortran:
+        X, D = np.asfortranarray(X), np.asfortranarray(D)
+    monkeypatch.setattr(kernels, "MIN_FACES", 10**9)
+    monkeypatch.setattr(kernels, "MIN_POINTS", 10**9)
+    want = _step_parts(P, X, D)
+    monkeypatch.setattr(kernels, "MIN_FACES", 0)
+    monkeypatch.setattr(kernels, "MIN_POINTS", 0)
+    assert kernels.available_points(len(P)) is not None
+    got = _step_parts(P, X, D)
+    for a, b in zip(got[:4], want[:4], strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+    assert got[4] == want[4] and want[4][0] and not want[4][2]  # (both answers occur)
+
+
+def test_vertex_kernels_as_plain_python_match_numpy():
+    from conformap import _kernels
+    from conformap.refine import _mobius_free, _tangent
+
+    S, _ = gallery.icosphere(1)
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=S.shape)
+    out = np.empty_like(S)
+    _kernels.tangent(X, S, out)
+    np.testing.assert_allclose(out, _tangent(X, S), atol=1e-14)
+    _kernels.retract(S, 0.5, X, out)
+    np.testing.assert_allclose(out, (S + 0.5 * X) / np.linalg.norm(S + 0.5 * X, axis=1, keepdims=True), atol=1e-14)
+    sums = np.empty(18)
+    _kernels.gauge_sums(X, S, sums)
+    np.testing.assert_allclose(sums[:9].reshape(3, 3), S.T @ S, atol=1e-12)
+    np.testing.assert_allclose(sums[12:15], np.cross(X, S).sum(axis=0), atol=1e-12)
+    np.testing.assert_allclose(sums[15:], _tangent(X, S).sum(axis=0), atol=1e-12)
+    rot, dil = rng.normal(size=3), rng.normal(size=3)
+    _kernels.gauge_apply(X, S, rot, dil, out)
+    want = X - np.cross(S, rot) - (dil - (S @ dil)[:, None] * S)
+    np.testing.assert_allclose(out, want, atol=1e-12)
+    assert np.abs(_mobius_free(_tangent(X, S), S)).max() > 0
+    Y = X.copy()
+    _kernels.axpy(2.0, S, Y)
+    np.testing.assert_allclose(Y, X + 2.0 * S, atol=1e-14)
+
+
 def test_steps_are_free_of_the_moebius_motions():
     from conformap.refine import _mobius_free, _tangent
 

@@ -22,6 +22,9 @@ import numpy as np
 #: (about 0.7 s a process; compiling, about 1 s, once per machine) would cost more than the
 #: kernels save there (bumpy_sphere(5), 20k faces: the fast preset 0.38 -> 0.67 s with them).
 MIN_FACES = 50000
+#: ... and the vertex-wise kernels for meshes of at least this many vertices (a closed genus-0
+#: mesh has about twice as many faces as vertices).
+MIN_POINTS = MIN_FACES // 2
 
 
 def load() -> SimpleNamespace | None:
@@ -36,6 +39,11 @@ def available(m: int) -> SimpleNamespace | None:
     return load() if m >= MIN_FACES else None
 
 
+def available_points(n: int) -> SimpleNamespace | None:
+    """The kernels for ``n`` points (the vertex-wise ones), or None where numpy is the better choice."""
+    return load() if n >= MIN_POINTS else None
+
+
 @functools.cache  # compiled once per process (read-only afterwards)
 def _compile() -> SimpleNamespace | None:
     try:
@@ -43,7 +51,8 @@ def _compile() -> SimpleNamespace | None:
     except ImportError:
         return None
     jit = numba.njit(cache=True, nogil=True)
-    return SimpleNamespace(angle_loss=jit(angle_loss), orientation_cubic=jit(orientation_cubic))
+    kernels = (angle_loss, orientation_cubic, tangent, retract, gauge_sums, gauge_apply, keeps_orientation, axpy)
+    return SimpleNamespace(**{f.__name__: jit(f) for f in kernels})
 
 
 # The kernels, plain Python here (numba compiles them; run uncompiled they are merely slow).
@@ -129,3 +138,77 @@ def orientation_cubic(P, D, F, out):
         out[1, f] = (dax * n0x + day * n0y + daz * n0z) + (ax * n1x + ay * n1y + az * n1z)
         out[2, f] = (dax * n1x + day * n1y + daz * n1z) + (ax * n2x + ay * n2y + az * n2z)
         out[3, f] = dax * n2x + day * n2y + daz * n2z
+
+
+# Vertex-wise kernels of the refinement's step (numpy's row-wise arithmetic on (n, 3) arrays is
+# strided: the tangent projection 3.5 -> 0.45 ms on the brain's 151k vertices).
+
+
+def tangent(X, P, out):
+    """``out = X - (X . p) p`` row by row (:func:`conformap.refine._tangent`)."""
+    for i in range(X.shape[0]):
+        d = X[i, 0] * P[i, 0] + X[i, 1] * P[i, 1] + X[i, 2] * P[i, 2]
+        out[i, 0] = X[i, 0] - d * P[i, 0]
+        out[i, 1] = X[i, 1] - d * P[i, 1]
+        out[i, 2] = X[i, 2] - d * P[i, 2]
+
+
+def retract(P, t, D, out):
+    """``out`` = the rows of ``P + t D`` normalised to unit length."""
+    for i in range(P.shape[0]):
+        x, y, z = P[i, 0] + t * D[i, 0], P[i, 1] + t * D[i, 1], P[i, 2] + t * D[i, 2]
+        r = 1.0 / np.sqrt(x * x + y * y + z * z)
+        out[i, 0], out[i, 1], out[i, 2] = x * r, y * r, z * r
+
+
+def gauge_sums(X, P, out):
+    """The sums :func:`conformap.refine._mobius_free` needs, into ``out`` (18,): ``P^T P`` (9, row
+    major), ``sum p`` (3), ``sum X x p`` (3) and ``sum X - (X . p) p`` (3)."""
+    for k in range(18):
+        out[k] = 0.0
+    for i in range(X.shape[0]):
+        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
+        x, y, z = X[i, 0], X[i, 1], X[i, 2]
+        out[0] += px * px
+        out[1] += px * py
+        out[2] += px * pz
+        out[4] += py * py
+        out[5] += py * pz
+        out[8] += pz * pz
+        out[9] += px
+        out[10] += py
+        out[11] += pz
+        out[12] += y * pz - z * py
+        out[13] += z * px - x * pz
+        out[14] += x * py - y * px
+        d = x * px + y * py + z * pz
+        out[15] += x - d * px
+        out[16] += y - d * py
+        out[17] += z - d * pz
+    out[3], out[6], out[7] = out[1], out[2], out[5]
+
+
+def gauge_apply(X, P, rot, dil, out):
+    """``out = X - p x rot - (dil - (p . dil) p)`` row by row (the end of ``_mobius_free``)."""
+    for i in range(X.shape[0]):
+        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
+        d = px * dil[0] + py * dil[1] + pz * dil[2]
+        out[i, 0] = X[i, 0] - (py * rot[2] - pz * rot[1]) - (dil[0] - d * px)
+        out[i, 1] = X[i, 1] - (pz * rot[0] - px * rot[2]) - (dil[1] - d * py)
+        out[i, 2] = X[i, 2] - (px * rot[1] - py * rot[0]) - (dil[2] - d * pz)
+
+
+def keeps_orientation(cubic, t):
+    """Whether every face's orientation cubic stays positive at ``t`` (NaN counts as no)."""
+    for f in range(cubic.shape[1]):
+        if not cubic[0, f] + t * (cubic[1, f] + t * (cubic[2, f] + t * cubic[3, f])) > 0:
+            return False
+    return True
+
+
+def axpy(a, X, Y):
+    """``Y += a X`` in place, row by row."""
+    for i in range(Y.shape[0]):
+        Y[i, 0] += a * X[i, 0]
+        Y[i, 1] += a * X[i, 1]
+        Y[i, 2] += a * X[i, 2]

@@ -81,8 +81,8 @@ class PlaneSpace:
             T[b, :2] -= np.einsum("ij,ij->i", T[b, :2], r)[:, None] * r
         return T
 
-    def retract(self, Q: np.ndarray) -> np.ndarray:
-        Q = np.array(Q, dtype=float)
+    def retract(self, P: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
+        Q = P + t * D
         Q[:, 2] = 1.0
         if self.mode == "circle":
             b = self.boundary

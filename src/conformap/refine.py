@@ -361,8 +361,21 @@ def _keeps_orientation(cubic: np.ndarray, t: float) -> np.ndarray:
     return c0 + t * (c1 + t * (c2 + t * c3)) > 0
 
 
+def _all_keep_orientation(cubic: np.ndarray, t: float) -> bool:
+    """Does every face's :func:`_orientation_cubic` stay positive at step ``t``?"""
+    kernels = _kernels.available(cubic.shape[1])
+    if kernels is not None:
+        return bool(kernels.keeps_orientation(cubic, t))
+    return bool(np.all(_keeps_orientation(cubic, t)))
+
+
 def _tangent(X: np.ndarray, P: np.ndarray) -> np.ndarray:
-    return X - np.einsum("ij,ij->i", X, P)[:, None] * P
+    kernels = _kernels.available_points(len(P))
+    if kernels is not None:
+        out = np.empty_like(P)
+        kernels.tangent(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(P), out)
+        return out
+    return X - dot_rows(X, P)[:, None] * P
 
 
 class SphereSpace:
@@ -379,8 +392,15 @@ class SphereSpace:
         return _tangent(X, P)
 
     @staticmethod
-    def retract(Q: np.ndarray) -> np.ndarray:
-        return Q / np.linalg.norm(Q, axis=1, keepdims=True)
+    def retract(P: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
+        """Where a step ``t D`` from ``P`` lands: ``P + t D`` back on the sphere."""
+        kernels = _kernels.available_points(len(P))
+        if kernels is not None:
+            out = np.empty_like(P)
+            kernels.retract(np.ascontiguousarray(P), t, np.ascontiguousarray(D, dtype=float), out)
+            return out
+        Q = P + t * D
+        return Q / np.sqrt(dot_rows(Q, Q))[:, None]
 
     @staticmethod
     def gauge_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -401,12 +421,23 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     # fields' products are (p x e_j).(p x e_k) = (e_j - p_j p).(e_k - p_k p) = delta_jk - p_j p_k
     # and (p x e_j).(e_k - p_k p) = eps_jkl p_l; their products with X are X x p and X's tangent
     # part. No (3n, 6) matrix is built (151k vertices: about 4 times faster, 100 -> 26 ms).
-    M = len(P) * np.eye(3) - P.T @ P
-    s = P.sum(axis=0)
+    kernels = _kernels.available_points(len(P))
+    if kernels is not None:  # (the same sums in one pass)
+        X = np.ascontiguousarray(X, dtype=float)
+        sums = np.empty(18)
+        kernels.gauge_sums(X, P, sums)
+        PtP, s, rhs = sums[:9].reshape(3, 3), sums[9:12], sums[12:]
+    else:
+        PtP, s = np.einsum("ij,ik->jk", P, P), P.sum(axis=0)  # (not BLAS: see _dot)
+        rhs = np.concatenate([cross_rows(X, P).sum(axis=0), _tangent(X, P).sum(axis=0)])
+    M = len(P) * np.eye(3) - PtP
     C = np.array([[0.0, s[2], -s[1]], [-s[2], 0.0, s[0]], [s[1], -s[0], 0.0]])
-    rhs = np.concatenate([cross_rows(X, P).sum(axis=0), _tangent(X, P).sum(axis=0)])
     c = np.linalg.solve(np.block([[M, C], [C.T, M]]), rhs)
     rot, dil = c[:3], c[3:]
+    if kernels is not None:
+        out = np.empty_like(P)
+        kernels.gauge_apply(X, P, rot, dil, out)
+        return out
     return X - cross_rows(P, np.broadcast_to(rot, P.shape)) - (dil - (P @ dil)[:, None] * P)
 
 
@@ -439,10 +470,10 @@ def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: s
     q, u = G.copy(), W.copy()
     alphas = []
     for s, y, rho, Z in reversed(history):
-        a = rho * float(np.sum(s * q))
+        a = rho * _dot(s, q)
         alphas.append(a)
-        q -= a * y
-        u -= a * Z  # (u = K^-1 q throughout)
+        _axpy(-a, y, q)
+        _axpy(-a, Z, u)  # (u = K^-1 q throughout)
     if history:
         # Scale the start like the newest pair's curvature (s.y / y.K^-1 y, Nocedal and Wright 7.20
         # with K as the metric): unscaled, the steps overshot 4-8 times on armadillo.
@@ -450,15 +481,33 @@ def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: s
         # runs it goes on where "bb2" stalls (brain 1.119 -> 1.095 degrees).
         s, y, rho, Z = history[-1]
         if scaling == "bb1":
-            r = u * (float(np.sum(s * (lu.matrix @ s))) * rho)
+            r = u * (_dot(s, lu.matrix @ s) * rho)
         else:
-            r = u * (1.0 / (rho * float(np.sum(y * Z))))
+            r = u * (1.0 / (rho * _dot(y, Z)))
     else:
         r = u
     for (s, y, rho, _), a in zip(history, reversed(alphas), strict=True):
-        b = rho * float(np.sum(y * r))
-        r += (a - b) * s
+        b = rho * _dot(y, r)
+        _axpy(a - b, s, r)
     return r
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``sum(a * b)`` of (n, 3) arrays without the temporary product (0.53 -> 0.23 ms at 151k rows).
+
+    Not BLAS's ``ddot``: OpenBLAS threads it from 10k entries, and its threads then wait on
+    CHOLMOD's (another OpenBLAS, cvxopt's), still spinning after a solve: 3 ms a call.
+    """
+    return float(np.einsum("ij,ij->", a, b))
+
+
+def _axpy(a: float, x: np.ndarray, y: np.ndarray) -> None:
+    """``y += a x`` in place, without the temporary ``a x`` where the kernels are at hand."""
+    kernels = _kernels.available_points(len(y))
+    if kernels is not None and y.flags.c_contiguous:
+        kernels.axpy(a, np.ascontiguousarray(x, dtype=float), y)
+    else:
+        y += a * x
 
 
 def refine_angles(
@@ -607,11 +656,11 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
             W = lu.solve(G)
             _resolve_pairs(history, lu)
         d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, history if qn_on else [], lu, scaling), P), P)
-        slope = float(np.sum(G * d))
+        slope = _dot(G, d)
         if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
             history.clear()
             d = space.gauge_free(space.tangent(-W, P), P)
-            slope = float(np.sum(G * d))
+            slope = _dot(G, d)
         if slope >= 0:
             stopped = "converged"
             break
@@ -678,7 +727,7 @@ def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):
         held[F[hit].ravel()] = True
         d2 = d2.copy()
         d2[held] = 0.0
-        slope2 = float(np.sum(G * d2))
+        slope2 = _dot(G, d2)
         near = np.flatnonzero(held[F].any(axis=1))  # only these faces' cubics change
         c[:, near] = _orientation_cubic(P, d2, F[near])
     if slope2 < 0 and d2 is not d:
@@ -703,8 +752,8 @@ def _remember(history: list, P, Q, G, G2, W, W2, space=SPHERE) -> None:
     costs no solve; ``s`` lies in that plane, so ``s.y`` is the same either way.
     """
     sk, yk = space.tangent(Q - P, Q), G2 - G
-    ys = float(np.sum(yk * sk))
-    if ys > CURVATURE_RTOL * float(np.sqrt(np.sum(yk * yk) * np.sum(sk * sk))):  # curvature condition
+    ys = _dot(yk, sk)
+    if ys > CURVATURE_RTOL * float(np.sqrt(_dot(yk, yk) * _dot(sk, sk))):  # curvature condition
         history.append((sk, yk, 1.0 / ys, W2 - W))
         del history[:-LBFGS_MEMORY]
 
@@ -721,10 +770,10 @@ def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40, space=SPHE
     blocked = None
     first = True
     for _ in range(halvings):
-        if not np.all(_keeps_orientation(cubic, step)):
+        if not _all_keep_orientation(cubic, step):
             blocked = True if blocked is None else blocked
         else:
-            Q = space.retract(P + step * d)
+            Q = space.retract(P, step, d)
             E2, G2, det2, area2 = energy(Q, gradient=first)
             first = False
             feasible = bool(np.all(det2 > 0))  # the cubic's sign, checked once more after rounding

@@ -232,7 +232,7 @@ class SPDFactor:
 
             B = matrix(np.asfortranarray(b))
             _cholmod().solve(self._symbolic, B)
-            return np.array(B).reshape(b.shape)
+            return np.ascontiguousarray(np.array(B).reshape(b.shape))  # (cvxopt's are column-major)
         x = np.empty_like(b)
         x[self._perm] = self._lu.solve(np.ascontiguousarray(b[self._perm]))
         return x
