@@ -305,8 +305,8 @@ def test_cli_map_defaults_to_the_api_default(capsys):
     assert rep["distortion"]["angle_mean"] == pytest.approx(d["angle_mean"], rel=REFINED_RTOL)
 
 
-@pytest.mark.parametrize("mean_error", [False, True])
-def test_compiled_kernels_match_numpy(mean_error, monkeypatch):
+@pytest.mark.parametrize("mean_error, threads", [(False, 1), (True, 1), (False, 3), (True, 3)])
+def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
     pytest.importorskip("numba", reason="numba is not installed (the fast extra); the numpy code ran instead")
     import conformap._kernels as kernels
     from conformap.refine import _orientation_cubic, angle_energy, mean_error_loss
@@ -322,6 +322,8 @@ def test_compiled_kernels_match_numpy(mean_error, monkeypatch):
     E0, G0, det0, c0 = angle_energy(P, F, th, gradient=True, loss=loss)
     cubic0 = _orientation_cubic(P, D, F)
     monkeypatch.setattr(kernels, "MIN_FACES", 0)  # compiled
+    monkeypatch.setattr(kernels, "THREAD_FACES", 0)  # (in threads, each summing a slice of the faces)
+    monkeypatch.setattr(kernels, "threads", lambda: threads)
     assert kernels.available(len(F)) is not None
     E1, G1, det1, c1 = angle_energy(P, F, th, gradient=True, loss=loss)
     assert E1 == pytest.approx(E0, rel=1e-12)

@@ -2,8 +2,10 @@
 
 One pass over the faces with no temporary arrays, the same formulas as the numpy code in
 :mod:`conformap.refine` (which stays the reference and the fallback): the angle loss with its
-gradient, and the orientation cubic of a step. Measured on the 151k-vertex brain (2 cores): the
-loss with its gradient 104 -> 23 ms, the cubic 46 -> 4 ms; the default map 37 -> 27 s. Compiling
+gradient (in threads over slices of the faces: :func:`angle_loss_threaded`), the orientation cubic
+of a step, and the step's vertex-wise arithmetic. Measured on the 151k-vertex brain (2 cores): the
+loss with its gradient 104 -> 23 ms, then 21 -> 12 ms (two arctan2 a face instead of three, two
+threads); the cubic 46 -> 4 ms; the tangent projection 3.5 -> 0.45 ms. Compiling
 takes about 1 s, once: the code is cached beside the module (0.2 s to load). Used for meshes of at
 least :data:`MIN_FACES` faces (:func:`available`).
 
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 from types import SimpleNamespace
 
 import numpy as np
@@ -22,6 +25,10 @@ import numpy as np
 #: (about 0.7 s a process; compiling, about 1 s, once per machine) would cost more than the
 #: kernels save there (bumpy_sphere(5), 20k faces: the fast preset 0.38 -> 0.67 s with them).
 MIN_FACES = 50000
+#: Meshes with at least this many faces have their angle loss summed in threads (at most
+#: MAX_THREADS), one slice of the faces each.
+THREAD_FACES = MIN_FACES
+MAX_THREADS = 4
 #: ... and the vertex-wise kernels for meshes of at least this many vertices (a closed genus-0
 #: mesh has about twice as many faces as vertices).
 MIN_POINTS = MIN_FACES // 2
@@ -37,6 +44,40 @@ def load() -> SimpleNamespace | None:
 def available(m: int) -> SimpleNamespace | None:
     """The kernels for a mesh of ``m`` faces, or None where numpy is the better choice."""
     return load() if m >= MIN_FACES else None
+
+
+def threads() -> int:
+    """CPUs this process may run on (the kernels release the GIL, so threads share the work)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def angle_loss_threaded(kernels, P, F, theta0, spec, gradient, G, det, c2) -> float:
+    """:func:`angle_loss` over slices of the faces in threads, each with its own gradient (summed).
+
+    Python threads, not numba's parallel loops: numba's workqueue layer (where OpenMP and TBB
+    are missing) aborts the process when two threads call a parallel kernel at once (a Dask
+    worker's threads would), and a thread per slice costs about 0.1 ms.
+    """
+    parts = min(threads(), MAX_THREADS) if len(F) >= THREAD_FACES else 1
+    if parts == 1:
+        return kernels.angle_loss(P, F, theta0, *spec, gradient, G, det, c2)
+    cuts = np.linspace(0, len(F), parts + 1).astype(int)
+    Gs = [G] + [np.zeros_like(G) for _ in range(parts - 1)]
+    totals = [0.0] * parts
+
+    def run(k: int) -> None:
+        a, b = cuts[k], cuts[k + 1]
+        totals[k] = kernels.angle_loss(P, F[a:b], theta0[a:b], *spec, gradient, Gs[k], det[a:b], c2[a:b])
+
+    workers = [threading.Thread(target=run, args=(k,)) for k in range(1, parts)]
+    for w in workers:
+        w.start()
+    run(0)
+    for w in workers:
+        w.join()
+    for Gk in Gs[1:]:
+        G += Gk
+    return sum(totals)
 
 
 def available_points(n: int) -> SimpleNamespace | None:
@@ -77,11 +118,12 @@ def angle_loss(P, F, theta0, mode, tau, scale, eps, gradient, G, det, c2):
         c2[f] = area2
         d0 = -(e0x * e2x + e0y * e2y + e0z * e2z)  # corner 0: edges 0 and reversed 2
         d1 = -(e1x * e0x + e1y * e0y + e1z * e0z)
-        d2 = -(e2x * e1x + e2y * e1y + e2z * e1z)
         s0 = s1 = s2 = 0.0
+        a0 = np.arctan2(area2, d0)
+        a1 = np.arctan2(area2, d1)
         for k in range(3):
-            d = d0 if k == 0 else (d1 if k == 1 else d2)
-            e = np.arctan2(area2, d) - theta0[f, k]
+            # (a chord triangle is flat: its third angle is pi less the other two, one arctan2 fewer)
+            e = (a0 if k == 0 else (a1 if k == 1 else np.pi - a0 - a1)) - theta0[f, k]
             e3 = e * e * e
             if mode == 0:
                 value = e * e + e3 * e * inv_tau2

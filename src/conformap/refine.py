@@ -180,8 +180,8 @@ def angle_energy(
         P = np.ascontiguousarray(P, dtype=float)
         G = np.zeros_like(P) if gradient else np.zeros((0, 3))
         det, c2 = np.empty(len(F)), np.empty(len(F))
-        E = kernels.angle_loss(P, np.ascontiguousarray(F), np.ascontiguousarray(theta0, dtype=float), *spec,
-                               gradient, G, det, c2)  # fmt: skip
+        E = _kernels.angle_loss_threaded(kernels, P, np.ascontiguousarray(F), np.ascontiguousarray(theta0, dtype=float),
+                                         spec, gradient, G, det, c2)  # fmt: skip
         return float(E), (G if gradient else None), det, c2
     p, normal, c2, det = _corner_terms(P, F)
     # Edge k runs from corner k to corner k + 1; corner k's angle lies between edge k and
@@ -451,6 +451,8 @@ RACE_GRACE = 5
 BB1_RETRY_MAX = 50
 #: Pairs kept by the L-BFGS update of the preconditioned steps.
 LBFGS_MEMORY = 6
+#: A plain step's first trial is this times the step before it.
+PLAIN_GROWTH = 2.0
 #: Relative energy gain per plain step below which the descent switches to L-BFGS.
 QN_SWITCH = 1e-2
 #: Share of a quasi-Newton run's steps cut short by a triangle about to flip above which
@@ -664,7 +666,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
         if slope >= 0:
             stopped = "converged"
             break
-        step = 1.0 if qn_on and history else min(1.0, 2.0 * step)
+        step = 1.0 if qn_on and history else min(1.0, PLAIN_GROWTH * step)
         cubic = _orientation_cubic(P, d, F)
         found, blocked = _line_search(P, d, slope, step, E, F, energy, cubic, space=space)
         walled += blocked
