@@ -397,6 +397,29 @@ def test_vertex_kernels_match_numpy(fortran, monkeypatch):
     assert got[4] == want[4] and want[4][0] and not want[4][2]  # (both answers occur)
 
 
+def test_geometry_kernels_match_numpy(monkeypatch):
+    # solid angles (flips, degree) and corner products (angles, cotangents), compiled and in
+    # numpy, on a map with flipped and collapsed triangles
+    pytest.importorskip("numba", reason="numba is not installed (the fast extra); the numpy code ran instead")
+    import conformap._kernels as kernels
+    from conformap.distortion import solid_angles
+    from conformap.geometry import corner_products
+
+    V, F = gallery.bumpy_sphere(3)
+    rng = np.random.default_rng(6)
+    S = V + 0.05 * rng.normal(size=V.shape)
+    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    S[F[0, 1]] = S[F[0, 0]]  # (a collapsed triangle)
+    monkeypatch.setattr(kernels, "MIN_FACES", 10**9)
+    want = solid_angles(S, F), *corner_products(V, F)
+    monkeypatch.setattr(kernels, "MIN_FACES", 0)
+    got = solid_angles(S, F), *corner_products(V, F)
+    assert (want[0] <= 0).sum() > 1 and want[0][0] == 0
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
+    np.testing.assert_array_equal(got[0] <= 0, want[0] <= 0)
+
+
 def test_vertex_kernels_as_plain_python_match_numpy():
     from conformap import _kernels
     from conformap.refine import _mobius_free, _tangent

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernels
 from ._numeric import cross_rows, dot_rows
 from .geometry import corner_products, face_areas, unit_scale, vertex_areas
 
@@ -69,6 +70,11 @@ def solid_angles(S: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     S = np.asarray(S, dtype=float)
     F = np.asarray(F)
+    kernels = _kernels.available(len(F))
+    if kernels is not None:
+        out = np.empty(len(F))
+        kernels.solid_angles(np.ascontiguousarray(S), np.ascontiguousarray(F), out)
+        return out
     a, b, c = S[F[:, 0]], S[F[:, 1]], S[F[:, 2]]
     # det(a, b, c) = a . ((b - a) x (c - a)); the edge differences are exact for nearby
     # points, so tiny triangles (crowded regions) keep their sign where a . (b x c) loses it.

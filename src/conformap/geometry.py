@@ -10,7 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from . import _tol
+from . import _kernels, _tol
 from ._numeric import cross_rows, dot_rows
 
 __all__ = [
@@ -324,7 +324,8 @@ def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.nd
 def zero_area_faces(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Faces whose doubled area is at the level of rounding (the checks' ``DegenerateFaceError``), (m,) bool."""
     V, F = np.asarray(V, dtype=float), np.asarray(F)
-    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    cols = np.ascontiguousarray(F.T)
+    p0, p1, p2 = (np.take(V, cols[k], axis=0) for k in range(3))
     e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0  # (the edges opposite corners 0, 1, 2, as edge_vectors)
     longest = np.maximum(np.maximum(dot_rows(e0, e0), dot_rows(e1, e1)), dot_rows(e2, e2))
     return double_areas(e0, e1) <= _tol.DEGENERATE_AREA_EPS * longest
@@ -369,6 +370,11 @@ def corner_products(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarra
     dot, cross : (m, 3) float arrays
     """
     V, F = np.asarray(V, dtype=float), np.asarray(F)
+    kernels = _kernels.available(len(F))
+    if kernels is not None:
+        dot, cross = np.empty((len(F), 3)), np.empty((len(F), 3))
+        kernels.corner_products(np.ascontiguousarray(V), np.ascontiguousarray(F), dot, cross)
+        return dot, cross
     p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     e0, e1, e2 = p1 - p0, p2 - p1, p0 - p2  # edge k runs from corner k to k + 1
     dot = np.empty((len(F), 3))
@@ -410,8 +416,11 @@ def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     -------
     q : (m,) float array in [0, 1]
     """
-    Ev = edge_vectors(V, F)
-    return 2.0 * np.sqrt(3.0) * double_areas(Ev[:, 0], Ev[:, 1]) / (Ev**2).sum(axis=(1, 2))
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    cols = np.ascontiguousarray(F.T)
+    p0, p1, p2 = (np.take(V, cols[k], axis=0) for k in range(3))  # (take: faster than V[F[:, k]])
+    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0
+    return 2.0 * np.sqrt(3.0) * double_areas(e0, e1) / (dot_rows(e0, e0) + dot_rows(e1, e1) + dot_rows(e2, e2))
 
 
 def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
