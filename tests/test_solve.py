@@ -152,6 +152,11 @@ def test_each_cholesky_backend_solves_and_refactors(backend):
         assert np.linalg.norm(M @ f.solve(b[:, 0]) - b[:, 0]) / np.linalg.norm(b[:, 0]) < 1e-12
     other = SPDFactor(A, backend="superlu")
     np.testing.assert_allclose(f.refactor(A).solve(b), other.solve(b), rtol=1e-9, atol=1e-12)
+    z = b.copy()  # (zeros: CHOLMOD's block solve takes the columns as a sparse matrix, which drops them)
+    z[:, 1], z[::3] = 0.0, 0.0
+    x = f.solve(z)
+    assert x.shape == z.shape and not x[:, 1].any()
+    assert np.linalg.norm(A @ x - z) / np.linalg.norm(z) < 1e-12
     with pytest.raises(SolverError, match="the test matrix"):
         SPDFactor(sp.csr_matrix(A.shape), "the test matrix", backend=backend)
 
