@@ -307,8 +307,10 @@ def test_cli_map_defaults_to_the_api_default(capsys):
 
 @pytest.mark.parametrize("mean_error, threads", [(False, 1), (True, 1), (False, 3), (True, 3)])
 def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
-    pytest.importorskip("numba", reason="numba is not installed (the fast extra); the numpy code ran instead")
     import conformap._kernels as kernels
+
+    if kernels.load() is None:
+        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
     from conformap.refine import _orientation_cubic, angle_energy, mean_error_loss
 
     S, F = gallery.icosphere(3)
@@ -375,8 +377,10 @@ def _step_parts(P, X, D):
 def test_vertex_kernels_match_numpy(fortran, monkeypatch):
     # the step's tangent projection, Moebius-free projection, retraction, axpy and the
     # orientation test, compiled (arrays in either memory order) and in numpy
-    pytest.importorskip("numba", reason="numba is not installed (the fast extra); the numpy code ran instead")
     import conformap._kernels as kernels
+
+    if kernels.load() is None:
+        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
 
     S, F = gallery.icosphere(3)
     rng = np.random.default_rng(4)
@@ -400,8 +404,10 @@ def test_vertex_kernels_match_numpy(fortran, monkeypatch):
 def test_geometry_kernels_match_numpy(monkeypatch):
     # solid angles (flips, degree) and corner products (angles, cotangents), compiled and in
     # numpy, on a map with flipped and collapsed triangles
-    pytest.importorskip("numba", reason="numba is not installed (the fast extra); the numpy code ran instead")
     import conformap._kernels as kernels
+
+    if kernels.load() is None:
+        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
     from conformap.distortion import solid_angles
     from conformap.geometry import corner_products
 
@@ -475,6 +481,11 @@ def test_the_passes_of_a_map_share_one_preconditioner(spot, monkeypatch):
         def __init__(self, *args, **kw):
             built.append(args[1] if len(args) > 1 else kw.get("what"))
             super().__init__(*args, **kw)
+
+        @classmethod
+        def from_lower(cls, L, what="the matrix", backend="auto"):
+            built.append(what)
+            return super().from_lower(L, what, backend)
 
     monkeypatch.setattr(refine, "SPDFactor", Counting)
     m = mapper.map(quality="balanced")

@@ -161,6 +161,36 @@ def test_each_cholesky_backend_solves_and_refactors(backend):
         SPDFactor(sp.csr_matrix(A.shape), "the test matrix", backend=backend)
 
 
+@pytest.mark.parametrize("backend", CHOLESKY_BACKENDS)
+def test_a_factor_from_the_lower_triangle_of_a_fixed_pattern(backend):
+    # the refinement's preconditioner: new weights on the mesh's edges each pass, given as the
+    # lower triangle only (LowerPattern), factorised and refactorised with the same answers as the
+    # assembled matrix
+    import scipy.sparse as sp
+
+    from conformap.laplacian import LowerPattern, edge_weight_laplacian
+    from conformap.solve import SPDFactor, cholesky_backend
+
+    if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
+        pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
+    V, F = gallery.bumpy_sphere(2)
+    rng = np.random.default_rng(2)
+    pattern = LowerPattern(F, len(V))
+    b = rng.normal(size=(len(V), 3))
+    f = None
+    for _ in range(2):
+        w = rng.random(F.shape) + 0.1
+        K = edge_weight_laplacian(F, w, len(V))
+        K = K + sp.diags(0.01 * K.diagonal())
+        L = pattern.lower(w, 0.01)
+        assert abs(L - sp.tril(K)).max() < 1e-12 * abs(K).max()
+        f = SPDFactor.from_lower(L, backend=backend) if f is None else f.refactor_lower(L)
+        assert f.backend == backend
+        x = f.solve(b)
+        assert np.linalg.norm(K @ x - b) / np.linalg.norm(b) < 1e-12
+        assert abs(f.matrix - K).max() < 1e-12 * abs(K).max()
+
+
 def test_unknown_cholesky_backend_is_an_option_error():
     from conformap import OptionError
     from conformap.solve import cholesky_backend

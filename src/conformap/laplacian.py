@@ -92,6 +92,52 @@ def edge_weight_laplacian(F: np.ndarray, w: np.ndarray, n: int) -> sp.csr_matrix
     return L
 
 
+class LowerPattern:
+    """The lower triangle (CSC, row >= column) of an edge-weight Laplacian's pattern, for one mesh.
+
+    Built once, it turns new weights into the values of :func:`edge_weight_laplacian`'s lower
+    triangle by two scatters, with no sparse-matrix assembly: the refinement's preconditioner is
+    refactorised with new weights at every pass (the brain: assembly, triangle and conversion
+    0.17 s a pass -> 0.01 s).
+
+    Parameters
+    ----------
+    F : (m, 3) int array
+    n : int, number of vertices
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from conformap import gallery
+    >>> V, F = gallery.icosphere(1)
+    >>> w = np.random.default_rng(0).random(F.shape)
+    >>> L = LowerPattern(F, len(V)).lower(w)
+    >>> K = edge_weight_laplacian(F, w, len(V))
+    >>> bool(np.allclose((L + L.T - sp.diags(L.diagonal())).toarray(), K.toarray()))
+    True
+    """
+
+    def __init__(self, F: np.ndarray, n: int):
+        F = np.asarray(F, dtype=np.int64)
+        # edge opposite corner k joins corners k + 1 and k + 2 (edge_weight_laplacian's order)
+        self._i = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
+        self._j = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
+        col, row = np.minimum(self._i, self._j), np.maximum(self._i, self._j)
+        d = np.arange(n, dtype=np.int64)
+        keys, slot = np.unique(np.concatenate([col * n + row, d * n + d]), return_inverse=True)
+        self.n = n
+        self.indices = (keys % n).astype(np.int32)
+        self.indptr = np.searchsorted(keys // n, np.arange(n + 1)).astype(np.int32)
+        self._edge, self._diag = slot[: len(col)], slot[len(col) :]
+
+    def lower(self, w: np.ndarray, shift: float = 0.0) -> sp.csc_matrix:
+        """The lower triangle of ``edge_weight_laplacian(F, w, n)``, its diagonal times ``1 + shift``."""
+        w = np.asarray(w, dtype=float).T.ravel()
+        data = -np.bincount(self._edge, w, len(self.indices))
+        data[self._diag] = (np.bincount(self._i, w, self.n) + np.bincount(self._j, w, self.n)) * (1.0 + shift)
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+
 def mean_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Signed mean curvature at each vertex, from the cotangent matrix (``D V = 2 H A n``).
 

@@ -28,13 +28,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from . import _kernels
 from ._numeric import cross_rows, dot_rows
 from .distortion import corner_angles, flipped_faces
 from .geometry import face_areas
-from .laplacian import cotangents, edge_weight_laplacian
+from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .projection import inverse_stereographic, rotation_to_south, sphere_to_plane
 from .solve import SPDFactor
 
@@ -315,6 +314,7 @@ class PreconditionerSlot:
 
     def __init__(self) -> None:
         self.factor: SPDFactor | None = None
+        self.pattern: LowerPattern | None = None  # (the mesh's edges: each pass's weights fill it in)
 
 
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, slot: PreconditionerSlot):
@@ -323,10 +323,13 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, s
     (same pattern: the mesh's edges)."""
     # The energy's Hessian scales like the mesh Laplacian divided by the image's triangle size.
     w = np.maximum(cot, PRECOND_COT_FLOOR) / np.maximum(area2, np.finfo(float).tiny)[:, None]
-    K = edge_weight_laplacian(F, w, n)
-    K = K + sp.diags(PRECOND_SHIFT * K.diagonal())
-    old = slot.factor
-    slot.factor = old.refactor(K) if old is not None else SPDFactor(K, "the refinement's preconditioner")
+    if slot.pattern is None or slot.pattern.n != n:
+        slot.pattern = LowerPattern(F, n)
+    K = slot.pattern.lower(w, PRECOND_SHIFT)  # (its lower triangle, all CHOLMOD reads)
+    if slot.factor is None:
+        slot.factor = SPDFactor.from_lower(K, "the refinement's preconditioner")
+    else:
+        slot.factor.refactor_lower(K)
     return slot.factor
 
 

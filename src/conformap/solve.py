@@ -183,18 +183,23 @@ class SPDFactor:
         self._symbolic = None
         self._factorise(A)
 
-    def _factorise(self, A: sp.spmatrix) -> None:
-        self.matrix = A  # (what was factorised: the refinement's step scaling multiplies by it)
+    def _factorise(self, A: sp.spmatrix | None, lower: sp.csc_matrix | None = None) -> None:
+        self._matrix, self._lower = A, lower
+        if A is None and self.backend != "cholmod":
+            A = self.matrix
         if self.backend == "cholmod":
             cholmod = _cholmod()
             from cvxopt import spmatrix
 
-            L = sp.tril(sp.csc_matrix(A), format="csc")
+            L = lower if lower is not None else sp.tril(sp.csc_matrix(A), format="csc")
             L.sort_indices()
             k = L.shape[0]
             pattern = (L.indptr, L.indices)
-            M = spmatrix(L.data, L.indices.astype(np.int64), _columns(L.indptr), (k, k))
             if self._pattern is None or not _same_pattern(self._pattern, pattern):
+                self._ij = (L.indices.astype(np.int64), _columns(L.indptr))  # (kept with the pattern)
+                self._symbolic = None
+            M = spmatrix(L.data, *self._ij, (k, k))
+            if self._symbolic is None:
                 self._symbolic = cholmod.symbolic(M, uplo="L")
                 self._pattern = pattern
             try:
@@ -218,6 +223,29 @@ class SPDFactor:
         """
         self._factorise(A)
         return self
+
+    def refactor_lower(self, L: sp.csc_matrix) -> SPDFactor:
+        """:meth:`refactor` given only the lower triangle ``L`` (CSC, sorted), e.g.
+        :meth:`conformap.laplacian.LowerPattern.lower`'s: CHOLMOD takes it as it is."""
+        self._factorise(None, L)
+        return self
+
+    @classmethod
+    def from_lower(cls, L: sp.csc_matrix, what: str = "the matrix", backend: str = "auto") -> SPDFactor:
+        """A factorisation of the symmetric matrix whose lower triangle is ``L``."""
+        self = cls.__new__(cls)
+        self.backend, self.what = cholesky_backend(backend), what
+        self._pattern, self._symbolic = None, None
+        self._factorise(None, L)
+        return self
+
+    @property
+    def matrix(self) -> sp.spmatrix:
+        """The matrix last factorised (the refinement's step scaling multiplies by it)."""
+        if self._matrix is None:
+            L = self._lower
+            self._matrix = (L + sp.tril(L, -1, format="csc").T).tocsr()
+        return self._matrix
 
     @property
     def nnz(self) -> int | None:
