@@ -305,12 +305,18 @@ def test_cli_map_defaults_to_the_api_default(capsys):
     assert rep["distortion"]["angle_mean"] == pytest.approx(d["angle_mean"], rel=REFINED_RTOL)
 
 
-@pytest.mark.parametrize("mean_error, threads", [(False, 1), (True, 1), (False, 3), (True, 3)])
-def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
+def _compiled_kernels():
+    """The kernels module, or a skip where numba is missing or switched off."""
     import conformap._kernels as kernels
 
     if kernels.load() is None:
         pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
+    return kernels
+
+
+@pytest.mark.parametrize("mean_error, threads", [(False, 1), (True, 1), (False, 3), (True, 3)])
+def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
+    kernels = _compiled_kernels()
     from conformap.refine import _orientation_cubic, angle_energy, mean_error_loss
 
     S, F = gallery.icosphere(3)
@@ -377,10 +383,7 @@ def _step_parts(P, X, D):
 def test_vertex_kernels_match_numpy(fortran, monkeypatch):
     # the step's tangent projection, Moebius-free projection, retraction, axpy and the
     # orientation test, compiled (arrays in either memory order) and in numpy
-    import conformap._kernels as kernels
-
-    if kernels.load() is None:
-        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
+    kernels = _compiled_kernels()
 
     S, F = gallery.icosphere(3)
     rng = np.random.default_rng(4)
@@ -404,10 +407,7 @@ def test_vertex_kernels_match_numpy(fortran, monkeypatch):
 def test_geometry_kernels_match_numpy(monkeypatch):
     # solid angles (flips, degree) and corner products (angles, cotangents), compiled and in
     # numpy, on a map with flipped and collapsed triangles
-    import conformap._kernels as kernels
-
-    if kernels.load() is None:
-        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
+    kernels = _compiled_kernels()
     from conformap.distortion import solid_angles
     from conformap.geometry import corner_products
 
