@@ -426,6 +426,30 @@ def test_geometry_kernels_match_numpy(monkeypatch):
     np.testing.assert_array_equal(got[0] <= 0, want[0] <= 0)
 
 
+def test_an_error_in_a_loss_thread_is_raised_not_summed(monkeypatch):
+    from types import SimpleNamespace
+
+    from conformap import _kernels
+
+    calls = []
+
+    def angle_loss(P, F, theta0, *rest):
+        calls.append(len(F))
+        if theta0[0, 0] > 0:  # (the second slice: a worker thread's, not the caller's)
+            raise FloatingPointError("in a worker thread")
+        return 1.0
+
+    monkeypatch.setattr(_kernels, "threads", lambda: 2)
+    monkeypatch.setattr(_kernels, "THREAD_FACES", 0)
+    F = np.zeros((10, 3), dtype=np.int64)
+    P, G, det, c2 = np.zeros((3, 3)), np.zeros((3, 3)), np.empty(10), np.empty(10)
+    theta0 = np.repeat(np.arange(10.0)[:, None], 3, axis=1)
+    args = (P, F, theta0, (0, 0.2, 0.0, 0.0), True, G, det, c2)
+    with pytest.raises(FloatingPointError, match="worker thread"):
+        _kernels.angle_loss_threaded(SimpleNamespace(angle_loss=angle_loss), *args)
+    assert sorted(calls) == [5, 5]
+
+
 def test_vertex_kernels_as_plain_python_match_numpy():
     from conformap import _kernels
     from conformap.refine import _mobius_free, _tangent

@@ -63,11 +63,15 @@ def angle_loss_threaded(kernels, P, F, theta0, spec, gradient, G, det, c2) -> fl
         return kernels.angle_loss(P, F, theta0, *spec, gradient, G, det, c2)
     cuts = np.linspace(0, len(F), parts + 1).astype(int)
     Gs = [G] + [np.zeros_like(G) for _ in range(parts - 1)]
-    totals = [0.0] * parts
+    totals: list[float] = [0.0] * parts
+    errors: list[BaseException] = []
 
     def run(k: int) -> None:
         a, b = cuts[k], cuts[k + 1]
-        totals[k] = kernels.angle_loss(P, F[a:b], theta0[a:b], *spec, gradient, Gs[k], det[a:b], c2[a:b])
+        try:
+            totals[k] = kernels.angle_loss(P, F[a:b], theta0[a:b], *spec, gradient, Gs[k], det[a:b], c2[a:b])
+        except BaseException as exc:  # (raised again below: a thread's error must not become a wrong sum)
+            errors.append(exc)
 
     workers = [threading.Thread(target=run, args=(k,)) for k in range(1, parts)]
     for w in workers:
@@ -75,6 +79,8 @@ def angle_loss_threaded(kernels, P, F, theta0, spec, gradient, G, det, c2) -> fl
     run(0)
     for w in workers:
         w.join()
+    if errors:
+        raise errors[0]
     for Gk in Gs[1:]:
         G += Gk
     return sum(totals)
