@@ -506,11 +506,6 @@ def test_the_passes_of_a_map_share_one_preconditioner(spot, monkeypatch):
             built.append(args[1] if len(args) > 1 else kw.get("what"))
             super().__init__(*args, **kw)
 
-        @classmethod
-        def from_lower(cls, L, what="the matrix", backend="auto"):
-            built.append(what)
-            return super().from_lower(L, what, backend)
-
     monkeypatch.setattr(refine, "SPDFactor", Counting)
     m = mapper.map(quality="balanced")
     passes = [s for s in m.steps if s.name in ("angle refinement", "gauge refinement", "mean-error refinement")]

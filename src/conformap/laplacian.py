@@ -83,13 +83,17 @@ def edge_weight_laplacian(F: np.ndarray, w: np.ndarray, n: int) -> sp.csr_matrix
     -------
     L : (n, n) scipy.sparse.csr_matrix, symmetric
     """
-    i = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
-    j = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
+    i, j = _edge_ends(F)
     W = sp.coo_matrix((np.asarray(w, dtype=float).T.ravel(), (i, j)), shape=(n, n)).tocsr()
     W = W + W.T
     L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
     L.sum_duplicates()
     return L
+
+
+def _edge_ends(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ends of the faces' edges in ``w.T.ravel()``'s order (the edge opposite corner k joins k + 1 and k + 2)."""
+    return np.concatenate([F[:, 1], F[:, 2], F[:, 0]]), np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
 
 
 class LowerPattern:
@@ -118,10 +122,7 @@ class LowerPattern:
     """
 
     def __init__(self, F: np.ndarray, n: int):
-        F = np.asarray(F, dtype=np.int64)
-        # edge opposite corner k joins corners k + 1 and k + 2 (edge_weight_laplacian's order)
-        self._i = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
-        self._j = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
+        self._i, self._j = _edge_ends(np.asarray(F, dtype=np.int64))
         col, row = np.minimum(self._i, self._j), np.maximum(self._i, self._j)
         d = np.arange(n, dtype=np.int64)
         keys, slot = np.unique(np.concatenate([col * n + row, d * n + d]), return_inverse=True)

@@ -149,11 +149,13 @@ class SPDFactor:
 
     Parameters
     ----------
-    A : (k, k) sparse matrix, symmetric positive definite
+    A : (k, k) sparse matrix, symmetric positive definite, or None with ``lower``
     what : str
         Named in the error when the factorisation fails.
     backend : {"auto", "cholmod", "superlu"}
         See :func:`cholesky_backend`.
+    lower : (k, k) scipy.sparse.csc_matrix, optional
+        Only ``A``'s lower triangle, sorted (CHOLMOD reads no more), in place of ``A``.
 
     Attributes
     ----------
@@ -176,12 +178,19 @@ class SPDFactor:
     True
     """
 
-    def __init__(self, A: sp.spmatrix, what: str = "the matrix", backend: str = "auto"):
+    def __init__(
+        self,
+        A: sp.spmatrix | None,
+        what: str = "the matrix",
+        backend: str = "auto",
+        *,
+        lower: sp.csc_matrix | None = None,
+    ):
         self.backend = cholesky_backend(backend)
         self.what = what
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self._symbolic = None
-        self._factorise(A)
+        self._factorise(A, lower)
 
     def _factorise(self, A: sp.spmatrix | None, lower: sp.csc_matrix | None = None) -> None:
         self._matrix, self._lower = A, lower
@@ -233,11 +242,7 @@ class SPDFactor:
     @classmethod
     def from_lower(cls, L: sp.csc_matrix, what: str = "the matrix", backend: str = "auto") -> SPDFactor:
         """A factorisation of the symmetric matrix whose lower triangle is ``L``."""
-        self = cls.__new__(cls)
-        self.backend, self.what = cholesky_backend(backend), what
-        self._pattern, self._symbolic = None, None
-        self._factorise(None, L)
-        return self
+        return cls(None, what, backend, lower=L)
 
     @property
     def matrix(self) -> sp.spmatrix:
