@@ -26,6 +26,7 @@ __all__ = [
     "split_fans",
     "zero_area_faces",
     "edge_vectors",
+    "opposite_edges",
     "corner_products",
     "double_areas",
     "face_areas",
@@ -323,10 +324,7 @@ def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.nd
 
 def zero_area_faces(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Faces whose doubled area is at the level of rounding (the checks' ``DegenerateFaceError``), (m,) bool."""
-    V, F = np.asarray(V, dtype=float), np.asarray(F)
-    cols = np.ascontiguousarray(F.T)
-    p0, p1, p2 = (np.take(V, cols[k], axis=0) for k in range(3))
-    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0  # (the edges opposite corners 0, 1, 2, as edge_vectors)
+    e0, e1, e2 = opposite_edges(V, F)
     longest = np.maximum(np.maximum(dot_rows(e0, e0), dot_rows(e1, e1)), dot_rows(e2, e2))
     return double_areas(e0, e1) <= _tol.DEGENERATE_AREA_EPS * longest
 
@@ -344,8 +342,19 @@ def edge_vectors(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     Ev : (m, 3, 3) float array
         ``Ev[f, k] = V[F[f, k+2]] - V[F[f, k+1]]`` (indices mod 3).
     """
-    P = np.asarray(V, dtype=float)[np.asarray(F)]  # (m, 3, 3): corner positions
-    return np.roll(P, -2, axis=1) - np.roll(P, -1, axis=1)
+    return np.stack(opposite_edges(V, F), axis=1)
+
+
+def opposite_edges(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`edge_vectors` as three (m, 3) arrays, the edges opposite corners 0, 1 and 2.
+
+    The corners are gathered by ``np.take`` on contiguous index columns (faster than
+    ``V[F[:, k]]``, and no (m, 3, 3) rolls: 655k vertices, zero_area_faces 0.86 -> 0.24 s).
+    """
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    cols = np.ascontiguousarray(F.T)
+    p0, p1, p2 = (np.take(V, cols[k], axis=0) for k in range(3))
+    return p2 - p1, p0 - p2, p1 - p0
 
 
 def double_areas(e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
@@ -416,10 +425,7 @@ def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     -------
     q : (m,) float array in [0, 1]
     """
-    V, F = np.asarray(V, dtype=float), np.asarray(F)
-    cols = np.ascontiguousarray(F.T)
-    p0, p1, p2 = (np.take(V, cols[k], axis=0) for k in range(3))  # (take: faster than V[F[:, k]])
-    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0
+    e0, e1, e2 = opposite_edges(V, F)
     return 2.0 * np.sqrt(3.0) * double_areas(e0, e1) / (dot_rows(e0, e0) + dot_rows(e1, e1) + dot_rows(e2, e2))
 
 
