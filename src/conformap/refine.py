@@ -687,7 +687,9 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
         if G2 is None:  # (a later trial, evaluated without its gradient)
             E2, G2, _, a2 = energy(Q, gradient=True)
         G2 = space.tangent(G2, Q)
-        W2 = lu.solve(G2)  # (the next step's solve, done here: the pair needs it)
+        # The next step's solve, done here (the pair needs it), unless the next step refactorises:
+        # it solves G anew then and gives every pair its K^-1 y (best on screwdriver: 204 -> 198 solves).
+        W2 = None if it % refactor_every == 0 else lu.solve(G2)
         if quasi_newton:  # (switched off for good after a stall)
             _remember(history, P, Q, G, G2, W, W2, space)
         P, G, W, area2 = Q, G2, W2, a2
@@ -759,7 +761,7 @@ def _remember(history: list, P, Q, G, G2, W, W2, space=SPHERE) -> None:
     sk, yk = space.tangent(Q - P, Q), G2 - G
     ys = _dot(yk, sk)
     if ys > CURVATURE_RTOL * float(np.sqrt(_dot(yk, yk) * _dot(sk, sk))):  # curvature condition
-        history.append((sk, yk, 1.0 / ys, W2 - W))
+        history.append((sk, yk, 1.0 / ys, None if W2 is None else W2 - W))  # (None: _resolve_pairs fills it)
         del history[:-LBFGS_MEMORY]
 
 
