@@ -28,9 +28,9 @@ def test_factorisation_is_reused_for_several_right_hand_sides():
     V, F = gallery.icosphere(3)
     D = cotangent_laplacian(V, F)
     s = LaplacianSolver(D)
-    lu = s._lu
+    lu = s.factor
     X, info = s.solve_many([_rhs(len(V), k) for k in range(3)])
-    assert s._lu is lu and len(info.residuals) == 3 and max(info.residuals) < 1e-10
+    assert s.factor is lu and len(info.residuals) == 3 and max(info.residuals) < 1e-10
     assert not np.allclose(X[0], X[1])
 
 
@@ -189,6 +189,42 @@ def test_a_factor_from_the_lower_triangle_of_a_fixed_pattern(backend):
         x = f.solve(b)
         assert np.linalg.norm(K @ x - b) / np.linalg.norm(b) < 1e-12
         assert abs(f.matrix - K).max() < 1e-12 * abs(K).max()
+
+
+@pytest.mark.parametrize("backend", CHOLESKY_BACKENDS)
+def test_factors_sharing_an_analysis_take_turns(backend):
+    # the map's cotangent factor, the correction's Dirichlet factor and the refinement's
+    # preconditioner share one CHOLMOD analysis; each must still solve with its own matrix,
+    # in any order of solves, and a failed factorisation must not spoil the others
+    import scipy.sparse as sp
+
+    from conformap.laplacian import LowerPattern
+    from conformap.solve import SPDFactor, cholesky_backend
+
+    if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
+        pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
+    V, F = gallery.bumpy_sphere(2)
+    rng = np.random.default_rng(3)
+    pattern = LowerPattern(F, len(V))
+    Ls = [pattern.lower(rng.random(F.shape) + 0.1, 0.01) for _ in range(3)]
+    first = SPDFactor.from_lower(Ls[0], backend=backend)
+    factors = [first] + [SPDFactor.from_lower(L, backend=backend, share=first) for L in Ls[1:]]
+    assert [f.shares_analysis for f in factors] == [False] + [backend == "cholmod"] * 2
+    b = rng.normal(size=(len(V), 2))
+    for k in (2, 0, 1, 1, 0, 2):
+        K = factors[k].matrix
+        x = factors[k].solve(b)
+        assert np.linalg.norm(K @ x - b) / np.linalg.norm(b) < 1e-12
+        x = factors[k].solve(b[:, 0])
+        assert np.linalg.norm(K @ x - b[:, 0]) / np.linalg.norm(b[:, 0]) < 1e-12
+    bad = Ls[0].copy()
+    bad.data[:] = 0.0  # singular, same pattern
+    with pytest.raises(SolverError, match="the bad matrix"):
+        SPDFactor.from_lower(bad, "the bad matrix", backend=backend, share=first)
+    x = factors[1].solve(b)
+    assert np.linalg.norm(factors[1].matrix @ x - b) / np.linalg.norm(b) < 1e-12
+    other = SPDFactor.from_lower(sp.tril(sp.eye(5), format="csc"), backend=backend, share=first)
+    assert not other.shares_analysis  # (another pattern: its own analysis)
 
 
 def test_unknown_cholesky_backend_is_an_option_error():

@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from .geometry import edge_vectors, vertex_areas
 from .laplacian import cotangent_laplacian, cotangents
-from .solve import LaplacianSolver, SPDFactor
+from .solve import LaplacianSolver, SPDFactor, lower_triangle, scaled_plus_diagonal
 
 __all__ = ["HeatGeodesics", "geodesic_distances"]
 
@@ -50,8 +50,11 @@ class HeatGeodesics:
         self.D = cotangent_laplacian(self.V, self.F) if D is None else D
         self.poisson = LaplacianSolver(self.D, "direct") if solver is None else solver
         h = float(np.mean(np.linalg.norm(edge_vectors(self.V, self.F), axis=2)))
-        M = sp.diags(vertex_areas(self.V, self.F))
-        self._heat = SPDFactor(M + h * h * self.D, "the heat-method matrix")
+        # M + h^2 D, from D's lower triangle. (Its own analysis: sharing the Poisson step's would
+        # cost two refactorisations a source, as each distance takes a heat and a Poisson solve.)
+        L = self.poisson.lower if self.poisson.lower is not None else lower_triangle(self.D)
+        H = scaled_plus_diagonal(L, h * h, vertex_areas(self.V, self.F))
+        self._heat = SPDFactor.from_lower(H, "the heat-method matrix")
         self._cot = cotangents(self.V, self.F)
 
     def distances(self, source: int | tuple[int, np.ndarray]) -> np.ndarray:

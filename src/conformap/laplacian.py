@@ -125,11 +125,15 @@ class LowerPattern:
         self._i, self._j = _edge_ends(np.asarray(F, dtype=np.int64))
         col, row = np.minimum(self._i, self._j), np.maximum(self._i, self._j)
         d = np.arange(n, dtype=np.int64)
-        keys, slot = np.unique(np.concatenate([col * n + row, d * n + d]), return_inverse=True)
+        # scipy's conversion sorts by counting (a np.unique of the keys took twice as long)
+        ones = np.ones(len(col) + n, dtype=np.float32)
+        P = sp.csc_matrix((ones, (np.concatenate([row, d]), np.concatenate([col, d]))), shape=(n, n))
+        P.sum_duplicates()  # (sorted rows in each column, no repeats)
         self.n = n
-        self.indices = (keys % n).astype(np.int32)
-        self.indptr = np.searchsorted(keys // n, np.arange(n + 1)).astype(np.int32)
-        self._edge, self._diag = slot[: len(col)], slot[len(col) :]
+        self.indices, self.indptr = P.indices.astype(np.int32), P.indptr.astype(np.int32)
+        keys = np.repeat(d, np.diff(P.indptr)) * n + P.indices  # (ascending)
+        self._edge = np.searchsorted(keys, col * n + row)
+        self._diag = P.indptr[:-1].astype(np.int64)  # (row >= column: the diagonal comes first)
 
     def lower(self, w: np.ndarray, shift: float = 0.0) -> sp.csc_matrix:
         """The lower triangle of ``edge_weight_laplacian(F, w, n)``, its diagonal times ``1 + shift``."""

@@ -309,12 +309,21 @@ class PreconditionerSlot:
     """The refinement's preconditioner, kept between the passes over one mesh.
 
     Each pass refactorises it in place, so CHOLMOD's ordering and symbolic analysis of the
-    mesh's edge pattern are done once per map, not once per pass (the brain: 0.125 s each).
+    mesh's edge pattern are done once per map, not once per pass (the brain: 0.14 s each), and
+    given ``share`` (the map's factorisation of that pattern) not even once.
+
+    Parameters
+    ----------
+    pattern : LowerPattern, optional
+        The mesh's edge pattern, when the caller has it.
+    share : SPDFactor, optional
+        See :class:`conformap.solve.SPDFactor`.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, pattern: LowerPattern | None = None, share: SPDFactor | None = None) -> None:
         self.factor: SPDFactor | None = None
-        self.pattern: LowerPattern | None = None  # (the mesh's edges: each pass's weights fill it in)
+        self.pattern = pattern  # (the mesh's edges: each pass's weights fill it in)
+        self.share = share  # (a factorisation of that pattern whose analysis to reuse: the map's)
 
 
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, slot: PreconditionerSlot):
@@ -327,7 +336,7 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, s
         slot.pattern = LowerPattern(F, n)
     K = slot.pattern.lower(w, PRECOND_SHIFT)  # (its lower triangle, all CHOLMOD reads)
     if slot.factor is None:
-        slot.factor = SPDFactor.from_lower(K, "the refinement's preconditioner")
+        slot.factor = SPDFactor.from_lower(K, "the refinement's preconditioner", share=slot.share)
     else:
         slot.factor.refactor_lower(K)
     return slot.factor

@@ -5,10 +5,12 @@
 the solution is unique up to a constant. Two methods:
 
 ``"direct"`` (default)
-    Ground one vertex (fix ``x_g = 0``): the remaining ``(n-1) x (n-1)`` block is
-    symmetric positive definite. It is factorised once with SuperLU in symmetric
-    mode and the factorisation is reused for every right-hand side. The dropped
-    equation holds automatically because the rows of ``D`` and ``f`` sum to zero.
+    Ground one vertex: ``D + d_g e_g e_g^T`` is symmetric positive definite and its
+    solution has ``x_g = 0`` and solves ``D x = f`` (the rows of ``D`` and ``f`` sum to
+    zero). It is factorised once (CHOLMOD, else SuperLU; :class:`SPDFactor`) and the
+    factorisation is reused for every right-hand side; it keeps ``D``'s pattern, so later
+    factorisations of that pattern (the puncture correction's, the refinement's) reuse
+    its analysis.
 ``"cg"``
     Conjugate gradients on the full singular system, as in the paper, with a
     Jacobi (diagonal) preconditioner; for a consistent right-hand side every
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -40,6 +43,9 @@ __all__ = [
     "LaplacianSolver",
     "solve_laplacian",
     "solve_dirichlet",
+    "lower_triangle",
+    "from_lower_triangle",
+    "scaled_plus_diagonal",
     "SOLVERS",
 ]
 
@@ -156,6 +162,11 @@ class SPDFactor:
         See :func:`cholesky_backend`.
     lower : (k, k) scipy.sparse.csc_matrix, optional
         Only ``A``'s lower triangle, sorted (CHOLMOD reads no more), in place of ``A``.
+    share : SPDFactor, optional
+        A factorisation whose CHOLMOD analysis to reuse where the lower triangles' patterns are
+        the same (else, and with SuperLU, this one analyses its own). The two take turns: a solve
+        by one after the other has factorised refactorises its own matrix first (numeric work
+        only), so each always solves with its own matrix.
 
     Attributes
     ----------
@@ -185,11 +196,14 @@ class SPDFactor:
         backend: str = "auto",
         *,
         lower: sp.csc_matrix | None = None,
+        share: SPDFactor | None = None,
     ):
         self.backend = cholesky_backend(backend)
         self.what = what
-        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
-        self._symbolic = None
+        self._analysis: _Analysis | None = None
+        self._token = object()  # (what the shared analysis names as the matrix it holds)
+        if share is not None and share.backend == "cholmod":
+            self._analysis = share._analysis
         self._factorise(A, lower)
 
     def _factorise(self, A: sp.spmatrix | None, lower: sp.csc_matrix | None = None) -> None:
@@ -203,19 +217,16 @@ class SPDFactor:
             L = lower if lower is not None else sp.tril(sp.csc_matrix(A), format="csc")
             L.sort_indices()
             k = L.shape[0]
-            pattern = (L.indptr, L.indices)
-            if self._pattern is None or not _same_pattern(self._pattern, pattern):
-                self._ij = (L.indices.astype(np.int64), _columns(L.indptr))  # (kept with the pattern)
-                self._symbolic = None
-            M = spmatrix(L.data, *self._ij, (k, k))
-            if self._symbolic is None:
-                self._symbolic = cholmod.symbolic(M, uplo="L")
-                self._pattern = pattern
-            try:
-                cholmod.numeric(M, self._symbolic)
-            except ArithmeticError as exc:
-                self._pattern = None  # the analysis holds a failed factor: analyse afresh next time
-                raise SolverError(f"factorising {self.what} failed: not positive definite (column {exc})") from None
+            a = self._analysis
+            if a is None or a.broken or not _same_pattern(a.pattern, (L.indptr, L.indices)):
+                ij = (L.indices.astype(np.int64), _columns(L.indptr))
+                self._M = spmatrix(L.data, *ij, (k, k))
+                symbolic = cholmod.symbolic(self._M, uplo="L")
+                a = self._analysis = _Analysis((L.indptr, L.indices), ij, symbolic, self._token)
+            else:
+                self._M = spmatrix(L.data, *a.ij, (k, k))
+            with a.lock:
+                self._numeric()
             return
         A = sp.csr_matrix(A)
         self._perm = reverse_cuthill_mckee(A, symmetric_mode=True)
@@ -224,6 +235,22 @@ class SPDFactor:
             self._lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         except RuntimeError as exc:  # "Factor is exactly singular"
             raise SolverError(f"factorising {self.what} failed: {exc}") from None
+
+    def _numeric(self) -> None:
+        """CHOLMOD's numeric factorisation of this matrix in the (shared) analysis; the caller holds its lock."""
+        a = self._analysis
+        a.holder = None
+        try:
+            _cholmod().numeric(self._M, a.symbolic)
+        except ArithmeticError as exc:
+            a.broken = True  # (it holds a failed factor: whoever uses it next analyses afresh)
+            raise SolverError(f"factorising {self.what} failed: not positive definite (column {exc})") from None
+        a.holder = self._token
+
+    @property
+    def shares_analysis(self) -> bool:
+        """Whether this factorisation kept the analysis of the factorisation given as ``share``."""
+        return self._analysis is not None and self._analysis.creator is not self._token
 
     def refactor(self, A: sp.spmatrix) -> SPDFactor:
         """Factorise ``A`` in place of the matrix factorised so far; returns ``self``.
@@ -240,16 +267,17 @@ class SPDFactor:
         return self
 
     @classmethod
-    def from_lower(cls, L: sp.csc_matrix, what: str = "the matrix", backend: str = "auto") -> SPDFactor:
+    def from_lower(
+        cls, L: sp.csc_matrix, what: str = "the matrix", backend: str = "auto", share: SPDFactor | None = None
+    ) -> SPDFactor:
         """A factorisation of the symmetric matrix whose lower triangle is ``L``."""
-        return cls(None, what, backend, lower=L)
+        return cls(None, what, backend, lower=L, share=share)
 
     @property
     def matrix(self) -> sp.spmatrix:
         """The matrix last factorised (the refinement's step scaling multiplies by it)."""
         if self._matrix is None:
-            L = self._lower
-            self._matrix = (L + sp.tril(L, -1, format="csc").T).tocsr()
+            self._matrix = from_lower_triangle(self._lower)
         return self._matrix
 
     @property
@@ -264,18 +292,42 @@ class SPDFactor:
             from cvxopt import matrix, sparse
 
             B = matrix(np.asfortranarray(b))
-            if b.ndim == 2 and b.shape[1] > 1:
-                # cvxopt's solve() takes the columns one by one; spsolve() hands CHOLMOD the block,
-                # whose supernodal solve reads the factor once for all of them (the brain's
-                # preconditioner, 3 columns: 63 -> 52 ms, the conversions included)
-                X = matrix(_cholmod().spsolve(self._symbolic, sparse(B)))
-            else:
-                _cholmod().solve(self._symbolic, B)
-                X = B
+            if self._analysis.broken:  # (a factorisation sharing it failed)
+                self._analysis = _Analysis(self._analysis.pattern, self._analysis.ij,
+                                           _cholmod().symbolic(self._M, uplo="L"), self._token)  # fmt: skip
+            a = self._analysis
+            with a.lock:
+                if a.holder is not self._token:  # another factorisation shares the analysis and holds it now
+                    self._numeric()
+                if b.ndim == 2 and b.shape[1] > 1:
+                    # cvxopt's solve() takes the columns one by one; spsolve() hands CHOLMOD the block,
+                    # whose supernodal solve reads the factor once for all of them (the brain's
+                    # preconditioner, 3 columns: 63 -> 52 ms, the conversions included)
+                    X = matrix(_cholmod().spsolve(a.symbolic, sparse(B)))
+                else:
+                    _cholmod().solve(a.symbolic, B)
+                    X = B
             return np.ascontiguousarray(np.array(X).reshape(b.shape))  # (cvxopt's are column-major)
         x = np.empty_like(b)
         x[self._perm] = self._lu.solve(np.ascontiguousarray(b[self._perm]))
         return x
+
+
+class _Analysis:
+    """One CHOLMOD symbolic analysis (ordering, elimination tree, supernodes) of a lower-triangle pattern.
+
+    It holds one numeric factor at a time: :class:`SPDFactor` objects given one another as ``share``
+    take turns in it, each refactorising its own matrix (numeric work only) when another has held
+    it since. The map's cotangent matrix, the puncture correction's Dirichlet form of it and the
+    refinement's preconditioner all have the mesh's edge pattern, so one analysis serves a map
+    (the brain: 0.14 s each; 655k vertices: 0.65 s each).
+    """
+
+    def __init__(self, pattern: tuple[np.ndarray, np.ndarray], ij: tuple[np.ndarray, np.ndarray], symbolic, creator):
+        self.pattern, self.ij, self.symbolic, self.creator = pattern, ij, symbolic, creator
+        self.holder: object | None = None  # the token of the SPDFactor whose numeric factor it holds
+        self.broken = False
+        self.lock = threading.Lock()  # (a refactorisation and the solve after it are one step)
 
 
 def _columns(indptr: np.ndarray) -> np.ndarray:
@@ -285,6 +337,59 @@ def _columns(indptr: np.ndarray) -> np.ndarray:
 
 def _same_pattern(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> bool:
     return all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def lower_triangle(A: sp.spmatrix) -> sp.csc_matrix:
+    """The lower triangle of ``A`` (row >= column) as a CSC matrix with sorted indices, the form CHOLMOD reads."""
+    L = sp.tril(sp.csc_matrix(A), format="csc")
+    L.sort_indices()
+    return L
+
+
+def from_lower_triangle(L: sp.spmatrix) -> sp.csr_matrix:
+    """The symmetric matrix whose lower triangle is ``L`` (CSR)."""
+    return (L + sp.tril(L, -1, format="csc").T).tocsr()
+
+
+def _diagonal_slots(L: sp.csc_matrix) -> np.ndarray | None:
+    """Where each column's diagonal entry is in ``L.data`` (first in its column), or None if one is missing."""
+    first = L.indptr[:-1]
+    ok = np.diff(L.indptr) > 0
+    if not ok.all() or not np.array_equal(L.indices[first], np.arange(L.shape[0])):
+        return None
+    return first
+
+
+def scaled_plus_diagonal(L: sp.csc_matrix, scale: float, d: np.ndarray) -> sp.csc_matrix:
+    """``scale * L + diag(d)`` for a lower triangle ``L``, in ``L``'s own pattern where it stores the diagonal.
+
+    Keeping the pattern lets its factorisation share the analysis of ``L``'s (the heat method's
+    ``M + h^2 D`` and the map's ``D``).
+    """
+    A = L * scale
+    slots = _diagonal_slots(A)
+    if slots is None:
+        return lower_triangle(A + sp.diags(d))
+    A.data[slots] += d
+    return A
+
+
+def _grounded(L: sp.csc_matrix) -> sp.csc_matrix:
+    """``D + d_g e_g e_g^T`` from ``D``'s lower triangle: positive definite, with ``D``'s pattern.
+
+    ``g`` is the vertex with the largest diagonal. For ``f`` summing to zero the solution of
+    ``(D + d_g e_g e_g^T) x = f`` has ``x_g = 0`` (sum the rows: ``d_g x_g = sum f``) and so solves
+    ``D x = f``: grounding ``g`` without cutting its row and column out, so the factorisation keeps
+    the mesh's edge pattern (shared with the correction's and the refinement's).
+    """
+    d = L.diagonal()
+    g = int(np.argmax(d))
+    A = L.copy()
+    slots = _diagonal_slots(A)
+    if slots is None:
+        raise SolverError("the cotangent matrix has a zero diagonal entry (a vertex with no edges)")
+    A.data[slots[g]] += d[g]
+    return A
 
 
 class LaplacianSolver:
@@ -304,6 +409,10 @@ class LaplacianSolver:
         Relative residual at which CG stops.
     maxiter : int, optional
         CG iteration limit (default ``10 * n``).
+    lower : (n, n) scipy.sparse.csc_matrix, optional
+        ``D``'s lower triangle, sorted, where the caller has it (e.g. from
+        :class:`conformap.laplacian.LowerPattern`, whose pattern the refinement's
+        preconditioner has too, so that the two share one analysis).
 
     Examples
     --------
@@ -321,7 +430,13 @@ class LaplacianSolver:
     """
 
     def __init__(
-        self, D: sp.spmatrix, method: str = "direct", *, rtol: float = _tol.CG_RTOL, maxiter: int | None = None
+        self,
+        D: sp.spmatrix,
+        method: str = "direct",
+        *,
+        rtol: float = _tol.CG_RTOL,
+        maxiter: int | None = None,
+        lower: sp.csc_matrix | None = None,
     ):
         _check_method(method)
         self.D = sp.csr_matrix(D)
@@ -329,15 +444,15 @@ class LaplacianSolver:
         self.method = method
         self.rtol = rtol
         self.maxiter = maxiter if maxiter is not None else 10 * n
+        #: The direct method's factorisation (None for CG): of ``D + d_g e_g e_g^T``, which other
+        #: factorisations of the mesh's edge pattern can share (``SPDFactor(..., share=)``).
+        self.factor: SPDFactor | None = None
+        #: ``D``'s lower triangle (CSC, sorted) that the direct method factorised (None for CG).
+        self.lower: sp.csc_matrix | None = None
         t0 = time.perf_counter()
         if method == "direct":
-            # Ground the vertex with the largest diagonal: any choice is exact, this one
-            # keeps the pivots of the reduced block well away from zero.
-            self._ground = int(np.argmax(self.D.diagonal()))
-            keep = np.ones(n, bool)
-            keep[self._ground] = False
-            self._keep = keep
-            self._lu = SPDFactor(self.D[keep][:, keep], "the cotangent matrix")
+            self.lower = lower_triangle(self.D) if lower is None else lower
+            self.factor = SPDFactor.from_lower(_grounded(self.lower), "the cotangent matrix")
         else:
             d = self.D.diagonal()
             if np.any(d <= 0):
@@ -373,8 +488,7 @@ class LaplacianSolver:
         if fn == 0:
             x = np.zeros_like(f)
         elif self.method == "direct":
-            x = np.zeros_like(f)
-            x[self._keep] = self._lu.solve(f[self._keep])
+            x = self.factor.solve(f)
         else:
             x, its = _jacobi_cg(self.D, f, self.rtol, self.maxiter, self._Minv)
         x = x - x.mean()
@@ -384,7 +498,7 @@ class LaplacianSolver:
         res = float(np.linalg.norm(self.D @ x - f) / fn) if fn else 0.0
         if res > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{self.method} solve is inaccurate: relative residual {res:.2e}")
-        backend = self._lu.backend if self.method == "direct" else None
+        backend = self.factor.backend if self.method == "direct" else None
         return x, SolveInfo(self.method, [its], [res], self.factor_seconds, seconds, backend)
 
     def solve_many(self, columns: list[np.ndarray]) -> tuple[list[np.ndarray], SolveInfo]:
@@ -451,13 +565,23 @@ def solve_laplacian(D: sp.spmatrix, f: np.ndarray, method: str = "direct", **kwa
 
 
 def solve_dirichlet(
-    D: sp.spmatrix, fixed: np.ndarray, values: np.ndarray, method: str = "direct", *, rtol: float = _tol.CG_RTOL
+    D: sp.spmatrix,
+    fixed: np.ndarray,
+    values: np.ndarray,
+    method: str = "direct",
+    *,
+    rtol: float = _tol.CG_RTOL,
+    lower: sp.csc_matrix | None = None,
+    share: SPDFactor | None = None,
 ) -> tuple[np.ndarray, SolveInfo]:
     """The harmonic extension of ``values`` on the vertices ``fixed``: ``D u = 0`` off them, ``u = values`` on them.
 
     ``D_II u_I = -D_IB u_B`` on the free vertices ``I``, whose block is positive definite
     once one vertex is fixed. Complex values are solved as two real right-hand sides on
-    one factorisation (``"direct"``) or by Jacobi-preconditioned CG each (``"cg"``).
+    one factorisation (``"direct"``) or by Jacobi-preconditioned CG each (``"cg"``). The direct
+    method factorises ``D`` with the fixed rows and columns replaced by the identity's (times
+    ``D``'s mean diagonal): the same solution for ``I``, with ``D``'s own pattern, so no block is
+    cut out and the analysis of a factorisation of ``D`` can serve (``share``).
 
     Parameters
     ----------
@@ -467,6 +591,11 @@ def solve_dirichlet(
     method : {"direct", "cg"}
     rtol : float
         CG stopping tolerance.
+    lower : (n, n) scipy.sparse.csc_matrix, optional
+        ``D``'s lower triangle, sorted (:func:`lower_triangle`), where the caller has it.
+    share : SPDFactor, optional
+        A factorisation of a matrix of ``D``'s pattern (e.g. :attr:`LaplacianSolver.factor`) whose
+        CHOLMOD analysis to reuse (``"direct"`` only).
 
     Returns
     -------
@@ -495,6 +624,10 @@ def solve_dirichlet(
     free[fixed] = False
     values = np.asarray(values)
     fixed = np.asarray(fixed)
+    if method == "direct":
+        L = lower_triangle(D) if lower is None else lower
+        if _diagonal_slots(L) is not None:
+            return _dirichlet_direct(D, L, free, fixed, values, share)
     A, B = D[free][:, free], D[free][:, fixed]
     t0 = time.perf_counter()
     factor = SPDFactor(A, "the Dirichlet block of the cotangent matrix") if method == "direct" else None
@@ -522,3 +655,36 @@ def solve_dirichlet(
     u[free] = xs[0] + 1j * xs[1] if len(xs) == 2 else xs[0]
     backend = factor.backend if factor is not None else None
     return u, SolveInfo(method, its, res, t1 - t0, time.perf_counter() - t1, backend)
+
+
+def _dirichlet_direct(
+    D: sp.csr_matrix, L: sp.csc_matrix, free: np.ndarray, fixed: np.ndarray, values: np.ndarray, share
+) -> tuple[np.ndarray, SolveInfo]:
+    """:func:`solve_dirichlet`'s direct method on ``D``'s whole pattern (the fixed rows the identity's)."""
+    t0 = time.perf_counter()
+    isfixed = ~free
+    A = L.copy()
+    A.data[isfixed[A.indices] | isfixed[_columns(A.indptr)]] = 0.0
+    scale = float(np.abs(L.diagonal()).mean()) or 1.0
+    A.data[_diagonal_slots(A)[fixed]] = scale
+    factor = SPDFactor.from_lower(A, "the Dirichlet block of the cotangent matrix", share=share)
+    t1 = time.perf_counter()
+    u0 = np.zeros(len(free), dtype=values.dtype)
+    u0[fixed] = values
+    rhs = -(D @ u0)
+    rhs[fixed] = scale * values
+    cols = [rhs.real, rhs.imag] if np.iscomplexobj(rhs) else [rhs]
+    X = factor.solve(np.stack(cols, axis=1))
+    X[fixed] = 0.0  # (their values are put back exactly below)
+    X += np.stack([u0.real, u0.imag] if len(cols) == 2 else [u0.real], axis=1)
+    R = D @ X  # (D u on the free vertices is D_II u_I - rhs: the residual)
+    res = []
+    for k, r in enumerate(cols):
+        rn = float(np.linalg.norm(r[free]))
+        rel = float(np.linalg.norm(R[free, k]) / rn) if rn else 0.0
+        if not np.all(np.isfinite(X[:, k])) or rel > _tol.SOLVE_FAIL_RTOL:
+            raise SolverError(f"direct Dirichlet solve is inaccurate: relative residual {rel:.2e}")
+        res.append(rel)
+    u = X[:, 0] + 1j * X[:, 1] if len(cols) == 2 else X[:, 0].astype(values.dtype)
+    u[fixed] = values
+    return u, SolveInfo("direct", [0] * len(cols), res, t1 - t0, time.perf_counter() - t1, factor.backend)

@@ -34,11 +34,11 @@ from .checks import MeshReport, check_mesh
 from .distortion import distortion_summary
 from .gauge import gauge_for, locate_on_surface
 from .geometry import shape_quality, unit_scale
-from .laplacian import cotangent_laplacian
+from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .options import METHODS, NORMALIZE, MapOptions, refine_schedule
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
 from .refine import RefineInfo, RepairInfo
-from .solve import LaplacianSolver, SolveInfo
+from .solve import LaplacianSolver, SolveInfo, from_lower_triangle
 from .stages import (
     MapContext,
     Step,
@@ -237,13 +237,20 @@ class SphereMapper:
         self.F = self.F_input[:, [0, 2, 1]] if self.inward else self.F_input
         say("laplacian")
         Vu = unit_scale(self.V)  # the map is scale-invariant; geometry at 1e160 or 1e-100 is not
-        self.D = cotangent_laplacian(Vu, self.F)
+        cot, n = cotangents(Vu, self.F), len(Vu)
+        pattern = lower = None
+        if solver == "direct":  # (D from the edge pattern the factorisations share: see stages.OneMap)
+            pattern = LowerPattern(self.F, n)
+            lower = pattern.lower(0.5 * cot)
+            self.D = from_lower_triangle(lower)
+        else:
+            self.D = edge_weight_laplacian(self.F, 0.5 * cot, n)
         t2 = time.perf_counter()
         say("factor")
         with _thin_triangles_named(Vu, self.F):
-            self.solver = LaplacianSolver(self.D, solver, **({} if rtol is None else {"rtol": rtol}))
+            self.solver = LaplacianSolver(self.D, solver, lower=lower, **({} if rtol is None else {"rtol": rtol}))
         t3 = time.perf_counter()
-        self.context = MapContext(Vu, self.F, self.D, self.solver)
+        self.context = MapContext(Vu, self.F, self.D, self.solver, pattern=pattern, cotangents=cot)
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(

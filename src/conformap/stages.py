@@ -28,7 +28,7 @@ from ._numeric import first_best, fixed_sample, weighted_median
 from .distortion import corner_angles, flipped_faces, log_area_ratio
 from .geodesic import HeatGeodesics
 from .geometry import face_areas, shape_quality, vertex_areas
-from .laplacian import cotangents
+from .laplacian import LowerPattern, cotangents
 from .mobius import direction_fit_mobius, mobius_apply_sphere, optimal_mobius
 from .projection import HALF_TURN, inverse_stereographic, sphere_to_plane
 from .refine import (
@@ -151,13 +151,28 @@ class MapContext:
     space : SphereSpace, optional
         Where the refinements move the points: the unit sphere, or a planar map's
         (:class:`conformap.disk.PlaneSpace`, points ``(x, y, 1)``).
+    pattern : LowerPattern, optional
+        The mesh's edge pattern, when the mapper built ``D`` from it (the refinement's
+        preconditioner fills it in anew each pass).
+    cotangents : (m, 3) float array, optional
+        The input's cotangents, when the caller has them.
     """
 
     def __init__(
-        self, V: np.ndarray, F: np.ndarray, D: sp.spmatrix, solver: LaplacianSolver | None, space: SphereSpace = SPHERE
+        self,
+        V: np.ndarray,
+        F: np.ndarray,
+        D: sp.spmatrix,
+        solver: LaplacianSolver | None,
+        space: SphereSpace = SPHERE,
+        *,
+        pattern: LowerPattern | None = None,
+        cotangents: np.ndarray | None = None,
     ):
-        self.V, self.F, self.D, self.solver, self.space = V, F, D, solver, space
+        self.V, self.F, self.D, self.solver, self.space, self.pattern = V, F, D, solver, space, pattern
         self.vertex_areas = vertex_areas(V, F)
+        if cotangents is not None:
+            self.__dict__["cotangents"] = cotangents  # (the cached property's value, computed by the caller)
 
     @cached_property
     def face_areas(self) -> np.ndarray:
@@ -264,7 +279,8 @@ class OneMap:
 
     def __init__(self, context: MapContext):
         self.context = context
-        self.preconditioner = PreconditionerSlot()
+        factor = None if context.solver is None else context.solver.factor
+        self.preconditioner = PreconditionerSlot(pattern=context.pattern, share=factor)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.context, name)
@@ -413,7 +429,7 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     w = sphere_to_plane(S @ HALF_TURN)  # (HALF_TURN is its own inverse and transpose)
     held = held[np.isfinite(w[held])]  # a vertex exactly at the antipode is left free
     k = len(held)
-    u, info = solve_dirichlet(ctx.D, held, w[held], ctx.solver.method)
+    u, info = solve_dirichlet(ctx.D, held, w[held], ctx.solver.method, lower=ctx.solver.lower, share=ctx.solver.factor)
     T = inverse_stereographic(u) @ HALF_TURN
     before, after = ctx.angle_mean(S), ctx.angle_mean(T)
     kept = after < before
