@@ -167,6 +167,10 @@ class SPDFactor:
         the same (else, and with SuperLU, this one analyses its own). The two take turns: a solve
         by one after the other has factorised refactorises its own matrix first (numeric work
         only), so each always solves with its own matrix.
+    order : (k,) int array, optional
+        A fill-reducing elimination order for CHOLMOD's analysis (e.g.
+        :func:`conformap.ordering.geometric_nested_dissection`); CHOLMOD keeps the better of it
+        and its own minimum-degree order. SuperLU ignores it.
 
     Attributes
     ----------
@@ -197,9 +201,11 @@ class SPDFactor:
         *,
         lower: sp.csc_matrix | None = None,
         share: SPDFactor | None = None,
+        order: np.ndarray | None = None,
     ):
         self.backend = cholesky_backend(backend)
         self.what = what
+        self._order = order
         self._analysis: _Analysis | None = None
         self._token = object()  # (what the shared analysis names as the matrix it holds)
         if share is not None and share.backend == "cholmod":
@@ -211,7 +217,6 @@ class SPDFactor:
         if A is None and self.backend != "cholmod":
             A = self.matrix
         if self.backend == "cholmod":
-            cholmod = _cholmod()
             from cvxopt import spmatrix
 
             L = lower if lower is not None else sp.tril(sp.csc_matrix(A), format="csc")
@@ -221,7 +226,7 @@ class SPDFactor:
             if a is None or a.broken or not _same_pattern(a.pattern, (L.indptr, L.indices)):
                 ij = (L.indices.astype(np.int64), _columns(L.indptr))
                 self._M = spmatrix(L.data, *ij, (k, k))
-                symbolic = cholmod.symbolic(self._M, uplo="L")
+                symbolic = self._symbolic(self._M)
                 a = self._analysis = _Analysis((L.indptr, L.indices), ij, symbolic, self._token)
             else:
                 self._M = spmatrix(L.data, *a.ij, (k, k))
@@ -235,6 +240,14 @@ class SPDFactor:
             self._lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         except RuntimeError as exc:  # "Factor is exactly singular"
             raise SolverError(f"factorising {self.what} failed: {exc}") from None
+
+    def _symbolic(self, M):
+        """CHOLMOD's analysis of ``M``, with the order given, if any (it keeps the better of that and AMD)."""
+        if self._order is None:
+            return _cholmod().symbolic(M, uplo="L")
+        from cvxopt import matrix
+
+        return _cholmod().symbolic(M, p=matrix(np.asarray(self._order, dtype=np.int32).tolist(), tc="i"), uplo="L")
 
     def _numeric(self) -> None:
         """CHOLMOD's numeric factorisation of this matrix in the (shared) analysis; the caller holds its lock."""
@@ -268,10 +281,15 @@ class SPDFactor:
 
     @classmethod
     def from_lower(
-        cls, L: sp.csc_matrix, what: str = "the matrix", backend: str = "auto", share: SPDFactor | None = None
+        cls,
+        L: sp.csc_matrix,
+        what: str = "the matrix",
+        backend: str = "auto",
+        share: SPDFactor | None = None,
+        order: np.ndarray | None = None,
     ) -> SPDFactor:
         """A factorisation of the symmetric matrix whose lower triangle is ``L``."""
-        return cls(None, what, backend, lower=L, share=share)
+        return cls(None, what, backend, lower=L, share=share, order=order)
 
     @property
     def matrix(self) -> sp.spmatrix:
@@ -294,7 +312,7 @@ class SPDFactor:
             B = matrix(np.asfortranarray(b))
             if self._analysis.broken:  # (a factorisation sharing it failed)
                 self._analysis = _Analysis(self._analysis.pattern, self._analysis.ij,
-                                           _cholmod().symbolic(self._M, uplo="L"), self._token)  # fmt: skip
+                                           self._symbolic(self._M), self._token)  # fmt: skip
             a = self._analysis
             with a.lock:
                 if a.holder is not self._token:  # another factorisation shares the analysis and holds it now
@@ -413,6 +431,8 @@ class LaplacianSolver:
         ``D``'s lower triangle, sorted, where the caller has it (e.g. from
         :class:`conformap.laplacian.LowerPattern`, whose pattern the refinement's
         preconditioner has too, so that the two share one analysis).
+    order : (n,) int array, optional
+        An elimination order for the direct method's analysis (see :class:`SPDFactor`).
 
     Examples
     --------
@@ -437,6 +457,7 @@ class LaplacianSolver:
         rtol: float = _tol.CG_RTOL,
         maxiter: int | None = None,
         lower: sp.csc_matrix | None = None,
+        order: np.ndarray | None = None,
     ):
         _check_method(method)
         self.D = sp.csr_matrix(D)
@@ -452,7 +473,7 @@ class LaplacianSolver:
         t0 = time.perf_counter()
         if method == "direct":
             self.lower = lower_triangle(self.D) if lower is None else lower
-            self.factor = SPDFactor.from_lower(_grounded(self.lower), "the cotangent matrix")
+            self.factor = SPDFactor.from_lower(_grounded(self.lower), "the cotangent matrix", order=order)
         else:
             d = self.D.diagonal()
             if np.any(d <= 0):

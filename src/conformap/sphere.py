@@ -36,6 +36,7 @@ from .gauge import gauge_for, locate_on_surface
 from .geometry import shape_quality, unit_scale
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .options import METHODS, NORMALIZE, MapOptions, refine_schedule
+from .ordering import geometric_nested_dissection
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
 from .refine import RefineInfo, RepairInfo
 from .solve import LaplacianSolver, SolveInfo, from_lower_triangle
@@ -70,6 +71,12 @@ __all__ = [
     "METHODS",
     "NORMALIZE",
 ]
+
+#: Meshes of at least this many vertices have their factorisations ordered by nested dissection
+#: (:mod:`conformap.ordering`; one order for the map's, the correction's and the refinement's).
+#: Measured (2 cores): a bumpy sphere of 164k vertices, a numeric factorisation 0.35 -> 0.23 s
+#: for an order costing 0.23 s; 655k, 2.2 -> 1.2 s for 1.1 s; the 151k brain keeps AMD's order.
+ORDER_MIN_VERTICES = 250_000
 
 #: The ``SphereMap.timings`` entries the stages' seconds add up to.
 STAGE_TIMINGS = ("solve", "project", "refine", "normalize")
@@ -247,8 +254,12 @@ class SphereMapper:
             self.D = edge_weight_laplacian(self.F, 0.5 * cot, n)
         t2 = time.perf_counter()
         say("factor")
+        order = None
+        if pattern is not None and n >= ORDER_MIN_VERTICES:
+            order = geometric_nested_dissection(Vu, pattern.indptr, pattern.indices)
         with _thin_triangles_named(Vu, self.F):
-            self.solver = LaplacianSolver(self.D, solver, lower=lower, **({} if rtol is None else {"rtol": rtol}))
+            kw = {} if rtol is None else {"rtol": rtol}
+            self.solver = LaplacianSolver(self.D, solver, lower=lower, order=order, **kw)
         t3 = time.perf_counter()
         self.context = MapContext(Vu, self.F, self.D, self.solver, pattern=pattern, cotangents=cot)
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
