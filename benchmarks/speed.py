@@ -4,7 +4,9 @@ Run: python benchmarks/speed.py [MESH ...] [--methods fast,balanced,...] [--max-
      [--best-max N] [--plot speed.png]
 
 MESH is a file, a name in ../shared/meshes (``spot``) or a generated surface ``bumpy:K`` /
-``icosphere:K`` (10 * 4^K + 2 vertices: K = 5, 6, 7, 8, 9 give 10k, 41k, 164k, 655k, 2.6M).
+``icosphere:K`` (10 * 4^K + 2 vertices: K = 5, 6, 7, 8, 9 give 10k, 41k, 164k, 655k, 2.6M) or
+``subdivided:NAME:K``, a shared mesh split 1-to-4 K times (``subdivided:bumpy_cube:3``: 1.28M
+vertices; ``subdivided:brain_rh_white_pycortex_S1:1``: 606k).
 Default: the generated bumpy spheres from 10k to 655k vertices and the 16 shared meshes.
 
 Methods (``--methods``, default all but ``cli``):
@@ -52,8 +54,10 @@ def load(spec: str):
     import conformap
 
     if ":" in spec and not Path(spec).exists():
-        kind, k = spec.split(":")
-        return {"icosphere": conformap.gallery.icosphere, "bumpy": conformap.gallery.bumpy_sphere}[kind](int(k))
+        kind, *args = spec.split(":")
+        if kind == "subdivided":  # subdivided:NAME:K, a shared mesh split 1-to-4 K times
+            return conformap.gallery.subdivide(*load(args[0]), times=int(args[1]))
+        return {"icosphere": conformap.gallery.icosphere, "bumpy": conformap.gallery.bumpy_sphere}[kind](int(args[0]))
     shared = Path(os.environ.get("CONFORMAP_SHARED_MESHES", SHARED))
     path = Path(spec) if Path(spec).exists() else shared / f"{spec}.obj"
     mf = conformap.read_mesh(path)

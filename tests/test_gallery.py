@@ -31,6 +31,19 @@ def test_icosphere_sizes_and_radius():
         np.testing.assert_allclose(np.linalg.norm(V, axis=1), 1.0)
 
 
+def test_subdivide_keeps_the_shape_the_vertices_and_the_orientation():
+    from conformap.geometry import signed_volume
+
+    V, F = gallery.bumpy_sphere(2)
+    V2, F2 = gallery.subdivide(V, F, times=2)
+    assert len(V2) == 16 * (len(V) - 2) + 2 and len(F2) == 16 * len(F)
+    np.testing.assert_array_equal(V2[: len(V)], V)  # (the input's vertices first, in order)
+    rep = validate(V2, F2)
+    assert rep.valid and rep.genus == 0 and not rep.inward
+    assert signed_volume(V2, F2) == pytest.approx(signed_volume(V, F), rel=1e-12)  # (flat splits)
+    assert gallery.subdivide(V, F, times=0)[0] is not None and len(gallery.subdivide(V, F, 0)[1]) == len(F)
+
+
 def test_invalid_examples_are_what_they_say():
     assert validate(*gallery.torus()).genus == 1
     rep = validate(*gallery.two_spheres())

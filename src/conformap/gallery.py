@@ -18,6 +18,7 @@ __all__ = [
     "octahedron",
     "icosahedron",
     "icosphere",
+    "subdivide",
     "ellipsoid",
     "bumpy_sphere",
     "tooth",
@@ -114,17 +115,48 @@ def icosphere(subdivisions: int = 3) -> tuple[np.ndarray, np.ndarray]:
         raise OptionError(f"subdivisions must be >= 0, got {subdivisions}")
     V, F = icosahedron()
     for _ in range(subdivisions):
-        n = len(V)
+        V, F = subdivide(V, F)
+        V /= np.linalg.norm(V, axis=1, keepdims=True)
+    return V, F
+
+
+def subdivide(V: np.ndarray, F: np.ndarray, times: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Split every triangle into four at its edges' midpoints, ``times`` times (the shape unchanged).
+
+    The input's vertices come first, in their order; each split adds one vertex per edge, so a
+    closed mesh of ``n`` vertices has ``4**times * (n - 2) + 2`` after (``benchmarks/speed.py``
+    maps such copies of real meshes at millions of vertices).
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    times : int
+
+    Returns
+    -------
+    V : (n', 3) float array
+    F : (4**times * m, 3) int array, oriented as ``F``
+
+    Examples
+    --------
+    >>> V, F = subdivide(*tetrahedron(), times=2)
+    >>> len(V), len(F)
+    (34, 64)
+    """
+    if times < 0:
+        raise OptionError(f"times must be >= 0, got {times}")
+    V, F = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64)
+    for _ in range(times):
+        n, m = len(V), len(F)
         e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
         uniq, inv = np.unique(e[:, 0] * n + e[:, 1], return_inverse=True)
         mid = (V[uniq // n] + V[uniq % n]) / 2.0
-        m = len(F)
         a, b, c = (n + inv[:m], n + inv[m : 2 * m], n + inv[2 * m :])  # midpoints of 01, 12, 20
         F = np.concatenate(
             [np.stack(x, axis=1) for x in ((F[:, 0], a, c), (F[:, 1], b, a), (F[:, 2], c, b), (a, b, c))]
         )
         V = np.concatenate([V, mid])
-        V /= np.linalg.norm(V, axis=1, keepdims=True)
     return V, F
 
 
