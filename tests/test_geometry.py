@@ -53,3 +53,54 @@ def test_edge_paths_bound_the_great_circle_distance():
     exact = np.arccos(np.clip(V @ V[0], -1, 1))
     # (chords are a little shorter than arcs, detours longer)
     assert d[0] == 0 and np.all(d >= 0.99 * exact) and np.all(d < 1.25 * exact + 1e-12)
+
+
+def _messy_mesh():
+    """A mesh of more faces than the compiled kernels' threshold with every problem the checks
+    look for: repeated faces (edges of four faces), a second piece, a pinched vertex, holes."""
+    V, F = gallery.bumpy_sphere(6)
+    V2, F2 = gallery.icosphere(1)
+    n = len(V)
+    F = np.concatenate([F[5:], F[:20], F2 + n, F2[:3] + n + len(V2), [[0, n, n + 1]]])
+    return np.concatenate([V, V2 + 3.0, V2 - 3.0]), F
+
+
+def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
+    # the counting sorts and union-find of conformap._kernels give exactly numpy's and scipy's
+    import conformap._kernels as kernels
+    from conformap import validate
+    from conformap.geometry import (
+        corner_fans,
+        edges,
+        first_same_face,
+        half_edge_pairs,
+        stable_order,
+        vertex_components,
+        zero_area_faces,
+    )
+
+    if kernels.load() is None:
+        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
+    V, F = _messy_mesh()
+    assert len(F) >= kernels.MIN_FACES
+    Vd = V.copy()
+    Vd[F[7, 2]] = 0.5 * (Vd[F[7, 0]] + Vd[F[7, 1]])  # (two faces flat: face 7 and its copy)
+    Vd[F[9, 1]] = Vd[F[9, 0]] * (1 + 1e-16)
+
+    def run():
+        E, he, count = edges(F)
+        pairs = half_edge_pairs(F, (E, he, count))
+        return [E, he, count, *pairs, corner_fans(F, pairs), first_same_face(F), vertex_components(E, len(V)),
+                zero_area_faces(Vd, F)]  # fmt: skip
+
+    compiled, report = run(), validate(V, F).format()
+    keys = np.random.default_rng(0).integers(0, 1000, 3 * kernels.MIN_FACES)
+    fast_order = stable_order(keys, 1000)
+    assert compiled[2].max() > 2 and 2 <= compiled[-1].sum() < 20  # (edges of four faces; zero-area faces)
+    for problem in ("shared by more than two faces", "pinched", "boundary edges", "2 connected components"):
+        assert problem in report
+    monkeypatch.setattr(kernels, "load", lambda: None)
+    for a, b in zip(compiled, run(), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert validate(V, F).format() == report
+    np.testing.assert_array_equal(fast_order, np.argsort(keys, kind="stable"))

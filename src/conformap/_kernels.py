@@ -99,7 +99,7 @@ def _compile() -> SimpleNamespace | None:
         return None
     jit = numba.njit(cache=True, nogil=True)
     kernels = (angle_loss, orientation_cubic, tangent, retract, gauge_sums, gauge_apply, keeps_orientation, axpy,
-               corner_products, solid_angles)  # fmt: skip
+               corner_products, solid_angles, zero_area, counting_order, component_roots)  # fmt: skip
     return SimpleNamespace(**{f.__name__: jit(f) for f in kernels})
 
 
@@ -284,6 +284,19 @@ def corner_products(V, F, dot, cross):
         cross[f, 2] = c
 
 
+def zero_area(V, F, eps, out):
+    """:func:`conformap.geometry.zero_area_faces` face by face, into ``out`` (m,) bool."""
+    for f in range(F.shape[0]):
+        i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
+        e0x, e0y, e0z = V[i2, 0] - V[i1, 0], V[i2, 1] - V[i1, 1], V[i2, 2] - V[i1, 2]
+        e1x, e1y, e1z = V[i0, 0] - V[i2, 0], V[i0, 1] - V[i2, 1], V[i0, 2] - V[i2, 2]
+        e2x, e2y, e2z = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
+        longest = max(max(e0x * e0x + e0y * e0y + e0z * e0z, e1x * e1x + e1y * e1y + e1z * e1z),
+                      e2x * e2x + e2y * e2y + e2z * e2z)  # fmt: skip
+        cx, cy, cz = e0y * e1z - e0z * e1y, e0z * e1x - e0x * e1z, e0x * e1y - e0y * e1x
+        out[f] = np.sqrt(cx * cx + cy * cy + cz * cz) <= eps * longest
+
+
 def solid_angles(S, F, out):
     """:func:`conformap.distortion.solid_angles` face by face, into ``out`` (m,)."""
     for f in range(F.shape[0]):
@@ -296,3 +309,39 @@ def solid_angles(S, F, out):
         det = ax * (uy * wz - uz * wy) + ay * (uz * wx - ux * wz) + az * (ux * wy - uy * wx)
         den = 1.0 + (ax * bx + ay * by + az * bz) + (bx * cx + by * cy + bz * cz) + (cx * ax + cy * ay + cz * az)
         out[f] = 2.0 * np.arctan2(det, den)
+
+
+# The checks' topology: sorting by counting and components by union-find, O(size) where numpy and
+# scipy sort (np.unique, lexsort, argsort) or search a graph (connected_components).
+
+
+def counting_order(keys, nkeys, order, out):
+    """``order`` stably sorted by ``keys[order]`` (integers in ``[0, nkeys)``), into ``out``."""
+    start = np.zeros(nkeys + 1, dtype=np.int64)
+    for i in range(order.shape[0]):
+        start[keys[order[i]] + 1] += 1
+    for k in range(nkeys):
+        start[k + 1] += start[k]
+    for i in range(order.shape[0]):
+        k = keys[order[i]]
+        out[start[k]] = order[i]
+        start[k] += 1
+
+
+def component_roots(a, b, parent):
+    """Union-find over the links ``a[i] - b[i]``: ``parent`` (set to ``arange`` by the caller) ends
+    as each node's root, the smallest node of its component."""
+    for i in range(a.shape[0]):
+        x, y = a[i], b[i]
+        while parent[x] != x:  # (path halving)
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        while parent[y] != y:
+            parent[y] = parent[parent[y]]
+            y = parent[y]
+        if x < y:
+            parent[y] = x
+        elif y < x:
+            parent[x] = y
+    for i in range(parent.shape[0]):  # (a root is below its nodes: one pass from the start finishes)
+        parent[i] = parent[parent[i]]

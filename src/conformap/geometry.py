@@ -98,9 +98,51 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     dst = np.roll(F, -1, axis=1).ravel()
     lo, hi = np.minimum(src, dst), np.maximum(src, dst)
     n = int(F.max()) + 1 if F.size else 0
-    E_keys, he_edge, count = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
-    E = np.stack([E_keys // n, E_keys % n], axis=1) if n else np.zeros((0, 2), np.int64)
-    return E, he_edge.ravel(), count
+    kernels = _kernels.available(len(F))
+    if kernels is None or not n:
+        E_keys, he_edge, count = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
+        E = np.stack([E_keys // n, E_keys % n], axis=1) if n else np.zeros((0, 2), np.int64)
+        return E, he_edge.ravel(), count
+    order = stable_order(lo, n, stable_order(hi, n))  # (by lo, then hi: two counting sorts)
+    a, b = lo[order], hi[order]
+    new = np.concatenate([[True], (a[1:] != a[:-1]) | (b[1:] != b[:-1])])
+    starts = np.flatnonzero(new)
+    he_edge = np.empty(len(order), np.int64)
+    he_edge[order] = np.cumsum(new) - 1
+    return np.stack([a[starts], b[starts]], axis=1), he_edge, np.diff(np.append(starts, len(order)))
+
+
+def stable_order(keys: np.ndarray, nkeys: int, order: np.ndarray | None = None) -> np.ndarray:
+    """``order`` (default all of ``keys``' indices) stably sorted by ``keys[order]``, integers in ``[0, nkeys)``.
+
+    ``np.argsort(keys[order], kind="stable")`` taken back to ``order``'s indices; a counting sort
+    where the compiled kernels are installed (the checks of a 655k-vertex mesh sort its 3.9M
+    half-edges this way: 0.5 s by np.unique, about 0.05 s so).
+    """
+    keys = np.ascontiguousarray(keys, dtype=np.int64)
+    order = np.arange(len(keys), dtype=np.int64) if order is None else np.ascontiguousarray(order, dtype=np.int64)
+    kernels = _kernels.load() if len(order) >= _kernels.MIN_FACES else None
+    if kernels is None:
+        return order[np.argsort(keys[order], kind="stable")]
+    out = np.empty_like(order)
+    kernels.counting_order(keys, int(nkeys), order, out)
+    return out
+
+
+def component_labels(a: np.ndarray, b: np.ndarray, count: int) -> np.ndarray:
+    """The connected component of each of ``count`` nodes linked by ``a[i] - b[i]``, (count,) labels.
+
+    Numbered in the order of each component's smallest node, as scipy's ``connected_components``
+    numbers them; by union-find where the compiled kernels are installed.
+    """
+    kernels = _kernels.load() if count >= _kernels.MIN_FACES else None
+    if kernels is None:
+        g = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(count, count))
+        return connected_components(g, directed=False)[1]
+    roots = np.arange(count, dtype=np.int64)
+    kernels.component_roots(np.ascontiguousarray(a, dtype=np.int64), np.ascontiguousarray(b, dtype=np.int64), roots)
+    rank = np.cumsum(roots == np.arange(count)) - 1  # (a component's root is its smallest node)
+    return rank[roots]
 
 
 def boundary_loops(F: np.ndarray, edge_data: tuple | None = None) -> list[np.ndarray]:
@@ -182,8 +224,7 @@ def boundary_loop_sizes(F: np.ndarray, n: int | None = None, edge_data: tuple | 
 
 def vertex_components(E: np.ndarray, n: int) -> np.ndarray:
     """The connected component of each of ``n`` vertices through the edges ``E`` (k, 2), (n,) labels."""
-    g = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
-    return connected_components(g, directed=False)[1]
+    return component_labels(E[:, 0], E[:, 1], n)
 
 
 def face_components(F: np.ndarray, n: int, E: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -235,7 +276,11 @@ def first_same_face(F: np.ndarray) -> np.ndarray:
     if not m:
         return np.zeros(0, np.int64)
     Fs = np.sort(F, axis=1)
-    order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
+    if m >= _kernels.MIN_FACES and _kernels.load() is not None:
+        n = int(Fs.max()) + 1  # (three counting sorts, the last column first)
+        order = stable_order(Fs[:, 0], n, stable_order(Fs[:, 1], n, stable_order(Fs[:, 2], n)))
+    else:
+        order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
     same = np.all(Fs[order[1:]] == Fs[order[:-1]], axis=1)
     group_start = np.maximum.accumulate(np.where(np.concatenate([[True], ~same]), np.arange(m), 0))
     first_of = np.empty(m, np.int64)
@@ -252,7 +297,7 @@ def half_edge_pairs(F: np.ndarray, edge_data: tuple | None = None) -> tuple[np.n
     """
     F = np.asarray(F, dtype=np.int64)
     _, he_edge, ecount = edges(F) if edge_data is None else edge_data
-    order = np.argsort(he_edge, kind="stable")
+    order = stable_order(he_edge, len(ecount))
     starts = np.concatenate([[0], np.cumsum(ecount)[:-1]])
     two = np.flatnonzero(ecount == 2)
     h1, h2 = order[starts[two]], order[starts[two] + 1]
@@ -284,9 +329,7 @@ def corner_fans(F: np.ndarray, pairs: tuple | None = None) -> np.ndarray:
 
     a1, b1, a2, b2 = h1, nxt(h1), h2, nxt(h2)  # corners of src and dst of each half-edge
     ra, rb = np.where(same_dir, a2, b2), np.where(same_dir, b2, a2)
-    rows, cols = np.concatenate([a1, b1]), np.concatenate([ra, rb])
-    g = sp.coo_matrix((np.ones(2 * len(two)), (rows, cols)), shape=(3 * m, 3 * m))
-    return connected_components(g, directed=False)[1]
+    return component_labels(np.concatenate([a1, b1]), np.concatenate([ra, rb]), 3 * m)
 
 
 def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -324,6 +367,11 @@ def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.nd
 
 def zero_area_faces(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Faces whose doubled area is at the level of rounding (the checks' ``DegenerateFaceError``), (m,) bool."""
+    kernels = _kernels.available(len(F))
+    if kernels is not None:  # (one pass, no (m, 3) gathers: 655k vertices 0.6 -> 0.03 s)
+        out = np.empty(len(F), dtype=bool)
+        kernels.zero_area(np.ascontiguousarray(V, dtype=float), np.ascontiguousarray(F), _tol.DEGENERATE_AREA_EPS, out)
+        return out
     e0, e1, e2 = opposite_edges(V, F)
     longest = np.maximum(np.maximum(dot_rows(e0, e0), dot_rows(e1, e1)), dot_rows(e2, e2))
     return double_areas(e0, e1) <= _tol.DEGENERATE_AREA_EPS * longest
