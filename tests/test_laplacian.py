@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from conformap import cotangent_laplacian, gallery
 from conformap.laplacian import cotangents
@@ -49,3 +50,23 @@ def test_dirichlet_energy_of_a_linear_function_is_its_area_times_gradient():
     assert u @ (D @ u) == pytest.approx(4.0, rel=1e-13)
     # and a linear function is discrete-harmonic at the interior vertex
     assert (D @ u)[4] == pytest.approx(0.0, abs=1e-13)
+
+
+def test_the_lower_pattern_is_the_same_compiled_and_in_numpy(monkeypatch):
+    # LowerPattern by counting sorts (numba) against scipy's assembly: the same pattern and slots
+    import conformap._kernels as kernels
+    from conformap.laplacian import LowerPattern, edge_weight_laplacian
+
+    if kernels.load() is None:
+        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
+    V, F = gallery.bumpy_sphere(6)
+    assert len(F) >= kernels.MIN_FACES
+    compiled = LowerPattern(F, len(V))
+    monkeypatch.setattr(kernels, "load", lambda: None)
+    plain = LowerPattern(F, len(V))
+    for name in ("indices", "indptr", "_edge", "_diag"):
+        np.testing.assert_array_equal(getattr(compiled, name), getattr(plain, name))
+    w = np.random.default_rng(0).random(F.shape)
+    K = edge_weight_laplacian(F, w, len(V))
+    L = compiled.lower(w)
+    assert abs(L + L.T - sp.diags(L.diagonal()) - K).max() < 1e-12

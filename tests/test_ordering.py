@@ -60,3 +60,16 @@ def test_a_map_factorised_in_the_order_is_the_same_map(monkeypatch):
     assert degree(ordered.S, F) == pytest.approx(1.0, abs=1e-9) and flipped_faces(ordered.S, F).size == 0
     a, b = angle_distortion(V, plain.S, F).mean(), angle_distortion(V, ordered.S, F).mean()
     assert abs(a - b) < 0.01 * a
+
+
+def test_the_compiled_order_is_numpys(monkeypatch):
+    import conformap._kernels as kernels
+
+    if kernels.load() is None:
+        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
+    V, F = gallery.bumpy_sphere(6)
+    assert len(V) >= kernels.MIN_POINTS
+    compiled = [_order(V, F, leaf=leaf) for leaf in (1, 64)]
+    monkeypatch.setattr(kernels, "load", lambda: None)
+    for got, leaf in zip(compiled, (1, 64), strict=True):
+        np.testing.assert_array_equal(got, _order(V, F, leaf=leaf))

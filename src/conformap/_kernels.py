@@ -99,7 +99,8 @@ def _compile() -> SimpleNamespace | None:
         return None
     jit = numba.njit(cache=True, nogil=True)
     kernels = (angle_loss, orientation_cubic, tangent, retract, gauge_sums, gauge_apply, keeps_orientation, axpy,
-               corner_products, solid_angles, zero_area, counting_order, component_roots)  # fmt: skip
+               corner_products, solid_angles, zero_area, counting_order, component_roots, both_ways,
+               nested_dissection)  # fmt: skip
     return SimpleNamespace(**{f.__name__: jit(f) for f in kernels})
 
 
@@ -345,3 +346,81 @@ def component_roots(a, b, parent):
             parent[x] = y
     for i in range(parent.shape[0]):  # (a root is below its nodes: one pass from the start finishes)
         parent[i] = parent[parent[i]]
+
+
+def both_ways(indptr, indices, start, adj):
+    """The graph of a lower triangle's pattern both ways, without the diagonal: ``adj[start[v]:start[v + 1]]``
+    are ``v``'s neighbours (``start``, zeros of length n + 1, and ``adj`` filled here; ``adj`` as long
+    as twice the off-diagonal entries)."""
+    n = start.shape[0] - 1
+    for j in range(n):
+        for p in range(indptr[j], indptr[j + 1]):
+            if indices[p] != j:
+                start[indices[p] + 1] += 1
+                start[j + 1] += 1
+    for k in range(n):
+        start[k + 1] += start[k]
+    fill = start[:-1].copy()
+    for j in range(n):
+        for p in range(indptr[j], indptr[j + 1]):
+            i = indices[p]
+            if i != j:
+                adj[fill[i]] = j
+                fill[i] += 1
+                adj[fill[j]] = i
+                fill[j] += 1
+
+
+def nested_dissection(X, start, adj, leaf, perm):
+    """:func:`conformap.ordering.geometric_nested_dissection` part by part (the same cuts and the
+    same order) on the graph of :func:`both_ways`; ``perm`` (set to ``arange`` by the caller) ends
+    as the elimination order."""
+    n = X.shape[0]
+    stamp = np.full(n, -1, dtype=np.int64)
+    side = np.zeros(n, dtype=np.int8)
+    tmp = np.empty(n, dtype=np.int64)
+    stack_lo = np.empty(n + 1, dtype=np.int64)
+    stack_hi = np.empty(n + 1, dtype=np.int64)
+    stack_lo[0], stack_hi[0], top, part = 0, n, 1, 0
+    while top > 0:
+        top -= 1
+        lo, hi = stack_lo[top], stack_hi[top]
+        if hi - lo <= leaf:
+            continue
+        low = X[perm[lo]].copy()
+        high = X[perm[lo]].copy()
+        for k in range(lo + 1, hi):
+            v = perm[k]
+            for d in range(3):
+                low[d] = min(low[d], X[v, d])
+                high[d] = max(high[d], X[v, d])
+        axis = np.argmax(high - low)  # (the first of equal extents, as numpy's)
+        mid = 0.5 * (low[axis] + high[axis])
+        part += 1
+        for k in range(lo, hi):
+            v = perm[k]
+            stamp[v] = part
+            side[v] = 1 if X[v, axis] >= mid else 0
+        for k in range(lo, hi):  # the separator: right-hand vertices with a left-hand neighbour
+            v = perm[k]
+            if side[v] == 1:
+                for p in range(start[v], start[v + 1]):
+                    u = adj[p]
+                    if stamp[u] == part and side[u] == 0:
+                        side[v] = 2
+                        break
+        count = np.zeros(3, dtype=np.int64)
+        for k in range(lo, hi):
+            count[side[perm[k]]] += 1
+        at = np.array([lo, lo + count[0], lo + count[0] + count[1]])
+        for k in range(lo, hi):
+            v = perm[k]
+            tmp[at[side[v]]] = v
+            at[side[v]] += 1
+        for k in range(lo, hi):
+            perm[k] = tmp[k]
+            stamp[tmp[k]] = -1 if k >= lo + count[0] + count[1] else part
+        if count[0] > 0 and count[1] > 0:
+            stack_lo[top], stack_hi[top] = lo, lo + count[0]
+            stack_lo[top + 1], stack_hi[top + 1] = lo + count[0], lo + count[0] + count[1]
+            top += 2

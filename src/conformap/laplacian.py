@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .geometry import corner_products, vertex_areas
+from . import _kernels
+from .geometry import corner_products, stable_order, vertex_areas
 
 __all__ = ["cotangents", "cotangent_laplacian", "edge_weight_laplacian", "mean_curvature"]
 
@@ -124,16 +125,39 @@ class LowerPattern:
     def __init__(self, F: np.ndarray, n: int):
         self._i, self._j = _edge_ends(np.asarray(F, dtype=np.int64))
         col, row = np.minimum(self._i, self._j), np.maximum(self._i, self._j)
+        self.n = n
+        if _kernels.available(len(F)) is not None and bool(np.all(col < row)):
+            self._sorted(col, row)
+            return
         d = np.arange(n, dtype=np.int64)
         # scipy's conversion sorts by counting (a np.unique of the keys took twice as long)
         ones = np.ones(len(col) + n, dtype=np.float32)
         P = sp.csc_matrix((ones, (np.concatenate([row, d]), np.concatenate([col, d]))), shape=(n, n))
         P.sum_duplicates()  # (sorted rows in each column, no repeats)
-        self.n = n
         self.indices, self.indptr = P.indices.astype(np.int32), P.indptr.astype(np.int32)
         keys = np.repeat(d, np.diff(P.indptr)) * n + P.indices  # (ascending)
         self._edge = np.searchsorted(keys, col * n + row)
         self._diag = P.indptr[:-1].astype(np.int64)  # (row >= column: the diagonal comes first)
+
+    def _sorted(self, col: np.ndarray, row: np.ndarray) -> None:
+        """The pattern by two counting sorts of the edge entries (compiled), each column's diagonal
+        first: 655k vertices 0.59 -> 0.2 s."""
+        n = self.n
+        order = stable_order(col, n, stable_order(row, n))  # (by column, then row)
+        c, r = col[order], row[order]
+        new = np.concatenate([[True], (c[1:] != c[:-1]) | (r[1:] != r[:-1])])
+        uc, ur = c[new], r[new]  # (the pattern's off-diagonal entries in order)
+        per_col = np.bincount(uc, minlength=n)
+        indptr = np.concatenate([[0], np.cumsum(per_col + 1)])
+        first = np.cumsum(per_col) - per_col  # (each column's first entry among uc)
+        slot = indptr[uc] + 1 + (np.arange(len(uc)) - first[uc])
+        self._edge = np.empty(len(col), dtype=np.int64)
+        self._edge[order] = slot[np.cumsum(new) - 1]
+        self._diag = indptr[:-1]
+        indices = np.empty(indptr[-1], dtype=np.int32)
+        indices[self._diag] = np.arange(n)
+        indices[slot] = ur
+        self.indices, self.indptr = indices, indptr.astype(np.int32)
 
     def lower(self, w: np.ndarray, shift: float = 0.0) -> sp.csc_matrix:
         """The lower triangle of ``edge_weight_laplacian(F, w, n)``, its diagonal times ``1 + shift``."""

@@ -8,13 +8,16 @@ about ``sqrt(n)`` vertices. :func:`geometric_nested_dissection` finds them from 
 positions, by coordinate bisection (no graph partitioner): the cut of each part is the plane
 halfway across its longest extent, its separator the vertices on one side with an edge across.
 Measured on a 655,362-vertex bumpy sphere (2 cores, CHOLMOD through cvxopt): the numeric
-factorisation 2.2 s after AMD, 1.0 s after METIS's nested dissection (pymetis, whose ordering
-took 4 s), and see :data:`conformap.solve.ORDER_MIN_VERTICES` for this one.
+factorisation 2.2 s after AMD, 1.2 s after this order (0.27 s to find with the compiled kernel of
+the ``fast`` extra, 1.1 s in numpy), 1.0 s after METIS's nested dissection (pymetis, whose order
+took 4 s); see :data:`conformap.sphere.ORDER_MIN_VERTICES` for where the map uses it.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from . import _kernels
 
 __all__ = ["geometric_nested_dissection", "LEAF_SIZE"]
 
@@ -56,6 +59,15 @@ def geometric_nested_dissection(
     """
     X = np.asarray(points, dtype=float)
     n = len(X)
+    kernels = _kernels.load() if n >= _kernels.MIN_POINTS else None
+    if kernels is not None:  # (655k vertices: 1.1 s in numpy)
+        indptr, indices = (np.ascontiguousarray(a, dtype=np.int64) for a in (indptr, indices))
+        start = np.zeros(n + 1, dtype=np.int64)
+        adj = np.empty(2 * int(np.sum(indices != np.repeat(np.arange(n), np.diff(indptr)))), dtype=np.int64)
+        kernels.both_ways(indptr, indices, start, adj)
+        perm = np.arange(n, dtype=np.int64)
+        kernels.nested_dissection(np.ascontiguousarray(X), start, adj, int(leaf), perm)
+        return perm
     u = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
     v = np.asarray(indices, dtype=np.int64)
     keep = u != v

@@ -74,8 +74,10 @@ __all__ = [
 
 #: Meshes of at least this many vertices have their factorisations ordered by nested dissection
 #: (:mod:`conformap.ordering`; one order for the map's, the correction's and the refinement's).
-#: Measured (2 cores): a bumpy sphere of 164k vertices, a numeric factorisation 0.35 -> 0.23 s
-#: for an order costing 0.23 s; 655k, 2.2 -> 1.2 s for 1.1 s; the 151k brain keeps AMD's order.
+#: Measured (2 cores, compiled): 655k-vertex bumpy sphere, a numeric factorisation 2.2 -> 1.2 s
+#: for an order costing 0.27 s (1.1 s in numpy); 164k, 0.35 -> 0.23 s. On the shared meshes
+#: (armadillo, vaselion, david, bumpy_cube, the 151k brain) CHOLMOD keeps AMD's order, which has
+#: as little fill or less, and the order would cost 0.01-0.06 s and its analysis up to 0.04 s more.
 ORDER_MIN_VERTICES = 250_000
 
 #: The ``SphereMap.timings`` entries the stages' seconds add up to.
