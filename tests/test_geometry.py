@@ -95,7 +95,7 @@ def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
 
     compiled, report = run(), validate(V, F).format()
     keys = np.random.default_rng(0).integers(0, 1000, 3 * kernels.MIN_FACES)
-    fast_order = stable_order(keys, 1000)
+    fast_order = stable_order(keys, 1000, kernels=kernels.load())
     assert compiled[2].max() > 2 and 2 <= compiled[-1].sum() < 20  # (edges of four faces; zero-area faces)
     for problem in ("shared by more than two faces", "pinched", "boundary edges", "2 connected components"):
         assert problem in report
@@ -104,3 +104,17 @@ def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
         np.testing.assert_array_equal(a, b)
     assert validate(V, F).format() == report
     np.testing.assert_array_equal(fast_order, np.argsort(keys, kind="stable"))
+
+
+def test_a_small_mesh_is_mapped_without_loading_numba():
+    # importing numba and loading the compiled code costs about 0.5 s a process: below the
+    # kernels' size threshold (faces, not half-edges or corners) no stage may load it
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, conformap; V, F = conformap.gallery.bumpy_sphere(5); assert len(F) < 50000 < 3 * len(F); "
+        "conformap.sphere_map(V, F); conformap.validate(V, F); print('numba' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"

@@ -6,6 +6,8 @@ mesh (that is :mod:`conformap.checks`) or changes it.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
@@ -103,7 +105,7 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         E_keys, he_edge, count = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
         E = np.stack([E_keys // n, E_keys % n], axis=1) if n else np.zeros((0, 2), np.int64)
         return E, he_edge.ravel(), count
-    order = stable_order(lo, n, stable_order(hi, n))  # (by lo, then hi: two counting sorts)
+    order = stable_order(lo, n, stable_order(hi, n, kernels=kernels), kernels)  # (by lo, then hi: counting sorts)
     a, b = lo[order], hi[order]
     new = np.concatenate([[True], (a[1:] != a[:-1]) | (b[1:] != b[:-1])])
     starts = np.flatnonzero(new)
@@ -112,16 +114,18 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.stack([a[starts], b[starts]], axis=1), he_edge, np.diff(np.append(starts, len(order)))
 
 
-def stable_order(keys: np.ndarray, nkeys: int, order: np.ndarray | None = None) -> np.ndarray:
+def stable_order(
+    keys: np.ndarray, nkeys: int, order: np.ndarray | None = None, kernels: SimpleNamespace | None = None
+) -> np.ndarray:
     """``order`` (default all of ``keys``' indices) stably sorted by ``keys[order]``, integers in ``[0, nkeys)``.
 
     ``np.argsort(keys[order], kind="stable")`` taken back to ``order``'s indices; a counting sort
-    where the compiled kernels are installed (the checks of a 655k-vertex mesh sort its 3.9M
-    half-edges this way: 0.5 s by np.unique, about 0.05 s so).
+    with ``kernels`` (:func:`conformap._kernels.available`'s, which the caller asks for by its mesh's
+    size: the checks of a 655k-vertex mesh sort its 3.9M half-edges this way, 0.5 s by np.unique,
+    about 0.05 s so).
     """
     keys = np.ascontiguousarray(keys, dtype=np.int64)
     order = np.arange(len(keys), dtype=np.int64) if order is None else np.ascontiguousarray(order, dtype=np.int64)
-    kernels = _kernels.load() if len(order) >= _kernels.MIN_FACES else None
     if kernels is None:
         return order[np.argsort(keys[order], kind="stable")]
     out = np.empty_like(order)
@@ -129,13 +133,12 @@ def stable_order(keys: np.ndarray, nkeys: int, order: np.ndarray | None = None) 
     return out
 
 
-def component_labels(a: np.ndarray, b: np.ndarray, count: int) -> np.ndarray:
+def component_labels(a: np.ndarray, b: np.ndarray, count: int, kernels: SimpleNamespace | None = None) -> np.ndarray:
     """The connected component of each of ``count`` nodes linked by ``a[i] - b[i]``, (count,) labels.
 
     Numbered in the order of each component's smallest node, as scipy's ``connected_components``
-    numbers them; by union-find where the compiled kernels are installed.
+    numbers them; by union-find with ``kernels`` (see :func:`stable_order`).
     """
-    kernels = _kernels.load() if count >= _kernels.MIN_FACES else None
     if kernels is None:
         g = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(count, count))
         return connected_components(g, directed=False)[1]
@@ -224,7 +227,7 @@ def boundary_loop_sizes(F: np.ndarray, n: int | None = None, edge_data: tuple | 
 
 def vertex_components(E: np.ndarray, n: int) -> np.ndarray:
     """The connected component of each of ``n`` vertices through the edges ``E`` (k, 2), (n,) labels."""
-    return component_labels(E[:, 0], E[:, 1], n)
+    return component_labels(E[:, 0], E[:, 1], n, _kernels.available_points(n))
 
 
 def face_components(F: np.ndarray, n: int, E: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -276,9 +279,11 @@ def first_same_face(F: np.ndarray) -> np.ndarray:
     if not m:
         return np.zeros(0, np.int64)
     Fs = np.sort(F, axis=1)
-    if m >= _kernels.MIN_FACES and _kernels.load() is not None:
+    kernels = _kernels.available(m)
+    if kernels is not None:
         n = int(Fs.max()) + 1  # (three counting sorts, the last column first)
-        order = stable_order(Fs[:, 0], n, stable_order(Fs[:, 1], n, stable_order(Fs[:, 2], n)))
+        order = stable_order(Fs[:, 2], n, kernels=kernels)
+        order = stable_order(Fs[:, 0], n, stable_order(Fs[:, 1], n, order, kernels), kernels)
     else:
         order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
     same = np.all(Fs[order[1:]] == Fs[order[:-1]], axis=1)
@@ -297,7 +302,7 @@ def half_edge_pairs(F: np.ndarray, edge_data: tuple | None = None) -> tuple[np.n
     """
     F = np.asarray(F, dtype=np.int64)
     _, he_edge, ecount = edges(F) if edge_data is None else edge_data
-    order = stable_order(he_edge, len(ecount))
+    order = stable_order(he_edge, len(ecount), kernels=_kernels.available(len(F)))
     starts = np.concatenate([[0], np.cumsum(ecount)[:-1]])
     two = np.flatnonzero(ecount == 2)
     h1, h2 = order[starts[two]], order[starts[two] + 1]
@@ -329,7 +334,7 @@ def corner_fans(F: np.ndarray, pairs: tuple | None = None) -> np.ndarray:
 
     a1, b1, a2, b2 = h1, nxt(h1), h2, nxt(h2)  # corners of src and dst of each half-edge
     ra, rb = np.where(same_dir, a2, b2), np.where(same_dir, b2, a2)
-    return component_labels(np.concatenate([a1, b1]), np.concatenate([ra, rb]), 3 * m)
+    return component_labels(np.concatenate([a1, b1]), np.concatenate([ra, rb]), 3 * m, _kernels.available(m))
 
 
 def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -126,8 +126,9 @@ class LowerPattern:
         self._i, self._j = _edge_ends(np.asarray(F, dtype=np.int64))
         col, row = np.minimum(self._i, self._j), np.maximum(self._i, self._j)
         self.n = n
-        if _kernels.available(len(F)) is not None and bool(np.all(col < row)):
-            self._sorted(col, row)
+        kernels = _kernels.available(len(F))
+        if kernels is not None and bool(np.all(col < row)):
+            self._sorted(col, row, kernels)
             return
         d = np.arange(n, dtype=np.int64)
         # scipy's conversion sorts by counting (a np.unique of the keys took twice as long)
@@ -139,11 +140,11 @@ class LowerPattern:
         self._edge = np.searchsorted(keys, col * n + row)
         self._diag = P.indptr[:-1].astype(np.int64)  # (row >= column: the diagonal comes first)
 
-    def _sorted(self, col: np.ndarray, row: np.ndarray) -> None:
+    def _sorted(self, col: np.ndarray, row: np.ndarray, kernels) -> None:
         """The pattern by two counting sorts of the edge entries (compiled), each column's diagonal
         first: 655k vertices 0.59 -> 0.2 s."""
         n = self.n
-        order = stable_order(col, n, stable_order(row, n))  # (by column, then row)
+        order = stable_order(col, n, stable_order(row, n, kernels=kernels), kernels)  # (by column, then row)
         c, r = col[order], row[order]
         new = np.concatenate([[True], (c[1:] != c[:-1]) | (r[1:] != r[:-1])])
         uc, ur = c[new], r[new]  # (the pattern's off-diagonal entries in order)
