@@ -6,6 +6,14 @@ from conformap import LaplacianSolver, SolverError, cotangent_laplacian, gallery
 from conformap.solve import CHOLESKY_BACKENDS, solve_laplacian
 
 
+def _skip_unless_installed(backend: str) -> None:
+    """Skip a test of the CHOLMOD backend where cvxopt is missing or switched off."""
+    from conformap.solve import cholesky_backend
+
+    if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
+        pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
+
+
 def _rhs(n, seed=0):
     f = np.random.default_rng(seed).normal(size=n)
     return f - f.mean()
@@ -136,10 +144,9 @@ def test_dirichlet_solve_rejects_an_unknown_solver():
 def test_each_cholesky_backend_solves_and_refactors(backend):
     import scipy.sparse as sp
 
-    from conformap.solve import SPDFactor, cholesky_backend
+    from conformap.solve import SPDFactor
 
-    if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
-        pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
+    _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
     D = cotangent_laplacian(V, F)
     A = (D + sp.diags(0.01 * D.diagonal())).tocsr()
@@ -169,10 +176,9 @@ def test_a_factor_from_the_lower_triangle_of_a_fixed_pattern(backend):
     import scipy.sparse as sp
 
     from conformap.laplacian import LowerPattern, edge_weight_laplacian
-    from conformap.solve import SPDFactor, cholesky_backend
+    from conformap.solve import SPDFactor
 
-    if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
-        pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
+    _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
     rng = np.random.default_rng(2)
     pattern = LowerPattern(F, len(V))
@@ -199,10 +205,9 @@ def test_factors_sharing_an_analysis_take_turns(backend):
     import scipy.sparse as sp
 
     from conformap.laplacian import LowerPattern
-    from conformap.solve import SPDFactor, cholesky_backend
+    from conformap.solve import SPDFactor
 
-    if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
-        pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
+    _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
     rng = np.random.default_rng(3)
     pattern = LowerPattern(F, len(V))
