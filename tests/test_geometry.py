@@ -74,6 +74,7 @@ def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
         edges,
         first_same_face,
         half_edge_pairs,
+        signed_volume,
         stable_order,
         vertex_components,
         zero_area_faces,
@@ -94,6 +95,8 @@ def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
                 zero_area_faces(Vd, F)]  # fmt: skip
 
     compiled, report = run(), validate(V, F).format()
+    closed = gallery.bumpy_sphere(6)
+    volume = signed_volume(*closed)
     keys = np.random.default_rng(0).integers(0, 1000, 3 * kernels.MIN_FACES)
     fast_order = stable_order(keys, 1000, kernels=kernels.load())
     assert compiled[2].max() > 2 and 2 <= compiled[-1].sum() < 20  # (edges of four faces; zero-area faces)
@@ -103,6 +106,7 @@ def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
     for a, b in zip(compiled, run(), strict=True):
         np.testing.assert_array_equal(a, b)
     assert validate(V, F).format() == report
+    assert signed_volume(*closed) == pytest.approx(volume, rel=1e-12)
     np.testing.assert_array_equal(fast_order, np.argsort(keys, kind="stable"))
 
 

@@ -5,9 +5,11 @@ One pass over the faces with no temporary arrays, the same formulas as the numpy
 gradient (in threads over slices of the faces: :func:`angle_loss_threaded`), the orientation cubic
 of a step, and the step's vertex-wise arithmetic. Measured on the 151k-vertex brain (2 cores): the
 loss with its gradient 104 -> 23 ms, then 21 -> 12 ms (two arctan2 a face instead of three, two
-threads); the cubic 46 -> 4 ms; the tangent projection 3.5 -> 0.45 ms. Compiling
-takes about 1 s, once: the code is cached beside the module (0.2 s to load). Used for meshes of at
-least :data:`MIN_FACES` faces (:func:`available`).
+threads); the cubic 46 -> 4 ms; the tangent projection 3.5 -> 0.45 ms. Also the checks' and the
+factorisations' combinatorics, O(size) where numpy sorts: counting sorts, runs of equal keys,
+union-find components (the checks of a 655k-vertex mesh 2.9 -> 1.3-1.7 s) and the nested-dissection
+order (1.1 -> 0.27 s there). Compiling takes a few seconds, once: the code is cached beside the
+module (0.2 s to load). Used for meshes of at least :data:`MIN_FACES` faces (:func:`available`).
 
 :func:`load` returns the kernels, or None when numba is not installed or ``CONFORMAP_NUMBA=0``.
 """
@@ -99,8 +101,8 @@ def _compile() -> SimpleNamespace | None:
         return None
     jit = numba.njit(cache=True, nogil=True)
     kernels = (angle_loss, orientation_cubic, tangent, retract, gauge_sums, gauge_apply, keeps_orientation, axpy,
-               corner_products, solid_angles, zero_area, counting_order, component_roots, both_ways,
-               nested_dissection)  # fmt: skip
+               corner_products, solid_angles, zero_area, signed_volume, counting_order, runs, first_of_runs,
+               component_roots, both_ways, nested_dissection)  # fmt: skip
     return SimpleNamespace(**{f.__name__: jit(f) for f in kernels})
 
 
@@ -298,6 +300,18 @@ def zero_area(V, F, eps, out):
         out[f] = np.sqrt(cx * cx + cy * cy + cz * cz) <= eps * longest
 
 
+def signed_volume(V, F, c):
+    """Six times :func:`conformap.geometry.signed_volume`, about the point ``c``."""
+    total = 0.0
+    for f in range(F.shape[0]):
+        i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
+        ax, ay, az = V[i0, 0] - c[0], V[i0, 1] - c[1], V[i0, 2] - c[2]
+        bx, by, bz = V[i1, 0] - c[0], V[i1, 1] - c[1], V[i1, 2] - c[2]
+        dx, dy, dz = V[i2, 0] - c[0], V[i2, 1] - c[1], V[i2, 2] - c[2]
+        total += ax * (by * dz - bz * dy) + ay * (bz * dx - bx * dz) + az * (bx * dy - by * dx)
+    return total
+
+
 def solid_angles(S, F, out):
     """:func:`conformap.distortion.solid_angles` face by face, into ``out`` (m,)."""
     for f in range(F.shape[0]):
@@ -327,6 +341,30 @@ def counting_order(keys, nkeys, order, out):
         k = keys[order[i]]
         out[start[k]] = order[i]
         start[k] += 1
+
+
+def runs(lo, hi, order, he_edge, E, count):
+    """The distinct pairs ``(lo, hi)`` in ``order`` (sorted by them): each entry's pair number into
+    ``he_edge``, the pairs into ``E`` and their multiplicities into ``count``; returns how many."""
+    k = -1
+    for p in range(order.shape[0]):
+        h = order[p]
+        if k < 0 or lo[h] != E[k, 0] or hi[h] != E[k, 1]:
+            k += 1
+            E[k, 0], E[k, 1], count[k] = lo[h], hi[h], 0
+        he_edge[h] = k
+        count[k] += 1
+    return k + 1
+
+
+def first_of_runs(rows, order, first_of):
+    """For each row of ``rows`` (m, 3), the first in ``order`` (sorted by the rows) of its equal rows."""
+    g = order[0]
+    for p in range(order.shape[0]):
+        f = order[p]
+        if rows[f, 0] != rows[g, 0] or rows[f, 1] != rows[g, 1] or rows[f, 2] != rows[g, 2]:
+            g = f
+        first_of[f] = g
 
 
 def component_roots(a, b, parent):

@@ -106,12 +106,13 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         E = np.stack([E_keys // n, E_keys % n], axis=1) if n else np.zeros((0, 2), np.int64)
         return E, he_edge.ravel(), count
     order = stable_order(lo, n, stable_order(hi, n, kernels=kernels), kernels)  # (by lo, then hi: counting sorts)
-    a, b = lo[order], hi[order]
-    new = np.concatenate([[True], (a[1:] != a[:-1]) | (b[1:] != b[:-1])])
-    starts = np.flatnonzero(new)
-    he_edge = np.empty(len(order), np.int64)
-    he_edge[order] = np.cumsum(new) - 1
-    return np.stack([a[starts], b[starts]], axis=1), he_edge, np.diff(np.append(starts, len(order)))
+    he_edge, E, count = (
+        np.empty(len(order), np.int64),
+        np.empty((len(order), 2), np.int64),
+        np.empty(len(order), np.int64),
+    )
+    k = kernels.runs(lo, hi, order, he_edge, E, count)  # (the runs of equal edges in that order)
+    return E[:k], he_edge, count[:k]
 
 
 def stable_order(
@@ -284,8 +285,10 @@ def first_same_face(F: np.ndarray) -> np.ndarray:
         n = int(Fs.max()) + 1  # (three counting sorts, the last column first)
         order = stable_order(Fs[:, 2], n, kernels=kernels)
         order = stable_order(Fs[:, 0], n, stable_order(Fs[:, 1], n, order, kernels), kernels)
-    else:
-        order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
+        first_of = np.empty(m, np.int64)
+        kernels.first_of_runs(np.ascontiguousarray(Fs), order, first_of)
+        return first_of
+    order = np.lexsort((np.arange(m), Fs[:, 2], Fs[:, 1], Fs[:, 0]))
     same = np.all(Fs[order[1:]] == Fs[order[:-1]], axis=1)
     group_start = np.maximum.accumulate(np.where(np.concatenate([[True], ~same]), np.arange(m), 0))
     first_of = np.empty(m, np.int64)
@@ -536,5 +539,8 @@ def signed_volume(V: np.ndarray, F: np.ndarray) -> float:
     used = np.zeros(len(V), dtype=bool)
     used[F.ravel()] = True
     c = V[used].mean(axis=0)  # about the centroid, to avoid cancellation far from 0
+    kernels = _kernels.available(len(F))
+    if kernels is not None:  # (one pass: 2.6M vertices 1.2 -> 0.05 s)
+        return float(kernels.signed_volume(np.ascontiguousarray(V), np.ascontiguousarray(F), c) / 6.0)
     a, b, d = V[F[:, 0]] - c, V[F[:, 1]] - c, V[F[:, 2]] - c
     return float(dot_rows(a, cross_rows(b, d)).sum() / 6.0)
