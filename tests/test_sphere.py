@@ -290,3 +290,25 @@ def test_a_failed_solve_names_the_needle_triangle():
     thin = int(np.argmin(shape_quality(W, F)))
     with pytest.raises(SolverError, match=rf"needle or sliver triangles .* faces {thin}\b"):
         sphere_map(W, F, quality="fast")
+
+
+def test_maps_of_one_mapper_in_threads_at_once_are_the_maps_made_one_by_one():
+    # the maps' factorisations (the correction's, the preconditioner's) share the mapper's CHOLMOD
+    # analysis and take turns in it: maps made at once in threads must not solve with another's matrix
+    import threading
+
+    mapper = SphereMapper(*gallery.bumpy_sphere(3))
+    faces = (0, 100, 200, 300)
+    alone = [mapper.map(puncture=f, quality="fast").S for f in faces]
+    together: dict[int, np.ndarray] = {}
+
+    def run(f: int) -> None:
+        together[f] = mapper.map(puncture=f, quality="fast").S
+
+    threads = [threading.Thread(target=run, args=(f,)) for f in faces]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for f, S in zip(faces, alone, strict=True):
+        np.testing.assert_array_equal(together[f], S)

@@ -273,8 +273,11 @@ def _mean_angle_error(S: np.ndarray, F: np.ndarray, theta0: np.ndarray) -> float
 
 class OneMap:
     """One map's view of a :class:`MapContext`: everything the context shares between maps, plus
-    the refinement's preconditioner, which this map's passes refactorise in turn (CHOLMOD's
-    analysis done once per map; the mapper's maps never share it, so they cannot clobber it).
+    the refinement's preconditioner, which this map's passes refactorise in turn. Its factor is
+    this map's own, in the CHOLMOD analysis of the mapper's cotangent factor (the correction's
+    too): factors sharing an analysis take turns in it, each refactorising its own matrix when
+    another held it last, so maps of one mapper, even in threads at once, never solve with
+    another's matrix (:class:`conformap.solve.SPDFactor`).
     """
 
     def __init__(self, context: MapContext):
