@@ -238,3 +238,22 @@ def test_unknown_cholesky_backend_is_an_option_error():
 
     with pytest.raises(OptionError, match="superlu"):
         cholesky_backend("mumps")
+
+
+def test_a_zero_diagonal_entry_keeps_its_place_in_the_pattern():
+    # scipy drops exact zeros in arithmetic; the direct solver's pattern (shared by the map's
+    # factorisations) and the Dirichlet solve need every diagonal entry stored
+    import scipy.sparse as sp
+
+    from conformap.solve import _diagonal_slots, lower_triangle, solve_dirichlet
+
+    V, F = gallery.icosphere(2)
+    D = cotangent_laplacian(V, F).tolil()
+    D[5, 5] = 0.0  # (not a Laplacian any more at vertex 5, which is held below)
+    D = sp.csr_matrix(D)
+    D.eliminate_zeros()
+    L = lower_triangle(D)
+    assert _diagonal_slots(L) is not None and L[5, 5] == 0 and (abs(L - sp.tril(D)).max() == 0)
+    held = np.array([5, 7, 9])
+    u, info = solve_dirichlet(D, held, np.array([1.0, 2.0, 3.0]))
+    assert np.array_equal(u[held], [1.0, 2.0, 3.0]) and max(info.residuals) < 1e-10

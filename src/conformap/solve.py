@@ -358,9 +358,21 @@ def _same_pattern(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndar
 
 
 def lower_triangle(A: sp.spmatrix) -> sp.csc_matrix:
-    """The lower triangle of ``A`` (row >= column) as a CSC matrix with sorted indices, the form CHOLMOD reads."""
+    """The lower triangle of ``A`` (row >= column) as a CSC matrix with sorted indices, the form CHOLMOD reads.
+
+    Every diagonal entry is stored, a zero one too (scipy drops those in arithmetic), so the
+    pattern is the edge pattern a mesh's factorisations share.
+    """
     L = sp.tril(sp.csc_matrix(A), format="csc")
     L.sort_indices()
+    if _diagonal_slots(L) is None:
+        C, n = L.tocoo(), L.shape[0]
+        d = np.arange(n)
+        L = sp.csc_matrix(
+            (np.concatenate([C.data, np.zeros(n)]), (np.concatenate([C.row, d]), np.concatenate([C.col, d]))),
+            shape=L.shape,
+        )  # (the conversion sums the duplicates and keeps the zeros)
+        L.sort_indices()
     return L
 
 
@@ -404,8 +416,9 @@ def _grounded(L: sp.csc_matrix) -> sp.csc_matrix:
     g = int(np.argmax(d))
     A = L.copy()
     slots = _diagonal_slots(A)
-    if slots is None:
-        raise SolverError("the cotangent matrix has a zero diagonal entry (a vertex with no edges)")
+    if slots is None:  # (a lower triangle given without some zero diagonal entries)
+        A = lower_triangle(A)
+        slots = _diagonal_slots(A)
     A.data[slots[g]] += d[g]
     return A
 
