@@ -245,7 +245,7 @@ def test_a_zero_diagonal_entry_keeps_its_place_in_the_pattern():
     # factorisations) and the Dirichlet solve need every diagonal entry stored
     import scipy.sparse as sp
 
-    from conformap.solve import _diagonal_slots, lower_triangle, solve_dirichlet
+    from conformap.solve import _with_diagonal, lower_triangle, solve_dirichlet
 
     V, F = gallery.icosphere(2)
     D = cotangent_laplacian(V, F).tolil()
@@ -253,7 +253,7 @@ def test_a_zero_diagonal_entry_keeps_its_place_in_the_pattern():
     D = sp.csr_matrix(D)
     D.eliminate_zeros()
     L = lower_triangle(D)
-    assert _diagonal_slots(L) is not None and L[5, 5] == 0 and (abs(L - sp.tril(D)).max() == 0)
+    assert _with_diagonal(L)[0] is L and L[5, 5] == 0 and (abs(L - sp.tril(D)).max() == 0)
     held = np.array([5, 7, 9])
     u, info = solve_dirichlet(D, held, np.array([1.0, 2.0, 3.0]))
     assert np.array_equal(u[held], [1.0, 2.0, 3.0]) and max(info.residuals) < 1e-10

@@ -219,7 +219,7 @@ class SPDFactor:
         if self.backend == "cholmod":
             from cvxopt import spmatrix
 
-            L = lower if lower is not None else sp.tril(sp.csc_matrix(A), format="csc")
+            L = lower_triangle(A) if lower is None else lower
             L.sort_indices()
             k = L.shape[0]
             a = self._analysis
@@ -365,15 +365,7 @@ def lower_triangle(A: sp.spmatrix) -> sp.csc_matrix:
     """
     L = sp.tril(sp.csc_matrix(A), format="csc")
     L.sort_indices()
-    if _diagonal_slots(L) is None:
-        C, n = L.tocoo(), L.shape[0]
-        d = np.arange(n)
-        L = sp.csc_matrix(
-            (np.concatenate([C.data, np.zeros(n)]), (np.concatenate([C.row, d]), np.concatenate([C.col, d]))),
-            shape=L.shape,
-        )  # (the conversion sums the duplicates and keeps the zeros)
-        L.sort_indices()
-    return L
+    return _with_diagonal(L)[0]
 
 
 def from_lower_triangle(L: sp.spmatrix) -> sp.csr_matrix:
@@ -381,13 +373,22 @@ def from_lower_triangle(L: sp.spmatrix) -> sp.csr_matrix:
     return (L + sp.tril(L, -1, format="csc").T).tocsr()
 
 
-def _diagonal_slots(L: sp.csc_matrix) -> np.ndarray | None:
-    """Where each column's diagonal entry is in ``L.data`` (first in its column), or None if one is missing."""
+def _with_diagonal(L: sp.csc_matrix) -> tuple[sp.csc_matrix, np.ndarray]:
+    """A lower triangle (CSC, sorted) with every diagonal entry stored, and where each is in its data.
+
+    ``L`` itself where it stores them all (each first in its column); else a copy with the missing
+    ones stored as zeros (scipy drops exact zeros in arithmetic).
+    """
     first = L.indptr[:-1]
-    ok = np.diff(L.indptr) > 0
-    if not ok.all() or not np.array_equal(L.indices[first], np.arange(L.shape[0])):
-        return None
-    return first
+    if not (np.diff(L.indptr) > 0).all() or not np.array_equal(L.indices[first], np.arange(L.shape[0])):
+        C, n = L.tocoo(), L.shape[0]
+        d = np.arange(n)
+        L = sp.csc_matrix(
+            (np.concatenate([C.data, np.zeros(n)]), (np.concatenate([C.row, d]), np.concatenate([C.col, d]))),
+            shape=L.shape,
+        )  # (the conversion sums the duplicates and keeps the zeros)
+        L.sort_indices()
+    return L, L.indptr[:-1]
 
 
 def scaled_plus_diagonal(L: sp.csc_matrix, scale: float, d: np.ndarray) -> sp.csc_matrix:
@@ -396,10 +397,7 @@ def scaled_plus_diagonal(L: sp.csc_matrix, scale: float, d: np.ndarray) -> sp.cs
     Keeping the pattern lets its factorisation share the analysis of ``L``'s (the heat method's
     ``M + h^2 D`` and the map's ``D``).
     """
-    A = L * scale
-    slots = _diagonal_slots(A)
-    if slots is None:
-        return lower_triangle(A + sp.diags(d))
+    A, slots = _with_diagonal(L * scale)
     A.data[slots] += d
     return A
 
@@ -414,11 +412,7 @@ def _grounded(L: sp.csc_matrix) -> sp.csc_matrix:
     """
     d = L.diagonal()
     g = int(np.argmax(d))
-    A = L.copy()
-    slots = _diagonal_slots(A)
-    if slots is None:  # (a lower triangle given without some zero diagonal entries)
-        A = lower_triangle(A)
-        slots = _diagonal_slots(A)
+    A, slots = _with_diagonal(L.copy())
     A.data[slots[g]] += d[g]
     return A
 
@@ -659,25 +653,16 @@ def solve_dirichlet(
     values = np.asarray(values)
     fixed = np.asarray(fixed)
     if method == "direct":
-        L = lower_triangle(D) if lower is None else lower
-        if _diagonal_slots(L) is not None:
-            return _dirichlet_direct(D, L, free, fixed, values, share)
+        return _dirichlet_direct(D, lower_triangle(D) if lower is None else lower, free, fixed, values, share)
     A, B = D[free][:, free], D[free][:, fixed]
     t0 = time.perf_counter()
-    factor = SPDFactor(A, "the Dirichlet block of the cotangent matrix") if method == "direct" else None
-    t1 = time.perf_counter()
     rhs = -(B @ values)
     parts = [rhs.real, rhs.imag] if np.iscomplexobj(rhs) else [rhs]
     xs, its, res = [], [], []
     for r in parts:
         r = np.ascontiguousarray(r)
         rn = float(np.linalg.norm(r))
-        if rn == 0:
-            x, k = np.zeros_like(r), 0
-        elif factor is not None:
-            x, k = factor.solve(r), 0
-        else:
-            x, k = _jacobi_cg(A, r, rtol)
+        x, k = (np.zeros_like(r), 0) if rn == 0 else _jacobi_cg(A, r, rtol)
         rel = float(np.linalg.norm(A @ x - r) / rn) if rn else 0.0
         if not np.all(np.isfinite(x)) or rel > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{method} Dirichlet solve is inaccurate: relative residual {rel:.2e}")
@@ -687,8 +672,7 @@ def solve_dirichlet(
     u = np.zeros(n, dtype=values.dtype)
     u[fixed] = values
     u[free] = xs[0] + 1j * xs[1] if len(xs) == 2 else xs[0]
-    backend = factor.backend if factor is not None else None
-    return u, SolveInfo(method, its, res, t1 - t0, time.perf_counter() - t1, backend)
+    return u, SolveInfo(method, its, res, 0.0, time.perf_counter() - t0, None)
 
 
 def _dirichlet_direct(
@@ -697,10 +681,10 @@ def _dirichlet_direct(
     """:func:`solve_dirichlet`'s direct method on ``D``'s whole pattern (the fixed rows the identity's)."""
     t0 = time.perf_counter()
     isfixed = ~free
-    A = L.copy()
+    A, slots = _with_diagonal(L.copy())
     A.data[isfixed[A.indices] | isfixed[_columns(A.indptr)]] = 0.0
     scale = float(np.abs(L.diagonal()).mean()) or 1.0
-    A.data[_diagonal_slots(A)[fixed]] = scale
+    A.data[slots[fixed]] = scale
     factor = SPDFactor.from_lower(A, "the Dirichlet block of the cotangent matrix", share=share)
     t1 = time.perf_counter()
     u0 = np.zeros(len(free), dtype=values.dtype)
@@ -709,8 +693,7 @@ def _dirichlet_direct(
     rhs[fixed] = scale * values
     cols = [rhs.real, rhs.imag] if np.iscomplexobj(rhs) else [rhs]
     X = factor.solve(np.stack(cols, axis=1))
-    X[fixed] = 0.0  # (their values are put back exactly below)
-    X += np.stack([u0.real, u0.imag] if len(cols) == 2 else [u0.real], axis=1)
+    X[fixed] = np.stack([values.real, values.imag] if len(cols) == 2 else [values.real], axis=1)  # (exactly)
     R = D @ X  # (D u on the free vertices is D_II u_I - rhs: the residual)
     res = []
     for k, r in enumerate(cols):
