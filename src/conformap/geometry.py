@@ -18,6 +18,7 @@ from ._numeric import cross_rows, dot_rows
 __all__ = [
     "unit_scale",
     "edges",
+    "distinct_pairs",
     "boundary_loops",
     "boundary_loop_sizes",
     "vertex_components",
@@ -105,14 +106,23 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         E_keys, he_edge, count = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
         E = np.stack([E_keys // n, E_keys % n], axis=1) if n else np.zeros((0, 2), np.int64)
         return E, he_edge.ravel(), count
-    order = stable_order(lo, n, stable_order(hi, n, kernels=kernels), kernels)  # (by lo, then hi: counting sorts)
-    he_edge, E, count = (
-        np.empty(len(order), np.int64),
-        np.empty((len(order), 2), np.int64),
-        np.empty(len(order), np.int64),
-    )
-    k = kernels.runs(lo, hi, order, he_edge, E, count)  # (the runs of equal edges in that order)
-    return E[:k], he_edge, count[:k]
+    return distinct_pairs(lo, hi, n, kernels)
+
+
+def distinct_pairs(
+    lo: np.ndarray, hi: np.ndarray, n: int, kernels: SimpleNamespace
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct pairs ``(lo[i], hi[i])`` in order, which of them each ``i`` is, and how often each occurs.
+
+    As ``np.unique`` of the keys ``lo * n + hi`` with its inverse and counts, by two counting sorts
+    and one pass over the runs (the compiled ``kernels``): :func:`edges` and
+    :class:`conformap.laplacian.LowerPattern` number a mesh's edges so.
+    """
+    order = stable_order(lo, n, stable_order(hi, n, kernels=kernels), kernels)  # (by lo, then hi)
+    h = len(order)
+    which, P, count = np.empty(h, np.int64), np.empty((h, 2), np.int64), np.empty(h, np.int64)
+    k = kernels.runs(np.ascontiguousarray(lo), np.ascontiguousarray(hi), order, which, P, count)
+    return P[:k].copy(), which, count[:k].copy()
 
 
 def stable_order(

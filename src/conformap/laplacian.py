@@ -6,7 +6,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _kernels
-from .geometry import corner_products, stable_order, vertex_areas
+from .geometry import corner_products, distinct_pairs, vertex_areas
 
 __all__ = ["cotangents", "cotangent_laplacian", "edge_weight_laplacian", "mean_curvature"]
 
@@ -144,16 +144,13 @@ class LowerPattern:
         """The pattern by two counting sorts of the edge entries (compiled), each column's diagonal
         first: 655k vertices 0.59 -> 0.2 s."""
         n = self.n
-        order = stable_order(col, n, stable_order(row, n, kernels=kernels), kernels)  # (by column, then row)
-        c, r = col[order], row[order]
-        new = np.concatenate([[True], (c[1:] != c[:-1]) | (r[1:] != r[:-1])])
-        uc, ur = c[new], r[new]  # (the pattern's off-diagonal entries in order)
+        pairs, which, _ = distinct_pairs(col, row, n, kernels)  # (the off-diagonal entries, by column then row)
+        uc, ur = pairs[:, 0], pairs[:, 1]
         per_col = np.bincount(uc, minlength=n)
         indptr = np.concatenate([[0], np.cumsum(per_col + 1)])
         first = np.cumsum(per_col) - per_col  # (each column's first entry among uc)
         slot = indptr[uc] + 1 + (np.arange(len(uc)) - first[uc])
-        self._edge = np.empty(len(col), dtype=np.int64)
-        self._edge[order] = slot[np.cumsum(new) - 1]
+        self._edge = slot[which]
         self._diag = indptr[:-1]
         indices = np.empty(indptr[-1], dtype=np.int32)
         indices[self._diag] = np.arange(n)
