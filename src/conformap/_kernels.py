@@ -386,27 +386,21 @@ def component_roots(a, b, parent):
         parent[i] = parent[parent[i]]
 
 
-def both_ways(indptr, indices, start, adj):
-    """The graph of a lower triangle's pattern both ways, without the diagonal: ``adj[start[v]:start[v + 1]]``
-    are ``v``'s neighbours (``start``, zeros of length n + 1, and ``adj`` filled here; ``adj`` as long
-    as twice the off-diagonal entries)."""
+def both_ways(u, v, start, adj):
+    """The graph of the edges ``u[i] - v[i]`` both ways: ``adj[start[w]:start[w + 1]]`` are ``w``'s
+    neighbours (``start``, zeros of length n + 1, and ``adj``, of length ``2 len(u)``, filled here)."""
     n = start.shape[0] - 1
-    for j in range(n):
-        for p in range(indptr[j], indptr[j + 1]):
-            if indices[p] != j:
-                start[indices[p] + 1] += 1
-                start[j + 1] += 1
+    for i in range(u.shape[0]):
+        start[u[i] + 1] += 1
+        start[v[i] + 1] += 1
     for k in range(n):
         start[k + 1] += start[k]
     fill = start[:-1].copy()
-    for j in range(n):
-        for p in range(indptr[j], indptr[j + 1]):
-            i = indices[p]
-            if i != j:
-                adj[fill[i]] = j
-                fill[i] += 1
-                adj[fill[j]] = i
-                fill[j] += 1
+    for i in range(u.shape[0]):
+        adj[fill[u[i]]] = v[i]
+        fill[u[i]] += 1
+        adj[fill[v[i]]] = u[i]
+        fill[v[i]] += 1
 
 
 def nested_dissection(X, start, adj, leaf, perm):

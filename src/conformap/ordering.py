@@ -59,20 +59,17 @@ def geometric_nested_dissection(
     """
     X = np.asarray(points, dtype=float)
     n = len(X)
-    kernels = _kernels.load() if n >= _kernels.MIN_POINTS else None
-    if kernels is not None:  # (655k vertices: 1.1 s in numpy)
-        indptr, indices = (np.ascontiguousarray(a, dtype=np.int64) for a in (indptr, indices))
-        start = np.zeros(n + 1, dtype=np.int64)
-        adj = np.empty(2 * int(np.sum(indices != np.repeat(np.arange(n), np.diff(indptr)))), dtype=np.int64)
-        kernels.both_ways(indptr, indices, start, adj)
-        perm = np.arange(n, dtype=np.int64)
-        kernels.nested_dissection(np.ascontiguousarray(X), start, adj, int(leaf), perm)
-        return perm
     u = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
     v = np.asarray(indices, dtype=np.int64)
     keep = u != v
-    u, v = u[keep], v[keep]
+    u, v = u[keep], v[keep]  # (the edges, the diagonal left out)
     perm = np.arange(n, dtype=np.int64)  # perm[position] = vertex; each part a range of positions
+    kernels = _kernels.available_points(n)
+    if kernels is not None:  # (655k vertices: 1.1 s in numpy)
+        start, adj = np.zeros(n + 1, dtype=np.int64), np.empty(2 * len(u), dtype=np.int64)
+        kernels.both_ways(u, v, start, adj)
+        kernels.nested_dissection(np.ascontiguousarray(X), start, adj, int(leaf), perm)
+        return perm
     node = np.zeros(n, dtype=np.int64)  # each vertex's part (-1 once placed for good)
     lo, hi = np.array([0]), np.array([n])  # the ranges of the parts still to cut
     while len(lo):
