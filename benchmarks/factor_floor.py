@@ -41,16 +41,14 @@ FAST_FACTORISATIONS = 3
 FAST_STEPS = 10
 
 
-def _amg(D, rng) -> tuple[float, float, float, int] | None:
-    """pyamg's setup, one V-cycle and CG to 1e-8 (one column) for ``D`` grounded; None without pyamg."""
+def _amg(G, rng) -> tuple[float, float, float, int] | None:
+    """pyamg's setup, one V-cycle and CG to 1e-8 (one column) for the grounded matrix whose lower
+    triangle is ``G``; None without pyamg."""
     try:
         import pyamg
     except ImportError:
         return None
-    A = D.copy().tolil()
-    g = int(np.argmax(D.diagonal()))
-    A[g, g] = 2 * A[g, g]
-    A = A.tocsr()
+    A = from_lower_triangle(G)
     t0 = time.perf_counter()
     ml = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=500)
     t1 = time.perf_counter()
@@ -82,7 +80,7 @@ def main() -> None:
         check_mesh(V, F)
         t1 = time.perf_counter()
         L = LowerPattern(F, n).lower(0.5 * cotangents(V, F))
-        D = from_lower_triangle(L)
+        from_lower_triangle(L)  # (the map builds the full D too: timed with the matrix)
         t2 = time.perf_counter()
         G = _grounded(L)
         amd = SPDFactor.from_lower(G, "the cotangent matrix")
@@ -99,7 +97,7 @@ def main() -> None:
         nd.solve(rng.normal(size=(n, 2)))
         t8 = time.perf_counter()
         del nd
-        amg = _amg(D, rng)
+        amg = _amg(G, rng)
         row = dict(n=n, checks=t1 - t0, matrix=t2 - t1, amd=t3 - t2, order=t5 - t4, nd=t6 - t5, num=t7 - t6,
                    solve=t8 - t7, amg=amg)  # fmt: skip
         rows.append(row)
