@@ -158,6 +158,59 @@ def test_every_valid_obj_spelling_reads_the_same_tetrahedron(text, tmp_path):
     np.testing.assert_array_equal(mf.F, [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
 
 
+def _plain_obj_spellings():
+    """OBJ texts the whole-file reader takes, each spelt differently (line ends, tabs, numbers, extras)."""
+    rng = np.random.default_rng(5)
+    V = rng.standard_normal((40, 3)) * 10.0 ** rng.integers(-12, 12, (40, 1))
+    F = rng.integers(1, 41, (70, 3))
+    exact = "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in V.tolist())
+    short = "".join(f"v\t{x:.6g}\t{y:.6e}  {z:.9f}\n" for x, y, z in V.tolist())
+    faces = "".join(f"f {a} {b} {c}\n" for a, b, c in F.tolist())
+    slashed = "".join(f"f {a}/{a} {b}//{b}\t{c}/1/{c}\n" for a, b, c in F.tolist())
+    extras = "# made by hand\nmtllib m.mtl\n\n" + exact.replace("\nv", "\nvt 0.5 0.5\nvn 0 0 1\nv", 5)
+    return {
+        "exact": exact + faces,
+        "short-tabs": short + slashed,
+        "crlf": (exact + faces).replace("\n", "\r\n"),
+        "no-final-newline": exact + faces.rstrip("\n"),
+        "extras-interleaved": extras + "g a\nusemtl m\n" + faces.replace("\nf", "\nl 1 2\np 3\nf", 1),
+    }
+
+
+@pytest.mark.parametrize("name", list(_plain_obj_spellings()))
+def test_whole_file_obj_reader_gives_the_line_by_line_readers_arrays(name, tmp_path, monkeypatch):
+    import conformap._obj as obj
+
+    p = tmp_path / "m.obj"
+    p.write_bytes(_plain_obj_spellings()[name].encode())
+    assert obj._read_plain(p.read_bytes()) is not None  # (these take the whole-file path)
+    V, F, notes = obj.read_obj(p)
+    monkeypatch.setattr(obj, "_read_plain", lambda data: None)
+    V2, F2, notes2 = obj.read_obj(p)
+    assert V.dtype == V2.dtype and F.dtype == F2.dtype and V.shape == (40, 3) and F.shape == (70, 3)
+    assert np.array_equal(V, V2) and np.array_equal(F, F2) and notes == notes2  # (bit for bit)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "v 0 0\nv 1 0 0 1\nv 0 1 0\nf 1 2 3\n",  # 6 numbers for 2 vertices, wrongly split
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2\nf 3 4 1 2\n",  # 6 corners for 2 faces
+        "v 0 0 0\rv 1 0 0\rv 0 1 0\rf 1 2 3\r",  # lone carriage returns end lines too
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\x0bv 0 0 1\nf 1 2 3\n",  # so does a vertical tab
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -1\n",  # relative indices
+        "v 0 0 0 # a\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # a comment after a vertex
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n",  # beyond int64
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3.0\n",  # not an index
+    ],
+    ids=["vertex-split", "face-split", "lone-cr", "vertical-tab", "relative", "comment", "overflow", "float-index"],
+)
+def test_whole_file_obj_reader_leaves_the_other_files_to_the_line_by_line_reader(text, tmp_path):
+    import conformap._obj as obj
+
+    assert obj._read_plain(text.encode()) is None
+
+
 @pytest.mark.parametrize(
     "text, error, match",
     [

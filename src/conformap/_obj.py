@@ -6,11 +6,15 @@ OverflowError on a huge index. Here: the mark is skipped; the first three number
 are its position (weights and colours ignored); ``f`` corners are ``v``, ``v/vt``, ``v//vn`` or
 ``v/vt/vn``, 1-based or negative (relative to the vertices read so far); texture coordinates,
 normals, groups, materials and smoothing lines are ignored, as are ``l`` and ``p`` elements (said
-in the notes). Whole-file parsing in numpy where every line is plain (the usual case), a line by
-line pass otherwise; any problem is a :class:`~conformap.MeshReadError` naming the line.
+in the notes). Whole-file parsing where every ``v`` and ``f`` line is plain (the usual case: the
+lines found by a regular expression, the numbers parsed by numpy in C), a line by line pass
+otherwise; any problem is a :class:`~conformap.MeshReadError` naming the line.
 """
 
 from __future__ import annotations
+
+import re
+import warnings
 
 import numpy as np
 
@@ -21,6 +25,10 @@ __all__ = ["read_obj", "obj_bytes"]
 BOM = b"\xef\xbb\xbf"
 #: Bytes at the start of a file checked for NUL bytes (a binary file, not OBJ text).
 SNIFF_BYTES = 4096
+#: UTF-8 line breaks that ``str.splitlines`` (the line by line reader) knows besides the control
+#: bytes: where one occurs, the whole-file reader would see other lines, so the file is read line by line.
+_UNICODE_BREAKS = (b"\xc2\x85", b"\xe2\x80\xa8", b"\xe2\x80\xa9")
+_TAB, _LF, _CR, _SPACE = 9, 10, 13, 32  # (bytes)
 
 
 def read_obj(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -48,17 +56,93 @@ def read_obj(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
         data = data[len(BOM) :]
     if b"\x00" in data[:SNIFF_BYTES]:
         raise MeshReadError(f"{path}: not an OBJ text file (binary data in its first bytes)")
+    plain = _read_plain(data)
+    if plain is not None:
+        return plain
     lines = data.decode("utf-8", errors="replace").splitlines()
     kinds = [line[:2] for line in lines]
     v_at = [i for i, k in enumerate(kinds) if k in ("v ", "v\t")]
     f_at = [i for i, k in enumerate(kinds) if k in ("f ", "f\t")]
-    notes = []
     other = sum(1 for k in kinds if k in ("l ", "l\t", "p ", "p\t"))
-    if other:
-        notes.append(f"ignored {other} line and point elements (l, p): only triangles are mapped")
     V = _vertices(path, lines, v_at)
     F = _faces(path, lines, f_at, v_at)
-    return V, F, notes
+    return V, F, _notes(other)
+
+
+def _notes(other: int) -> list[str]:
+    return [f"ignored {other} line and point elements (l, p): only triangles are mapped"] if other else []
+
+
+def _read_plain(data: bytes) -> tuple[np.ndarray, np.ndarray, list[str]] | None:
+    """:func:`read_obj`'s result for a file whose ``v`` lines are three numbers and whose ``f`` lines
+    are three positive indices (``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn``), parsed whole in numpy
+    (the lines classified by their first two bytes, each kind's lines gathered and parsed in C;
+    the brain's 11 MB: 0.57 -> 0.16 s); None for any other file, which the line by line reader
+    reads (and names its problems). The same arrays either way (tested).
+    """
+    text = np.frombuffer(data, dtype=np.uint8)
+    low = np.flatnonzero(text < _SPACE)  # (line breaks and tabs, and nothing else in a plain file)
+    kind = text[low]
+    if not ((kind == _LF) | (kind == _TAB) | (kind == _CR)).all():
+        return None  # (other line breaks than \n and \r\n for str.splitlines, or binary)
+    if text.max(initial=0) >= 128 and any(b in data for b in _UNICODE_BREAKS):
+        return None
+    ends, cr = low[kind == _LF], low[kind == _CR]
+    if len(cr) and (cr[-1] + 1 == len(text) or not (text[cr + 1] == _LF).all()):
+        return None  # (a lone carriage return breaks a line for the line by line reader)
+    starts = np.concatenate([[0], ends + 1])
+    lengths = np.diff(np.concatenate([starts, [len(text) + 1]]))  # (each line with its line feed)
+    lengths[-1] -= 1
+    first, second = (_byte_at(text, starts + k) for k in (0, 1))
+    spaced = (second == _SPACE) | (second == _TAB)
+    is_v, is_f = spaced & (first == ord("v")), spaced & (first == ord("f"))
+    if not is_v.any() or not is_f.any():
+        return None
+    other = int((spaced & ((first == ord("l")) | (first == ord("p")))).sum())
+    V = _three_numbers(text, lengths, is_v, float)
+    F = _three_numbers(text, lengths, is_f, np.int64)
+    if V is None or F is None or F.min() < 1 or F.max() == np.iinfo(np.int64).max:
+        return None  # (0, relative and too large indices: the line by line reader says or resolves them)
+    return V, F - 1, _notes(other)
+
+
+def _byte_at(text: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """``text[at]``, 0 past its end."""
+    out = np.zeros(len(at), dtype=np.uint8)
+    inside = at < len(text)
+    out[inside] = text[at[inside]]
+    return out
+
+
+def _three_numbers(text: np.ndarray, lengths: np.ndarray, lines: np.ndarray, dtype) -> np.ndarray | None:
+    """The ``(k, 3)`` numbers of the ``k`` lines picked by ``lines`` (each a letter, then three words,
+    the first of a face corner's ``/``-separated indices taken), or None unless every one holds three."""
+    body = text[np.repeat(lines, lengths)]  # (a copy: the picked lines, one after the other)
+    at = np.cumsum(lengths[lines]) - lengths[lines]
+    body[at] = _SPACE  # (the letter: each line then holds its numbers alone)
+    blank = body <= _SPACE  # (spaces, tabs and line breaks: nothing else below it here)
+    word = ~blank
+    word[1:] &= blank[:-1]  # (where a word begins)
+    if not (np.add.reduceat(word, at, dtype=np.int64) == 3).all():
+        return None  # (weights, colours, polygons or missing numbers)
+    raw = body.tobytes()
+    if b"/" in raw:
+        raw = re.sub(rb"/[^ \t\r\n]*", b"", raw)  # (a corner's vertex index is its first)
+    x = _numbers(raw, dtype, 3 * len(at))
+    return None if x is None else x.reshape(-1, 3)
+
+
+def _numbers(text: bytes, dtype, count: int) -> np.ndarray | None:
+    """The whitespace-separated numbers of ``text``, or None unless they are ``count`` numbers of ``dtype``."""
+    if b"#" in text:  # (a comment at the end of a line: the line by line reader cuts it off)
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # (numpy warns, for now, where it stops before the end)
+            x = np.fromstring(text, dtype=dtype, sep=" ")
+    except (ValueError, DeprecationWarning):
+        return None
+    return x if x.size == count else None
 
 
 def _vertices(path, lines, at) -> np.ndarray:
@@ -137,6 +221,8 @@ def obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     >>> obj_bytes(np.array([[0.1, 0, 1e-20], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]])).decode().splitlines()
     ['v 0.1 0.0 1e-20', 'v 1.0 0.0 0.0', 'v 0.0 1.0 0.0', 'f 1 2 3']
     """
-    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(V, dtype=np.float64).tolist()]
-    lines += [f"f {a} {b} {c}" for a, b, c in (np.asarray(F, dtype=np.int64) + 1).tolist()]
-    return ("\n".join(lines) + "\n").encode()
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64) + 1
+    # One %-format of the whole file: the brain's 151k vertices 0.42 -> 0.27 s (a line's f-string each).
+    text = ("v %r %r %r\n" * len(V)) % tuple(V.ravel().tolist()) + ("f %d %d %d\n" * len(F)) % tuple(F.ravel().tolist())
+    return text.encode()
