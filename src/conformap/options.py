@@ -35,7 +35,8 @@ NORMALIZE = ("angle", "median", "area")
 QUALITIES = ("fast", "balanced", "best")
 
 #: The refinement passes of each quality preset and their steps: the angle refinement, the
-#: refinement after the angle gauge, the mean-error refinement, and (``normalize="area"``
+#: refinement after the angle gauge (run only where the gauge moved the angle energy, on coarse
+#: meshes: ``stages.GAUGE_REFINE_CHANGE``), the mean-error refinement, and (``normalize="area"``
 #: without poles) the area refinement. ``fast`` runs one pass (each pass factorises its
 #: preconditioner once): the angle pass, whose quartic guard keeps the worst corner below
 #: LaPy's on all 16 shared meshes (a mean-error pass misses one). ``balanced`` (the default)

@@ -75,6 +75,12 @@ ORIENT_MEAN_SLACK = 0.01
 #: ... which is fitted on a fixed sample of at most this many vertices (a smooth least-squares fit of
 #: three parameters; on all 151k of a brain it cost 2.3 s).
 ORIENT_VERTICES = 10000
+#: The refinement after the angle gauge runs only where the gauge changed the (sampled) angle energy
+#: by more than this fraction: a gauge that barely moves the energy leaves a settled map, and the
+#: mean-error pass does as well from it (the 16 shared meshes: the gauge moved it by 0-5% on all but
+#: the 8-vertex cube, 95%; balanced's mean without the pass -0.5% .. +0.5% on the 15, the brain
+#: 8.7 -> 7.4 s).
+GAUGE_REFINE_CHANGE = 0.1
 #: Weight of the area term, relative to the angle loss, in the refinement after ``normalize="area"``.
 AREA_TRADE = 0.1
 #: The mean-error loss is scaled by this times the RMS corner error (the preconditioner's step size holds).
@@ -511,7 +517,8 @@ def refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
 def angle_gauge_stage(
     ctx: MapContext, S: np.ndarray, iterations: int, orient: bool = False
 ) -> tuple[np.ndarray, list[Step]]:
-    """The Moebius map with the least angle energy, then ``iterations`` more refinement steps from there.
+    """The Moebius map with the least angle energy, then up to ``iterations`` more refinement steps from there
+    (where it changed the energy by more than :data:`GAUGE_REFINE_CHANGE`).
 
     The chord triangles' angles depend on the Moebius gauge (much on coarse meshes). The
     gauge is kept only when it lowers the energy and flips nothing (its objective sees a
@@ -554,7 +561,7 @@ def angle_gauge_stage(
     where = "all faces" if sampled == len(ctx.F) else f"{sampled} sampled faces"
     line = f"angle gauge: {chosen}, energy {before:.4g} -> {after:.4g} on {where}"
     steps = [Step("angle gauge", time.perf_counter() - t0, *figures, line=line)]
-    if iterations == 0:
+    if iterations == 0 or abs(after - before) <= GAUGE_REFINE_CHANGE * before:
         return T, steps
     T, again = ctx.refine(T, iterations)
     line = (
