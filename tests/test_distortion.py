@@ -1,3 +1,5 @@
+import warnings
+
 import numpy as np
 import pytest
 
@@ -76,3 +78,14 @@ def test_coverage_and_flipped_area_of_a_folded_map():
     collapsed = np.zeros_like(V)
     collapsed[:, 2] = 1.0  # everything on one point: degree 0, nothing covered
     assert coverage(solid_angles(collapsed, F)) == (0.0, 0.0)
+
+
+def test_summary_of_a_map_with_collapsed_triangles_says_inf_without_a_warning():
+    V, F = gallery.icosphere(2)
+    S = V.copy()
+    S[F[:3, 1]] = S[F[:3, 0]]  # three image triangles collapse to a segment: their log area ratio is -inf
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # (numpy's percentile interpolated inf - inf: NaN and a warning)
+        s = distortion_summary(V, S, F)
+    assert s["log_area_p99_abs"] == np.inf and s["log_area_mean_abs"] == np.inf
+    assert not np.isnan(s["angle_p99"])

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis", reason="property-based tests need hypothesis (the test extra)")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from conformap import ConformapError, gallery, sphere_map, validate, write_mesh  # noqa: E402
@@ -116,6 +116,7 @@ def _check_file_case(case, tmp_path, capsys):
 
 @QUICK
 @given(case=mutations)
+@example(case=(".stl", 1.0, [(0.09154330116368882, 77)], b""))  # (a 2e8 coordinate: collapsed disk-map triangles)
 def test_corrupted_files_give_documented_errors(case, tmp_path, capsys):
     _check_file_case(case, tmp_path, capsys)
 

@@ -257,11 +257,19 @@ def _angle_and_area(V: np.ndarray, P: np.ndarray, F: np.ndarray) -> dict:
     la = np.abs(log_area_ratio(V, P, F))
     return {
         "angle_mean": float(ang.mean()),
-        "angle_p99": float(np.percentile(ang, 99)),
+        "angle_p99": _p99(ang),
         "angle_max": float(ang.max()),
         "log_area_mean_abs": float(la.mean()),
-        "log_area_p99_abs": float(np.percentile(la, 99)),
+        "log_area_p99_abs": _p99(la),
     }
+
+
+def _p99(x: np.ndarray) -> float:
+    """The 99th percentile of non-negative figures, ``inf`` where it falls between infinite ones
+    (collapsed image triangles: numpy's interpolation computes ``inf - inf`` there, NaN and a warning)."""
+    with np.errstate(invalid="ignore"):
+        p = float(np.percentile(x, 99))
+    return float("inf") if np.isnan(p) and not np.isnan(x).any() else p
 
 
 def planar_areas(w: np.ndarray, F: np.ndarray) -> np.ndarray:
