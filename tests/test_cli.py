@@ -49,6 +49,26 @@ def test_map_json_report(spot, capsys):
     assert rep["distortion"]["sphere_covered"] == 1.0 and rep["distortion"]["flipped_area"] == 0.0
 
 
+def _strict_json(text):
+    def refuse(token):
+        raise ValueError(f"not JSON: {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_map_json_report_is_strict_json_when_figures_are_infinite(tmp_path, capsys):
+    # An STL with one coordinate corrupted to 2e8 (found by the fuzz test) maps as a disk whose
+    # image has collapsed triangles: their log area ratio is infinite, which JSON cannot spell.
+    p = write_mesh(tmp_path / "m.stl", *gallery.icosphere(1))
+    data = bytearray(p.read_bytes())
+    data[int(0.09154330116368882 * (len(data) - 1))] = 77
+    p.write_bytes(bytes(data))
+    assert main(["map", str(p), "-o", str(tmp_path / "o.obj"), "--quality", "fast", "--json"]) == 0
+    rep = _strict_json(capsys.readouterr().out)
+    assert rep["distortion"]["log_area_mean_abs"] is None and rep["distortion"]["log_area_p99_abs"] is None
+    assert rep["distortion"]["angle_mean"] > 0
+
+
 def test_map_rejects_invalid_mesh_and_writes_nothing(torus, tmp_path, capsys):
     out = tmp_path / "out.obj"
     assert main(["map", str(torus), "-o", str(out)]) == 2

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ._exceptions import MissingDependencyError, OptionError
-from .io import FORMATS, mesh_suffix
+from .io import FORMATS, json_text, mesh_suffix
 
 __all__ = [
     "BatchInput", "find_inputs", "map_many", "map_one", "local_cluster", "MANIFEST_FIELDS", "read_manifest",
@@ -243,7 +243,7 @@ class _Manifest:
                 w.writerows(rows)
 
         atomic_write(self.path, write, what="manifest")
-        write_bytes(self.path.with_suffix(".json"), json.dumps(rows, indent=2).encode(), what="manifest")
+        write_bytes(self.path.with_suffix(".json"), json_text(rows).encode(), what="manifest")
         return rows
 
 

@@ -12,6 +12,8 @@ leaves a partial file or clobbers an existing one.
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -39,6 +41,7 @@ __all__ = [
     "check_writable",
     "write_all",
     "write_bytes",
+    "json_text",
 ]
 
 #: Registry: file suffix -> meshio format name. The CLI's help is built from it.
@@ -533,3 +536,31 @@ def check_writable(path: str | os.PathLike) -> Path:
 def write_bytes(path: str | os.PathLike, data: bytes, *, what: str = "file") -> Path:
     """Write ``data`` to ``path`` atomically (see :func:`atomic_write`)."""
     return atomic_write(path, lambda tmp: Path(tmp).write_bytes(data), what=what)
+
+
+def json_text(obj: Any) -> str:
+    """Strict JSON of a report (indented): figures that are not finite (a collapsed triangle's log area
+    ratio) are ``null``, since ``NaN`` and ``Infinity`` are not JSON and strict parsers (``jq``) reject them.
+
+    Examples
+    --------
+    >>> print(json_text({"mean": float("inf"), "max": [1.5, float("nan")]}))
+    {
+      "mean": null,
+      "max": [
+        1.5,
+        null
+      ]
+    }
+    """
+
+    def finite(x: Any) -> Any:
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, dict):
+            return {k: finite(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [finite(v) for v in x]
+        return x
+
+    return json.dumps(finite(obj), indent=2, allow_nan=False)

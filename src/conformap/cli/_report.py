@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import resource
 import sys
 import time
 from typing import Any
 
 from ..disk import DiskMap
+from ..io import json_text
 from ..sphere import SphereMap
 
 
@@ -138,7 +138,7 @@ def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[s
 def print_map_reports(reports: list[dict[str, Any]], as_json: bool) -> None:
     """Several pieces' reports: a JSON list, or each report under its piece's label."""
     if as_json:
-        print(json.dumps(reports, indent=2))
+        print(json_text(reports))
         return
     for i, rep in enumerate(reports):
         print(("\n" if i else "") + f"piece:             {rep['piece']['label']}")
@@ -225,7 +225,7 @@ def print_disk_report(rep: dict[str, Any]) -> None:
 
 def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
     if as_json:
-        print(json.dumps(rep, indent=2))
+        print(json_text(rep))
         return
     if rep.get("target") in ("disk", "plane"):
         print_disk_report(rep)

@@ -9,11 +9,10 @@ surface fails alone; --resume skips the surfaces already done.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 
-from ..io import WRITE_FORMATS
+from ..io import WRITE_FORMATS, json_text
 from ._options import add_map_options, add_surface_options
 
 #: --help ends with the glosses of the report's figures.
@@ -133,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
             client.close()
     seconds = time.perf_counter() - t0
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json_text(rows))
     else:
         print_summary(rows, seconds, args.output)
     return 0 if all(r["status"] != "failed" for r in rows) else 1

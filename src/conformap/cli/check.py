@@ -7,11 +7,10 @@ Exit status: 0 for a valid mesh, 1 for an invalid one, 2 for a file that cannot 
 from __future__ import annotations
 
 import argparse
-import json
 
 from .._exceptions import MeshError
 from ..checks import MeshReport, Problem, validate
-from ..io import FORMATS
+from ..io import FORMATS, json_text
 from ._options import add_scene_mesh_arg, read_input
 
 HELP = "check a mesh's validity and topology (closed or disk-like)"
@@ -37,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         notes = mf.notes
     if args.json:
         target = None if not rep.valid else ("disk" if rep.n_boundary_loops else "sphere")
-        print(json.dumps(dict(rep.to_dict(), input=str(args.input), target=target, notes=notes), indent=2))
+        print(json_text(dict(rep.to_dict(), input=str(args.input), target=target, notes=notes)))
     else:
         print(f"input:           {args.input}")
         print(rep.format())

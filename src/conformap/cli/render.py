@@ -7,13 +7,13 @@ drawn side by side; ``--inside`` cuts away the half facing the camera.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
 from .._exceptions import MeshReadError
 from ..disk import DiskMap
+from ..io import json_text
 from ..neuro import read_overlay
 from ..render import VIEWS, colour_range, render_surface
 from ..texture import load_image
@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
                "range": [float(values.min()), float(values.max())], "views": [str(v) for v in args.view],
                "up": up, "up_reason": up_why, "output": [str(args.output)]}  # fmt: skip
         if args.json:
-            print(json.dumps(rep, indent=2))
+            print(json_text(rep))
         else:
             print("\n".join([
                 f"vertices:          {rep['vertices']}",

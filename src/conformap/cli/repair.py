@@ -8,11 +8,10 @@ split vertices after them; OUTPUT.vertex_map.txt gives each output vertex's inpu
 from __future__ import annotations
 
 import argparse
-import json
 
 from ..checks import validate
 from ..export import write_vertex_map
-from ..io import FORMATS, WRITE_FORMATS, write_mesh
+from ..io import FORMATS, WRITE_FORMATS, json_text, write_mesh
 from ..prepare import HANDLE_SIZE
 from ..repair import MERGE_TOLERANCE, repair_mesh, require_faces
 from ._options import add_scene_mesh_arg, read_input
@@ -70,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     report = dict(rep.to_dict(), input=str(args.input), output=[str(args.output), str(vm)], handles=handles_said,
                   valid=after.valid, problems=[p.to_dict() for p in after.problems], notes=list(mf.notes))  # fmt: skip
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(json_text(report))
         return 0
     lines = [
         f"input:             {args.input} ({rep.vertices_in} vertices, {rep.faces_in} faces)",
