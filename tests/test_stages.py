@@ -97,3 +97,24 @@ def test_puncture_correction_that_does_not_help_is_not_kept(ctx):
     mapper = SphereMapper(S, F)
     T, (step,) = correction_stage(mapper.context, S)
     assert not step.kept and T is S and step.line.endswith("; not kept")
+
+
+def test_refinement_after_the_gauge_runs_only_where_the_gauge_moved_the_energy():
+    # On a cube the gauge moves the chord triangles' angle energy by 95%: the angles are refined
+    # again from the gauged map (0.04 deg mean after; 0.0425 without). On a bumpy sphere it moves
+    # it by far less than GAUGE_REFINE_CHANGE, and the mean-error pass follows the gauge at once.
+    from conformap.stages import GAUGE_REFINE_CHANGE
+
+    cube = (  # (../shared's cube.obj: a square prism of eight vertices, twelve outward triangles)
+        np.array([[1, 0, 1], [0, 1, 1], [-1, 0, 1], [0, -1, 1],
+                  [1, 0, -1], [0, 1, -1], [-1, 0, -1], [0, -1, -1]], float),
+        np.array([[0, 1, 2], [7, 4, 0], [4, 5, 1], [5, 6, 2], [3, 2, 6], [6, 5, 4],
+                  [2, 3, 0], [0, 3, 7], [1, 0, 4], [2, 1, 5], [6, 7, 3], [4, 7, 6]]),
+    )  # fmt: skip
+    for (V, F), runs in ((cube, True), (gallery.bumpy_sphere(3), False)):
+        m = SphereMapper(V, F).map(quality="balanced")
+        gauge = next(s for s in m.steps if s.name == "angle gauge")
+        change = abs(gauge.after["energy"] - gauge.before["energy"]) / gauge.before["energy"]
+        assert (change > GAUGE_REFINE_CHANGE) == runs
+        assert any(s.name == "gauge refinement" for s in m.steps) == runs
+        assert flipped_faces(m.S, F).size == 0

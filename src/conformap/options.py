@@ -40,7 +40,7 @@ QUALITIES = ("fast", "balanced", "best")
 #: without poles) the area refinement. ``fast`` runs one pass (each pass factorises its
 #: preconditioner once): the angle pass, whose quartic guard keeps the worst corner below
 #: LaPy's on all 16 shared meshes (a mean-error pass misses one). ``balanced`` (the default)
-#: ends within 3% of the earlier default's mean (250 steps) on 14 of the 16. ``best`` gives the
+#: ends within 2.4% of ``best``'s mean (250 steps) on all 16 (measured 2026-12-15). ``best`` gives the
 #: extra steps to the mean-error pass: a long first pass runs triangles up against flipping and
 #: stalls what follows (the brain: 1.146 deg with 100/50/100, 1.115 with 20/10/220).
 QUALITY_STEPS = {
