@@ -219,8 +219,10 @@ def test_whole_file_obj_reader_leaves_the_other_files_to_the_line_by_line_reader
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 4 3\n", NotTriangleMeshError, "1 faces with 4 corners.*line 5"),
         ("v 0 0 zero\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", MeshReadError, "line 1: vertex"),
         ("", MeshReadError, "no vertices"),
+        ("v 0 0\nv 1 0 0 1\nv 0 1 0\nf 1 2 3\n", MeshReadError, "line 1: vertex 'v 0 0': 2 numbers"),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2\nf 3 4 1 2\n", NotTriangleMeshError, "2 faces with 2, 4"),
     ],
-    ids=["overflow", "zero", "quad", "number", "empty"],
+    ids=["overflow", "zero", "quad", "number", "empty", "split-vertex", "split-faces"],
 )
 def test_bad_obj_is_a_clear_error_naming_the_line(text, error, match, tmp_path):
     p = tmp_path / "bad.obj"

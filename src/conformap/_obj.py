@@ -149,12 +149,11 @@ def _vertices(path, lines, at) -> np.ndarray:
     if not at:
         return np.zeros((0, 3))
     body = [lines[i][2:].split("#", 1)[0] for i in at]
-    try:
-        flat = np.array(" ".join(body).split(), dtype=float)
-        if flat.size == 3 * len(body):
-            return flat.reshape(-1, 3)
-    except ValueError:
-        pass
+    if all(len(b.split()) == 3 for b in body):  # (a 2- and a 4-number line must not pass as two of 3)
+        try:
+            return np.array(" ".join(body).split(), dtype=float).reshape(-1, 3)
+        except ValueError:
+            pass
     V = np.empty((len(at), 3))
     for k, (i, b) in enumerate(zip(at, body, strict=True)):  # weights, colours or a bad number: line by line
         parts = b.split()[:3]
@@ -171,15 +170,15 @@ def _faces(path, lines, at, v_at) -> np.ndarray:
     if not at:
         return np.zeros((0, 3), dtype=np.int64)
     body = [lines[i][2:].split("#", 1)[0] for i in at]
-    tokens = " ".join(body).split()
-    if len(tokens) != 3 * len(body):
-        counts = [len(b.split()) for b in body]
+    counts = [len(b.split()) for b in body]
+    if any(c != 3 for c in counts):  # (each face on its own: a 2- and a 4-corner face are no two triangles)
         bad = [k for k, c in enumerate(counts) if c != 3]
         sizes = sorted({counts[k] for k in bad})
         raise NotTriangleMeshError(
             f"{path}: {len(bad)} faces with {', '.join(map(str, sizes))} corners besides triangles (first at "
             f"line {at[bad[0]] + 1}); conformap maps triangle meshes (triangulate first)"
         )
+    tokens = " ".join(body).split()
     if any("/" in t for t in tokens):
         tokens = [t.split("/", 1)[0] for t in tokens]
     try:
