@@ -197,3 +197,105 @@ def test_valid_meshes_with_random_damage_map_or_say_why(case):
     else:
         V[F[k, 2], 1] = np.nan
     _check_array_case((V.tolist(), F.tolist()))
+
+
+_PLAIN_NUMBER = st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False, width=64).map(repr),
+    st.floats(-1e6, 1e6).map(lambda x: f"{x:.6g}"),
+    st.floats(-1e6, 1e6).map(lambda x: f"{x:.3e}"),
+    st.integers(-100, 100).map(str),
+)
+_ODD_NUMBER = st.sampled_from(
+    ["nan", "inf", "-inf", "-0", "1e400", "+.5", "5.", ".5e-3", "INF", "1_0", "x", "0x10", "١"]
+)
+_BLANK = st.sampled_from([" ", "\t", "  ", " \t"])
+
+
+#: What turns a plain OBJ text into one the whole-file reader must leave to the line by line reader.
+_OBJ_FLAWS = (
+    "odd number", "weight", "split", "polygon", "bad corner", "comment", "lone cr", "split corners",
+)  # fmt: skip
+
+
+@st.composite
+def _obj_texts(draw) -> str:
+    """OBJ texts, half of them plain (the whole-file reader's), the rest with one flaw of
+    :data:`_OBJ_FLAWS` (an odd number, a weight, a vertex's numbers split 2 + 4 over two lines,
+    a polygon, a 0 / relative / too large / non-integer index, a comment after numbers, a lone
+    carriage return, a face's corners split 2 + 4); other elements, CRLF or LF, a final line feed
+    or not, either way."""
+    n = draw(st.integers(3, 6))
+    vertices = [[draw(_PLAIN_NUMBER) for _ in range(3)] for _ in range(n)]
+    corner = st.integers(1, n).map(str)
+    faces = [[draw(corner) for _ in range(3)] for _ in range(draw(st.integers(3, 6)))]
+    flaw = draw(st.sampled_from((None,) * len(_OBJ_FLAWS) + _OBJ_FLAWS))
+    k = draw(st.integers(0, 1))  # (which line the flaw is on)
+    if flaw == "odd number":
+        vertices[k][draw(st.integers(0, 2))] = draw(_ODD_NUMBER)
+    elif flaw == "weight":
+        vertices[k].append("1")
+    elif flaw == "split":
+        vertices[k + 1].insert(0, vertices[k].pop())
+    elif flaw == "polygon":
+        faces[k].append("1")
+    elif flaw == "bad corner":
+        faces[k][draw(st.integers(0, 2))] = draw(
+            st.sampled_from(["0", "-1", str(n + 1), "3.0", "99999999999999999999"])
+        )
+    elif flaw == "comment":
+        vertices[k].append("# c")
+    elif flaw == "split corners":
+        faces[k + 1].insert(0, faces[k].pop())
+    spelling = st.sampled_from(["{}", "{}/1", "{}//2", "{}/1/2"])
+    lines = ["v" + "".join(draw(_BLANK) + x for x in v) for v in vertices]
+    lines += ["f" + "".join(draw(_BLANK) + draw(spelling).format(c) for c in f) for f in faces]
+    extras = st.sampled_from(["# c", "vt 0 0", "vn 0 0 1", "g a", "l 1 2", "p 1", "", "s off"])
+    for _ in range(draw(st.integers(0, 3))):
+        lines.insert(draw(st.integers(0, len(lines))), draw(extras))
+    end = draw(st.sampled_from(["\n", "\r\n"]))
+    text = end.join(lines) + draw(st.sampled_from([end, ""]))
+    return text.replace(end, "\r", 1) if flaw == "lone cr" else text
+
+
+def _read_both_ways(text: str):
+    """What read_obj gives for ``text`` (the arrays, or the error's name and message), and what the line
+    by line reader alone gives."""
+    from unittest import mock
+
+    import conformap._obj as obj
+
+    def read(p):
+        try:
+            return obj.read_obj(p)
+        except ConformapError as exc:
+            return type(exc).__name__, str(exc)
+
+    with tempfile.TemporaryDirectory() as folder:
+        p = Path(folder) / "m.obj"
+        p.write_bytes(text.encode())
+        either = read(p)
+        with mock.patch.object(obj, "_read_plain", lambda data: None):
+            return either, read(p)
+
+
+@QUICK
+@given(text=_obj_texts())
+def test_whole_file_obj_reader_agrees_with_the_line_by_line_reader(text):
+    _check_obj_readers_agree(text)
+
+
+@pytest.mark.slow
+@LONG
+@given(text=_obj_texts())
+def test_whole_file_obj_reader_agrees_with_the_line_by_line_reader_long(text):
+    _check_obj_readers_agree(text)
+
+
+def _check_obj_readers_agree(text: str) -> None:
+    fast, slow = _read_both_ways(text)
+    if isinstance(slow[0], str):  # the line by line reader's error: the whole-file reader must not have read it
+        assert fast == slow
+        return
+    assert not isinstance(fast[0], str), fast
+    assert np.array_equal(fast[0], slow[0], equal_nan=True) and fast[0].dtype == slow[0].dtype
+    assert np.array_equal(fast[1], slow[1]) and fast[1].dtype == slow[1].dtype and fast[2] == slow[2]
