@@ -17,7 +17,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.optimize import minimize, minimize_scalar
 
 from ._numeric import dot_rows, fixed_sample, weighted_median
 from .geometry import face_areas
@@ -344,7 +343,10 @@ def optimal_mobius(
         return f_matrix(build(np.atleast_1d(x)))
 
     before = f(np.zeros(1 if fix_poles else 3))
+    # (scipy.optimize is imported where used: 0.2 s a process, which the default map never needs)
     if fix_poles:
+        from scipy.optimize import minimize_scalar
+
         res = minimize_scalar(lambda t: f(np.array([t])), bracket=(-1.0, 1.0), tol=DILATION_TOL)
         x = np.array([res.x])
     elif gradient is not None:
@@ -362,6 +364,8 @@ def optimal_mobius(
             "maxfev": SIMPLEX_MAXFEV,
             "initial_simplex": simplex,
         }
+        from scipy.optimize import minimize
+
         res = minimize(f, start, method="Nelder-Mead", options=opts)
         x = res.x
     after = f(x)
