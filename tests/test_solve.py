@@ -158,7 +158,15 @@ def test_each_cholesky_backend_solves_and_refactors(backend):
         assert np.linalg.norm(M @ x - b) / np.linalg.norm(b) < 1e-12
         assert np.linalg.norm(M @ f.solve(b[:, 0]) - b[:, 0]) / np.linalg.norm(b[:, 0]) < 1e-12
     other = SPDFactor(A, backend="superlu")
-    np.testing.assert_allclose(f.refactor(A).solve(b), other.solve(b), rtol=1e-9, atol=1e-12)
+    x = f.refactor(A).solve(b)
+    np.testing.assert_allclose(x, other.solve(b), rtol=1e-9, atol=1e-12)
+    # Block solves in a row (CHOLMOD's reuses its right-hand side's buffers) give arrays of their own.
+    kept = x.copy()
+    x2, x3 = f.solve(2.0 * b), f.solve(b[:, :2])
+    np.testing.assert_array_equal(x, kept)
+    np.testing.assert_allclose(x2, 2.0 * kept, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(x3, kept[:, :2], rtol=1e-12, atol=1e-14)
+    assert x2.flags.c_contiguous and x2.flags.owndata and x2.flags.writeable
     z = b.copy()  # (zeros: CHOLMOD's block solve takes the columns as a sparse matrix, which drops them)
     z[:, 1], z[::3] = 0.0, 0.0
     x = f.solve(z)

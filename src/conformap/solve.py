@@ -208,6 +208,7 @@ class SPDFactor:
         self._order = order
         self._analysis: _Analysis | None = None
         self._token = object()  # (what the shared analysis names as the matrix it holds)
+        self._block = None  # (CHOLMOD's block right-hand side, kept for the next solve of its shape)
         if share is not None and share.backend == "cholmod":
             self._analysis = share._analysis
         self._factorise(A, lower)
@@ -307,9 +308,8 @@ class SPDFactor:
         """``A^-1 b`` for one right-hand side (k,) or several, (k, r)."""
         b = np.asarray(b, dtype=float)
         if self.backend == "cholmod":
-            from cvxopt import matrix, sparse
+            from cvxopt import matrix
 
-            B = matrix(np.asfortranarray(b))
             if self._analysis.broken:  # (a factorisation sharing it failed)
                 self._analysis = _Analysis(self._analysis.pattern, self._analysis.ij,
                                            self._symbolic(self._M), self._token)  # fmt: skip
@@ -321,14 +321,37 @@ class SPDFactor:
                     # cvxopt's solve() takes the columns one by one; spsolve() hands CHOLMOD the block,
                     # whose supernodal solve reads the factor once for all of them (the brain's
                     # preconditioner, 3 columns: 63 -> 52 ms, the conversions included)
-                    X = matrix(_cholmod().spsolve(a.symbolic, sparse(B)))
-                else:
-                    _cholmod().solve(a.symbolic, B)
-                    X = B
-            return np.ascontiguousarray(np.array(X).reshape(b.shape))  # (cvxopt's are column-major)
+                    return self._block_solve(b)
+                B = matrix(np.asfortranarray(b))
+                _cholmod().solve(a.symbolic, B)
+            return np.ascontiguousarray(np.array(B).reshape(b.shape))  # (cvxopt's are column-major)
         x = np.empty_like(b)
         x[self._perm] = self._lu.solve(np.ascontiguousarray(b[self._perm]))
         return x
+
+    def _block_solve(self, b: np.ndarray) -> np.ndarray:
+        """CHOLMOD's solve of the (k, r) block ``b`` (the caller holds the analysis' lock).
+
+        The right-hand side is a sparse matrix with every entry in its pattern, kept from the
+        last solve of this shape: only its values are written, through a numpy view of a cvxopt
+        column (cvxopt's own dense-to-sparse conversion of a new block each time cost 2-11 ms
+        of the brain's 3-column solve, against 0.3 ms so).
+        """
+        from cvxopt import matrix, sparse
+
+        k, r = b.shape
+        if self._block is None or self._block[0] != b.shape:
+            values = matrix(0.0, (k * r, 1))
+            self._block = (b.shape, sparse(matrix(1.0, (k, r))), values, np.asarray(memoryview(values)).reshape(r, k))
+        _, B, values, view = self._block
+        view[:] = b.T
+        B.V = values  # (copied into B's own values, column-major as the view wrote them)
+        X = _cholmod().spsolve(self._analysis.symbolic, B)
+        if len(X) == k * r:  # (a full pattern, as CHOLMOD gives for a dense block; sorted by column, then row)
+            rows = np.asarray(memoryview(X.I)).reshape(r, k)
+            if np.array_equal(rows, np.broadcast_to(np.arange(k), (r, k))):
+                return np.asarray(memoryview(X.V)).reshape(r, k).T.copy()
+        return np.ascontiguousarray(np.array(matrix(X)).reshape(b.shape))  # (entries left out: the general way)
 
 
 class _Analysis:
