@@ -18,6 +18,9 @@ Methods (``--methods``, default all but ``cli``):
   ``conformap texture`` (without writing);
 * ``peer``: LaPy 1.7's ``spherical_conformal_map`` (Choi-Lam-Lui) with its zero-area check
   relaxed to exact zeros, as the original behaves (``pip install lapy``);
+* ``fast:superlu``, ``fast:amg``, ``balanced:superlu``, ... : a preset without CHOLMOD
+  (``CONFORMAP_CHOLMOD=0``, as for users without cvxopt), with SuperLU (``solver="direct"``) or
+  pyamg's multigrid (``solver="amg"``), to compare the two (what ``solver="auto"`` chooses between);
 * ``cli``: the whole ``conformap map MESH -o OUT.obj`` process (start, read, check, map, write);
   ``cli-freesurfer``: the same from a FreeSurfer surface to its sphere (``map rh.white -o rh.sphere``),
   ``cli-freesurfer-fast`` with ``--quality fast``.
@@ -110,8 +113,11 @@ def worker(spec: str, method: str) -> dict:
             S = _peer(V, F)
             stages = {}
         else:
+            method, _, solver = method.partition(":")
             poles = method in ("north", "texture")
             kw = {"method": "paper"} if method == "paper" else {"quality": "balanced" if poles else method}
+            if solver:
+                kw["solver"] = {"superlu": "direct", "amg": "amg"}[solver]
             if poles:
                 kw["north"] = int(np.argmax(V[:, 2]))
             m = conformap.sphere_map(V, F, **kw)
@@ -132,6 +138,8 @@ def worker(spec: str, method: str) -> dict:
 
 def run(spec: str, method: str, timeout: float) -> dict:
     env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "2"))
+    if ":" in method:  # (a preset as users without cvxopt run it)
+        env["CONFORMAP_CHOLMOD"] = "0"
     try:
         p = subprocess.run(
             [sys.executable, __file__, "--worker", spec, method],
@@ -171,7 +179,7 @@ def main(argv=None):
         return
     specs = args.meshes or GENERATED + ([p.stem for p in sorted(shared.glob("*.obj"))] if shared.is_dir() else [])
     methods = args.methods.split(",")
-    print(f"{'mesh':28s} {'method':9s} {'vertices':>8s} {'seconds':>8s} {'peak MB':>8s} {'degree':>6s} "
+    print(f"{'mesh':28s} {'method':16s} {'vertices':>8s} {'seconds':>8s} {'peak MB':>8s} {'degree':>6s} "
           f"{'flips':>5s} {'mean':>7s} {'max':>7s}", flush=True)  # fmt: skip
     rows = []
     for spec in specs:
@@ -183,21 +191,21 @@ def main(argv=None):
             r.update(mesh=spec, method=method)
             rows.append(r)
             if "error" in r:
-                print(f"{spec:28s} {method:9s} {r['error']}", flush=True)
+                print(f"{spec:28s} {method:16s} {r['error']}", flush=True)
                 continue
             size = r["vertices"]
             if args.max_vertices and r["vertices"] > args.max_vertices:
                 break
             print(
-                f"{spec:28s} {method:9s} {r['vertices']:8d} {r['seconds']:8.2f} {r['peak_mb']:8.0f} {r['degree']:6.2f} "
-                f"{int(r['flipped']):5d} {r['angle_mean']:7.3f} {r['angle_max']:7.2f}",
+                f"{spec:28s} {method:16s} {r['vertices']:8d} {r['seconds']:8.2f} {r['peak_mb']:8.0f} "
+                f"{r['degree']:6.2f} {int(r['flipped']):5d} {r['angle_mean']:7.3f} {r['angle_max']:7.2f}",
                 flush=True,
             )
     print("\ngrowth exponent (generated meshes of >= 100k vertices):")
     for method in methods:
         pts = [(r["vertices"], r["seconds"]) for r in rows if r["method"] == method and "error" not in r
                and ":" in r["mesh"] and r["vertices"] >= 100_000]  # fmt: skip
-        print(f"  {method:9s} {growth(pts):5.2f}  ({len(pts)} sizes)")
+        print(f"  {method:16s} {growth(pts):5.2f}  ({len(pts)} sizes)")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     if args.plot:

@@ -40,6 +40,14 @@ def test_map_writes_the_sphere_in_input_order(spot, tmp_path, capsys):
     assert np.abs(np.linalg.norm(S.V, axis=1) - 1).max() < 1e-12
 
 
+def test_map_with_the_multigrid_solver_names_it(spot, capsys):
+    pytest.importorskip("pyamg", reason="pyamg (the amg extra) is not installed")
+    assert main(["map", str(spot), "--solver", "amg"]) == 0
+    out = capsys.readouterr().out
+    assert "solver:            amg (pyamg)" in out and "iterations" in out
+    assert "flipped triangles: 0 " in out
+
+
 def test_map_json_report(spot, capsys):
     assert main(["map", str(spot), "--json", "--solver", "cg", "--puncture", "10"]) == 0
     rep = json.loads(capsys.readouterr().out)

@@ -36,3 +36,19 @@ def test_default_south_is_the_far_end_of_an_ellipsoid():
     m = sphere_map(V, F, north=north)
     assert V[m.poles[1], 0] == pytest.approx(V[:, 0].min(), abs=0.05)
     np.testing.assert_allclose(m.S[m.poles[1]], [0, 0, -1], atol=1e-12)
+
+
+def test_multigrid_maps_find_the_same_distances():
+    # (The heat step stays a factorisation with every solver: CG's residual is relative to the
+    # whole right-hand side, and far from the source the heat is tiny, so its gradient's direction
+    # there would be lost: 2.5% off at the far side of an icosphere, measured. Only the Poisson
+    # step goes through the multigrid solver.)
+    pytest.importorskip("pyamg", reason="pyamg (the amg extra) is not installed")
+    from conformap.solve import LaplacianSolver
+
+    V, F = gallery.icosphere(4)
+    heat = HeatGeodesics(V, F)
+    amg = HeatGeodesics(V, F, solver=LaplacianSolver(heat.D, "amg"))
+    np.testing.assert_allclose(amg.distances(7), heat.distances(7), atol=1e-8)
+    m = sphere_map(V, F, solver="amg", north=7)
+    assert m.distortion()["flipped"] == 0 and m.S[7] @ [0, 0, 1] > 1 - 1e-9

@@ -110,9 +110,16 @@ def test_spd_factor_solves_and_names_a_singular_matrix():
         SPDFactor(sp.csr_matrix((3, 3)), "the test matrix")
 
 
-@pytest.mark.parametrize("method", ["direct", "cg"])
+def _skip_without_pyamg() -> None:
+    pytest.importorskip("pyamg", reason="pyamg (the amg extra) is not installed")
+
+
+@pytest.mark.parametrize("method", ["direct", "cg", "amg"])
 def test_dirichlet_solve_is_harmonic_off_the_held_vertices(method):
     from conformap.solve import solve_dirichlet
+
+    if method == "amg":
+        _skip_without_pyamg()
 
     V, F = gallery.bumpy_sphere(3)
     D = cotangent_laplacian(V, F).tocsr()
@@ -265,3 +272,74 @@ def test_a_zero_diagonal_entry_keeps_its_place_in_the_pattern():
     held = np.array([5, 7, 9])
     u, info = solve_dirichlet(D, held, np.array([1.0, 2.0, 3.0]))
     assert np.array_equal(u[held], [1.0, 2.0, 3.0]) and max(info.residuals) < 1e-10
+
+
+def test_multigrid_solver_solves_to_its_tolerance():
+    _skip_without_pyamg()
+    V, F = gallery.bumpy_sphere(4)
+    D = cotangent_laplacian(V, F)
+    s = LaplacianSolver(D, "amg", rtol=1e-11)
+    assert s.method == "amg" and s.factor is None
+    f = _rhs(len(V), 4)
+    x, info = s.solve(f)
+    assert info.method == "amg" and info.backend == "pyamg" and 0 < info.iterations[0] < 100
+    assert np.linalg.norm(D @ x - f) / np.linalg.norm(f) < 1e-10 and abs(x.mean()) < 1e-12
+    np.testing.assert_allclose(x, LaplacianSolver(D, "direct").solve(f)[0], atol=1e-8 * np.abs(x).max())
+
+
+def test_a_multigrid_v_cycle_is_a_symmetric_positive_definite_approximate_inverse():
+    import scipy.sparse as sp
+
+    from conformap.solve import MultigridPreconditioner
+
+    _skip_without_pyamg()
+    V, F = gallery.bumpy_sphere(4)
+    D = cotangent_laplacian(V, F)
+    A = (D + sp.diags(1e-3 * D.diagonal())).tocsr()
+    M = MultigridPreconditioner(A)
+    rng = np.random.default_rng(5)
+    x, y = rng.normal(size=(2, len(V)))
+    Mx, My = M.solve(x), M.solve(y)
+    assert abs(y @ Mx - x @ My) < 1e-10 * np.linalg.norm(Mx) * np.linalg.norm(y)  # symmetric
+    assert x @ Mx > 0 and y @ My > 0
+    assert np.linalg.norm(A @ Mx - x) < 0.5 * np.linalg.norm(x)  # a good deal of A^-1
+    B = np.stack([x, y], axis=1)
+    np.testing.assert_allclose(M.solve(B), np.stack([Mx, My], axis=1))  # columns one by one
+    L = sp.tril(2.0 * A).tocsc()
+    M.refactor_lower(L)  # (a hierarchy for 2 A: its V-cycle about half the one before)
+    assert np.linalg.norm(2.0 * (A @ M.solve(x)) - x) < 0.5 * np.linalg.norm(x)
+    assert abs(M.matrix - 2.0 * A).max() < 1e-12 * abs(A).max()
+
+
+def test_auto_takes_multigrid_only_where_cholmod_is_missing_and_the_mesh_is_large(monkeypatch):
+    import conformap.solve as cs
+    from conformap import MissingDependencyError, OptionError
+
+    big = cs.AMG_MIN_VERTICES
+    monkeypatch.setattr(cs, "cholesky_backend", lambda backend="auto": "cholmod")
+    assert cs.resolve_solver("auto", 10 * big) == "direct"
+    monkeypatch.setattr(cs, "cholesky_backend", lambda backend="auto": "superlu")
+    monkeypatch.setattr(cs, "_pyamg", lambda: object())
+    assert [cs.resolve_solver("auto", n) for n in (big - 1, big)] == ["direct", "amg"]
+    assert [cs.resolve_solver(m, big) for m in ("direct", "cg", "amg")] == ["direct", "cg", "amg"]
+    monkeypatch.setattr(cs, "_pyamg", lambda: None)
+    assert cs.resolve_solver("auto", 10 * big) == "direct"
+    with pytest.raises(MissingDependencyError, match=r"pip install 'conformap\[amg\]'"):
+        cs.resolve_solver("amg", 10)
+    with pytest.raises(OptionError, match="unknown solver 'lu'"):
+        cs.resolve_solver("lu", 10)
+
+
+def test_a_sphere_map_with_the_multigrid_solver():
+    from conformap import SphereMapper
+
+    _skip_without_pyamg()
+    V, F = gallery.bumpy_sphere(4)
+    mapper = SphereMapper(V, F, solver="amg")
+    assert mapper.solver.method == "amg" and mapper.context.one_map().preconditioner.multigrid
+    m = mapper.map()
+    d, ref = m.distortion(), sphere_map(V, F, solver="direct").distortion()
+    assert m.solve.method == "amg" and m.solve.backend == "pyamg" and max(m.solve.residuals) < 1e-10
+    assert d["flipped"] == 0 and abs(d["degree"] - 1) < 1e-9
+    assert d["angle_mean"] < 1.05 * ref["angle_mean"]  # (a V-cycle in place of the exact preconditioner)
+    assert SphereMapper(V, F).solver.method == "direct"  # (auto, on a small mesh)

@@ -67,8 +67,8 @@ class MapOptions:
         Vertices for the poles and the prime meridian.
     north_point : (3,) floats, optional
         A surface point for the north pole instead of ``north``.
-    solver : {"direct", "cg"}
-        The linear solver.
+    solver : {"auto", "direct", "cg", "amg"}
+        The linear solver (default ``"auto"``: see :func:`conformap.solve.resolve_solver`).
     quality : {"fast", "balanced", "best"}, optional
         How much refinement the conformal method does (default ``"balanced"``): the steps per
         pass in :data:`QUALITY_STEPS` (``fast`` 10 steps in all, in one pass, ``balanced`` 50,
@@ -92,7 +92,7 @@ class MapOptions:
     north_point: tuple[float, float, float] | None = None
     south: int | None = None
     meridian: int | None = None
-    solver: str = "direct"
+    solver: str = "auto"
     quality: str | None = None
     refine_iterations: int | None = None
     literal_orientation: bool = False
@@ -256,7 +256,12 @@ CLI_FIELDS: dict[str, dict[str, Any]] = {
         "help": "most refinement steps in all, --method conformal only, instead of the --quality's "
         "(0 skips the refinement)",
     },
-    "solver": {"flag": "--solver", "choices": SOLVERS, "help": "linear solver (default: direct)"},
+    "solver": {
+        "flag": "--solver",
+        "choices": SOLVERS,
+        "help": "linear solver: auto (default) is direct (CHOLMOD, else SuperLU), or amg (pyamg's multigrid) "
+        "from 200,000 vertices where CHOLMOD is missing",
+    },
     "puncture": {
         "flag": "--puncture",
         "type": int,

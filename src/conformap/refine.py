@@ -35,7 +35,7 @@ from .distortion import corner_angles, flipped_faces
 from .geometry import face_areas
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .projection import inverse_stereographic, rotation_to_south, sphere_to_plane
-from .solve import SPDFactor
+from .solve import MultigridPreconditioner, SPDFactor
 
 __all__ = [
     "RefineInfo",
@@ -318,12 +318,18 @@ class PreconditionerSlot:
         The mesh's edge pattern, when the caller has it.
     share : SPDFactor, optional
         See :class:`conformap.solve.SPDFactor`.
+    multigrid : bool
+        A multigrid V-cycle (:class:`conformap.solve.MultigridPreconditioner`) in place of the
+        factorisation, for maps with the ``"amg"`` solver.
     """
 
-    def __init__(self, pattern: LowerPattern | None = None, share: SPDFactor | None = None) -> None:
-        self.factor: SPDFactor | None = None
+    def __init__(
+        self, pattern: LowerPattern | None = None, share: SPDFactor | None = None, multigrid: bool = False
+    ) -> None:
+        self.factor: SPDFactor | MultigridPreconditioner | None = None
         self.pattern = pattern  # (the mesh's edges: each pass's weights fill it in)
         self.share = share  # (a factorisation of that pattern whose analysis to reuse: the map's)
+        self.multigrid = multigrid
 
 
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, slot: PreconditionerSlot):
@@ -335,7 +341,9 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, s
     if slot.pattern is None or slot.pattern.n != n:
         slot.pattern = LowerPattern(F, n)
     K = slot.pattern.lower(w, PRECOND_SHIFT)  # (its lower triangle, all CHOLMOD reads)
-    if slot.factor is None:
+    if slot.factor is None and slot.multigrid:
+        slot.factor = MultigridPreconditioner.from_lower(K, "the refinement's preconditioner")
+    elif slot.factor is None:
         slot.factor = SPDFactor.from_lower(K, "the refinement's preconditioner", share=slot.share)
     else:
         slot.factor.refactor_lower(K)

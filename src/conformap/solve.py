@@ -2,9 +2,10 @@
 
 ``D`` is symmetric positive semi-definite with the constant vector as its kernel
 (paper section 3.3), so ``D x = f`` is solvable exactly when ``sum(f) == 0`` and
-the solution is unique up to a constant. Two methods:
+the solution is unique up to a constant. Three methods, and ``"auto"`` (the default, see
+:func:`resolve_solver`) to choose between the first and the last by the mesh and what is installed:
 
-``"direct"`` (default)
+``"direct"``
     Ground one vertex: ``D + d_g e_g e_g^T`` is symmetric positive definite and its
     solution has ``x_g = 0`` and solves ``D x = f`` (the rows of ``D`` and ``f`` sum to
     zero). It is factorised once (CHOLMOD, else SuperLU; :class:`SPDFactor`) and the
@@ -15,6 +16,14 @@ the solution is unique up to a constant. Two methods:
     Conjugate gradients on the full singular system, as in the paper, with a
     Jacobi (diagonal) preconditioner; for a consistent right-hand side every
     iterate's residual stays in the range of ``D``.
+``"amg"``
+    Conjugate gradients on the grounded matrix, preconditioned by a V-cycle of
+    smoothed-aggregation algebraic multigrid (pyamg, the ``amg`` extra), whose setup grows
+    linearly with the mesh where a factorisation's fill grows faster; the refinement then
+    takes one V-cycle as its preconditioner (:class:`MultigridPreconditioner`). Where CHOLMOD is
+    missing it is much the faster on large meshes (655k vertices: setup 1.5 s and CG to 1e-10
+    in 1.6 s a column, against SuperLU's 11.5 s factorisation; a V-cycle of three columns
+    0.20 s against SuperLU's solve 0.35 s); with CHOLMOD the direct method stays faster.
 
 Either way the solution returned has zero mean, i.e. lies in ``H^perp``.
 """
@@ -33,7 +42,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import _tol
-from ._exceptions import OptionError, SolverError
+from ._exceptions import MissingDependencyError, OptionError, SolverError
 
 __all__ = [
     "SolveInfo",
@@ -47,9 +56,19 @@ __all__ = [
     "from_lower_triangle",
     "scaled_plus_diagonal",
     "SOLVERS",
+    "resolve_solver",
+    "MultigridPreconditioner",
 ]
 
-SOLVERS = ("direct", "cg")
+SOLVERS = ("auto", "direct", "cg", "amg")
+#: Vertices from which ``"auto"`` takes ``"amg"`` where CHOLMOD is missing and pyamg is installed.
+#: Measured without CHOLMOD (the fast preset, 2 cores): the 151k-vertex brain 12.5 s with multigrid
+#: against SuperLU's 12.8 (balanced 24.3 / 23.9, SuperLU's angles a little better: mean 1.094 against
+#: 1.102 degrees), so brain-sized meshes keep SuperLU; a 606k-vertex subdivided brain 32.8 s / 1.4 GB
+#: against 54.6 s / 2.8 GB, a 655k bumpy sphere 26.6 s / 1.3 GB against 69.1 s / 3.1 GB.
+AMG_MIN_VERTICES = 200_000
+#: Multigrid hierarchies stop coarsening at this many unknowns (solved directly there).
+AMG_MAX_COARSE = 500
 
 
 @dataclass
@@ -59,7 +78,7 @@ class SolveInfo:
     Attributes
     ----------
     method : str
-        ``"direct"`` or ``"cg"``.
+        ``"direct"``, ``"cg"`` or ``"amg"``.
     iterations : list of int
         CG iterations per right-hand side (0 for the direct method).
     residuals : list of float
@@ -69,7 +88,7 @@ class SolveInfo:
     solve_seconds : float
         Time spent in the solves themselves.
     backend : str or None
-        The direct method's Cholesky backend (``"cholmod"`` or ``"superlu"``).
+        The direct method's Cholesky backend (``"cholmod"`` or ``"superlu"``), ``"pyamg"`` for ``"amg"``.
     """
 
     method: str
@@ -105,6 +124,123 @@ def _check_method(method: str) -> None:
     """An unknown solver name is an :class:`~conformap.OptionError` naming the choices."""
     if method not in SOLVERS:
         raise OptionError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
+
+
+def _pyamg():
+    """pyamg, or None when it is not installed."""
+    try:
+        import pyamg
+    except ImportError:
+        return None
+    return pyamg
+
+
+def resolve_solver(method: str, n: int) -> str:
+    """The solver ``method`` stands for on a mesh of ``n`` vertices (``"auto"`` resolved).
+
+    ``"auto"``: ``"direct"`` where CHOLMOD is installed (the fastest measured at every size here)
+    or the mesh has fewer than :data:`AMG_MIN_VERTICES` vertices, else ``"amg"`` where pyamg is
+    installed, else ``"direct"`` (SuperLU).
+
+    Raises
+    ------
+    OptionError
+        For an unknown name.
+    MissingDependencyError
+        For ``"amg"`` without pyamg.
+
+    Examples
+    --------
+    >>> resolve_solver("auto", 1000)
+    'direct'
+    >>> resolve_solver("cg", 10**6)
+    'cg'
+    """
+    _check_method(method)
+    if method == "amg" and _pyamg() is None:
+        raise MissingDependencyError("the amg solver needs 'pyamg', which is not installed; install with: "
+                                     "pip install 'conformap[amg]'")  # fmt: skip
+    if method != "auto":
+        return method
+    if cholesky_backend("auto") == "cholmod" or n < AMG_MIN_VERTICES or _pyamg() is None:
+        return "direct"
+    return "amg"
+
+
+def _multigrid(A: sp.spmatrix):
+    """A V-cycle of smoothed-aggregation multigrid for the SPD matrix ``A``, as a linear operator.
+
+    Symmetric Gauss-Seidel smoothing before and after (pyamg's default for symmetric
+    matrices), so the V-cycle is itself symmetric positive definite: a fixed preconditioner for
+    CG and a fixed start for the refinement's quasi-Newton updates.
+    """
+    ml = _pyamg().smoothed_aggregation_solver(sp.csr_matrix(A), symmetry="symmetric", max_coarse=AMG_MAX_COARSE)
+    return ml.aspreconditioner(cycle="V")
+
+
+class MultigridPreconditioner:
+    """One multigrid V-cycle as an approximate inverse of an SPD matrix, in place of its factorisation.
+
+    The interface of :class:`SPDFactor` that the refinement's preconditioner uses (``solve``,
+    ``refactor_lower``, ``matrix``), for maps with the ``"amg"`` solver: a V-cycle is not the
+    exact inverse, but any fixed SPD operator serves as the preconditioner and the
+    quasi-Newton start.
+
+    Parameters
+    ----------
+    A : (k, k) sparse matrix, symmetric positive definite, or None with ``lower``
+    what : str
+    lower : (k, k) scipy.sparse.csc_matrix, optional
+        Only ``A``'s lower triangle, in place of ``A``.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.sparse as sp
+    >>> A = sp.diags([[-1.0] * 99, [2.5] * 100, [-1.0] * 99], [-1, 0, 1])
+    >>> b = np.ones(100)
+    >>> x = MultigridPreconditioner(A).solve(b)  # doctest: +SKIP
+    >>> bool(np.linalg.norm(A @ x - b) < 0.5 * np.linalg.norm(b))  # doctest: +SKIP
+    True
+    """
+
+    backend = "amg"
+
+    def __init__(self, A: sp.spmatrix | None, what: str = "the matrix", *, lower: sp.csc_matrix | None = None):
+        self.what = what
+        self._build(A, lower)
+
+    def _build(self, A: sp.spmatrix | None, lower: sp.csc_matrix | None) -> None:
+        self._matrix, self._lower = A, lower
+        self._cycle = _multigrid(self.matrix)
+
+    @classmethod
+    def from_lower(cls, L: sp.csc_matrix, what: str = "the matrix") -> MultigridPreconditioner:
+        """The V-cycle of the symmetric matrix whose lower triangle is ``L``."""
+        return cls(None, what, lower=L)
+
+    def refactor(self, A: sp.spmatrix) -> MultigridPreconditioner:
+        """A new hierarchy for ``A`` in place of the one so far; returns ``self``."""
+        self._build(A, None)
+        return self
+
+    def refactor_lower(self, L: sp.csc_matrix) -> MultigridPreconditioner:
+        """:meth:`refactor` given only the lower triangle ``L``."""
+        self._build(None, L)
+        return self
+
+    @property
+    def matrix(self) -> sp.spmatrix:
+        """The matrix the hierarchy was built for."""
+        if self._matrix is None:
+            self._matrix = from_lower_triangle(self._lower)
+        return self._matrix
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """One V-cycle applied to ``b``, (k,) or (k, r) column by column."""
+        b = np.asarray(b, dtype=float)
+        if b.ndim == 1:
+            return np.asarray(self._cycle @ b)
+        return np.column_stack([self._cycle @ np.ascontiguousarray(b[:, j]) for j in range(b.shape[1])])
 
 
 #: Sparse Cholesky backends, best first: CHOLMOD (supernodal, through cvxopt, the ``fast`` extra)
@@ -452,9 +588,10 @@ class LaplacianSolver:
     ----------
     D : (n, n) scipy.sparse matrix
         Symmetric positive semi-definite, rows summing to zero, kernel = constants.
-    method : {"direct", "cg"}
+    method : {"auto", "direct", "cg", "amg"}
+        ``"auto"`` is resolved by :func:`resolve_solver` (the attribute ``method`` holds the result).
     rtol : float
-        Relative residual at which CG stops.
+        Relative residual at which CG stops (``"cg"``, ``"amg"``).
     maxiter : int, optional
         CG iteration limit (default ``10 * n``).
     lower : (n, n) scipy.sparse.csc_matrix, optional
@@ -489,21 +626,24 @@ class LaplacianSolver:
         lower: sp.csc_matrix | None = None,
         order: np.ndarray | None = None,
     ):
-        _check_method(method)
         self.D = sp.csr_matrix(D)
         n = self.D.shape[0]
-        self.method = method
+        self.method = method = resolve_solver(method, n)
         self.rtol = rtol
         self.maxiter = maxiter if maxiter is not None else 10 * n
         #: The direct method's factorisation (None for CG): of ``D + d_g e_g e_g^T``, which other
         #: factorisations of the mesh's edge pattern can share (``SPDFactor(..., share=)``).
         self.factor: SPDFactor | None = None
-        #: ``D``'s lower triangle (CSC, sorted) that the direct method factorised (None for CG).
+        #: ``D``'s lower triangle (CSC, sorted) that the direct and multigrid methods work on (None for CG).
         self.lower: sp.csc_matrix | None = None
         t0 = time.perf_counter()
         if method == "direct":
             self.lower = lower_triangle(self.D) if lower is None else lower
             self.factor = SPDFactor.from_lower(_grounded(self.lower), "the cotangent matrix", order=order)
+        elif method == "amg":  # (CG on the grounded matrix, SPD, whose solution solves D x = f)
+            self.lower = lower_triangle(self.D) if lower is None else lower
+            self._A = from_lower_triangle(_grounded(self.lower))
+            self._Minv = _multigrid(self._A)
         else:
             d = self.D.diagonal()
             if np.any(d <= 0):
@@ -540,6 +680,8 @@ class LaplacianSolver:
             x = np.zeros_like(f)
         elif self.method == "direct":
             x = self.factor.solve(f)
+        elif self.method == "amg":
+            x, its = _jacobi_cg(self._A, f, self.rtol, self.maxiter, self._Minv)
         else:
             x, its = _jacobi_cg(self.D, f, self.rtol, self.maxiter, self._Minv)
         x = x - x.mean()
@@ -549,7 +691,7 @@ class LaplacianSolver:
         res = float(np.linalg.norm(self.D @ x - f) / fn) if fn else 0.0
         if res > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{self.method} solve is inaccurate: relative residual {res:.2e}")
-        backend = self.factor.backend if self.method == "direct" else None
+        backend = {"direct": self.factor.backend if self.factor else None, "amg": "pyamg"}.get(self.method)
         return x, SolveInfo(self.method, [its], [res], self.factor_seconds, seconds, backend)
 
     def solve_many(self, columns: list[np.ndarray]) -> tuple[list[np.ndarray], SolveInfo]:
@@ -572,7 +714,8 @@ class LaplacianSolver:
 
 
 def _jacobi_cg(A: sp.spmatrix, f: np.ndarray, rtol: float, maxiter: int | None = None, Minv=None):
-    """Jacobi-preconditioned CG for ``A x = f``; returns ``(x, iterations)``, raises SolverError if it stalls."""
+    """Preconditioned CG for ``A x = f`` (Jacobi unless ``Minv`` is given); returns ``(x, iterations)``,
+    raises SolverError if it stalls."""
     if Minv is None:
         Minv = sp.diags(1.0 / A.diagonal())
     count = [0]
@@ -629,19 +772,20 @@ def solve_dirichlet(
 
     ``D_II u_I = -D_IB u_B`` on the free vertices ``I``, whose block is positive definite
     once one vertex is fixed. Complex values are solved as two real right-hand sides on
-    one factorisation (``"direct"``) or by Jacobi-preconditioned CG each (``"cg"``). The direct
-    method factorises ``D`` with the fixed rows and columns replaced by the identity's (times
-    ``D``'s mean diagonal): the same solution for ``I``, with ``D``'s own pattern, so no block is
-    cut out and the analysis of a factorisation of ``D`` can serve (``share``).
+    one factorisation (``"direct"``), by Jacobi-preconditioned CG each (``"cg"``) or by CG with a
+    multigrid V-cycle (``"amg"``). The direct and multigrid methods work on ``D`` with the fixed
+    rows and columns replaced by the identity's (times ``D``'s mean diagonal): the same solution
+    for ``I``, with ``D``'s own pattern, so no block is cut out and the analysis of a
+    factorisation of ``D`` can serve (``share``).
 
     Parameters
     ----------
     D : (n, n) sparse matrix, the cotangent matrix
     fixed : (k,) int array, 1 <= k < n
     values : (k,) float or complex array
-    method : {"direct", "cg"}
+    method : {"direct", "cg", "amg", "auto"}
     rtol : float
-        CG stopping tolerance.
+        CG stopping tolerance (``"cg"``, ``"amg"``).
     lower : (n, n) scipy.sparse.csc_matrix, optional
         ``D``'s lower triangle, sorted (:func:`lower_triangle`), where the caller has it.
     share : SPDFactor, optional
@@ -668,15 +812,16 @@ def solve_dirichlet(
     >>> bool(np.allclose(u, 1.0)), bool(info.residuals[0] < 1e-10)
     (True, True)
     """
-    _check_method(method)
     D = sp.csr_matrix(D)
     n = D.shape[0]
+    method = resolve_solver(method, n)
     free = np.ones(n, dtype=bool)
     free[fixed] = False
     values = np.asarray(values)
     fixed = np.asarray(fixed)
-    if method == "direct":
-        return _dirichlet_direct(D, lower_triangle(D) if lower is None else lower, free, fixed, values, share)
+    if method in ("direct", "amg"):
+        L = lower_triangle(D) if lower is None else lower
+        return _dirichlet_full(D, L, free, fixed, values, share if method == "direct" else None, method, rtol)
     A, B = D[free][:, free], D[free][:, fixed]
     t0 = time.perf_counter()
     rhs = -(B @ values)
@@ -698,24 +843,37 @@ def solve_dirichlet(
     return u, SolveInfo(method, its, res, 0.0, time.perf_counter() - t0, None)
 
 
-def _dirichlet_direct(
-    D: sp.csr_matrix, L: sp.csc_matrix, free: np.ndarray, fixed: np.ndarray, values: np.ndarray, share
-) -> tuple[np.ndarray, SolveInfo]:
-    """:func:`solve_dirichlet`'s direct method on ``D``'s whole pattern (the fixed rows the identity's)."""
+def _dirichlet_full(
+    D: sp.csr_matrix, L: sp.csc_matrix, free: np.ndarray, fixed: np.ndarray, values: np.ndarray, share,
+    method: str = "direct", rtol: float = _tol.CG_RTOL,
+) -> tuple[np.ndarray, SolveInfo]:  # fmt: skip
+    """:func:`solve_dirichlet`'s direct and multigrid methods on ``D``'s whole pattern (fixed rows the identity's)."""
     t0 = time.perf_counter()
     isfixed = ~free
     A, slots = _with_diagonal(L.copy())
     A.data[isfixed[A.indices] | isfixed[_columns(A.indptr)]] = 0.0
     scale = float(np.abs(L.diagonal()).mean()) or 1.0
     A.data[slots[fixed]] = scale
-    factor = SPDFactor.from_lower(A, "the Dirichlet block of the cotangent matrix", share=share)
+    what = "the Dirichlet block of the cotangent matrix"
+    if method == "amg":
+        M = from_lower_triangle(A)
+        cycle = _multigrid(M)
+    else:
+        factor = SPDFactor.from_lower(A, what, share=share)
     t1 = time.perf_counter()
     u0 = np.zeros(len(free), dtype=values.dtype)
     u0[fixed] = values
     rhs = -(D @ u0)
     rhs[fixed] = scale * values
     cols = [rhs.real, rhs.imag] if np.iscomplexobj(rhs) else [rhs]
-    X = factor.solve(np.stack(cols, axis=1))
+    its = [0] * len(cols)
+    if method == "amg":
+        X = np.zeros((len(free), len(cols)))
+        for k, r in enumerate(cols):
+            if np.any(r):
+                X[:, k], its[k] = _jacobi_cg(M, np.ascontiguousarray(r), rtol, 10 * len(free), cycle)
+    else:
+        X = factor.solve(np.stack(cols, axis=1))
     X[fixed] = np.stack([values.real, values.imag] if len(cols) == 2 else [values.real], axis=1)  # (exactly)
     R = D @ X  # (D u on the free vertices is D_II u_I - rhs: the residual)
     res = []
@@ -723,8 +881,9 @@ def _dirichlet_direct(
         rn = float(np.linalg.norm(r[free]))
         rel = float(np.linalg.norm(R[free, k]) / rn) if rn else 0.0
         if not np.all(np.isfinite(X[:, k])) or rel > _tol.SOLVE_FAIL_RTOL:
-            raise SolverError(f"direct Dirichlet solve is inaccurate: relative residual {rel:.2e}")
+            raise SolverError(f"{method} Dirichlet solve is inaccurate: relative residual {rel:.2e}")
         res.append(rel)
     u = X[:, 0] + 1j * X[:, 1] if len(cols) == 2 else X[:, 0].astype(values.dtype)
     u[fixed] = values
-    return u, SolveInfo("direct", [0] * len(cols), res, t1 - t0, time.perf_counter() - t1, factor.backend)
+    backend = "pyamg" if method == "amg" else factor.backend
+    return u, SolveInfo(method, its, res, t1 - t0, time.perf_counter() - t1, backend)

@@ -39,7 +39,7 @@ from .options import METHODS, NORMALIZE, MapOptions, refine_schedule
 from .ordering import geometric_nested_dissection
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
 from .refine import RefineInfo, RepairInfo
-from .solve import LaplacianSolver, SolveInfo, from_lower_triangle
+from .solve import LaplacianSolver, SolveInfo, from_lower_triangle, resolve_solver
 from .stages import (
     MapContext,
     Step,
@@ -206,8 +206,9 @@ class SphereMapper:
     F : (m, 3) int array
         A closed, manifold, connected genus-0 triangle mesh, oriented consistently
         (inward is fine: it is detected and handled).
-    solver : {"direct", "cg"}
-        See :mod:`conformap.solve`.
+    solver : {"auto", "direct", "cg", "amg"}
+        See :mod:`conformap.solve`; ``"auto"`` (default) is resolved for this mesh by
+        :func:`~conformap.solve.resolve_solver` (``self.solver.method`` holds the result).
     rtol : float, optional
         CG stopping tolerance.
     progress : callable, optional
@@ -232,11 +233,12 @@ class SphereMapper:
         V: Any,
         F: Any,
         *,
-        solver: str = "direct",
+        solver: str = "auto",
         rtol: float | None = None,
         progress: Callable[[str], None] | None = None,
     ):
         MapOptions(solver=solver)  # an unknown solver is an OptionError before any work
+        resolve_solver(solver, 0)  # ... and "amg" without pyamg a MissingDependencyError
         say = progress or _silent
         t0 = time.perf_counter()
         say("validate")
@@ -248,7 +250,8 @@ class SphereMapper:
         Vu = unit_scale(self.V)  # the map is scale-invariant; geometry at 1e160 or 1e-100 is not
         cot, n = cotangents(Vu, self.F), len(Vu)
         pattern = lower = None
-        if solver == "direct":  # (D from the edge pattern the factorisations share: see stages.OneMap)
+        solver = resolve_solver(solver, n)
+        if solver in ("direct", "amg"):  # (D from the edge pattern the factorisations share: see stages.OneMap)
             pattern = LowerPattern(self.F, n)
             lower = pattern.lower(0.5 * cot)
             self.D = from_lower_triangle(lower)
@@ -257,7 +260,7 @@ class SphereMapper:
         t2 = time.perf_counter()
         say("factor")
         order = None
-        if pattern is not None and n >= ORDER_MIN_VERTICES:
+        if solver == "direct" and n >= ORDER_MIN_VERTICES:
             order = geometric_nested_dissection(Vu, pattern.indptr, pattern.indices)
         with _thin_triangles_named(Vu, self.F):
             kw = {} if rtol is None else {"rtol": rtol}
@@ -354,7 +357,7 @@ class SphereMapper:
             raise OptionError(f"give options or keywords, not both (got options and {', '.join(sorted(kw))})")
         else:
             opts = options if puncture is None else options.replace(puncture=puncture)
-            if opts.solver != self.solver.method:
+            if opts.solver not in ("auto", self.solver.method):
                 raise OptionError(
                     f"options ask for solver {opts.solver!r} but this mapper factorised with {self.solver.method!r}; "
                     "build a SphereMapper with that solver"
@@ -445,9 +448,10 @@ def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) 
         All options at once, or give them as keywords:
     puncture : int, optional
         Triangle that goes to the north pole; default chosen from the mesh.
-    solver : {"direct", "cg"}
-        Sparse factorisation reused for both solves (default) or the paper's
-        conjugate gradients.
+    solver : {"auto", "direct", "cg", "amg"}
+        Sparse factorisation reused for both solves, the paper's conjugate gradients or
+        multigrid-preconditioned ones; ``"auto"`` (default) picks by the mesh and what is
+        installed (:func:`~conformap.solve.resolve_solver`).
     method : {"conformal", "paper"}
         ``"conformal"`` (default): the paper's map with flips repaired and the
         angle error minimised on the sphere; ``"paper"``: the paper's map alone,
@@ -498,6 +502,6 @@ def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) 
     >>> round(d["degree"], 9), d["flipped"]
     (1.0, 0)
     """
-    solver = options.solver if options is not None else kw.pop("solver", "direct")
+    solver = options.solver if options is not None else kw.pop("solver", "auto")
     progress = kw.pop("progress", None)
     return SphereMapper(V, F, solver=solver, progress=progress).map(options=options, progress=progress, **kw)

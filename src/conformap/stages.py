@@ -289,7 +289,8 @@ class OneMap:
     def __init__(self, context: MapContext):
         self.context = context
         factor = None if context.solver is None else context.solver.factor
-        self.preconditioner = PreconditionerSlot(pattern=context.pattern, share=factor)
+        amg = context.solver is not None and context.solver.method == "amg"
+        self.preconditioner = PreconditionerSlot(pattern=context.pattern, share=factor, multigrid=amg)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.context, name)
