@@ -111,8 +111,8 @@ def orientation_fit(S: np.ndarray, U: np.ndarray, weights: np.ndarray, about_z: 
     >>> c, s = np.cos(0.4), np.sin(0.4)
     >>> R0 = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
     >>> R, fit = orientation_fit(S @ R0, S, np.ones(len(S)))
-    >>> bool(np.allclose(R, R0)), round(fit, 6)
-    (True, 0.0)
+    >>> bool(np.allclose(R, R0)), bool(fit < 1e-4)  # (arccos near 1: about 1e-6 degrees of rounding)
+    (True, True)
     """
     R = (_rotation_about_z if about_z else best_rotation)(S, U, weights)
     cosines = np.clip(np.einsum("ij,ij->i", S @ R.T, U), -1.0, 1.0)
