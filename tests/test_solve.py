@@ -339,7 +339,7 @@ def test_a_sphere_map_with_the_multigrid_solver():
     assert mapper.solver.method == "amg" and mapper.context.one_map().preconditioner.multigrid
     m = mapper.map()
     d, ref = m.distortion(), sphere_map(V, F, solver="direct").distortion()
-    assert m.solve.method == "amg" and m.solve.backend == "pyamg" and max(m.solve.residuals) < 1e-10
+    assert m.solve.method == "amg" and m.solve.backend == "pyamg" and max(m.solve.residuals) < 1e-9
     assert d["flipped"] == 0 and abs(d["degree"] - 1) < 1e-9
     assert d["angle_mean"] < 1.05 * ref["angle_mean"]  # (a V-cycle in place of the exact preconditioner)
     assert SphereMapper(V, F).solver.method == "direct"  # (auto, on a small mesh)

@@ -69,6 +69,10 @@ SOLVERS = ("auto", "direct", "cg", "amg")
 AMG_MIN_VERTICES = 200_000
 #: Multigrid hierarchies stop coarsening at this many unknowns (solved directly there).
 AMG_MAX_COARSE = 500
+#: Relative residual at which multigrid-preconditioned CG stops by default: the map is a start
+#: for the refinement, and each factor of 100 costs about 4 more iterations (the brain: 16, 20 and 25
+#: iterations to 1e-8, 1e-10 and 1e-12).
+AMG_RTOL = 1e-10
 
 
 @dataclass
@@ -590,8 +594,8 @@ class LaplacianSolver:
         Symmetric positive semi-definite, rows summing to zero, kernel = constants.
     method : {"auto", "direct", "cg", "amg"}
         ``"auto"`` is resolved by :func:`resolve_solver` (the attribute ``method`` holds the result).
-    rtol : float
-        Relative residual at which CG stops (``"cg"``, ``"amg"``).
+    rtol : float, optional
+        Relative residual at which CG stops (``"cg"``: default ``1e-12``; ``"amg"``: :data:`AMG_RTOL`).
     maxiter : int, optional
         CG iteration limit (default ``10 * n``).
     lower : (n, n) scipy.sparse.csc_matrix, optional
@@ -621,7 +625,7 @@ class LaplacianSolver:
         D: sp.spmatrix,
         method: str = "direct",
         *,
-        rtol: float = _tol.CG_RTOL,
+        rtol: float | None = None,
         maxiter: int | None = None,
         lower: sp.csc_matrix | None = None,
         order: np.ndarray | None = None,
@@ -629,7 +633,7 @@ class LaplacianSolver:
         self.D = sp.csr_matrix(D)
         n = self.D.shape[0]
         self.method = method = resolve_solver(method, n)
-        self.rtol = rtol
+        self.rtol = rtol if rtol is not None else AMG_RTOL if method == "amg" else _tol.CG_RTOL
         self.maxiter = maxiter if maxiter is not None else 10 * n
         #: The direct method's factorisation (None for CG): of ``D + d_g e_g e_g^T``, which other
         #: factorisations of the mesh's edge pattern can share (``SPDFactor(..., share=)``).
@@ -764,7 +768,7 @@ def solve_dirichlet(
     values: np.ndarray,
     method: str = "direct",
     *,
-    rtol: float = _tol.CG_RTOL,
+    rtol: float | None = None,
     lower: sp.csc_matrix | None = None,
     share: SPDFactor | None = None,
 ) -> tuple[np.ndarray, SolveInfo]:
@@ -784,8 +788,8 @@ def solve_dirichlet(
     fixed : (k,) int array, 1 <= k < n
     values : (k,) float or complex array
     method : {"direct", "cg", "amg", "auto"}
-    rtol : float
-        CG stopping tolerance (``"cg"``, ``"amg"``).
+    rtol : float, optional
+        CG stopping tolerance (``"cg"``: default ``1e-12``; ``"amg"``: :data:`AMG_RTOL`).
     lower : (n, n) scipy.sparse.csc_matrix, optional
         ``D``'s lower triangle, sorted (:func:`lower_triangle`), where the caller has it.
     share : SPDFactor, optional
@@ -815,6 +819,7 @@ def solve_dirichlet(
     D = sp.csr_matrix(D)
     n = D.shape[0]
     method = resolve_solver(method, n)
+    rtol = rtol if rtol is not None else AMG_RTOL if method == "amg" else _tol.CG_RTOL
     free = np.ones(n, dtype=bool)
     free[fixed] = False
     values = np.asarray(values)
