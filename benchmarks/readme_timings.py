@@ -46,6 +46,8 @@ ACCURACY_METHODS = ["paper", "balanced", "peer"]
 #: Whole ``conformap map rh.white -o rh.sphere`` runs on the 151k brain, by the name of their README block.
 FREESURFER = {"freesurfer": "cli-freesurfer", "freesurfer_fast": "cli-freesurfer-fast"}
 BRAIN = "brain_rh_white_pycortex_S1"
+#: The ``amg`` block: presets without CHOLMOD (speed.py's ``PRESET:superlu`` and ``PRESET:amg``) on one mesh.
+AMG_MESH, AMG_PRESETS = "bumpy:8", ["balanced", "fast"]
 #: ``best`` is left out above this many vertices (it takes minutes there).
 BEST_MAX = 200_000
 #: The whole commands timed, by the name of their README block.
@@ -60,7 +62,8 @@ def _runs() -> list[tuple[str, str]]:
     """Every (mesh, method) the README's blocks show, in order, each once."""
     speed = [(spec, m) for spec, _ in ROWS for m in METHODS]
     accuracy = [(spec, m) for spec in ACCURACY_ROWS for m in ACCURACY_METHODS]
-    return list(dict.fromkeys(speed + accuracy + [(BRAIN, m) for m in FREESURFER.values()]))
+    amg = [(AMG_MESH, f"{p}:{s}") for p in AMG_PRESETS for s in ("superlu", "amg")]
+    return list(dict.fromkeys(speed + accuracy + [(BRAIN, m) for m in FREESURFER.values()] + amg))
 
 
 def measure(old: dict | None = None) -> dict:
@@ -139,6 +142,16 @@ def blocks(figures: dict) -> dict[str, str]:
     out["accuracy"] = "\n".join(lines) + "\n" + stamp.format("")
     for key, seconds in figures["commands"].items():
         out[key] = _seconds(seconds)
+    amg = {r["method"]: r for r in rows if r["mesh"] == AMG_MESH and ":" in r["method"] and "seconds" in r}
+    if len(amg) == 2 * len(AMG_PRESETS):
+        first, *rest = AMG_PRESETS
+        a, b = amg[f"{first}:superlu"], amg[f"{first}:amg"]
+        text = (f"a {a['vertices'] / 1000:.0f}k-vertex sphere's {first} map {_seconds(a['seconds'])} -> "
+                f"{_seconds(b['seconds'])} and {a['peak_mb'] / 1024:.1f} -> {b['peak_mb'] / 1024:.1f} GB")  # fmt: skip
+        for p in rest:
+            slow, quick = amg[f"{p}:superlu"]["seconds"], amg[f"{p}:amg"]["seconds"]
+            text += f", its {p} map {_seconds(slow)} -> {_seconds(quick)}"
+        out["amg"] = text
     for key, method in FREESURFER.items():
         r = next((r for r in rows if r["mesh"] == BRAIN and r["method"] == method and "seconds" in r), None)
         if r is not None:
