@@ -202,8 +202,8 @@ class MultigridPreconditioner:
     >>> import numpy as np, scipy.sparse as sp
     >>> A = sp.diags([[-1.0] * 99, [2.5] * 100, [-1.0] * 99], [-1, 0, 1])
     >>> b = np.ones(100)
-    >>> x = MultigridPreconditioner(A).solve(b)  # doctest: +SKIP
-    >>> bool(np.linalg.norm(A @ x - b) < 0.5 * np.linalg.norm(b))  # doctest: +SKIP
+    >>> x = MultigridPreconditioner(A).solve(b)  # (the amg extra)
+    >>> bool(np.linalg.norm(A @ x - b) < 0.5 * np.linalg.norm(b))
     True
     """
 
