@@ -171,6 +171,11 @@ def resolve_solver(method: str, n: int) -> str:
     return "amg"
 
 
+def _default_rtol(method: str) -> float:
+    """CG's relative residual unless the caller gives one: :data:`AMG_RTOL` for ``"amg"``, 1e-12 for ``"cg"``."""
+    return AMG_RTOL if method == "amg" else _tol.CG_RTOL
+
+
 def _multigrid(A: sp.spmatrix):
     """A V-cycle of smoothed-aggregation multigrid for the SPD matrix ``A``, as a linear operator.
 
@@ -238,6 +243,10 @@ class MultigridPreconditioner:
         if self._matrix is None:
             self._matrix = from_lower_triangle(self._lower)
         return self._matrix
+
+    def cg(self, b: np.ndarray, rtol: float, maxiter: int | None = None) -> tuple[np.ndarray, int]:
+        """``A^-1 b`` for one right-hand side (k,) by CG on the V-cycle; returns ``(x, iterations)``."""
+        return _jacobi_cg(self.matrix, np.ascontiguousarray(b, dtype=float), rtol, maxiter, self._cycle)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """One V-cycle applied to ``b``, (k,) or (k, r) column by column."""
@@ -633,7 +642,7 @@ class LaplacianSolver:
         self.D = sp.csr_matrix(D)
         n = self.D.shape[0]
         self.method = method = resolve_solver(method, n)
-        self.rtol = rtol if rtol is not None else AMG_RTOL if method == "amg" else _tol.CG_RTOL
+        self.rtol = _default_rtol(method) if rtol is None else rtol
         self.maxiter = maxiter if maxiter is not None else 10 * n
         #: The direct method's factorisation (None for CG): of ``D + d_g e_g e_g^T``, which other
         #: factorisations of the mesh's edge pattern can share (``SPDFactor(..., share=)``).
@@ -646,8 +655,7 @@ class LaplacianSolver:
             self.factor = SPDFactor.from_lower(_grounded(self.lower), "the cotangent matrix", order=order)
         elif method == "amg":  # (CG on the grounded matrix, SPD, whose solution solves D x = f)
             self.lower = lower_triangle(self.D) if lower is None else lower
-            self._A = from_lower_triangle(_grounded(self.lower))
-            self._Minv = _multigrid(self._A)
+            self._multigrid = MultigridPreconditioner.from_lower(_grounded(self.lower), "the cotangent matrix")
         else:
             d = self.D.diagonal()
             if np.any(d <= 0):
@@ -685,7 +693,7 @@ class LaplacianSolver:
         elif self.method == "direct":
             x = self.factor.solve(f)
         elif self.method == "amg":
-            x, its = _jacobi_cg(self._A, f, self.rtol, self.maxiter, self._Minv)
+            x, its = self._multigrid.cg(f, self.rtol, self.maxiter)
         else:
             x, its = _jacobi_cg(self.D, f, self.rtol, self.maxiter, self._Minv)
         x = x - x.mean()
@@ -695,7 +703,7 @@ class LaplacianSolver:
         res = float(np.linalg.norm(self.D @ x - f) / fn) if fn else 0.0
         if res > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{self.method} solve is inaccurate: relative residual {res:.2e}")
-        backend = {"direct": self.factor.backend if self.factor else None, "amg": "pyamg"}.get(self.method)
+        backend = self.factor.backend if self.factor is not None else "pyamg" if self.method == "amg" else None
         return x, SolveInfo(self.method, [its], [res], self.factor_seconds, seconds, backend)
 
     def solve_many(self, columns: list[np.ndarray]) -> tuple[list[np.ndarray], SolveInfo]:
@@ -819,7 +827,7 @@ def solve_dirichlet(
     D = sp.csr_matrix(D)
     n = D.shape[0]
     method = resolve_solver(method, n)
-    rtol = rtol if rtol is not None else AMG_RTOL if method == "amg" else _tol.CG_RTOL
+    rtol = _default_rtol(method) if rtol is None else rtol
     free = np.ones(n, dtype=bool)
     free[fixed] = False
     values = np.asarray(values)
@@ -861,8 +869,7 @@ def _dirichlet_full(
     A.data[slots[fixed]] = scale
     what = "the Dirichlet block of the cotangent matrix"
     if method == "amg":
-        M = from_lower_triangle(A)
-        cycle = _multigrid(M)
+        factor = MultigridPreconditioner.from_lower(A, what)
     else:
         factor = SPDFactor.from_lower(A, what, share=share)
     t1 = time.perf_counter()
@@ -876,7 +883,7 @@ def _dirichlet_full(
         X = np.zeros((len(free), len(cols)))
         for k, r in enumerate(cols):
             if np.any(r):
-                X[:, k], its[k] = _jacobi_cg(M, np.ascontiguousarray(r), rtol, 10 * len(free), cycle)
+                X[:, k], its[k] = factor.cg(r, rtol, 10 * len(free))
     else:
         X = factor.solve(np.stack(cols, axis=1))
     X[fixed] = np.stack([values.real, values.imag] if len(cols) == 2 else [values.real], axis=1)  # (exactly)
