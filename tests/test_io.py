@@ -287,6 +287,25 @@ def test_obj_written_by_conformap_reads_back_bit_for_bit_and_is_reproducible(tmp
     assert a.read_bytes() == b.read_bytes()  # no timestamp: the same mesh, the same file
 
 
+def test_obj_writer_with_orjson_writes_the_bytes_of_the_one_without(monkeypatch):
+    import conformap._obj as obj
+
+    if obj._orjson() is None:
+        pytest.skip("orjson is not installed (the fast extra): only the repr writer is here")
+    rng = np.random.default_rng(3)
+    V = rng.normal(size=(4000, 3)) * 10.0 ** rng.uniform(-12, 20, (4000, 3))  # (either side of REPR_ALIKE_FROM)
+    V[:50] = rng.normal(size=(50, 3))
+    V[0] = [np.nan, np.inf, -np.inf]
+    V[1] = [0.0, -0.0, 1e-4]
+    V[2] = [1e16, 1e-5, np.nextafter(1e-4, 0)]
+    V[3] = [5e-324, 1.7976931348623157e308, 2.0**53]
+    F = rng.integers(0, len(V), (3000, 3))
+    fast = obj.obj_bytes(V, F)
+    monkeypatch.setattr(obj, "_orjson", lambda: None)
+    assert fast == obj.obj_bytes(V, F)
+    assert fast.count(b"\n") == len(V) + len(F) and fast.startswith(b"v nan inf -inf\nv 0.0 -0.0 0.0001\n")
+
+
 def test_a_signalling_nan_in_a_float32_file_is_named_not_warned(tmp_path, capsys):
     # (found by the fuzz suite in CI: a binary STL with one coordinate's bytes 0x7f80.... widened
     # to float64 raised numpy's invalid flag, a RuntimeWarning on stderr)

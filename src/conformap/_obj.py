@@ -211,6 +211,9 @@ def obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     """An OBJ file's bytes: ``v`` lines with each coordinate's shortest exact decimal (it reads back
     bit for bit), then 1-based ``f`` lines. No timestamp: the same mesh gives the same bytes.
 
+    The numbers are Python's ``repr`` of each coordinate; with orjson installed (the ``fast``
+    extra) it spells them, the same bytes five times faster (the brain's 151k vertices 0.5 -> 0.1 s).
+
     (meshio's writer took twice as long on a 151k-vertex brain, 1.04 s against 0.55, and stamps
     every file with the time.)
 
@@ -220,8 +223,47 @@ def obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     >>> obj_bytes(np.array([[0.1, 0, 1e-20], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]])).decode().splitlines()
     ['v 0.1 0.0 1e-20', 'v 1.0 0.0 0.0', 'v 0.0 1.0 0.0', 'f 1 2 3']
     """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64) + 1
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64) + 1
+    orjson = _orjson()
+    if orjson is not None and V.ndim == F.ndim == 2 and V.shape[1] == F.shape[1] == 3 and len(V) and len(F):
+        return b"".join([b"v ", _orjson_rows(orjson, V, b"v"), b"\nf ", _orjson_rows(orjson, F, b"f"), b"\n"])
     # One %-format of the whole file: the brain's 151k vertices 0.47 -> 0.23 s (an f-string a line before).
     text = ("v %r %r %r\n" * len(V)) % tuple(V.ravel().tolist()) + ("f %d %d %d\n" * len(F)) % tuple(F.ravel().tolist())
     return text.encode()
+
+
+#: The smallest magnitude from which orjson spells a finite float as ``repr`` does (checked with orjson
+#: 3.9 to 3.13, and tested): below it Python writes ``1e-05`` where orjson writes ``0.00001``.
+REPR_ALIKE_FROM = 1e-4
+
+
+def _orjson():
+    try:
+        import orjson
+    except ImportError:
+        return None
+    return orjson
+
+
+def _orjson_rows(orjson, X: np.ndarray, key: bytes) -> bytes:
+    """The rows of ``X`` (k, 3), float64 or int64, as ``a b c`` lines joined by ``\\n{key} ``: orjson's
+    JSON of the array (``[[a,b,c],[...]]``) with its brackets and commas turned to OBJ's spaces and
+    line breaks. Floats below :data:`REPR_ALIKE_FROM` (but 0) and NaN or infinities are spelled by ``repr``."""
+    Y, odd = _repr_alike(X)
+    text = orjson.dumps(Y, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2]
+    text = text.replace(b"],[", b"\n" + key + b" ").replace(b",", b" ")
+    if odd is None:
+        return text
+    parts = text.split(b"null")  # (orjson writes NaN as null, which no number contains)
+    spelled = [repr(v).encode() for v in X[odd].tolist()]  # (row by row, as the nulls come)
+    return b"".join([parts[0], *(s + p for s, p in zip(spelled, parts[1:], strict=True))])
+
+
+def _repr_alike(X: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """``X`` with the floats orjson spells otherwise than ``repr`` set to NaN, and where they are (None: nowhere)."""
+    if X.dtype.kind != "f":
+        return X, None
+    a = np.abs(X)
+    odd = ~(((a >= REPR_ALIKE_FROM) & (a < np.inf)) | (X == 0))
+    return (np.where(odd, np.nan, X), odd) if odd.any() else (X, None)
