@@ -343,3 +343,17 @@ def test_a_sphere_map_with_the_multigrid_solver():
     assert d["flipped"] == 0 and abs(d["degree"] - 1) < 1e-9
     assert d["angle_mean"] < 1.05 * ref["angle_mean"]  # (a V-cycle in place of the exact preconditioner)
     assert SphereMapper(V, F).solver.method == "direct"  # (auto, on a small mesh)
+
+
+def test_a_multigrid_map_is_reproducible_and_leaves_numpys_random_numbers_alone():
+    # (pyamg's default prolongation smoother estimates a spectral radius from np.random.rand: two
+    # maps of one mesh differed by about 1e-8, and each advanced the caller's random generator)
+    _skip_without_pyamg()
+    V, F = gallery.bumpy_sphere(3)
+    legacy = np.random  # (numpy's global generator, the one pyamg draws from)
+    state = legacy.get_state()
+    first = sphere_map(V, F, solver="amg", quality="fast").S
+    assert all(np.array_equal(a, b) for a, b in zip(legacy.get_state(), state, strict=True))  # (drew nothing)
+    legacy.set_state(("MT19937", np.arange(624, dtype=np.uint32), 0, 0, 0.0))  # (another state)
+    assert np.array_equal(sphere_map(V, F, solver="amg", quality="fast").S, first)  # (nor depends on it)
+    legacy.set_state(state)

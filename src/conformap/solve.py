@@ -69,6 +69,9 @@ SOLVERS = ("auto", "direct", "cg", "amg")
 AMG_MIN_VERTICES = 200_000
 #: Multigrid hierarchies stop coarsening at this many unknowns (solved directly there).
 AMG_MAX_COARSE = 500
+#: The prolongation smoother of the multigrid hierarchy: pyamg's default Jacobi weight 4/3, scaled by
+#: row sums (deterministic) instead of a randomly started spectral-radius estimate (see ``_multigrid``).
+AMG_SMOOTH = ("jacobi", {"omega": 4.0 / 3.0, "weighting": "local"})
 #: Relative residual at which multigrid-preconditioned CG stops by default: the map is a start
 #: for the refinement, and each factor of 100 costs about 4 more iterations (the brain: 16, 20 and 25
 #: iterations to 1e-8, 1e-10 and 1e-12).
@@ -181,9 +184,13 @@ def _multigrid(A: sp.spmatrix):
 
     Symmetric Gauss-Seidel smoothing before and after (pyamg's default for symmetric
     matrices), so the V-cycle is itself symmetric positive definite: a fixed preconditioner for
-    CG and a fixed start for the refinement's quasi-Newton updates.
+    CG and a fixed start for the refinement's quasi-Newton updates. The prolongation's Jacobi
+    smoother is weighted by row sums (``"local"``), not by pyamg's default estimate of a spectral
+    radius, which starts from numpy's global random generator: that made two maps of one mesh
+    differ (by about 1e-8) and advanced the caller's random numbers.
     """
-    ml = _pyamg().smoothed_aggregation_solver(sp.csr_matrix(A), symmetry="symmetric", max_coarse=AMG_MAX_COARSE)
+    ml = _pyamg().smoothed_aggregation_solver(sp.csr_matrix(A), symmetry="symmetric", max_coarse=AMG_MAX_COARSE,
+                                              smooth=AMG_SMOOTH)  # fmt: skip
     return ml.aspreconditioner(cycle="V")
 
 
