@@ -138,6 +138,26 @@ def test_dirichlet_solve_is_harmonic_off_the_held_vertices(method):
     assert np.abs(c - 2.5).max() < 1e-8
 
 
+@pytest.mark.parametrize("method", ["cg", "amg"])
+def test_dirichlet_cg_started_near_the_answer_takes_fewer_iterations_to_the_same_solution(method):
+    from conformap.solve import solve_dirichlet
+
+    if method == "amg":
+        _skip_without_pyamg()
+    V, F = gallery.bumpy_sphere(4)
+    D = cotangent_laplacian(V, F).tocsr()
+    rng = np.random.default_rng(4)
+    held = rng.choice(len(V), 60, replace=False)
+    values = rng.normal(size=60) + 1j * rng.normal(size=60)
+    u, info = solve_dirichlet(D, held, values, method, rtol=1e-10)
+    near = u + 1e-4 * np.abs(u).max() * rng.normal(size=len(u))
+    near[0] = np.inf  # (a vertex at the chart's infinity starts at 0)
+    v, started = solve_dirichlet(D, held, values, method, rtol=1e-10, guess=near)
+    assert np.array_equal(v[held], values) and max(started.residuals) < 1e-9
+    assert np.abs(v - u).max() < 1e-7 * np.abs(u).max()
+    assert max(started.iterations) < min(info.iterations)
+
+
 def test_dirichlet_solve_rejects_an_unknown_solver():
     from conformap import OptionError
     from conformap.solve import solve_dirichlet

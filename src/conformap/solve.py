@@ -251,9 +251,12 @@ class MultigridPreconditioner:
             self._matrix = from_lower_triangle(self._lower)
         return self._matrix
 
-    def cg(self, b: np.ndarray, rtol: float, maxiter: int | None = None) -> tuple[np.ndarray, int]:
-        """``A^-1 b`` for one right-hand side (k,) by CG on the V-cycle; returns ``(x, iterations)``."""
-        return _jacobi_cg(self.matrix, np.ascontiguousarray(b, dtype=float), rtol, maxiter, self._cycle)
+    def cg(
+        self, b: np.ndarray, rtol: float, maxiter: int | None = None, x0: np.ndarray | None = None
+    ) -> tuple[np.ndarray, int]:
+        """``A^-1 b`` for one right-hand side (k,) by CG on the V-cycle, from ``x0`` (default 0);
+        returns ``(x, iterations)``."""
+        return _jacobi_cg(self.matrix, np.ascontiguousarray(b, dtype=float), rtol, maxiter, self._cycle, x0)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """One V-cycle applied to ``b``, (k,) or (k, r) column by column."""
@@ -732,9 +735,9 @@ class LaplacianSolver:
         return list(xs), info
 
 
-def _jacobi_cg(A: sp.spmatrix, f: np.ndarray, rtol: float, maxiter: int | None = None, Minv=None):
-    """Preconditioned CG for ``A x = f`` (Jacobi unless ``Minv`` is given); returns ``(x, iterations)``,
-    raises SolverError if it stalls."""
+def _jacobi_cg(A: sp.spmatrix, f: np.ndarray, rtol: float, maxiter: int | None = None, Minv=None, x0=None):
+    """Preconditioned CG for ``A x = f`` (Jacobi unless ``Minv`` is given) from ``x0`` (default 0); returns
+    ``(x, iterations)``, raises SolverError if it stalls. The tolerance is relative to ``f``, whatever the start."""
     if Minv is None:
         Minv = sp.diags(1.0 / A.diagonal())
     count = [0]
@@ -743,7 +746,7 @@ def _jacobi_cg(A: sp.spmatrix, f: np.ndarray, rtol: float, maxiter: int | None =
         count[0] += 1
 
     maxiter = 10 * A.shape[0] if maxiter is None else maxiter
-    x, flag = spla.cg(A, f, rtol=rtol, atol=0.0, maxiter=maxiter, M=Minv, callback=cb)
+    x, flag = spla.cg(A, f, x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=Minv, callback=cb)
     if flag > 0:
         res = np.linalg.norm(A @ x - f) / np.linalg.norm(f)
         raise SolverError(
@@ -786,6 +789,7 @@ def solve_dirichlet(
     rtol: float | None = None,
     lower: sp.csc_matrix | None = None,
     share: SPDFactor | None = None,
+    guess: np.ndarray | None = None,
 ) -> tuple[np.ndarray, SolveInfo]:
     """The harmonic extension of ``values`` on the vertices ``fixed``: ``D u = 0`` off them, ``u = values`` on them.
 
@@ -810,6 +814,10 @@ def solve_dirichlet(
     share : SPDFactor, optional
         A factorisation of a matrix of ``D``'s pattern (e.g. :attr:`LaplacianSolver.factor`) whose
         CHOLMOD analysis to reuse (``"direct"`` only).
+    guess : (n,) array of the dtype of ``values``, optional
+        Where CG starts (``"cg"``, ``"amg"``; the direct method has no use for it): a solution
+        near the answer saves iterations (the puncture correction starts from the map it corrects,
+        a 655k-vertex sphere's multigrid solves 17 -> 10 iterations each). Non-finite entries start at 0.
 
     Returns
     -------
@@ -841,16 +849,17 @@ def solve_dirichlet(
     fixed = np.asarray(fixed)
     if method in ("direct", "amg"):
         L = lower_triangle(D) if lower is None else lower
-        return _dirichlet_full(D, L, free, fixed, values, share if method == "direct" else None, method, rtol)
+        return _dirichlet_full(D, L, free, fixed, values, share if method == "direct" else None, method, rtol, guess)
     A, B = D[free][:, free], D[free][:, fixed]
     t0 = time.perf_counter()
     rhs = -(B @ values)
     parts = [rhs.real, rhs.imag] if np.iscomplexobj(rhs) else [rhs]
+    starts = _starts(guess, len(parts), free)
     xs, its, res = [], [], []
-    for r in parts:
+    for r, x0 in zip(parts, starts, strict=True):
         r = np.ascontiguousarray(r)
         rn = float(np.linalg.norm(r))
-        x, k = (np.zeros_like(r), 0) if rn == 0 else _jacobi_cg(A, r, rtol)
+        x, k = (np.zeros_like(r), 0) if rn == 0 else _jacobi_cg(A, r, rtol, x0=x0)
         rel = float(np.linalg.norm(A @ x - r) / rn) if rn else 0.0
         if not np.all(np.isfinite(x)) or rel > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{method} Dirichlet solve is inaccurate: relative residual {rel:.2e}")
@@ -863,9 +872,19 @@ def solve_dirichlet(
     return u, SolveInfo(method, its, res, 0.0, time.perf_counter() - t0, None)
 
 
+def _starts(guess: np.ndarray | None, columns: int, rows=slice(None)) -> list[np.ndarray | None]:
+    """CG's start for each real column (the real and the imaginary part of a complex ``guess``, its
+    ``rows``), non-finite entries 0; Nones without a guess."""
+    if guess is None:
+        return [None] * columns
+    g = np.asarray(guess)[rows]
+    g = np.where(np.isfinite(g), g, 0.0)
+    return [np.ascontiguousarray(c, dtype=float) for c in ([g.real, g.imag] if columns == 2 else [g.real])]
+
+
 def _dirichlet_full(
     D: sp.csr_matrix, L: sp.csc_matrix, free: np.ndarray, fixed: np.ndarray, values: np.ndarray, share,
-    method: str = "direct", rtol: float = _tol.CG_RTOL,
+    method: str = "direct", rtol: float = _tol.CG_RTOL, guess: np.ndarray | None = None,
 ) -> tuple[np.ndarray, SolveInfo]:  # fmt: skip
     """:func:`solve_dirichlet`'s direct and multigrid methods on ``D``'s whole pattern (fixed rows the identity's)."""
     t0 = time.perf_counter()
@@ -888,9 +907,11 @@ def _dirichlet_full(
     its = [0] * len(cols)
     if method == "amg":
         X = np.zeros((len(free), len(cols)))
-        for k, r in enumerate(cols):
+        for k, (r, x0) in enumerate(zip(cols, _starts(guess, len(cols)), strict=True)):
+            if x0 is not None:
+                x0[fixed] = r[fixed] / scale  # (the fixed rows' own solution: no residual there)
             if np.any(r):
-                X[:, k], its[k] = factor.cg(r, rtol, 10 * len(free))
+                X[:, k], its[k] = factor.cg(r, rtol, 10 * len(free), x0)
     else:
         X = factor.solve(np.stack(cols, axis=1))
     X[fixed] = np.stack([values.real, values.imag] if len(cols) == 2 else [values.real], axis=1)  # (exactly)

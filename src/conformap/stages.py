@@ -439,7 +439,10 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     w = sphere_to_plane(S @ HALF_TURN)  # (HALF_TURN is its own inverse and transpose)
     held = held[np.isfinite(w[held])]  # a vertex exactly at the antipode is left free
     k = len(held)
-    u, info = solve_dirichlet(ctx.D, held, w[held], ctx.solver.method, lower=ctx.solver.lower, share=ctx.solver.factor)
+    # (CG starts from the map itself, harmonic but for the chart: the multigrid solves of a 655k-vertex
+    # sphere 17 -> 10 iterations each; a factorisation has no use for it)
+    u, info = solve_dirichlet(ctx.D, held, w[held], ctx.solver.method, lower=ctx.solver.lower, share=ctx.solver.factor,
+                              guess=w)  # fmt: skip
     T = inverse_stereographic(u) @ HALF_TURN
     before, after = ctx.angle_mean(S), ctx.angle_mean(T)
     kept = after < before
