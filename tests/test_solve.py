@@ -114,21 +114,24 @@ def _skip_without_pyamg() -> None:
     pytest.importorskip("pyamg", reason="pyamg (the amg extra) is not installed")
 
 
+def _dirichlet_problem(method: str, level: int, count: int, seed: int):
+    """A bumpy sphere's cotangent matrix, ``count`` random held vertices and complex values on them."""
+    if method == "amg":
+        _skip_without_pyamg()
+    V, F = gallery.bumpy_sphere(level)
+    rng = np.random.default_rng(seed)
+    held = rng.choice(len(V), count, replace=False)
+    return cotangent_laplacian(V, F).tocsr(), held, rng.normal(size=count) + 1j * rng.normal(size=count), rng
+
+
 @pytest.mark.parametrize("method", ["direct", "cg", "amg"])
 def test_dirichlet_solve_is_harmonic_off_the_held_vertices(method):
     from conformap.solve import solve_dirichlet
 
-    if method == "amg":
-        _skip_without_pyamg()
-
-    V, F = gallery.bumpy_sphere(3)
-    D = cotangent_laplacian(V, F).tocsr()
-    rng = np.random.default_rng(2)
-    held = rng.choice(len(V), 40, replace=False)
-    values = rng.normal(size=40) + 1j * rng.normal(size=40)
+    D, held, values, _ = _dirichlet_problem(method, 3, 40, 2)
     u, info = solve_dirichlet(D, held, values, method)
     assert u.dtype == complex and np.array_equal(u[held], values)
-    free = np.setdiff1d(np.arange(len(V)), held)
+    free = np.setdiff1d(np.arange(D.shape[0]), held)
     r = D @ u
     # D u vanishes on the free vertices, relative to the size of its terms
     assert np.abs(r[free]).max() < 1e-9 * np.abs(D).max() * np.abs(values).max()
@@ -142,13 +145,7 @@ def test_dirichlet_solve_is_harmonic_off_the_held_vertices(method):
 def test_dirichlet_cg_started_near_the_answer_takes_fewer_iterations_to_the_same_solution(method):
     from conformap.solve import solve_dirichlet
 
-    if method == "amg":
-        _skip_without_pyamg()
-    V, F = gallery.bumpy_sphere(4)
-    D = cotangent_laplacian(V, F).tocsr()
-    rng = np.random.default_rng(4)
-    held = rng.choice(len(V), 60, replace=False)
-    values = rng.normal(size=60) + 1j * rng.normal(size=60)
+    D, held, values, rng = _dirichlet_problem(method, 4, 60, 4)
     u, info = solve_dirichlet(D, held, values, method, rtol=1e-10)
     near = u + 1e-4 * np.abs(u).max() * rng.normal(size=len(u))
     near[0] = np.inf  # (a vertex at the chart's infinity starts at 0)
