@@ -212,7 +212,8 @@ def obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     bit for bit), then 1-based ``f`` lines. No timestamp: the same mesh gives the same bytes.
 
     The numbers are Python's ``repr`` of each coordinate; with orjson installed (the ``fast``
-    extra) it spells them, the same bytes five times faster (the brain's 151k vertices 0.5 -> 0.1 s).
+    extra) it spells them, the same bytes 3-5 times faster (the brain's 151k vertices 0.5 -> 0.1 s, a
+    655k-vertex sphere 2.3 -> 0.75 s).
 
     (meshio's writer took twice as long on a 151k-vertex brain, 1.04 s against 0.55, and stamps
     every file with the time.)
