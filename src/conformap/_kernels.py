@@ -23,6 +23,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ._optional import installed
+
 #: Meshes with fewer faces than this use numpy: importing numba and loading the cached code
 #: (about 0.7 s a process; compiling, about 1 s, once per machine) would cost more than the
 #: kernels save there (bumpy_sphere(5), 20k faces: the fast preset 0.38 -> 0.67 s with them).
@@ -95,9 +97,8 @@ def available_points(n: int) -> SimpleNamespace | None:
 
 @functools.cache  # compiled once per process (read-only afterwards)
 def _compile() -> SimpleNamespace | None:
-    try:
-        import numba
-    except ImportError:
+    numba = installed("numba")
+    if numba is None:
         return None
     jit = numba.njit(cache=True, nogil=True)
     kernels = (angle_loss, orientation_cubic, tangent, retract, gauge_sums, gauge_apply, keeps_orientation, axpy,

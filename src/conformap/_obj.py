@@ -19,6 +19,7 @@ import warnings
 import numpy as np
 
 from ._exceptions import MeshReadError, NotTriangleMeshError
+from ._optional import installed
 
 __all__ = ["read_obj", "obj_bytes"]
 
@@ -240,11 +241,8 @@ REPR_ALIKE_FROM = 1e-4
 
 
 def _orjson():
-    try:
-        import orjson
-    except ImportError:
-        return None
-    return orjson
+    """orjson, or None when it is not installed."""
+    return installed("orjson")
 
 
 def _orjson_rows(orjson, X: np.ndarray, key: bytes) -> bytes:

@@ -8,6 +8,20 @@ from types import ModuleType
 from ._exceptions import MissingDependencyError
 
 
+def installed(module: str) -> ModuleType | None:
+    """Import ``module``, or None when it is not installed (for extras with a fallback).
+
+    Examples
+    --------
+    >>> installed("conformap_no_such_module") is None
+    True
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        return None
+
+
 def require(module: str, *, extra: str, package: str | None = None, feature: str = "") -> ModuleType:
     """Import ``module`` or raise :class:`MissingDependencyError` naming the extra.
 

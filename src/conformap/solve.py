@@ -43,6 +43,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import _tol
 from ._exceptions import MissingDependencyError, OptionError, SolverError
+from ._optional import installed
 
 __all__ = [
     "SolveInfo",
@@ -135,11 +136,7 @@ def _check_method(method: str) -> None:
 
 def _pyamg():
     """pyamg, or None when it is not installed."""
-    try:
-        import pyamg
-    except ImportError:
-        return None
-    return pyamg
+    return installed("pyamg")
 
 
 def resolve_solver(method: str, n: int) -> str:
@@ -277,11 +274,7 @@ def _cholmod():
     """cvxopt's CHOLMOD module, or None when cvxopt is missing or ``CONFORMAP_CHOLMOD=0``."""
     if os.environ.get("CONFORMAP_CHOLMOD", "1") == "0":
         return None
-    try:
-        from cvxopt import cholmod
-    except ImportError:
-        return None
-    return cholmod
+    return installed("cvxopt.cholmod")
 
 
 def cholesky_backend(backend: str = "auto") -> str:
