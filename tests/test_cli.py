@@ -332,3 +332,30 @@ def test_ctrl_c_while_starting_is_one_line_and_130(monkeypatch, capsys):
     assert main(["check", "x.obj"]) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and err.count("\n") == 1
+
+
+def test_the_entry_point_returns_mains_code_and_skips_the_last_collection(monkeypatch):
+    # (the console script and python -m conformap: Python's exit then leaves the frozen objects alone)
+    import gc
+
+    import conformap.cli as cli
+
+    monkeypatch.setattr(cli, "main", lambda: 7)
+    try:
+        assert cli.entry() == 7 and gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+
+
+def test_python_m_conformap_runs_the_entry_point(tmp_path):
+    import subprocess
+    import sys
+
+    V, F = gallery.icosphere(1)
+    write_mesh(tmp_path / "s.obj", V, F)
+    done = subprocess.run([sys.executable, "-m", "conformap", "check", str(tmp_path / "s.obj")], capture_output=True,
+                          text=True)  # fmt: skip
+    assert done.returncode == 0 and "genus" in done.stdout.lower()
+    bad = subprocess.run([sys.executable, "-m", "conformap", "map", str(tmp_path / "none.obj"), "-o",
+                          str(tmp_path / "o.obj")], capture_output=True, text=True)  # fmt: skip
+    assert bad.returncode == 2 and not (tmp_path / "o.obj").exists()

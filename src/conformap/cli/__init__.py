@@ -8,6 +8,7 @@ prints or exits, and any other exception is a bug, shown with its traceback.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import signal
@@ -17,7 +18,7 @@ from collections.abc import Sequence
 
 from .._exceptions import ConformapError
 
-__all__ = ["main"]
+__all__ = ["main", "entry"]
 
 #: The subcommands in the order --help lists them, each a module of this package. They are imported
 #: by :func:`build_parser`, inside :func:`main`'s handlers: the entry point itself loads no numpy,
@@ -95,3 +96,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def entry() -> int:
+    """The ``conformap`` command's entry point (and ``python -m conformap``'s): :func:`main`, then
+    Python's exit without its last garbage collection.
+
+    Exiting, Python collects every object it still tracks, numba's and scipy's registries among
+    them: 0.2-0.3 s of a `conformap map` process where the compiled kernels were loaded (measured,
+    7 alternated runs: 1.00 -> 0.82 s for a process that loads them and stops). The objects frozen
+    here are the process's own, its output already written and closed; their memory goes back with
+    the process. (Not in :func:`main`, which tests and other Python code call and go on after.)
+    """
+    code = main()
+    gc.freeze()
+    return code
