@@ -73,3 +73,67 @@ def test_the_compiled_order_is_numpys(monkeypatch):
     monkeypatch.setattr(kernels, "load", lambda: None)
     for got, leaf in zip(compiled, (1, 64), strict=True):
         np.testing.assert_array_equal(got, _order(V, F, leaf=leaf))
+
+
+def _forced_layout(monkeypatch):
+    """Every mesh mapped in the spatial face order (the layout large, badly numbered meshes get)."""
+    import conformap.ordering as ordering
+
+    monkeypatch.setattr(ordering, "LAYOUT_MIN_FACES", 0)
+    monkeypatch.setattr(ordering, "LAYOUT_SHARE", 1.01)
+
+
+def test_the_spatial_face_order_puts_neighbours_together():
+    from conformap.ordering import _neighbour_share, spatial_face_order
+
+    V, F = gallery.bumpy_sphere(7)  # (numbered by subdivision: consecutive faces far apart)
+    order = spatial_face_order(V, F)
+    assert order is not None and np.array_equal(np.sort(order), np.arange(len(F)))
+    assert _neighbour_share(F) < 0.05 < 0.7 < _neighbour_share(F[order])
+    assert spatial_face_order(V, F[order]) is None  # (a local order is kept)
+    assert spatial_face_order(*gallery.bumpy_sphere(4)) is None  # (too small to pay)
+
+
+def test_morton_codes_interleave_the_coordinates():
+    from conformap.ordering import morton_codes
+
+    X = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0]])
+    c = morton_codes(X)
+    assert c[0] == 0 and c[4] == c[1] | c[2] | c[3] and c[2] == c[1] << np.uint64(1) and c[3] == c[1] << np.uint64(2)
+    assert morton_codes(np.zeros((3, 3))).tolist() == [0, 0, 0]  # (all points at one place)
+
+
+@pytest.mark.parametrize("options", [{}, {"puncture": 17}, {"north": 5}, {"north_point": (0.3, 0.5, 0.8)}])
+def test_a_map_in_the_spatial_face_order_is_the_same_map_in_the_input_numbers(monkeypatch, options):
+    # the icosphere ties many faces for the default puncture and many vertices for the default
+    # poles: they must go by the input's numbers, as must every face the result and report name
+    import conformap.sphere as sphere
+
+    V, F = gallery.icosphere(3)
+    V = V * [1.0, 0.9, 0.8]
+    plain = sphere.SphereMapper(V, F).map(**options)
+    _forced_layout(monkeypatch)
+    mapper = sphere.SphereMapper(V, F)
+    assert mapper.context.face_order is not None and not np.array_equal(mapper.context.F, F)
+    laid = mapper.map(**options)
+    assert laid.puncture_face == plain.puncture_face == laid.steps[0].detail["face"]
+    assert laid.poles == plain.poles and np.array_equal(laid.F, F)
+    if "north_point" in options:
+        assert laid.north_point[0] == plain.north_point[0]
+        np.testing.assert_allclose(laid.north_point[1], plain.north_point[1], atol=1e-12)
+    assert [s.name for s in laid.steps] == [s.name for s in plain.steps]
+    np.testing.assert_allclose(laid.S, plain.S, atol=1e-6)
+    assert degree(laid.S, F) == pytest.approx(1.0, abs=1e-9) and flipped_faces(laid.S, F).size == 0
+
+
+def test_the_face_sample_is_of_the_input_faces_whatever_their_order(monkeypatch):
+    from conformap._numeric import fixed_sample
+    from conformap.sphere import SphereMapper
+
+    V, F = gallery.bumpy_sphere(3)
+    _forced_layout(monkeypatch)
+    ctx = SphereMapper(V, F).context
+    rows = ctx.face_sample(100)
+    assert np.all(np.diff(rows) > 0)  # (sorted rows of ctx.F)
+    assert sorted(map(tuple, ctx.F[rows])) == sorted(map(tuple, F[fixed_sample(len(F), 100)]))
+    assert [ctx.context_face(ctx.input_face(f)) for f in (0, 7, len(F) - 1)] == [0, 7, len(F) - 1]

@@ -31,19 +31,24 @@ def weighted_median(values: np.ndarray, weights: np.ndarray | None = None) -> fl
     return float(values[order][np.searchsorted(cw, 0.5 * cw[-1])])
 
 
-def first_best(score: np.ndarray) -> int:
+def first_best(score: np.ndarray, rank: np.ndarray | None = None) -> int:
     """The lowest index whose score ties the largest to :data:`~conformap._tol.TIE_RTOL`.
 
     Symmetric meshes have many equal scores, which rounding (a moved copy, another CPU)
     orders differently: an exact ``argmax`` would then choose another face or vertex.
+    With ``rank`` (an int per index) the tie goes to the index of the lowest rank instead
+    (the input's numbering of elements that are scored in another order).
 
     Examples
     --------
     >>> first_best(np.array([1.0, 3.0, 3.0 * (1 - 1e-12), 2.0])), first_best(np.array([1.0, 3.0 * (1 - 1e-12), 3.0]))
     (1, 1)
+    >>> first_best(np.array([1.0, 3.0, 3.0, 2.0]), rank=np.array([0, 3, 1, 2]))
+    2
     """
     score = np.asarray(score, dtype=float)
-    return int(np.flatnonzero(score >= score.max() * (1.0 - _tol.TIE_RTOL))[0])
+    tied = np.flatnonzero(score >= score.max() * (1.0 - _tol.TIE_RTOL))
+    return int(tied[0] if rank is None else tied[np.argmin(np.asarray(rank)[tied])])
 
 
 def fixed_sample(m: int, k: int) -> np.ndarray:

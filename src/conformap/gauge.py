@@ -202,7 +202,8 @@ class AreaGauge:
 class PoleGauge:
     """Chosen poles: ``north`` to ``(0, 0, 1)``, ``south`` to ``(0, 0, -1)``, ``meridian`` to longitude 0.
 
-    ``north`` is a vertex, or with ``point = (face, barycentric)`` the vertex of that
+    ``north`` is a vertex, or with ``point = (face, barycentric)`` (``face`` a row of the
+    context's faces; the report names the input's number of it) the vertex of that
     triangle nearest to the surface point, whose interpolated image is then pinned exactly
     on the pole. ``south`` defaults to the vertex farthest from the north pole in geodesic
     distance (:mod:`conformap.geodesic`), ``meridian`` to the one farthest from both (ties,
@@ -250,9 +251,10 @@ class PoleGauge:
             S_ext = np.vstack([S, p / np.linalg.norm(p)])
             M = pole_normalization(S_ext, len(S), south, meridian, np.append(ctx.vertex_areas, 0.0))
             M = self._pin(ctx, S, south, meridian, M)
-            detail.update(face=int(face), barycentric=[float(b) for b in bary])
+            shown = ctx.input_face(face)  # (``face`` is a row of ctx.F; the report names the input's face)
+            detail.update(face=shown, barycentric=[float(b) for b in bary])
             line = (
-                f"poles: north point in face {face} (barycentric {np.round(bary, 6).tolist()}), "
+                f"poles: north point in face {shown} (barycentric {np.round(bary, 6).tolist()}), "
                 f"south {south}, meridian {meridian} (Moebius)"
             )
         S = mobius_apply_sphere(M, S)

@@ -11,6 +11,13 @@ Measured on a 655,362-vertex bumpy sphere (2 cores, CHOLMOD through cvxopt): the
 factorisation 2.2 s after AMD, 1.2 s after this order (0.27 s to find with the compiled kernel of
 the ``fast`` extra, 1.1 s in numpy), 1.0 s after METIS's nested dissection (pymetis, whose order
 took 4 s); see :data:`conformap.sphere.ORDER_MIN_VERTICES` for where the map uses it.
+
+The faces' order matters too, to memory rather than to fill-in: every pass over the faces (the
+cotangents, the refinement's angle loss and orientation tests) gathers its corners' points, and
+where consecutive faces lie far apart each gather misses the cache. Subdivided and generated
+meshes number their faces so (each split writes its four children in four blocks), scanned and
+FreeSurfer meshes mostly do not. :func:`spatial_face_order` puts such faces in Z-curve (Morton)
+order of their centroids, for the map to work in (:class:`conformap.SphereMapper`).
 """
 
 from __future__ import annotations
@@ -19,10 +26,26 @@ import numpy as np
 
 from . import _kernels
 
-__all__ = ["geometric_nested_dissection", "LEAF_SIZE"]
+__all__ = [
+    "geometric_nested_dissection",
+    "spatial_face_order",
+    "morton_codes",
+    "LEAF_SIZE",
+    "LAYOUT_MIN_FACES",
+    "LAYOUT_SHARE",
+]
 
 #: Parts of at most this many vertices are not cut further (their order inside is the input's).
 LEAF_SIZE = 64
+#: Meshes of fewer faces keep their face order (their points fit in the cache either way: armadillo's
+#: 86k faces, numbered without locality, map as fast in Morton order).
+LAYOUT_MIN_FACES = 200_000
+#: ... and so do those where at least this share of consecutive faces share a vertex (a local order
+#: already: the 151k-vertex brain 0.74, FreeSurfer's fsaverage5 0.80, Morton order about 0.8; a
+#: subdivided mesh 0.000-0.006).
+LAYOUT_SHARE = 0.5
+#: Bits per axis of :func:`morton_codes` (3 x 21 = 63 bits of a uint64).
+MORTON_BITS = 21
 
 
 def geometric_nested_dissection(
@@ -119,3 +142,78 @@ def _ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     if not len(sizes) or not sizes.sum():
         return np.zeros(0, dtype=np.int64)
     return np.repeat(lo - np.concatenate([[0], np.cumsum(sizes)[:-1]]), sizes) + np.arange(sizes.sum())
+
+
+def spatial_face_order(V: np.ndarray, F: np.ndarray) -> np.ndarray | None:
+    """The faces in Z-curve order of their centroids, or None where their own order is kept.
+
+    Kept for meshes of fewer than :data:`LAYOUT_MIN_FACES` faces and for those whose consecutive
+    faces share a vertex at least :data:`LAYOUT_SHARE` of the time. Measured with
+    ``benchmarks/speed.py`` on a 655,362-vertex bumpy sphere (two alternated rounds, 2 cores):
+    the fast map 21.7, 19.6 -> 16.7, 15.5 s, the balanced one 22.8, 25.0 -> 20.7, 16.1 s, 20-40 MB
+    more at its peak (1.8 GB); 163,842 vertices: fast 4.8, 3.7 -> 4.6, 3.6 s, balanced 6.9, 7.1 ->
+    6.4, 5.7 s. Numbering the vertices in Z-curve order as well gained nothing more.
+
+    Parameters
+    ----------
+    V : (n, 3) float array, finite
+    F : (m, 3) int array
+
+    Returns
+    -------
+    order : (m,) int array or None
+        ``F[order]`` are the faces in Z-curve order (ties in the input's order).
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.bumpy_sphere(7)  # (327,680 faces, numbered by subdivision)
+    >>> order = spatial_face_order(V, F)
+    >>> bool(_neighbour_share(F) < 0.01), bool(_neighbour_share(F[order]) > 0.7)
+    (True, True)
+    >>> spatial_face_order(*gallery.bumpy_sphere(4)) is None  # (5120 faces)
+    True
+    """
+    F = np.asarray(F)
+    if len(F) < LAYOUT_MIN_FACES or _neighbour_share(F) >= LAYOUT_SHARE:
+        return None
+    centroids = V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]
+    return np.argsort(morton_codes(centroids), kind="stable")
+
+
+def _neighbour_share(F: np.ndarray) -> float:
+    """The share of consecutive faces with a vertex in common."""
+    if len(F) < 2:
+        return 1.0
+    a, b = F[:-1], F[1:]
+    shared = np.zeros(len(a), dtype=bool)
+    for i in range(3):
+        for j in range(3):
+            shared |= a[:, i] == b[:, j]
+    return float(shared.mean())
+
+
+def morton_codes(X: np.ndarray) -> np.ndarray:
+    """Z-curve (Morton) codes of points (k, 3): each coordinate scaled to :data:`MORTON_BITS` bits
+    of the points' bounding cube, the three interleaved, as uint64 (k,).
+
+    Examples
+    --------
+    >>> morton_codes(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])).tolist()
+    [0, 1317624576693539401, 2635249153387078802, 5270498306774157604]
+    """
+    X = np.asarray(X, dtype=float)
+    lo = X.min(axis=0) if len(X) else np.zeros(3)
+    span = float((X.max(axis=0) - lo).max()) if len(X) else 0.0
+    top = (1 << MORTON_BITS) - 1
+    q = np.zeros(X.shape, dtype=np.uint64) if span <= 0 else np.minimum((X - lo) * (top / span), top).astype(np.uint64)
+    return _spread(q[:, 0]) | (_spread(q[:, 1]) << np.uint64(1)) | (_spread(q[:, 2]) << np.uint64(2))
+
+
+def _spread(x: np.ndarray) -> np.ndarray:
+    """The 21 low bits of each ``x`` moved to every third bit (bit ``i`` to bit ``3 i``)."""
+    x = x & np.uint64(0x1FFFFF)
+    for shift, mask in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F),
+                        (4, 0x10C30C30C30C30C3), (2, 0x1249249249249249)):  # fmt: skip
+        x = (x | (x << np.uint64(shift))) & np.uint64(mask)
+    return x

@@ -36,7 +36,7 @@ from .gauge import gauge_for, locate_on_surface
 from .geometry import shape_quality, unit_scale
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .options import METHODS, NORMALIZE, MapOptions, refine_schedule
-from .ordering import geometric_nested_dissection
+from .ordering import geometric_nested_dissection, spatial_face_order
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
 from .refine import RefineInfo, RepairInfo
 from .solve import LaplacianSolver, SolveInfo, from_lower_triangle, resolve_solver
@@ -248,15 +248,19 @@ class SphereMapper:
         self.F = self.F_input[:, [0, 2, 1]] if self.inward else self.F_input
         say("laplacian")
         Vu = unit_scale(self.V)  # the map is scale-invariant; geometry at 1e160 or 1e-100 is not
-        cot, n = cotangents(Vu, self.F), len(Vu)
+        # The map works on the faces in a cache-friendly order where theirs is not one (the result
+        # and every report keep the input's numbers; the vertices keep theirs throughout).
+        face_order = spatial_face_order(Vu, self.F)
+        Fc = self.F if face_order is None else self.F[face_order]
+        cot, n = cotangents(Vu, Fc), len(Vu)
         pattern = lower = None
         solver = resolve_solver(solver, n)
         if solver in ("direct", "amg"):  # (D from the edge pattern the factorisations share: see stages.OneMap)
-            pattern = LowerPattern(self.F, n)
+            pattern = LowerPattern(Fc, n)
             lower = pattern.lower(0.5 * cot)
             self.D = from_lower_triangle(lower)
         else:
-            self.D = edge_weight_laplacian(self.F, 0.5 * cot, n)
+            self.D = edge_weight_laplacian(Fc, 0.5 * cot, n)
         t2 = time.perf_counter()
         say("factor")
         order = None
@@ -266,7 +270,7 @@ class SphereMapper:
             kw = {} if rtol is None else {"rtol": rtol}
             self.solver = LaplacianSolver(self.D, solver, lower=lower, order=order, **kw)
         t3 = time.perf_counter()
-        self.context = MapContext(Vu, self.F, self.D, self.solver, pattern=pattern, cotangents=cot)
+        self.context = MapContext(Vu, Fc, self.D, self.solver, pattern=pattern, cotangents=cot, face_order=face_order)
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(
@@ -302,15 +306,18 @@ class SphereMapper:
             For options out of range for this mesh or that contradict each other.
         """
         opts = self._options(options, puncture, kw)
-        ctx, F = self.context.one_map(), self.F
+        ctx = self.context.one_map()
         north, point = self._north(opts)
-        face = opts.puncture
-        if face is None:
-            ring = None if north is None else np.flatnonzero(np.any(F == north, axis=1))
-            face = default_puncture(ctx.V, F, ring)
+        if point is not None:  # (the stages take rows of ctx.F)
+            point = (ctx.context_face(point[0]), point[1])
+        if opts.puncture is None:
+            ring = None if north is None else np.flatnonzero(np.any(ctx.F == north, axis=1))
+            face = default_puncture(ctx.V, ctx.F, ring, rank=ctx.face_order)
+        else:
+            face = ctx.context_face(opts.puncture)
         say = progress or _silent
         say("solve")
-        with _thin_triangles_named(ctx.V, F):
+        with _thin_triangles_named(ctx.V, ctx.F, ctx):
             z, info, solved = solve_stage(ctx, face, opts.literal_orientation)
         say("project")
         S, z, c, scale, projected = project_stage(ctx, z)
@@ -321,7 +328,7 @@ class SphereMapper:
             steps += more
         if S is not paper:  # moved after the projection: z follows S
             z = sphere_to_plane(S)
-        return self._result(opts, S, z, face, c, scale, info, steps)
+        return self._result(opts, S, z, ctx.input_face(face), c, scale, info, steps)
 
     def stages(self, opts: MapOptions, north: int | None, point: Any) -> list:
         """The stages after the projection, in order: each ``stage(ctx, S, paper) -> (S, steps)``.
@@ -395,8 +402,9 @@ THIN_QUALITY = 1e-6
 
 
 @contextlib.contextmanager
-def _thin_triangles_named(V: np.ndarray, F: np.ndarray):
-    """A failed factorisation or solve names the mesh's needles and slivers, the usual cause.
+def _thin_triangles_named(V: np.ndarray, F: np.ndarray, ctx: MapContext | None = None):
+    """A failed factorisation or solve names the mesh's needles and slivers, the usual cause
+    (by the input's face numbers: ``F`` is the input's, or ``ctx.F``).
 
     (A mesh with a 1e-12 sliver passes the checks, but its cotangent weights reach 1e12 and no
     solver copes; the other solver, which the bare error suggested, fails too.)
@@ -409,9 +417,10 @@ def _thin_triangles_named(V: np.ndarray, F: np.ndarray):
         if not thin.size:
             raise
         worst = thin[np.argsort(q[thin], kind="stable")][:5]
+        named = worst if ctx is None else [ctx.input_face(f) for f in worst]
         raise SolverError(
             f"{exc}; the mesh has {thin.size} needle or sliver triangles (shape quality below {THIN_QUALITY:g}; "
-            f"the thinnest: faces {', '.join(map(str, worst))}, quality {q[worst[0]]:.1e}), whose cotangent weights "
+            f"the thinnest: faces {', '.join(map(str, named))}, quality {q[worst[0]]:.1e}), whose cotangent weights "
             "no solver can take: collapse or remove them (merge their nearly coincident vertices), then map again"
         ) from None
 

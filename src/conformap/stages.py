@@ -162,6 +162,11 @@ class MapContext:
         preconditioner fills it in anew each pass).
     cotangents : (m, 3) float array, optional
         The input's cotangents, when the caller has them.
+    face_order : (m,) int array, optional
+        Where ``F`` holds the input's faces in another order (``F = F_input[face_order]``, a
+        cache-friendly one: :func:`conformap.ordering.spatial_face_order`), the input's number of
+        each row: :meth:`input_face` and :meth:`context_face` translate, steps report the input's
+        numbers, and ties and samples go by them. The vertices keep the input's numbering.
     """
 
     def __init__(
@@ -174,11 +179,34 @@ class MapContext:
         *,
         pattern: LowerPattern | None = None,
         cotangents: np.ndarray | None = None,
+        face_order: np.ndarray | None = None,
     ):
         self.V, self.F, self.D, self.solver, self.space, self.pattern = V, F, D, solver, space, pattern
+        self.face_order = face_order
         self.vertex_areas = vertex_areas(V, F)
         if cotangents is not None:
             self.__dict__["cotangents"] = cotangents  # (the cached property's value, computed by the caller)
+
+    @cached_property
+    def _face_rank(self) -> np.ndarray:
+        """Each input face's row in ``F`` (the inverse of :attr:`face_order`)."""
+        rank = np.empty(len(self.face_order), dtype=np.int64)
+        rank[self.face_order] = np.arange(len(self.face_order))
+        return rank
+
+    def input_face(self, f: int) -> int:
+        """The input's number of the face in row ``f`` of ``F``."""
+        return int(f) if self.face_order is None else int(self.face_order[f])
+
+    def context_face(self, f: int) -> int:
+        """The row of ``F`` holding the input's face ``f``."""
+        return int(f) if self.face_order is None else int(self._face_rank[f])
+
+    def face_sample(self, k: int) -> np.ndarray:
+        """Rows of ``F`` holding ``k`` of the input's faces, the same ones whatever the order of ``F``
+        (:func:`~conformap._numeric.fixed_sample` of the input's numbers), sorted."""
+        pick = fixed_sample(len(self.F), k)
+        return pick if self.face_order is None else np.sort(self._face_rank[pick])
 
     @cached_property
     def face_areas(self) -> np.ndarray:
@@ -232,7 +260,7 @@ class MapContext:
         """
         F, th = self.F, self.theta0
         if len(F) > ANGLE_GAUGE_FACES:
-            pick = fixed_sample(len(F), ANGLE_GAUGE_FACES)
+            pick = self.face_sample(ANGLE_GAUGE_FACES)
             F, th = F[pick], th[pick]
         verts, F = np.unique(F, return_inverse=True)
         F = F.reshape(-1, 3)
@@ -344,7 +372,9 @@ def puncture_rhs(V: np.ndarray, F: np.ndarray, face: int) -> tuple[np.ndarray, n
     return a, b
 
 
-def default_puncture(V: np.ndarray, F: np.ndarray, faces: np.ndarray | None = None) -> int:
+def default_puncture(
+    V: np.ndarray, F: np.ndarray, faces: np.ndarray | None = None, rank: np.ndarray | None = None
+) -> int:
     """The triangle conformap punctures when none is given.
 
     The discrete solution is least accurate next to the puncture, where it
@@ -361,19 +391,24 @@ def default_puncture(V: np.ndarray, F: np.ndarray, faces: np.ndarray | None = No
     V : (n, 3) float array
     F : (m, 3) int array
     faces : (k,) int array, optional
+    rank : (m,) int array, optional
+        Each face's number in the input, where ``F`` holds the input's faces in another order
+        (:attr:`MapContext.face_order`): ties then go to the lowest of these.
 
     Returns
     -------
     face : int
+        A row of ``F``.
     """
     F = np.asarray(F)
     if faces is not None:
-        return int(faces[first_best(face_areas(V, F[faces]) * shape_quality(V, F[faces]))])
+        score = face_areas(V, F[faces]) * shape_quality(V, F[faces])
+        return int(faces[first_best(score, None if rank is None else rank[faces])])
     q = shape_quality(V, F)
     vq = np.full(len(V), np.inf)
     np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
     ring_q = vq[F].min(axis=1)
-    return int(first_best(face_areas(V, F) * ring_q))
+    return int(first_best(face_areas(V, F) * ring_q, rank))
 
 
 def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, complex, float]:
@@ -397,7 +432,8 @@ def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, co
 
 
 def solve_stage(ctx: MapContext, face: int, literal: bool = False) -> tuple[np.ndarray, SolveInfo, Step]:
-    """Solve ``D x = a``, ``D y = -b`` for the puncture in ``face``; ``z = x - iy`` (``x + iy`` if ``literal``).
+    """Solve ``D x = a``, ``D y = -b`` for the puncture in ``face`` (a row of ``ctx.F``); ``z = x - iy``
+    (``x + iy`` if ``literal``).
 
     The conjugate keeps the orientation (degree +1); the paper's ``x + iy`` mirrors the map.
     """
@@ -405,7 +441,7 @@ def solve_stage(ctx: MapContext, face: int, literal: bool = False) -> tuple[np.n
     a, b = puncture_rhs(ctx.V, ctx.F, face)
     (x, y), info = ctx.solver.solve_many([a, -b])  # the paper's Dy = -b, so that D z = a - ib
     z = x + 1j * y if literal else x - 1j * y
-    detail = {"face": int(face), "right_hand_sides": 2, "iterations": list(info.iterations)}
+    detail = {"face": ctx.input_face(face), "right_hand_sides": 2, "iterations": list(info.iterations)}
     return z, info, Step("solve", time.perf_counter() - t0, detail=detail, timing="solve", info=info)
 
 

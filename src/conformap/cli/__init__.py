@@ -103,8 +103,8 @@ def entry() -> int:
     Python's exit without its last garbage collection.
 
     Exiting, Python collects every object it still tracks, numba's and scipy's registries among
-    them: 0.2-0.3 s of a `conformap map` process where the compiled kernels were loaded (measured,
-    7 alternated runs: 1.00 -> 0.82 s for a process that loads them and stops). The objects frozen
+    them: the brain's `conformap map` process took 0.30-0.36 s from main's return to its end, 0.04 s
+    so (a process that loads the compiled kernels and stops: 1.00 -> 0.82 s). The objects frozen
     here are the process's own, its output already written and closed; their memory goes back with
     the process. (Not in :func:`main`, which tests and other Python code call and go on after.)
     """
