@@ -137,3 +137,16 @@ def test_the_face_sample_is_of_the_input_faces_whatever_their_order(monkeypatch)
     assert np.all(np.diff(rows) > 0)  # (sorted rows of ctx.F)
     assert sorted(map(tuple, ctx.F[rows])) == sorted(map(tuple, F[fixed_sample(len(F), 100)]))
     assert [ctx.context_face(ctx.input_face(f)) for f in (0, 7, len(F) - 1)] == [0, 7, len(F) - 1]
+
+
+def test_the_compiled_face_layout_is_numpys(monkeypatch):
+    import conformap._kernels as kernels
+    from conformap.ordering import spatial_face_order
+
+    if kernels.load() is None:
+        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
+    V, F = gallery.bumpy_sphere(7)
+    V = V * [1.0, 0.6, 0.3] - [0.2, 5.0, 0.1]  # (a cube whose corner is not the origin, coordinates of both signs)
+    compiled = spatial_face_order(V, F)
+    monkeypatch.setattr(kernels, "load", lambda: None)
+    np.testing.assert_array_equal(compiled, spatial_face_order(V, F))

@@ -103,7 +103,7 @@ def _compile() -> SimpleNamespace | None:
     jit = numba.njit(cache=True, nogil=True)
     kernels = (angle_loss, orientation_cubic, tangent, retract, gauge_sums, gauge_apply, keeps_orientation, axpy,
                corner_products, solid_angles, zero_area, signed_volume, counting_order, runs, first_of_runs,
-               component_roots, both_ways, nested_dissection)  # fmt: skip
+               component_roots, both_ways, nested_dissection, corner_sum_codes)  # fmt: skip
     return SimpleNamespace(**{f.__name__: jit(f) for f in kernels})
 
 
@@ -457,3 +457,22 @@ def nested_dissection(X, start, adj, leaf, perm):
             stack_lo[top], stack_hi[top] = lo, lo + count[0]
             stack_lo[top + 1], stack_hi[top + 1] = lo + count[0], lo + count[0] + count[1]
             top += 2
+
+
+def corner_sum_codes(V, F, lo, factor, top, out):
+    """:func:`conformap.ordering.morton_codes` of each face's corner sum ``V[F].sum(axis=1)`` (with
+    ``lo`` (3,) and ``factor``, ``top`` as there), into ``out`` (m,) uint64: the face layout's keys.
+    (All in uint64: numba turns uint64 and int64 mixed into float64.)"""
+    for f in range(F.shape[0]):
+        i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
+        code = np.uint64(0)
+        for k in range(3):
+            q = min(max((V[i0, k] + V[i1, k] + V[i2, k] - lo[k]) * factor, 0.0), top)
+            x = np.uint64(q) & np.uint64(0x1FFFFF)
+            x = (x | (x << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
+            x = (x | (x << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
+            x = (x | (x << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
+            x = (x | (x << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
+            x = (x | (x << np.uint64(2))) & np.uint64(0x1249249249249249)
+            code |= x << np.uint64(k)
+        out[f] = code

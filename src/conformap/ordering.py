@@ -178,8 +178,17 @@ def spatial_face_order(V: np.ndarray, F: np.ndarray) -> np.ndarray | None:
     F = np.asarray(F)
     if len(F) < LAYOUT_MIN_FACES or _neighbour_share(F) >= LAYOUT_SHARE:
         return None
-    centroids = V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]]
-    return np.argsort(morton_codes(centroids), kind="stable")
+    V = np.asarray(V, dtype=float)
+    lo, span = _cube(V)  # (of the vertices: the corner sums lie in the cube three times its size)
+    kernels = _kernels.available(len(F))
+    if kernels is None:
+        codes = morton_codes(V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]], 3.0 * lo, 3.0 * span)
+    else:  # (the same codes in one pass: 655k vertices 0.34-0.43 -> 0.24-0.26 s, 1.28M 0.72-0.80 -> 0.37-0.54 s)
+        codes = np.empty(len(F), dtype=np.uint64)
+        factor, top = _scale(3.0 * span)
+        kernels.corner_sum_codes(np.ascontiguousarray(V), np.ascontiguousarray(F, dtype=np.int64), 3.0 * lo, factor,
+                                 float(top), codes)  # fmt: skip
+    return np.argsort(codes, kind="stable")
 
 
 def _neighbour_share(F: np.ndarray) -> float:
@@ -194,9 +203,10 @@ def _neighbour_share(F: np.ndarray) -> float:
     return float(shared.mean())
 
 
-def morton_codes(X: np.ndarray) -> np.ndarray:
+def morton_codes(X: np.ndarray, lo: np.ndarray | None = None, span: float | None = None) -> np.ndarray:
     """Z-curve (Morton) codes of points (k, 3): each coordinate scaled to :data:`MORTON_BITS` bits
-    of the points' bounding cube, the three interleaved, as uint64 (k,).
+    of a cube (default the points' bounding cube: corner ``lo``, side ``span``), the three
+    interleaved, as uint64 (k,).
 
     Examples
     --------
@@ -204,11 +214,25 @@ def morton_codes(X: np.ndarray) -> np.ndarray:
     [0, 1317624576693539401, 2635249153387078802, 5270498306774157604]
     """
     X = np.asarray(X, dtype=float)
-    lo = X.min(axis=0) if len(X) else np.zeros(3)
-    span = float((X.max(axis=0) - lo).max()) if len(X) else 0.0
-    top = (1 << MORTON_BITS) - 1
-    q = np.zeros(X.shape, dtype=np.uint64) if span <= 0 else np.minimum((X - lo) * (top / span), top).astype(np.uint64)
+    if lo is None or span is None:
+        lo, span = _cube(X)
+    factor, top = _scale(span)
+    q = np.clip((X - lo) * factor, 0.0, top).astype(np.uint64)
     return _spread(q[:, 0]) | (_spread(q[:, 1]) << np.uint64(1)) | (_spread(q[:, 2]) << np.uint64(2))
+
+
+def _cube(X: np.ndarray) -> tuple[np.ndarray, float]:
+    """The bounding cube of points (k, 3): its lowest corner and its side."""
+    if not len(X):
+        return np.zeros(3), 0.0
+    lo = X.min(axis=0)
+    return lo, float((X.max(axis=0) - lo).max())
+
+
+def _scale(span: float) -> tuple[float, int]:
+    """The factor from a cube's side to :data:`MORTON_BITS`-bit integers, and the largest of them."""
+    top = (1 << MORTON_BITS) - 1
+    return (top / span if span > 0 else 0.0), top
 
 
 def _spread(x: np.ndarray) -> np.ndarray:
