@@ -199,6 +199,9 @@ class SphereMapper:
 
     Validation, the cotangent matrix and its factorisation happen once, in the
     constructor; each :meth:`map` then costs two triangular solves and its stages.
+    Large meshes whose faces are numbered without locality are worked on with their faces in
+    Z-curve order (``self.context.F``; :func:`conformap.ordering.spatial_face_order`): every
+    result, report line and error names the input's faces and vertices all the same.
 
     Parameters
     ----------
