@@ -30,7 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ._exceptions import MissingDependencyError, OptionError
+from ._exceptions import OptionError
+from ._optional import require
 from .io import FORMATS, json_text, mesh_suffix
 
 __all__ = [
@@ -204,11 +205,8 @@ def read_manifest(path: str | os.PathLike) -> list[dict[str, str]]:
 
 
 def _needs_dask():
-    try:
-        import distributed
-    except ImportError:
-        raise MissingDependencyError("batch mapping needs Dask: pip install 'conformap[batch]'") from None
-    return distributed
+    """Dask's distributed scheduler, or MissingDependencyError naming the batch extra."""
+    return require("distributed", extra="batch", feature="batch mapping (Dask)")
 
 
 class _Manifest:
