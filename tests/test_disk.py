@@ -119,3 +119,24 @@ def test_texture_of_a_disk_comes_straight_from_the_map(tmp_path, capsys):
     # a sphere's options do not apply to a disk
     assert main(["texture", str(src), "-o", str(out), "--north", "3"]) == 2
     assert "apply to sphere maps only" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("target", ["disk", "plane"])
+def test_a_disk_map_in_the_spatial_face_order_is_the_same_map(monkeypatch, target):
+    # (the layout large, badly numbered meshes get, forced: the map and its report are the input's)
+    import conformap.ordering as ordering
+
+    V, F = gallery.hemisphere(3)
+    plain = disk_map(V, F, target=target)
+    monkeypatch.setattr(ordering, "LAYOUT_MIN_FACES", 0)
+    monkeypatch.setattr(ordering, "LAYOUT_SHARE", 1.01)
+    assert ordering.spatial_face_order(V, F) is not None
+    laid = disk_map(V, F, target=target)
+    assert np.array_equal(laid.F, F) and [s.line for s in laid.steps][:1] == [s.line for s in plain.steps][:1]
+    # (the refinement's stopping rule can flip on rounding, so the two end within a step or two of
+    # each other: 2.821 and 2.808 degrees on this disk)
+    a, b = plain.distortion(), laid.distortion()
+    assert b["flipped"] == 0 and b["degree"] == pytest.approx(1.0, abs=1e-9)
+    assert abs(b["angle_mean"] - a["angle_mean"]) < 0.02 * a["angle_mean"]
+    if target == "disk":
+        assert b["max_radius_error"] < 1e-9

@@ -36,6 +36,7 @@ from .distortion import planar_areas, planar_summary
 from .geometry import boundary_loops, edges, face_areas, unit_scale
 from .laplacian import cotangent_laplacian, edge_weight_laplacian
 from .options import MapOptions, refine_schedule
+from .ordering import spatial_face_order
 from .refine import WEIGHT_CAP, WEIGHT_FLOOR
 from .solve import SPDFactor, solve_dirichlet
 from .stages import MapContext, Step, mean_error_stage, refine_stage
@@ -367,7 +368,10 @@ def disk_map(
     say("laplacian")
     Vu = unit_scale(V)
     mode = "free" if target == "plane" else ("circle" if boundary == "conformal" else "fixed")
-    ctx = MapContext(Vu, F, cotangent_laplacian(Vu, F), None, space=PlaneSpace(loop, mode)).one_map()
+    order = spatial_face_order(Vu, F)  # (large meshes numbered without locality: see SphereMapper)
+    Fc = F if order is None else F[order]
+    space = PlaneSpace(loop, mode)
+    ctx = MapContext(Vu, Fc, cotangent_laplacian(Vu, Fc), None, space=space, face_order=order).one_map()
     ctx.cotangents  # noqa: B018 (computed once, shared by the start and the refinement)
     t2 = time.perf_counter()
     say(f"{target} start")
