@@ -127,16 +127,18 @@ def test_a_disk_map_in_the_spatial_face_order_is_the_same_map(monkeypatch, targe
     import conformap.ordering as ordering
 
     V, F = gallery.hemisphere(3)
-    plain = disk_map(V, F, target=target)
+    start, plain = disk_map(V, F, target=target, refine_iterations=0), disk_map(V, F, target=target)
     monkeypatch.setattr(ordering, "LAYOUT_MIN_FACES", 0)
     monkeypatch.setattr(ordering, "LAYOUT_SHARE", 1.01)
     assert ordering.spatial_face_order(V, F) is not None
-    laid = disk_map(V, F, target=target)
-    assert np.array_equal(laid.F, F) and [s.line for s in laid.steps][:1] == [s.line for s in plain.steps][:1]
-    # (the refinement's stopping rule can flip on rounding, so the two end within a step or two of
-    # each other: 2.821 and 2.808 degrees on this disk)
+    laid_start, laid = disk_map(V, F, target=target, refine_iterations=0), disk_map(V, F, target=target)
+    assert np.array_equal(laid.F, F) and [s.line for s in laid_start.steps] == [s.line for s in start.steps]
+    np.testing.assert_allclose(laid_start.w, start.w, atol=1e-9)  # (the start: the same solve)
+    # The refinement's stopping rule can flip on rounding (another backend, the faces' order), and
+    # this small disk's figures with it (2.821 / 2.808 degrees here, 2.835 / 2.794 with SuperLU, 0.12
+    # apart with the oldest dependencies): only the properties and the quality are held.
     a, b = plain.distortion(), laid.distortion()
     assert b["flipped"] == 0 and b["degree"] == pytest.approx(1.0, abs=1e-9)
-    assert abs(b["angle_mean"] - a["angle_mean"]) < 0.02 * a["angle_mean"]
+    assert abs(b["angle_mean"] - a["angle_mean"]) < 0.1 * a["angle_mean"]
     if target == "disk":
         assert b["max_radius_error"] < 1e-9
