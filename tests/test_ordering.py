@@ -111,19 +111,25 @@ def test_a_map_in_the_spatial_face_order_is_the_same_map_in_the_input_numbers(mo
 
     V, F = gallery.icosphere(3)
     V = V * [1.0, 0.9, 0.8]
-    plain = sphere.SphereMapper(V, F).map(**options)
+    plain = {method: sphere.SphereMapper(V, F).map(method=method, **options) for method in ("paper", "conformal")}
     _forced_layout(monkeypatch)
     mapper = sphere.SphereMapper(V, F)
     assert mapper.context.face_order is not None and not np.array_equal(mapper.context.F, F)
-    laid = mapper.map(**options)
-    assert laid.puncture_face == plain.puncture_face == laid.steps[0].detail["face"]
-    assert laid.poles == plain.poles and np.array_equal(laid.F, F)
-    if "north_point" in options:
-        assert laid.north_point[0] == plain.north_point[0]
-        np.testing.assert_allclose(laid.north_point[1], plain.north_point[1], atol=1e-12)
-    assert [s.name for s in laid.steps] == [s.name for s in plain.steps]
-    np.testing.assert_allclose(laid.S, plain.S, atol=1e-6)
-    assert degree(laid.S, F) == pytest.approx(1.0, abs=1e-9) and flipped_faces(laid.S, F).size == 0
+    for method, ref in plain.items():
+        laid = mapper.map(method=method, **options)
+        assert laid.puncture_face == ref.puncture_face == laid.steps[0].detail["face"]
+        assert laid.poles == ref.poles and np.array_equal(laid.F, F)
+        if "north_point" in options:
+            assert laid.north_point[0] == ref.north_point[0]
+            np.testing.assert_allclose(laid.north_point[1], ref.north_point[1], atol=1e-12)
+        assert [s.name for s in laid.steps] == [s.name for s in ref.steps]
+        assert degree(laid.S, F) == pytest.approx(1.0, abs=1e-9)
+        if method == "paper":  # (two solves and a Moebius map: the same map but for rounding)
+            np.testing.assert_allclose(laid.S, ref.S, atol=1e-9)
+        else:  # (a refinement's stopping rule may fall a step apart on rounding: the quality is held)
+            assert flipped_faces(laid.S, F).size == 0
+            a, b = angle_distortion(V, ref.S, F).mean(), angle_distortion(V, laid.S, F).mean()
+            assert abs(a - b) < 0.02 * a
 
 
 def test_the_face_sample_is_of_the_input_faces_whatever_their_order(monkeypatch):
