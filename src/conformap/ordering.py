@@ -15,9 +15,10 @@ took 4 s); see :data:`conformap.sphere.ORDER_MIN_VERTICES` for where the map use
 The faces' order matters too, to memory rather than to fill-in: every pass over the faces (the
 cotangents, the refinement's angle loss and orientation tests) gathers its corners' points, and
 where consecutive faces lie far apart each gather misses the cache. Subdivided and generated
-meshes number their faces so (each split writes its four children in four blocks), scanned and
-FreeSurfer meshes mostly do not. :func:`spatial_face_order` puts such faces in Z-curve (Morton)
-order of their centroids, for the map to work in (:class:`conformap.SphereMapper`).
+meshes number their faces so (each split writes its four children in four blocks), as do some
+scans (armadillo's); the brains of ../shared and FreeSurfer's fsaverage5 do not.
+:func:`spatial_face_order` puts such faces in Z-curve (Morton) order of their centroids, for the
+sphere and disk maps to work in (:class:`conformap.SphereMapper`, :func:`conformap.disk_map`).
 """
 
 from __future__ import annotations
