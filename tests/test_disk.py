@@ -122,8 +122,9 @@ def test_texture_of_a_disk_comes_straight_from_the_map(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("target", ["disk", "plane"])
-def test_a_disk_map_in_the_spatial_face_order_is_the_same_map(monkeypatch, target):
-    # (the layout large, badly numbered meshes get, forced: the map and its report are the input's)
+def test_a_disk_map_in_the_spatial_layout_is_the_same_map(monkeypatch, target):
+    # (the layout large, badly numbered meshes get, forced: faces reordered, vertices renumbered;
+    # the map and its report are the input's)
     import conformap.ordering as ordering
 
     V, F = gallery.hemisphere(3)

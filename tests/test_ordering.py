@@ -103,8 +103,11 @@ def test_morton_codes_interleave_the_coordinates():
     assert morton_codes(np.zeros((3, 3))).tolist() == [0, 0, 0]  # (all points at one place)
 
 
-@pytest.mark.parametrize("options", [{}, {"puncture": 17}, {"north": 5}, {"north_point": (0.3, 0.5, 0.8)}])
-def test_a_map_in_the_spatial_face_order_is_the_same_map_in_the_input_numbers(monkeypatch, options):
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"puncture": 17}, {"north": 5}, {"north": 5, "south": 40, "meridian": 99}, {"north_point": (0.3, 0.5, 0.8)}],
+)
+def test_a_map_in_the_spatial_layout_is_the_same_map_in_the_input_numbers(monkeypatch, options):
     # the icosphere ties many faces for the default puncture and many vertices for the default
     # poles: they must go by the input's numbers, as must every face the result and report name
     import conformap.sphere as sphere
@@ -114,7 +117,7 @@ def test_a_map_in_the_spatial_face_order_is_the_same_map_in_the_input_numbers(mo
     plain = {method: sphere.SphereMapper(V, F).map(method=method, **options) for method in ("paper", "conformal")}
     _forced_layout(monkeypatch)
     mapper = sphere.SphereMapper(V, F)
-    assert mapper.context.face_order is not None and not np.array_equal(mapper.context.F, F)
+    assert mapper.context.face_order is not None and mapper.context.vertex_order is not None
     for method, ref in plain.items():
         laid = mapper.map(method=method, **options)
         assert laid.puncture_face == ref.puncture_face == laid.steps[0].detail["face"]
@@ -132,17 +135,41 @@ def test_a_map_in_the_spatial_face_order_is_the_same_map_in_the_input_numbers(mo
             assert abs(a - b) < 0.02 * a
 
 
-def test_the_face_sample_is_of_the_input_faces_whatever_their_order(monkeypatch):
+def test_the_samples_are_of_the_input_faces_and_vertices_whatever_their_numbers(monkeypatch):
     from conformap._numeric import fixed_sample
     from conformap.sphere import SphereMapper
 
     V, F = gallery.bumpy_sphere(3)
     _forced_layout(monkeypatch)
     ctx = SphereMapper(V, F).context
+    assert ctx.vertex_order is not None and not np.array_equal(ctx.vertex_order, np.arange(len(V)))
+    np.testing.assert_array_equal(ctx.vertex_order[ctx.F], F[ctx.face_order])  # (the same faces, renumbered)
     rows = ctx.face_sample(100)
     assert np.all(np.diff(rows) > 0)  # (sorted rows of ctx.F)
-    assert sorted(map(tuple, ctx.F[rows])) == sorted(map(tuple, F[fixed_sample(len(F), 100)]))
+    assert sorted(map(tuple, ctx.vertex_order[ctx.F[rows]])) == sorted(map(tuple, F[fixed_sample(len(F), 100)]))
     assert [ctx.context_face(ctx.input_face(f)) for f in (0, 7, len(F) - 1)] == [0, 7, len(F) - 1]
+    verts = ctx.vertex_sample(50)
+    assert np.all(np.diff(verts) > 0) and sorted(ctx.vertex_order[verts]) == fixed_sample(len(V), 50).tolist()
+    assert [ctx.context_vertex(ctx.input_vertex(v)) for v in (0, 7, len(V) - 1)] == [0, 7, len(V) - 1]
+    X = np.arange(len(V))[:, None] * [1.0, 2.0]
+    np.testing.assert_array_equal(ctx.to_input(X[ctx.vertex_order]), X)  # (rows back in the input's order)
+
+
+def test_the_first_use_order_is_the_same_compiled_or_not(monkeypatch):
+    import conformap._kernels as kernels
+    from conformap.ordering import first_use_order
+
+    V, F = gallery.bumpy_sphere(6)  # (81,920 faces: the compiled pass where numba is installed)
+    F = np.vstack([F[np.argsort(F[:, 1], kind="stable")], [[0, 1, 2]]])
+    n = len(V) + 1  # (a vertex, the last, that no face uses: kept, last)
+    order = first_use_order(F, n)
+    assert order[-1] == n - 1 and np.array_equal(np.sort(order), np.arange(n))
+    first = {}
+    for k, v in enumerate(F.ravel()):
+        first.setdefault(int(v), k)
+    assert order[:-1].tolist() == sorted(first, key=first.get)
+    monkeypatch.setattr(kernels, "load", lambda: None)
+    np.testing.assert_array_equal(first_use_order(F, n), order)
 
 
 def test_the_compiled_face_layout_is_numpys(monkeypatch):

@@ -103,7 +103,7 @@ def _compile() -> SimpleNamespace | None:
     jit = numba.njit(cache=True, nogil=True)
     kernels = (angle_loss, orientation_cubic, tangent, retract, gauge_sums, gauge_apply, keeps_orientation, axpy,
                corner_products, solid_angles, zero_area, signed_volume, counting_order, runs, first_of_runs,
-               component_roots, both_ways, nested_dissection, corner_sum_codes)  # fmt: skip
+               component_roots, both_ways, nested_dissection, corner_sum_codes, first_use)  # fmt: skip
     return SimpleNamespace(**{f.__name__: jit(f) for f in kernels})
 
 
@@ -476,3 +476,17 @@ def corner_sum_codes(V, F, lo, factor, top, out):
             x = (x | (x << np.uint64(2))) & np.uint64(0x1249249249249249)
             code |= x << np.uint64(k)
         out[f] = code
+
+
+def first_use(F, seen, out):
+    """The vertices in the order the faces ``F`` (m, 3) first use them, into ``out`` (n,) (``seen`` (n,)
+    all False on entry); returns how many were used."""
+    k = 0
+    for f in range(F.shape[0]):
+        for c in range(3):
+            v = F[f, c]
+            if not seen[v]:
+                seen[v] = True
+                out[k] = v
+                k += 1
+    return k

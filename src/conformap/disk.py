@@ -36,7 +36,7 @@ from .distortion import planar_areas, planar_summary
 from .geometry import boundary_loops, edges, face_areas, unit_scale
 from .laplacian import cotangent_laplacian, edge_weight_laplacian
 from .options import MapOptions, refine_schedule
-from .ordering import spatial_face_order
+from .ordering import spatial_layout
 from .refine import WEIGHT_CAP, WEIGHT_FLOOR
 from .solve import SPDFactor, solve_dirichlet
 from .stages import MapContext, Step, mean_error_stage, refine_stage
@@ -368,14 +368,16 @@ def disk_map(
     say("laplacian")
     Vu = unit_scale(V)
     mode = "free" if target == "plane" else ("circle" if boundary == "conformal" else "fixed")
-    order = spatial_face_order(Vu, F)  # (large meshes numbered without locality: see SphereMapper)
-    Fc = F if order is None else F[order]
-    space = PlaneSpace(loop, mode)
-    ctx = MapContext(Vu, Fc, cotangent_laplacian(Vu, Fc), None, space=space, face_order=order).one_map()
+    # (large meshes numbered without locality are worked on renumbered: see SphereMapper)
+    Vc, Fc, face_order, vertex_order = spatial_layout(Vu, F)
+    inner = loop if vertex_order is None else np.argsort(vertex_order)[loop]  # (the loop in those numbers)
+    space = PlaneSpace(inner, mode)
+    ctx = MapContext(Vc, Fc, cotangent_laplacian(Vc, Fc), None, space=space, face_order=face_order,
+                     vertex_order=vertex_order).one_map()  # fmt: skip
     ctx.cotangents  # noqa: B018 (computed once, shared by the start and the refinement)
     t2 = time.perf_counter()
     say(f"{target} start")
-    w, steps = (plane_start if target == "plane" else disk_start)(ctx, loop)
+    w, steps = (plane_start if target == "plane" else disk_start)(ctx, inner)
     P = lifted(w)
     say("refine")
     P, more = refine_stage(ctx, P, caps.get("angle", 0) + caps.get("gauge", 0))
@@ -390,7 +392,7 @@ def disk_map(
         say("mean error refinement")
         P, more = mean_error_stage(ctx, P, caps.get("mean-error", 0))
         steps += more
-    w = P[:, 0] + 1j * P[:, 1]
+    w = ctx.to_input(P[:, 0] + 1j * P[:, 1])
     if target == "plane":  # centred, and as large as the input (the angles fix the shape only)
         a = face_areas(V, F)
         w = w - (a @ w[F].mean(axis=1)) / a.sum()

@@ -203,11 +203,12 @@ class PoleGauge:
     """Chosen poles: ``north`` to ``(0, 0, 1)``, ``south`` to ``(0, 0, -1)``, ``meridian`` to longitude 0.
 
     ``north`` is a vertex, or with ``point = (face, barycentric)`` (``face`` a row of the
-    context's faces; the report names the input's number of it) the vertex of that
+    context's faces, the vertices numbered as the context's; the report names the input's
+    numbers of them all) the vertex of that
     triangle nearest to the surface point, whose interpolated image is then pinned exactly
     on the pole. ``south`` defaults to the vertex farthest from the north pole in geodesic
     distance (:mod:`conformap.geodesic`), ``meridian`` to the one farthest from both (ties,
-    to rounding, to the lowest index: :func:`conformap._numeric.first_best`).
+    to rounding, to the lowest input number: :func:`conformap._numeric.first_best`).
     Three points fix the map up to the dilation about the poles, chosen by ``dilation``:
     ``"median"`` half the area per hemisphere, ``"angle"`` or ``"area"`` the least error.
     Nothing is left free.
@@ -224,14 +225,15 @@ class PoleGauge:
         south, meridian = self.south, self.meridian
         if south is None or meridian is None:
             dn = ctx.geodesics.distances(self.north if self.point is None else self.point)
-            south = first_best(dn) if south is None else south
+            south = first_best(dn, ctx.vertex_order) if south is None else south
             if meridian is None:
                 score = np.minimum(dn, ctx.geodesics.distances(south))
                 score[[self.north, south]] = -1.0
-                meridian = first_best(score)
+                meridian = first_best(score, ctx.vertex_order)
         if len({self.north, south, meridian}) < 3:
+            shown = [ctx.input_vertex(v) for v in (self.north, south, meridian)]
             raise OptionError(
-                f"north {self.north}, south {south} and meridian {meridian} must be three different vertices "
+                f"north {shown[0]}, south {shown[1]} and meridian {shown[2]} must be three different vertices "
                 "(a default pole fell on a chosen one); choose them all"
             )
         return south, meridian
@@ -239,10 +241,12 @@ class PoleGauge:
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
         t0 = time.perf_counter()
         south, meridian = self.resolve(ctx)
-        detail: dict[str, Any] = {"north": self.north, "south": south, "meridian": meridian}
+        # (the report names the input's vertices)
+        named = (ctx.input_vertex(v) for v in (self.north, south, meridian))
+        detail: dict[str, Any] = dict(zip(("north", "south", "meridian"), named, strict=True))
         if self.point is None:
             M = pole_normalization(S, self.north, south, meridian, ctx.vertex_areas)
-            line = f"poles: north {self.north}, south {south}, meridian {meridian} (Moebius)"
+            line = f"poles: north {detail['north']}, south {detail['south']}, meridian {detail['meridian']} (Moebius)"
         else:
             # The point's image (barycentric on its chord triangle) as one more row, with no
             # weight in the area balance.
@@ -255,7 +259,7 @@ class PoleGauge:
             detail.update(face=shown, barycentric=[float(b) for b in bary])
             line = (
                 f"poles: north point in face {shown} (barycentric {np.round(bary, 6).tolist()}), "
-                f"south {south}, meridian {meridian} (Moebius)"
+                f"south {detail['south']}, meridian {detail['meridian']} (Moebius)"
             )
         S = mobius_apply_sphere(M, S)
         steps = [Step("poles", time.perf_counter() - t0, detail=detail, line=line, timing="normalize")]

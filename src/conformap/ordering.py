@@ -18,7 +18,10 @@ where consecutive faces lie far apart each gather misses the cache. Subdivided a
 meshes number their faces so (each split writes its four children in four blocks), as do some
 scans (armadillo's); the brains of ../shared and FreeSurfer's fsaverage5 do not.
 :func:`spatial_face_order` puts such faces in Z-curve (Morton) order of their centroids, for the
-sphere and disk maps to work in (:class:`conformap.SphereMapper`, :func:`conformap.disk_map`).
+sphere and disk maps to work in (:class:`conformap.SphereMapper`, :func:`conformap.disk_map`);
+:func:`spatial_layout` also renumbers the vertices in the order those faces first use them (the
+sphere map), which matters where the input's vertex numbers lack locality as well (scans, and
+meshes subdivided from them: a subdivided armadillo's fast map 25-35% faster).
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from . import _kernels
 __all__ = [
     "geometric_nested_dissection",
     "spatial_face_order",
+    "first_use_order",
+    "spatial_layout",
     "morton_codes",
     "LEAF_SIZE",
     "LAYOUT_MIN_FACES",
@@ -154,7 +159,8 @@ def spatial_face_order(V: np.ndarray, F: np.ndarray) -> np.ndarray | None:
     ``benchmarks/speed.py`` on a 655,362-vertex bumpy sphere (two alternated rounds, 2 cores):
     the fast map 21.7, 19.6 -> 16.7, 15.5 s, the balanced one 22.8, 25.0 -> 20.7, 16.1 s, 20-40 MB
     more at its peak (1.8 GB); 163,842 vertices: fast 4.8, 3.7 -> 4.6, 3.6 s, balanced 6.9, 7.1 ->
-    6.4, 5.7 s. Numbering the vertices in Z-curve order as well gained nothing more.
+    6.4, 5.7 s. (Those vertices, numbered by subdivision, lie near their faces' numbers already;
+    where they do not, :func:`spatial_layout` renumbers them too.)
 
     Parameters
     ----------
@@ -190,6 +196,91 @@ def spatial_face_order(V: np.ndarray, F: np.ndarray) -> np.ndarray | None:
         kernels.corner_sum_codes(np.ascontiguousarray(V), np.ascontiguousarray(F, dtype=np.int64), 3.0 * lo, factor,
                                  float(top), codes)  # fmt: skip
     return np.argsort(codes, kind="stable")
+
+
+def first_use_order(F: np.ndarray, n: int) -> np.ndarray:
+    """The vertices ``0 .. n - 1`` in the order the faces first use them (unused ones last, in order).
+
+    After :func:`spatial_face_order`, the faces' corners then lie close together in memory too.
+
+    Parameters
+    ----------
+    F : (m, 3) int array
+    n : int
+
+    Returns
+    -------
+    order : (n,) int array, a permutation: ``order[k]`` is the ``k``-th vertex used
+
+    Examples
+    --------
+    >>> first_use_order(np.array([[3, 1, 4], [1, 5, 0]]), 6).tolist()
+    [3, 1, 4, 5, 0, 2]
+    """
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    kernels = _kernels.available(len(F))
+    if kernels is not None:  # (one pass; numpy's minimum.at and argsort: 0.13 s at 655k vertices)
+        seen, order = np.zeros(n, dtype=np.bool_), np.empty(n, dtype=np.int64)
+        k = kernels.first_use(F, seen, order)
+        order[k:] = np.flatnonzero(~seen)
+        return order
+    flat = F.ravel()
+    first = np.full(n, flat.size, dtype=np.int64)
+    np.minimum.at(first, flat, np.arange(flat.size))
+    return np.argsort(first, kind="stable")
+
+
+def spatial_layout(
+    V: np.ndarray, F: np.ndarray, vertices: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """The mesh in a cache-friendly numbering where its own has no locality (else as it is).
+
+    The faces in Z-curve order (:func:`spatial_face_order`) and, with ``vertices``, the vertices
+    renumbered in the order those faces first use them (:func:`first_use_order`): every pass over
+    the faces then gathers its corners from nearby memory. Measured on a subdivided armadillo of
+    172,966 vertices, whose vertices are numbered without locality (the fast map in one process,
+    alternated): 3.6, 5.3 s with the faces laid out alone -> 2.7, 3.5 s with the vertices too (the
+    angle loss 24-47 -> 16-29 ms, the orientation cubic 11-22 -> 5-10 ms); at 690k vertices
+    19.3 -> 15.8 s.
+
+    Parameters
+    ----------
+    V : (n, 3) float array, finite
+    F : (m, 3) int array
+    vertices : bool
+        Renumber the vertices too (else only the faces are reordered).
+
+    Returns
+    -------
+    V2 : (n, 3) float array
+        ``V[vertex_order]`` (``V`` itself where the vertices keep their numbers).
+    F2 : (m, 3) int array
+        The faces ``F[face_order]`` in the new vertex numbers (``F`` itself where nothing changes).
+    face_order : (m,) int array or None
+        The input's number of each row of ``F2``; None where the faces keep their order.
+    vertex_order : (n,) int array or None
+        The input's number of each vertex of ``V2``; None where the vertices keep their numbers.
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.bumpy_sphere(7)
+    >>> V2, F2, faces, verts = spatial_layout(V, F)
+    >>> bool(np.array_equal(verts[F2], F[faces])), bool(np.array_equal(V2, V[verts]))
+    (True, True)
+    >>> spatial_layout(*gallery.bumpy_sphere(4))[2] is None  # (5120 faces: as they are)
+    True
+    """
+    face_order = spatial_face_order(V, F)
+    if face_order is None:
+        return V, F, None, None
+    F2 = np.asarray(F)[face_order]
+    if not vertices:
+        return V, F2, face_order, None
+    vertex_order = first_use_order(F2, len(V))
+    rank = np.empty(len(V), dtype=F2.dtype)
+    rank[vertex_order] = np.arange(len(V), dtype=F2.dtype)
+    return np.asarray(V)[vertex_order], rank[F2], face_order, vertex_order
 
 
 def _neighbour_share(F: np.ndarray) -> float:

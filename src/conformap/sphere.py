@@ -22,6 +22,7 @@ Two things differ from the paper taken literally:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -36,7 +37,7 @@ from .gauge import gauge_for, locate_on_surface
 from .geometry import shape_quality, unit_scale
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .options import METHODS, NORMALIZE, MapOptions, refine_schedule
-from .ordering import geometric_nested_dissection, spatial_face_order
+from .ordering import geometric_nested_dissection, spatial_layout
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
 from .refine import RefineInfo, RepairInfo
 from .solve import LaplacianSolver, SolveInfo, from_lower_triangle, resolve_solver
@@ -200,8 +201,9 @@ class SphereMapper:
     Validation, the cotangent matrix and its factorisation happen once, in the
     constructor; each :meth:`map` then costs two triangular solves and its stages.
     Large meshes whose faces are numbered without locality are worked on with their faces in
-    Z-curve order (``self.context.F``; :func:`conformap.ordering.spatial_face_order`): every
-    result, report line and error names the input's faces and vertices all the same.
+    Z-curve order and their vertices renumbered to match (``self.context``;
+    :func:`conformap.ordering.spatial_layout`): every result, report line and error names the
+    input's faces and vertices all the same, and the result's arrays are in the input's order.
 
     Parameters
     ----------
@@ -251,10 +253,9 @@ class SphereMapper:
         self.F = self.F_input[:, [0, 2, 1]] if self.inward else self.F_input
         say("laplacian")
         Vu = unit_scale(self.V)  # the map is scale-invariant; geometry at 1e160 or 1e-100 is not
-        # The map works on the faces in a cache-friendly order where theirs is not one (the result
-        # and every report keep the input's numbers; the vertices keep theirs throughout).
-        face_order = spatial_face_order(Vu, self.F)
-        Fc = self.F if face_order is None else self.F[face_order]
+        # The map works on the mesh numbered in a cache-friendly order where its own is not one
+        # (the result and every report keep the input's numbers).
+        Vu, Fc, face_order, vertex_order = spatial_layout(Vu, self.F)
         cot, n = cotangents(Vu, Fc), len(Vu)
         pattern = lower = None
         solver = resolve_solver(solver, n)
@@ -273,7 +274,8 @@ class SphereMapper:
             kw = {} if rtol is None else {"rtol": rtol}
             self.solver = LaplacianSolver(self.D, solver, lower=lower, order=order, **kw)
         t3 = time.perf_counter()
-        self.context = MapContext(Vu, Fc, self.D, self.solver, pattern=pattern, cotangents=cot, face_order=face_order)
+        self.context = MapContext(Vu, Fc, self.D, self.solver, pattern=pattern, cotangents=cot, face_order=face_order,
+                                  vertex_order=vertex_order)  # fmt: skip
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(
@@ -311,7 +313,13 @@ class SphereMapper:
         opts = self._options(options, puncture, kw)
         ctx = self.context.one_map()
         north, point = self._north(opts)
-        if point is not None:  # (the stages take rows of ctx.F)
+        # (the stages take rows of ctx.F and vertices of ctx.V)
+        north, staged = ctx.context_vertex(north), opts
+        if ctx.vertex_order is not None and north is not None:
+            # (the poles in the context's numbers, every other option as resolved: dataclasses.replace)
+            poles = {k: ctx.context_vertex(getattr(opts, k)) for k in ("north", "south", "meridian")}
+            staged = dataclasses.replace(opts, **poles)
+        if point is not None:
             point = (ctx.context_face(point[0]), point[1])
         if opts.puncture is None:
             ring = None if north is None else np.flatnonzero(np.any(ctx.F == north, axis=1))
@@ -325,13 +333,13 @@ class SphereMapper:
         say("project")
         S, z, c, scale, projected = project_stage(ctx, z)
         paper, steps = S, [solved, projected]
-        for stage in self.stages(opts, north, point):
+        for stage in self.stages(staged, north, point):
             say(stage_label(stage))
             S, more = stage(ctx, S, paper)
             steps += more
         if S is not paper:  # moved after the projection: z follows S
             z = sphere_to_plane(S)
-        return self._result(opts, S, z, ctx.input_face(face), c, scale, info, steps)
+        return self._result(opts, ctx.to_input(S), ctx.to_input(z), ctx.input_face(face), c, scale, info, steps)
 
     def stages(self, opts: MapOptions, north: int | None, point: Any) -> list:
         """The stages after the projection, in order: each ``stage(ctx, S, paper) -> (S, steps)``.

@@ -166,7 +166,11 @@ class MapContext:
         Where ``F`` holds the input's faces in another order (``F = F_input[face_order]``, a
         cache-friendly one: :func:`conformap.ordering.spatial_face_order`), the input's number of
         each row: :meth:`input_face` and :meth:`context_face` translate, steps report the input's
-        numbers, and ties and samples go by them. The vertices keep the input's numbering.
+        numbers, and ties and samples go by them.
+    vertex_order : (n,) int array, optional
+        Likewise for the vertices (``V = V_input[vertex_order]``, ``F`` in these numbers):
+        :meth:`input_vertex`, :meth:`context_vertex`, :meth:`vertex_sample` and :meth:`to_input`
+        translate (:func:`conformap.ordering.spatial_layout`).
     """
 
     def __init__(
@@ -180,9 +184,10 @@ class MapContext:
         pattern: LowerPattern | None = None,
         cotangents: np.ndarray | None = None,
         face_order: np.ndarray | None = None,
+        vertex_order: np.ndarray | None = None,
     ):
         self.V, self.F, self.D, self.solver, self.space, self.pattern = V, F, D, solver, space, pattern
-        self.face_order = face_order
+        self.face_order, self.vertex_order = face_order, vertex_order
         self.vertex_areas = vertex_areas(V, F)
         if cotangents is not None:
             self.__dict__["cotangents"] = cotangents  # (the cached property's value, computed by the caller)
@@ -207,6 +212,34 @@ class MapContext:
         (:func:`~conformap._numeric.fixed_sample` of the input's numbers), sorted."""
         pick = fixed_sample(len(self.F), k)
         return pick if self.face_order is None else np.sort(self._face_rank[pick])
+
+    @cached_property
+    def _vertex_rank(self) -> np.ndarray:
+        """Each input vertex's number in ``V`` (the inverse of :attr:`vertex_order`)."""
+        rank = np.empty(len(self.vertex_order), dtype=np.int64)
+        rank[self.vertex_order] = np.arange(len(self.vertex_order))
+        return rank
+
+    def input_vertex(self, v: int) -> int:
+        """The input's number of vertex ``v`` of ``V``."""
+        return int(v) if self.vertex_order is None else int(self.vertex_order[v])
+
+    def context_vertex(self, v: int | None) -> int | None:
+        """The number in ``V`` of the input's vertex ``v`` (None stays None)."""
+        return v if v is None or self.vertex_order is None else int(self._vertex_rank[v])
+
+    def vertex_sample(self, k: int) -> np.ndarray:
+        """Vertices of ``V`` that are ``k`` of the input's, the same ones whatever the numbering (sorted)."""
+        pick = fixed_sample(len(self.V), k)
+        return pick if self.vertex_order is None else np.sort(self._vertex_rank[pick])
+
+    def to_input(self, X: np.ndarray) -> np.ndarray:
+        """Per-vertex rows ``X`` (n, ...) of ``V``'s vertices in the input's order."""
+        if self.vertex_order is None:
+            return X
+        out = np.empty_like(X)
+        out[self.vertex_order] = X
+        return out
 
     @cached_property
     def face_areas(self) -> np.ndarray:
@@ -579,7 +612,7 @@ def angle_gauge_stage(
     if orient:  # (compared on the gauge's face sample; the loser is never applied to every vertex)
         verts, sample = ctx._angle_sample
         U, w = ctx.centroid_directions
-        pick = fixed_sample(len(S), ORIENT_VERTICES) if len(S) > ORIENT_VERTICES else slice(None)
+        pick = ctx.vertex_sample(ORIENT_VERTICES) if len(S) > ORIENT_VERTICES else slice(None)
         Mo, fit_before, fit_after = direction_fit_mobius(S[pick], U[pick], w[pick])
         if fit_after < fit_before:
             mean_angle = sample.mean(mobius_apply_sphere(M, S[verts]) if after < before else S[verts])
