@@ -274,12 +274,19 @@ def test_a_scale_of_1e300_maps_and_reports_no_warning():
     assert d["flipped"] == 0 and d["angle_mean"] == pytest.approx(ref["angle_mean"], rel=0.01)
 
 
-def test_a_failed_solve_names_the_needle_triangle():
+@pytest.mark.parametrize("laid_out", [False, True])
+def test_a_failed_solve_names_the_needle_triangle(monkeypatch, laid_out):
     # A vertex pushed onto the far edge of its fan leaves a 1e-14 sliver: valid to the checks, but its
     # cotangent weights break every solver (residual 2e-4 with SuperLU and with CHOLMOD); the error
-    # names the triangle instead of suggesting the other solver.
+    # names the triangle instead of suggesting the other solver (by the input's number, also when
+    # the mesh is mapped renumbered: the layout forced)
+    import conformap.ordering as ordering
     from conformap import SolverError, validate
     from conformap.geometry import shape_quality
+
+    if laid_out:
+        monkeypatch.setattr(ordering, "LAYOUT_MIN_FACES", 0)
+        monkeypatch.setattr(ordering, "LAYOUT_SHARE", 1.01)
 
     V, F = gallery.icosphere(2)
     face = int(np.flatnonzero(np.any(F == 0, axis=1))[0])

@@ -36,6 +36,10 @@ MAX_THREADS = 4
 #: ... and the vertex-wise kernels for meshes of at least this many vertices (a closed genus-0
 #: mesh has about twice as many faces as vertices).
 MIN_POINTS = MIN_FACES // 2
+#: The shifts and masks that spread 21 bits to every third bit (bit ``i`` to bit ``3 i``): the Z-curve
+#: codes of :func:`conformap.ordering.morton_codes` and of :func:`corner_sum_codes`.
+MORTON_SPREAD = ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F), (4, 0x10C30C30C30C30C3),
+                 (2, 0x1249249249249249))  # fmt: skip
 
 
 def load() -> SimpleNamespace | None:
@@ -469,11 +473,8 @@ def corner_sum_codes(V, F, lo, factor, top, out):
         for k in range(3):
             q = min(max((V[i0, k] + V[i1, k] + V[i2, k] - lo[k]) * factor, 0.0), top)
             x = np.uint64(q) & np.uint64(0x1FFFFF)
-            x = (x | (x << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
-            x = (x | (x << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
-            x = (x | (x << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
-            x = (x | (x << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
-            x = (x | (x << np.uint64(2))) & np.uint64(0x1249249249249249)
+            for shift, mask in MORTON_SPREAD:
+                x = (x | (x << np.uint64(shift))) & np.uint64(mask)
             code |= x << np.uint64(k)
         out[f] = code
 

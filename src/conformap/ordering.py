@@ -330,7 +330,6 @@ def _scale(span: float) -> tuple[float, int]:
 def _spread(x: np.ndarray) -> np.ndarray:
     """The 21 low bits of each ``x`` moved to every third bit (bit ``i`` to bit ``3 i``)."""
     x = x & np.uint64(0x1FFFFF)
-    for shift, mask in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F),
-                        (4, 0x10C30C30C30C30C3), (2, 0x1249249249249249)):  # fmt: skip
+    for shift, mask in _kernels.MORTON_SPREAD:
         x = (x | (x << np.uint64(shift))) & np.uint64(mask)
     return x

@@ -270,7 +270,7 @@ class SphereMapper:
         order = None
         if solver == "direct" and n >= ORDER_MIN_VERTICES:
             order = geometric_nested_dissection(Vu, pattern.indptr, pattern.indices)
-        with _thin_triangles_named(Vu, self.F):
+        with _thin_triangles_named(Vu, Fc, face_order):
             kw = {} if rtol is None else {"rtol": rtol}
             self.solver = LaplacianSolver(self.D, solver, lower=lower, order=order, **kw)
         t3 = time.perf_counter()
@@ -328,7 +328,7 @@ class SphereMapper:
             face = ctx.context_face(opts.puncture)
         say = progress or _silent
         say("solve")
-        with _thin_triangles_named(ctx.V, ctx.F, ctx):
+        with _thin_triangles_named(ctx.V, ctx.F, ctx.face_order):
             z, info, solved = solve_stage(ctx, face, opts.literal_orientation)
         say("project")
         S, z, c, scale, projected = project_stage(ctx, z)
@@ -413,9 +413,9 @@ THIN_QUALITY = 1e-6
 
 
 @contextlib.contextmanager
-def _thin_triangles_named(V: np.ndarray, F: np.ndarray, ctx: MapContext | None = None):
+def _thin_triangles_named(V: np.ndarray, F: np.ndarray, face_order: np.ndarray | None = None):
     """A failed factorisation or solve names the mesh's needles and slivers, the usual cause
-    (by the input's face numbers: ``F`` is the input's, or ``ctx.F``).
+    (by the input's face numbers: ``F`` is the input's, or ``F_input[face_order]``, a context's).
 
     (A mesh with a 1e-12 sliver passes the checks, but its cotangent weights reach 1e12 and no
     solver copes; the other solver, which the bare error suggested, fails too.)
@@ -428,7 +428,7 @@ def _thin_triangles_named(V: np.ndarray, F: np.ndarray, ctx: MapContext | None =
         if not thin.size:
             raise
         worst = thin[np.argsort(q[thin], kind="stable")][:5]
-        named = worst if ctx is None else [ctx.input_face(f) for f in worst]
+        named = worst if face_order is None else face_order[worst]
         raise SolverError(
             f"{exc}; the mesh has {thin.size} needle or sliver triangles (shape quality below {THIN_QUALITY:g}; "
             f"the thinnest: faces {', '.join(map(str, named))}, quality {q[worst[0]]:.1e}), whose cotangent weights "
