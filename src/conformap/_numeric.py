@@ -51,6 +51,19 @@ def first_best(score: np.ndarray, rank: np.ndarray | None = None) -> int:
     return int(tied[0] if rank is None else tied[np.argmin(np.asarray(rank)[tied])])
 
 
+def inverse_permutation(order: np.ndarray) -> np.ndarray:
+    """``rank`` with ``rank[order[k]] = k`` for a permutation ``order`` of ``range(len(order))``.
+
+    Examples
+    --------
+    >>> inverse_permutation(np.array([2, 0, 1])).tolist()
+    [1, 2, 0]
+    """
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    return rank
+
+
 def fixed_sample(m: int, k: int) -> np.ndarray:
     """``k`` of ``range(m)``, sorted, the same on every call (seed 0): a cheap, reproducible subset."""
     return np.sort(np.random.default_rng(0).choice(m, k, replace=False))

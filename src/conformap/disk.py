@@ -31,6 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._exceptions import OptionError
+from ._numeric import inverse_permutation
 from .checks import MeshReport, check_mesh
 from .distortion import planar_areas, planar_summary
 from .geometry import boundary_loops, edges, face_areas, unit_scale
@@ -370,7 +371,7 @@ def disk_map(
     mode = "free" if target == "plane" else ("circle" if boundary == "conformal" else "fixed")
     # (large meshes numbered without locality are worked on renumbered: see SphereMapper)
     Vc, Fc, face_order, vertex_order = spatial_layout(Vu, F)
-    inner = loop if vertex_order is None else np.argsort(vertex_order)[loop]  # (the loop in those numbers)
+    inner = loop if vertex_order is None else inverse_permutation(vertex_order)[loop]  # (the loop in those numbers)
     space = PlaneSpace(inner, mode)
     ctx = MapContext(Vc, Fc, cotangent_laplacian(Vc, Fc), None, space=space, face_order=face_order,
                      vertex_order=vertex_order).one_map()  # fmt: skip

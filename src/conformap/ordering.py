@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
+from ._numeric import inverse_permutation
 
 __all__ = [
     "geometric_nested_dissection",
@@ -278,9 +279,7 @@ def spatial_layout(
     if not vertices:
         return V, F2, face_order, None
     vertex_order = first_use_order(F2, len(V))
-    rank = np.empty(len(V), dtype=F2.dtype)
-    rank[vertex_order] = np.arange(len(V), dtype=F2.dtype)
-    return np.asarray(V)[vertex_order], rank[F2], face_order, vertex_order
+    return np.asarray(V)[vertex_order], inverse_permutation(vertex_order)[F2], face_order, vertex_order
 
 
 def _neighbour_share(F: np.ndarray) -> float:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ._numeric import first_best, fixed_sample, weighted_median
+from ._numeric import first_best, fixed_sample, inverse_permutation, weighted_median
 from .distortion import corner_angles, flipped_faces, log_area_ratio
 from .geodesic import HeatGeodesics
 from .geometry import face_areas, shape_quality, vertex_areas
@@ -145,6 +145,30 @@ class Step:
         }
 
 
+class _Numbering:
+    """A context's numbers of a mesh's faces or vertices against the input's: ``order[k]`` is the
+    input's number of element ``k`` (``order`` None: the same numbers)."""
+
+    def __init__(self, order: np.ndarray | None, count: int):
+        self.order, self.count = order, count
+
+    @cached_property
+    def rank(self) -> np.ndarray:
+        """Each input element's number in the context (the inverse of ``order``)."""
+        return inverse_permutation(self.order)
+
+    def input(self, k: int) -> int:
+        return int(k) if self.order is None else int(self.order[k])
+
+    def context(self, k: int) -> int:
+        return int(k) if self.order is None else int(self.rank[k])
+
+    def sample(self, k: int) -> np.ndarray:
+        """The context's numbers of :func:`~conformap._numeric.fixed_sample`'s ``k`` input elements, sorted."""
+        pick = fixed_sample(self.count, k)
+        return pick if self.order is None else np.sort(self.rank[pick])
+
+
 class MapContext:
     """One mesh and what every map of it shares, each part computed once when first needed.
 
@@ -193,45 +217,37 @@ class MapContext:
             self.__dict__["cotangents"] = cotangents  # (the cached property's value, computed by the caller)
 
     @cached_property
-    def _face_rank(self) -> np.ndarray:
-        """Each input face's row in ``F`` (the inverse of :attr:`face_order`)."""
-        rank = np.empty(len(self.face_order), dtype=np.int64)
-        rank[self.face_order] = np.arange(len(self.face_order))
-        return rank
+    def _faces(self) -> _Numbering:
+        return _Numbering(self.face_order, len(self.F))
+
+    @cached_property
+    def _vertices(self) -> _Numbering:
+        return _Numbering(self.vertex_order, len(self.V))
 
     def input_face(self, f: int) -> int:
         """The input's number of the face in row ``f`` of ``F``."""
-        return int(f) if self.face_order is None else int(self.face_order[f])
+        return self._faces.input(f)
 
     def context_face(self, f: int) -> int:
         """The row of ``F`` holding the input's face ``f``."""
-        return int(f) if self.face_order is None else int(self._face_rank[f])
+        return self._faces.context(f)
 
     def face_sample(self, k: int) -> np.ndarray:
         """Rows of ``F`` holding ``k`` of the input's faces, the same ones whatever the order of ``F``
         (:func:`~conformap._numeric.fixed_sample` of the input's numbers), sorted."""
-        pick = fixed_sample(len(self.F), k)
-        return pick if self.face_order is None else np.sort(self._face_rank[pick])
-
-    @cached_property
-    def _vertex_rank(self) -> np.ndarray:
-        """Each input vertex's number in ``V`` (the inverse of :attr:`vertex_order`)."""
-        rank = np.empty(len(self.vertex_order), dtype=np.int64)
-        rank[self.vertex_order] = np.arange(len(self.vertex_order))
-        return rank
+        return self._faces.sample(k)
 
     def input_vertex(self, v: int) -> int:
         """The input's number of vertex ``v`` of ``V``."""
-        return int(v) if self.vertex_order is None else int(self.vertex_order[v])
+        return self._vertices.input(v)
 
     def context_vertex(self, v: int | None) -> int | None:
         """The number in ``V`` of the input's vertex ``v`` (None stays None)."""
-        return v if v is None or self.vertex_order is None else int(self._vertex_rank[v])
+        return None if v is None else self._vertices.context(v)
 
     def vertex_sample(self, k: int) -> np.ndarray:
         """Vertices of ``V`` that are ``k`` of the input's, the same ones whatever the numbering (sorted)."""
-        pick = fixed_sample(len(self.V), k)
-        return pick if self.vertex_order is None else np.sort(self._vertex_rank[pick])
+        return self._vertices.sample(k)
 
     def to_input(self, X: np.ndarray) -> np.ndarray:
         """Per-vertex rows ``X`` (n, ...) of ``V``'s vertices in the input's order."""
