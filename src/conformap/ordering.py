@@ -19,8 +19,8 @@ meshes number their faces so (each split writes its four children in four blocks
 scans (armadillo's); the brains of ../shared and FreeSurfer's fsaverage5 do not.
 :func:`spatial_face_order` puts such faces in Z-curve (Morton) order of their centroids, for the
 sphere and disk maps to work in (:class:`conformap.SphereMapper`, :func:`conformap.disk_map`);
-:func:`spatial_layout` also renumbers the vertices in the order those faces first use them (the
-sphere map), which matters where the input's vertex numbers lack locality as well (scans, and
+:func:`spatial_layout` also renumbers the vertices in the order those faces first use them (both
+maps), which matters where the input's vertex numbers lack locality as well (scans, and
 meshes subdivided from them: a subdivided armadillo's fast map 25-35% faster).
 """
 
@@ -234,13 +234,11 @@ def first_use_order(F: np.ndarray, n: int) -> np.ndarray:
     return np.argsort(first, kind="stable")
 
 
-def spatial_layout(
-    V: np.ndarray, F: np.ndarray, vertices: bool = True
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+def spatial_layout(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
     """The mesh in a cache-friendly numbering where its own has no locality (else as it is).
 
-    The faces in Z-curve order (:func:`spatial_face_order`) and, with ``vertices``, the vertices
-    renumbered in the order those faces first use them (:func:`first_use_order`): every pass over
+    The faces in Z-curve order (:func:`spatial_face_order`) and the vertices renumbered in the
+    order those faces first use them (:func:`first_use_order`): every pass over
     the faces then gathers its corners from nearby memory. Measured on a subdivided armadillo of
     172,966 vertices, whose vertices are numbered without locality (the fast map in one process,
     alternated): 3.6, 5.3 s with the faces laid out alone -> 2.7, 3.5 s with the vertices too (the
@@ -251,19 +249,16 @@ def spatial_layout(
     ----------
     V : (n, 3) float array, finite
     F : (m, 3) int array
-    vertices : bool
-        Renumber the vertices too (else only the faces are reordered).
 
     Returns
     -------
     V2 : (n, 3) float array
-        ``V[vertex_order]`` (``V`` itself where the vertices keep their numbers).
+        ``V[vertex_order]`` (``V`` itself where nothing changes).
     F2 : (m, 3) int array
         The faces ``F[face_order]`` in the new vertex numbers (``F`` itself where nothing changes).
-    face_order : (m,) int array or None
-        The input's number of each row of ``F2``; None where the faces keep their order.
-    vertex_order : (n,) int array or None
-        The input's number of each vertex of ``V2``; None where the vertices keep their numbers.
+    face_order, vertex_order : (m,) and (n,) int arrays, or None
+        The input's number of each row of ``F2`` and of each vertex of ``V2``; both None where the
+        mesh keeps its numbers.
 
     Examples
     --------
@@ -279,8 +274,6 @@ def spatial_layout(
     if face_order is None:
         return V, F, None, None
     F2 = np.asarray(F)[face_order]
-    if not vertices:
-        return V, F2, face_order, None
     vertex_order = first_use_order(F2, len(V))
     return np.asarray(V)[vertex_order], inverse_permutation(vertex_order)[F2], face_order, vertex_order
 
