@@ -50,7 +50,7 @@ LEAF_SIZE = 64
 #: 1.98, 1.62 s, fast 1.00, 0.90, 0.86 -> 0.94, 0.99, 0.75 s (nothing); with the vertices renumbered
 #: too (:func:`spatial_layout`) balanced 2.07, 1.91, 2.03 -> 1.67, 1.64, 1.80 s, fast 1.13, 1.26, 1.13
 #: -> 1.09, 1.16, 1.00 s, the same figures to four digits.
-LAYOUT_MIN_FACES = 50_000
+LAYOUT_MIN_FACES = _kernels.MIN_FACES
 #: ... and so do those where at least this share of consecutive faces share a vertex (a local order
 #: already: the 151k-vertex brain 0.74, FreeSurfer's fsaverage5 0.80, Morton order about 0.8; a
 #: subdivided mesh 0.000-0.006).

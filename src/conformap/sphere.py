@@ -315,7 +315,7 @@ class SphereMapper:
         north, point = self._north(opts)
         # (the stages take rows of ctx.F and vertices of ctx.V)
         north, staged = ctx.context_vertex(north), opts
-        if ctx.vertex_order is not None and north is not None:
+        if ctx.vertex_order is not None:
             # (the poles in the context's numbers, every other option as resolved: dataclasses.replace)
             poles = {k: ctx.context_vertex(getattr(opts, k)) for k in ("north", "south", "meridian")}
             staged = dataclasses.replace(opts, **poles)
