@@ -62,6 +62,12 @@ MIN_NEWTON_STEP = 1e-6
 #: The longest Newton step, in boost rapidity (a factor e in the stereographic chart).
 MAX_NEWTON_STEP = 1.0
 SEARCH_FTOL = 1e-7
+#: The relative gain (or Newton decrement) below which the Newton search over boosts stops. Its
+#: first two or three steps take nearly all of the gain; 1e-4 instead of 1e-7 ends screwdriver's
+#: angle gauge after 4 steps instead of 13 (52 -> 16 gradients: its fast map 0.17 -> 0.11 s) and
+#: moves the maps' mean angle error by at most 0.5% on the 16 shared meshes (rounding alone
+#: moves screwdriver's by 0.4%: benchmarks/sensitivity.py).
+NEWTON_RTOL = 1e-4
 SIMPLEX_SIZE = 0.02
 SIMPLEX_XTOL = 1e-3
 SIMPLEX_MAXFEV = 600
@@ -433,10 +439,10 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     the 3 x 3 Hessian from forward differences of the slopes over :data:`HESSIAN_STEP`, its
     eigenvalues taken by magnitude (a saddle or a flat direction still gives a descent step),
     then an Armijo backtracking on the objective. Stops when the Newton decrement or a step's
-    gain is below :data:`SEARCH_FTOL` of the objective. Measured (the angle gauge): 3-10
-    iterations of 4 gradients each (the brain 3, armadillo 5, screwdriver 10) where BFGS took
-    100-150 evaluations, the gauge step 0.39 -> 0.07 s on screwdriver; the maps' mean angle
-    errors within 0.5% of BFGS's on the 16 shared meshes.
+    gain is below :data:`NEWTON_RTOL` of the objective. Measured (the angle gauge): 2-4
+    iterations of 4 gradients each (the brain 3, screwdriver 4) where BFGS took 100-150
+    evaluations, the gauge step 0.39 -> 0.03 s on screwdriver; the maps' mean angle errors within
+    0.5% of BFGS's on the 16 shared meshes.
     """
     M, T, value = np.eye(2, dtype=complex), S, before
     for _ in range(NEWTON_MAXITER):
@@ -456,7 +462,7 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
         if size > MAX_NEWTON_STEP:  # (a flat direction: the step stays in the model's reach)
             d *= MAX_NEWTON_STEP / size
         decrement = -float(g @ d)
-        if not decrement > SEARCH_FTOL * abs(value):
+        if not decrement > NEWTON_RTOL * abs(value):
             break
         t = 1.0
         while t > MIN_NEWTON_STEP:
@@ -469,7 +475,7 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
             break
         gain = (value - fc) / abs(value)
         M, T, value = mobius_compose(boost_mobius(t * d), M), cand, float(fc)
-        if gain < SEARCH_FTOL:
+        if gain < NEWTON_RTOL:
             break
     return M
 
