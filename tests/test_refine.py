@@ -93,6 +93,20 @@ def test_repair_untangles_folded_patches(seed):
     assert np.mean(np.all(S2[far] == S[far], axis=1)) > 0.5  # only a patch moved
 
 
+def test_repair_counts_what_is_left_as_a_full_recount_does():
+    # Many folds, several rounds (the repair counts flips on the patches' faces only)
+    V, F = gallery.bumpy_sphere(3)
+    S = sphere_map(V, F, method="paper").S.copy()
+    for v in np.random.default_rng(3).choice(len(V), 40, replace=False):
+        nb = np.unique(F[np.any(F == v, axis=1)])
+        S[v] = S[v] + 4.5 * (S[nb[nb != v][0]] - S[v])
+    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    for rings in (0, 64):  # (0: no patch may be tried, all flips are left)
+        S2, info = repair_flips(V, F, S, max_rings=rings)
+        assert info.flipped_before == flipped_faces(S, F).size > 40
+        assert info.flipped_after == flipped_faces(S2, F).size == (info.flipped_before if rings == 0 else 0)
+
+
 def test_folded_paper_map_is_repaired_and_said(monkeypatch):
     # Force a folded start through the public path: the default method must repair and say so.
     import conformap.stages as stages

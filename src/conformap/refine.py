@@ -846,39 +846,37 @@ def repair_flips(
     t0 = time.perf_counter()
     V, F = np.asarray(V, dtype=float), np.asarray(F)
     S = np.array(S, dtype=float)
-    n = len(V)
     flipped = flipped_faces(S, F)
     before = int(flipped.size)
     if before == 0:
         return S, RepairInfo(0, 0, 0, 0, time.perf_counter() - t0)
-    # Clamped both ways: no negative weight (those can fold) and no huge one (slivers would dominate).
-    L = edge_weight_laplacian(F, np.clip(cotangents(V, F), weight_floor, WEIGHT_CAP) / 2.0, n)
-    A = (L != 0).astype(np.int8).tocsr()
+    # Everything below works on the faces around the patches only: the brain's 13 flips (27 vertices
+    # re-solved) 0.11 -> 0.01 s, where assembling the whole mesh's clamped Laplacian took 0.06 s.
     best, best_count, rings, patch_size = S, before, 0, 0
     for _ in range(16):  # rounds: each re-solves patches around the flips still left
         improved = False
         k = 1
         while k <= max_rings:
-            trial, size = _resolve_patches(S if not improved else best, F, L, A, flipped, k)
+            trial, size, faces = _resolve_patches(V, S if not improved else best, F, flipped, k, weight_floor)
             if trial is None:
                 break
-            count = int(flipped_faces(trial, F).size)
+            left = faces[flipped_faces(trial, F[faces])]  # (only the patches' faces moved; every flip is one)
             rings, patch_size = k, size
-            if count < best_count:
-                best, best_count, improved = trial, count, True
+            if left.size < best_count:
+                best, best_count, improved, best_left = trial, int(left.size), True, left
                 break
             k *= 2
         if not improved or best_count == 0:
             break
-        S, flipped = best, flipped_faces(best, F)
+        S, flipped = best, best_left
     return best, RepairInfo(before, best_count, rings, patch_size, time.perf_counter() - t0)
 
 
-def _resolve_patches(S, F, L, A, flipped, k):
+def _resolve_patches(V, S, F, flipped, k, weight_floor):
     """Re-solve every connected patch of the ``k``-ring around ``flipped`` in its own chart.
 
-    Returns the new points and the number of vertices re-solved, or ``(None, 0)`` when
-    the patches would cover almost the whole mesh.
+    Returns the new points, the number of vertices re-solved and the faces that touch them
+    (sorted), or ``(None, 0, None)`` when the patches would cover almost the whole mesh.
     """
     from scipy.sparse.csgraph import connected_components
 
@@ -886,24 +884,27 @@ def _resolve_patches(S, F, L, A, flipped, k):
     mask = np.zeros(n, dtype=bool)
     mask[F[flipped].ravel()] = True
     for _ in range(k):
-        mask |= (A @ mask.astype(np.int8)) > 0
+        mask[F[mask[F].any(axis=1)].ravel()] = True
     if mask.sum() > n - 3:
-        return None, 0
-    inner_all = np.flatnonzero(mask)
-    _, label = connected_components(A[inner_all][:, inner_all], directed=False)
+        return None, 0, None
+    faces = np.flatnonzero(mask[F].any(axis=1))
+    verts, local = np.unique(F[faces], return_inverse=True)
+    # Clamped both ways: no negative weight (those can fold) and no huge one (slivers would dominate).
+    w = np.clip(cotangents(V, F[faces]), weight_floor, WEIGHT_CAP) / 2.0
+    L = edge_weight_laplacian(local.reshape(-1, 3), w, len(verts))  # (every edge at a patch vertex, whole)
+    inner = np.flatnonzero(mask[verts])
+    _, label = connected_components(L[inner][:, inner], directed=False)
     trial = S.copy()
     for c in range(label.max() + 1):
-        inner = inner_all[label == c]
-        part = np.zeros(n, dtype=bool)
-        part[inner] = True
-        border = np.flatnonzero(((A @ part.astype(np.int8)) > 0) & ~part)
+        part = inner[label == c]
+        row = L[part]
+        border = np.setdiff1d(row.indices, inner)  # (its fixed neighbours)
         # A chart centred on the patch: the stereographic plane keeps full precision there.
-        centre = S[inner].sum(axis=0)
+        centre = S[verts[part]].sum(axis=0)
         R = rotation_to_south(centre / np.linalg.norm(centre))
-        w_border = sphere_to_plane(S[border] @ R.T)
-        rhs = -(L[inner][:, border] @ w_border)
-        x = SPDFactor(L[inner][:, inner], "a flip repair's patch").solve(np.stack([rhs.real, rhs.imag], axis=1))
-        w = x[:, 0] + 1j * x[:, 1]
-        trial[inner] = inverse_stereographic(w) @ R
-        trial[inner] /= np.linalg.norm(trial[inner], axis=1, keepdims=True)
-    return trial, int(inner_all.size)
+        w_border = sphere_to_plane(S[verts[border]] @ R.T)
+        rhs = -(row[:, border] @ w_border)
+        x = SPDFactor(row[:, part], "a flip repair's patch").solve(np.stack([rhs.real, rhs.imag], axis=1))
+        u = inverse_stereographic(x[:, 0] + 1j * x[:, 1]) @ R
+        trial[verts[part]] = u / np.linalg.norm(u, axis=1, keepdims=True)
+    return trial, int(inner.size), faces
