@@ -260,6 +260,12 @@ def test_factors_sharing_an_analysis_take_turns(backend):
         SPDFactor.from_lower(bad, "the bad matrix", backend=backend, share=first)
     x = factors[1].solve(b)
     assert np.linalg.norm(factors[1].matrix @ x - b) / np.linalg.norm(b) < 1e-12
+    # refactorised in place with new values, the first (whose matrix the others copy) too
+    for k, L in ((0, Ls[2]), (1, Ls[0]), (2, pattern.lower(rng.random(F.shape) + 0.1, 0.01))):
+        factors[k].refactor_lower(L)
+    for k in (1, 0, 2):
+        x = factors[k].solve(b)
+        assert np.linalg.norm(factors[k].matrix @ x - b) / np.linalg.norm(b) < 1e-12
     other = SPDFactor.from_lower(sp.tril(sp.eye(5), format="csc"), backend=backend, share=first)
     assert not other.shares_analysis  # (another pattern: its own analysis)
 

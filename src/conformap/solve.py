@@ -370,7 +370,7 @@ class SPDFactor:
         if A is None and self.backend != "cholmod":
             A = self.matrix
         if self.backend == "cholmod":
-            from cvxopt import spmatrix
+            from cvxopt import matrix, spmatrix
 
             L = lower_triangle(A) if lower is None else lower
             L.sort_indices()
@@ -380,9 +380,12 @@ class SPDFactor:
                 ij = (L.indices.astype(np.int64), _columns(L.indptr))
                 self._M = spmatrix(L.data, *ij, (k, k))
                 symbolic = self._symbolic(self._M)
-                a = self._analysis = _Analysis((L.indptr, L.indices), ij, symbolic, self._token)
+                a = self._analysis = _Analysis((L.indptr, L.indices), self._M, symbolic, self._token)
             else:
-                self._M = spmatrix(L.data, *a.ij, (k, k))
+                # A copy of the analysed matrix with these values: its pattern is L's, in L's order
+                # (the brain's: 2 ms, where building a cvxopt matrix from the triplets took 16 ms)
+                self._M = +a.matrix
+                self._M.V = matrix(np.ascontiguousarray(L.data, dtype=float))
             with a.lock:
                 self._numeric()
             return
@@ -463,8 +466,7 @@ class SPDFactor:
             from cvxopt import matrix
 
             if self._analysis.broken:  # (a factorisation sharing it failed)
-                self._analysis = _Analysis(self._analysis.pattern, self._analysis.ij,
-                                           self._symbolic(self._M), self._token)  # fmt: skip
+                self._analysis = _Analysis(self._analysis.pattern, self._M, self._symbolic(self._M), self._token)
             a = self._analysis
             with a.lock:
                 if a.holder is not self._token:  # another factorisation shares the analysis and holds it now
@@ -516,8 +518,9 @@ class _Analysis:
     (the brain: 0.14 s each; 655k vertices: 0.65 s each).
     """
 
-    def __init__(self, pattern: tuple[np.ndarray, np.ndarray], ij: tuple[np.ndarray, np.ndarray], symbolic, creator):
-        self.pattern, self.ij, self.symbolic, self.creator = pattern, ij, symbolic, creator
+    def __init__(self, pattern: tuple[np.ndarray, np.ndarray], matrix, symbolic, creator):
+        # (``matrix``: the cvxopt matrix analysed, whose copies carry the other factorisations' values)
+        self.pattern, self.matrix, self.symbolic, self.creator = pattern, matrix, symbolic, creator
         self.holder: object | None = None  # the token of the SPDFactor whose numeric factor it holds
         self.broken = False
         self.lock = threading.Lock()  # (a refactorisation and the solve after it are one step)
