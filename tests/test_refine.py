@@ -525,3 +525,32 @@ def test_the_passes_of_a_map_share_one_preconditioner(spot, monkeypatch):
     passes = [s for s in m.steps if s.name in ("angle refinement", "gauge refinement", "mean-error refinement")]
     assert len(passes) >= 2
     assert built.count("the refinement's preconditioner") == 1
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_later_trial_taken_comes_with_its_gradient_where_it_is_cheap(compiled, monkeypatch):
+    # (the line search: a first trial too long for Armijo, the second taken; with the compiled
+    # kernels every trial is evaluated with its gradient, in numpy only the first)
+    import functools
+
+    from conformap.refine import _line_search, _orientation_cubic, _tangent
+
+    if compiled:
+        kernels = _compiled_kernels()
+        monkeypatch.setattr(kernels, "MIN_FACES", 0)
+        monkeypatch.setattr(kernels, "MIN_POINTS", 0)
+    S, F = gallery.icosphere(3)
+    P = S + 0.01 * np.random.default_rng(1).normal(size=S.shape)
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    th = corner_angles(S, F)
+    E, G, _, _ = angle_energy(P, F, th, gradient=True)
+    d = _tangent(-G, P)
+    d *= 0.1 / np.abs(d).max()
+    energy = functools.partial(angle_energy, F=F, theta0=th)
+    found, blocked = _line_search(P, d, float(np.sum(G * d)), 1.0, E, F, energy, _orientation_cubic(P, d, F))
+    Q, E2, step, G2, _ = found
+    assert step == 0.5 and not blocked and E2 < E
+    if compiled:
+        np.testing.assert_allclose(G2, angle_energy(Q, F, th, gradient=True)[1], rtol=0, atol=1e-12 * np.abs(G2).max())
+    else:
+        assert G2 is None

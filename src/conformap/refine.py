@@ -789,16 +789,20 @@ def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40, space=SPHE
     have flipped a triangle. ``cubic`` is :func:`_orientation_cubic` of ``P`` and ``d``. The first
     trial is evaluated with its gradient (``G2``, ``area2``; None after a later trial): it is
     taken most of the time, and the gradient costs a sixth of an evaluation where a second
-    evaluation would cost a whole one (the brain's default map: 0.8 s less).
+    evaluation would cost a whole one (the brain's default map: 0.8 s less). With the compiled
+    kernels every trial is (the gradient costs 10-15% there, not the 1.5-2 evaluations of numpy's
+    on small meshes): a later trial taken needs no second evaluation (the brain's balanced map
+    99 -> 85 evaluations, the same map).
     """
     blocked = None
+    every = _kernels.available(len(F)) is not None
     first = True
     for _ in range(halvings):
         if not _all_keep_orientation(cubic, step):
             blocked = True if blocked is None else blocked
         else:
             Q = space.retract(P, step, d)
-            E2, G2, det2, area2 = energy(Q, gradient=first)
+            E2, G2, det2, area2 = energy(Q, gradient=first or every)
             first = False
             feasible = bool(np.all(det2 > 0))  # the cubic's sign, checked once more after rounding
             blocked = (not feasible) if blocked is None else blocked
