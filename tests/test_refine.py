@@ -343,6 +343,12 @@ def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
     monkeypatch.setattr(kernels, "MIN_FACES", 10**9)  # numpy
     E0, G0, det0, c0 = angle_energy(P, F, th, gradient=True, loss=loss)
     cubic0 = _orientation_cubic(P, D, F)
+    # compiled=True: the kernels on a mesh of any size (a process that has them loaded)
+    calls, summed = [], kernels.angle_loss_threaded
+    monkeypatch.setattr(kernels, "angle_loss_threaded", lambda *a: calls.append(1) or summed(*a))
+    Ec, Gc, _, _ = angle_energy(P, F, th, gradient=True, loss=loss, compiled=True)
+    assert calls and Ec == pytest.approx(E0, rel=1e-12)
+    np.testing.assert_allclose(Gc, G0, rtol=0, atol=1e-12 * np.abs(G0).max())
     monkeypatch.setattr(kernels, "MIN_FACES", 0)  # compiled
     monkeypatch.setattr(kernels, "THREAD_FACES", 0)  # (in threads, each summing a slice of the faces)
     monkeypatch.setattr(kernels, "threads", lambda: threads)
@@ -354,6 +360,7 @@ def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
     np.testing.assert_allclose(c1, c0, rtol=1e-12)
     np.testing.assert_allclose(_orientation_cubic(P, D, F), cubic0, rtol=1e-12, atol=1e-18)
     assert angle_energy(P, F, th, loss=loss)[1] is None
+    assert angle_energy(P, F, th, gradient=True, loss=loss, compiled=False)[0] == E0  # (numpy's sums exactly)
     monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     assert kernels.available(len(F)) is None
 

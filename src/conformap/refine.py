@@ -138,6 +138,7 @@ def angle_energy(
     tau: float = TAU,
     gradient: bool = False,
     loss: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
+    compiled: bool | None = None,
 ) -> tuple[float, np.ndarray | None, np.ndarray, np.ndarray]:
     """The refinement's objective: corner-angle error of the chord triangles.
 
@@ -154,6 +155,11 @@ def angle_energy(
     loss : callable, optional
         ``loss(e) -> (values, derivatives)`` per corner, replacing the default
         ``e^2 (1 + e^2 / tau^2)`` (e.g. a smoothed ``|e|`` to minimise the mean error itself).
+    compiled : bool, optional
+        Sum with the compiled kernels (the ``fast`` extra, where installed) or with numpy; by
+        default the kernels from :data:`conformap._kernels.MIN_FACES` faces, where they repay
+        loading numba. A process that has loaded them (a large mesh mapped, or many small
+        ones) gains from them on any size: spot's 5856 faces, with the gradient, 1.2 -> 0.6 ms.
 
     Returns
     -------
@@ -173,7 +179,7 @@ def angle_energy(
     >>> bool(E < 1e-20), bool((det > 0).all())
     (True, True)
     """
-    kernels = _kernels.available(len(F))
+    kernels = _kernels.available(len(F)) if compiled is None else (_kernels.load() if compiled else None)
     spec = (0, tau, 0.0, 0.0) if loss is None else getattr(loss, "spec", None)
     if kernels is not None and spec is not None:  # the same sums, compiled (the fast extra)
         P = np.ascontiguousarray(P, dtype=float)

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from . import _kernels
 from ._numeric import first_best, fixed_sample, inverse_permutation, weighted_median
 from .distortion import corner_angles, flipped_faces, log_area_ratio
 from .geodesic import HeatGeodesics
@@ -308,6 +309,8 @@ class MapContext:
         The energy is ``inf`` if any sampled face is flipped and has a ``.gradient``.
         """
         F, th = self.F, self.theta0
+        # (the sample of a mesh large enough for the compiled kernels is summed by them too)
+        compiled = _kernels.available(len(F)) is not None
         if len(F) > ANGLE_GAUGE_FACES:
             pick = self.face_sample(ANGLE_GAUGE_FACES)
             F, th = F[pick], th[pick]
@@ -315,11 +318,11 @@ class MapContext:
         F = F.reshape(-1, 3)
 
         def objective(T: np.ndarray) -> float:
-            E, _, det, _ = angle_energy(T, F, th)
+            E, _, det, _ = angle_energy(T, F, th, compiled=compiled)
             return E if np.all(det > 0) else np.inf
 
         def gradient(T: np.ndarray) -> np.ndarray:
-            return angle_energy(T, F, th, gradient=True)[1]
+            return angle_energy(T, F, th, gradient=True, compiled=compiled)[1]
 
         objective.gradient, objective.mean = gradient, lambda T: _mean_angle_error(T, F, th)
         return verts, objective
