@@ -613,12 +613,14 @@ def refine_angles(
     P0 = np.array(S, dtype=float)
     theta0 = corner_angles(V, F) if theta0 is None else theta0
     cot = cotangents(V, F) if cot is None else cot
-    det = angle_energy(P0, F, theta0, tau)[2]
-    if np.any(det <= 0):
-        raise ValueError(f"refine_angles needs a map without flipped triangles; {int(np.sum(det <= 0))} are flipped")
     energy = _objective(V, F, theta0, tau, loss, area_weight)
+    start = energy(P0, gradient=True)  # (every run below starts from it: evaluated once)
+    flipped = int(np.sum(start[2] <= 0))
+    if flipped:
+        raise ValueError(f"refine_angles needs a map without flipped triangles; {flipped} are flipped")
     # (one preconditioner for every run below, and for the caller's next pass when it gives a slot)
-    common = {"space": space, "slot": PreconditionerSlot() if preconditioner is None else preconditioner}
+    slot = PreconditionerSlot() if preconditioner is None else preconditioner
+    common = {"space": space, "slot": slot, "start": start}
     P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
                                                     quasi_newton=True, scaling=scaling, **common)  # fmt: skip
     if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
@@ -660,16 +662,17 @@ def _objective(V, F, theta0, tau, loss, area_weight):
 
 
 def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2",
-             space=SPHERE, slot):  # fmt: skip
+             space=SPHERE, slot, start=None):  # fmt: skip
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
     the share of steps whose first trial would have flipped a triangle and the energy
     after each step. With ``rival`` (another run's energies per step) the run stops
     (``"behind"``) once, at its pace over the last ``RACE_GRACE`` steps, it would not get
-    below the rival's final energy within the budget.
+    below the rival's final energy within the budget. ``start``: ``energy(P, gradient=True)``, where
+    the caller has it.
     """
-    E, G, _, area2 = energy(P, gradient=True)
+    E, G, _, area2 = energy(P, gradient=True) if start is None else start
     E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
     lu = None
     history: list[tuple[np.ndarray, ...]] = []  # L-BFGS pairs (s, y, 1 / y.s, K^-1 y)
