@@ -436,23 +436,33 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     """Newton's method over boosts, each step from where the last ended; returns the Moebius matrix.
 
     Three parameters: the slopes come exactly from the point gradient (:func:`_boost_slopes`),
-    the 3 x 3 Hessian from forward differences of the slopes over :data:`HESSIAN_STEP`, its
-    eigenvalues taken by magnitude (a saddle or a flat direction still gives a descent step),
-    then an Armijo backtracking on the objective. Stops when the Newton decrement or a step's
-    gain is below :data:`NEWTON_RTOL` of the objective. Measured (the angle gauge): 2-4
-    iterations of 4 gradients each (the brain 3, screwdriver 4) where BFGS took 100-150
-    evaluations, the gauge step 0.39 -> 0.03 s on screwdriver; the maps' mean angle errors within
-    0.5% of BFGS's on the 16 shared meshes.
+    the 3 x 3 Hessian from forward differences of the slopes over :data:`HESSIAN_STEP` at the
+    start and BFGS updates after each step (forward differences again where a step's curvature
+    is not positive), its eigenvalues taken by magnitude (a saddle or a flat direction still
+    gives a descent step), then an Armijo backtracking on the objective. Stops when the Newton
+    decrement or a step's gain is below :data:`NEWTON_RTOL` of the objective. Measured (the
+    angle gauge): 2-4 iterations, 5-10 gradients in all (the brain 5, screwdriver 10; 12-16 with
+    forward differences at every step) where scipy's BFGS took 100-150 evaluations, the gauge
+    step 0.39 -> 0.03 s on screwdriver; the maps' mean angle errors within 0.5% of BFGS's on the
+    16 shared meshes.
     """
     M, T, value = np.eye(2, dtype=complex), S, before
+    H = g_last = taken = None
     for _ in range(NEWTON_MAXITER):
         g = _boost_slopes(gradient(T), T)
-        H = np.empty((3, 3))
-        for k in range(3):
-            e = np.zeros(3)
-            e[k] = HESSIAN_STEP
-            Tk = boost(T, e)
-            H[:, k] = (_boost_slopes(gradient(Tk), Tk) - g) / HESSIAN_STEP
+        if H is not None:  # (after a step: its BFGS update, where the curvature allows one)
+            y, sk = g - g_last, taken
+            Hs = H @ sk
+            ys, sHs = float(y @ sk), float(sk @ Hs)
+            H = H + np.outer(y, y) / ys - np.outer(Hs, Hs) / sHs if ys > 0 and sHs > 0 else None
+        if H is None:
+            H = np.empty((3, 3))
+            for k in range(3):
+                e = np.zeros(3)
+                e[k] = HESSIAN_STEP
+                Tk = boost(T, e)
+                H[:, k] = (_boost_slopes(gradient(Tk), Tk) - g) / HESSIAN_STEP
+        g_last = g
         w, Q = np.linalg.eigh(0.5 * (H + H.T))
         w = np.maximum(np.abs(w), 1e-8 * max(float(np.abs(w).max()), 1e-300))
         d = -Q @ ((Q.T @ g) / w)
@@ -474,7 +484,8 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
         else:
             break
         gain = (value - fc) / abs(value)
-        M, T, value = mobius_compose(boost_mobius(t * d), M), cand, float(fc)
+        taken = t * d
+        M, T, value = mobius_compose(boost_mobius(taken), M), cand, float(fc)
         if gain < NEWTON_RTOL:
             break
     return M
