@@ -548,9 +548,10 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
 
 def _repair_step(ctx: MapContext, S: np.ndarray, name: str, timing: str) -> tuple[np.ndarray, list[Step]]:
     t0 = time.perf_counter()
-    if not flipped_faces(S, ctx.F).size:
+    T, fix = repair_flips(ctx.V, ctx.F, S)  # (it counts the flips first: no count of its own here)
+    if fix.flipped_before == 0:
         return S, []
-    S, fix = repair_flips(ctx.V, ctx.F, S)
+    S = T
     rings = f", {fix.rings} rings" if name == "flip repair" else ""
     line = (
         f"{name}: {fix.flipped_before} -> {fix.flipped_after} flipped triangles "
