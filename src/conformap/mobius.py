@@ -64,7 +64,7 @@ MAX_NEWTON_STEP = 1.0
 SEARCH_FTOL = 1e-7
 #: The relative gain (or Newton decrement) below which the Newton search over boosts stops. Its
 #: first two or three steps take nearly all of the gain; 1e-4 instead of 1e-7 ends screwdriver's
-#: angle gauge after 4 steps instead of 13 (52 -> 16 gradients: its fast map 0.17 -> 0.11 s) and
+#: angle gauge after 4 steps instead of 13 (then 52 -> 16 gradients: its fast map 0.17 -> 0.11 s) and
 #: moves the maps' mean angle error by at most 0.5% on the 16 shared meshes (rounding alone
 #: moves screwdriver's by 0.4%: benchmarks/sensitivity.py).
 NEWTON_RTOL = 1e-4

@@ -158,8 +158,8 @@ def angle_energy(
     compiled : bool, optional
         Sum with the compiled kernels (the ``fast`` extra, where installed) or with numpy; by
         default the kernels from :data:`conformap._kernels.MIN_FACES` faces, where they repay
-        loading numba. A process that has loaded them (a large mesh mapped, or many small
-        ones) gains from them on any size: spot's 5856 faces, with the gradient, 1.2 -> 0.6 ms.
+        loading numba. Where a process has loaded them anyway (it maps a large mesh) they are
+        quicker on any size: spot's 5856 faces, with the gradient, 1.2 -> 0.6 ms.
 
     Returns
     -------
