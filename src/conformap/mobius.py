@@ -63,11 +63,12 @@ MIN_NEWTON_STEP = 1e-6
 MAX_NEWTON_STEP = 1.0
 SEARCH_FTOL = 1e-7
 #: The relative gain (or Newton decrement) below which the Newton search over boosts stops. Its
-#: first two or three steps take nearly all of the gain; 1e-4 instead of 1e-7 ends screwdriver's
-#: angle gauge after 4 steps instead of 13 (then 52 -> 16 gradients: its fast map 0.17 -> 0.11 s) and
-#: moves the maps' mean angle error by at most 0.5% on the 16 shared meshes (rounding alone
-#: moves screwdriver's by 0.4%: benchmarks/sensitivity.py).
-NEWTON_RTOL = 1e-4
+#: first two or three steps take nearly all of the gain, but not all of what a long refinement
+#: after it builds on: 1e-4 ended screwdriver's angle gauge after 4 steps instead of 13, and
+#: raised the brain's best mean from 1.056 to 1.086 degrees (fast's and balanced's by at most
+#: 0.5% on the 16 shared meshes). With BFGS updates (:func:`_newton`) the last steps cost a
+#: gradient each: screwdriver's gauge 21 gradients at 1e-7 against 10 at 1e-4 (52 before).
+NEWTON_RTOL = 1e-7
 SIMPLEX_SIZE = 0.02
 SIMPLEX_XTOL = 1e-3
 SIMPLEX_MAXFEV = 600
@@ -441,10 +442,10 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     is not positive), its eigenvalues taken by magnitude (a saddle or a flat direction still
     gives a descent step), then an Armijo backtracking on the objective. Stops when the Newton
     decrement or a step's gain is below :data:`NEWTON_RTOL` of the objective. Measured (the
-    angle gauge): 2-4 iterations, 5-10 gradients in all (the brain 5, screwdriver 10; 12-16 with
-    forward differences at every step) where scipy's BFGS took 100-150 evaluations, the gauge
-    step 0.39 -> 0.03 s on screwdriver; the maps' mean angle errors within 0.5% of BFGS's on the
-    16 shared meshes.
+    angle gauge): 3-13 iterations, 8-21 gradients in all (the brain 8, spot 9, screwdriver 21;
+    12-52 with forward differences at every step) where scipy's BFGS took 100-150 evaluations,
+    the gauge step 0.39 -> 0.06 s on screwdriver; the maps' mean angle errors within 0.5% of
+    BFGS's on the 16 shared meshes.
     """
     M, T, value = np.eye(2, dtype=complex), S, before
     H = g_last = taken = None
