@@ -15,7 +15,7 @@ It prints the floor under the ``fast`` preset with direct solves (checks, matrix
 analysis and three numeric factorisations: the paper's map, the puncture correction and the
 refinement's preconditioner, each of nearly the whole mesh), and with multigrid (checks,
 matrix, three setups, the map's two solves and the correction's two, and the preconditioner's
-V-cycles for ten steps), before any refinement work, with the growth exponents of the pieces.
+V-cycles for its steps), before any refinement work, with the growth exponents of the pieces.
 Nothing is asserted.
 """
 
@@ -31,6 +31,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from conformap.checks import check_mesh  # noqa: E402
 from conformap.laplacian import LowerPattern, cotangents  # noqa: E402
+from conformap.options import QUALITY_STEPS  # noqa: E402
 from conformap.ordering import geometric_nested_dissection  # noqa: E402
 from conformap.solve import SPDFactor, _grounded, from_lower_triangle  # noqa: E402
 from speed import load  # noqa: E402
@@ -38,7 +39,7 @@ from speed import load  # noqa: E402
 #: Factorisations (or multigrid setups) of nearly the whole mesh in one ``fast`` map.
 FAST_FACTORISATIONS = 3
 #: The fast preset's refinement steps, three preconditioner columns each.
-FAST_STEPS = 10
+FAST_STEPS = QUALITY_STEPS["fast"]["angle"]
 
 
 def _amg(G, rng) -> tuple[float, float, float, int] | None:

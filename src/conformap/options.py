@@ -44,7 +44,7 @@ QUALITIES = ("fast", "balanced", "best")
 #: extra steps to the mean-error pass: a long first pass runs triangles up against flipping and
 #: stalls what follows (the brain: 1.146 deg with 100/50/100, 1.115 with 20/10/220).
 QUALITY_STEPS = {
-    "fast": {"angle": 10, "area": 10},
+    "fast": {"angle": 9, "area": 10},
     "balanced": {"angle": 20, "gauge": 10, "mean-error": 20, "area": 20},
     "best": {"angle": 20, "gauge": 10, "mean-error": 220, "area": 100},
 }
@@ -71,8 +71,8 @@ class MapOptions:
         The linear solver (default ``"auto"``: see :func:`conformap.solve.resolve_solver`).
     quality : {"fast", "balanced", "best"}, optional
         How much refinement the conformal method does (default ``"balanced"``): the steps per
-        pass in :data:`QUALITY_STEPS` (``fast`` 10 steps in all, in one pass, ``balanced`` 50,
-        ``best`` 250; with ``normalize="area"`` 20, 70, 350). Not for ``"paper"``.
+        pass in :data:`QUALITY_STEPS` (``fast`` 9 steps in all, in one pass, ``balanced`` 50,
+        ``best`` 250; with ``normalize="area"`` 19, 70, 350). Not for ``"paper"``.
     refine_iterations : int, optional
         Most refinement steps in all (``"conformal"`` only), instead of the quality's; 0 skips
         refinement.
@@ -246,8 +246,8 @@ CLI_FIELDS: dict[str, dict[str, Any]] = {
     "quality": {
         "flag": "--quality",
         "choices": QUALITIES,
-        "help": "how much refinement --method conformal does: fast (10 steps, one pass), balanced (50; the "
-        "default) or best (250); with --normalize area 20, 70, 350",
+        "help": "how much refinement --method conformal does: fast (9 steps, one pass), balanced (50; the "
+        "default) or best (250); with --normalize area 19, 70, 350",
     },
     "refine_iterations": {
         "flag": "--refine-iterations",

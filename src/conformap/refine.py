@@ -479,8 +479,16 @@ BB1_RETRY_MAX = 50
 LBFGS_MEMORY = 6
 #: A plain step's first trial is this times the step before it.
 PLAIN_GROWTH = 2.0
-#: Relative energy gain per plain step below which the descent switches to L-BFGS.
+#: Relative energy gain per plain step below which the descent switches to L-BFGS ...
 QN_SWITCH = 1e-2
+#: ... which it does after this many plain steps in any case. Where near-degenerate triangles cut
+#: every plain step short (the brain's hot spots: steps of 0.002-0.03, each still gaining 5-15%),
+#: the plain phase had run 9 of fast's 10 steps; the L-BFGS pairs it gathers go round the wall.
+#: Measured on the 16 shared meshes: fast's mean 0.1-3.3% lower on 11 (at most +0.6%, cheburashka),
+#: its 10 steps' worst corner on the brain 91.6 -> 84.7 degrees (9 steps: 101 -> 90.6, under
+#: LaPy's 96.5, so fast takes 9), 19% fewer energy evaluations; balanced and best within 1% (decimated_max
+#: balanced +1.0%, the rest within 0.3%).
+QN_MAX_PLAIN = 3
 #: Share of a quasi-Newton run's steps cut short by a triangle about to flip above which
 #: plain preconditioned steps are raced against it.
 WALLED_SHARE = 0.5
@@ -739,8 +747,8 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
                 continue
             stopped = "converged"
             break
-        if quasi_newton and not qn_on and gain < QN_SWITCH:
-            qn_on = True  # plain steps have reached their slow, linear phase: switch to L-BFGS
+        if quasi_newton and not qn_on and (gain < QN_SWITCH or it >= QN_MAX_PLAIN):
+            qn_on = True  # plain steps have reached their slow, linear phase (or their count): L-BFGS
     return P, E0, E, it, stopped, walled / max(it, 1), trace
 
 
