@@ -484,10 +484,10 @@ QN_SWITCH = 1e-2
 #: ... which it does after this many plain steps in any case. Where near-degenerate triangles cut
 #: every plain step short (the brain's hot spots: steps of 0.002-0.03, each still gaining 5-15%),
 #: the plain phase had run 9 of fast's 10 steps; the L-BFGS pairs it gathers go round the wall.
-#: Measured on the 16 shared meshes: fast's mean 0.1-3.3% lower on 11 (at most +0.6%, cheburashka),
-#: its 10 steps' worst corner on the brain 91.6 -> 84.7 degrees (9 steps: 101 -> 90.6, under
-#: LaPy's 96.5, so fast takes 9), 19% fewer energy evaluations; balanced and best within 1% (decimated_max
-#: balanced +1.0%, the rest within 0.3%).
+#: Measured on the 16 shared meshes: the brain's worst corner after 9 steps 101 -> 90.6 degrees
+#: (under LaPy's 96.5, so fast takes 9 steps, not 10), fast's mean 0.1-2.8% lower on 11 of them
+#: (cheburashka +0.6%, the cube 1.8 -> 2.0 against LaPy's 53) with 19% fewer energy evaluations;
+#: balanced and best within 1.1% (decimated_max balanced +1.0%, the rest within 0.3%).
 QN_MAX_PLAIN = 3
 #: Share of a quasi-Newton run's steps cut short by a triangle about to flip above which
 #: plain preconditioned steps are raced against it.
