@@ -514,20 +514,24 @@ def test_steps_are_free_of_the_moebius_motions():
     assert np.abs(A @ c - (X - Y).ravel()).max() < 1e-10 * np.abs(X).max()
 
 
-def test_plain_steps_give_way_to_lbfgs_after_a_few_even_while_they_gain_much(monkeypatch):
+def test_plain_steps_give_way_to_lbfgs_after_max_plain_even_while_they_gain_much(monkeypatch):
     # the paper's map of a bumpy sphere: plain preconditioned steps gain more than QN_SWITCH for
-    # 7 steps, but the L-BFGS directions take over after QN_MAX_PLAIN of them
+    # 7 steps, but with max_plain (fast's) the L-BFGS directions take over after that many
     from conformap import refine
+    from conformap.options import QUALITY_MAX_PLAIN
 
     V, F = gallery.bumpy_sphere(3)
     m = sphere_map(V, F, method="paper")
     pairs, direction = [], refine._lbfgs_direction
     monkeypatch.setattr(refine, "_lbfgs_direction", lambda G, W, history, *a: pairs.append(len(history)) or
                         direction(G, W, history, *a))  # fmt: skip
-    S2, info = refine.refine_angles(m.V, m.F, m.S, iterations=8)
-    first = next(k for k, count in enumerate(pairs) if count)  # (the first step on L-BFGS pairs)
-    assert pairs[0] == 0 and first == refine.QN_MAX_PLAIN < 7
-    assert info.energy_end < 0.02 * info.energy_start and not flipped_faces(S2, m.F).size
+    firsts = []
+    for max_plain in (None, QUALITY_MAX_PLAIN["fast"]):
+        pairs.clear()
+        S2, info = refine.refine_angles(m.V, m.F, m.S, iterations=8, max_plain=max_plain)
+        firsts.append(next(k for k, count in enumerate(pairs) if count))  # (the first step on L-BFGS pairs)
+        assert pairs[0] == 0 and info.energy_end < 0.02 * info.energy_start and not flipped_faces(S2, m.F).size
+    assert firsts == [7, 3]
 
 
 def test_the_passes_of_a_map_share_one_preconditioner(spot, monkeypatch):

@@ -48,6 +48,16 @@ QUALITY_STEPS = {
     "balanced": {"angle": 20, "gauge": 10, "mean-error": 20, "area": 20},
     "best": {"angle": 20, "gauge": 10, "mean-error": 220, "area": 100},
 }
+#: Plain preconditioned steps at most before the refinement's L-BFGS ones, by preset (the others
+#: take them until one gains less than 1%, :data:`conformap.refine.QN_SWITCH`). Where near-degenerate
+#: triangles cut every plain step short (the brain's hot spots: steps of 0.002-0.03, each still
+#: gaining 5-15%), they had run 9 of fast's 10 steps; the L-BFGS pairs gathered meanwhile go round
+#: the wall. Measured on the 16 shared meshes: the brain's worst corner after 9 steps 101 -> 90.6
+#: degrees (under LaPy's 96.5: fast takes 9 steps, not 10), fast's mean 0.1-2.8% lower on 11 of them
+#: (cheburashka +0.6%, the cube 1.8 -> 2.0 against LaPy's 53), 19% fewer energy evaluations. Not for
+#: the presets whose long passes follow the angle pass: from such an angle pass the brain's best
+#: stalled after 26 of its 220 mean-error steps (mean 1.056 -> 1.094; balanced within 1.1% on all 16).
+QUALITY_MAX_PLAIN = {"fast": 3}
 
 
 @dataclass(frozen=True)

@@ -479,16 +479,9 @@ BB1_RETRY_MAX = 50
 LBFGS_MEMORY = 6
 #: A plain step's first trial is this times the step before it.
 PLAIN_GROWTH = 2.0
-#: Relative energy gain per plain step below which the descent switches to L-BFGS ...
+#: Relative energy gain per plain step below which the descent switches to L-BFGS (or after
+#: ``max_plain`` plain steps, where :func:`refine_angles` is given one: the fast preset's).
 QN_SWITCH = 1e-2
-#: ... which it does after this many plain steps in any case. Where near-degenerate triangles cut
-#: every plain step short (the brain's hot spots: steps of 0.002-0.03, each still gaining 5-15%),
-#: the plain phase had run 9 of fast's 10 steps; the L-BFGS pairs it gathers go round the wall.
-#: Measured on the 16 shared meshes: the brain's worst corner after 9 steps 101 -> 90.6 degrees
-#: (under LaPy's 96.5, so fast takes 9 steps, not 10), fast's mean 0.1-2.8% lower on 11 of them
-#: (cheburashka +0.6%, the cube 1.8 -> 2.0 against LaPy's 53) with 19% fewer energy evaluations;
-#: balanced and best within 1.1% (decimated_max balanced +1.0%, the rest within 0.3%).
-QN_MAX_PLAIN = 3
 #: Share of a quasi-Newton run's steps cut short by a triangle about to flip above which
 #: plain preconditioned steps are raced against it.
 WALLED_SHARE = 0.5
@@ -562,6 +555,7 @@ def refine_angles(
     scaling: str = "bb2",
     space: SphereSpace = SPHERE,
     preconditioner: PreconditionerSlot | None = None,
+    max_plain: int | None = None,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -592,6 +586,9 @@ def refine_angles(
         Where the points move (default the unit sphere; :mod:`conformap.disk` gives the plane's).
     preconditioner : PreconditionerSlot, optional
         Where the preconditioner is kept for the next pass over the same mesh (the map's passes share one).
+    max_plain : int, optional
+        Plain preconditioned steps before the L-BFGS ones at most (default: until one gains less
+        than :data:`QN_SWITCH`; see :data:`conformap.options.QUALITY_MAX_PLAIN`).
 
     Returns
     -------
@@ -628,7 +625,7 @@ def refine_angles(
         raise ValueError(f"refine_angles needs a map without flipped triangles; {flipped} are flipped")
     # (one preconditioner for every run below, and for the caller's next pass when it gives a slot)
     slot = PreconditionerSlot() if preconditioner is None else preconditioner
-    common = {"space": space, "slot": slot, "start": start}
+    common = {"space": space, "slot": slot, "start": start, "max_plain": max_plain}
     P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
                                                     quasi_newton=True, scaling=scaling, **common)  # fmt: skip
     if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
@@ -670,7 +667,7 @@ def _objective(V, F, theta0, tau, loss, area_weight):
 
 
 def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2",
-             space=SPHERE, slot, start=None):  # fmt: skip
+             space=SPHERE, slot, start=None, max_plain=None):  # fmt: skip
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
@@ -678,7 +675,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     after each step. With ``rival`` (another run's energies per step) the run stops
     (``"behind"``) once, at its pace over the last ``RACE_GRACE`` steps, it would not get
     below the rival's final energy within the budget. ``start``: ``energy(P, gradient=True)``, where
-    the caller has it.
+    the caller has it. ``max_plain``: see :func:`refine_angles`.
     """
     E, G, _, area2 = energy(P, gradient=True) if start is None else start
     E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
@@ -747,7 +744,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
                 continue
             stopped = "converged"
             break
-        if quasi_newton and not qn_on and (gain < QN_SWITCH or it >= QN_MAX_PLAIN):
+        if quasi_newton and not qn_on and (gain < QN_SWITCH or (max_plain is not None and it >= max_plain)):
             qn_on = True  # plain steps have reached their slow, linear phase (or their count): L-BFGS
     return P, E0, E, it, stopped, walled / max(it, 1), trace
 

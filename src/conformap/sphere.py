@@ -36,7 +36,7 @@ from .distortion import distortion_summary
 from .gauge import gauge_for, locate_on_surface
 from .geometry import shape_quality, unit_scale
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
-from .options import METHODS, NORMALIZE, MapOptions, refine_schedule
+from .options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
 from .ordering import geometric_nested_dissection, spatial_layout
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
 from .refine import RefineInfo, RepairInfo
@@ -361,7 +361,7 @@ class SphereMapper:
         improve = [
             plain(correction_stage),
             plain(repair_stage),
-            plain(refine_stage, iterations=caps.get("angle", 0)),
+            plain(refine_stage, iterations=caps.get("angle", 0), max_plain=QUALITY_MAX_PLAIN.get(opts.quality)),
             plain(angle_gauge_stage, iterations=caps.get("gauge", 0), orient=unposed),
             plain(mean_error_stage, iterations=caps.get("mean-error", 0)),
         ]

@@ -590,8 +590,11 @@ def _refine_step(name: str, info: RefineInfo, line: str, **kw: Any) -> Step:
                 info=info, **kw)  # fmt: skip
 
 
-def refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
-    """Lower the angle energy without flipping a triangle (:func:`conformap.refine.refine_angles`).
+def refine_stage(
+    ctx: MapContext, S: np.ndarray, iterations: int, max_plain: int | None = None
+) -> tuple[np.ndarray, list[Step]]:
+    """Lower the angle energy without flipping a triangle (:func:`conformap.refine.refine_angles`,
+    with its ``max_plain``).
 
     A map that still has flipped triangles is left as it is, and the step says so.
     """
@@ -599,7 +602,7 @@ def refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
         return S, []
     if flipped_faces(S, ctx.F).size:
         return S, [Step("refinement skipped", line="refinement skipped: the map still has flipped triangles")]
-    S, info = ctx.refine(S, iterations)
+    S, info = ctx.refine(S, iterations, max_plain=max_plain)
     line = (
         f"angle refinement: {info.iterations} steps, energy {info.energy_start:.4g} -> "
         f"{info.energy_end:.4g} ({info.stopped})"
