@@ -23,7 +23,10 @@ Methods (``--methods``, default all but ``cli``):
   pyamg's multigrid (``solver="amg"``), to compare the two (what ``solver="auto"`` chooses between);
 * ``cli``: the whole ``conformap map MESH -o OUT.obj`` process (start, read, check, map, write);
   ``cli-freesurfer``: the same from a FreeSurfer surface to its sphere (``map rh.white -o rh.sphere``),
-  ``cli-freesurfer-fast`` with ``--quality fast``.
+  ``cli-freesurfer-fast`` with ``--quality fast``;
+* any of the others with ``-warm`` (``fast-warm``, ``peer-warm``): its second call in the process,
+  timed after an untimed first, as a program mapping many surfaces sees it (the first call of a
+  process also loads numba's compiled code, 0.4-0.8 s on 2 cores, and the lazily imported modules).
 
 Each run is a fresh process (``--worker``), so its peak resident memory is its own. The
 table gives seconds (the map call alone, validation included; the whole process for ``cli``),
@@ -49,6 +52,8 @@ import numpy as np
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 GENERATED = ["bumpy:5", "bumpy:6", "bumpy:7", "bumpy:8"]
 METHODS = ["paper", "fast", "balanced", "best", "north", "texture", "peer"]
+#: A method's suffix for its second call in one process (``fast-warm``, ``peer-warm``).
+WARM = "-warm"
 #: ``best`` above this many vertices takes minutes; skipped unless --best-max says otherwise.
 BEST_MAX = 200_000
 
@@ -79,13 +84,34 @@ def _peer(V, F):
     return lc.spherical_conformal_map(lapy.TriaMesh(V, F))
 
 
+def _map(conformap, V, F, method: str) -> tuple[np.ndarray, dict]:
+    """One map by ``method`` (not a ``cli`` one): the points and the stages' seconds."""
+    if method == "peer":
+        return _peer(V, F), {}
+    method, _, solver = method.partition(":")
+    poles = method in ("north", "texture")
+    kw = {"method": "paper"} if method == "paper" else {"quality": "balanced" if poles else method}
+    if solver:
+        kw["solver"] = {"superlu": "direct", "amg": "amg"}[solver]
+    if poles:
+        kw["north"] = int(np.argmax(V[:, 2]))
+    m = conformap.sphere_map(V, F, **kw)
+    if method == "texture":
+        from conformap.texture import texture_coordinates
+
+        texture_coordinates(V, F, m.S)
+    stages = {k: v for k, v in m.timings.items() if k != "total"}
+    stages.update({f"step:{s.name}": s.seconds for s in m.steps})
+    return m.S, stages
+
+
 def worker(spec: str, method: str) -> dict:
     """One run in this process: the figures as a dict."""
     import conformap
     import conformap.sphere  # noqa: F401  (the package loads its modules when first used: not in the timed call)
     from conformap.distortion import distortion_summary
 
-    if method == "peer":
+    if method.startswith("peer"):
         import lapy.conformal  # noqa: F401  (likewise)
     V, F = load(spec)
     out: dict = {"vertices": len(V)}
@@ -108,26 +134,12 @@ def worker(spec: str, method: str) -> dict:
             S = S / np.linalg.norm(S, axis=1, keepdims=True)  # (the FreeSurfer sphere has radius 100)
             out["peak_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     else:
+        warm = method.endswith(WARM)
+        if warm:  # (a second call in the process: numba's code and the imports loaded by the first)
+            method = method.removesuffix(WARM)
+            _map(conformap, V, F, method)
         t = time.perf_counter()
-        if method == "peer":
-            S = _peer(V, F)
-            stages = {}
-        else:
-            method, _, solver = method.partition(":")
-            poles = method in ("north", "texture")
-            kw = {"method": "paper"} if method == "paper" else {"quality": "balanced" if poles else method}
-            if solver:
-                kw["solver"] = {"superlu": "direct", "amg": "amg"}[solver]
-            if poles:
-                kw["north"] = int(np.argmax(V[:, 2]))
-            m = conformap.sphere_map(V, F, **kw)
-            if method == "texture":
-                from conformap.texture import texture_coordinates
-
-                texture_coordinates(V, F, m.S)
-            S = m.S
-            stages = {k: v for k, v in m.timings.items() if k != "total"}
-            stages.update({f"step:{s.name}": s.seconds for s in m.steps})
+        S, stages = _map(conformap, V, F, method)
         out["seconds"] = time.perf_counter() - t
         out["stages"] = stages
         out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -179,13 +191,15 @@ def main(argv=None):
         return
     specs = args.meshes or GENERATED + ([p.stem for p in sorted(shared.glob("*.obj"))] if shared.is_dir() else [])
     methods = args.methods.split(",")
+    if any(m.startswith("cli") and m.endswith(WARM) for m in methods):
+        ap.error(f"the cli methods are whole processes: no {WARM} form")
     print(f"{'mesh':28s} {'method':16s} {'vertices':>8s} {'seconds':>8s} {'peak MB':>8s} {'degree':>6s} "
           f"{'flips':>5s} {'mean':>7s} {'max':>7s}", flush=True)  # fmt: skip
     rows = []
     for spec in specs:
         size = 0  # vertices, once a run of this mesh has said
         for method in methods:
-            if method == "best" and size > args.best_max:
+            if method.removesuffix(WARM) == "best" and size > args.best_max:
                 continue
             r = run(spec, method, args.timeout)
             r.update(mesh=spec, method=method)
