@@ -84,8 +84,10 @@ def _peer(V, F):
     return lc.spherical_conformal_map(lapy.TriaMesh(V, F))
 
 
-def _map(conformap, V, F, method: str) -> tuple[np.ndarray, dict]:
+def _map(V, F, method: str) -> tuple[np.ndarray, dict]:
     """One map by ``method`` (not a ``cli`` one): the points and the stages' seconds."""
+    import conformap
+
     if method == "peer":
         return _peer(V, F), {}
     method, _, solver = method.partition(":")
@@ -137,9 +139,9 @@ def worker(spec: str, method: str) -> dict:
         warm = method.endswith(WARM)
         if warm:  # (a second call in the process: numba's code and the imports loaded by the first)
             method = method.removesuffix(WARM)
-            _map(conformap, V, F, method)
+            _map(V, F, method)
         t = time.perf_counter()
-        S, stages = _map(conformap, V, F, method)
+        S, stages = _map(V, F, method)
         out["seconds"] = time.perf_counter() - t
         out["stages"] = stages
         out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

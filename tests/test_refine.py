@@ -516,7 +516,7 @@ def test_steps_are_free_of_the_moebius_motions():
 
 def test_plain_steps_give_way_to_lbfgs_after_max_plain_even_while_they_gain_much(monkeypatch):
     # the paper's map of a bumpy sphere: plain preconditioned steps gain more than QN_SWITCH for
-    # 7 steps, but with max_plain (fast's) the L-BFGS directions take over after that many
+    # 6 steps (the last 1.1%), but with max_plain (fast's) the L-BFGS directions take over after that many
     from conformap import refine
     from conformap.options import QUALITY_MAX_PLAIN
 
