@@ -42,6 +42,27 @@ def test_factorisation_is_reused_for_several_right_hand_sides():
     assert not np.allclose(X[0], X[1])
 
 
+@pytest.mark.parametrize("backend", CHOLESKY_BACKENDS)
+def test_several_right_hand_sides_in_one_block_match_one_by_one(backend, monkeypatch):
+    # the direct method solves the columns as one block: the same solutions and records as alone,
+    # a column not summing to zero projected first and a zero column solved as zero
+    import conformap.solve as cs
+
+    _skip_unless_installed(backend)
+    if backend == "superlu":
+        monkeypatch.setattr(cs, "_cholmod", lambda: None)
+    V, F = gallery.icosphere(3)
+    s = LaplacianSolver(cotangent_laplacian(V, F))
+    cols = [_rhs(len(V), 0), _rhs(len(V), 1) + 0.25, np.zeros(len(V))]
+    X, info = s.solve_many(cols)
+    assert s.factor.backend == backend
+    for x, f, res in zip(X, cols, info.residuals, strict=True):
+        alone, one = s.solve(f)
+        assert np.abs(x - alone).max() <= 1e-10 * np.abs(alone).max(initial=1.0)
+        assert abs(res - one.residuals[0]) <= 1e-10 and x.flags.c_contiguous
+    assert not np.any(X[2]) and info.residuals[2] == 0.0 and info.iterations == [0, 0, 0]
+
+
 def test_solves_keep_no_shared_state():
     # each solve returns its own record; the solver's state does not change with use
     V, F = gallery.icosphere(2)

@@ -703,14 +703,17 @@ class LaplacianSolver:
         else:
             x, its = _jacobi_cg(self.D, f, self.rtol, self.maxiter, self._Minv)
         x = x - x.mean()
-        seconds = time.perf_counter() - t0
+        return x, self._checked(x, f, fn, its, time.perf_counter() - t0)
+
+    def _checked(self, x: np.ndarray, f: np.ndarray, fn: float, its: int, seconds: float) -> SolveInfo:
+        """The record of one solve ``D x = f`` (``fn = ||f||``), raising SolverError if it failed."""
         if not np.all(np.isfinite(x)):
             raise SolverError(f"{self.method} solve produced {int(np.sum(~np.isfinite(x)))} non-finite values")
         res = float(np.linalg.norm(self.D @ x - f) / fn) if fn else 0.0
         if res > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{self.method} solve is inaccurate: relative residual {res:.2e}")
         backend = self.factor.backend if self.factor is not None else "pyamg" if self.method == "amg" else None
-        return x, SolveInfo(self.method, [its], [res], self.factor_seconds, seconds, backend)
+        return SolveInfo(self.method, [its], [res], self.factor_seconds, seconds, backend)
 
     def solve_many(self, columns: list[np.ndarray]) -> tuple[list[np.ndarray], SolveInfo]:
         """Solve for several right-hand sides; one :class:`SolveInfo` covering them all, in order.
@@ -724,7 +727,19 @@ class LaplacianSolver:
         xs : list of (n,) float arrays
         info : SolveInfo
         """
-        xs, infos = zip(*(self.solve(f) for f in columns), strict=True)
+        if self.method == "direct" and len(columns) > 1:
+            # one block solve reads the factor once for all the columns (the brain's map, 2 columns:
+            # 155 -> 94 ms)
+            t0 = time.perf_counter()
+            Fs = np.stack([np.asarray(f, dtype=float) for f in columns], axis=1)
+            Fs -= Fs.mean(axis=0)
+            X = self.factor.solve(Fs)
+            X -= X.mean(axis=0)
+            seconds = (time.perf_counter() - t0) / len(columns)
+            xs = [np.ascontiguousarray(X[:, k]) for k in range(len(columns))]
+            infos = [self._checked(x, Fs[:, k], float(np.linalg.norm(Fs[:, k])), 0, seconds) for k, x in enumerate(xs)]
+        else:
+            xs, infos = zip(*(self.solve(f) for f in columns), strict=True)
         info = infos[0]
         for other in infos[1:]:
             info = info + other
