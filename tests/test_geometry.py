@@ -102,7 +102,7 @@ def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
     assert compiled[2].max() > 2 and 2 <= compiled[-1].sum() < 20  # (edges of four faces; zero-area faces)
     for problem in ("shared by more than two faces", "pinched", "boundary edges", "2 connected components"):
         assert problem in report
-    monkeypatch.setattr(kernels, "load", lambda: None)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     for a, b in zip(compiled, run(), strict=True):
         np.testing.assert_array_equal(a, b)
     assert validate(V, F).format() == report

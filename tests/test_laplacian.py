@@ -62,7 +62,7 @@ def test_the_lower_pattern_is_the_same_compiled_and_in_numpy(monkeypatch):
     V, F = gallery.bumpy_sphere(6)
     assert len(F) >= kernels.MIN_FACES
     compiled = LowerPattern(F, len(V))
-    monkeypatch.setattr(kernels, "load", lambda: None)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     plain = LowerPattern(F, len(V))
     for name in ("indices", "indptr", "_edge", "_diag"):
         np.testing.assert_array_equal(getattr(compiled, name), getattr(plain, name))

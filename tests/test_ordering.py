@@ -70,7 +70,7 @@ def test_the_compiled_order_is_numpys(monkeypatch):
     V, F = gallery.bumpy_sphere(6)
     assert len(V) >= kernels.MIN_POINTS
     compiled = [_order(V, F, leaf=leaf) for leaf in (1, 64)]
-    monkeypatch.setattr(kernels, "load", lambda: None)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     for got, leaf in zip(compiled, (1, 64), strict=True):
         np.testing.assert_array_equal(got, _order(V, F, leaf=leaf))
 
@@ -156,7 +156,6 @@ def test_the_samples_are_of_the_input_faces_and_vertices_whatever_their_numbers(
 
 
 def test_the_first_use_order_is_the_same_compiled_or_not(monkeypatch):
-    import conformap._kernels as kernels
     from conformap.ordering import first_use_order
 
     V, F = gallery.bumpy_sphere(6)  # (81,920 faces: the compiled pass where numba is installed)
@@ -168,7 +167,7 @@ def test_the_first_use_order_is_the_same_compiled_or_not(monkeypatch):
     for k, v in enumerate(F.ravel()):
         first.setdefault(int(v), k)
     assert order[:-1].tolist() == sorted(first, key=first.get)
-    monkeypatch.setattr(kernels, "load", lambda: None)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     np.testing.assert_array_equal(first_use_order(F, n), order)
 
 
@@ -181,5 +180,5 @@ def test_the_compiled_face_layout_is_numpys(monkeypatch):
     V, F = gallery.bumpy_sphere(7)
     V = V * [1.0, 0.6, 0.3] - [0.2, 5.0, 0.1]  # (a cube whose corner is not the origin, coordinates of both signs)
     compiled = spatial_face_order(V, F)
-    monkeypatch.setattr(kernels, "load", lambda: None)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     np.testing.assert_array_equal(compiled, spatial_face_order(V, F))

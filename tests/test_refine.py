@@ -340,9 +340,10 @@ def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
     D = 0.1 * rng.normal(size=S.shape)
     th = corner_angles(*gallery.bumpy_sphere(3))[: len(F)]
     loss = mean_error_loss(0.05) if mean_error else None
-    monkeypatch.setattr(kernels, "MIN_FACES", 10**9)  # numpy
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")  # numpy
     E0, G0, det0, c0 = angle_energy(P, F, th, gradient=True, loss=loss)
     cubic0 = _orientation_cubic(P, D, F)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "1")
     # compiled=True: the kernels on a mesh of any size (a process that has them loaded)
     calls, summed = [], kernels.angle_loss_threaded
     monkeypatch.setattr(kernels, "angle_loss_threaded", lambda *a: calls.append(1) or summed(*a))
@@ -413,9 +414,9 @@ def test_vertex_kernels_match_numpy(fortran, monkeypatch):
     X, D = rng.normal(size=S.shape), 0.05 * rng.normal(size=S.shape)
     if fortran:
         X, D = np.asfortranarray(X), np.asfortranarray(D)
-    monkeypatch.setattr(kernels, "MIN_FACES", 10**9)
-    monkeypatch.setattr(kernels, "MIN_POINTS", 10**9)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     want = _step_parts(P, X, D)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "1")
     monkeypatch.setattr(kernels, "MIN_FACES", 0)
     monkeypatch.setattr(kernels, "MIN_POINTS", 0)
     assert kernels.available_points(len(P)) is not None
@@ -437,8 +438,9 @@ def test_geometry_kernels_match_numpy(monkeypatch):
     S = V + 0.05 * rng.normal(size=V.shape)
     S /= np.linalg.norm(S, axis=1, keepdims=True)
     S[F[0, 1]] = S[F[0, 0]]  # (a collapsed triangle)
-    monkeypatch.setattr(kernels, "MIN_FACES", 10**9)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     want = solid_angles(S, F), *corner_products(V, F)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "1")
     monkeypatch.setattr(kernels, "MIN_FACES", 0)
     got = solid_angles(S, F), *corner_products(V, F)
     assert (want[0] <= 0).sum() > 1 and want[0][0] == 0
@@ -566,6 +568,8 @@ def test_a_later_trial_taken_comes_with_its_gradient_where_it_is_cheap(compiled,
         kernels = _compiled_kernels()
         monkeypatch.setattr(kernels, "MIN_FACES", 0)
         monkeypatch.setattr(kernels, "MIN_POINTS", 0)
+    else:
+        monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     S, F = gallery.icosphere(3)
     P = S + 0.01 * np.random.default_rng(1).normal(size=S.shape)
     P /= np.linalg.norm(P, axis=1, keepdims=True)

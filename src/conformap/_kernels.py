@@ -8,8 +8,9 @@ loss with its gradient 104 -> 23 ms, then 21 -> 12 ms (two arctan2 a face instea
 threads); the cubic 46 -> 4 ms; the tangent projection 3.5 -> 0.45 ms. Also the checks' and the
 factorisations' combinatorics, O(size) where numpy sorts: counting sorts, runs of equal keys,
 union-find components (the checks of a 655k-vertex mesh 2.9 -> 1.3-1.7 s) and the nested-dissection
-order (1.1 -> 0.27 s there). Compiling takes a few seconds, once: the code is cached beside the
-module (0.2 s to load). Used for meshes of at least :data:`MIN_FACES` faces (:func:`available`).
+order (1.1 -> 0.27 s there). Built once per machine ahead of time into an extension module (:mod:`conformap._aot`,
+about 15 s; a millisecond to load), used for meshes of every size; where that cannot be built,
+numba's JIT-compiled kernels serve meshes of at least :data:`MIN_FACES` faces (:func:`available`).
 
 :func:`load` returns the kernels, or None when numba is not installed or ``CONFORMAP_NUMBA=0``.
 """
@@ -23,11 +24,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from . import _aot
 from ._optional import installed
 
-#: Meshes with fewer faces than this use numpy: importing numba and loading the cached code
-#: (about 0.7 s a process; compiling, about 1 s, once per machine) would cost more than the
-#: kernels save there (bumpy_sphere(5), 20k faces: the fast preset 0.38 -> 0.67 s with them).
+#: Meshes with fewer faces than this use numpy unless the kernels are built ahead of time
+#: (:mod:`conformap._aot`, a millisecond to load): numba's JIT-compiled ones cost 0.75-0.85 s a
+#: process to import and set up, more than they save there (bumpy_sphere(5), 20k faces: the fast
+#: preset 0.38 -> 0.67 s with them). The built ones serve every size: on the 13 shared meshes of
+#: fewer faces, fast 4.3 -> 2.7 s and balanced 9.4 -> 6.3 s in all (in-process, 2026-12-21).
 MIN_FACES = 50000
 #: Meshes with at least this many faces have their angle loss summed in threads (at most
 #: MAX_THREADS), one slice of the faces each.
@@ -43,15 +47,25 @@ MORTON_SPREAD = ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00
 
 
 def load() -> SimpleNamespace | None:
-    """The compiled kernels, or None (numba missing, or switched off by ``CONFORMAP_NUMBA=0``)."""
+    """The compiled kernels, or None (numba missing, or switched off by ``CONFORMAP_NUMBA=0``): the
+    ones built ahead of time where they can be built, else numba's JIT-compiled ones."""
     if os.environ.get("CONFORMAP_NUMBA", "1") == "0":
         return None
     return _compile()
 
 
+def built() -> SimpleNamespace | None:
+    """The kernels built ahead of time (building them once per machine where they are missing), or
+    None (numba missing or switched off, no C compiler, ``CONFORMAP_AOT=0``)."""
+    if os.environ.get("CONFORMAP_NUMBA", "1") == "0":
+        return None
+    return _built()
+
+
 def available(m: int) -> SimpleNamespace | None:
-    """The kernels for a mesh of ``m`` faces, or None where numpy is the better choice."""
-    return load() if m >= MIN_FACES else None
+    """The kernels for a mesh of ``m`` faces, or None where numpy is the better choice (a mesh of
+    fewer than :data:`MIN_FACES` faces without the built kernels)."""
+    return load() if m >= MIN_FACES else built()
 
 
 def threads() -> int:
@@ -96,19 +110,56 @@ def angle_loss_threaded(kernels, P, F, theta0, spec, gradient, G, det, c2) -> fl
 
 def available_points(n: int) -> SimpleNamespace | None:
     """The kernels for ``n`` points (the vertex-wise ones), or None where numpy is the better choice."""
-    return load() if n >= MIN_POINTS else None
+    return load() if n >= MIN_POINTS else built()
 
 
-@functools.cache  # compiled once per process (read-only afterwards)
+#: Each kernel's types, as numba.pycc declares them (C-contiguous arrays): the ahead-of-time build's
+#: (:mod:`conformap._aot`), whose functions take only these; a call of other types goes to numba's JIT.
+SIGNATURES = {
+    "angle_loss": "f8(f8[:,::1], i8[:,::1], f8[:,::1], i8, f8, f8, f8, b1, f8[:,::1], f8[::1], f8[::1])",
+    "orientation_cubic": "void(f8[:,::1], f8[:,::1], i8[:,::1], f8[:,::1])",
+    "tangent": "void(f8[:,::1], f8[:,::1], f8[:,::1])",
+    "retract": "void(f8[:,::1], f8, f8[:,::1], f8[:,::1])",
+    "gauge_sums": "void(f8[:,::1], f8[:,::1], f8[::1])",
+    "gauge_apply": "void(f8[:,::1], f8[:,::1], f8[::1], f8[::1], f8[:,::1])",
+    "keeps_orientation": "b1(f8[:,::1], f8)",
+    "axpy": "void(f8, f8[:,::1], f8[:,::1])",
+    "corner_products": "void(f8[:,::1], i8[:,::1], f8[:,::1], f8[:,::1])",
+    "solid_angles": "void(f8[:,::1], i8[:,::1], f8[::1])",
+    "zero_area": "void(f8[:,::1], i8[:,::1], f8, b1[::1])",
+    "signed_volume": "f8(f8[:,::1], i8[:,::1], f8[::1])",
+    "counting_order": "void(i8[::1], i8, i8[::1], i8[::1])",
+    "runs": "i8(i8[::1], i8[::1], i8[::1], i8[::1], i8[:,::1], i8[::1])",
+    "first_of_runs": "void(i8[:,::1], i8[::1], i8[::1])",
+    "component_roots": "void(i8[::1], i8[::1], i8[::1])",
+    "both_ways": "void(i8[::1], i8[::1], i8[::1], i8[::1])",
+    "nested_dissection": "void(f8[:,::1], i8[::1], i8[::1], i8, i8[::1])",
+    "corner_sum_codes": "void(f8[:,::1], i8[:,::1], f8[::1], f8, f8, u8[::1])",
+    "first_use": "i8(i8[:,::1], b1[::1], i8[::1])",
+}
+
+
+@functools.cache  # loaded once per process (read-only afterwards)
+def _built() -> SimpleNamespace | None:
+    return _aot.load(SIGNATURES, _jit)  # (no numba imported: see conformap._aot)
+
+
+@functools.cache  # (as _built)
 def _compile() -> SimpleNamespace | None:
-    numba = installed("numba")
-    if numba is None:
+    kernels = _built()
+    if kernels is not None:
+        return kernels
+    if installed("numba") is None:
         return None
-    jit = numba.njit(cache=True, nogil=True)
-    kernels = (angle_loss, orientation_cubic, tangent, retract, gauge_sums, gauge_apply, keeps_orientation, axpy,
-               corner_products, solid_angles, zero_area, signed_volume, counting_order, runs, first_of_runs,
-               component_roots, both_ways, nested_dissection, corner_sum_codes, first_use)  # fmt: skip
-    return SimpleNamespace(**{f.__name__: jit(f) for f in kernels})
+    return SimpleNamespace(**{name: _jit(name) for name in SIGNATURES})
+
+
+@functools.cache  # compiled once per process, at its first call (cached beside the module)
+def _jit(name: str):
+    """numba's JIT-compiled kernel ``name`` (the plain Python function where numba is missing)."""
+    numba = installed("numba")
+    kernel = globals()[name]
+    return kernel if numba is None else numba.njit(cache=True, nogil=True)(kernel)
 
 
 # The kernels, plain Python here (numba compiles them; run uncompiled they are merely slow).

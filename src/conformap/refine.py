@@ -157,9 +157,10 @@ def angle_energy(
         ``e^2 (1 + e^2 / tau^2)`` (e.g. a smoothed ``|e|`` to minimise the mean error itself).
     compiled : bool, optional
         Sum with the compiled kernels (the ``fast`` extra, where installed) or with numpy; by
-        default the kernels from :data:`conformap._kernels.MIN_FACES` faces, where they repay
-        loading numba. Where a process has loaded them anyway (it maps a large mesh) they are
-        quicker on any size: spot's 5856 faces, with the gradient, 1.2 -> 0.6 ms.
+        default as :func:`conformap._kernels.available` chooses (every size with the kernels built
+        ahead of time; numba's JIT-compiled ones from :data:`conformap._kernels.MIN_FACES` faces,
+        where they repay importing numba). Quicker on any size: spot's 5856 faces, with the
+        gradient, 1.2 -> 0.6 ms.
 
     Returns
     -------
