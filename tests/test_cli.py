@@ -359,3 +359,25 @@ def test_python_m_conformap_runs_the_entry_point(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "conformap", "map", str(tmp_path / "none.obj"), "-o",
                           str(tmp_path / "o.obj")], capture_output=True, text=True)  # fmt: skip
     assert bad.returncode == 2 and not (tmp_path / "o.obj").exists()
+
+
+def test_a_map_with_the_fast_extra_imports_no_scipy_linalg(tmp_path):
+    # scipy.sparse.linalg, csgraph and scipy.linalg cost 0.08-0.14 s a process to import: with
+    # CHOLMOD and the built kernels a map needs none of them (nor numba)
+    import subprocess
+    import sys
+
+    from conformap import _kernels
+    from conformap.solve import cholesky_backend
+
+    if cholesky_backend("auto") != "cholmod" or _kernels.built() is None:
+        pytest.skip("needs cvxopt and the built kernels (the fast extra with a C compiler)")
+    heavy = ("scipy.sparse.linalg", "scipy.sparse.csgraph", "scipy.linalg", "scipy.optimize", "numba")
+    code = (
+        "import sys; from conformap.cli import main; code = main(sys.argv[1:]); "
+        f"print(code, sorted(m for m in sys.modules if m.split('.')[0] == 'numba' or m.startswith({heavy})))"
+    )
+    out = tmp_path / "spot_sphere.obj"
+    run = subprocess.run([sys.executable, "-c", code, "map", str(DATA / "spot.obj"), "-o", str(out), "-q"],
+                         capture_output=True, text=True, check=True)  # fmt: skip
+    assert run.stdout.splitlines()[-1] == "0 []" and out.exists()

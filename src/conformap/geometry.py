@@ -10,7 +10,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from . import _kernels, _tol
 from ._numeric import cross_rows, dot_rows
@@ -151,6 +150,8 @@ def component_labels(a: np.ndarray, b: np.ndarray, count: int, kernels: SimpleNa
     numbers them; by union-find with ``kernels`` (see :func:`stable_order`).
     """
     if kernels is None:
+        from scipy.sparse.csgraph import connected_components  # (0.08-0.14 s to import: see conformap.solve)
+
         g = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(count, count))
         return connected_components(g, directed=False)[1]
     roots = np.arange(count, dtype=np.int64)

@@ -32,7 +32,7 @@ import numpy as np
 from . import _kernels
 from ._numeric import cross_rows, dot_rows
 from .distortion import corner_angles, flipped_faces
-from .geometry import face_areas
+from .geometry import component_labels, face_areas
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .projection import inverse_stereographic, rotation_to_south, sphere_to_plane
 from .solve import MultigridPreconditioner, SPDFactor
@@ -897,8 +897,6 @@ def _resolve_patches(V, S, F, flipped, k, weight_floor):
     Returns the new points, the number of vertices re-solved and the faces that touch them
     (sorted), or ``(None, 0, None)`` when the patches would cover almost the whole mesh.
     """
-    from scipy.sparse.csgraph import connected_components
-
     n = len(S)
     mask = np.zeros(n, dtype=bool)
     mask[F[flipped].ravel()] = True
@@ -912,7 +910,8 @@ def _resolve_patches(V, S, F, flipped, k, weight_floor):
     w = np.clip(cotangents(V, F[faces]), weight_floor, WEIGHT_CAP) / 2.0
     L = edge_weight_laplacian(local.reshape(-1, 3), w, len(verts))  # (every edge at a patch vertex, whole)
     inner = np.flatnonzero(mask[verts])
-    _, label = connected_components(L[inner][:, inner], directed=False)
+    sub = L[inner][:, inner].tocoo()
+    label = component_labels(sub.row, sub.col, len(inner), _kernels.available_points(len(inner)))
     trial = S.copy()
     for c in range(label.max() + 1):
         part = inner[label == c]

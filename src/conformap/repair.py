@@ -22,12 +22,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
+from . import _kernels
 from ._exceptions import NotTriangleMeshError
 from .checks import as_mesh_arrays
-from .geometry import edges, face_components, first_same_face, half_edge_pairs, split_fans, unit_scale, zero_area_faces
+from .geometry import (
+    component_labels,
+    edges,
+    face_components,
+    first_same_face,
+    half_edge_pairs,
+    split_fans,
+    unit_scale,
+    zero_area_faces,
+)
 
 __all__ = ["RepairReport", "repair_mesh", "require_faces", "MERGE_TOLERANCE"]
 
@@ -102,8 +110,7 @@ def _merge(V: np.ndarray, tol: float) -> np.ndarray:
         from scipy.spatial import cKDTree
 
         pairs = cKDTree(V[idx]).query_pairs(tol, output_type="ndarray")
-        g = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(idx), len(idx)))
-        lab = connected_components(g, directed=False)[1]
+        lab = component_labels(pairs[:, 0], pairs[:, 1], len(idx), _kernels.available_points(len(idx)))
     else:
         lab = np.unique(V[idx], axis=0, return_inverse=True)[1].ravel()
     first = np.full(lab.max() + 1 if len(lab) else 0, len(idx))
@@ -144,9 +151,8 @@ def _orient(F: np.ndarray) -> tuple[np.ndarray, int, int]:
     f1, f2 = h1 // 3, h2 // 3
     rows = np.concatenate([f1, f1 + m])
     cols = np.concatenate([np.where(same, f2 + m, f2), np.where(same, f2, f2 + m)])
-    g = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(2 * m, 2 * m))
-    lab = connected_components(g, directed=False)[1]
-    piece = connected_components(sp.coo_matrix((np.ones(len(f1)), (f1, f2)), shape=(m, m)), directed=False)[1]
+    lab = component_labels(rows, cols, 2 * m, _kernels.available(m))
+    piece = component_labels(f1, f2, m, _kernels.available(m))
     first = np.full(piece.max() + 1, m)
     np.minimum.at(first, piece, np.arange(m))
     root = first[piece]

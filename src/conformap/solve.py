@@ -39,8 +39,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import _tol
 from ._exceptions import MissingDependencyError, OptionError, SolverError
@@ -390,6 +388,11 @@ class SPDFactor:
             with a.lock:
                 self._numeric()
             return
+        # (scipy.sparse.linalg and csgraph are imported where used: 0.08-0.14 s a process, which a map
+        # with CHOLMOD and the compiled kernels never needs)
+        import scipy.sparse.linalg as spla
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
         A = sp.csr_matrix(A)
         self._perm = reverse_cuthill_mckee(A, symmetric_mode=True)
         A = A[self._perm][:, self._perm].tocsc()
@@ -786,6 +789,8 @@ def _jacobi_cg(A: sp.spmatrix, f: np.ndarray, rtol: float, maxiter: int | None =
         count[0] += 1
 
     maxiter = 10 * A.shape[0] if maxiter is None else maxiter
+    import scipy.sparse.linalg as spla  # (see SPDFactor._factorise)
+
     x, flag = spla.cg(A, f, x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=Minv, callback=cb)
     if flag > 0:
         res = np.linalg.norm(A @ x - f) / np.linalg.norm(f)
