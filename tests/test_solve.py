@@ -401,27 +401,3 @@ def test_a_multigrid_map_is_reproducible_and_leaves_numpys_random_numbers_alone(
     legacy.set_state(("MT19937", np.arange(624, dtype=np.uint32), 0, 0, 0.0))  # (another state)
     assert np.array_equal(sphere_map(V, F, solver="amg", quality="fast").S, first)  # (nor depends on it)
     legacy.set_state(state)
-
-
-def test_cholmods_options_are_left_as_found():
-    # the analysis takes AMD's order as the only one (nmethods=1) and puts cvxopt's module-wide
-    # options back afterwards, also when the analysis fails
-    import conformap.solve as cs
-
-    _skip_unless_installed("cholmod")
-    options = cs._cholmod().options
-    before = dict(options)
-    V, F = gallery.icosphere(2)
-    s = LaplacianSolver(cotangent_laplacian(V, F))
-    assert dict(options) == before
-    options["nmethods"] = 0
-    try:
-        with pytest.raises(RuntimeError), cs._given_order_only():
-            assert options["nmethods"] == 1
-            raise RuntimeError("inside")
-        assert options["nmethods"] == 0
-    finally:
-        options.clear()
-        options.update(before)
-    x, info = s.solve(_rhs(len(V)))
-    assert info.residuals[0] < 1e-10

@@ -30,7 +30,6 @@ Either way the solution returned has zero mean, i.e. lies in ``H^perp``.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import os
 import threading
@@ -402,14 +401,11 @@ class SPDFactor:
             raise SolverError(f"factorising {self.what} failed: {exc}") from None
 
     def _symbolic(self, M):
-        """CHOLMOD's analysis of ``M``: with the order given, the better of that and AMD's (CHOLMOD tries
-        both); else AMD's order, computed first and then given as the only one (:func:`_given_order_only`)."""
+        """CHOLMOD's analysis of ``M``, with the order given, if any (it keeps the better of that and AMD)."""
+        if self._order is None:
+            return _cholmod().symbolic(M, uplo="L")
         from cvxopt import matrix
 
-        if self._order is None:
-            order = matrix(installed("cvxopt.amd").order(M, uplo="L"), tc="i")
-            with _given_order_only():
-                return _cholmod().symbolic(M, p=order, uplo="L")
         return _cholmod().symbolic(M, p=matrix(np.asarray(self._order, dtype=np.int32).tolist(), tc="i"), uplo="L")
 
     def _numeric(self) -> None:
@@ -531,31 +527,6 @@ class _Analysis:
         self.holder: object | None = None  # the token of the SPDFactor whose numeric factor it holds
         self.broken = False
         self.lock = threading.Lock()  # (a refactorisation and the solve after it are one step)
-
-
-#: Held while CHOLMOD's options (cvxopt's module-wide dict) differ from their defaults.
-_OPTIONS_LOCK = threading.Lock()
-
-
-@contextlib.contextmanager
-def _given_order_only():
-    """CHOLMOD's analysis within takes the order given as it is (``nmethods=1``), trying no other.
-
-    By default it also runs its own AMD and keeps the better: the brain's analysis 0.22 s where
-    AMD's order from cvxopt.amd (0.10 s) and the analysis with it alone (0.06 s) take 0.16 s, with
-    the same numeric factorisation (0.14-0.16 s) and solves (3 columns: 71-74 ms).
-    """
-    options = _cholmod().options
-    with _OPTIONS_LOCK:
-        saved = options.get("nmethods")
-        options["nmethods"] = 1
-        try:
-            yield
-        finally:
-            if saved is None:
-                del options["nmethods"]
-            else:
-                options["nmethods"] = saved
 
 
 def _columns(indptr: np.ndarray) -> np.ndarray:
