@@ -480,20 +480,25 @@ def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return 0.5 * double_areas(p2 - p1, V[F[:, 0]] - p2)
 
 
-def shape_quality(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+def shape_quality(V: np.ndarray, F: np.ndarray, return_areas: bool = False):
     """Triangle shape quality ``4 sqrt(3) A / (l1^2 + l2^2 + l3^2)``: 1 equilateral, 0 degenerate.
 
     Parameters
     ----------
     V : (n, 3) float array
     F : (m, 3) int array
+    return_areas : bool
+        Also return the areas ``A`` (those of :func:`face_areas`, from the same edges).
 
     Returns
     -------
     q : (m,) float array in [0, 1]
+    A : (m,) float array, with ``return_areas``
     """
     e0, e1, e2 = opposite_edges(V, F)
-    return 2.0 * np.sqrt(3.0) * double_areas(e0, e1) / (dot_rows(e0, e0) + dot_rows(e1, e1) + dot_rows(e2, e2))
+    twice = double_areas(e0, e1)
+    q = 2.0 * np.sqrt(3.0) * twice / (dot_rows(e0, e0) + dot_rows(e1, e1) + dot_rows(e2, e2))
+    return (q, 0.5 * twice) if return_areas else q
 
 
 def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
