@@ -8,11 +8,12 @@ loss with its gradient 104 -> 23 ms, then 21 -> 12 ms (two arctan2 a face instea
 threads); the cubic 46 -> 4 ms; the tangent projection 3.5 -> 0.45 ms. Also the checks' and the
 factorisations' combinatorics, O(size) where numpy sorts: counting sorts, runs of equal keys,
 union-find components (the checks of a 655k-vertex mesh 2.9 -> 1.3-1.7 s) and the nested-dissection
-order (1.1 -> 0.27 s there). Built once per machine ahead of time into an extension module (:mod:`conformap._aot`,
-about 15 s; a millisecond to load), used for meshes of every size; where that cannot be built,
-numba's JIT-compiled kernels serve meshes of at least :data:`MIN_FACES` faces (:func:`available`).
+order (1.1 -> 0.27 s there). Built once per machine ahead of time into an extension module
+(:mod:`conformap._aot`, about 15 s; a millisecond to load), used for meshes of every size; where
+that cannot be built, numba's JIT-compiled kernels serve meshes of at least :data:`MIN_FACES` faces.
 
-:func:`load` returns the kernels, or None when numba is not installed or ``CONFORMAP_NUMBA=0``.
+:func:`available` returns the kernels for a mesh's size, :func:`load` whichever kind there is and
+:func:`built` the built ones, or None when numba is not installed or ``CONFORMAP_NUMBA=0``.
 """
 
 from __future__ import annotations
