@@ -191,6 +191,34 @@ def test_whole_file_obj_reader_gives_the_line_by_line_readers_arrays(name, tmp_p
     assert np.array_equal(V, V2) and np.array_equal(F, F2) and notes == notes2  # (bit for bit)
 
 
+def test_whole_file_obj_reader_reads_floats_through_orjson_as_numpy_does(tmp_path, monkeypatch):
+    # orjson (the fast extra) parses the vertex block as one JSON array: the same bits as numpy's
+    # parse for every spelling (shortest, fixed, long exponents, subnormals, integers, signed zeros),
+    # and the spellings JSON lacks (+1, .5, 1., inf, an integer -0) fall to numpy
+    import conformap._obj as obj
+
+    if obj._orjson() is None:
+        pytest.skip("orjson (the fast extra) is not installed")
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=600) * 10.0 ** rng.integers(-300, 300, size=600)
+    words = [repr(float(v)) for v in x[:150]] + [f"{v:.9g}" for v in x[150:300]] + [f"{v:.20e}" for v in x[300:450]]
+    words += [repr(float(v)) for v in rng.random(60) * 1e-310] + [str(int(v)) for v in rng.integers(-9, 9, 84)]
+    words += ["-0.0", "0.0", "1E+5", "-2.5e-3", "7"]
+    for extra, by_json in [([], True), (["-0"], False), ([".5"], False), (["+1"], False), (["1."], False),
+                           (["1e400"], False)]:  # fmt: skip
+        ws = words + extra + ["1"] * (-(len(words) + len(extra)) % 3)
+        assert (obj._json_floats(" ".join(ws).encode()) is not None) == by_json, extra
+        p = tmp_path / "m.obj"
+        p.write_text("".join(f"v {a}  {b}\t{c}\n" for a, b, c in zip(*[iter(ws)] * 3, strict=True)) + "f 1 2 3\n")
+        V = obj.read_obj(p)[0]
+        with monkeypatch.context() as m:
+            m.setattr(obj, "_orjson", lambda: None)
+            V2 = obj.read_obj(p)[0]
+        assert np.array_equal(V.view(np.int64), V2.view(np.int64)), extra  # (bit for bit, the sign of zero too)
+        assert np.signbit(V.ravel()[words.index("-0.0")]) and not np.signbit(V.ravel()[words.index("0.0")])
+    assert obj._json_floats(b"1 true 2") is None and obj._json_floats(b"1 [2] 3") is None
+
+
 @pytest.mark.parametrize(
     "text",
     [

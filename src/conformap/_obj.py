@@ -137,6 +137,10 @@ def _numbers(text: bytes, dtype, count: int) -> np.ndarray | None:
     """The whitespace-separated numbers of ``text``, or None unless they are ``count`` numbers of ``dtype``."""
     if b"#" in text:  # (a comment at the end of a line: the line by line reader cuts it off)
         return None
+    if dtype is float:
+        x = _json_floats(text)
+        if x is not None:
+            return x if x.size == count else None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # (numpy warns, for now, where it stops before the end)
@@ -144,6 +148,40 @@ def _numbers(text: bytes, dtype, count: int) -> np.ndarray | None:
     except (ValueError, DeprecationWarning):
         return None
     return x if x.size == count else None
+
+
+#: The bytes a JSON number may hold (digits, sign, point, exponent) and the blanks between them:
+#: only numbers are read as JSON.
+_NUMBER_TEXT = b"0123456789+-.eE \t\r\n"
+
+
+def _json_floats(text: bytes) -> np.ndarray | None:
+    """The whitespace-separated numbers of ``text`` parsed by orjson (the ``fast`` extra) as one JSON
+    array, or None where orjson is missing or the text is not such numbers.
+
+    orjson reads them correctly rounded, as numpy does (the same bits, tested; the brain's 454k
+    coordinates 0.12 -> 0.07 s). JSON's numbers are a subset of numpy's (no ``+1``, ``.5``, ``1.``,
+    ``inf``): those files fall to numpy (None), as do integers written ``-0``, whose sign JSON drops.
+    """
+    orjson = _orjson()
+    if orjson is None:
+        return None
+    if text.translate(None, _NUMBER_TEXT):
+        return None  # (true, false, null, brackets or quotes are JSON, not numbers)
+    b = np.frombuffer(text, dtype=np.uint8)
+    blank = b <= _SPACE  # (spaces, tabs and line breaks)
+    first = blank.copy()
+    first[1:] &= ~blank[:-1]  # (the first blank of each run becomes the comma)
+    keep = ~blank | first
+    out = b[keep]
+    out[blank[keep]] = ord(",")
+    joined = out.tobytes().strip(b",")
+    if b",-0," in joined or joined.startswith(b"-0,") or joined.endswith(b",-0") or joined == b"-0":
+        return None
+    try:
+        return np.array(orjson.loads(b"[" + joined + b"]"), dtype=float)
+    except (orjson.JSONDecodeError, TypeError, ValueError, OverflowError):
+        return None
 
 
 def _vertices(path, lines, at) -> np.ndarray:
