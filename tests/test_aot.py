@@ -88,6 +88,13 @@ def test_a_broken_module_in_the_cache_is_not_used(tmp_path, monkeypatch):
     assert _aot.load(_kernels.SIGNATURES, _kernels._jit) is None
 
 
+def test_a_cache_that_cannot_be_written_leaves_numbas_jit(tmp_path, monkeypatch):
+    _numba_or_skip()
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("CONFORMAP_CACHE_DIR", str(tmp_path / "file" / "cache"))  # (a folder inside a file)
+    assert _aot.load(_kernels.SIGNATURES, _kernels._jit) is None
+
+
 def test_the_module_name_follows_the_versions(monkeypatch):
     _numba_or_skip()
     name = _aot.module_name()
