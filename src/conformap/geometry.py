@@ -501,19 +501,21 @@ def shape_quality(V: np.ndarray, F: np.ndarray, return_areas: bool = False):
     return (q, 0.5 * twice) if return_areas else q
 
 
-def vertex_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+def vertex_areas(V: np.ndarray, F: np.ndarray, areas: np.ndarray | None = None) -> np.ndarray:
     """Barycentric vertex areas: a third of the area of each incident face.
 
     Parameters
     ----------
     V : (n, 3) float array
     F : (m, 3) int array
+    areas : (m,) float array, optional
+        :func:`face_areas` of ``V`` and ``F``, where the caller has them.
 
     Returns
     -------
     a : (n,) float array, summing to the surface area
     """
-    A = face_areas(V, F)
+    A = face_areas(V, F) if areas is None else areas
     return np.bincount(np.asarray(F).ravel(), weights=np.repeat(A / 3.0, 3), minlength=len(V))
 
 

@@ -213,7 +213,8 @@ class MapContext:
     ):
         self.V, self.F, self.D, self.solver, self.space, self.pattern = V, F, D, solver, space, pattern
         self.face_order, self.vertex_order = face_order, vertex_order
-        self.vertex_areas = vertex_areas(V, F)
+        self.face_areas = face_areas(V, F)
+        self.vertex_areas = vertex_areas(V, F, self.face_areas)  # (from those areas: computed once)
         if cotangents is not None:
             self.__dict__["cotangents"] = cotangents  # (the cached property's value, computed by the caller)
 
@@ -257,10 +258,6 @@ class MapContext:
         out = np.empty_like(X)
         out[self.vertex_order] = X
         return out
-
-    @cached_property
-    def face_areas(self) -> np.ndarray:
-        return face_areas(self.V, self.F)
 
     @cached_property
     def centroid_directions(self) -> tuple[np.ndarray, np.ndarray]:
