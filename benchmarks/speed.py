@@ -26,7 +26,8 @@ Methods (``--methods``, default all but ``cli``):
   ``cli-freesurfer-fast`` with ``--quality fast``;
 * any of the others with ``-warm`` (``fast-warm``, ``peer-warm``): its second call in the process,
   timed after an untimed first, as a program mapping many surfaces sees it (the first call of a
-  process also loads numba's compiled code, 0.4-0.8 s on 2 cores, and the lazily imported modules).
+  process also loads the lazily imported modules, and numba's compiled code where the kernels could not be
+  built ahead of time: 0.4-0.8 s on 2 cores; the built ones load in a millisecond).
 
 Each run is a fresh process (``--worker``), so its peak resident memory is its own. The
 table gives seconds (the map call alone, validation included; the whole process for ``cli``),
@@ -137,7 +138,7 @@ def worker(spec: str, method: str) -> dict:
             out["peak_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     else:
         warm = method.endswith(WARM)
-        if warm:  # (a second call in the process: numba's code and the imports loaded by the first)
+        if warm:  # (a second call in the process: the kernels and the imports loaded by the first)
             method = method.removesuffix(WARM)
             _map(V, F, method)
         t = time.perf_counter()
