@@ -451,9 +451,9 @@ def default_puncture(
     """
     F = np.asarray(F)
     if faces is not None:
-        score = face_areas(V, F[faces]) * shape_quality(V, F[faces])
-        return int(faces[first_best(score, None if rank is None else rank[faces])])
-    q, areas = shape_quality(V, F, return_areas=True)  # (one pass over the edges: the brain's 39 -> 17 ms)
+        q, areas = shape_quality(V, F[faces], return_areas=True)
+        return int(faces[first_best(areas * q, None if rank is None else rank[faces])])
+    q, areas = shape_quality(V, F, return_areas=True)  # (one pass over the edges: the brain's 39 -> 22 ms)
     vq = np.full(len(V), np.inf)
     np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
     ring_q = np.minimum(np.minimum(vq[F[:, 0]], vq[F[:, 1]]), vq[F[:, 2]])
