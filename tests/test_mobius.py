@@ -81,10 +81,29 @@ def test_sphere_action_matches_plane_action():
     )
 
 
-def test_rotation_matrix_round_trip():
-    R = rotation(4)
+def _half_turn(axis) -> np.ndarray:
+    u = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    return 2.0 * np.outer(u, u) - np.eye(3)
+
+
+@pytest.mark.parametrize(
+    "R",
+    [
+        rotation(4),
+        np.eye(3),
+        *(_half_turn(a) for a in np.eye(3)),
+        _half_turn([1.0, 2.0, -0.5]),
+        _half_turn([1.0, 1e-9, 0.0]),
+        rotation(7) @ _half_turn([0.0, 1.0, 1.0]),
+    ],
+    ids=["random", "identity", "half-x", "half-y", "half-z", "half-oblique", "half-near-x", "composed"],
+)
+def test_rotation_matrix_round_trip(R):
+    # (the closed form takes the quaternion from its largest component: every branch is here)
     S, _ = gallery.icosphere(2)
-    np.testing.assert_allclose(mobius_apply_sphere(rotation_mobius(R), S), S @ R.T, atol=1e-12)
+    M = rotation_mobius(R)
+    np.testing.assert_allclose(mobius_apply_sphere(M, S), S @ R.T, atol=1e-12)
+    assert abs(M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0] - 1) < 1e-12  # in SU(2)
     with pytest.raises(ValueError, match="rotation"):
         rotation_mobius(-R)
 

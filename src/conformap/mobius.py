@@ -20,8 +20,8 @@ import numpy as np
 
 from ._numeric import dot_rows, fixed_sample, weighted_median
 from .geometry import face_areas
-from .projection import HALF_TURN, homogeneous_to_sphere, rotation_to_south, sphere_to_homogeneous, sphere_to_plane
 from .projection import homogeneous_ratio as _ratio
+from .projection import homogeneous_to_sphere, sphere_to_homogeneous, sphere_to_plane
 
 __all__ = [
     "mobius_apply",
@@ -232,9 +232,29 @@ def rotation_mobius(R: np.ndarray) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=ROTATION_ATOL) or np.linalg.det(R) < 0:
         raise ValueError("R must be a proper 3 x 3 rotation matrix")
-    # Send three points to their rotated images: the poles and a point on the equator.
-    P = np.array([[0.0, 0, 1], [0, 0, -1], [1, 0, 0]])
-    return mobius_from_points(tuple(sphere_to_plane(P)), tuple(sphere_to_plane(P @ R.T)))
+    # The rotation's unit quaternion (w, a, b, c) as an element of SU(2), in closed form (25 us;
+    # three points sent to their images by mobius_from_points took 250): the conjugate of the
+    # physicists' w - i (a, b, c).sigma, since the sphere's x + iy is 2 p conj(q) here.
+    w, a, b, c = _quaternion(R)
+    return np.array([[w + 1j * c, 1j * a - b], [1j * a + b, w - 1j * c]])
+
+
+def _quaternion(R: np.ndarray) -> np.ndarray:
+    """The unit quaternion ``(w, a, b, c)`` of a rotation matrix, from its largest component (Shepperd)."""
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    k = int(np.argmax([trace, R[0, 0], R[1, 1], R[2, 2]]))
+    q = np.empty(4)
+    if k == 0:
+        q[0] = 0.5 * np.sqrt(1.0 + trace)
+        f = 0.25 / q[0]
+        q[1:] = (R[2, 1] - R[1, 2]) * f, (R[0, 2] - R[2, 0]) * f, (R[1, 0] - R[0, 1]) * f
+        return q
+    i = k - 1
+    j, m = (i + 1) % 3, (i + 2) % 3
+    r = 0.5 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[m, m])
+    f = 0.25 / r
+    q[0], q[1 + i], q[1 + j], q[1 + m] = (R[m, j] - R[j, m]) * f, r, (R[j, i] + R[i, j]) * f, (R[m, i] + R[i, m]) * f
+    return q
 
 
 def pole_normalization(
@@ -421,8 +441,11 @@ def boost_mobius(v: np.ndarray) -> np.ndarray:
     s = float(np.linalg.norm(v))
     if s == 0:
         return np.eye(2, dtype=complex)
-    R = HALF_TURN @ rotation_to_south(np.asarray(v, dtype=float) / s)  # v to the north pole
-    return mobius_compose(rotation_mobius(R.T), _dilation(s), rotation_mobius(R))
+    # exp(s/2 u.sigma) in this module's convention (see rotation_mobius), in closed form: 13 us
+    # where composing the dilation with two rotations took 600 (the gauge's search composes one a step)
+    u = np.asarray(v, dtype=float) / s
+    c, h = np.cosh(0.5 * s), np.sinh(0.5 * s)
+    return np.array([[c + h * u[2], h * complex(u[0], u[1])], [h * complex(u[0], -u[1]), c - h * u[2]]])
 
 
 def _boost_slopes(G: np.ndarray, T: np.ndarray) -> np.ndarray:

@@ -457,9 +457,14 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     else:
         PtP, s = np.einsum("ij,ik->jk", P, P), P.sum(axis=0)  # (not BLAS: see _dot)
         rhs = np.concatenate([cross_rows(X, P).sum(axis=0), _tangent(X, P).sum(axis=0)])
-    M = len(P) * np.eye(3) - PtP
-    C = np.array([[0.0, s[2], -s[1]], [-s[2], 0.0, s[0]], [s[1], -s[0], 0.0]])
-    c = np.linalg.solve(np.block([[M, C], [C.T, M]]), rhs)
+    # [[M, C], [C.T, M]] with M = n I - P^T P and C = [s]x, from Python floats (np.block of the
+    # blocks took 15-50 us a step; a small mesh's step is 1-2 ms)
+    (a, b, c), (d, e, f), (g, h, i) = PtP.tolist()
+    x, y, z = s.tolist()
+    n = float(len(P))
+    A = np.array([[n - a, -b, -c, 0.0, z, -y], [-d, n - e, -f, -z, 0.0, x], [-g, -h, n - i, y, -x, 0.0],
+                  [0.0, -z, y, n - a, -b, -c], [z, 0.0, -x, -d, n - e, -f], [-y, x, 0.0, -g, -h, n - i]])  # fmt: skip
+    c = np.linalg.solve(A, rhs)
     rot, dil = c[:3], c[3:]
     if kernels is not None:
         out = np.empty_like(P)
