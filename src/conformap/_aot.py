@@ -160,10 +160,24 @@ def _build_into(where: Path, name: str, path: Path, failed: Path) -> None:
 def _guarded(name: str, fast: Callable, signature: str, jit: Callable[[str], Callable], strict: bool) -> Callable:
     checks = _checks(signature)
     count = len(checks)
+    # (the checks split by kind and looped over inline: a small mesh's map makes some 1000 calls,
+    # each of up to 11 arguments; flags.carray is C-contiguous, aligned and writeable at once)
+    arrays = [(i, what, ndim) for i, (kind, what, ndim) in enumerate(checks) if kind == "array"]
+    scalars = [(i, what) for i, (kind, what, _) in enumerate(checks) if kind == "scalar"]
+    ndarray = np.ndarray
 
     def kernel(*args: Any) -> Any:
-        if len(args) == count and all(map(_fits, checks, args)):
-            return fast(*args)
+        if len(args) == count:
+            for i, dtype, ndim in arrays:
+                a = args[i]
+                if not (isinstance(a, ndarray) and a.dtype == dtype and a.ndim == ndim and a.flags.carray):
+                    break
+            else:
+                for i, types in scalars:
+                    if not isinstance(args[i], types):
+                        break
+                else:
+                    return fast(*args)
         if strict:
             got = ", ".join(_describe(a) for a in args)
             raise TypeError(f"compiled kernel {name}{signature[signature.index('(') :]} called with ({got})")
@@ -184,16 +198,6 @@ def _checks(signature: str) -> list[tuple[str, Any, int]]:
         else:
             out.append(("scalar", _SCALARS[code], 0))
     return out
-
-
-def _fits(check: tuple[str, Any, int], a: Any) -> bool:
-    kind, what, ndim = check
-    if kind == "scalar":
-        return isinstance(a, what)
-    if not isinstance(a, np.ndarray) or a.dtype != what or a.ndim != ndim:
-        return False
-    flags = a.flags
-    return flags.c_contiguous and flags.writeable and flags.aligned
 
 
 def _describe(a: Any) -> str:
