@@ -52,3 +52,27 @@ def test_multigrid_maps_find_the_same_distances():
     np.testing.assert_allclose(amg.distances(7), heat.distances(7), atol=1e-8)
     m = sphere_map(V, F, solver="amg", north=7)
     assert m.distortion()["flipped"] == 0 and m.S[7] @ [0, 0, 1] > 1 - 1e-9
+
+
+def test_default_poles_cost_the_map_no_refactorisation(monkeypatch):
+    # The poles' Poisson solves use the map's own factorisation, whose analysis the puncture
+    # correction and the refinement's preconditioner take in turn: found before them, the map's
+    # cotangent matrix is factorised once (found after, it was factorised again for them).
+    from conformap import solve
+
+    numeric = []
+    original = solve.SPDFactor._numeric
+
+    def counted(self, *args, **kwargs):
+        numeric.append(self.what)
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(solve.SPDFactor, "_numeric", counted)
+    V, F = gallery.bumpy_sphere(2)
+    m = sphere_map(V, F, north=3, quality="fast")
+    if m.solve.backend != "cholmod":
+        pytest.skip("SuperLU keeps one factorisation per matrix (no shared analysis to refactorise)")
+    assert numeric.count("the cotangent matrix") == 1
+    assert "the refinement's preconditioner" in numeric  # (the analysis was taken over in between)
+    south = HeatGeodesics(V, F).distances(3)
+    assert m.poles[1] == int(np.argmax(south))  # (the default south: farthest from the north)

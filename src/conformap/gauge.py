@@ -22,7 +22,7 @@ gives the moved sphere:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -219,6 +219,19 @@ class PoleGauge:
     meridian: int | None = None
     point: tuple[int, np.ndarray] | None = None
     dilation: str = "median"
+    #: Seconds that :meth:`resolved` spent finding the defaults (the poles' step reports them).
+    resolved_in: float = 0.0
+
+    def resolved(self, ctx: MapContext) -> PoleGauge:
+        """This gauge with its south pole and meridian chosen (:meth:`resolve`), for a map to find its
+        default poles early: their distances' Poisson solves use the map's own factorisation,
+        which the puncture correction and the refinement refactorise in turn (its analysis is
+        theirs too), so found before them they cost no refactorisation (the 151k brain: 0.1 s)."""
+        if self.south is not None and self.meridian is not None:
+            return self
+        t0 = time.perf_counter()
+        south, meridian = self.resolve(ctx)
+        return replace(self, south=south, meridian=meridian, resolved_in=time.perf_counter() - t0)
 
     def resolve(self, ctx: MapContext) -> tuple[int, int]:
         """The south pole and meridian vertices, defaults by geodesic distance."""
@@ -239,7 +252,7 @@ class PoleGauge:
         return south, meridian
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
-        t0 = time.perf_counter()
+        t0 = time.perf_counter() - self.resolved_in
         south, meridian = self.resolve(ctx)
         # (the report names the input's vertices)
         named = (ctx.input_vertex(v) for v in (self.north, south, meridian))

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from .geometry import edge_vectors, vertex_areas
+from .geometry import opposite_edges, vertex_areas
 from .laplacian import cotangent_laplacian, cotangents
 from .solve import LaplacianSolver, SPDFactor, lower_triangle, scaled_plus_diagonal
 
@@ -32,6 +32,10 @@ class HeatGeodesics:
         Its cotangent matrix, if already built.
     solver : LaplacianSolver, optional
         A factorisation of ``D`` to reuse for the Poisson step.
+    cot : (m, 3) float array, optional
+        The cotangents of the corner angles, if already computed.
+    areas : (n,) float array, optional
+        The vertex areas (the heat step's mass matrix), if already computed.
 
     Examples
     --------
@@ -44,18 +48,39 @@ class HeatGeodesics:
     True
     """
 
-    def __init__(self, V: Any, F: Any, *, D: sp.spmatrix | None = None, solver: LaplacianSolver | None = None):
+    def __init__(
+        self,
+        V: Any,
+        F: Any,
+        *,
+        D: sp.spmatrix | None = None,
+        solver: LaplacianSolver | None = None,
+        cot: np.ndarray | None = None,
+        areas: np.ndarray | None = None,
+    ):
         self.V = np.asarray(V, dtype=float)
         self.F = np.asarray(F)
         self.D = cotangent_laplacian(self.V, self.F) if D is None else D
         self.poisson = LaplacianSolver(self.D, "direct") if solver is None else solver
-        h = float(np.mean(np.linalg.norm(edge_vectors(self.V, self.F), axis=2)))
+        e = opposite_edges(self.V, self.F)  # e[k]: the edge opposite corner k, along the face
+        h = float(np.mean([np.linalg.norm(ek, axis=1).mean() for ek in e]))
         # M + h^2 D, from D's lower triangle. (Its own analysis: sharing the Poisson step's would
         # cost two refactorisations a source, as each distance takes a heat and a Poisson solve.)
         L = self.poisson.lower if self.poisson.lower is not None else lower_triangle(self.D)
-        H = scaled_plus_diagonal(L, h * h, vertex_areas(self.V, self.F))
-        self._heat = SPDFactor.from_lower(H, "the heat-method matrix")
-        self._cot = cotangents(self.V, self.F)
+        M = vertex_areas(self.V, self.F) if areas is None else areas
+        self._heat = SPDFactor.from_lower(scaled_plus_diagonal(L, h * h, M), "the heat-method matrix")
+        cot = cotangents(self.V, self.F) if cot is None else cot
+        # What every source shares (computed once: each distance is then its two solves and a few
+        # passes over the faces): grad u = sum_k u_k (N x e_k) / (2A) per face, and the divergence
+        # at corner k, (cot_(k+2) (p_(k+1) - p_k) + cot_(k+1) (p_(k+2) - p_k)) . X / 2 = c_k . X.
+        N = np.cross(e[2], -e[1])  # (p1 - p0) x (p2 - p0)
+        double_area = np.linalg.norm(N, axis=1)
+        N /= double_area[:, None]
+        self._grad = [np.cross(N, e[k]) / double_area[:, None] for k in range(3)]
+        # p_(k+1) - p_k is the edge opposite corner k + 2, p_(k+2) - p_k minus the one opposite k + 1
+        self._div = [0.5 * (cot[:, (k + 2) % 3, None] * e[(k + 2) % 3] - cot[:, (k + 1) % 3, None] * e[(k + 1) % 3])
+                     for k in range(3)]  # fmt: skip
+        self._cols = [np.ascontiguousarray(self.F[:, k]) for k in range(3)]
 
     def distances(self, source: int | tuple[int, np.ndarray]) -> np.ndarray:
         """Geodesic distance from a vertex, or from a point ``(face, barycentric)``, to every vertex.
@@ -68,7 +93,7 @@ class HeatGeodesics:
         -------
         d : (n,) float array, 0 at the source (interpolated, for a point)
         """
-        V, F, n = self.V, self.F, len(self.V)
+        F, n = self.F, len(self.V)
         delta = np.zeros(n)
         if isinstance(source, tuple):
             face, bary = source
@@ -76,23 +101,11 @@ class HeatGeodesics:
         else:
             delta[int(source)] = 1.0
         u = self._heat.solve(delta)
-        # Per-face gradient: grad u = sum_k u_k (N x e_k) / (2A), e_k the edge opposite corner k.
-        e = edge_vectors(V, F)  # (m, 3, 3): e[:, k] runs between the two corners other than k
-        N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-        double_area = np.linalg.norm(N, axis=1)
-        N /= double_area[:, None]
-        grad = sum(u[F[:, k], None] * np.cross(N, e[:, k]) for k in range(3)) / double_area[:, None]
+        grad = sum(np.take(u, c)[:, None] * g for c, g in zip(self._cols, self._grad, strict=True))
         X = -grad / np.maximum(np.linalg.norm(grad, axis=1), np.finfo(float).tiny)[:, None]
-        # Divergence at corner k: (cot at k+2 * (e to k+1) + cot at k+1 * (e to k+2)) . X / 2
         div = np.zeros(n)
-        cot = self._cot
-        for k in range(3):
-            i, j, l = F[:, k], F[:, (k + 1) % 3], F[:, (k + 2) % 3]
-            to_j, to_l = V[j] - V[i], V[l] - V[i]
-            val = cot[:, (k + 2) % 3] * np.einsum("ij,ij->i", to_j, X) + cot[:, (k + 1) % 3] * np.einsum(
-                "ij,ij->i", to_l, X
-            )
-            div += np.bincount(i, 0.5 * val, n)
+        for c, w in zip(self._cols, self._div, strict=True):
+            div += np.bincount(c, np.einsum("ij,ij->i", w, X), n)
         phi, _ = self.poisson.solve(-div)
         if isinstance(source, tuple):
             return phi - float(np.asarray(source[1], dtype=float) @ phi[F[int(source[0])]])

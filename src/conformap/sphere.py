@@ -33,7 +33,7 @@ import numpy as np
 from ._exceptions import OptionError, SolverError
 from .checks import MeshReport, check_mesh
 from .distortion import distortion_summary
-from .gauge import gauge_for, locate_on_surface
+from .gauge import PoleGauge, gauge_for, locate_on_surface
 from .geometry import shape_quality, unit_scale
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
@@ -366,7 +366,20 @@ class SphereMapper:
             plain(mean_error_stage, iterations=caps.get("mean-error", 0)),
         ]
         gauge = gauge_for(opts, north, point, caps.get("area", 0))
-        return [*(improve if conformal else []), gauge.apply, *([plain(final_repair_stage)] if conformal else [])]
+        first, last = [], gauge.apply
+        if isinstance(gauge, PoleGauge):  # (its default poles found first: see PoleGauge.resolved)
+            chosen = {"gauge": gauge}
+
+            def default_poles(ctx, S, paper):
+                chosen["gauge"] = gauge.resolved(ctx)
+                return S, []
+
+            def pole_normalisation(ctx, S, paper):  # (named as stage_label names a gauge's apply)
+                return chosen["gauge"].apply(ctx, S, paper)
+
+            first, last = [default_poles], pole_normalisation
+        improve = improve if conformal else []
+        return [*first, *improve, last, *([plain(final_repair_stage)] if conformal else [])]
 
     def _options(self, options: MapOptions | None, puncture: int | None, kw: dict[str, Any]) -> MapOptions:
         if options is None:

@@ -297,7 +297,7 @@ class MapContext:
     @cached_property
     def geodesics(self) -> HeatGeodesics:
         """Heat-method distances for the default poles, on the map's factorisation."""
-        return HeatGeodesics(self.V, self.F, D=self.D, solver=self.solver)
+        return HeatGeodesics(self.V, self.F, D=self.D, solver=self.solver, cot=self.cotangents, areas=self.vertex_areas)
 
     @cached_property
     def _angle_sample(self) -> tuple[np.ndarray, Callable[[np.ndarray], float]]:
