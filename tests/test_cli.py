@@ -378,6 +378,7 @@ def test_a_map_with_the_fast_extra_imports_no_scipy_linalg(tmp_path):
         f"print(code, sorted(m for m in sys.modules if m.split('.')[0] == 'numba' or m.startswith({heavy})))"
     )
     out = tmp_path / "spot_sphere.obj"
-    run = subprocess.run([sys.executable, "-c", code, "map", str(DATA / "spot.obj"), "-o", str(out), "-q"],
-                         capture_output=True, text=True, check=True)  # fmt: skip
-    assert run.stdout.splitlines()[-1] == "0 []" and out.exists()
+    for poles in ([], ["--north", "5"]):  # (the angle dilation about chosen poles: Newton's, not scipy's Brent)
+        run = subprocess.run([sys.executable, "-c", code, "map", str(DATA / "spot.obj"), "-o", str(out), "-q", *poles],
+                             capture_output=True, text=True, check=True)  # fmt: skip
+        assert run.stdout.splitlines()[-1] == "0 []" and out.exists()

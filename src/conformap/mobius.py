@@ -72,6 +72,9 @@ NEWTON_RTOL = 1e-7
 SIMPLEX_SIZE = 0.02
 SIMPLEX_XTOL = 1e-3
 SIMPLEX_MAXFEV = 600
+#: The axis whose boosts are the dilations about the poles (``z -> e^t z`` in the plane).
+POLE_AXIS = np.array([0.0, 0.0, 1.0])
+POLE_AXIS.flags.writeable = False
 #: The value a search sees for a forbidden candidate (a flipped or collapsed triangle).
 FORBIDDEN = 1e300
 #: Above this many faces the area search first runs on a fixed sample of AREA_COARSE_FACES faces
@@ -347,7 +350,9 @@ def optimal_mobius(
         Only dilate about the poles.
     gradient : callable, optional
         The objective's gradient with respect to the points, ``(n, 3) -> (n, 3)``;
-        then Newton's method runs on the boost vector of :func:`boost` instead of Nelder-Mead.
+        then Newton's method runs on the boost vector of :func:`boost` instead of Nelder-Mead
+        (with ``fix_poles``, on its length along the poles' axis instead of Brent's search: the
+        brain's angle dilation 23 evaluations -> a few gradients, and no scipy.optimize to import).
     x0 : (3,) float array, optional
         Another start ``(t, Re b, Im b)``, used when it is better than the identity.
 
@@ -371,15 +376,18 @@ def optimal_mobius(
 
     before = f(np.zeros(1 if fix_poles else 3))
     # (scipy.optimize is imported where used: 0.2 s a process, which the default map never needs)
+    # (fix_poles: the boosts along the poles' axis, the dilations about them; from a forbidden
+    # start, a sampled triangle flipped, Newton has no slope to follow, and Brent's search goes on
+    # until it finds allowed ones: decimated_knight's map with its north at the highest vertex)
+    if gradient is not None and not (fix_poles and before >= FORBIDDEN):
+        M = _newton(objective, np.asarray(S, dtype=float), gradient, before, axis=POLE_AXIS if fix_poles else None)
+        after = f_matrix(M)
+        return (M, before, after) if after < before else (np.eye(2, dtype=complex), before, before)
     if fix_poles:
         from scipy.optimize import minimize_scalar
 
         res = minimize_scalar(lambda t: f(np.array([t])), bracket=(-1.0, 1.0), tol=DILATION_TOL)
         x = np.array([res.x])
-    elif gradient is not None:
-        M = _newton(objective, np.asarray(S, dtype=float), gradient, before)
-        after = f_matrix(M)
-        return (M, before, after) if after < before else (np.eye(2, dtype=complex), before, before)
     else:
         start = np.zeros(3)
         if x0 is not None and f(np.asarray(x0, dtype=float)) < before:
@@ -456,8 +464,11 @@ def _boost_slopes(G: np.ndarray, T: np.ndarray) -> np.ndarray:
     return G.sum(axis=0) - dot_rows(G, T) @ T
 
 
-def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
+def _newton(objective, S: np.ndarray, gradient, before: float, axis: np.ndarray | None = None) -> np.ndarray:
     """Newton's method over boosts, each step from where the last ended; returns the Moebius matrix.
+
+    With ``axis`` (a unit vector) only the boosts along it: the dilations keeping ``axis`` and
+    ``-axis`` in place (``(0, 0, 1)``: the poles), a search of one parameter.
 
     Three parameters: the slopes come exactly from the point gradient (:func:`_boost_slopes`),
     the 3 x 3 Hessian from forward differences of the slopes over :data:`HESSIAN_STEP` at the
@@ -472,20 +483,26 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
     """
     M, T, value = np.eye(2, dtype=complex), S, before
     H = g_last = taken = None
-    for _ in range(NEWTON_MAXITER):
+    # The search's parameters: the boost vector itself, or its length along the axis.
+    basis = np.eye(3) if axis is None else np.asarray(axis, dtype=float).reshape(3, 1)
+    k = basis.shape[1]
+
+    def slopes(T: np.ndarray) -> np.ndarray:
         g = _boost_slopes(gradient(T), T)
+        return g if axis is None else basis.T @ g
+
+    for _ in range(NEWTON_MAXITER):
+        g = slopes(T)
         if H is not None:  # (after a step: its BFGS update, where the curvature allows one)
             y, sk = g - g_last, taken
             Hs = H @ sk
             ys, sHs = float(y @ sk), float(sk @ Hs)
             H = H + np.outer(y, y) / ys - np.outer(Hs, Hs) / sHs if ys > 0 and sHs > 0 else None
         if H is None:
-            H = np.empty((3, 3))
-            for k in range(3):
-                e = np.zeros(3)
-                e[k] = HESSIAN_STEP
-                Tk = boost(T, e)
-                H[:, k] = (_boost_slopes(gradient(Tk), Tk) - g) / HESSIAN_STEP
+            H = np.empty((k, k))
+            for j in range(k):
+                Tk = boost(T, HESSIAN_STEP * basis[:, j])
+                H[:, j] = (slopes(Tk) - g) / HESSIAN_STEP
         g_last = g
         w, Q = np.linalg.eigh(0.5 * (H + H.T))
         w = np.maximum(np.abs(w), 1e-8 * max(float(np.abs(w).max()), 1e-300))
@@ -500,7 +517,7 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
             break
         t = 1.0
         while t > MIN_NEWTON_STEP:
-            cand = boost(T, t * d)
+            cand = boost(T, t * (d if axis is None else basis @ d))
             fc = objective(cand)
             if fc < value - 1e-4 * t * decrement:
                 break
@@ -509,7 +526,7 @@ def _newton(objective, S: np.ndarray, gradient, before: float) -> np.ndarray:
             break
         gain = (value - fc) / abs(value)
         taken = t * d
-        M, T, value = mobius_compose(boost_mobius(taken), M), cand, float(fc)
+        M, T, value = mobius_compose(boost_mobius(taken if axis is None else basis @ taken), M), cand, float(fc)
         if gain < NEWTON_RTOL:
             break
     return M

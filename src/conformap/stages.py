@@ -328,12 +328,11 @@ class MapContext:
         """:func:`~conformap.mobius.optimal_mobius` of the angle energy on a fixed sample of faces.
 
         Only the sample's vertices are transformed while searching (a 150k-vertex map: 20 times
-        fewer points per evaluation). ``fix_poles``: a dilation about the poles only, by Brent
-        instead of Newton's method over boosts.
+        fewer points per evaluation). ``fix_poles``: a dilation about the poles only (Newton's
+        method over the boosts along their axis).
         """
         verts, objective = self._angle_sample
-        gradient = None if fix_poles else objective.gradient
-        return optimal_mobius(S[verts], objective, fix_poles=fix_poles, gradient=gradient)
+        return optimal_mobius(S[verts], objective, fix_poles=fix_poles, gradient=objective.gradient)
 
     def angle_energy_sample(self, S: np.ndarray) -> float:
         """The angle gauge's objective (the angle energy on its face sample) of ``S``."""
