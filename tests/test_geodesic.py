@@ -76,3 +76,19 @@ def test_default_poles_cost_the_map_no_refactorisation(monkeypatch):
     assert "the refinement's preconditioner" in numeric  # (the analysis was taken over in between)
     south = HeatGeodesics(V, F).distances(3)
     assert m.poles[1] == int(np.argmax(south))  # (the default south: farthest from the north)
+
+
+@pytest.mark.parametrize("quality", ["fast", "balanced"])
+def test_a_north_pole_at_a_sharp_tip_keeps_the_map_good(quality):
+    # The conformal method's puncture does not follow a chosen north pole: punctured next to the
+    # tip of a long ellipsoid its map had 13 flipped triangles and a mean angle error of 28.7
+    # degrees (against 3.1-3.8 without poles); the paper's method still punctures there.
+    V, F = gallery.ellipsoid((6.0, 1.0, 1.0), 3)
+    tip = int(np.argmax(V[:, 0]))
+    m = sphere_map(V, F, north=tip, quality=quality)
+    d, free = m.distortion(), sphere_map(V, F, quality=quality).distortion()
+    assert d["flipped"] == 0 and abs(d["degree"] - 1) < 1e-9
+    assert d["angle_mean"] < 1.2 * free["angle_mean"]
+    np.testing.assert_allclose(m.S[tip], [0, 0, 1], atol=1e-12)
+    paper = sphere_map(V, F, north=tip, method="paper")
+    assert tip in F[paper.puncture_face]

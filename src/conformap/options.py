@@ -72,7 +72,8 @@ class MapOptions:
     normalize : {"angle", "median", "area"}, optional
         The Moebius gauge; default ``"angle"`` for ``"conformal"``, ``"median"`` for ``"paper"``.
     puncture : int, optional
-        Face that goes to the north pole (default: chosen from the mesh, next to ``north``).
+        Face that goes to the north pole before any gauge (default: chosen from the mesh; with
+        ``method="paper"`` next to ``north``).
     north, south, meridian : int, optional
         Vertices for the poles and the prime meridian.
     north_point : (3,) floats, optional

@@ -292,7 +292,7 @@ class SphereMapper:
         ----------
         puncture : int, optional
             Face index for the puncture; default :func:`~conformap.stages.default_puncture`
-            (next to the north pole when one is chosen).
+            (with ``method="paper"``, next to the north pole when one is chosen).
         options : MapOptions, optional
             All options at once; or give them as keywords (``method``, ``normalize``,
             ``north``, ``south``, ``meridian``, ``north_point``, ``refine_iterations``,
@@ -322,7 +322,16 @@ class SphereMapper:
         if point is not None:
             point = (ctx.context_face(point[0]), point[1])
         if opts.puncture is None:
-            ring = None if north is None else np.flatnonzero(np.any(ctx.F == north, axis=1))
+            # The paper's map punctures next to a chosen north pole (its puncture is the pole; better
+            # there in 39 of the 60 cases below, worse in 19). The conformal method keeps its default
+            # puncture: on the 16 shared meshes with four north poles each (the highest vertex, the
+            # one of least x, two at random) its mean angle error was lower by more than 1% in 21
+            # cases (fast) and 12 (balanced) than next to the pole, higher in 1 and 2 (cheburashka's
+            # fast +1.3%, armadillo's balanced +4%), and it never failed where that failed: a sharp
+            # tip (screwdriver's highest vertex) 34.1 -> 2.35 degrees, decimated_knight's vertex 319
+            # 38.8 degrees and 12 flipped triangles -> 15.8 and none (balanced), homer 4.70 -> 3.08 (fast).
+            near = north is not None and opts.method != "conformal"
+            ring = np.flatnonzero(np.any(ctx.F == north, axis=1)) if near else None
             face = default_puncture(ctx.V, ctx.F, ring, rank=ctx.face_order)
         else:
             face = ctx.context_face(opts.puncture)
