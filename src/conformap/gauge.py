@@ -237,10 +237,11 @@ class PoleGauge:
         """The south pole and meridian vertices, defaults by geodesic distance."""
         south, meridian = self.south, self.meridian
         if south is None or meridian is None:
-            dn = ctx.geodesics.distances(self.north if self.point is None else self.point)
+            geodesics = ctx.geodesics()
+            dn = geodesics.distances(self.north if self.point is None else self.point)
             south = first_best(dn, ctx.vertex_order) if south is None else south
             if meridian is None:
-                score = np.minimum(dn, ctx.geodesics.distances(south))
+                score = np.minimum(dn, geodesics.distances(south))
                 score[[self.north, south]] = -1.0
                 meridian = first_best(score, ctx.vertex_order)
         if len({self.north, south, meridian}) < 3:
