@@ -585,3 +585,19 @@ def test_a_later_trial_taken_comes_with_its_gradient_where_it_is_cheap(compiled,
         np.testing.assert_allclose(G2, angle_energy(Q, F, th, gradient=True)[1], rtol=0, atol=1e-12 * np.abs(G2).max())
     else:
         assert G2 is None
+
+
+def test_a_pass_of_k_steps_solves_k_times(spot, monkeypatch):
+    # one preconditioner solve a step, done when the step needs it: the step after the last
+    # one is never taken, so its solve is not made (a pass of k steps made k + 1)
+    from conformap import solve
+
+    mf, _, paper, _ = spot
+    S, _ = repair_flips(mf.V, paper.F, paper.S)
+    solves = []
+    original = solve.SPDFactor.solve
+    monkeypatch.setattr(solve.SPDFactor, "solve", lambda self, b: solves.append(b.shape) or original(self, b))
+    S2, info = refine_angles(mf.V, paper.F, S, iterations=6)
+    assert info.iterations == 6 and info.stopped == "iterations"  # (no retry or race: the count is the pass's)
+    assert len(solves) == 6
+    assert len(flipped_faces(S2, paper.F)) == 0 and info.energy_end < info.energy_start

@@ -689,14 +689,12 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     history: list[tuple[np.ndarray, ...]] = []  # L-BFGS pairs (s, y, 1 / y.s, K^-1 y)
     qn_on = False  # plain preconditioned steps first: they take the large early corrections best
     G = space.tangent(G, P)
-    W = None  # K^-1 G, the step's one solve (done when the step before was taken)
+    W = W_last = None  # K^-1 G, the step's one solve; K^-1 G of the step before
     trace: list[float] = []
     stall = 0
     for it in range(1, iterations + 1):
-        if lu is None or (it - 1) % refactor_every == 0:
-            lu = _preconditioner(F, cot, area2, len(P), slot)
-            W = lu.solve(G)
-            _resolve_pairs(history, lu)
+        refactor = lu is None or (it - 1) % refactor_every == 0
+        lu, W = _step_solve(lu if not refactor else None, G, W, W_last, history, (F, cot, area2, slot))
         d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, history if qn_on else [], lu, scaling), P), P)
         slope = _dot(G, d)
         if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
@@ -724,12 +722,9 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
         if G2 is None:  # (a later trial, evaluated without its gradient)
             E2, G2, _, a2 = energy(Q, gradient=True)
         G2 = space.tangent(G2, Q)
-        # The next step's solve, done here (the pair needs it), unless the next step refactorises:
-        # it solves G anew then and gives every pair its K^-1 y (best on screwdriver: 204 -> 198 solves).
-        W2 = None if it % refactor_every == 0 else lu.solve(G2)
-        if quasi_newton:  # (switched off for good after a stall)
-            _remember(history, P, Q, G, G2, W, W2, space)
-        P, G, W, area2 = Q, G2, W2, a2
+        if quasi_newton:  # (switched off for good after a stall; its K^-1 y comes with the next solve)
+            _remember(history, P, Q, G, G2, W, None, space)
+        P, G, W, W_last, area2 = Q, G2, None, W, a2
         gain = (E - E2) / E if E > 0 else 0.0
         E = E2
         trace.append(E)
@@ -779,6 +774,27 @@ def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):
         if other is not None and (found is None or other[1] < found[1]):
             return other
     return found
+
+
+def _step_solve(lu, G: np.ndarray, W, W_last, history: list, refactor_with: tuple):
+    """The preconditioner ``K`` and ``W = K^-1 G`` for a step: ``K`` refactorised where ``lu`` is None
+    (from ``refactor_with``, ``(F, cot, area2, slot)``; every pair gets its ``K^-1 y`` anew), ``W``
+    solved where it is None, the newest pair's ``K^-1 y = W - W_last`` with it.
+
+    Solved when a step needs it, not as the step before ends: a run's last step needs none (one
+    solve fewer a pass), nor does a step after which the run stops.
+    """
+    if lu is None:
+        F, cot, area2, slot = refactor_with
+        lu = _preconditioner(F, cot, area2, len(G), slot)
+        W = lu.solve(G)
+        _resolve_pairs(history, lu)
+    elif W is None:
+        W = lu.solve(G)
+        if history and history[-1][3] is None:
+            s, y, rho, _ = history[-1]
+            history[-1] = (s, y, rho, W - W_last)
+    return lu, W
 
 
 def _resolve_pairs(history: list, lu) -> None:
