@@ -30,6 +30,11 @@ def test_export_round_trips_in_trimesh(spot_uv, tmp_path, suffix):
     assert len(back.vertices) == len(t.V) and len(back.faces) == len(t.F)
     np.testing.assert_allclose(back.vertices, t.V, atol=1e-6)
     np.testing.assert_allclose(back.visual.uv, t.UV, atol=1e-6)
+    if suffix == ".obj":  # (conformap's own writer: every number read back bit for bit, no trimesh needed)
+        lines = (tmp_path / "spot.obj").read_text().splitlines()
+        uv = np.array([ln.split()[1:] for ln in lines if ln.startswith("vt ")], dtype=float)
+        np.testing.assert_array_equal(uv, t.UV)
+        assert lines[0] == "mtllib spot.mtl" and "map_Kd spot.png" in (tmp_path / "spot.mtl").read_text()
     if suffix != ".ply":  # PLY carries uv; its image is written beside it
         mat = back.visual.material
         image = getattr(mat, "baseColorTexture", None) or getattr(mat, "image", None)

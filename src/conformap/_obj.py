@@ -273,6 +273,36 @@ def obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     return text.encode()
 
 
+def textured_obj_bytes(V: np.ndarray, UV: np.ndarray, F: np.ndarray, mtl: str, material: str) -> bytes:
+    """A textured OBJ file's bytes, one texture coordinate per vertex: ``mtllib mtl``, the ``v`` lines
+    and ``vt`` lines (each number's shortest exact decimal, as :func:`obj_bytes`), ``usemtl material``
+    and ``f a/a b/b c/c`` lines.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V, UV = np.eye(3), np.array([[0.0, 0], [1, 0], [0, 0.5]])
+    >>> textured_obj_bytes(V, UV, np.array([[0, 1, 2]]), "m.mtl", "tex").decode().splitlines()[-3:]
+    ['vt 0.0 0.5', 'usemtl tex', 'f 1/1 2/2 3/3']
+    """
+    V, UV = (np.ascontiguousarray(X, dtype=np.float64) for X in (V, UV))
+    F = np.ascontiguousarray(F, dtype=np.int64) + 1
+    faces = ("f %d/%d %d/%d %d/%d\n" * len(F)) % tuple(np.repeat(F, 2, axis=1).ravel().tolist())
+    return b"".join([f"mtllib {mtl}\n".encode(), _float_lines(V, b"v"), _float_lines(UV, b"vt"),
+                     f"usemtl {material}\n".encode(), faces.encode()])  # fmt: skip
+
+
+def _float_lines(X: np.ndarray, key: bytes) -> bytes:
+    """``key a b ...`` lines of the rows of a float64 array, each number's shortest exact decimal."""
+    if not len(X):
+        return b""
+    orjson = _orjson()
+    if orjson is not None:
+        return b"".join([key, b" ", _orjson_rows(orjson, X, key), b"\n"])
+    line = key.decode() + " %r" * X.shape[1] + "\n"
+    return ((line * len(X)) % tuple(X.ravel().tolist())).encode()
+
+
 #: The smallest magnitude from which orjson spells a finite float as ``repr`` does (checked with orjson
 #: 3.9 to 3.13, and tested): below it Python writes ``1e-05`` where orjson writes ``0.00001``.
 REPR_ALIKE_FROM = 1e-4

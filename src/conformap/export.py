@@ -116,12 +116,13 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
         (data,) = (v for k, v in parts.items() if k.endswith(".gltf"))  # (embedded: the JSON is all)
         files.append((p, data, "glTF"))
     elif suffix == ".obj":
-        trimesh = require("trimesh", extra="texture", feature="textured export")
-        text, extra = trimesh.exchange.obj.export_obj(
-            _trimesh(t, img, p.stem), include_texture=True, return_texture=True, mtl_name=f"{p.stem}.mtl"
-        )
-        files += [(p.parent / name, data, Path(name).suffix[1:].upper()) for name, data in extra.items()]
-        files.append((p, text.encode(), "OBJ"))
+        # (written here, not by trimesh: its writer and its import took 1.0 and 0.5 s of the brain's
+        # 8 s texture command, and spelled the numbers to 8 decimals)
+        from ._obj import textured_obj_bytes
+
+        files += [(stem.with_suffix(".png"), png_bytes(img[..., :3]), "PNG"),
+                  (stem.with_suffix(".mtl"), _mtl_bytes(f"{p.stem}.png"), "MTL"),
+                  (p, textured_obj_bytes(t.V, t.UV, t.F, f"{p.stem}.mtl", MATERIAL), "OBJ")]  # fmt: skip
     else:
         meshio = require("meshio", extra="io", feature="writing PLY files")
         point_data = {"texture_u": t.UV[:, 0], "texture_v": t.UV[:, 1], "input_index": t.vertex_map.astype(float)}
@@ -132,6 +133,14 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
     files.append((_vertex_map_path(p), _vertex_map_text(t.vertex_map), "index map"))
     # One set: nothing is replaced unless every file was written, and never the user's inputs.
     return write_all(files, keep=tuple(keep))
+
+
+#: The material the textured OBJ files name (their MTL's one, the PNG beside them its diffuse map).
+MATERIAL = "conformap_texture"
+
+
+def _mtl_bytes(png: str) -> bytes:
+    return f"newmtl {MATERIAL}\nKa 1 1 1\nKd 1 1 1\nmap_Kd {png}\n".encode()
 
 
 def _vertex_map_path(path: Path) -> Path:
@@ -203,7 +212,7 @@ def uv_into_obj(
             continue
         if head in ("f ", "f\t"):
             if face == 0:
-                out.append("usemtl conformap_texture")
+                out.append(f"usemtl {MATERIAL}")
             corners = line.split()[1:]
             new = []
             for k, corner in enumerate(corners):
@@ -216,7 +225,7 @@ def uv_into_obj(
         out.append(line)
     if face != len(t.F):
         raise MeshWriteError(f"{src}: holds {face} faces, the textured mesh {len(t.F)}: not the file it was made from")
-    mtl = (f"newmtl conformap_texture\nKa 1 1 1\nKd 1 1 1\nmap_Kd {p.stem}.png\n").encode()
-    files = [(p.with_suffix(".png"), png_bytes(img), "PNG"), (p.with_suffix(".mtl"), mtl, "MTL"),
+    files = [(p.with_suffix(".png"), png_bytes(img), "PNG"),
+             (p.with_suffix(".mtl"), _mtl_bytes(f"{p.stem}.png"), "MTL"),
              (p, ("\n".join(out) + "\n").encode(), "OBJ")]  # fmt: skip
     return write_all(files, keep=tuple(keep))
