@@ -1,7 +1,7 @@
 """Write textured meshes that 3D tools open: binary glTF, OBJ + MTL + PNG, PLY with uv.
 
-Needs the ``texture`` extra (trimesh and Pillow, the field's exporters). Every
-file is written atomically; each export also writes ``<name>.vertex_map.txt``,
+Needs the ``texture`` extra (trimesh for glTF, Pillow for the images; OBJ and its MTL are
+conformap's own, PLY meshio's). Every file is written atomically; each export also writes ``<name>.vertex_map.txt``,
 the input vertex of every output vertex (seam copies make the two differ), so
 per-vertex data of the input line up with ``data[vertex_map]``.
 """
