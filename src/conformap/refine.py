@@ -723,7 +723,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
             E2, G2, _, a2 = energy(Q, gradient=True)
         G2 = space.tangent(G2, Q)
         if quasi_newton:  # (switched off for good after a stall; its K^-1 y comes with the next solve)
-            _remember(history, P, Q, G, G2, W, None, space)
+            _remember(history, P, Q, G, G2, space)
         P, G, W, W_last, area2 = Q, G2, None, W, a2
         gain = (E - E2) / E if E > 0 else 0.0
         E = E2
@@ -804,17 +804,17 @@ def _resolve_pairs(history: list, lu) -> None:
         history[:] = [(s, y, rho, Z) for (s, y, rho, _), Z in zip(history, Zs, strict=True)]
 
 
-def _remember(history: list, P, Q, G, G2, W, W2, space=SPHERE) -> None:
-    """Add the L-BFGS pair of the step ``P -> Q`` (gradients ``G``, ``G2``; their solves ``W``, ``W2``)
-    if its curvature is positive.
+def _remember(history: list, P, Q, G, G2, space=SPHERE) -> None:
+    """Add the L-BFGS pair of the step ``P -> Q`` (gradients ``G``, ``G2``) if its curvature is positive.
 
-    ``y = G2 - G`` without moving ``G`` to ``Q``'s tangent plane, so that ``K^-1 y = W2 - W``
-    costs no solve; ``s`` lies in that plane, so ``s.y`` is the same either way.
+    ``y = G2 - G`` without moving ``G`` to ``Q``'s tangent plane, so that ``K^-1 y`` is the
+    difference of the two steps' solves (:func:`_step_solve` fills it in with the next one); ``s``
+    lies in that plane, so ``s.y`` is the same either way.
     """
     sk, yk = space.tangent(Q - P, Q), G2 - G
     ys = _dot(yk, sk)
     if ys > CURVATURE_RTOL * float(np.sqrt(_dot(yk, yk) * _dot(sk, sk))):  # curvature condition
-        history.append((sk, yk, 1.0 / ys, None if W2 is None else W2 - W))  # (None: _resolve_pairs fills it)
+        history.append((sk, yk, 1.0 / ys, None))  # (K^-1 y: None until the next solve)
         del history[:-LBFGS_MEMORY]
 
 
