@@ -265,12 +265,7 @@ def obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     """
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64) + 1
-    orjson = _orjson()
-    if orjson is not None and V.ndim == F.ndim == 2 and V.shape[1] == F.shape[1] == 3 and len(V) and len(F):
-        return b"".join([b"v ", _orjson_rows(orjson, V, b"v"), b"\nf ", _orjson_rows(orjson, F, b"f"), b"\n"])
-    # One %-format of the whole file: the brain's 151k vertices 0.47 -> 0.23 s (an f-string a line before).
-    text = ("v %r %r %r\n" * len(V)) % tuple(V.ravel().tolist()) + ("f %d %d %d\n" * len(F)) % tuple(F.ravel().tolist())
-    return text.encode()
+    return _lines(V, b"v") + _lines(F, b"f")
 
 
 def textured_obj_bytes(V: np.ndarray, UV: np.ndarray, F: np.ndarray, mtl: str, material: str) -> bytes:
@@ -288,18 +283,20 @@ def textured_obj_bytes(V: np.ndarray, UV: np.ndarray, F: np.ndarray, mtl: str, m
     V, UV = (np.ascontiguousarray(X, dtype=np.float64) for X in (V, UV))
     F = np.ascontiguousarray(F, dtype=np.int64) + 1
     faces = ("f %d/%d %d/%d %d/%d\n" * len(F)) % tuple(np.repeat(F, 2, axis=1).ravel().tolist())
-    return b"".join([f"mtllib {mtl}\n".encode(), _float_lines(V, b"v"), _float_lines(UV, b"vt"),
+    return b"".join([f"mtllib {mtl}\n".encode(), _lines(V, b"v"), _lines(UV, b"vt"),
                      f"usemtl {material}\n".encode(), faces.encode()])  # fmt: skip
 
 
-def _float_lines(X: np.ndarray, key: bytes) -> bytes:
-    """``key a b ...`` lines of the rows of a float64 array, each number's shortest exact decimal."""
+def _lines(X: np.ndarray, key: bytes) -> bytes:
+    """``key a b ...`` lines of the rows of a float64 or int64 (k, c) array, floats as their shortest
+    exact decimal: orjson's spelling where it is installed, else one %-format of the whole block (the
+    brain's 151k vertices 0.47 -> 0.23 s against an f-string a line)."""
     if not len(X):
         return b""
     orjson = _orjson()
     if orjson is not None:
         return b"".join([key, b" ", _orjson_rows(orjson, X, key), b"\n"])
-    line = key.decode() + " %r" * X.shape[1] + "\n"
+    line = key.decode() + (" %r" if X.dtype.kind == "f" else " %d") * X.shape[1] + "\n"
     return ((line * len(X)) % tuple(X.ravel().tolist())).encode()
 
 
