@@ -224,6 +224,8 @@ def test_whole_file_obj_reader_reads_floats_through_orjson_as_numpy_does(tmp_pat
     [
         "v 0 0\nv 1 0 0 1\nv 0 1 0\nf 1 2 3\n",  # 6 numbers for 2 vertices, wrongly split
         "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2\nf 3 4 1 2\n",  # 6 corners for 2 faces
+        "v 0 0 0 1\nv 1 0\nv 0 1 0\nf 1 2 3\n",  # 6 numbers for 2 vertices, the other way round
+        "v 0 0 0\nv \nv 1 0 0 0 1 0\nf 1 2 3\n",  # 9 numbers for 3 vertices, none on one line
         "v 0 0 0\rv 1 0 0\rv 0 1 0\rf 1 2 3\r",  # lone carriage returns end lines too
         "v 0 0 0\nv 1 0 0\nv 0 1 0\x0bv 0 0 1\nf 1 2 3\n",  # so does a vertical tab
         "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -1\n",  # relative indices
@@ -231,7 +233,18 @@ def test_whole_file_obj_reader_reads_floats_through_orjson_as_numpy_does(tmp_pat
         "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n",  # beyond int64
         "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3.0\n",  # not an index
     ],
-    ids=["vertex-split", "face-split", "lone-cr", "vertical-tab", "relative", "comment", "overflow", "float-index"],
+    ids=[
+        "vertex-split",
+        "face-split",
+        "vertex-split-back",
+        "empty-vertex",
+        "lone-cr",
+        "vertical-tab",
+        "relative",
+        "comment",
+        "overflow",
+        "float-index",
+    ],
 )
 def test_whole_file_obj_reader_leaves_the_other_files_to_the_line_by_line_reader(text, tmp_path):
     import conformap._obj as obj

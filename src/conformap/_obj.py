@@ -124,7 +124,12 @@ def _three_numbers(text: np.ndarray, lengths: np.ndarray, lines: np.ndarray, dty
     blank = body <= _SPACE  # (spaces, tabs and line breaks: nothing else below it here)
     word = ~blank
     word[1:] &= blank[:-1]  # (where a word begins)
-    if not (np.add.reduceat(word, at, dtype=np.int64) == 3).all():
+    begins = np.flatnonzero(word)
+    # Three words to a line: 3k words in all, each line's first at or after its start and its third
+    # before the next line's (then no line holds more or fewer). Half the time of counting them
+    # per line by np.add.reduceat (0.2 -> 0.1 s for 1.28M vertices' lines).
+    ends = np.append(at[1:], len(body))
+    if len(begins) != 3 * len(at) or not ((begins[0::3] >= at).all() and (begins[2::3] < ends).all()):
         return None  # (weights, colours, polygons or missing numbers)
     raw = body.tobytes()
     if b"/" in raw:
