@@ -1,7 +1,7 @@
 """Seconds, peak memory and accuracy of every quality preset, the paper's method and the peer, by mesh size.
 
 Run: python benchmarks/speed.py [MESH ...] [--methods fast,balanced,...] [--max-vertices N]
-     [--best-max N] [--plot speed.png]
+     [--best-max N] [--rounds N] [--plot speed.png]
 
 MESH is a file, a name in ../shared/meshes (``spot``) or a generated surface ``bumpy:K`` /
 ``icosphere:K`` (10 * 4^K + 2 vertices: K = 5, 6, 7, 8, 9 give 10k, 41k, 164k, 655k, 2.6M) or
@@ -28,6 +28,12 @@ Methods (``--methods``, default all but ``cli``):
   timed after an untimed first, as a program mapping many surfaces sees it (the first call of a
   process also loads the lazily imported modules, and numba's compiled code where the kernels could not be
   built ahead of time: 0.4-0.8 s on 2 cores; the built ones load in a millisecond).
+
+``--rounds N`` runs the methods of a mesh N times in turn (each round every method once, so that a
+round's runs share the machine's pace) and then prints, per method, the median seconds and the
+median and range of its seconds over the peer's of the same round: this machine's pace drifts by
+20-40% within minutes (LaPy's brain map 4.4-6.8 s in one hour), more than the speed issue's bounds
+leave, so one run against another says little.
 
 Each run is a fresh process (``--worker``), so its peak resident memory is its own. The
 table gives seconds (the map call alone, validation included; the whole process for ``cli``),
@@ -168,6 +174,48 @@ def run(spec: str, method: str, timeout: float) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+def _mesh_rows(spec: str, methods: list[str], args) -> list[dict]:
+    """The runs of one mesh: ``args.rounds`` rounds of the methods in turn, each printed as it ends."""
+    rows: list[dict] = []
+    size = 0  # vertices, once a run of this mesh has said
+    for turn in range(args.rounds):
+        for method in methods:
+            if method.removesuffix(WARM) == "best" and size > args.best_max:
+                continue
+            r = run(spec, method, args.timeout)
+            r.update(mesh=spec, method=method, round=turn)
+            rows.append(r)
+            if "error" in r:
+                print(f"{spec:28s} {method:16s} {r['error']}", flush=True)
+                continue
+            size = r["vertices"]
+            if args.max_vertices and r["vertices"] > args.max_vertices:
+                return rows
+            print(
+                f"{spec:28s} {method:16s} {r['vertices']:8d} {r['seconds']:8.2f} {r['peak_mb']:8.0f} "
+                f"{r['degree']:6.2f} {int(r['flipped']):5d} {r['angle_mean']:7.3f} {r['angle_max']:7.2f}",
+                flush=True,
+            )
+    if args.rounds > 1:
+        _print_rounds([r for r in rows if "error" not in r], methods)
+    return rows
+
+
+def _print_rounds(rows: list[dict], methods: list[str]) -> None:
+    """Per method of one mesh's rounds: the median seconds and, where the peer ran, the median and
+    range of the method's seconds over the peer's of the same round."""
+    peer = {r["round"]: r["seconds"] for r in rows if r["method"] == "peer"}
+    for method in methods:
+        own = [r for r in rows if r["method"] == method]
+        if not own:
+            continue
+        line = f"  {rows[0]['mesh']:26s} {method:16s} median {np.median([r['seconds'] for r in own]):7.2f} s"
+        ratios = [r["seconds"] / peer[r["round"]] for r in own if r["round"] in peer]
+        if ratios and method != "peer":
+            line += f", x peer median {np.median(ratios):.2f} (rounds {min(ratios):.2f}-{max(ratios):.2f})"
+        print(line + f" over {len(own)} rounds", flush=True)
+
+
 def growth(rows: list[tuple[int, float]]) -> float:
     """Least-squares slope of log seconds against log vertices."""
     n, t = np.log([r[0] for r in rows]), np.log([r[1] for r in rows])
@@ -181,6 +229,7 @@ def main(argv=None):
     ap.add_argument("--best-max", type=int, default=BEST_MAX, help="skip best above this many vertices")
     ap.add_argument("--max-vertices", type=int, default=None, help="skip meshes above this many vertices")
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per run")
+    ap.add_argument("--rounds", type=int, default=1, help="run the methods of each mesh this many times in turn")
     ap.add_argument("--plot", default=None, help="write seconds against vertices as this PNG")
     ap.add_argument("--json", default=None, help="also write every row to this JSON file")
     ap.add_argument("--shared", default=None, help=f"folder of the shared meshes (default {SHARED})")
@@ -200,28 +249,11 @@ def main(argv=None):
           f"{'flips':>5s} {'mean':>7s} {'max':>7s}", flush=True)  # fmt: skip
     rows = []
     for spec in specs:
-        size = 0  # vertices, once a run of this mesh has said
-        for method in methods:
-            if method.removesuffix(WARM) == "best" and size > args.best_max:
-                continue
-            r = run(spec, method, args.timeout)
-            r.update(mesh=spec, method=method)
-            rows.append(r)
-            if "error" in r:
-                print(f"{spec:28s} {method:16s} {r['error']}", flush=True)
-                continue
-            size = r["vertices"]
-            if args.max_vertices and r["vertices"] > args.max_vertices:
-                break
-            print(
-                f"{spec:28s} {method:16s} {r['vertices']:8d} {r['seconds']:8.2f} {r['peak_mb']:8.0f} "
-                f"{r['degree']:6.2f} {int(r['flipped']):5d} {r['angle_mean']:7.3f} {r['angle_max']:7.2f}",
-                flush=True,
-            )
+        rows += _mesh_rows(spec, methods, args)
     print("\ngrowth exponent (generated meshes of >= 100k vertices):")
     for method in methods:
         pts = [(r["vertices"], r["seconds"]) for r in rows if r["method"] == method and "error" not in r
-               and ":" in r["mesh"] and r["vertices"] >= 100_000]  # fmt: skip
+               and ":" in r["mesh"] and r["vertices"] >= 100_000 and r["round"] == 0]  # fmt: skip
         print(f"  {method:16s} {growth(pts):5.2f}  ({len(pts)} sizes)")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
@@ -233,7 +265,8 @@ def main(argv=None):
 
         fig, ax = plt.subplots(figsize=(7, 5), dpi=120)
         for method in methods:
-            pts = sorted((r["vertices"], r["seconds"]) for r in rows if r["method"] == method and "error" not in r)
+            pts = sorted((r["vertices"], r["seconds"]) for r in rows
+                         if r["method"] == method and "error" not in r and r["round"] == 0)  # fmt: skip
             if pts:
                 ax.loglog(*zip(*pts, strict=True), "o-", label=method)
         ax.set_xlabel("vertices")
