@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from _common import DATA
-from conformap import gallery, read_mesh, write_mesh
+from conformap import SphereMapper, gallery, read_mesh, write_mesh
 from conformap.cli import main
 
 
@@ -157,6 +157,54 @@ def test_verbose_progress_goes_to_stderr(spot, capsys):
     json.loads(cap.out)  # stdout stays pure JSON
     for stage in ("read", "validate", "factor", "solve", "correction", "refine", "angle normalisation"):
         assert f"] {stage}\n" in cap.err
+
+
+def test_refinement_steps_get_a_line_a_second_and_no_stage_of_their_own(monkeypatch, capsys):
+    # a long pass shows it moves (one line once STEP_LINE_SECONDS have passed, not one a step)
+    # and its steps stay inside its stage in the --profile table
+    from conformap.cli import _report
+
+    clock = [0.0, 0.0, 0.0, 0.4, 1.3, 1.6, 2.5, 2.6, 3.0]  # (the last one for every later call)
+    monkeypatch.setattr(_report.time, "perf_counter", lambda: clock.pop(0) if len(clock) > 1 else clock[0])
+    monkeypatch.setattr(_report, "_peak_rss_mb", lambda: 100.0)
+    progress = _report.Progress(True, profile=True)  # (t0 0.0)
+    progress("refine")  # 0.0 (and its row's start)
+    for done in (1, 2, 3, 4, 5):  # at 0.4, 1.3, 1.6, 2.5, 2.6
+        progress.step(done)
+    progress("write")  # 3.0
+    progress.finish()  # 3.0
+    err = capsys.readouterr().err.splitlines()
+    assert [ln.split("] ", 1)[1] for ln in err if ln.startswith("[")] == ["refine", "refine: 2 steps",
+                                                                         "refine: 4 steps", "write"]  # fmt: skip
+    rows = [ln.split()[0] for ln in err if ln.startswith("  ")][1:-1]  # (between the header and the total)
+    assert rows == ["refine", "write"]
+
+
+def test_a_map_tells_a_progress_with_a_step_method_each_passs_steps(spot):
+    class Recorder:
+        def __init__(self):
+            self.stages, self.steps = [], []
+
+        def __call__(self, stage):
+            self.stages.append(stage)
+
+        def step(self, done):
+            self.steps.append((self.stages[-1], done))
+
+    rec = Recorder()
+    m = SphereMapper(*_spot_arrays(spot)).map(progress=rec)
+    passes = [s for s in m.steps if s.iterations]
+    runs = {}
+    for stage, done in rec.steps:
+        runs.setdefault(stage, []).append(done)
+    assert len(runs) == len(passes) >= 2  # (the angle and the mean-error refinement at least)
+    for counts, step in zip(runs.values(), passes, strict=True):
+        assert counts == list(range(1, len(counts) + 1)) and counts[-1] >= step.iterations
+
+
+def _spot_arrays(path):
+    mf = read_mesh(path)
+    return mf.V, mf.F
 
 
 def test_quiet_and_profile(spot, capsys):

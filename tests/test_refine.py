@@ -65,6 +65,16 @@ def test_refinement_never_flips_and_lowers_the_energy():
     assert info.energy_end < 0.1 * info.energy_start and info.iterations <= 15
 
 
+def test_refinement_tells_its_progress_after_each_step():
+    V, F = gallery.bumpy_sphere(3)
+    p = sphere_map(V, F, method="paper")
+    told: list[int] = []
+    S, info = refine_angles(V, F, p.S, iterations=7, progress=told.append)
+    S2, _ = refine_angles(V, F, p.S, iterations=7)
+    assert info.iterations > 0 and told == list(range(1, info.iterations + 1))
+    assert np.array_equal(S, S2)  # (progress does not change the map)
+
+
 def test_refinement_refuses_a_folded_start():
     V, F = gallery.icosphere(2)
     S = V.copy()

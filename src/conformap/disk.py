@@ -374,7 +374,7 @@ def disk_map(
     inner = loop if vertex_order is None else inverse_permutation(vertex_order)[loop]  # (the loop in those numbers)
     space = PlaneSpace(inner, mode)
     ctx = MapContext(Vc, Fc, cotangent_laplacian(Vc, Fc), None, space=space, face_order=face_order,
-                     vertex_order=vertex_order).one_map()  # fmt: skip
+                     vertex_order=vertex_order).one_map(progress)  # fmt: skip
     ctx.cotangents  # noqa: B018 (computed once, shared by the start and the refinement)
     t2 = time.perf_counter()
     say(f"{target} start")

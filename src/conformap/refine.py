@@ -23,6 +23,7 @@ Two steps fix that, both working on the sphere positions directly:
 from __future__ import annotations
 
 import functools
+import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -562,6 +563,7 @@ def refine_angles(
     space: SphereSpace = SPHERE,
     preconditioner: PreconditionerSlot | None = None,
     max_plain: int | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -595,6 +597,9 @@ def refine_angles(
     max_plain : int, optional
         Plain preconditioned steps before the L-BFGS ones at most (default: until one gains less
         than :data:`QN_SWITCH`; see :data:`conformap.options.QUALITY_MAX_PLAIN`).
+    progress : callable, optional
+        Called after each step with the steps taken so far (every run's: a rerun or a race
+        below counts on), e.g. to show that a long pass moves.
 
     Returns
     -------
@@ -631,7 +636,10 @@ def refine_angles(
         raise ValueError(f"refine_angles needs a map without flipped triangles; {flipped} are flipped")
     # (one preconditioner for every run below, and for the caller's next pass when it gives a slot)
     slot = PreconditionerSlot() if preconditioner is None else preconditioner
-    common = {"space": space, "slot": slot, "start": start, "max_plain": max_plain}
+    common = {"space": space, "slot": slot, "start": start, "max_plain": max_plain, "on_step": None}
+    if progress is not None:
+        taken = itertools.count(1)
+        common["on_step"] = lambda: progress(next(taken))
     P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
                                                     quasi_newton=True, scaling=scaling, **common)  # fmt: skip
     if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
@@ -673,7 +681,7 @@ def _objective(V, F, theta0, tau, loss, area_weight):
 
 
 def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2",
-             space=SPHERE, slot, start=None, max_plain=None):  # fmt: skip
+             space=SPHERE, slot, start=None, max_plain=None, on_step=None):  # fmt: skip
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
@@ -681,7 +689,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     after each step. With ``rival`` (another run's energies per step) the run stops
     (``"behind"``) once, at its pace over the last ``RACE_GRACE`` steps, it would not get
     below the rival's final energy within the budget. ``start``: ``energy(P, gradient=True)``, where
-    the caller has it. ``max_plain``: see :func:`refine_angles`.
+    the caller has it. ``max_plain``: see :func:`refine_angles`. ``on_step``: called after each step.
     """
     E, G, _, area2 = energy(P, gradient=True) if start is None else start
     E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
@@ -728,6 +736,8 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
         gain = (E - E2) / E if E > 0 else 0.0
         E = E2
         trace.append(E)
+        if on_step is not None:
+            on_step()
         if rival and it > RACE_GRACE and E > rival[-1]:
             # Given up when, at its recent pace, it would not reach the rival's end within the budget.
             pace = (trace[-1 - RACE_GRACE] - E) / RACE_GRACE

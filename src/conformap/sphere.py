@@ -311,7 +311,7 @@ class SphereMapper:
             For options out of range for this mesh or that contradict each other.
         """
         opts = self._options(options, puncture, kw)
-        ctx = self.context.one_map()
+        ctx = self.context.one_map(progress)
         north, point = self._north(opts)
         # (the stages take rows of ctx.F and vertices of ctx.V)
         north, staged = ctx.context_vertex(north), opts

@@ -290,9 +290,14 @@ class MapContext:
             self.V, self.F, S, iterations=iterations, theta0=self.theta0, cot=self.cotangents, space=self.space, **kw
         )
 
-    def one_map(self) -> OneMap:
-        """A view of this context for one map, with what that map keeps to itself."""
-        return OneMap(self)
+    def one_map(self, progress: Callable[[str], None] | None = None) -> OneMap:
+        """A view of this context for one map, with what that map keeps to itself.
+
+        Where ``progress`` (the map's stage callback) has a ``step`` method, each refinement
+        pass calls it with its steps so far (:class:`conformap.cli._report.Progress` shows a
+        long pass's steps that way); a plain callable hears of the stages only.
+        """
+        return OneMap(self, getattr(progress, "step", None))
 
     def geodesics(self) -> HeatGeodesics:
         """Heat-method distances for the default poles, on the map's factorisation.
@@ -366,17 +371,19 @@ class OneMap:
     another's matrix (:class:`conformap.solve.SPDFactor`).
     """
 
-    def __init__(self, context: MapContext):
+    def __init__(self, context: MapContext, steps: Callable[[int], None] | None = None):
         self.context = context
         factor = None if context.solver is None else context.solver.factor
         amg = context.solver is not None and context.solver.method == "amg"
         self.preconditioner = PreconditionerSlot(pattern=context.pattern, share=factor, multigrid=amg)
+        self.step_progress = steps  # (told each refinement pass's steps so far: see one_map)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.context, name)
 
     def refine(self, S: np.ndarray, iterations: int, **kw: Any) -> tuple[np.ndarray, RefineInfo]:
-        """:meth:`MapContext.refine` with this map's preconditioner."""
+        """:meth:`MapContext.refine` with this map's preconditioner (and its step progress)."""
+        kw.setdefault("progress", self.step_progress)
         return self.context.refine(S, iterations, preconditioner=self.preconditioner, **kw)
 
 

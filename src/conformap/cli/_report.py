@@ -12,6 +12,9 @@ from ..disk import DiskMap
 from ..io import json_text
 from ..sphere import SphereMap
 
+#: Seconds since the last progress line before a refinement step gets a line of its own.
+STEP_LINE_SECONDS = 1.0
+
 
 class Progress:
     """Stage lines on stderr (``[  0.12s] solve``) when enabled, and with ``profile`` a table of every stage.
@@ -29,6 +32,7 @@ class Progress:
         self.t0 = time.perf_counter()
         self.rows: list[tuple[str, float, float, float]] = []
         self._current: tuple[str, float] | None = None
+        self._said = self.t0  # (when the last line was printed)
         self._rss = _peak_rss_mb()
 
     @classmethod
@@ -42,8 +46,19 @@ class Progress:
     def __call__(self, msg: str) -> None:
         self._close()
         self._current = (msg, time.perf_counter())
+        self._said = self._current[1]
         if self.enabled:
             print(f"[{time.perf_counter() - self.t0:7.2f}s] {msg}", file=sys.stderr, flush=True)
+
+    def step(self, done: int) -> None:
+        """A refinement pass has taken ``done`` steps: a line (``[ 40.12s] refine: 6 steps``) where
+        :data:`STEP_LINE_SECONDS` have passed since the last line, so that a long pass (a 1M-vertex
+        mesh's: 1-2 s a step) shows it moves and a quick one adds nothing. Not a stage of its own."""
+        now = time.perf_counter()
+        if not self.enabled or self._current is None or now - self._said < STEP_LINE_SECONDS:
+            return
+        self._said = now
+        print(f"[{now - self.t0:7.2f}s] {self._current[0]}: {done} steps", file=sys.stderr, flush=True)
 
     def _close(self) -> None:
         if self._current is None:
