@@ -702,7 +702,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     stall = 0
     for it in range(1, iterations + 1):
         refactor = lu is None or (it - 1) % refactor_every == 0
-        lu, W = _step_solve(lu if not refactor else None, G, W, W_last, history, (F, cot, area2, slot))
+        lu, W = _step_solve(lu, refactor, G, W, W_last, history, (F, cot, area2, slot))
         d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, history if qn_on else [], lu, scaling), P), P)
         slope = _dot(G, d)
         if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
@@ -786,15 +786,15 @@ def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):
     return found
 
 
-def _step_solve(lu, G: np.ndarray, W, W_last, history: list, refactor_with: tuple):
-    """The preconditioner ``K`` and ``W = K^-1 G`` for a step: ``K`` refactorised where ``lu`` is None
-    (from ``refactor_with``, ``(F, cot, area2, slot)``; every pair gets its ``K^-1 y`` anew), ``W``
-    solved where it is None, the newest pair's ``K^-1 y = W - W_last`` with it.
+def _step_solve(lu, refactor: bool, G: np.ndarray, W, W_last, history: list, refactor_with: tuple):
+    """The preconditioner ``K`` and ``W = K^-1 G`` for a step: ``K`` refactorised where ``refactor``
+    (from ``refactor_with``, ``(F, cot, area2, slot)``; every pair gets its ``K^-1 y`` anew), else
+    ``W`` solved where it is None, the newest pair's ``K^-1 y = W - W_last`` with it.
 
     Solved when a step needs it, not as the step before ends: a run's last step needs none (one
     solve fewer a pass), nor does a step after which the run stops.
     """
-    if lu is None:
+    if refactor:
         F, cot, area2, slot = refactor_with
         lu = _preconditioner(F, cot, area2, len(G), slot)
         W = lu.solve(G)
