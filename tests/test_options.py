@@ -20,8 +20,8 @@ def test_defaults_depend_on_the_method():
 def test_quality_sets_the_budget_unless_one_is_given():
     budgets = {q: (MapOptions(quality=q).refine_iterations, MapOptions(quality=q, normalize="area").refine_iterations)
                for q in ("fast", "balanced", "best")}  # fmt: skip
-    assert budgets == {"fast": (9, 19), "balanced": (50, 70), "best": (250, 350)}
-    assert refine_schedule(MapOptions(quality="fast")) == {"angle": 9}
+    assert budgets == {"fast": (4, 19), "balanced": (50, 70), "best": (250, 350)}
+    assert refine_schedule(MapOptions(quality="fast")) == {"angle": 4}
     # best gives its extra steps to the mean-error pass (a long first pass stalls what follows)
     assert refine_schedule(MapOptions(quality="best")) == {"angle": 20, "gauge": 10, "mean-error": 220}
     assert MapOptions(quality="best", refine_iterations=7).refine_iterations == 7

@@ -6,11 +6,19 @@ import numpy as np
 import pytest
 
 from _common import DATA, REFINED_ATOL, REFINED_RTOL
-from conformap import SphereMapper, gallery, read_mesh, sphere_map
+from conformap import SphereMapper, gallery, read_mesh, refine, sphere, sphere_map
 from conformap.distortion import angle_distortion, corner_angles, degree, flipped_faces
 from conformap.geometry import face_areas
 from conformap.mobius import log_area_objective
-from conformap.refine import angle_energy, refine_angles, repair_flips
+from conformap.refine import (
+    POLISH_DEGREES,
+    POLISH_MEAN_SLACK,
+    POLISH_RINGS,
+    angle_energy,
+    polish_worst,
+    refine_angles,
+    repair_flips,
+)
 
 
 @pytest.fixture(scope="module")
@@ -611,3 +619,88 @@ def test_a_pass_of_k_steps_solves_k_times(spot, monkeypatch):
     assert info.iterations == 6 and info.stopped == "iterations"  # (no retry or race: the count is the pass's)
     assert len(solves) == 6
     assert len(flipped_faces(S2, paper.F)) == 0 and info.energy_end < info.energy_start
+
+
+def _drag(S, F):
+    """``S`` with vertex 0 dragged most of the way towards a neighbour, across its triangles (none flips)."""
+    S = S.copy()
+    S[0] = S[0] + 0.8 * (S[F[F[:, 0] == 0][0, 1]] - S[0])
+    S[0] /= np.linalg.norm(S[0])
+    return S
+
+
+def _hot_spot():
+    """A map of a bumpy sphere dragged (:func:`_drag`) so its corners at vertex 0 are off by far more
+    than the polish's threshold."""
+    V, F = gallery.bumpy_sphere(3)
+    S = _drag(sphere_map(V, F).S, F)
+    assert flipped_faces(S, F).size == 0
+    return V, F, S
+
+
+def test_polish_lowers_the_worst_corner_and_moves_its_patch_alone():
+    V, F, S = _hot_spot()
+    before = angle_distortion(V, S, F)
+    bad = before.max(axis=1) > POLISH_DEGREES
+    S2, info = polish_worst(V, F, S)
+    after = angle_distortion(V, S2, F)
+    assert info.kept and info.faces == int(bad.sum()) > 0
+    assert after.max() < 0.1 * before.max()  # measured 46.8 -> 3.3 degrees
+    assert info.max_before == pytest.approx(before.max()) and info.max_after == pytest.approx(after.max())
+    assert after.mean() <= (1 + POLISH_MEAN_SLACK) * before.mean()
+    assert flipped_faces(S2, F).size == 0 and np.abs(np.linalg.norm(S2, axis=1) - 1).max() < 1e-12
+    # only vertices within POLISH_RINGS edge rings of the faces over the threshold move
+    patch = np.zeros(len(V), dtype=bool)
+    patch[F[bad].ravel()] = True
+    for _ in range(POLISH_RINGS):
+        patch[F[patch[F].any(axis=1)].ravel()] = True
+    moved = np.any(S2 != S, axis=1)
+    assert moved.any() and not (moved & ~patch).any() and info.vertices == int(patch.sum())
+
+
+def test_polish_leaves_a_map_without_outliers_or_gain_as_it_is(monkeypatch):
+    V, F = gallery.bumpy_sphere(3)
+    S = sphere_map(V, F).S
+    S2, info = polish_worst(V, F, S)
+    assert S2 is S and info.faces == 0 and not info.kept
+    # nor a patch of more than half the mesh (a whole-mesh pass's work, not a polish)
+    S2, info = polish_worst(V, F, S, threshold=0.0)
+    assert S2 is S and info.faces == len(F) and info.vertices == 0 and not info.kept
+    # a polish that would raise the mean at all (here: unless it lowered it by the whole map's) is not kept
+    V, F, S = _hot_spot()
+    monkeypatch.setattr(refine, "POLISH_MEAN_SLACK", -1.0)
+    S2, info = polish_worst(V, F, S)
+    assert S2 is S and info.faces > 0 and info.vertices > 0 and not info.kept
+    assert info.max_after == info.max_before
+
+
+def test_a_patch_refines_inside_its_held_border():
+    V, F, S = _hot_spot()
+    held = np.ones(len(V), dtype=bool)
+    held[F[F[:, 0] == 0].ravel()] = False
+    slot = refine.PreconditionerSlot(held=held)
+    S2, info = refine_angles(V, F, S, iterations=10, space=refine.PatchSpace(held), preconditioner=slot)
+    assert np.array_equal(S2[held], S[held]) and info.energy_end < 0.5 * info.energy_start
+    # the preconditioner is the free vertices' Dirichlet problem: identity rows and columns where held
+    K = slot.factor.matrix.toarray()
+    h = np.flatnonzero(held)
+    assert np.array_equal(K[np.ix_(h, h)], np.eye(len(h))) and not K[np.ix_(h, ~held)].any()
+
+
+def test_a_map_polishes_its_worst_corners_and_says_so(monkeypatch):
+    V, F = gallery.bumpy_sphere(3)
+    plain = sphere_map(V, F)
+    assert not any(s.name == "worst-corner polish" for s in plain.steps)  # (its worst corner: 2 degrees)
+    # a hot spot left by the refinement passes (here: made after the last one) is polished away
+    last = sphere.mean_error_stage
+
+    def dragged(ctx, S, iterations):
+        return _drag(last(ctx, S, iterations)[0], F), []
+
+    monkeypatch.setattr(sphere, "mean_error_stage", dragged)
+    m = sphere_map(V, F)
+    (step,) = [s for s in m.steps if s.name == "worst-corner polish"]
+    assert step.kept and step.line.startswith(f"worst-corner polish: {step.detail['faces']} faces off by more than 40")
+    assert step.before["angle_max_deg"] > 40 > 5 > step.after["angle_max_deg"]
+    assert m.distortion()["angle_max"] < 5 and m.distortion()["flipped"] == 0
+    assert not any(s.name == "worst-corner polish" for s in sphere_map(V, F, refine_iterations=0).steps)

@@ -50,6 +50,9 @@ TARGETS = ("disk", "plane")
 #: harmonic start of a smooth, fine disk is then already close to its best (a 77k-vertex face patch:
 #: 0.5% gained, and the mean-error pass's 2.4 s changed the mean error by 1e-5 degrees).
 SKIP_MEAN_GAIN = 0.01
+#: Refinement steps of ``quality="fast"`` here (the sphere map's 4 rely on its worst-corner polish,
+#: which the disk map does not run: with 4, bunny_open's disk map 4.29 -> 6.68 degrees mean).
+DISK_FAST_STEPS = 9
 #: How the disk map places its boundary on the circle.
 BOUNDARIES = ("conformal", "arclength")
 
@@ -324,7 +327,8 @@ def disk_map(
         ``"disk"`` only: the boundary slides along the circle during the refinement, or stays where
         arc length put it.
     quality : {"fast", "balanced", "best"}
-        The refinement's budget, as for :func:`conformap.sphere_map`.
+        The refinement's budget, as for :func:`conformap.sphere_map` (but ``fast``'s
+        :data:`DISK_FAST_STEPS`).
     refine_iterations : int, optional
         Most refinement steps in all instead (0: the start alone).
     progress : callable, optional
@@ -356,6 +360,8 @@ def disk_map(
         raise OptionError(f"target must be one of {', '.join(TARGETS)}, got {target!r}")
     if boundary not in BOUNDARIES:
         raise OptionError(f"boundary must be one of {', '.join(BOUNDARIES)}, got {boundary!r}")
+    if quality == "fast" and refine_iterations is None:
+        refine_iterations = DISK_FAST_STEPS
     opts = MapOptions(quality=quality, refine_iterations=refine_iterations)
     caps = refine_schedule(opts)
     say = progress or (lambda name: None)

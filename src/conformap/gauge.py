@@ -39,7 +39,7 @@ from .mobius import (
 )
 from .options import MapOptions
 from .projection import inverse_stereographic, sphere_to_plane
-from .stages import MapContext, Step, area_refine_stage, normalize_planar
+from .stages import MapContext, Step, area_refine_stage, normalize_planar, polish_stage
 
 __all__ = [
     "MedianGauge",
@@ -178,11 +178,16 @@ class AngleGauge:
 class AreaGauge:
     """The Moebius map with the least mean ``|log area ratio|``, then (conformal method) an area refinement.
 
-    ``refine_iterations`` bounds :func:`~conformap.stages.area_refine_stage` (0: none). The
-    rotation left is fixed by :func:`orientation_fit`.
+    ``refine_iterations`` bounds :func:`~conformap.stages.area_refine_stage` (0: none); after it,
+    the worst-corner polish (:func:`~conformap.stages.polish_stage`, up to ``polish`` steps) that
+    the map would otherwise have run before the gauge (a polished patch runs its triangles up
+    against flipping and stalls a pass after it: vaselion_choi's fast area refinement 1.124 ->
+    1.123 degrees mean, where 1.092 -> 1.012 from the same pass unpolished). The rotation left
+    is fixed by :func:`orientation_fit`.
     """
 
     refine_iterations: int = 0
+    polish: int = 0
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
         t0 = time.perf_counter()
@@ -193,7 +198,8 @@ class AreaGauge:
         steps = [Step("area normalisation", time.perf_counter() - t0, *figures, line=line, timing="normalize")]
         if self.refine_iterations:
             S, more = area_refine_stage(ctx, S, self.refine_iterations)
-            steps += more
+            S, polished = polish_stage(ctx, S, self.polish)
+            steps += more + polished
         S, rot = _rotated(ctx, S)
         return S, [*steps, rot]
 
@@ -355,7 +361,9 @@ def locate_on_surface(V: np.ndarray, F: np.ndarray, point: Any) -> tuple[int, np
     return best[1], best[2]
 
 
-def gauge_for(options: MapOptions, north: int | None, point: tuple[int, np.ndarray] | None, refine: int = 0):
+def gauge_for(
+    options: MapOptions, north: int | None, point: tuple[int, np.ndarray] | None, refine: int = 0, polish: int = 0
+):
     """The gauge a map with these options uses.
 
     Parameters
@@ -367,6 +375,8 @@ def gauge_for(options: MapOptions, north: int | None, point: tuple[int, np.ndarr
         The north pole as a surface point.
     refine : int
         Steps for the area refinement (``normalize="area"``, conformal method, no poles).
+    polish : int
+        Steps for the worst-corner polish after that refinement, where there is one.
 
     Returns
     -------
@@ -378,4 +388,4 @@ def gauge_for(options: MapOptions, north: int | None, point: tuple[int, np.ndarr
         return MedianGauge()
     if options.normalize == "angle":
         return AngleGauge(search=options.method != "conformal")
-    return AreaGauge(refine)
+    return AreaGauge(refine, polish)

@@ -29,6 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import _kernels
 from ._numeric import cross_rows, dot_rows
@@ -39,8 +40,10 @@ from .projection import inverse_stereographic, rotation_to_south, sphere_to_plan
 from .solve import MultigridPreconditioner, SPDFactor
 
 __all__ = [
+    "PolishInfo",
     "RefineInfo",
     "RepairInfo",
+    "polish_worst",
     "refine_angles",
     "repair_flips",
     "angle_energy",
@@ -75,6 +78,18 @@ MIN_STEP = 1e-12
 REFACTOR_EVERY = 25
 #: An L-BFGS pair is kept only when ``y.s`` exceeds this times ``|y| |s|`` (positive curvature).
 CURVATURE_RTOL = 1e-12
+#: :func:`polish_worst`: faces whose worst corner is off by more than this many degrees, the
+#: patch around them (edge rings), its steps, and how much it may raise the whole map's mean
+#: angle error (a share of it) and still be kept. Measured on the 16 shared meshes after the
+#: balanced map: the brain's worst corner 82.2 -> 76.7 degrees (mean +0.01%, 0.1 s); with a
+#: threshold relative to the map's own worst corner (0.6 of it) most meshes lost 1-5% of their
+#: mean for a degree or less, so only such outliers are polished.
+POLISH_DEGREES = 40.0
+POLISH_RINGS = 4
+POLISH_STEPS = 20
+POLISH_MEAN_SLACK = 1e-3
+#: ... and no patch of more than this share of the vertices (that would be a refinement pass).
+POLISH_MAX_SHARE = 0.5
 
 
 @dataclass
@@ -96,6 +111,34 @@ class RefineInfo:
     energy_start: float
     energy_end: float
     stopped: str
+    seconds: float
+
+
+@dataclass
+class PolishInfo:
+    """What :func:`polish_worst` did.
+
+    Attributes
+    ----------
+    faces : int
+        Faces whose worst corner was off by more than the threshold.
+    vertices : int
+        Free vertices of the patch around them, refined (kept or not; 0 when none was).
+    max_before, max_after : float
+        The worst corner error in degrees before and after (the same when not kept).
+    iterations : int
+        Refinement steps taken on the patch.
+    kept : bool
+        Whether the polished patch was kept (its worst corner lower, the mean about the same).
+    seconds : float
+    """
+
+    faces: int
+    vertices: int
+    max_before: float
+    max_after: float
+    iterations: int
+    kept: bool
     seconds: float
 
 
@@ -329,15 +372,23 @@ class PreconditionerSlot:
     multigrid : bool
         A multigrid V-cycle (:class:`conformap.solve.MultigridPreconditioner`) in place of the
         factorisation, for maps with the ``"amg"`` solver.
+    held : (n,) bool array, optional
+        Vertices that do not move (:class:`PatchSpace`'s): their rows and columns are the
+        identity's, so the preconditioner is the free vertices' Dirichlet problem.
     """
 
     def __init__(
-        self, pattern: LowerPattern | None = None, share: SPDFactor | None = None, multigrid: bool = False
+        self,
+        pattern: LowerPattern | None = None,
+        share: SPDFactor | None = None,
+        multigrid: bool = False,
+        held: np.ndarray | None = None,
     ) -> None:
         self.factor: SPDFactor | MultigridPreconditioner | None = None
         self.pattern = pattern  # (the mesh's edges: each pass's weights fill it in)
         self.share = share  # (a factorisation of that pattern whose analysis to reuse: the map's)
         self.multigrid = multigrid
+        self.held = held
 
 
 def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, slot: PreconditionerSlot):
@@ -349,6 +400,8 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, s
     if slot.pattern is None or slot.pattern.n != n:
         slot.pattern = LowerPattern(F, n)
     K = slot.pattern.lower(w, PRECOND_SHIFT)  # (its lower triangle, all CHOLMOD reads)
+    if slot.held is not None:
+        _hold_rows(K, slot.held)
     if slot.factor is None and slot.multigrid:
         slot.factor = MultigridPreconditioner.from_lower(K, "the refinement's preconditioner")
     elif slot.factor is None:
@@ -356,6 +409,20 @@ def _preconditioner(F: np.ndarray, cot: np.ndarray, area2: np.ndarray, n: int, s
     else:
         slot.factor.refactor_lower(K)
     return slot.factor
+
+
+def _hold_rows(K: sp.csc_matrix, held: np.ndarray) -> None:
+    """Make the rows and columns of ``held`` those of the identity in a lower triangle ``K`` (CSC,
+    each column's diagonal stored first, as :class:`LowerPattern` gives it), in place.
+
+    Free of its neighbours, the preconditioner is the free vertices' Dirichlet problem: with the
+    held rows merely left out of the steps, the free ones next to them are solved as if their
+    held neighbours could float along, and the steps shrink to nothing (the brain's patches
+    around its worst corners: not a degree gained).
+    """
+    columns = np.repeat(np.arange(K.shape[1]), np.diff(K.indptr))
+    K.data[held[K.indices] | held[columns]] = 0.0
+    K.data[K.indptr[:-1][held]] = 1.0
 
 
 def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -436,6 +503,36 @@ class SphereSpace:
 
 
 SPHERE = SphereSpace()
+
+
+class PatchSpace(SphereSpace):
+    """A space whose ``held`` points stay where they are: a patch refined inside a fixed border.
+
+    Its steps are ``base``'s with the held rows zero; the held border pins the Moebius gauge,
+    so no gauge motion is removed.
+
+    Parameters
+    ----------
+    held : (n,) bool array
+    base : SphereSpace
+        Where the points move (default the unit sphere).
+    """
+
+    def __init__(self, held: np.ndarray, base: SphereSpace = SPHERE):
+        self.held, self.base = np.asarray(held, dtype=bool), base
+
+    def tangent(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+        T = self.base.tangent(X, P)
+        T[self.held] = 0.0
+        return T
+
+    def retract(self, P: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
+        Q = self.base.retract(P, t, D)
+        Q[self.held] = P[self.held]  # (exactly: a retraction of a zero step may round)
+        return Q
+
+    def gauge_free(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+        return X
 
 
 def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -662,6 +759,104 @@ def refine_angles(
         if E2 < E:
             P, E, it, stopped = P2, E2, it + it2, stopped2
     return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
+
+
+def polish_worst(
+    V: np.ndarray,
+    F: np.ndarray,
+    S: np.ndarray,
+    *,
+    threshold: float = POLISH_DEGREES,
+    rings: int = POLISH_RINGS,
+    iterations: int = POLISH_STEPS,
+    theta0: np.ndarray | None = None,
+    cot: np.ndarray | None = None,
+    space: SphereSpace = SPHERE,
+) -> tuple[np.ndarray, PolishInfo]:
+    """Refine the patch around the worst corners alone, everything outside it held.
+
+    A whole-mesh refinement is slow to reach isolated hot spots (triangles squashed where the
+    map crowds them, whose neighbours are near flipping and cut every step short), and its
+    steps cost a solve over the whole mesh. Here the faces whose worst corner is off by more
+    than ``threshold`` degrees, and ``rings`` edge rings around them, are refined on their own
+    (:func:`refine_angles` on that patch, its border held, the preconditioner the patch's
+    Dirichlet problem), and the result is kept only where the patch's worst corner goes down
+    and the whole map's mean angle error rises by at most :data:`POLISH_MEAN_SLACK` of itself.
+
+    Parameters
+    ----------
+    V : (n, 3) float array, the input surface
+    F : (m, 3) int array, outward oriented
+    S : (n, 3) float array, a map with no flipped triangle
+    threshold : float
+        Degrees of corner error above which a face is polished.
+    rings : int
+        Edge rings of free vertices around those faces.
+    iterations : int
+        Most refinement steps on the patch.
+    theta0, cot : (m, 3) float arrays, optional
+        The input's corner angles and their cotangents, when at hand.
+    space : SphereSpace, optional
+        Where the points move.
+
+    Returns
+    -------
+    S2 : (n, 3) float array
+        ``S`` with the patch's vertices moved (``S`` itself, not a copy, where nothing was kept).
+    info : PolishInfo
+
+    Examples
+    --------
+    A map of a bumpy sphere with one vertex dragged across a neighbour's triangles: its
+    corners there are off by far more than 40 degrees until the patch around them is polished.
+
+    >>> import numpy as np
+    >>> from conformap import gallery, sphere_map
+    >>> from conformap.distortion import angle_distortion, flipped_faces
+    >>> V, F = gallery.bumpy_sphere(2)
+    >>> S = sphere_map(V, F).S
+    >>> S[0] = S[0] + 0.8 * (S[F[F[:, 0] == 0][0, 1]] - S[0])
+    >>> S[0] /= np.linalg.norm(S[0])
+    >>> bool(flipped_faces(S, F).size == 0), bool(angle_distortion(V, S, F).max() > 40)
+    (True, True)
+    >>> S2, info = polish_worst(V, F, S)
+    >>> bool(info.kept), bool(angle_distortion(V, S2, F).max() < 0.5 * info.max_before)
+    (True, True)
+    """
+    t0 = time.perf_counter()
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    theta0 = corner_angles(V, F) if theta0 is None else theta0
+    corner_err = np.abs(corner_angles(S, F) - theta0)
+    err = corner_err.max(axis=1)
+    worst = float(np.degrees(err.max())) if len(err) else 0.0
+    bad = err > np.radians(threshold)
+    free = np.zeros(len(S), dtype=bool)
+    free[F[bad].ravel()] = True
+    for _ in range(rings):
+        free[F[free[F].any(axis=1)].ravel()] = True
+
+    def unchanged(vertices=0, iterations=0):
+        return S, PolishInfo(int(bad.sum()), vertices, worst, worst, iterations, False, time.perf_counter() - t0)
+
+    if not bad.any() or free.sum() > POLISH_MAX_SHARE * len(S):
+        return unchanged()
+    faces = np.flatnonzero(free[F].any(axis=1))  # (the faces that can change)
+    verts, local = np.unique(F[faces], return_inverse=True)
+    Fp, held = local.reshape(-1, 3), ~free[verts]
+    cot = cotangents(V, F) if cot is None else cot
+    slot = PreconditionerSlot(held=held)
+    P, info = refine_angles(V[verts], Fp, S[verts], iterations=iterations, theta0=theta0[faces], cot=cot[faces],
+                            space=PatchSpace(held, space), preconditioner=slot)  # fmt: skip
+    after = np.abs(corner_angles(P, Fp) - theta0[faces])
+    before = corner_err[faces]
+    moved = int((~held).sum())
+    if not (after.max() < before.max() and after.sum() - before.sum() <= POLISH_MEAN_SLACK * corner_err.sum()):
+        return unchanged(moved, info.iterations)
+    T = S.copy()
+    T[verts[~held]] = P[~held]
+    rest = np.delete(err, faces)
+    best = float(np.degrees(max(after.max(), rest.max() if rest.size else 0.0)))
+    return T, PolishInfo(int(bad.sum()), moved, worst, best, info.iterations, True, time.perf_counter() - t0)
 
 
 def _objective(V, F, theta0, tau, loss, area_weight):

@@ -33,13 +33,13 @@ import numpy as np
 from ._exceptions import OptionError, SolverError
 from .checks import MeshReport, check_mesh
 from .distortion import distortion_summary
-from .gauge import PoleGauge, gauge_for, locate_on_surface
+from .gauge import AreaGauge, PoleGauge, gauge_for, locate_on_surface
 from .geometry import shape_quality, unit_scale
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
 from .ordering import geometric_nested_dissection, spatial_layout
 from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
-from .refine import RefineInfo, RepairInfo
+from .refine import POLISH_STEPS, RefineInfo, RepairInfo
 from .solve import LaplacianSolver, SolveInfo, from_lower_triangle, resolve_solver
 from .stages import (
     MapContext,
@@ -52,6 +52,7 @@ from .stages import (
     first_repair_info,
     mean_error_stage,
     normalize_planar,
+    polish_stage,
     project_stage,
     puncture_rhs,
     refine_stage,
@@ -367,14 +368,18 @@ class SphereMapper:
 
         conformal = opts.method == "conformal"
         unposed = north is None and opts.normalize == "angle"  # (the orientation is the gauge's to choose)
+        polish = POLISH_STEPS if opts.refine_iterations else 0
+        gauge = gauge_for(opts, north, point, caps.get("area", 0), polish)
+        if isinstance(gauge, AreaGauge) and gauge.refine_iterations:
+            polish = 0  # (the gauge polishes after its area refinement: a polish before would stall that)
         improve = [
             plain(correction_stage),
             plain(repair_stage),
             plain(refine_stage, iterations=caps.get("angle", 0), max_plain=QUALITY_MAX_PLAIN.get(opts.quality)),
             plain(angle_gauge_stage, iterations=caps.get("gauge", 0), orient=unposed),
             plain(mean_error_stage, iterations=caps.get("mean-error", 0)),
+            plain(polish_stage, iterations=polish),
         ]
-        gauge = gauge_for(opts, north, point, caps.get("area", 0))
         first, last = [], gauge.apply
         if isinstance(gauge, PoleGauge):  # (its default poles found first: see PoleGauge.resolved)
             chosen = {"gauge": gauge}

@@ -33,6 +33,7 @@ from .laplacian import LowerPattern, cotangents
 from .mobius import direction_fit_mobius, mobius_apply_sphere, optimal_mobius
 from .projection import HALF_TURN, inverse_stereographic, sphere_to_plane
 from .refine import (
+    POLISH_DEGREES,
     SPHERE,
     PreconditionerSlot,
     RefineInfo,
@@ -40,6 +41,7 @@ from .refine import (
     SphereSpace,
     angle_energy,
     mean_error_loss,
+    polish_worst,
     refine_angles,
     repair_flips,
 )
@@ -709,6 +711,32 @@ def mean_error_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[n
     info = RefineInfo(info.iterations, info.energy_start, energy, info.stopped, info.seconds)
     figures = {"before": {"angle_mean_deg": mean_before}, "after": {"angle_mean_deg": mean_after}}
     return (T if kept else S), [_refine_step("mean-error refinement", info, line, kept=kept, **figures)]
+
+
+def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
+    """Refine the patches around the worst corners alone (:func:`conformap.refine.polish_worst`).
+
+    The refinement passes over the whole mesh leave isolated hot spots (the brain's squashed
+    triangles, 90 degrees off after fast's pass, 82 after balanced's); a patch around them,
+    its border held, is refined in a fraction of a pass's time. Kept where the worst corner
+    goes down and the mean stays (the step says which).
+    """
+    if iterations == 0 or flipped_faces(S, ctx.F).size:
+        return S, []
+    T, info = polish_worst(ctx.V, ctx.F, S, threshold=POLISH_DEGREES, iterations=iterations, theta0=ctx.theta0,
+                           cot=ctx.cotangents, space=ctx.space)  # fmt: skip
+    if info.faces == 0:
+        return S, []
+    line = (
+        f"worst-corner polish: {info.faces} faces off by more than {POLISH_DEGREES:g} deg, {info.vertices} "
+        f"vertices around them refined in {info.iterations} steps, max angle error {info.max_before:.4g} -> "
+        f"{info.max_after:.4g} deg" + ("" if info.kept else "; not kept")
+    )
+    figures = {"before": {"angle_max_deg": info.max_before}, "after": {"angle_max_deg": info.max_after}}
+    # (its steps are the patch's, not whole-mesh steps: not counted against refine_iterations)
+    detail = {"faces": info.faces, "vertices": info.vertices, "steps": info.iterations}
+    return T, [Step("worst-corner polish", info.seconds, **figures, kept=info.kept, detail=detail, line=line,
+                    timing="refine", info=info)]  # fmt: skip
 
 
 def area_refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
