@@ -797,7 +797,9 @@ def polish_worst(
     theta0, cot : (m, 3) float arrays, optional
         The input's corner angles and their cotangents, when at hand.
     space : SphereSpace, optional
-        Where the points move.
+        Where the points move (default the unit sphere): a space whose steps treat each point
+        alone, since the patch is refined in its own numbering (not the disk map's
+        :class:`~conformap.disk.PlaneSpace`, which names its boundary by the whole mesh's numbers).
 
     Returns
     -------
