@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from conformap import GenusError, NotClosedError, OptionError, disk_map, gallery
-from conformap.disk import PlaneSpace, lifted, lscm, tutte_map
+from conformap import GenusError, MapOptions, NotClosedError, OptionError, disk_map, gallery
+from conformap.disk import DISK_FAST_STEPS, PlaneSpace, lifted, lscm, tutte_map
 from conformap.distortion import planar_areas, planar_summary
 from conformap.geometry import boundary_loops
 from conformap.refine import refine_angles
@@ -143,3 +143,13 @@ def test_a_disk_map_in_the_spatial_layout_is_the_same_map(monkeypatch, target):
     assert abs(b["angle_mean"] - a["angle_mean"]) < 0.1 * a["angle_mean"]
     if target == "disk":
         assert b["max_radius_error"] < 1e-9
+
+
+def test_fast_disk_maps_keep_their_own_budget():
+    # the sphere map's fast takes 4 steps and polishes its worst corners; the disk map, without a
+    # polish, keeps 9 (DISK_FAST_STEPS), unless told otherwise
+    V, F = gallery.hemisphere(4)
+    steps = [s.iterations for s in disk_map(V, F, quality="fast").steps if s.iterations]
+    assert steps == [DISK_FAST_STEPS] and DISK_FAST_STEPS > MapOptions(quality="fast").refine_iterations
+    assert [s.iterations for s in disk_map(V, F, quality="fast", refine_iterations=3).steps if s.iterations] == [3]
+    assert disk_map(V, F, quality="fast").quality == "fast"
