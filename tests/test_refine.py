@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from _common import DATA, REFINED_ATOL, REFINED_RTOL
-from conformap import SphereMapper, gallery, read_mesh, refine, sphere, sphere_map
+from conformap import SphereMapper, gallery, read_mesh, refine, sphere, sphere_map, stages
 from conformap.distortion import angle_distortion, corner_angles, degree, flipped_faces
 from conformap.geometry import face_areas
 from conformap.mobius import log_area_objective
@@ -704,3 +704,14 @@ def test_a_map_polishes_its_worst_corners_and_says_so(monkeypatch):
     assert step.before["angle_max_deg"] > 40 > 5 > step.after["angle_max_deg"]
     assert m.distortion()["angle_max"] < 5 and m.distortion()["flipped"] == 0
     assert not any(s.name == "worst-corner polish" for s in sphere_map(V, F, refine_iterations=0).steps)
+
+
+def test_a_map_with_too_many_bad_corners_for_a_patch_says_so(monkeypatch):
+    # faces over the threshold whose patch would hold more than half the mesh are left to the passes
+    V, F = gallery.bumpy_sphere(3)
+    monkeypatch.setattr(stages, "POLISH_DEGREES", 0.0)
+    (step,) = [s for s in sphere_map(V, F).steps if s.name == "worst-corner polish"]
+    assert not step.kept and step.detail["faces"] == len(F) and step.detail["vertices"] == 0
+    assert step.line == (
+        f"worst-corner polish: {len(F)} faces off by more than 0 deg, too many for a patch of their own; not polished"
+    )

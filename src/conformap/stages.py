@@ -727,11 +727,14 @@ def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
                            cot=ctx.cotangents, space=ctx.space)  # fmt: skip
     if info.faces == 0:
         return S, []
-    line = (
-        f"worst-corner polish: {info.faces} faces off by more than {POLISH_DEGREES:g} deg, {info.vertices} "
-        f"vertices around them refined in {info.iterations} steps, max angle error {info.max_before:.4g} -> "
-        f"{info.max_after:.4g} deg" + ("" if info.kept else "; not kept")
-    )
+    line = f"worst-corner polish: {info.faces} faces off by more than {POLISH_DEGREES:g} deg, "
+    if info.vertices == 0:  # (their patch would hold more than half the mesh: polish_worst leaves it)
+        line += "too many for a patch of their own; not polished"
+    else:
+        line += (
+            f"{info.vertices} vertices around them refined in {info.iterations} steps, max angle error "
+            f"{info.max_before:.4g} -> {info.max_after:.4g} deg" + ("" if info.kept else "; not kept")
+        )
     figures = {"before": {"angle_max_deg": info.max_before}, "after": {"angle_max_deg": info.max_after}}
     # (its steps are the patch's, not whole-mesh steps: not counted against refine_iterations)
     detail = {"faces": info.faces, "vertices": info.vertices, "steps": info.iterations}
