@@ -365,3 +365,83 @@ def test_a_signalling_nan_in_a_float32_file_is_named_not_warned(tmp_path, capsys
         assert main(["check", str(path)]) == 1
     out = capsys.readouterr()
     assert out.err == "" and "NaN" in out.out, out
+
+
+def _binary_ply(path, V, F, *, order="<", vertex="float", extra=(), count="uchar", index="int", name="vertex_indices",
+                trailer=b""):  # fmt: skip
+    """A binary PLY written by hand: ``extra`` vertex properties (name, type) after x, y, z, filled with 1s."""
+    from conformap.io import PLY_TYPES
+
+    props = [("x", vertex), ("y", vertex), ("z", vertex), *extra]
+    endian = {"<": "binary_little_endian", ">": "binary_big_endian"}[order]
+    head = [f"ply\nformat {endian} 1.0\ncomment by hand\nelement vertex {len(V)}"]
+    head += [f"property {t} {n}" for n, t in props]
+    head += [f"element face {len(F)}", f"property list {count} {index} {name}", "end_header\n"]
+    vrec = np.zeros(len(V), dtype=[(n, order + PLY_TYPES[t]) for n, t in props])
+    for k, axis in enumerate("xyz"):
+        vrec[axis] = V[:, k]
+    for n, _ in extra:
+        vrec[n] = 1
+    frec = np.zeros(len(F), dtype=[("c", order + PLY_TYPES[count]), ("i", order + PLY_TYPES[index], (3,))])
+    frec["c"], frec["i"] = 3, F
+    path.write_bytes("\n".join(head).encode() + vrec.tobytes() + frec.tobytes() + trailer)
+    return path
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, {"order": ">", "vertex": "double", "index": "uint", "name": "vertex_index"},
+     {"extra": (("nx", "float"), ("red", "uchar"), ("alpha", "uint8")), "count": "uint8", "index": "int32"}],
+)  # fmt: skip
+def test_binary_ply_of_triangles_is_read_by_records_as_meshio_reads_it(tmp_path, kw):
+    # conformap's record reader (meshio parses a binary PLY's faces one by one) takes these files and
+    # gives meshio's arrays exactly: either byte order, float or double, extra vertex properties
+    meshio = pytest.importorskip("meshio")
+    from conformap.io import _read_binary_ply_triangles
+
+    V, F = gallery.bumpy_sphere(1)
+    V = V.astype(np.float32).astype(float) if kw.get("vertex", "float") == "float" else V
+    path = _binary_ply(tmp_path / "m.ply", V, F, **kw)
+    assert _read_binary_ply_triangles(path) is not None
+    m = read_mesh(path)
+    np.testing.assert_array_equal(m.V, V)
+    np.testing.assert_array_equal(m.F, F)
+    assert m.V.dtype == np.float64 and m.F.dtype == np.int64
+    if kw.get("name") != "vertex_index":  # (meshio 5.3 knows the faces by vertex_indices only)
+        ref = meshio.read(path)
+        np.testing.assert_array_equal(m.V, ref.points)
+        np.testing.assert_array_equal(m.F, ref.cells_dict["triangle"])
+
+
+def test_other_plys_go_to_meshio(tmp_path, monkeypatch):
+    # a quad among the triangles, a file longer or shorter than its header says, another element:
+    # meshio reads them (or names what is wrong), as before the record reader
+    meshio = pytest.importorskip("meshio")
+    from conformap.io import _read_binary_ply_triangles
+
+    V, F = gallery.icosphere(1)
+    long = _binary_ply(tmp_path / "long.ply", V, F, trailer=b"\0" * 13)
+    assert _read_binary_ply_triangles(long) is None
+    # two triangles of a square as one quad (its record 4 indices long) and the rest as they are
+    square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+    head = _binary_ply(tmp_path / "q.ply", square, np.array([[0, 1, 4]])).read_bytes().split(b"end_header\n")[0]
+    head = head.replace(b"element face 1", b"element face 2")
+    faces = bytes([3]) + np.array([0, 1, 4], "<i4").tobytes() + bytes([4]) + np.array([0, 1, 2, 3], "<i4").tobytes()
+    vertices = np.zeros(5, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
+    for k, axis in enumerate("xyz"):
+        vertices[axis] = square[:, k]
+    (tmp_path / "q.ply").write_bytes(head + b"end_header\n" + vertices.tobytes() + faces)
+    assert _read_binary_ply_triangles(tmp_path / "q.ply") is None
+    with pytest.raises(NotTriangleMeshError, match="quad"):
+        read_mesh(tmp_path / "q.ply")
+    write_mesh(tmp_path / "w.ply", V, F)
+    text = (tmp_path / "w.ply").read_bytes().replace(b"end_header", b"element edge 0\nend_header")
+    (tmp_path / "edge.ply").write_bytes(text)
+    assert _read_binary_ply_triangles(tmp_path / "edge.ply") is None
+    calls = []
+    real = meshio.ply.read
+    monkeypatch.setattr(meshio.ply, "read", lambda *a: calls.append(a) or real(*a))
+    with pytest.raises(MeshReadError, match="element edge"):  # (meshio's word on it, as before)
+        read_mesh(tmp_path / "edge.ply")
+    np.testing.assert_array_equal(read_mesh(tmp_path / "w.ply").F, F)
+    assert len(calls) == 1  # (w.ply, as write_mesh writes it, by records)

@@ -171,7 +171,8 @@ def read_mesh(path: str | os.PathLike, *, mesh: str | None = None) -> MeshFile:
     NotTriangleMeshError
         The file holds faces that are not triangles.
     MissingDependencyError
-        meshio for PLY, OFF and STL (``pip install 'conformap[io]'``) or, for GIFTI and FreeSurfer, nibabel
+        meshio for PLY (but a binary one of triangles alone), OFF and STL (``pip install 'conformap[io]'``)
+        or, for GIFTI and FreeSurfer, nibabel
         (``'conformap[neuro]'``) is not installed.
     """
     from . import neuro
@@ -235,7 +236,11 @@ def _read_gltf(p: Path, name: str | None) -> MeshFile:
 
 
 def _read_with_meshio(p: Path, fmt: str) -> MeshFile:
-    """PLY, OFF and STL through meshio's reader for the format, after the checks it needs."""
+    """PLY, OFF and STL through meshio's reader for the format, after the checks it needs (a binary PLY
+    of triangles alone through :func:`_read_binary_ply_triangles`)."""
+    arrays = _read_binary_ply_triangles(p) if fmt == "ply" else None
+    if arrays is not None:
+        return MeshFile(V=arrays[0], F=arrays[1], path=p, format=fmt)
     meshio = require("meshio", extra="io", feature="reading mesh files")
     if fmt in _PRECHECKS:
         _PRECHECKS[fmt](p)
@@ -310,6 +315,73 @@ def _check_ply_header(p: Path) -> None:
         raise MeshReadError(
             f"{p}: cannot read as PLY: no end_header in its first {len(head)} bytes (truncated, or not PLY)"
         )
+
+
+#: PLY's scalar types by both their names, as numpy's (the byte order is the file's).
+PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+             "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+             "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}  # fmt: skip
+_PLY_ORDER = {"binary_little_endian": "<", "binary_big_endian": ">"}
+
+
+def _read_binary_ply_triangles(p: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """``V`` (float64) and ``F`` (int64) of a binary PLY holding vertices and triangles alone, read as
+    numpy records; None for any other PLY, which meshio reads (or names what is wrong with it).
+
+    meshio parses a binary PLY's faces one by one in Python (a 1.28M-vertex mesh: 1.2 s, against
+    0.06-0.4 s so). Taken only where the header declares exactly a ``vertex`` element of scalar
+    properties with ``x``, ``y`` and ``z`` and then a ``face`` element of one list property
+    (``vertex_indices`` or ``vertex_index``), the file's size is exactly what that many records of
+    triangles take, and every face's count is 3.
+    """
+    with open(p, "rb") as fh:
+        head = fh.read(PLY_HEADER_MAX)
+    end = head.find(b"end_header")
+    stop = head.find(b"\n", end) if end >= 0 else -1
+    if not head.startswith(b"ply") or stop < 0:
+        return None
+    try:
+        lines = [line.split() for line in head[:end].decode("ascii").splitlines()[1:]]
+    except UnicodeDecodeError:
+        return None
+    elements: list[tuple[str, int, list[list[str]]]] = []
+    order = None
+    for words in lines:
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        if words[0] == "format" and len(words) == 3 and words[2] == "1.0":
+            order = _PLY_ORDER.get(words[1])
+        elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            elements.append((words[1], int(words[2]), []))
+        elif words[0] == "property" and elements:
+            elements[-1][2].append(words[1:])
+        else:
+            return None
+    if order is None or [e[0] for e in elements] != ["vertex", "face"]:
+        return None
+    (_, nv, vprops), (_, nf, fprops) = elements
+    names = [w[1] for w in vprops if len(w) == 2]
+    if len(names) != len(vprops) or any(w[0] not in PLY_TYPES for w in vprops) or len(set(names)) != len(names):
+        return None
+    face = fprops[0] if len(fprops) == 1 else []
+    if not {"x", "y", "z"} <= set(names) or len(face) != 4 or face[0] != "list":
+        return None
+    count, index = PLY_TYPES.get(face[1], "f"), PLY_TYPES.get(face[2], "f")
+    if face[3] not in ("vertex_indices", "vertex_index") or "f" in (count[0], index[0]):
+        return None
+    vertex = np.dtype([(n, order + PLY_TYPES[t]) for t, n in vprops])
+    triangle = np.dtype([("count", order + count), ("index", order + index, (3,))])
+    start = stop + 1
+    if p.stat().st_size != start + nv * vertex.itemsize + nf * triangle.itemsize:
+        return None
+    with open(p, "rb") as fh:
+        fh.seek(start)
+        vertices = np.fromfile(fh, dtype=vertex, count=nv)
+        faces = np.fromfile(fh, dtype=triangle, count=nf)
+    if len(vertices) != nv or len(faces) != nf or np.any(faces["count"] != 3):
+        return None
+    V = np.stack([vertices[k].astype(np.float64) for k in "xyz"], axis=1)
+    return V, faces["index"].astype(np.int64)
 
 
 def _check_binary_stl(p: Path) -> None:
