@@ -118,3 +118,17 @@ def test_refinement_after_the_gauge_runs_only_where_the_gauge_moved_the_energy()
         assert (change > GAUGE_REFINE_CHANGE) == runs
         assert any(s.name == "gauge refinement" for s in m.steps) == runs
         assert flipped_faces(m.S, F).size == 0
+
+
+@pytest.mark.parametrize("seed, rounded", [(0, False), (1, True)])
+def test_the_correction_holds_the_set_a_stable_sort_would(seed, rounded):
+    # the held vertices by a partition: the same set as the first k of a stable argsort, ties
+    # (rounded heights, all equal) going to the lowest indices as the sort puts them
+    from conformap.stages import _lowest
+
+    z = np.random.default_rng(seed).normal(size=2000)
+    z = np.round(z, 1) if rounded else z
+    for k in (1, 7, 40, 1999):
+        got = _lowest(z, k)
+        assert len(got) == k and set(got.tolist()) == set(np.argsort(z, kind="stable")[:k].tolist())
+    assert _lowest(np.zeros(9), 4).tolist() == [0, 1, 2, 3]

@@ -532,7 +532,7 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     t0 = time.perf_counter()
     n = len(S)
     k = min(max(round(HOLD_SHARE * n), HOLD_MIN), n - 1)
-    held = np.argsort(S[:, 2], kind="stable")[:k]  # the puncture is the north pole
+    held = _lowest(S[:, 2], k)  # the puncture is the north pole
     w = sphere_to_plane(S @ HALF_TURN)  # (HALF_TURN is its own inverse and transpose)
     held = held[np.isfinite(w[held])]  # a vertex exactly at the antipode is left free
     k = len(held)
@@ -553,6 +553,14 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
         kept=kept, detail=detail, line=line, timing="refine", info=info,
     )  # fmt: skip
     return (T if kept else S), [step]
+
+
+def _lowest(z: np.ndarray, k: int) -> np.ndarray:
+    """The ``k`` indices of the smallest entries of ``z``, ties to the lowest indices: the set of a stable
+    argsort's first ``k``, by a partition (the brain's 3000 of 151k: 16 -> 2 ms), in index order."""
+    t = np.partition(z, k - 1)[k - 1]
+    below = np.flatnonzero(z < t)
+    return np.concatenate([below, np.flatnonzero(z == t)[: k - len(below)]])
 
 
 def _repair_step(ctx: MapContext, S: np.ndarray, name: str, timing: str) -> tuple[np.ndarray, list[Step]]:
