@@ -715,3 +715,62 @@ def test_a_map_with_too_many_bad_corners_for_a_patch_says_so(monkeypatch):
     assert step.line == (
         f"worst-corner polish: {len(F)} faces off by more than 0 deg, too many for a patch of their own; not polished"
     )
+
+
+def _two_loop_case():
+    """A preconditioner of icosphere(3)'s pattern and five L-BFGS pairs (s, y, 1 / y.s, K^-1 y)."""
+    from conformap.laplacian import LowerPattern, cotangents
+    from conformap.solve import SPDFactor
+
+    S, F = gallery.icosphere(3)
+    rng = np.random.default_rng(8)
+    lu = SPDFactor.from_lower(LowerPattern(F, len(S)).lower(cotangents(S, F) + 0.1, 1e-3))
+    history = []
+    for _ in range(5):
+        s, y = rng.normal(size=S.shape), rng.normal(size=S.shape)
+        y += 3.0 * lu.matrix @ s  # (positive curvature)
+        history.append((s, y, 1.0 / float(np.sum(s * y)), lu.solve(y)))
+    G = rng.normal(size=S.shape)
+    return G, lu.solve(G), history, lu
+
+
+@pytest.mark.parametrize("scaling", ["bb1", "bb2"])
+def test_two_loop_compiled_matches_numpy(scaling, monkeypatch):
+    # the L-BFGS direction with each pair in one compiled pass (and bb1's s.K s from K's lower
+    # triangle) against numpy's dot products and updates; a column slice as a pair's K^-1 y (as a
+    # joint solve gives them) goes to numpy, the same direction
+    kernels = _compiled_kernels()
+    from conformap.refine import _lbfgs_direction
+
+    G, W, history, lu = _two_loop_case()
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
+    want = _lbfgs_direction(G, W, history, lu, scaling)
+    assert lu.quadratic(history[-1][0]) == pytest.approx(float(np.sum(history[-1][0] * (lu.matrix @ history[-1][0]))))
+    monkeypatch.setenv("CONFORMAP_NUMBA", "1")
+    monkeypatch.setattr(kernels, "MIN_POINTS", 0)
+    got = _lbfgs_direction(G, W, history, lu, scaling)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+    assert not np.allclose(got, W, atol=1e-3 * np.abs(W).max())  # (the pairs did change the direction)
+    sliced = np.hstack([history[0][3], history[0][3]])[:, :3]
+    assert not sliced.flags.c_contiguous
+    history[0] = (*history[0][:3], sliced)
+    again = _lbfgs_direction(G, W, history, lu, scaling)
+    np.testing.assert_allclose(again, want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+def test_two_loop_kernels_as_plain_python_match_numpy():
+    from conformap import _kernels
+
+    G, W, history, lu = _two_loop_case()
+    s, y, rho, Z = history[0]
+    q, u = G.copy(), W.copy()
+    a = _kernels.pair_back(s, y, Z, rho, q, u)
+    assert a == pytest.approx(rho * np.sum(s * G), rel=1e-12)
+    np.testing.assert_allclose(q, G - a * y, atol=1e-12)
+    np.testing.assert_allclose(u, W - a * Z, atol=1e-12)
+    r = W.copy()
+    _kernels.pair_forward(y, s, rho, 0.3, r)
+    np.testing.assert_allclose(r, W + (0.3 - rho * np.sum(y * W)) * s, atol=1e-12)
+    L = lu.lower
+    quadratic = _kernels.lower_quadratic(L.indptr, L.indices, L.data, s)
+    assert quadratic == pytest.approx(np.sum(s * (lu.matrix @ s)), rel=1e-12)

@@ -42,7 +42,7 @@ import numpy as np
 
 #: Seconds a build may take (about 15 on 2 cores).
 BUILD_SECONDS = 600
-_DTYPES = {"f8": np.float64, "i8": np.int64, "u8": np.uint64, "b1": np.bool_}
+_DTYPES = {"f8": np.float64, "i8": np.int64, "i4": np.int32, "u8": np.uint64, "b1": np.bool_}
 _SCALARS = {
     "f8": (float, int, np.floating, np.integer),
     "i8": (int, np.integer),

@@ -125,6 +125,9 @@ SIGNATURES = {
     "gauge_apply": "void(f8[:,::1], f8[:,::1], f8[::1], f8[::1], f8[:,::1])",
     "keeps_orientation": "b1(f8[:,::1], f8)",
     "axpy": "void(f8, f8[:,::1], f8[:,::1])",
+    "pair_back": "f8(f8[:,::1], f8[:,::1], f8[:,::1], f8, f8[:,::1], f8[:,::1])",
+    "pair_forward": "void(f8[:,::1], f8[:,::1], f8, f8, f8[:,::1])",
+    "lower_quadratic": "f8(i4[::1], i4[::1], f8[::1], f8[:,::1])",
     "corner_products": "void(f8[:,::1], i8[:,::1], f8[:,::1], f8[:,::1])",
     "solid_angles": "void(f8[:,::1], i8[:,::1], f8[::1])",
     "zero_area": "void(f8[:,::1], i8[:,::1], f8, b1[::1])",
@@ -321,6 +324,46 @@ def axpy(a, X, Y):
         Y[i, 0] += a * X[i, 0]
         Y[i, 1] += a * X[i, 1]
         Y[i, 2] += a * X[i, 2]
+
+
+def pair_back(S, Y, Z, rho, Q, U):
+    """One pair of the L-BFGS first loop (:func:`conformap.refine._lbfgs_direction`): ``a = rho s.q``,
+    ``q -= a y``, ``u -= a z`` in place; returns ``a``."""
+    d = 0.0
+    for i in range(S.shape[0]):
+        d += S[i, 0] * Q[i, 0] + S[i, 1] * Q[i, 1] + S[i, 2] * Q[i, 2]
+    a = rho * d
+    for i in range(Q.shape[0]):
+        Q[i, 0] -= a * Y[i, 0]
+        Q[i, 1] -= a * Y[i, 1]
+        Q[i, 2] -= a * Y[i, 2]
+        U[i, 0] -= a * Z[i, 0]
+        U[i, 1] -= a * Z[i, 1]
+        U[i, 2] -= a * Z[i, 2]
+    return a
+
+
+def pair_forward(Y, S, rho, a, R):
+    """One pair of the L-BFGS second loop: ``R += (a - rho y.r) s`` in place."""
+    d = 0.0
+    for i in range(Y.shape[0]):
+        d += Y[i, 0] * R[i, 0] + Y[i, 1] * R[i, 1] + Y[i, 2] * R[i, 2]
+    c = a - rho * d
+    for i in range(R.shape[0]):
+        R[i, 0] += c * S[i, 0]
+        R[i, 1] += c * S[i, 1]
+        R[i, 2] += c * S[i, 2]
+
+
+def lower_quadratic(indptr, indices, data, X):
+    """``sum_k X[:, k] . A X[:, k]`` for the symmetric ``A`` whose lower triangle (CSC) is given, one pass."""
+    total = 0.0
+    for j in range(X.shape[0]):
+        for p in range(indptr[j], indptr[j + 1]):
+            i = indices[p]
+            v = data[p] * (X[i, 0] * X[j, 0] + X[i, 1] * X[j, 1] + X[i, 2] * X[j, 2])
+            total += v if i == j else 2.0 * v
+    return total
 
 
 # Face-wise geometry of the checks and the figures (the same formulas as :mod:`conformap.geometry`

@@ -600,13 +600,19 @@ def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: s
     4.4 -> 2.6 s of solves). The start is ``gamma K^-1`` with ``gamma`` from the newest pair:
     ``"bb2"`` ``s.y / y.K^-1 y``, ``"bb1"`` ``s.K s / s.y`` (``lu.matrix`` is ``K``).
     """
+    # (each pair's dot product and updates in one compiled pass where the kernels are at hand: a
+    # small mesh's step had spent 0.3-0.5 ms on some 30 calls of numpy and the kernels)
+    kernels = _kernels.available_points(len(G)) if all(_c_arrays(h[:2] + h[3:]) for h in history) else None
     q, u = G.copy(), W.copy()
     alphas = []
     for s, y, rho, Z in reversed(history):
-        a = rho * _dot(s, q)
+        if kernels is not None:
+            a = kernels.pair_back(s, y, Z, rho, q, u)
+        else:
+            a = rho * _dot(s, q)
+            _axpy(-a, y, q)
+            _axpy(-a, Z, u)  # (u = K^-1 q throughout)
         alphas.append(a)
-        _axpy(-a, y, q)
-        _axpy(-a, Z, u)  # (u = K^-1 q throughout)
     if history:
         # Scale the start like the newest pair's curvature (s.y / y.K^-1 y, Nocedal and Wright 7.20
         # with K as the metric): unscaled, the steps overshot 4-8 times on armadillo.
@@ -614,15 +620,22 @@ def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: s
         # runs it goes on where "bb2" stalls (brain 1.119 -> 1.095 degrees).
         s, y, rho, Z = history[-1]
         if scaling == "bb1":
-            r = u * (_dot(s, lu.matrix @ s) * rho)
+            r = u * (lu.quadratic(s) * rho)
         else:
             r = u * (1.0 / (rho * _dot(y, Z)))
     else:
         r = u
     for (s, y, rho, _), a in zip(history, reversed(alphas), strict=True):
-        b = rho * _dot(y, r)
-        _axpy(a - b, s, r)
+        if kernels is not None:
+            kernels.pair_forward(y, s, rho, a, r)
+        else:
+            _axpy(a - rho * _dot(y, r), s, r)
     return r
+
+
+def _c_arrays(arrays) -> bool:
+    """Are these all C-contiguous, aligned, writeable float arrays (as the compiled kernels take them)?"""
+    return all(a is not None and a.dtype == np.float64 and a.flags.carray for a in arrays)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
@@ -1008,7 +1021,8 @@ def _resolve_pairs(history: list, lu) -> None:
     """Give the L-BFGS pairs their ``K^-1 y`` anew, for a refactorised preconditioner ``lu`` (one solve)."""
     if history:
         Zs = np.split(lu.solve(np.concatenate([h[1] for h in history], axis=1)), len(history), axis=1)
-        history[:] = [(s, y, rho, Z) for (s, y, rho, _), Z in zip(history, Zs, strict=True)]
+        # (each its own C-contiguous copy, as the compiled two-loop takes them, not a column slice)
+        history[:] = [(s, y, rho, np.ascontiguousarray(Z)) for (s, y, rho, _), Z in zip(history, Zs, strict=True)]
 
 
 def _remember(history: list, P, Q, G, G2, space=SPHERE) -> None:
