@@ -401,3 +401,17 @@ def test_a_multigrid_map_is_reproducible_and_leaves_numpys_random_numbers_alone(
     legacy.set_state(("MT19937", np.arange(624, dtype=np.uint32), 0, 0, 0.0))  # (another state)
     assert np.array_equal(sphere_map(V, F, solver="amg", quality="fast").S, first)  # (nor depends on it)
     legacy.set_state(state)
+
+
+@pytest.mark.parametrize("columns", [1, 2, 3, 5])
+def test_quadratic_form_of_a_factored_matrix(columns):
+    # sum_j x_j . A x_j from the lower triangle (the kernels' pass for three columns) or A's product
+    from conformap.laplacian import LowerPattern, cotangents
+    from conformap.solve import SPDFactor, from_lower_triangle
+
+    V, F = gallery.icosphere(2)
+    L = LowerPattern(F, len(V)).lower(cotangents(V, F) + 0.2, 1e-3)
+    X = np.random.default_rng(columns).normal(size=(len(V), columns))
+    for factor in (SPDFactor.from_lower(L), SPDFactor(from_lower_triangle(L))):
+        assert factor.quadratic(X) == pytest.approx(float(np.sum(X * (factor.matrix @ X))), rel=1e-12)
+    assert SPDFactor(from_lower_triangle(L)).lower is None

@@ -198,7 +198,8 @@ class _OfMatrix:
 
     @property
     def matrix(self) -> sp.spmatrix:
-        """The matrix last factorised (the refinement's step scaling multiplies by it)."""
+        """The matrix last factorised, or the multigrid hierarchy's (the refinement's step scaling
+        multiplies by it)."""
         if self._matrix is None:
             self._matrix = from_lower_triangle(self._lower)
         return self._matrix
@@ -209,12 +210,13 @@ class _OfMatrix:
         return self._lower
 
     def quadratic(self, X: np.ndarray) -> float:
-        """``sum_k X[:, k] . A X[:, k]`` of the matrix ``A`` for an (k, 3) ``X``: in one pass over its lower
+        """``sum_j X[:, j] . A X[:, j]`` of the matrix ``A`` for an (n, 3) ``X``: in one pass over its lower
         triangle where it was given as one and the compiled kernels are at hand (the refinement's bb1
-        scaling of a 6k-vertex mesh 0.47 -> 0.03 ms), else ``X . (A X)``."""
+        scaling of a 6k-vertex mesh 0.47 -> 0.03 ms), else ``X . (A X)`` (any number of columns)."""
         L = self._lower
-        kernels = None if L is None or L.indices.dtype != np.int32 else _kernels.available_points(len(X))
-        if kernels is not None and L.indptr.dtype == np.int32 and L.data.dtype == np.float64:
+        typed = L is not None and L.indices.dtype == L.indptr.dtype == np.int32 and L.data.dtype == np.float64
+        kernels = _kernels.available_points(len(X)) if typed and np.ndim(X) == 2 and np.shape(X)[1] == 3 else None
+        if kernels is not None:
             return float(kernels.lower_quadratic(L.indptr, L.indices, L.data, np.ascontiguousarray(X, dtype=float)))
         return float(np.einsum("ij,ij->", X, self.matrix @ X))
 
