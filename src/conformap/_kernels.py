@@ -356,7 +356,8 @@ def pair_forward(Y, S, rho, a, R):
 
 
 def lower_quadratic(indptr, indices, data, X):
-    """``sum_k X[:, k] . A X[:, k]`` for the symmetric ``A`` whose lower triangle (CSC) is given, one pass."""
+    """``sum_j X[:, j] . A X[:, j]`` of an (n, 3) ``X`` for the symmetric ``A`` whose lower triangle (CSC) is
+    given, in one pass over it."""
     total = 0.0
     for j in range(X.shape[0]):
         for p in range(indptr[j], indptr[j + 1]):
