@@ -196,3 +196,24 @@ def test_check_accepts_a_disk_and_says_so(tmp_path, capsys):
     assert main(["check", src, "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["target"] == "disk"
     assert main(["check", str(DATA / "spot_holes.obj")]) == 1
+
+
+def test_boundary_loop_count_of_closed_meshes_by_paired_edges():
+    # the O(m) test of paired directed edges (no sort) says 0 for closed consistent meshes at once;
+    # any face taken away, a face turned over, a non-manifold edge: the exact count decides, as before
+    from conformap.geometry import boundary_loop_sizes
+    from conformap.prepare import _reverses_paired, boundary_loop_count
+
+    V, F = gallery.icosphere(1)
+    assert _reverses_paired(F, len(V)) and boundary_loop_count(F) == 0
+    for f in range(len(F)):  # (every single hole is seen)
+        G = np.delete(F, f, axis=0)
+        assert not _reverses_paired(G, len(V)) and boundary_loop_count(G) == 1
+    turned = F.copy()
+    turned[3] = turned[3, [0, 2, 1]]
+    assert not _reverses_paired(turned, len(V)) and boundary_loop_count(turned) == len(boundary_loop_sizes(turned)) == 0
+    fin = np.vstack([F, [[F[0, 0], F[0, 1], len(V)]]])  # (a third face on an edge, its other edges open)
+    assert not _reverses_paired(fin, len(V) + 1) and boundary_loop_count(fin) == 1
+    Vh, Fh = gallery.holed_sphere(2, holes=3)
+    assert boundary_loop_count(Fh) == 3 and boundary_loop_count(gallery.bumpy_sphere(2)[1]) == 0
+    assert boundary_loop_count(np.zeros((0, 3), np.int64)) == 0

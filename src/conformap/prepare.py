@@ -347,7 +347,34 @@ def boundary_loop_count(F: np.ndarray) -> int:
     >>> boundary_loop_count(gallery.holed_sphere(2, holes=3)[1]), boundary_loop_count(gallery.icosphere(1)[1])
     (3, 0)
     """
+    F = np.asarray(F)
+    if len(F) and F.min() >= 0 and _reverses_paired(F, int(F.max()) + 1):
+        return 0  # (closed: the sort of every edge below took 1.4-2.1 s of a 1.28M-vertex mesh's map)
     return len(boundary_loop_sizes(F))
+
+
+#: Where every directed edge has its reverse, each vertex's out-neighbours' weights sum to its
+#: in-neighbours' up to rounding (a few ulps of sums of about six); an edge without its reverse
+#: leaves a difference of two random weights at its ends, this far apart but with chance about 1e-11.
+_PAIRED_RTOL = 1e-12
+
+
+def _reverses_paired(F: np.ndarray, n: int) -> bool:
+    """Whether each directed edge ``(i, j)`` of ``F`` comes with ``(j, i)`` as often (a closed surface
+    oriented consistently has no boundary then), in O(m) with no sort of the edges.
+
+    Each vertex's out-neighbours are then its in-neighbours, the same multiset: their sums of fixed
+    pseudo-random weights are compared (bincount). A mesh that is so always passes; one that is not
+    fails but for a coincidence of weights (see :data:`_PAIRED_RTOL`), and the caller then counts
+    exactly. The 1.28M-vertex subdivided bumpy_cube: 0.1 s, where the exact count took 1.4-2.1 s.
+    """
+    w = np.random.default_rng(20261221).uniform(1.0, 2.0, n)
+    out, into = np.zeros(n), np.zeros(n)
+    for k in range(3):
+        i, j = F[:, k], F[:, (k + 1) % 3]
+        out += np.bincount(i, w[j], n)
+        into += np.bincount(j, w[i], n)
+    return bool(np.all(np.abs(out - into) <= _PAIRED_RTOL * (out + into)))
 
 
 def _parse_component(component: Any, count: int) -> list[int]:
