@@ -89,3 +89,24 @@ def test_summary_of_a_map_with_collapsed_triangles_says_inf_without_a_warning():
         s = distortion_summary(V, S, F)
     assert s["log_area_p99_abs"] == np.inf and s["log_area_mean_abs"] == np.inf
     assert not np.isnan(s["angle_p99"])
+
+
+def test_summary_figures_are_those_of_the_per_face_functions():
+    # the summary's one pass of corner products a mesh: the angles exactly angle_distortion's, the
+    # area figures log_area_ratio's to rounding, a collapsed image triangle (-inf) among them
+    from conformap.geometry import unit_scale
+
+    V, F = gallery.bumpy_sphere(3)
+    V = 1e3 * V
+    S = V / np.linalg.norm(V, axis=1, keepdims=True) + 0.01 * np.random.default_rng(3).normal(size=V.shape)
+    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    S[F[7, 1]] = S[F[7, 0]]
+    d = distortion_summary(V, S, F)
+    a, la = angle_distortion(unit_scale(V), S, F), np.abs(log_area_ratio(unit_scale(V), S, F))
+    assert np.isinf(la).sum() >= 1
+    assert (d["angle_mean"], d["angle_max"]) == (float(a.mean()), float(a.max()))
+    assert d["log_area_mean_abs"] == np.inf == float(la.mean())
+    finite = distortion_summary(V, V / np.linalg.norm(V, axis=1, keepdims=True), F)
+    la = np.abs(log_area_ratio(unit_scale(V), V / np.linalg.norm(V, axis=1, keepdims=True), F))
+    assert finite["log_area_mean_abs"] == pytest.approx(float(la.mean()), rel=1e-12)
+    assert finite["log_area_p99_abs"] == pytest.approx(float(np.percentile(la, 99)), rel=1e-12)

@@ -253,8 +253,12 @@ def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
 def _angle_and_area(V: np.ndarray, P: np.ndarray, F: np.ndarray) -> dict:
     """The angle and area figures every summary reports, of the image ``P`` of the surface ``V``."""
     V = unit_scale(V)  # (scale-invariant figures; squares of 1e160 would overflow)
-    ang = angle_distortion(V, P, F)
-    la = np.abs(log_area_ratio(V, P, F))
+    # One pass of corner products a mesh gives both figures: the angles as angle_distortion's, the
+    # areas from the cross products (twice each face's), where face_areas' gathers cost as much
+    # again (a 1.28M-vertex map's report: 2.7 -> 1.2 s)
+    (dv, cv), (dp, cp) = corner_products(V, F), corner_products(P, F)
+    ang = np.degrees(np.abs(np.arctan2(cp, dp) - np.arctan2(cv, dv)))
+    la = np.abs(_share_ratio(cv[:, 0], cp[:, 0], np.log))
     return {
         "angle_mean": float(ang.mean()),
         "angle_p99": _p99(ang),
