@@ -445,8 +445,8 @@ def test_vertex_kernels_match_numpy(fortran, monkeypatch):
 
 
 def test_geometry_kernels_match_numpy(monkeypatch):
-    # solid angles (flips, degree) and corner products (angles, cotangents), compiled and in
-    # numpy, on a map with flipped and collapsed triangles
+    # solid angles (flips, degree), corner products (angles, cotangents) and face areas, compiled and
+    # in numpy, on a map with flipped and collapsed triangles
     kernels = _compiled_kernels()
     from conformap.distortion import solid_angles
     from conformap.geometry import corner_products
@@ -457,10 +457,11 @@ def test_geometry_kernels_match_numpy(monkeypatch):
     S /= np.linalg.norm(S, axis=1, keepdims=True)
     S[F[0, 1]] = S[F[0, 0]]  # (a collapsed triangle)
     monkeypatch.setenv("CONFORMAP_NUMBA", "0")
-    want = solid_angles(S, F), *corner_products(V, F)
+    want = solid_angles(S, F), *corner_products(V, F), face_areas(S, F), face_areas(V, F)
     monkeypatch.setenv("CONFORMAP_NUMBA", "1")
     monkeypatch.setattr(kernels, "MIN_FACES", 0)
-    got = solid_angles(S, F), *corner_products(V, F)
+    got = solid_angles(S, F), *corner_products(V, F), face_areas(S, F), face_areas(V, F)
+    assert want[3][0] == got[3][0] == 0.0  # (the collapsed triangle's area)
     assert (want[0] <= 0).sum() > 1 and want[0][0] == 0
     for a, b in zip(got, want, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)

@@ -131,6 +131,7 @@ SIGNATURES = {
     "corner_products": "void(f8[:,::1], i8[:,::1], f8[:,::1], f8[:,::1])",
     "solid_angles": "void(f8[:,::1], i8[:,::1], f8[::1])",
     "zero_area": "void(f8[:,::1], i8[:,::1], f8, b1[::1])",
+    "double_areas": "void(f8[:,::1], i8[:,::1], f8[::1])",
     "signed_volume": "f8(f8[:,::1], i8[:,::1], f8[::1])",
     "counting_order": "void(i8[::1], i8, i8[::1], i8[::1])",
     "runs": "i8(i8[::1], i8[::1], i8[::1], i8[::1], i8[:,::1], i8[::1])",
@@ -386,6 +387,16 @@ def corner_products(V, F, dot, cross):
         cross[f, 0] = c
         cross[f, 1] = c
         cross[f, 2] = c
+
+
+def double_areas(V, F, out):
+    """Twice each face's area, ``|(p2 - p1) x (p0 - p2)|`` as :func:`conformap.geometry.face_areas`, into ``out``."""
+    for f in range(F.shape[0]):
+        i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
+        ax, ay, az = V[i2, 0] - V[i1, 0], V[i2, 1] - V[i1, 1], V[i2, 2] - V[i1, 2]
+        bx, by, bz = V[i0, 0] - V[i2, 0], V[i0, 1] - V[i2, 1], V[i0, 2] - V[i2, 2]
+        cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+        out[f] = np.sqrt(cx * cx + cy * cy + cz * cz)
 
 
 def zero_area(V, F, eps, out):
