@@ -121,7 +121,9 @@ def distinct_pairs(
     h = len(order)
     which, P, count = np.empty(h, np.int64), np.empty((h, 2), np.int64), np.empty(h, np.int64)
     k = kernels.runs(np.ascontiguousarray(lo), np.ascontiguousarray(hi), order, which, P, count)
-    return P[:k].copy(), which, count[:k].copy()
+    # (views of the first k rows, not copies: the rest of each buffer was never written, so never
+    # mapped in, and copying the rows to fresh memory cost 0.3-0.7 s a call at 1.28M vertices)
+    return P[:k], which, count[:k]
 
 
 def stable_order(
