@@ -203,16 +203,18 @@ def _mesh_rows(spec: str, methods: list[str], args) -> list[dict]:
 
 def _print_rounds(rows: list[dict], methods: list[str]) -> None:
     """Per method of one mesh's rounds: the median seconds and, where the peer ran, the median and
-    range of the method's seconds over the peer's of the same round."""
-    peer = {r["round"]: r["seconds"] for r in rows if r["method"] == "peer"}
+    range of the method's seconds over the peer's of the same round (a ``-warm`` method's over
+    ``peer-warm``'s where that ran: second calls against second calls)."""
+    peers = {p: {r["round"]: r["seconds"] for r in rows if r["method"] == p} for p in ("peer", "peer" + WARM)}
     for method in methods:
         own = [r for r in rows if r["method"] == method]
         if not own:
             continue
         line = f"  {rows[0]['mesh']:26s} {method:16s} median {np.median([r['seconds'] for r in own]):7.2f} s"
-        ratios = [r["seconds"] / peer[r["round"]] for r in own if r["round"] in peer]
-        if ratios and method != "peer":
-            line += f", x peer median {np.median(ratios):.2f} (rounds {min(ratios):.2f}-{max(ratios):.2f})"
+        ref = "peer" + WARM if method.endswith(WARM) and peers["peer" + WARM] else "peer"
+        ratios = [r["seconds"] / peers[ref][r["round"]] for r in own if r["round"] in peers[ref]]
+        if ratios and not method.startswith("peer"):
+            line += f", x {ref} median {np.median(ratios):.2f} (rounds {min(ratios):.2f}-{max(ratios):.2f})"
         print(line + f" over {len(own)} rounds", flush=True)
 
 
