@@ -583,6 +583,12 @@ BB1_RETRY_MAX = 50
 LBFGS_MEMORY = 6
 #: A plain step's first trial is this times the step before it.
 PLAIN_GROWTH = 2.0
+#: Quasi-Newton steps in a row taken at under ``TINY_STEP`` of their length after which a ``"bb1"``
+#: run goes on with ``"bb2"``: its scale is off by as much (screwdriver's mean-error pass: bb1 / bb2
+#: 2e11, every step cut to 1e-11 after five to seven evaluations), where elsewhere bb1 / bb2 stays
+#: at 3-170 in balanced and runs of tiny steps are at most four long (the brain's best).
+TINY_STEP = 1e-6
+TINY_RUN = 5
 #: Relative energy gain per plain step below which the descent switches to L-BFGS (or after
 #: ``max_plain`` plain steps, where :func:`refine_angles` is given one: the fast preset's).
 QN_SWITCH = 1e-2
@@ -900,6 +906,8 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     (``"behind"``) once, at its pace over the last ``RACE_GRACE`` steps, it would not get
     below the rival's final energy within the budget. ``start``: ``energy(P, gradient=True)``, where
     the caller has it. ``max_plain``: see :func:`refine_angles`. ``on_step``: called after each step.
+    A ``"bb1"`` run whose quasi-Newton steps are taken at under :data:`TINY_STEP` of their length
+    :data:`TINY_RUN` times in a row goes on with ``"bb2"``.
     """
     E, G, _, area2 = energy(P, gradient=True) if start is None else start
     E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
@@ -909,7 +917,7 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
     G = space.tangent(G, P)
     W = W_last = None  # K^-1 G, the step's one solve; K^-1 G of the step before
     trace: list[float] = []
-    stall = 0
+    stall = tiny = 0  # (tiny: quasi-Newton steps in a row taken at under TINY_STEP)
     for it in range(1, iterations + 1):
         refactor = lu is None or (it - 1) % refactor_every == 0
         lu, W = _step_solve(lu, refactor, G, W, W_last, history, (F, cot, area2, slot))
@@ -937,6 +945,8 @@ def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newto
             it -= 1
             break
         Q, E2, step, G2, a2 = found
+        tiny = tiny + 1 if qn_on and history and step < TINY_STEP else 0
+        scaling = "bb2" if tiny >= TINY_RUN else scaling
         if G2 is None:  # (a later trial, evaluated without its gradient)
             E2, G2, _, a2 = energy(Q, gradient=True)
         G2 = space.tangent(G2, Q)
