@@ -40,6 +40,12 @@ from typing import Any
 
 import numpy as np
 
+#: numba's handling of a division by zero in the kernels: IEEE's inf or nan, as numpy's, not a
+#: test before every division that raises ZeroDivisionError (the angle loss 1-4% quicker a call,
+#: both builds' calls alternated in one process on homer, spot and the brain; the same bits). A
+#: trial point with a degenerate triangle is rejected by its caller (the line search's det > 0),
+#: where a zero-length edge there had raised from inside the gradient.
+ERROR_MODEL = "numpy"
 #: Seconds a build may take (about 15 on 2 cores).
 BUILD_SECONDS = 600
 _DTYPES = {"f8": np.float64, "i8": np.int64, "i4": np.int32, "u8": np.uint64, "b1": np.bool_}
@@ -221,6 +227,7 @@ def build(outdir: str, name: str) -> None:
         def __init__(self, *args, **kw):
             super().__init__(*args, **kw)
             self.release_gil = True
+            self.error_model = ERROR_MODEL  # (as the JIT-compiled kernels: conformap._kernels._jit)
 
     pycc_compiler.Flags = _ReleaseGIL  # (in this child process only)
     with warnings.catch_warnings():

@@ -164,7 +164,7 @@ def _jit(name: str):
     """numba's JIT-compiled kernel ``name`` (the plain Python function where numba is missing)."""
     numba = installed("numba")
     kernel = globals()[name]
-    return kernel if numba is None else numba.njit(cache=True, nogil=True)(kernel)
+    return kernel if numba is None else numba.njit(cache=True, nogil=True, error_model=_aot.ERROR_MODEL)(kernel)
 
 
 # The kernels, plain Python here (numba compiles them; run uncompiled they are merely slow).
