@@ -268,8 +268,18 @@ def _problem(
     return Problem(error, f"{len(idx)} {what} ({label}: {shown}{inner}){tail}", len(idx), first)
 
 
+#: No offending rows.
+_NONE = np.zeros(0, dtype=np.intp)
+_NONE.flags.writeable = False
+
+
 def _check_coordinates(mesh: _Mesh) -> list[Problem]:
-    bad = np.flatnonzero(~np.all(np.isfinite(mesh.V), axis=1))
+    # (a finite sum has no NaN or infinity in it: the rows are sought only where it is not, since
+    # numpy's reduction along the short axis costs 3.5 ms on the brain, the sum 0.1 ms)
+    V = mesh.V
+    with np.errstate(over="ignore", invalid="ignore"):  # (huge coordinates may sum to infinity)
+        total = V.sum()
+    bad = _NONE if np.isfinite(total) else np.flatnonzero(~np.isfinite(V).all(axis=1))
     mesh.finite = not bad.size
     tail = "; conformap repair (or map --repair) drops the faces on them"
     return (
@@ -281,7 +291,8 @@ def _check_coordinates(mesh: _Mesh) -> list[Problem]:
 
 def _check_indices(mesh: _Mesh) -> list[Problem]:
     F, n = mesh.F, mesh.n
-    out = np.flatnonzero(np.any((F < 0) | (F >= n), axis=1))
+    inside = F.size == 0 or (F.min() >= 0 and F.max() < n)  # (as the sum above: 7.2 -> 0.3 ms on the brain)
+    out = _NONE if inside else np.flatnonzero(((F < 0) | (F >= n)).any(axis=1))
     rep = np.flatnonzero((F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0]))
     mesh.repeated, mesh.stop = rep, bool(out.size)  # nothing below is meaningful with indices out of range
     return [

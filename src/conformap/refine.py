@@ -34,7 +34,7 @@ import scipy.sparse as sp
 from . import _kernels
 from ._numeric import cross_rows, dot_rows
 from .distortion import corner_angles, flipped_faces
-from .geometry import component_labels, face_areas
+from .geometry import component_labels, face_areas, faces_touching
 from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from .projection import inverse_stereographic, rotation_to_south, sphere_to_plane
 from .solve import MultigridPreconditioner, SPDFactor
@@ -854,14 +854,14 @@ def polish_worst(
     free = np.zeros(len(S), dtype=bool)
     free[F[bad].ravel()] = True
     for _ in range(rings):
-        free[F[free[F].any(axis=1)].ravel()] = True
+        free[F[faces_touching(free, F)].ravel()] = True
 
     def unchanged(vertices=0, iterations=0):
         return S, PolishInfo(int(bad.sum()), vertices, worst, worst, iterations, False, time.perf_counter() - t0)
 
     if not bad.any() or free.sum() > POLISH_MAX_SHARE * len(S):
         return unchanged()
-    faces = np.flatnonzero(free[F].any(axis=1))  # (the faces that can change)
+    faces = np.flatnonzero(faces_touching(free, F))  # (the faces that can change)
     verts, local = np.unique(F[faces], return_inverse=True)
     Fp, held = local.reshape(-1, 3), ~free[verts]
     cot = cotangents(V, F) if cot is None else cot
@@ -997,7 +997,7 @@ def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):
         d2 = d2.copy()
         d2[held] = 0.0
         slope2 = _dot(G, d2)
-        near = np.flatnonzero(held[F].any(axis=1))  # only these faces' cubics change
+        near = np.flatnonzero(faces_touching(held, F))  # only these faces' cubics change
         c[:, near] = _orientation_cubic(P, d2, F[near])
     if slope2 < 0 and d2 is not d:
         other, _ = _line_search(P, d2, slope2, step, E, F, energy, c, halvings=2, space=space)
@@ -1153,10 +1153,10 @@ def _resolve_patches(V, S, F, flipped, k, weight_floor):
     mask = np.zeros(n, dtype=bool)
     mask[F[flipped].ravel()] = True
     for _ in range(k):
-        mask[F[mask[F].any(axis=1)].ravel()] = True
+        mask[F[faces_touching(mask, F)].ravel()] = True
     if mask.sum() > n - 3:
         return None, 0, None
-    faces = np.flatnonzero(mask[F].any(axis=1))
+    faces = np.flatnonzero(faces_touching(mask, F))
     verts, local = np.unique(F[faces], return_inverse=True)
     # Clamped both ways: no negative weight (those can fold) and no huge one (slivers would dominate).
     w = np.clip(cotangents(V, F[faces]), weight_floor, WEIGHT_CAP) / 2.0
