@@ -129,6 +129,22 @@ def test_validation_leaves_input_untouched(name, V, F, err, msg):
     np.testing.assert_array_equal(np.asarray(F), F0)
 
 
+def test_huge_finite_coordinates_and_negative_indices_are_told_apart():
+    # (the coordinate test sums the coordinates first and the index test takes min and max: a
+    # sum that overflows is no NaN, and a negative index is out of range as a large one is)
+    V, F = octa()
+    rep = validate(V * 1e308, F)
+    assert NonFiniteCoordinatesError not in [p.error for p in rep.problems]
+    Vi = V.copy()
+    Vi[5, 2] = -np.inf
+    rep = validate(Vi, F)
+    assert rep.problems[0].error is NonFiniteCoordinatesError and rep.problems[0].first == [5]
+    Fn = F.copy()
+    Fn[[2, 6], 0] = -1
+    rep = validate(V, Fn)
+    assert rep.problems[0].error is FaceIndexError and rep.problems[0].first == [2, 6]
+
+
 def test_every_problem_is_listed_not_just_the_first():
     V, F = gallery.octahedron()
     V = np.concatenate([V, [[9.0, 9, 9]]])

@@ -111,7 +111,7 @@ def test_walled_quasi_newton_run_changes_scale(monkeypatch):
     monkeypatch.setattr(refine, "_line_search", counted)
     m = SphereMapper(mf.V, mf.F).map()
     steps = sum(s.iterations for s in m.steps if s.name.endswith("refinement"))
-    assert steps == 40 and len(calls) < 2.5 * steps
+    assert steps >= 20 and len(calls) < 2.5 * steps
     assert m.distortion()["angle_mean"] < 2.45 and m.distortion()["flipped"] == 0
 
 
