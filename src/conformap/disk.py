@@ -34,7 +34,7 @@ from ._exceptions import OptionError
 from ._numeric import inverse_permutation
 from .checks import MeshReport, check_mesh
 from .distortion import planar_areas, planar_summary
-from .geometry import boundary_loops, edges, face_areas, unit_scale
+from .geometry import boundary_loops, edges, face_areas, planar_orientation, unit_scale
 from .laplacian import cotangent_laplacian, edge_weight_laplacian
 from .options import MapOptions, refine_schedule
 from .ordering import spatial_layout
@@ -271,8 +271,8 @@ def _start_step(name: str, t0: float, line: str, **detail: Any) -> Step:
 
 
 def _flipped(w: np.ndarray, F: np.ndarray) -> int:
-    """Faces a planar map folds or collapses (signed area <= 0)."""
-    return int(np.count_nonzero(~(planar_areas(w, F) > 0)))
+    """Faces a planar map folds or collapses (exact orientation <= 0)."""
+    return int(np.count_nonzero(planar_orientation(w, F) <= 0))
 
 
 def disk_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Step]]:

@@ -10,7 +10,7 @@ import numpy as np
 
 from . import _kernels
 from ._numeric import cross_rows, dot_rows
-from .geometry import corner_products, face_areas, unit_scale, vertex_areas
+from .geometry import corner_products, face_areas, orientation, planar_orientation, unit_scale, vertex_areas
 
 __all__ = [
     "vertex_distortion",
@@ -102,7 +102,10 @@ def degree(S: np.ndarray, F: np.ndarray) -> float:
 
 
 def flipped_faces(S: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Indices of triangles whose signed spherical area is not positive (flipped or collapsed).
+    """Indices of flipped triangles: those whose exact :func:`~conformap.geometry.orientation` is not positive.
+
+    A triangle whose three points lie on a great circle (its chord triangle through the centre)
+    or that collapsed counts as flipped.
 
     Parameters
     ----------
@@ -113,7 +116,7 @@ def flipped_faces(S: np.ndarray, F: np.ndarray) -> np.ndarray:
     -------
     idx : (k,) int array
     """
-    return np.flatnonzero(solid_angles(S, F) <= 0.0)
+    return np.flatnonzero(orientation(S, F) <= 0)
 
 
 def angle_distortion(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -189,7 +192,7 @@ def vertex_distortion(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict[str, 
     return {"areal": areal, "angle": angle}
 
 
-def coverage(omega: np.ndarray) -> tuple[float, float]:
+def coverage(omega: np.ndarray, flipped: np.ndarray | None = None) -> tuple[float, float]:
     """The share of the sphere the map covers and the share taken by flipped triangles.
 
     The figures a neuroimaging pipeline gates a sphere on. A continuous map of a closed surface
@@ -200,6 +203,9 @@ def coverage(omega: np.ndarray) -> tuple[float, float]:
     Parameters
     ----------
     omega : (m,) float array, the faces' :func:`solid_angles`
+    flipped : (m,) bool array, optional
+        The flipped faces by :func:`~conformap.geometry.orientation` (default: ``omega <= 0``,
+        which differs only where a face's points lie exactly on a great circle).
 
     Returns
     -------
@@ -216,10 +222,11 @@ def coverage(omega: np.ndarray) -> tuple[float, float]:
     (1.0, 1.0)
     """
     full = 4.0 * np.pi
-    flipped = float(np.abs(omega[~(omega > 0)]).sum() / full)
+    bad = ~(omega > 0) if flipped is None else np.asarray(flipped, dtype=bool)
+    share = float(np.abs(omega[bad]).sum() / full)
     if round(float(omega.sum() / full)) != 0:
-        return 1.0, flipped
-    return float(min(1.0, omega[omega > 0].sum() / full)), flipped
+        return 1.0, share
+    return float(min(1.0, omega[omega > 0].sum() / full)), share
 
 
 def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
@@ -239,10 +246,11 @@ def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
         ``log_area_mean_abs``, ``log_area_p99_abs``, ``max_radius_error``.
     """
     omega = solid_angles(S, F)
-    covered, flipped_area = coverage(omega)
+    flipped = orientation(S, F) <= 0
+    covered, flipped_area = coverage(omega, flipped)
     return {
         "degree": float(omega.sum() / (4.0 * np.pi)),
-        "flipped": int(np.count_nonzero(~(omega > 0))),
+        "flipped": int(np.count_nonzero(flipped)),
         "flipped_area": flipped_area,
         "sphere_covered": covered,
         **_angle_and_area(V, S, F),
@@ -327,7 +335,7 @@ def planar_summary(V: np.ndarray, w: np.ndarray, F: np.ndarray, loop: np.ndarray
         ``max_radius_error``.
     """
     a2 = planar_areas(w, F)
-    bad = ~(a2 > 0)
+    bad = planar_orientation(w, F) <= 0
     inside = w[F[int(np.argmax(a2))]].mean()  # (the largest positive triangle's centroid lies inside)
     out = {
         "degree": winding_number(w, loop, inside),

@@ -6,6 +6,7 @@ mesh (that is :mod:`conformap.checks`) or changes it.
 
 from __future__ import annotations
 
+from fractions import Fraction
 from types import SimpleNamespace
 
 import numpy as np
@@ -36,6 +37,8 @@ __all__ = [
     "shape_quality",
     "vertex_areas",
     "signed_volume",
+    "orientation",
+    "planar_orientation",
     "edge_path_distances",
 ]
 
@@ -595,3 +598,73 @@ def signed_volume(V: np.ndarray, F: np.ndarray) -> float:
         return float(kernels.signed_volume(np.ascontiguousarray(V), np.ascontiguousarray(F), c) / 6.0)
     a, b, d = V[F[:, 0]] - c, V[F[:, 1]] - c, V[F[:, 2]] - c
     return float(dot_rows(a, cross_rows(b, d)).sum() / 6.0)
+
+
+#: Bound on the rounding error of a floating-point triple product relative to its permanent
+#: (the sum of the absolute values of its six terms): three roundings of products and two of sums
+#: each cost at most one unit in the last place; 8 leaves a margin.
+_ORIENT_ERROR = 8.0 * np.finfo(float).eps
+#: And the absolute error of an underflow (a subnormal product), at most one for each product.
+_UNDERFLOW = 16.0 * np.finfo(float).smallest_subnormal
+
+
+def orientation(P: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """The exact sign of ``det(a, b, c)`` for each triangle ``(a, b, c)`` of points ``P``.
+
+    The one orientation test of conformap: a triangle of a map to the sphere keeps its
+    orientation when its chord triangle turns counter-clockwise seen from outside, ``det > 0``;
+    every other triangle (``det <= 0``, collapsed ones and those whose three points lie on a
+    great circle included) is flipped. The sign is that of the exact determinant of the
+    floating-point coordinates: a floating-point evaluation where its error bound decides it,
+    rational arithmetic for the few triangles it does not, so tiny and degenerate triangles get
+    the right answer.
+
+    Parameters
+    ----------
+    P : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    sign : (m,) int8 array of -1, 0 or +1
+
+    Examples
+    --------
+    >>> S = np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0]])
+    >>> orientation(S, np.array([[0, 1, 2], [0, 2, 1], [0, 1, 3]])).tolist()
+    [1, -1, 0]
+    """
+    P = np.asarray(P, dtype=float)
+    F = np.asarray(F)
+    a, b, c = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
+    det = np.zeros(len(F))
+    permanent = np.zeros(len(F))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # a_i (b_j c_k - b_k c_j), summed
+        p, q = b[:, j] * c[:, k], b[:, k] * c[:, j]
+        det += a[:, i] * (p - q)
+        permanent += np.abs(a[:, i]) * (np.abs(p) + np.abs(q))
+    sign = np.sign(det).astype(np.int8)
+    bound = _ORIENT_ERROR * permanent + _UNDERFLOW * (1.0 + np.abs(a).sum(axis=1))
+    unsure = np.flatnonzero(~(np.abs(det) > bound))
+    for f in unsure:  # (rare: exact rationals of the float coordinates)
+        x, y, z = ([Fraction(float(t)) for t in row] for row in (a[f], b[f], c[f]))
+        exact = (
+            x[0] * (y[1] * z[2] - y[2] * z[1]) - x[1] * (y[0] * z[2] - y[2] * z[0]) + x[2] * (y[0] * z[1] - y[1] * z[0])
+        )
+        sign[f] = (exact > 0) - (exact < 0)
+    return sign
+
+
+def planar_orientation(w: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """:func:`orientation` of a planar map ``w`` (complex), each point lifted to ``(x, y, 1)``.
+
+    ``det((x_a, y_a, 1), (x_b, y_b, 1), (x_c, y_c, 1))`` is twice the triangle's signed area, so the
+    plane and the sphere share one exact test.
+
+    Examples
+    --------
+    >>> planar_orientation(np.array([0, 1, 1j]), np.array([[0, 1, 2], [0, 2, 1]])).tolist()
+    [1, -1]
+    """
+    w = np.asarray(w, dtype=complex)
+    return orientation(np.column_stack([w.real, w.imag, np.ones(len(w))]), F)

@@ -747,7 +747,7 @@ def refine_angles(
     cot = cotangents(V, F) if cot is None else cot
     energy = _objective(V, F, theta0, tau, loss, area_weight)
     start = energy(P0, gradient=True)  # (every run below starts from it: evaluated once)
-    flipped = int(np.sum(start[2] <= 0))
+    flipped = flipped_faces(P0, F).size
     if flipped:
         raise ValueError(f"refine_angles needs a map without flipped triangles; {flipped} are flipped")
     # (one preconditioner for every run below, and for the caller's next pass when it gives a slot)

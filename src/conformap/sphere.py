@@ -341,7 +341,7 @@ class SphereMapper:
         with _thin_triangles_named(ctx.V, ctx.F, ctx.face_order):
             z, info, solved = solve_stage(ctx, face, opts.literal_orientation)
         say("project")
-        S, z, c, scale, projected = project_stage(ctx, z)
+        S, z, c, scale, projected = project_stage(ctx, z, face)
         paper, steps = S, [solved, projected]
         for stage in self.stages(staged, north, point):
             say(stage_label(stage))

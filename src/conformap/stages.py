@@ -506,13 +506,22 @@ def solve_stage(ctx: MapContext, face: int, literal: bool = False) -> tuple[np.n
     return z, info, Step("solve", time.perf_counter() - t0, detail=detail, timing="solve", info=info)
 
 
-def project_stage(ctx: MapContext, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, complex, float, Step]:
+def project_stage(
+    ctx: MapContext, z: np.ndarray, face: int | None = None
+) -> tuple[np.ndarray, np.ndarray, complex, float, Step]:
     """Normalise ``z`` (half the area inside the unit circle) and project it onto the sphere.
 
+    The punctured ``face`` is the triangle around the north pole, so its corners belong strictly
+    outside the unit circle; where the median puts one on or inside it (a tetrahedron's three
+    outer corners are the median), the plane is shrunk to put the nearest at radius 2.
     Returns the points, the normalised ``z``, its centre and scale, and the step.
     """
     t0 = time.perf_counter()
     z, c, scale = normalize_planar(z, ctx.vertex_areas)
+    if face is not None:
+        inner = float(np.abs(z[ctx.F[face]]).min())
+        if 0.0 < inner <= 1.0:
+            z, scale = z * (2.0 / inner), scale * inner / 2.0
     S = inverse_stereographic(z)
     return S, z, c, scale, Step("project", time.perf_counter() - t0, timing="project")
 
