@@ -21,6 +21,7 @@ def torus(tmp_path):
     return write_mesh(tmp_path / "torus.obj", *gallery.torus())
 
 
+@pytest.mark.needs("meshio")
 def test_map_writes_the_sphere_in_input_order(spot, tmp_path, capsys):
     out = tmp_path / "spot_sphere.ply"
     assert main(["map", str(spot), "-o", str(out)]) == 0
@@ -64,6 +65,7 @@ def _strict_json(text):
     return json.loads(text, parse_constant=refuse)
 
 
+@pytest.mark.needs("meshio")
 def test_map_json_report_is_strict_json_when_figures_are_infinite(tmp_path, capsys):
     # An STL with one coordinate corrupted to 2e8 (found by the fuzz test) maps as a disk whose
     # image has collapsed triangles: their log area ratio is infinite, which JSON cannot spell.
@@ -116,6 +118,7 @@ def test_user_mistakes_are_one_line_and_exit_2(argv, msg, spot, tmp_path, capsys
     assert spot.read_bytes() == (DATA / "spot.obj").read_bytes()
 
 
+@pytest.mark.needs("meshio")
 def test_check_exit_codes(spot, torus, tmp_path, capsys):
     assert main(["check", str(spot)]) == 0
     assert "valid:           yes" in capsys.readouterr().out
@@ -226,6 +229,7 @@ def test_python_dash_m(spot):
     assert r.returncode == 0 and "valid" in r.stdout
 
 
+@pytest.mark.needs("meshio")
 def test_inward_input_is_mapped_and_said(tmp_path, capsys):
     V, F = gallery.bumpy_sphere(2)
     src = write_mesh(tmp_path / "inward.off", V, F[:, ::-1])
@@ -239,12 +243,14 @@ def test_inward_input_is_mapped_and_said(tmp_path, capsys):
     assert "inward" in capsys.readouterr().out
 
 
+@pytest.mark.needs("meshio")
 def test_stl_input_says_it_merged(tmp_path, capsys):
     src = write_mesh(tmp_path / "m.stl", *gallery.icosphere(2))
     assert main(["map", str(src)]) == 0
     assert "merged 960 triangle corners into 162 vertices" in capsys.readouterr().out
 
 
+@pytest.mark.needs("meshio")
 def test_map_with_poles(spot, tmp_path, capsys):
     out = tmp_path / "s.ply"
     assert main(["map", str(spot), "-o", str(out), "--north", "0", "--json"]) == 0
@@ -344,6 +350,7 @@ def test_sigterm_during_the_write_leaves_no_file(spot, tmp_path, capsys, monkeyp
     assert signal.getsignal(signal.SIGTERM) is handler  # the caller's handler is back
 
 
+@pytest.mark.needs("meshio")
 def test_bad_input_is_one_line_on_stderr_and_no_warning(tmp_path, capsys):
     import warnings
 

@@ -98,6 +98,7 @@ def test_a_sphere_map_of_an_open_surface_names_the_disk_and_the_holes():
         sphere_map(*gallery.holed_sphere(2, holes=3))
 
 
+@pytest.mark.needs("PIL")
 def test_texture_of_a_disk_comes_straight_from_the_map(tmp_path, capsys):
     import json
 

@@ -108,6 +108,7 @@ def test_gltf_scene_meshes_are_merged_or_chosen(tmp_path):
         read_mesh(DATA / "spot.obj", mesh="ball")
 
 
+@pytest.mark.needs("PIL")
 def test_keep_attributes_writes_uv_into_a_copy_of_the_users_obj(tmp_path, capsys):
     from conformap import gallery
     from conformap.cli import main

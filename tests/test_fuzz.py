@@ -117,6 +117,7 @@ def _check_file_case(case, tmp_path, capsys):
 @QUICK
 @given(case=mutations)
 @example(case=(".stl", 1.0, [(0.09154330116368882, 77)], b""))  # (a 2e8 coordinate: collapsed disk-map triangles)
+@pytest.mark.needs("meshio")
 def test_corrupted_files_give_documented_errors(case, tmp_path, capsys):
     _check_file_case(case, tmp_path, capsys)
 

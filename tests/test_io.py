@@ -17,6 +17,7 @@ def mesh():
 
 
 @pytest.mark.parametrize("suffix", [".obj", ".ply", ".off"])
+@pytest.mark.needs("meshio")
 def test_round_trip_keeps_order_and_values(tmp_path, mesh, suffix):
     V, F = mesh
     V0, F0 = V.copy(), F.copy()
@@ -29,6 +30,7 @@ def test_round_trip_keeps_order_and_values(tmp_path, mesh, suffix):
     np.testing.assert_array_equal(F, F0)
 
 
+@pytest.mark.needs("meshio")
 def test_stl_merges_corners_and_returns_the_map(tmp_path, mesh):
     V, F = mesh
     p = write_mesh(tmp_path / "m.stl", V, F)
@@ -43,6 +45,7 @@ def test_stl_merges_corners_and_returns_the_map(tmp_path, mesh):
     assert "merged" in back.notes[0]
 
 
+@pytest.mark.needs("meshio")
 def test_ply_keeps_per_vertex_data(tmp_path, mesh):
     V, F = mesh
     lon = np.linspace(-1, 1, len(V))
@@ -68,6 +71,7 @@ def test_reads_the_shipped_spot():
     assert mf.V.shape == (2930, 3) and mf.F.shape == (5856, 3) and mf.format == "obj"
 
 
+@pytest.mark.needs("meshio")
 def test_read_errors(tmp_path):
     with pytest.raises(MeshReadError, match="no such file"):
         read_mesh(tmp_path / "missing.obj")
@@ -87,6 +91,7 @@ def test_read_errors(tmp_path):
         read_mesh(binary)
 
 
+@pytest.mark.needs("meshio")
 def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, mesh, monkeypatch):
     V, F = mesh
     import meshio
@@ -272,6 +277,7 @@ def test_bad_obj_is_a_clear_error_naming_the_line(text, error, match, tmp_path):
         read_mesh(p)
 
 
+@pytest.mark.needs("meshio")
 def test_binary_garbage_and_empty_files_are_read_errors_in_every_format(tmp_path):
     for suffix in (".obj", ".ply", ".off", ".stl"):
         empty = tmp_path / f"empty{suffix}"
@@ -284,6 +290,7 @@ def test_binary_garbage_and_empty_files_are_read_errors_in_every_format(tmp_path
         read_mesh(garbage)
 
 
+@pytest.mark.needs("meshio")
 def test_quads_are_not_triangles_in_every_format(tmp_path):
     ply = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
     ply += "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
@@ -295,6 +302,7 @@ def test_quads_are_not_triangles_in_every_format(tmp_path):
             read_mesh(tmp_path / name)
 
 
+@pytest.mark.needs("meshio")
 def test_a_truncated_binary_stl_says_so(tmp_path, mesh):
     p = write_mesh(tmp_path / "m.stl", *mesh)
     data = p.read_bytes()

@@ -98,6 +98,7 @@ def test_map_picks_the_disk_for_one_loop_and_says_so(tmp_path, capsys):
     assert not (tmp_path / "disk.vertex_map.txt").exists()  # the whole input, in order: no index map
 
 
+@pytest.mark.needs("meshio")
 def test_map_disk_of_the_largest_loop(tmp_path, capsys):
     out = tmp_path / "d.ply"
     assert main(["map", str(DATA / "spot_holes.obj"), "-o", str(out), "--target", "disk", "--fill-holes",

@@ -27,6 +27,7 @@ def test_readme_has_exactly_two_setup_commands():
     assert sh[1].strip() == 'pip install ".[test]" && python -m pytest'
 
 
+@pytest.mark.needs("meshio", "nibabel")
 def test_python_examples_run(workdir, capsys):
     code = [b for lang, b in BLOCKS if lang == "python"]
     assert code
@@ -47,6 +48,7 @@ def test_python_examples_run(workdir, capsys):
     assert (flat.V[:, 2] == 0).all() and len(flat.V) >= len(sphere.V)
 
 
+@pytest.mark.needs("meshio", "PIL")
 def test_cli_examples_run(workdir, capsys):
     cmds = [ln[2:] for lang, b in BLOCKS if lang == "console" for ln in b.splitlines() if ln.startswith("$ ")]
     assert len(cmds) >= 3

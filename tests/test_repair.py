@@ -95,6 +95,7 @@ def test_a_pinched_vertex_is_split_and_a_fin_detached():
     assert rep.nonmanifold_edge_faces == 1 and validate(W, G).valid
 
 
+@pytest.mark.needs("meshio")
 def test_repair_command_writes_the_mesh_and_the_index_map(tmp_path, capsys):
     V, F = _soup(*gallery.icosphere(2))
     src = tmp_path / "soup.ply"
@@ -110,6 +111,7 @@ def test_repair_command_writes_the_mesh_and_the_index_map(tmp_path, capsys):
     assert "--tolerance" in capsys.readouterr().err
 
 
+@pytest.mark.needs("meshio")
 def test_map_repair_then_maps(tmp_path, capsys):
     V, F = _soup(*gallery.icosphere(2))
     src = tmp_path / "soup.ply"

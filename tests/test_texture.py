@@ -77,6 +77,7 @@ def test_affine_change_of_texture():
     np.testing.assert_allclose(d, np.linalg.norm(UV[:, None] - UV[None], axis=2), atol=1e-12)  # rotations keep lengths
 
 
+@pytest.mark.needs("matplotlib", "PIL")
 def test_builtin_images():
     c, g, p = checkerboard(256, (8, 4)), grid_texture(512), photo_texture()
     assert c.shape == (128, 256, 3) and c.dtype == np.uint8 and len(np.unique(c.reshape(-1, 3), axis=0)) == 2
@@ -86,6 +87,7 @@ def test_builtin_images():
     np.testing.assert_array_equal(sample_texture(c, np.array([[0.01, 0.99]])), c[:1, :1].reshape(1, 3))
 
 
+@pytest.mark.needs("PIL")
 def test_load_image_round_trip_and_errors(tmp_path):
     img = (np.random.default_rng(1).random((20, 30, 3)) * 255).astype(np.uint8)
     write_png(tmp_path / "a.png", img)
