@@ -57,14 +57,27 @@ _SUBMODULES = {
     "texture",
 }
 _NAMES = {
-    "MeshReport": "checks", "check_mesh": "checks", "validate": "checks",
-    "MeshFile": "io", "read_mesh": "io", "write_mesh": "io",
-    "cotangent_laplacian": "laplacian", "MapOptions": "options",
-    "LaplacianSolver": "solve", "SolveInfo": "solve",
-    "SphereMap": "sphere", "SphereMapper": "sphere", "sphere_map": "sphere", "Step": "stages",
-    "DiskMap": "disk", "disk_map": "disk",
-    "texture_mesh": "textured", "UVMesh": "texture", "export_textured": "export", "render_mesh": "render",
-}  # fmt: skip
+    "MeshReport": "checks",
+    "check_mesh": "checks",
+    "validate": "checks",
+    "MeshFile": "io",
+    "read_mesh": "io",
+    "write_mesh": "io",
+    "cotangent_laplacian": "laplacian",
+    "MapOptions": "options",
+    "LaplacianSolver": "solve",
+    "SolveInfo": "solve",
+    "SphereMap": "sphere",
+    "SphereMapper": "sphere",
+    "sphere_map": "sphere",
+    "Step": "stages",
+    "DiskMap": "disk",
+    "disk_map": "disk",
+    "texture_mesh": "textured",
+    "UVMesh": "texture",
+    "export_textured": "export",
+    "render_mesh": "render",
+}
 
 
 def __getattr__(name: str) -> Any:

@@ -3,12 +3,10 @@
 One pass over the faces with no temporary arrays, the same formulas as the numpy code in
 :mod:`conformap.refine` (which stays the reference and the fallback): the angle loss with its
 gradient (in threads over slices of the faces: :func:`angle_loss_threaded`), the orientation cubic
-of a step, and the step's vertex-wise arithmetic. Measured on the 151k-vertex brain (2 cores): the
-loss with its gradient 104 -> 23 ms, then 21 -> 12 ms (two arctan2 a face instead of three, two
-threads); the cubic 46 -> 4 ms; the tangent projection 3.5 -> 0.45 ms. Also the checks' and the
-factorisations' combinatorics, O(size) where numpy sorts: counting sorts, runs of equal keys,
-union-find components (the checks of a 655k-vertex mesh 2.9 -> 1.3-1.7 s) and the nested-dissection
-order (1.1 -> 0.27 s there). Built once per machine ahead of time into an extension module
+of a step, and the step's vertex-wise arithmetic (two arctan2 a face instead of three). Also the
+checks' and the factorisations' combinatorics, O(size) where numpy sorts: counting sorts, runs of
+equal keys, union-find components and the nested-dissection order. Their gains are measured by
+``benchmarks/`` (see the documentation's benchmarks page). Built once per machine ahead of time into an extension module
 (:mod:`conformap._aot`, about 15 s; a millisecond to load), used for meshes of every size; where
 that cannot be built, numba's JIT-compiled kernels serve meshes of at least :data:`MIN_FACES` faces.
 
@@ -30,9 +28,8 @@ from ._optional import installed
 
 #: Meshes with fewer faces than this use numpy unless the kernels are built ahead of time
 #: (:mod:`conformap._aot`, a millisecond to load): numba's JIT-compiled ones cost 0.75-0.85 s a
-#: process to import and set up, more than they save there (bumpy_sphere(5), 20k faces: the fast
-#: preset 0.38 -> 0.67 s with them). The built ones serve every size: on the 13 shared meshes of
-#: fewer faces, fast 4.3 -> 2.7 s and balanced 9.4 -> 6.3 s in all (in-process, 2026-12-21).
+#: process to import and set up, more than they save on smaller meshes. The built ones serve
+#: every size.
 MIN_FACES = 50000
 #: Meshes with at least this many faces have their angle loss summed in threads (at most
 #: MAX_THREADS), one slice of the faces each.
@@ -43,8 +40,13 @@ MAX_THREADS = 4
 MIN_POINTS = MIN_FACES // 2
 #: The shifts and masks that spread 21 bits to every third bit (bit ``i`` to bit ``3 i``): the Z-curve
 #: codes of :func:`conformap.ordering.morton_codes` and of :func:`corner_sum_codes`.
-MORTON_SPREAD = ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F), (4, 0x10C30C30C30C30C3),
-                 (2, 0x1249249249249249))  # fmt: skip
+MORTON_SPREAD = (
+    (32, 0x1F00000000FFFF),
+    (16, 0x1F0000FF0000FF),
+    (8, 0x100F00F00F00F00F),
+    (4, 0x10C30C30C30C30C3),
+    (2, 0x1249249249249249),
+)
 
 
 def load() -> SimpleNamespace | None:
@@ -254,7 +256,7 @@ def orientation_cubic(P, D, F, out):
 
 
 # Vertex-wise kernels of the refinement's step (numpy's row-wise arithmetic on (n, 3) arrays is
-# strided: the tangent projection 3.5 -> 0.45 ms on the brain's 151k vertices).
+# strided).
 
 
 def tangent(X, P, out):
@@ -369,7 +371,7 @@ def lower_quadratic(indptr, indices, data, X):
 
 
 # Face-wise geometry of the checks and the figures (the same formulas as :mod:`conformap.geometry`
-# and :mod:`conformap.distortion`, one pass: corner products 30 -> 4 ms on the brain).
+# and :mod:`conformap.distortion`, in one pass without gathered copies).
 
 
 def corner_products(V, F, dot, cross):
@@ -406,8 +408,9 @@ def zero_area(V, F, eps, out):
         e0x, e0y, e0z = V[i2, 0] - V[i1, 0], V[i2, 1] - V[i1, 1], V[i2, 2] - V[i1, 2]
         e1x, e1y, e1z = V[i0, 0] - V[i2, 0], V[i0, 1] - V[i2, 1], V[i0, 2] - V[i2, 2]
         e2x, e2y, e2z = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
-        longest = max(max(e0x * e0x + e0y * e0y + e0z * e0z, e1x * e1x + e1y * e1y + e1z * e1z),
-                      e2x * e2x + e2y * e2y + e2z * e2z)  # fmt: skip
+        longest = max(
+            max(e0x * e0x + e0y * e0y + e0z * e0z, e1x * e1x + e1y * e1y + e1z * e1z), e2x * e2x + e2y * e2y + e2z * e2z
+        )
         cx, cy, cz = e0y * e1z - e0z * e1y, e0z * e1x - e0x * e1z, e0x * e1y - e0y * e1x
         out[f] = np.sqrt(cx * cx + cy * cy + cz * cz) <= eps * longest
 

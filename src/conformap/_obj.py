@@ -77,8 +77,8 @@ def _notes(other: int) -> list[str]:
 def _read_plain(data: bytes) -> tuple[np.ndarray, np.ndarray, list[str]] | None:
     """:func:`read_obj`'s result for a file whose ``v`` lines are three numbers and whose ``f`` lines
     are three positive indices (``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn``), parsed whole in numpy
-    (the lines classified by their first two bytes, each kind's lines gathered and parsed in C;
-    the brain's 11 MB: 0.57 -> 0.16 s); None for any other file, which the line by line reader
+    (the lines classified by their first two bytes, each kind's lines gathered and parsed in C);
+    None for any other file, which the line by line reader
     reads (and names its problems). The same arrays either way (tested).
     """
     text = np.frombuffer(data, dtype=np.uint8)
@@ -126,8 +126,7 @@ def _three_numbers(text: np.ndarray, lengths: np.ndarray, lines: np.ndarray, dty
     word[1:] &= blank[:-1]  # (where a word begins)
     begins = np.flatnonzero(word)
     # Three words to a line: 3k words in all, each line's first at or after its start and its third
-    # before the next line's (then no line holds more or fewer). Half the time of counting them
-    # per line by np.add.reduceat (0.2 -> 0.1 s for 1.28M vertices' lines).
+    # before the next line's (then no line holds more or fewer), without counting them per line.
     ends = np.append(at[1:], len(body))
     if len(begins) != 3 * len(at) or not ((begins[0::3] >= at).all() and (begins[2::3] < ends).all()):
         return None  # (weights, colours, polygons or missing numbers)
@@ -164,8 +163,8 @@ def _json_floats(text: bytes) -> np.ndarray | None:
     """The whitespace-separated numbers of ``text`` parsed by orjson (the ``fast`` extra) as one JSON
     array, or None where orjson is missing or the text is not such numbers.
 
-    orjson reads them correctly rounded, as numpy does (the same bits, tested; the brain's 454k
-    coordinates 0.12 -> 0.07 s). JSON's numbers are a subset of numpy's (no ``+1``, ``.5``, ``1.``,
+    orjson reads them correctly rounded, as numpy does (the same bits, tested), and faster.
+    JSON's numbers are a subset of numpy's (no ``+1``, ``.5``, ``1.``,
     ``inf``): those files fall to numpy (None), as do integers written ``-0``, whose sign JSON drops.
     """
     orjson = _orjson()
@@ -256,8 +255,7 @@ def obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     bit for bit), then 1-based ``f`` lines. No timestamp: the same mesh gives the same bytes.
 
     The numbers are Python's ``repr`` of each coordinate; with orjson installed (the ``fast``
-    extra) it spells them, the same bytes 3-5 times faster (the brain's 151k vertices 0.5 -> 0.1 s, a
-    655k-vertex sphere 2.3 -> 0.75 s).
+    extra) it spells them, the same bytes several times faster.
 
     (meshio's writer took twice as long on a 151k-vertex brain, 1.04 s against 0.55, and stamps
     every file with the time.)
@@ -288,14 +286,21 @@ def textured_obj_bytes(V: np.ndarray, UV: np.ndarray, F: np.ndarray, mtl: str, m
     V, UV = (np.ascontiguousarray(X, dtype=np.float64) for X in (V, UV))
     F = np.ascontiguousarray(F, dtype=np.int64) + 1
     faces = ("f %d/%d %d/%d %d/%d\n" * len(F)) % tuple(np.repeat(F, 2, axis=1).ravel().tolist())
-    return b"".join([f"mtllib {mtl}\n".encode(), _lines(V, b"v"), _lines(UV, b"vt"),
-                     f"usemtl {material}\n".encode(), faces.encode()])  # fmt: skip
+    return b"".join(
+        [
+            f"mtllib {mtl}\n".encode(),
+            _lines(V, b"v"),
+            _lines(UV, b"vt"),
+            f"usemtl {material}\n".encode(),
+            faces.encode(),
+        ]
+    )
 
 
 def _lines(X: np.ndarray, key: bytes) -> bytes:
     """``key a b ...`` lines of the rows of a float64 or int64 (k, c) array, floats as their shortest
-    exact decimal: orjson's spelling where it is installed, else one %-format of the whole block (the
-    brain's 151k vertices 0.47 -> 0.23 s against an f-string a line)."""
+    exact decimal: orjson's spelling where it is installed, else one %-format of the whole block
+    (rather than an f-string a line)."""
     if not len(X):
         return b""
     orjson = _orjson()

@@ -35,15 +35,35 @@ from ._optional import require
 from .io import FORMATS, json_text, mesh_suffix
 
 __all__ = [
-    "BatchInput", "find_inputs", "map_many", "map_one", "local_cluster", "MANIFEST_FIELDS", "read_manifest",
+    "BatchInput",
+    "find_inputs",
+    "map_many",
+    "map_one",
+    "local_cluster",
+    "MANIFEST_FIELDS",
+    "read_manifest",
     "output_name",
-]  # fmt: skip
+]
 
 #: The manifest's columns, in order.
 MANIFEST_FIELDS = (
-    "input", "output", "status", "error", "vertices", "faces", "seconds", "target", "degree", "flipped",
-    "angle_mean", "angle_max", "log_area_mean_abs", "worker", "conformap_version", "options",
-)  # fmt: skip
+    "input",
+    "output",
+    "status",
+    "error",
+    "vertices",
+    "faces",
+    "seconds",
+    "target",
+    "degree",
+    "flipped",
+    "angle_mean",
+    "angle_max",
+    "log_area_mean_abs",
+    "worker",
+    "conformap_version",
+    "options",
+)
 #: map_one's commands print their reports on stdout, which a process has one of: a worker with
 #: several threads runs them one after another (give workers one thread each).
 _ONE_AT_A_TIME = threading.Lock()
@@ -112,8 +132,10 @@ def find_inputs(items: Iterable[str | os.PathLike]) -> list[BatchInput]:
     seen: dict[Path, Path] = {}
     for b in out:
         if b.relative in seen and seen[b.relative] != b.path:
-            raise OptionError(f"{b.path} and {seen[b.relative]} would both be written as {b.relative}; "
-                              "give their folders instead, so the layout below them keeps them apart")  # fmt: skip
+            raise OptionError(
+                f"{b.path} and {seen[b.relative]} would both be written as {b.relative}; "
+                "give their folders instead, so the layout below them keeps them apart"
+            )
         seen[b.relative] = b.path
     return out
 
@@ -167,9 +189,16 @@ def map_one(path: str, output: str, map_args: Sequence[str], extra: Sequence[tup
             rep = json.loads(stdout.getvalue())
             rep = rep[0] if isinstance(rep, list) else rep  # (--component all: the largest piece's figures)
             d = rep["distortion"]
-            row.update(vertices=rep["vertices"], faces=rep["faces"], target=rep.get("target", "sphere"),
-                       degree=d["degree"], flipped=d["flipped"], angle_mean=d["angle_mean"],
-                       angle_max=d["angle_max"], log_area_mean_abs=d["log_area_mean_abs"])  # fmt: skip
+            row.update(
+                vertices=rep["vertices"],
+                faces=rep["faces"],
+                target=rep.get("target", "sphere"),
+                degree=d["degree"],
+                flipped=d["flipped"],
+                angle_mean=d["angle_mean"],
+                angle_max=d["angle_max"],
+                log_area_mean_abs=d["log_area_mean_abs"],
+            )
         else:
             outputs.append(out)
     row.update(status="ok", output=";".join(outputs), seconds=time.perf_counter() - t0)
@@ -261,9 +290,13 @@ def local_cluster(workers: int | None = None):
     # (the nannies take their environment from this setting when they start their workers)
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": MALLOC_TRIM}):
         return distributed.LocalCluster(
-            n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-            dashboard_address="127.0.0.1:0", worker_dashboard_address="127.0.0.1:0", host="127.0.0.1",
-        )  # fmt: skip
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address="127.0.0.1:0",
+            worker_dashboard_address="127.0.0.1:0",
+            host="127.0.0.1",
+        )
 
 
 def map_many(

@@ -45,9 +45,16 @@ from .geometry import (
 )
 
 __all__ = [
-    "MeshReport", "Problem", "Check", "CHECKS", "CHECK_ORDER", "validate", "check_mesh", "check_arrays",
+    "MeshReport",
+    "Problem",
+    "Check",
+    "CHECKS",
+    "CHECK_ORDER",
+    "validate",
+    "check_mesh",
+    "check_arrays",
     "as_mesh_arrays",
-]  # fmt: skip
+]
 
 #: What :func:`validate` can check a mesh for: a closed surface, or one with a single boundary loop.
 TARGETS = ("sphere", "disk")
@@ -259,9 +266,15 @@ class _Mesh:
 
 
 def _problem(
-    error: type[MeshError], what: str, idx: Any, *, edges_: bool = False, label: str = "first", inner: str = "",
+    error: type[MeshError],
+    what: str,
+    idx: Any,
+    *,
+    edges_: bool = False,
+    label: str = "first",
+    inner: str = "",
     tail: str = "",
-) -> Problem:  # fmt: skip
+) -> Problem:
     """A problem naming its count and first offenders: ``"<count> <what> (<label>: ...<inner>)<tail>"``."""
     first = _first_edges(idx) if edges_ else _first(idx)
     shown = _fmt_edges(first) if edges_ else _fmt(first)
@@ -275,7 +288,7 @@ _NONE.flags.writeable = False
 
 def _check_coordinates(mesh: _Mesh) -> list[Problem]:
     # (a finite sum has no NaN or infinity in it: the rows are sought only where it is not, since
-    # numpy's reduction along the short axis costs 3.5 ms on the brain, the sum 0.1 ms)
+    # numpy's reduction along the short axis costs far more than the sum)
     V = mesh.V
     with np.errstate(over="ignore", invalid="ignore"):  # (huge coordinates may sum to infinity)
         total = V.sum()
@@ -291,7 +304,7 @@ def _check_coordinates(mesh: _Mesh) -> list[Problem]:
 
 def _check_indices(mesh: _Mesh) -> list[Problem]:
     F, n = mesh.F, mesh.n
-    inside = F.size == 0 or (F.min() >= 0 and F.max() < n)  # (as the sum above: 7.2 -> 0.3 ms on the brain)
+    inside = F.size == 0 or (F.min() >= 0 and F.max() < n)  # (as the sum above: no row scan where all is well)
     out = _NONE if inside else np.flatnonzero(((F < 0) | (F >= n)).any(axis=1))
     rep = np.flatnonzero((F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0]))
     mesh.repeated, mesh.stop = rep, bool(out.size)  # nothing below is meaningful with indices out of range
@@ -303,7 +316,7 @@ def _check_indices(mesh: _Mesh) -> list[Problem]:
             label="first faces",
             inner=f"; face {idx[0]} is {F[idx[0]].tolist()}",
             tail=tail,
-        )  # fmt: skip
+        )
         for idx, what, tail in (
             (out, f"use vertex indices outside 0..{n - 1} (0-based: an OBJ file's 1 is 0 here)", ""),
             (rep, "repeat a vertex index", "; conformap repair (or map --repair) drops them"),

@@ -51,7 +51,7 @@ TARGETS = ("disk", "plane")
 #: 0.5% gained, and the mean-error pass's 2.4 s changed the mean error by 1e-5 degrees).
 SKIP_MEAN_GAIN = 0.01
 #: Refinement steps of ``quality="fast"`` here (the sphere map's 4 rely on its worst-corner polish,
-#: which the disk map does not run: with 4, bunny_open's disk map 4.29 -> 6.68 degrees mean).
+#: which the disk map does not run; see the tuning page).
 DISK_FAST_STEPS = 9
 #: How the disk map places its boundary on the circle.
 BOUNDARIES = ("conformal", "arclength")
@@ -159,8 +159,9 @@ def lscm(V: np.ndarray, F: np.ndarray, loop: np.ndarray, D: sp.spmatrix | None =
     D = cotangent_laplacian(V, F) if D is None else D
     nxt = np.roll(loop, -1)
     # Signed area = 1/2 sum over boundary half-edges i -> j of (x_i y_j - x_j y_i) = 1/2 x^T B y.
-    B = sp.coo_matrix((np.r_[np.ones(len(loop)), -np.ones(len(loop))], (np.r_[loop, nxt], np.r_[nxt, loop])),
-                      shape=(n, n)).tocsr()  # fmt: skip
+    B = sp.coo_matrix(
+        (np.r_[np.ones(len(loop)), -np.ones(len(loop))], (np.r_[loop, nxt], np.r_[nxt, loop])), shape=(n, n)
+    ).tocsr()
     M = sp.bmat([[D, -0.5 * B], [0.5 * B, D]]).tocsr()  # E_C = 1/2 [x; y]^T M [x; y]
     far = loop[int(np.argmax(np.linalg.norm(V[loop] - V[loop[0]], axis=1)))]
     pins = np.array([loop[0], far, loop[0] + n, far + n])
@@ -379,8 +380,9 @@ def disk_map(
     Vc, Fc, face_order, vertex_order = spatial_layout(Vu, F)
     inner = loop if vertex_order is None else inverse_permutation(vertex_order)[loop]  # (the loop in those numbers)
     space = PlaneSpace(inner, mode)
-    ctx = MapContext(Vc, Fc, cotangent_laplacian(Vc, Fc), None, space=space, face_order=face_order,
-                     vertex_order=vertex_order).one_map(progress)  # fmt: skip
+    ctx = MapContext(
+        Vc, Fc, cotangent_laplacian(Vc, Fc), None, space=space, face_order=face_order, vertex_order=vertex_order
+    ).one_map(progress)
     ctx.cotangents  # noqa: B018 (computed once, shared by the start and the refinement)
     t2 = time.perf_counter()
     say(f"{target} start")
@@ -389,11 +391,19 @@ def disk_map(
     say("refine")
     P, more = refine_stage(ctx, P, caps.get("angle", 0) + caps.get("gauge", 0))
     steps += more
-    gain = next(((s.before["energy"] - s.after["energy"]) / s.before["energy"] for s in more
-                 if s.name == "angle refinement" and s.before.get("energy")), 1.0)  # fmt: skip
+    gain = next(
+        (
+            (s.before["energy"] - s.after["energy"]) / s.before["energy"]
+            for s in more
+            if s.name == "angle refinement" and s.before.get("energy")
+        ),
+        1.0,
+    )
     if caps.get("mean-error", 0) and gain < SKIP_MEAN_GAIN:
-        line = (f"mean-error refinement skipped: the angle refinement gained {100 * gain:.2g}% "
-                f"(below {100 * SKIP_MEAN_GAIN:g}%): the start was already close to its best")  # fmt: skip
+        line = (
+            f"mean-error refinement skipped: the angle refinement gained {100 * gain:.2g}% "
+            f"(below {100 * SKIP_MEAN_GAIN:g}%): the start was already close to its best"
+        )
         steps.append(Step("mean-error refinement skipped", line=line))
     else:
         say("mean error refinement")
@@ -409,5 +419,6 @@ def disk_map(
         key = "solve" if s.timing == "solve" else "refine"
         timings[key] = timings.get(key, 0.0) + s.seconds
     timings["total"] = time.perf_counter() - t0
-    return DiskMap(w, V, F, target, loop, boundary if target == "disk" else "free", steps, report, timings,
-                   opts.quality)  # fmt: skip
+    return DiskMap(
+        w, V, F, target, loop, boundary if target == "disk" else "free", steps, report, timings, opts.quality
+    )

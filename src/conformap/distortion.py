@@ -263,7 +263,7 @@ def _angle_and_area(V: np.ndarray, P: np.ndarray, F: np.ndarray) -> dict:
     V = unit_scale(V)  # (scale-invariant figures; squares of 1e160 would overflow)
     # One pass of corner products a mesh gives both figures: the angles as angle_distortion's, the
     # areas from the cross products (twice each face's), where face_areas' gathers cost as much
-    # again (a 1.28M-vertex map's report: 2.7 -> 1.2 s)
+    # again
     (dv, cv), (dp, cp) = corner_products(V, F), corner_products(P, F)
     ang = np.degrees(np.abs(np.arctan2(cp, dp) - np.arctan2(cv, dv)))
     la = np.abs(_share_ratio(cv[:, 0], cp[:, 0], np.log))

@@ -120,9 +120,11 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
         # 8 s texture command, and spelled the numbers to 8 decimals)
         from ._obj import textured_obj_bytes
 
-        files += [(stem.with_suffix(".png"), png_bytes(img[..., :3]), "PNG"),
-                  (stem.with_suffix(".mtl"), _mtl_bytes(f"{p.stem}.png"), "MTL"),
-                  (p, textured_obj_bytes(t.V, t.UV, t.F, f"{p.stem}.mtl", MATERIAL), "OBJ")]  # fmt: skip
+        files += [
+            (stem.with_suffix(".png"), png_bytes(img[..., :3]), "PNG"),
+            (stem.with_suffix(".mtl"), _mtl_bytes(f"{p.stem}.png"), "MTL"),
+            (p, textured_obj_bytes(t.V, t.UV, t.F, f"{p.stem}.mtl", MATERIAL), "OBJ"),
+        ]
     else:
         meshio = require("meshio", extra="io", feature="writing PLY files")
         point_data = {"texture_u": t.UV[:, 0], "texture_v": t.UV[:, 1], "input_index": t.vertex_map.astype(float)}
@@ -199,8 +201,10 @@ def uv_into_obj(
 
         img = photo_texture()
     text = src.read_bytes().removeprefix(BOM).decode("utf-8", errors="replace").splitlines()
-    out = [f"# {src.name} with texture coordinates from its conformal map (conformap); every other line kept",
-           f"mtllib {p.stem}.mtl"]  # fmt: skip
+    out = [
+        f"# {src.name} with texture coordinates from its conformal map (conformap); every other line kept",
+        f"mtllib {p.stem}.mtl",
+    ]
     out += [f"vt {u:.9g} {v:.9g}" for u, v in t.UV]
     face = 0
     for line in text:
@@ -225,7 +229,9 @@ def uv_into_obj(
         out.append(line)
     if face != len(t.F):
         raise MeshWriteError(f"{src}: holds {face} faces, the textured mesh {len(t.F)}: not the file it was made from")
-    files = [(p.with_suffix(".png"), png_bytes(img), "PNG"),
-             (p.with_suffix(".mtl"), _mtl_bytes(f"{p.stem}.png"), "MTL"),
-             (p, ("\n".join(out) + "\n").encode(), "OBJ")]  # fmt: skip
+    files = [
+        (p.with_suffix(".png"), png_bytes(img), "PNG"),
+        (p.with_suffix(".mtl"), _mtl_bytes(f"{p.stem}.png"), "MTL"),
+        (p, ("\n".join(out) + "\n").encode(), "OBJ"),
+    ]
     return write_all(files, keep=tuple(keep))

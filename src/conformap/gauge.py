@@ -125,8 +125,10 @@ def _rotated(ctx: MapContext, S: np.ndarray, about_z: bool = False) -> tuple[np.
     R, fit = orientation_fit(S, U, w, about_z)
     S = S @ R.T
     detail = {"axis": "z" if about_z else "any", "orientation_fit_deg": fit}
-    line = (f"orientation: rotated{' about the polar axis' if about_z else ''} to match each vertex's direction "
-            f"from the centroid, mean angle {fit:.1f} deg")  # fmt: skip
+    line = (
+        f"orientation: rotated{' about the polar axis' if about_z else ''} to match each vertex's direction "
+        f"from the centroid, mean angle {fit:.1f} deg"
+    )
     return S, Step("rotation", time.perf_counter() - t0, detail=detail, line=line, timing="normalize")
 
 
@@ -168,8 +170,16 @@ class AngleGauge:
             M, before, after = ctx.angle_mobius(S)
             S = mobius_apply_sphere(M, S)
             line = f"angle normalisation: angle energy {before:.4g} -> {after:.4g} (Moebius)"
-            steps.append(Step("angle normalisation", time.perf_counter() - t0, {"energy": before},
-                              {"energy": after}, line=line, timing="normalize"))  # fmt: skip
+            steps.append(
+                Step(
+                    "angle normalisation",
+                    time.perf_counter() - t0,
+                    {"energy": before},
+                    {"energy": after},
+                    line=line,
+                    timing="normalize",
+                )
+            )
         S, rot = _rotated(ctx, S)
         return S, [*steps, rot]
 
@@ -181,8 +191,7 @@ class AreaGauge:
     ``refine_iterations`` bounds :func:`~conformap.stages.area_refine_stage` (0: none); after it,
     the worst-corner polish (:func:`~conformap.stages.polish_stage`, up to ``polish`` steps) that
     the map would otherwise have run before the gauge (a polished patch runs its triangles up
-    against flipping and stalls a pass after it: vaselion_choi's fast area refinement 1.124 ->
-    1.123 degrees mean, where 1.092 -> 1.012 from the same pass unpolished). The rotation left
+    against flipping and stalls a pass after it). The rotation left
     is fixed by :func:`orientation_fit`.
     """
 

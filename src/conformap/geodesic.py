@@ -78,8 +78,10 @@ class HeatGeodesics:
         N /= double_area[:, None]
         self._grad = [np.cross(N, e[k]) / double_area[:, None] for k in range(3)]
         # p_(k+1) - p_k is the edge opposite corner k + 2, p_(k+2) - p_k minus the one opposite k + 1
-        self._div = [0.5 * (cot[:, (k + 2) % 3, None] * e[(k + 2) % 3] - cot[:, (k + 1) % 3, None] * e[(k + 1) % 3])
-                     for k in range(3)]  # fmt: skip
+        self._div = [
+            0.5 * (cot[:, (k + 2) % 3, None] * e[(k + 2) % 3] - cot[:, (k + 1) % 3, None] * e[(k + 1) % 3])
+            for k in range(3)
+        ]
         self._cols = [np.ascontiguousarray(self.F[:, k]) for k in range(3)]
 
     def distances(self, source: int | tuple[int, np.ndarray]) -> np.ndarray:

@@ -393,9 +393,9 @@ def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.nd
 def faces_touching(mask: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Which faces have a corner at a vertex where ``mask`` is true.
 
-    ``mask[F].any(axis=1)`` by three gathers: numpy's reduction along so short an axis took
-    7 ms on the brain's 303k faces, this 1.2 ms (the refinement's frozen retries, the polish's
-    and the flip repair's rings call it several times a map).
+    ``mask[F].any(axis=1)`` by three gathers, quicker than numpy's reduction along so short an
+    axis (the refinement's frozen retries, the polish's and the flip repair's rings call it
+    several times a map).
 
     Parameters
     ----------
@@ -418,7 +418,7 @@ def faces_touching(mask: np.ndarray, F: np.ndarray) -> np.ndarray:
 def zero_area_faces(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Faces whose doubled area is at the level of rounding (the checks' ``DegenerateFaceError``), (m,) bool."""
     kernels = _kernels.available(len(F))
-    if kernels is not None:  # (one pass, no (m, 3) gathers: 655k vertices 0.6 -> 0.03 s)
+    if kernels is not None:  # (one pass, no (m, 3) gathers)
         out = np.empty(len(F), dtype=bool)
         kernels.zero_area(np.ascontiguousarray(V, dtype=float), np.ascontiguousarray(F), _tol.DEGENERATE_AREA_EPS, out)
         return out
@@ -447,7 +447,7 @@ def opposite_edges(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray
     """:func:`edge_vectors` as three (m, 3) arrays, the edges opposite corners 0, 1 and 2.
 
     The corners are gathered by ``np.take`` on contiguous index columns (faster than
-    ``V[F[:, k]]``, and no (m, 3, 3) rolls: 655k vertices, zero_area_faces 0.86 -> 0.24 s).
+    ``V[F[:, k]]``), with no (m, 3, 3) rolls.
     """
     V, F = np.asarray(V, dtype=float), np.asarray(F)
     cols = np.ascontiguousarray(F.T)
@@ -507,7 +507,7 @@ def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     V, F = np.asarray(V, dtype=float), np.asarray(F)
     kernels = _kernels.available(len(F)) if F.dtype == np.int64 else None
-    if kernels is not None:  # (one pass, no gathered copies: a 1.28M-vertex mesh's 0.63 -> 0.05 s)
+    if kernels is not None:  # (one pass, no gathered copies)
         out = np.empty(len(F))
         kernels.double_areas(np.ascontiguousarray(V), np.ascontiguousarray(F), out)
         return 0.5 * out
@@ -594,7 +594,7 @@ def signed_volume(V: np.ndarray, F: np.ndarray) -> float:
     used[F.ravel()] = True
     c = V[used].mean(axis=0)  # about the centroid, to avoid cancellation far from 0
     kernels = _kernels.available(len(F))
-    if kernels is not None:  # (one pass: 2.6M vertices 1.2 -> 0.05 s)
+    if kernels is not None:  # (one pass, no gathered copies)
         return float(kernels.signed_volume(np.ascontiguousarray(V), np.ascontiguousarray(F), c) / 6.0)
     a, b, d = V[F[:, 0]] - c, V[F[:, 1]] - c, V[F[:, 2]] - c
     return float(dot_rows(a, cross_rows(b, d)).sum() / 6.0)

@@ -230,8 +230,10 @@ def _read_gltf(p: Path, name: str | None) -> MeshFile:
     out = MeshFile(V=V[np.sort(first)], F=new[F_file], path=p, format="gltf")
     out.vertex_map = new[F_file].ravel().copy()
     what = f"{len(parts)} meshes of the scene merged" if len(parts) > 1 else f"mesh {parts[0][0]!r}"
-    out.notes.append(f"glTF ({what}): {len(V)} stored vertices merged into {len(out.V)} by exact position "
-                     "(glTF splits them at seams; vertex_map gives each corner's vertex)")  # fmt: skip
+    out.notes.append(
+        f"glTF ({what}): {len(V)} stored vertices merged into {len(out.V)} by exact position "
+        "(glTF splits them at seams; vertex_map gives each corner's vertex)"
+    )
     return out
 
 
@@ -318,9 +320,24 @@ def _check_ply_header(p: Path) -> None:
 
 
 #: PLY's scalar types by both their names, as numpy's (the byte order is the file's).
-PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
-             "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-             "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}  # fmt: skip
+PLY_TYPES = {
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
+}
 _PLY_ORDER = {"binary_little_endian": "<", "binary_big_endian": ">"}
 
 
@@ -456,8 +473,14 @@ def write_mesh(
     if fmt == "freesurfer":
         return neuro.write_freesurfer(p, V, F, volume_info=meta.get("volume_info"))
     if fmt == "gifti":
-        return neuro.write_gifti(p, V, F, structure=meta.get("structure"), meta=meta.get("gifti"),
-                                 geometric_type=meta.get("geometric_type", "Spherical"))  # fmt: skip
+        return neuro.write_gifti(
+            p,
+            V,
+            F,
+            structure=meta.get("structure"),
+            meta=meta.get("gifti"),
+            geometric_type=meta.get("geometric_type", "Spherical"),
+        )
     if fmt == "obj":  # (conformap's own writer: exact, reproducible, no meshio needed)
         from ._obj import obj_bytes
 

@@ -102,8 +102,7 @@ class LowerPattern:
 
     Built once, it turns new weights into the values of :func:`edge_weight_laplacian`'s lower
     triangle by two scatters, with no sparse-matrix assembly: the refinement's preconditioner is
-    refactorised with new weights at every pass (the brain: assembly, triangle and conversion
-    0.17 s a pass -> 0.01 s).
+    refactorised with new weights at every pass.
 
     Parameters
     ----------
@@ -142,7 +141,7 @@ class LowerPattern:
 
     def _sorted(self, col: np.ndarray, row: np.ndarray, kernels) -> None:
         """The pattern by two counting sorts of the edge entries (compiled), each column's diagonal
-        first: 655k vertices 0.59 -> 0.2 s."""
+        first (O(entries), where a sort is O(entries log entries))."""
         n = self.n
         pairs, which, _ = distinct_pairs(col, row, n, kernels)  # (the off-diagonal entries, by column then row)
         uc, ur = pairs[:, 0], pairs[:, 1]

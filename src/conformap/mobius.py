@@ -64,10 +64,8 @@ MAX_NEWTON_STEP = 1.0
 SEARCH_FTOL = 1e-7
 #: The relative gain (or Newton decrement) below which the Newton search over boosts stops. Its
 #: first two or three steps take nearly all of the gain, but not all of what a long refinement
-#: after it builds on: 1e-4 ended screwdriver's angle gauge after 4 steps instead of 13, and
-#: raised the brain's best mean from 1.056 to 1.086 degrees (fast's and balanced's by at most
-#: 0.5% on the 16 shared meshes). With BFGS updates (:func:`_newton`) the last steps cost a
-#: gradient each: screwdriver's gauge 21 gradients at 1e-7 against 10 at 1e-4 (52 before).
+#: after it builds on (``best`` loses most with a looser tolerance). With BFGS updates
+#: (:func:`_newton`) the last steps cost a gradient each.
 NEWTON_RTOL = 1e-7
 SIMPLEX_SIZE = 0.02
 SIMPLEX_XTOL = 1e-3
@@ -378,7 +376,7 @@ def optimal_mobius(
     # (scipy.optimize is imported where used: 0.2 s a process, which the default map never needs)
     # (fix_poles: the boosts along the poles' axis, the dilations about them; from a forbidden
     # start, a sampled triangle flipped, Newton has no slope to follow, and Brent's search goes on
-    # until it finds allowed ones: decimated_knight's map with its north at the highest vertex)
+    # until it finds allowed ones)
     if gradient is not None and not (fix_poles and before >= FORBIDDEN):
         M = _newton(objective, np.asarray(S, dtype=float), gradient, before, axis=POLE_AXIS if fix_poles else None)
         after = f_matrix(M)
@@ -475,11 +473,9 @@ def _newton(objective, S: np.ndarray, gradient, before: float, axis: np.ndarray 
     start and BFGS updates after each step (forward differences again where a step's curvature
     is not positive), its eigenvalues taken by magnitude (a saddle or a flat direction still
     gives a descent step), then an Armijo backtracking on the objective. Stops when the Newton
-    decrement or a step's gain is below :data:`NEWTON_RTOL` of the objective. Measured (the
-    angle gauge): 3-13 iterations, 8-21 gradients in all (the brain 8, spot 9, screwdriver 21;
-    12-52 with forward differences at every step) where scipy's BFGS took 100-150 evaluations,
-    the gauge step 0.39 -> 0.06 s on screwdriver; the maps' mean angle errors within 0.5% of
-    BFGS's on the 16 shared meshes.
+    decrement or a step's gain is below :data:`NEWTON_RTOL` of the objective: a few iterations
+    and tens of gradients, where a quasi-Newton method with finite-difference slopes needs
+    hundreds of evaluations.
     """
     M, T, value = np.eye(2, dtype=complex), S, before
     H = g_last = taken = None
@@ -581,7 +577,7 @@ def area_normalization(
     if len(F) > AREA_COARSE_ABOVE:
         # Coarse to fine: a fixed sample of faces finds the basin cheaply, all faces polish it.
         pick = fixed_sample(len(F), AREA_COARSE_FACES)
-        # (only the sample's vertices move while searching; the same result, a brain 3.2 -> 2.2 s)
+        # (only the sample's vertices move while searching: the same result for less work)
         verts, Fs = np.unique(F[pick], return_inverse=True)
         Fs = Fs.reshape(-1, 3)
         S_pick = np.asarray(S, dtype=float)[verts]

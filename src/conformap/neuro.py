@@ -117,8 +117,7 @@ def read_freesurfer(path: str | os.PathLike):
         raise MeshReadError(f"{path}: cannot read as a FreeSurfer surface: {type(exc).__name__}: {exc}") from None
     meta = {"volume_info": dict(volume_info) if volume_info else {}, "stamp": stamp}
     meta["structure"] = structure_of(path)
-    return MeshFile(V=as_float64(V), F=np.asarray(F, dtype=np.int64), path=Path(path),
-                    format="freesurfer", meta=meta)  # fmt: skip
+    return MeshFile(V=as_float64(V), F=np.asarray(F, dtype=np.int64), path=Path(path), format="freesurfer", meta=meta)
 
 
 def read_gifti(path: str | os.PathLike):
@@ -144,8 +143,13 @@ def read_gifti(path: str | os.PathLike):
         )
     meta = {**dict(img.meta), **dict(points[0].meta)}
     out = {"gifti": meta, "structure": structure_of(path, meta)}
-    return MeshFile(V=as_float64(points[0].data), F=np.asarray(tris[0].data, dtype=np.int64),
-                    path=Path(path), format="gifti", meta=out)  # fmt: skip
+    return MeshFile(
+        V=as_float64(points[0].data),
+        F=np.asarray(tris[0].data, dtype=np.int64),
+        path=Path(path),
+        format="gifti",
+        meta=out,
+    )
 
 
 def write_freesurfer(path: str | os.PathLike, V: np.ndarray, F: np.ndarray, *, volume_info: dict | None = None):
@@ -168,8 +172,11 @@ def write_freesurfer(path: str | os.PathLike, V: np.ndarray, F: np.ndarray, *, v
     fsio = require("nibabel.freesurfer.io", extra="neuro", package="nibabel", feature="writing FreeSurfer surfaces")
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F)
     info = volume_info or None
-    return atomic_write(path, lambda tmp: fsio.write_geometry(tmp, V, F, create_stamp=STAMP, volume_info=info),
-                        what="FreeSurfer surface")  # fmt: skip
+    return atomic_write(
+        path,
+        lambda tmp: fsio.write_geometry(tmp, V, F, create_stamp=STAMP, volume_info=info),
+        what="FreeSurfer surface",
+    )
 
 
 def write_gifti(
@@ -211,9 +218,11 @@ def write_gifti(
     if structure:
         point_meta["AnatomicalStructurePrimary"] = structure
     points = nib.gifti.GiftiDataArray(
-        np.asarray(V, dtype=np.float32), intent="NIFTI_INTENT_POINTSET", datatype="NIFTI_TYPE_FLOAT32",
+        np.asarray(V, dtype=np.float32),
+        intent="NIFTI_INTENT_POINTSET",
+        datatype="NIFTI_TYPE_FLOAT32",
         meta=nib.gifti.GiftiMetaData(point_meta),
-    )  # fmt: skip
+    )
     tris = nib.gifti.GiftiDataArray(
         np.asarray(F, dtype=np.int32), intent="NIFTI_INTENT_TRIANGLE", datatype="NIFTI_TYPE_INT32"
     )
@@ -312,8 +321,12 @@ def write_overlay(path: str | os.PathLike, values: np.ndarray, *, structure: str
         return _write_bytes_gz(path, img.to_bytes(), "MGH overlay", gz_suffix=".mgz")
     structure = structure or structure_of(path)
     meta = {"AnatomicalStructurePrimary": structure} if structure else {}
-    arr = nib.gifti.GiftiDataArray(values.astype(np.float32), intent="NIFTI_INTENT_SHAPE",
-                                   datatype="NIFTI_TYPE_FLOAT32", meta=nib.gifti.GiftiMetaData(meta))  # fmt: skip
+    arr = nib.gifti.GiftiDataArray(
+        values.astype(np.float32),
+        intent="NIFTI_INTENT_SHAPE",
+        datatype="NIFTI_TYPE_FLOAT32",
+        meta=nib.gifti.GiftiMetaData(meta),
+    )
     # the side in the file's metadata and in the array's, as Connectome Workbench writes metric files
     img = nib.gifti.GiftiImage(darrays=[arr], meta=nib.gifti.GiftiMetaData(meta))
     return _write_bytes_gz(path, img.to_bytes(), "GIFTI overlay")

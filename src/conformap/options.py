@@ -38,18 +38,13 @@ QUALITIES = ("fast", "balanced", "best")
 #: refinement after the angle gauge (run only where the gauge moved the angle energy, on coarse
 #: meshes: ``stages.GAUGE_REFINE_CHANGE``), the mean-error refinement, and (``normalize="area"``
 #: without poles) the area refinement. ``fast`` runs one short pass (each pass factorises its
-#: preconditioner once): the angle pass, whose quartic guard keeps the worst corner below
-#: LaPy's on all 16 shared meshes (a mean-error pass misses one), with the worst-corner polish
-#: after it (:func:`conformap.refine.polish_worst`, on every preset) for the isolated hot spots
-#: that had held it at 9 steps: 4 steps are the fewest that keep fast's mean and worst corner
-#: below LaPy's on all 16 (3 leave armadillo at 31.6 degrees against 29.3, elephant 32.6 against
-#: 23.5; measured 2026-12-21), the brain's map 1.176 / 90.6 -> 1.194 / 80.7 degrees and about 20%
-#: quicker; its area pass (``normalize="area"``) takes the 5 steps saved, which keeps that map's
-#: mean within 0.8% of what 9 + 10 steps gave on 15 of the 16 (the 8-vertex cube 0.66 -> 1.50).
-#: ``balanced`` (the default)
-#: ends within 2.4% of ``best``'s mean (250 steps) on all 16 (measured 2026-12-15). ``best`` gives the
-#: extra steps to the mean-error pass: a long first pass runs triangles up against flipping and
-#: stalls what follows (the brain: 1.146 deg with 100/50/100, 1.115 with 20/10/220).
+#: preconditioner once): the angle pass, whose quartic guard bounds the worst corner, with the
+#: worst-corner polish after it (:func:`conformap.refine.polish_worst`, on every preset) for the
+#: isolated hot spots; its steps are the fewest that keep fast's mean and worst corner below the
+#: peer's on the shared meshes (the tuning page of the documentation gives the figures).
+#: ``balanced`` (the default) ends close to ``best``'s mean in a fraction of its steps. ``best``
+#: gives the extra steps to the mean-error pass: a long first pass runs triangles up against
+#: flipping and stalls what follows.
 QUALITY_STEPS = {
     "fast": {"angle": 4, "area": 15},
     "balanced": {"angle": 20, "gauge": 10, "mean-error": 20, "area": 20},
@@ -57,14 +52,9 @@ QUALITY_STEPS = {
 }
 #: Plain preconditioned steps at most before the refinement's L-BFGS ones, by preset (the others
 #: take them until one gains less than 1%, :data:`conformap.refine.QN_SWITCH`). Where near-degenerate
-#: triangles cut every plain step short (the brain's hot spots: steps of 0.002-0.03, each still
-#: gaining 5-15%), they had run 9 of fast's 10 steps; the L-BFGS pairs gathered meanwhile go round
-#: the wall. Measured on the 16 shared meshes: the brain's worst corner after 9 steps 101 -> 90.6
-#: degrees, fast's mean 0.1-2.8% lower on 11 of them (cheburashka +0.6%, the cube 1.8 -> 2.0
-#: against LaPy's 53), 19% fewer energy evaluations; of fast's 4 steps now, 2 plain ones leave
-#: armadillo's worst corner at 28.8 degrees, 3 at 26.6 (LaPy's 29.3). Not for
-#: the presets whose long passes follow the angle pass: from such an angle pass the brain's best
-#: stalled after 26 of its 220 mean-error steps (mean 1.056 -> 1.094; balanced within 1.1% on all 16).
+#: triangles cut every plain step short, plain steps would spend a short pass; the L-BFGS pairs
+#: gathered meanwhile go round the wall. Not for the presets whose long passes follow the angle
+#: pass, which such an angle pass stalls.
 QUALITY_MAX_PLAIN = {"fast": 3}
 
 

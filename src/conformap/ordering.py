@@ -7,10 +7,8 @@ within the halves and the separators, and a closed surface of ``n`` vertices has
 about ``sqrt(n)`` vertices. :func:`geometric_nested_dissection` finds them from the vertex
 positions, by coordinate bisection (no graph partitioner): the cut of each part is the plane
 halfway across its longest extent, its separator the vertices on one side with an edge across.
-Measured on a 655,362-vertex bumpy sphere (2 cores, CHOLMOD through cvxopt): the numeric
-factorisation 2.2 s after AMD, 1.2 s after this order (0.27 s to find with the compiled kernel of
-the ``fast`` extra, 1.1 s in numpy), 1.0 s after METIS's nested dissection (pymetis, whose order
-took 4 s); see :data:`conformap.sphere.ORDER_MIN_VERTICES` for where the map uses it.
+On large meshes it costs less fill-in than AMD, nearly as little as METIS's nested dissection
+at a fraction of its time; see :data:`conformap.sphere.ORDER_MIN_VERTICES` for where the map uses it.
 
 The faces' order matters too, to memory rather than to fill-in: every pass over the faces (the
 cotangents, the refinement's angle loss and orientation tests) gathers its corners' points, and
@@ -21,7 +19,7 @@ scans (armadillo's); the brains of ../shared and FreeSurfer's fsaverage5 do not.
 sphere and disk maps to work in (:class:`conformap.SphereMapper`, :func:`conformap.disk_map`);
 :func:`spatial_layout` also renumbers the vertices in the order those faces first use them (both
 maps), which matters where the input's vertex numbers lack locality as well (scans, and
-meshes subdivided from them: a subdivided armadillo's fast map 25-35% faster).
+meshes subdivided from them).
 """
 
 from __future__ import annotations
@@ -45,11 +43,7 @@ __all__ = [
 #: Parts of at most this many vertices are not cut further (their order inside is the input's).
 LEAF_SIZE = 64
 #: Meshes of fewer faces keep their numbers (those of the compiled kernels, :data:`conformap._kernels.MIN_FACES`:
-#: smaller ones fit in the cache either way). Armadillo's 86k faces, numbered without locality, in
-#: fresh processes, three alternated rounds: in Z-curve order alone balanced 1.94, 1.92, 1.87 -> 1.90,
-#: 1.98, 1.62 s, fast 1.00, 0.90, 0.86 -> 0.94, 0.99, 0.75 s (nothing); with the vertices renumbered
-#: too (:func:`spatial_layout`) balanced 2.07, 1.91, 2.03 -> 1.67, 1.64, 1.80 s, fast 1.13, 1.26, 1.13
-#: -> 1.09, 1.16, 1.00 s, the same figures to four digits.
+#: smaller ones fit in the cache either way).
 LAYOUT_MIN_FACES = _kernels.MIN_FACES
 #: ... and so do those where at least this share of consecutive faces share a vertex (a local order
 #: already: the 151k-vertex brain 0.74, FreeSurfer's fsaverage5 0.80, Morton order about 0.8; a
@@ -159,12 +153,9 @@ def spatial_face_order(V: np.ndarray, F: np.ndarray) -> np.ndarray | None:
     """The faces in Z-curve order of their centroids, or None where their own order is kept.
 
     Kept for meshes of fewer than :data:`LAYOUT_MIN_FACES` faces and for those whose consecutive
-    faces share a vertex at least :data:`LAYOUT_SHARE` of the time. Measured with
-    ``benchmarks/speed.py`` on a 655,362-vertex bumpy sphere (two alternated rounds, 2 cores):
-    the fast map 21.7, 19.6 -> 16.7, 15.5 s, the balanced one 22.8, 25.0 -> 20.7, 16.1 s, 20-40 MB
-    more at its peak (1.8 GB); 163,842 vertices: fast 4.8, 3.7 -> 4.6, 3.6 s, balanced 6.9, 7.1 ->
-    6.4, 5.7 s. (Those vertices, numbered by subdivision, lie near their faces' numbers already;
-    where they do not, :func:`spatial_layout` renumbers them too.)
+    faces share a vertex at least :data:`LAYOUT_SHARE` of the time. (A subdivided mesh's
+    vertices, numbered by subdivision, lie near their faces' numbers already; where they do not,
+    :func:`spatial_layout` renumbers them too.)
 
     Parameters
     ----------
@@ -194,11 +185,12 @@ def spatial_face_order(V: np.ndarray, F: np.ndarray) -> np.ndarray | None:
     kernels = _kernels.available(len(F))
     if kernels is None:
         codes = morton_codes(V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]], 3.0 * lo, 3.0 * span)
-    else:  # (the same codes in one pass: 655k vertices 0.34-0.43 -> 0.24-0.26 s, 1.28M 0.72-0.80 -> 0.37-0.54 s)
+    else:  # (the same codes in one pass)
         codes = np.empty(len(F), dtype=np.uint64)
         factor, top = _scale(3.0 * span)
-        kernels.corner_sum_codes(np.ascontiguousarray(V), np.ascontiguousarray(F, dtype=np.int64), 3.0 * lo, factor,
-                                 float(top), codes)  # fmt: skip
+        kernels.corner_sum_codes(
+            np.ascontiguousarray(V), np.ascontiguousarray(F, dtype=np.int64), 3.0 * lo, factor, float(top), codes
+        )
     return np.argsort(codes, kind="stable")
 
 
@@ -239,11 +231,7 @@ def spatial_layout(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
     The faces in Z-curve order (:func:`spatial_face_order`) and the vertices renumbered in the
     order those faces first use them (:func:`first_use_order`): every pass over
-    the faces then gathers its corners from nearby memory. Measured on a subdivided armadillo of
-    172,966 vertices, whose vertices are numbered without locality (the fast map in one process,
-    alternated): 3.6, 5.3 s with the faces laid out alone -> 2.7, 3.5 s with the vertices too (the
-    angle loss 24-47 -> 16-29 ms, the orientation cubic 11-22 -> 5-10 ms); at 690k vertices
-    19.3 -> 15.8 s.
+    the faces then gathers its corners from nearby memory.
 
     Parameters
     ----------

@@ -22,9 +22,17 @@ from .checks import check_arrays
 from .geometry import boundary_loop_sizes, boundary_loops, edges, face_components, half_edge_pairs, split_fans
 
 __all__ = [
-    "Piece", "FilledHole", "Handle", "fill_holes", "remove_handles", "shortest_handle_loop", "pieces",
-    "boundary_loop_count", "COMPONENT_CHOICES", "HANDLE_SIZE",
-]  # fmt: skip
+    "Piece",
+    "FilledHole",
+    "Handle",
+    "fill_holes",
+    "remove_handles",
+    "shortest_handle_loop",
+    "pieces",
+    "boundary_loop_count",
+    "COMPONENT_CHOICES",
+    "HANDLE_SIZE",
+]
 
 #: ``remove_handles``'s default: loops around a handle up to this share of the bounding box's diagonal.
 HANDLE_SIZE = 0.05
@@ -396,9 +404,15 @@ def _parse_component(component: Any, count: int) -> list[int]:
 
 
 def pieces(
-    V: Any, F: Any, *, component: Any = None, fill: bool = False, max_hole_edges: int | None = None,
-    keep_loops: int = 0, handles: float | None = None,
-) -> list[Piece]:  # fmt: skip
+    V: Any,
+    F: Any,
+    *,
+    component: Any = None,
+    fill: bool = False,
+    max_hole_edges: int | None = None,
+    keep_loops: int = 0,
+    handles: float | None = None,
+) -> list[Piece]:
     """The pieces of a mesh to map, after the options that make a map possible.
 
     With neither ``component`` nor ``fill`` the whole mesh is one piece, untouched (its checks
@@ -451,12 +465,16 @@ def pieces(
     used[F.ravel()] = True
     common = []
     if not used.all():
-        common.append(f"left out {int((~used).sum())} vertices that belong to no face (first: "
-                      f"{', '.join(map(str, np.flatnonzero(~used)[:5]))})")  # fmt: skip
+        common.append(
+            f"left out {int((~used).sum())} vertices that belong to no face (first: "
+            f"{', '.join(map(str, np.flatnonzero(~used)[:5]))})"
+        )
     if component is not None and len(chosen) < len(sizes):
         left = [k for k in range(len(sizes)) if k not in chosen]
-        common.append(f"left out {len(left)} of {len(sizes)} components ({int(sizes[left].sum())} faces; "
-                      f"faces per component, largest first: {sizes.tolist()[:8]})")  # fmt: skip
+        common.append(
+            f"left out {len(left)} of {len(sizes)} components ({int(sizes[left].sum())} faces; "
+            f"faces per component, largest first: {sizes.tolist()[:8]})"
+        )
     out = []
     for k in chosen:
         faces = np.flatnonzero(flab == k)
@@ -466,8 +484,10 @@ def pieces(
         notes = list(common)
         if holes:
             sizes_ = [h.edges for h in holes][:8]
-            notes.append(f"closed {len(holes)} holes ({sum(h.edges for h in holes)} boundary edges; edges per hole: "
-                         f"{sizes_}) with {len(holes)} added vertices, left out of the output")  # fmt: skip
+            notes.append(
+                f"closed {len(holes)} holes ({sum(h.edges for h in holes)} boundary edges; edges per hole: "
+                f"{sizes_}) with {len(holes)} added vertices, left out of the output"
+            )
         extra, cut = np.full(len(holes), -1, np.int64), []
         if handles is not None:
             Vp, Fp2, extra, cut, said = _cut_handles(Vp, Fp2, extra, handles)
@@ -490,10 +510,11 @@ def _cut_handles(V, F, extra, max_size):
     V2, F2, more, cut = remove_handles(V, F, max_size)
     said = []
     if cut:
-        said.append(f"cut {len(cut)} tiny handles (loops of {', '.join(f'{h.length:.3g}' for h in cut)} of the "
-                    f"bounding box's diagonal; {len(more)} vertices added)")  # fmt: skip
+        said.append(
+            f"cut {len(cut)} tiny handles (loops of {', '.join(f'{h.length:.3g}' for h in cut)} of the "
+            f"bounding box's diagonal; {len(more)} vertices added)"
+        )
     genus = validate(V2, F2).genus
     if genus:
-        said.append(f"handles longer than {max_size:g} of the bounding box's diagonal were left (genus still "
-                    f"{genus})")  # fmt: skip
+        said.append(f"handles longer than {max_size:g} of the bounding box's diagonal were left (genus still {genus})")
     return V2, F2, np.concatenate([extra, more]), cut, said

@@ -74,16 +74,14 @@ PRECOND_SHIFT = 1e-8
 ARMIJO = 1e-4
 MIN_STEP = 1e-12
 #: Steps between refactorisations of the preconditioner (the image's triangle sizes drift slowly
-#: once the gauge is fixed; measured on four shared meshes: 10 or 30 end within 1% of each other).
+#: once the gauge is fixed).
 REFACTOR_EVERY = 25
 #: An L-BFGS pair is kept only when ``y.s`` exceeds this times ``|y| |s|`` (positive curvature).
 CURVATURE_RTOL = 1e-12
 #: :func:`polish_worst`: faces whose worst corner is off by more than this many degrees, the
 #: patch around them (edge rings), its steps, and how much it may raise the whole map's mean
-#: angle error (a share of it) and still be kept. Measured on the 16 shared meshes after the
-#: balanced map: the brain's worst corner 82.2 -> 76.7 degrees (mean +0.01%, 0.1 s); with a
-#: threshold relative to the map's own worst corner (0.6 of it) most meshes lost 1-5% of their
-#: mean for a degree or less, so only such outliers are polished.
+#: angle error (a share of it) and still be kept. An absolute threshold polishes outliers only:
+#: one relative to the map's own worst corner costs most meshes some of their mean.
 POLISH_DEGREES = 40.0
 POLISH_RINGS = 4
 POLISH_STEPS = 20
@@ -203,8 +201,7 @@ def angle_energy(
         Sum with the compiled kernels (the ``fast`` extra, where installed) or with numpy; by
         default as :func:`conformap._kernels.available` chooses (every size with the kernels built
         ahead of time; numba's JIT-compiled ones from :data:`conformap._kernels.MIN_FACES` faces,
-        where they repay importing numba). Quicker on any size: spot's 5856 faces, with the
-        gradient, 1.2 -> 0.6 ms.
+        where they repay importing numba).
 
     Returns
     -------
@@ -230,8 +227,9 @@ def angle_energy(
         P = np.ascontiguousarray(P, dtype=float)
         G = np.zeros_like(P) if gradient else np.zeros((0, 3))
         det, c2 = np.empty(len(F)), np.empty(len(F))
-        E = _kernels.angle_loss_threaded(kernels, P, np.ascontiguousarray(F), np.ascontiguousarray(theta0, dtype=float),
-                                         spec, gradient, G, det, c2)  # fmt: skip
+        E = _kernels.angle_loss_threaded(
+            kernels, P, np.ascontiguousarray(F), np.ascontiguousarray(theta0, dtype=float), spec, gradient, G, det, c2
+        )
         return float(E), (G if gradient else None), det, c2
     p, normal, c2, det = _corner_terms(P, F)
     # Edge k runs from corner k to corner k + 1; corner k's angle lies between edge k and
@@ -545,7 +543,7 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     # Least squares by the 6 x 6 normal equations, in closed form for unit vectors p: the
     # fields' products are (p x e_j).(p x e_k) = (e_j - p_j p).(e_k - p_k p) = delta_jk - p_j p_k
     # and (p x e_j).(e_k - p_k p) = eps_jkl p_l; their products with X are X x p and X's tangent
-    # part. No (3n, 6) matrix is built (151k vertices: about 4 times faster, 100 -> 26 ms).
+    # part. No (3n, 6) matrix is built.
     kernels = _kernels.available_points(len(P))
     if kernels is not None:  # (the same sums in one pass)
         X = np.ascontiguousarray(X, dtype=float)
@@ -556,12 +554,20 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
         PtP, s = np.einsum("ij,ik->jk", P, P), P.sum(axis=0)  # (not BLAS: see _dot)
         rhs = np.concatenate([cross_rows(X, P).sum(axis=0), _tangent(X, P).sum(axis=0)])
     # [[M, C], [C.T, M]] with M = n I - P^T P and C = [s]x, from Python floats (np.block of the
-    # blocks took 15-50 us a step; a small mesh's step is 1-2 ms)
+    # blocks would cost a small mesh's step more than its arithmetic)
     (a, b, c), (d, e, f), (g, h, i) = PtP.tolist()
     x, y, z = s.tolist()
     n = float(len(P))
-    A = np.array([[n - a, -b, -c, 0.0, z, -y], [-d, n - e, -f, -z, 0.0, x], [-g, -h, n - i, y, -x, 0.0],
-                  [0.0, -z, y, n - a, -b, -c], [z, 0.0, -x, -d, n - e, -f], [-y, x, 0.0, -g, -h, n - i]])  # fmt: skip
+    A = np.array(
+        [
+            [n - a, -b, -c, 0.0, z, -y],
+            [-d, n - e, -f, -z, 0.0, x],
+            [-g, -h, n - i, y, -x, 0.0],
+            [0.0, -z, y, n - a, -b, -c],
+            [z, 0.0, -x, -d, n - e, -f],
+            [-y, x, 0.0, -g, -h, n - i],
+        ]
+    )
     c = np.linalg.solve(A, rhs)
     rot, dil = c[:3], c[3:]
     if kernels is not None:
@@ -584,9 +590,8 @@ LBFGS_MEMORY = 6
 #: A plain step's first trial is this times the step before it.
 PLAIN_GROWTH = 2.0
 #: Quasi-Newton steps in a row taken at under ``TINY_STEP`` of their length after which a ``"bb1"``
-#: run goes on with ``"bb2"``: its scale is off by as much (screwdriver's mean-error pass: bb1 / bb2
-#: 2e11, every step cut to 1e-11 after five to seven evaluations), where elsewhere bb1 / bb2 stays
-#: at 3-170 in balanced and runs of tiny steps are at most four long (the brain's best).
+#: run goes on with ``"bb2"``: its scale is then off by as much, where otherwise a tiny step is an
+#: isolated event from which bb1 recovers.
 TINY_STEP = 1e-6
 TINY_RUN = 5
 #: Relative energy gain per plain step below which the descent switches to L-BFGS (or after
@@ -602,12 +607,11 @@ def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: s
 
     ``W`` is ``K^-1 G`` and each pair ``(s, y, 1 / y.s, K^-1 y)`` carries its own solve, so by
     linearity the start's ``K^-1 q`` needs no solve here: one solve a step in all (the bb2
-    scaling's had been a second, of ``y``, every step: 6 columns where 3 do; the brain's map
-    4.4 -> 2.6 s of solves). The start is ``gamma K^-1`` with ``gamma`` from the newest pair:
+    scaling would otherwise need a second, of ``y``). The start is ``gamma K^-1`` with ``gamma`` from the newest pair:
     ``"bb2"`` ``s.y / y.K^-1 y``, ``"bb1"`` ``s.K s / s.y`` (``lu.matrix`` is ``K``).
     """
-    # (each pair's dot product and updates in one compiled pass where the kernels are at hand: a
-    # small mesh's step had spent 0.3-0.5 ms on some 30 calls of numpy and the kernels)
+    # (each pair's dot product and updates in one compiled pass where the kernels are at hand, in
+    # place of some 30 calls of numpy)
     kernels = _kernels.available_points(len(G)) if all(_c_arrays(h[:2] + h[3:]) for h in history) else None
     q, u = G.copy(), W.copy()
     alphas = []
@@ -623,7 +627,7 @@ def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: s
         # Scale the start like the newest pair's curvature (s.y / y.K^-1 y, Nocedal and Wright 7.20
         # with K as the metric): unscaled, the steps overshot 4-8 times on armadillo.
         # "bb1" (s.K s / s.y, the longer of Barzilai and Borwein's two): on the mean error's long
-        # runs it goes on where "bb2" stalls (brain 1.119 -> 1.095 degrees).
+        # runs it goes on where "bb2" stalls.
         s, y, rho, Z = history[-1]
         if scaling == "bb1":
             r = u * (lu.quadratic(s) * rho)
@@ -645,10 +649,10 @@ def _c_arrays(arrays) -> bool:
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    """``sum(a * b)`` of (n, 3) arrays without the temporary product (0.53 -> 0.23 ms at 151k rows).
+    """``sum(a * b)`` of (n, 3) arrays without the temporary product.
 
     Not BLAS's ``ddot``: OpenBLAS threads it from 10k entries, and its threads then wait on
-    CHOLMOD's (another OpenBLAS, cvxopt's), still spinning after a solve: 3 ms a call.
+    CHOLMOD's (another OpenBLAS, cvxopt's), still spinning after a solve.
     """
     return float(np.einsum("ij,ij->", a, b))
 
@@ -756,15 +760,15 @@ def refine_angles(
     if progress is not None:
         taken = itertools.count(1)
         common["on_step"] = lambda: progress(next(taken))
-    P, E0, E, it, stopped, walled, trace = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
-                                                    quasi_newton=True, scaling=scaling, **common)  # fmt: skip
+    P, E0, E, it, stopped, walled, trace = _descend(
+        P0, F, energy, cot, iterations, rtol, refactor_every, quasi_newton=True, scaling=scaling, **common
+    )
     if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
-        # bb1's long steps can stall against slivers about to flip (a bumpy sphere with 150
-        # slivers: 5.0 degrees where bb2 reaches 3.5): a short run that stops early is run again
-        # with bb2 from the start, the better kept. (Long runs, best's, measured: bb1 alone ends
-        # within 0.4% of bb2 or below it on all 16 shared meshes; a rerun doubled their time.)
-        P2, _, E2, it2, stopped2, walled2, trace2 = _descend(P0, F, energy, cot, iterations, rtol, refactor_every,
-                                                             quasi_newton=True, scaling="bb2", **common)  # fmt: skip
+        # bb1's long steps can stall against slivers about to flip: a short run that stops early
+        # is run again with bb2 from the start, the better kept (long runs, best's, are not).
+        P2, _, E2, it2, stopped2, walled2, trace2 = _descend(
+            P0, F, energy, cot, iterations, rtol, refactor_every, quasi_newton=True, scaling="bb2", **common
+        )
         if E2 < E:  # (the race below looks at the run kept, not at the last one run)
             P, E, stopped, walled, trace = P2, E2, stopped2, walled2, trace2
         it += it2
@@ -773,8 +777,9 @@ def refine_angles(
         # whose angles barely change as they degenerate): such runs can stall against
         # that wall, so race plain preconditioned steps against it from the start, given up
         # once they fall behind, and keep the better. Both runs share the step budget.
-        P2, _, E2, it2, stopped2, _, _ = _descend(P0, F, energy, cot, iterations - it, rtol, refactor_every,
-                                                  quasi_newton=False, rival=trace, **common)  # fmt: skip
+        P2, _, E2, it2, stopped2, _, _ = _descend(
+            P0, F, energy, cot, iterations - it, rtol, refactor_every, quasi_newton=False, rival=trace, **common
+        )
         if E2 < E:
             P, E, it, stopped = P2, E2, it + it2, stopped2
     return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
@@ -866,8 +871,16 @@ def polish_worst(
     Fp, held = local.reshape(-1, 3), ~free[verts]
     cot = cotangents(V, F) if cot is None else cot
     slot = PreconditionerSlot(held=held)
-    P, info = refine_angles(V[verts], Fp, S[verts], iterations=iterations, theta0=theta0[faces], cot=cot[faces],
-                            space=PatchSpace(held, space), preconditioner=slot)  # fmt: skip
+    P, info = refine_angles(
+        V[verts],
+        Fp,
+        S[verts],
+        iterations=iterations,
+        theta0=theta0[faces],
+        cot=cot[faces],
+        space=PatchSpace(held, space),
+        preconditioner=slot,
+    )
     after = np.abs(corner_angles(P, Fp) - theta0[faces])
     before = corner_err[faces]
     moved = int((~held).sum())
@@ -896,8 +909,24 @@ def _objective(V, F, theta0, tau, loss, area_weight):
     return energy
 
 
-def _descend(P, F, energy, cot, iterations, rtol, refactor_every, *, quasi_newton, rival=None, scaling="bb2",
-             space=SPHERE, slot, start=None, max_plain=None, on_step=None):  # fmt: skip
+def _descend(
+    P,
+    F,
+    energy,
+    cot,
+    iterations,
+    rtol,
+    refactor_every,
+    *,
+    quasi_newton,
+    rival=None,
+    scaling="bb2",
+    space=SPHERE,
+    slot,
+    start=None,
+    max_plain=None,
+    on_step=None,
+):
     """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
 
     Returns the points, the start and end energies, the steps taken, why it stopped,
@@ -1056,10 +1085,8 @@ def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40, space=SPHE
     have flipped a triangle. ``cubic`` is :func:`_orientation_cubic` of ``P`` and ``d``. The first
     trial is evaluated with its gradient (``G2``, ``area2``; None after a later trial): it is
     taken most of the time, and the gradient costs a sixth of an evaluation where a second
-    evaluation would cost a whole one (the brain's default map: 0.8 s less). With the compiled
-    kernels every trial is (the gradient costs 10-15% there, not the 1.5-2 evaluations of numpy's
-    on small meshes): a later trial taken needs no second evaluation (the brain's balanced map
-    99 -> 85 evaluations, the same map).
+    evaluation would cost a whole one. With the compiled kernels every trial is (the gradient
+    costs little more than the energy there): a later trial taken needs no second evaluation.
     """
     blocked = None
     every = _kernels.available(len(F)) is not None
@@ -1121,8 +1148,8 @@ def repair_flips(
     before = int(flipped.size)
     if before == 0:
         return S, RepairInfo(0, 0, 0, 0, time.perf_counter() - t0)
-    # Everything below works on the faces around the patches only: the brain's 13 flips (27 vertices
-    # re-solved) 0.11 -> 0.01 s, where assembling the whole mesh's clamped Laplacian took 0.06 s.
+    # Everything below works on the faces around the patches only, never the whole mesh's
+    # clamped Laplacian.
     best, best_count, rings, patch_size = S, before, 0, 0
     for _ in range(16):  # rounds: each re-solves patches around the flips still left
         improved = False

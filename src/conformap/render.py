@@ -20,9 +20,17 @@ import numpy as np
 from ._optional import require
 
 __all__ = [
-    "render_mesh", "View", "render_surface", "flat_figure", "colour_range", "offscreen_available", "tile",
-    "up_rotation", "UP_BY_FORMAT", "up_axis",
-]  # fmt: skip
+    "render_mesh",
+    "View",
+    "render_surface",
+    "flat_figure",
+    "colour_range",
+    "offscreen_available",
+    "tile",
+    "up_rotation",
+    "UP_BY_FORMAT",
+    "up_axis",
+]
 
 #: A camera direction: (azimuth, elevation) in degrees about the surface's centre;
 #: (0, 0) looks along -y at the xz-plane (front), (90, 0) from the side, (0, 90) from above.
@@ -202,8 +210,13 @@ def render_surface(
         texture.interpolate = True
     if scalars is not None:
         mesh.point_data[scalar_name] = np.asarray(scalars, dtype=float)
-    look = {"texture": texture, "scalars": scalar_name if scalars is not None else None, "cmap": cmap, "clim": clim,
-            "bar": scalar_bar}  # fmt: skip
+    look = {
+        "texture": texture,
+        "scalars": scalar_name if scalars is not None else None,
+        "cmap": cmap,
+        "clim": clim,
+        "bar": scalar_bar,
+    }
     centre = np.asarray(V, dtype=float).mean(axis=0)
     look["frame"] = (centre, float(np.linalg.norm(np.asarray(V) - centre, axis=1).max()))
     panels = []
@@ -297,10 +310,27 @@ def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | No
         p.add_mesh(shown, texture=look["texture"], **kw)
     elif look["scalars"] is not None:
         name = look["scalars"]
-        bar = {"title": name, "color": "black", "vertical": True, "position_x": 0.84, "position_y": 0.12,
-               "width": 0.07, "height": 0.76, "fmt": "%.3g", "title_font_size": 12, "label_font_size": 11}  # fmt: skip
-        p.add_mesh(shown, scalars=name, cmap=look["cmap"], clim=look["clim"], scalar_bar_args=bar,
-                   show_scalar_bar=look["bar"], **kw)  # fmt: skip
+        bar = {
+            "title": name,
+            "color": "black",
+            "vertical": True,
+            "position_x": 0.84,
+            "position_y": 0.12,
+            "width": 0.07,
+            "height": 0.76,
+            "fmt": "%.3g",
+            "title_font_size": 12,
+            "label_font_size": 11,
+        }
+        p.add_mesh(
+            shown,
+            scalars=name,
+            cmap=look["cmap"],
+            clim=look["clim"],
+            scalar_bar_args=bar,
+            show_scalar_bar=look["bar"],
+            **kw,
+        )
     else:
         p.add_mesh(shown, color="lightsteelblue", **kw)
     if inside:  # the cut: a see-through grey section in a dark outline, so that it reads as cut open
@@ -478,8 +508,7 @@ def flat_figure(
         ax.set_title(name)
         ax.set_axis_off()
     ax = fig.add_subplot(grid[0, 3])
-    ax.imshow(np.ma.masked_invalid(flat), extent=extent, cmap=cmap, vmin=clim[0], vmax=clim[1],
-              interpolation="nearest")  # fmt: skip
+    ax.imshow(np.ma.masked_invalid(flat), extent=extent, cmap=cmap, vmin=clim[0], vmax=clim[1], interpolation="nearest")
     ax.set_title(f"flat map ({projection})")
     if projection == "latlong":
         ax.set_xticks(range(-180, 181, 90))

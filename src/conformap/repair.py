@@ -75,23 +75,31 @@ class RepairReport:
     def lines(self) -> list[str]:
         """One line per kind of change made (none for a mesh left as it was)."""
         said = [
-            (self.merged_vertices,
-             f"merged {self.merged_vertices} duplicate vertices (closer than {self.tolerance:.3g})"),
+            (
+                self.merged_vertices,
+                f"merged {self.merged_vertices} duplicate vertices (closer than {self.tolerance:.3g})",
+            ),
             (self.out_of_range_faces, f"dropped {self.out_of_range_faces} faces with vertex indices out of range"),
             (self.nonfinite_faces, f"dropped {self.nonfinite_faces} faces on vertices with NaN or inf coordinates"),
             (self.repeated_index_faces, f"dropped {self.repeated_index_faces} faces repeating a vertex"),
             (self.zero_area_faces, f"dropped {self.zero_area_faces} faces of zero area"),
             (self.duplicate_faces, f"dropped {self.duplicate_faces} duplicate faces"),
-            (self.nonmanifold_edge_faces,
-             f"dropped {self.nonmanifold_edge_faces} faces beyond the second at non-manifold edges"),
+            (
+                self.nonmanifold_edge_faces,
+                f"dropped {self.nonmanifold_edge_faces} faces beyond the second at non-manifold edges",
+            ),
             (self.reoriented_faces, f"reversed {self.reoriented_faces} faces to orient each piece consistently"),
             (self.nonorientable_pieces, f"{self.nonorientable_pieces} pieces are not orientable (left as they were)"),
-            (self.split_vertices,
-             f"split {self.split_vertices} pinched vertices ({self.vertex_copies} copies added after the input's)"),
+            (
+                self.split_vertices,
+                f"split {self.split_vertices} pinched vertices ({self.vertex_copies} copies added after the input's)",
+            ),
             (self.unreferenced_vertices, f"dropped {self.unreferenced_vertices} vertices that no face uses"),
-            (self.removed_pieces,
-             f"dropped {self.removed_pieces} pieces other than the largest ({self.removed_piece_faces} faces)"),
-        ]  # fmt: skip
+            (
+                self.removed_pieces,
+                f"dropped {self.removed_pieces} pieces other than the largest ({self.removed_piece_faces} faces)",
+            ),
+        ]
         return [text for count, text in said if count]
 
     def to_dict(self) -> dict[str, Any]:

@@ -61,10 +61,8 @@ __all__ = [
 
 SOLVERS = ("auto", "direct", "cg", "amg")
 #: Vertices from which ``"auto"`` takes ``"amg"`` where CHOLMOD is missing and pyamg is installed.
-#: Measured without CHOLMOD (the fast preset, 2 cores): the 151k-vertex brain 12.5 s with multigrid
-#: against SuperLU's 12.8 (balanced 24.3 / 23.9, SuperLU's angles a little better: mean 1.094 against
-#: 1.102 degrees), so brain-sized meshes keep SuperLU; a 606k-vertex subdivided brain 32.8 s / 1.4 GB
-#: against 54.6 s / 2.8 GB, a 655k bumpy sphere 26.6 s / 1.3 GB against 69.1 s / 3.1 GB.
+#: Below it SuperLU is as fast and its maps a little better; above it multigrid takes less than
+#: half the time and memory (``benchmarks/speed.py MESH --methods balanced:superlu,balanced:amg``).
 AMG_MIN_VERTICES = 200_000
 #: Multigrid hierarchies stop coarsening at this many unknowns (solved directly there).
 AMG_MAX_COARSE = 500
@@ -160,8 +158,9 @@ def resolve_solver(method: str, n: int) -> str:
     """
     _check_method(method)
     if method == "amg" and _pyamg() is None:
-        raise MissingDependencyError("the amg solver needs 'pyamg', which is not installed; install with: "
-                                     "pip install 'conformap[amg]'")  # fmt: skip
+        raise MissingDependencyError(
+            "the amg solver needs 'pyamg', which is not installed; install with: pip install 'conformap[amg]'"
+        )
     if method != "auto":
         return method
     if cholesky_backend("auto") == "cholmod" or n < AMG_MIN_VERTICES or _pyamg() is None:
@@ -184,8 +183,9 @@ def _multigrid(A: sp.spmatrix):
     radius, which starts from numpy's global random generator: that made two maps of one mesh
     differ (by about 1e-8) and advanced the caller's random numbers.
     """
-    ml = _pyamg().smoothed_aggregation_solver(sp.csr_matrix(A), symmetry="symmetric", max_coarse=AMG_MAX_COARSE,
-                                              smooth=AMG_SMOOTH)  # fmt: skip
+    ml = _pyamg().smoothed_aggregation_solver(
+        sp.csr_matrix(A), symmetry="symmetric", max_coarse=AMG_MAX_COARSE, smooth=AMG_SMOOTH
+    )
     return ml.aspreconditioner(cycle="V")
 
 
@@ -211,8 +211,8 @@ class _OfMatrix:
 
     def quadratic(self, X: np.ndarray) -> float:
         """``sum_j X[:, j] . A X[:, j]`` of the matrix ``A`` for an (n, 3) ``X``: in one pass over its lower
-        triangle where it was given as one and the compiled kernels are at hand (the refinement's bb1
-        scaling of a 6k-vertex mesh 0.47 -> 0.03 ms), else ``X . (A X)`` (any number of columns)."""
+        triangle where it was given as one and the compiled kernels are at hand, else ``X . (A X)``
+        (any number of columns)."""
         L = self._lower
         typed = L is not None and L.indices.dtype == L.indptr.dtype == np.int32 and L.data.dtype == np.float64
         kernels = _kernels.available_points(len(X)) if typed and np.ndim(X) == 2 and np.shape(X)[1] == 3 else None
@@ -406,7 +406,7 @@ class SPDFactor(_OfMatrix):
                 a = self._analysis = _Analysis((L.indptr, L.indices), self._M, symbolic, self._token)
             else:
                 # A copy of the analysed matrix with these values: its pattern is L's, in L's order
-                # (the brain's: 2 ms, where building a cvxopt matrix from the triplets took 16 ms)
+                # (cheaper than building a cvxopt matrix from the triplets)
                 self._M = +a.matrix
                 self._M.V = matrix(np.ascontiguousarray(L.data, dtype=float))
             with a.lock:
@@ -494,8 +494,7 @@ class SPDFactor(_OfMatrix):
                     self._numeric()
                 if b.ndim == 2 and b.shape[1] > 1:
                     # cvxopt's solve() takes the columns one by one; spsolve() hands CHOLMOD the block,
-                    # whose supernodal solve reads the factor once for all of them (the brain's
-                    # preconditioner, 3 columns: 63 -> 52 ms, the conversions included)
+                    # whose supernodal solve reads the factor once for all of them
                     return self._block_solve(b)
                 B = matrix(np.asfortranarray(b))
                 _cholmod().solve(a.symbolic, B)
@@ -509,8 +508,8 @@ class SPDFactor(_OfMatrix):
 
         The right-hand side is a sparse matrix with every entry in its pattern, kept from the
         last solve of this shape: only its values are written, through a numpy view of a cvxopt
-        column (cvxopt's own dense-to-sparse conversion of a new block each time cost 2-11 ms
-        of the brain's 3-column solve, against 0.3 ms so).
+        column (cvxopt's own dense-to-sparse conversion of a new block each time would cost more
+        than the solve).
         """
         from cvxopt import matrix, sparse
 
@@ -749,8 +748,7 @@ class LaplacianSolver:
         info : SolveInfo
         """
         if self.method == "direct" and len(columns) > 1:
-            # one block solve reads the factor once for all the columns (the brain's map, 2 columns:
-            # 155 -> 94 ms)
+            # one block solve reads the factor once for all the columns
             t0 = time.perf_counter()
             Fs = np.stack([np.asarray(f, dtype=float) for f in columns], axis=1)
             Fs -= Fs.mean(axis=0)
@@ -850,8 +848,8 @@ def solve_dirichlet(
         CHOLMOD analysis to reuse (``"direct"`` only).
     guess : (n,) array of the dtype of ``values``, optional
         Where CG starts (``"cg"``, ``"amg"``; the direct method has no use for it): a solution
-        near the answer saves iterations (the puncture correction starts from the map it corrects,
-        a 655k-vertex sphere's multigrid solves 17 -> 10 iterations each). Non-finite entries start at 0.
+        near the answer saves iterations (the puncture correction starts from the map it corrects).
+        Non-finite entries start at 0.
 
     Returns
     -------
@@ -917,9 +915,16 @@ def _starts(guess: np.ndarray | None, columns: int, rows=slice(None)) -> list[np
 
 
 def _dirichlet_full(
-    D: sp.csr_matrix, L: sp.csc_matrix, free: np.ndarray, fixed: np.ndarray, values: np.ndarray, share,
-    method: str = "direct", rtol: float = _tol.CG_RTOL, guess: np.ndarray | None = None,
-) -> tuple[np.ndarray, SolveInfo]:  # fmt: skip
+    D: sp.csr_matrix,
+    L: sp.csc_matrix,
+    free: np.ndarray,
+    fixed: np.ndarray,
+    values: np.ndarray,
+    share,
+    method: str = "direct",
+    rtol: float = _tol.CG_RTOL,
+    guess: np.ndarray | None = None,
+) -> tuple[np.ndarray, SolveInfo]:
     """:func:`solve_dirichlet`'s direct and multigrid methods on ``D``'s whole pattern (fixed rows the identity's)."""
     t0 = time.perf_counter()
     isfixed = ~free

@@ -76,10 +76,8 @@ __all__ = [
 
 #: Meshes of at least this many vertices have their factorisations ordered by nested dissection
 #: (:mod:`conformap.ordering`; one order for the map's, the correction's and the refinement's).
-#: Measured (2 cores, compiled): 655k-vertex bumpy sphere, a numeric factorisation 2.2 -> 1.2 s
-#: for an order costing 0.27 s (1.1 s in numpy); 164k, 0.35 -> 0.23 s. On the shared meshes
-#: (armadillo, vaselion, david, bumpy_cube, the 151k brain) CHOLMOD keeps AMD's order, which has
-#: as little fill or less, and the order would cost 0.01-0.06 s and its analysis up to 0.04 s more.
+#: Below it CHOLMOD's own AMD order has as little fill or less, and finding ours would cost more
+#: than it saves.
 ORDER_MIN_VERTICES = 250_000
 
 #: The ``SphereMap.timings`` entries the stages' seconds add up to.
@@ -275,8 +273,16 @@ class SphereMapper:
             kw = {} if rtol is None else {"rtol": rtol}
             self.solver = LaplacianSolver(self.D, solver, lower=lower, order=order, **kw)
         t3 = time.perf_counter()
-        self.context = MapContext(Vu, Fc, self.D, self.solver, pattern=pattern, cotangents=cot, face_order=face_order,
-                                  vertex_order=vertex_order)  # fmt: skip
+        self.context = MapContext(
+            Vu,
+            Fc,
+            self.D,
+            self.solver,
+            pattern=pattern,
+            cotangents=cot,
+            face_order=face_order,
+            vertex_order=vertex_order,
+        )
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(
@@ -323,14 +329,10 @@ class SphereMapper:
         if point is not None:
             point = (ctx.context_face(point[0]), point[1])
         if opts.puncture is None:
-            # The paper's map punctures next to a chosen north pole (its puncture is the pole; better
-            # there in 39 of the 60 cases below, worse in 19). The conformal method keeps its default
-            # puncture: on the 16 shared meshes with four north poles each (the highest vertex, the
-            # one of least x, two at random) its mean angle error was lower by more than 1% in 21
-            # cases (fast) and 12 (balanced) than next to the pole, higher in 1 and 2 (cheburashka's
-            # fast +1.3%, armadillo's balanced +4%), and it never failed where that failed: a sharp
-            # tip (screwdriver's highest vertex) 34.1 -> 2.35 degrees, decimated_knight's vertex 319
-            # 38.8 degrees and 12 flipped triangles -> 15.8 and none (balanced), homer 4.70 -> 3.08 (fast).
+            # The paper's map punctures next to a chosen north pole (its puncture is the pole). The
+            # conformal method keeps its default puncture, whose refined map is better far more
+            # often than one next to the pole and never fails where that does (a sharp tip as the
+            # pole); the tuning page of the documentation has the comparison.
             near = north is not None and opts.method != "conformal"
             ring = np.flatnonzero(np.any(ctx.F == north, axis=1)) if near else None
             face = default_puncture(ctx.V, ctx.F, ring, rank=ctx.face_order)
@@ -427,11 +429,27 @@ class SphereMapper:
         if pole_step is not None and "face" in pole_step.detail:
             north_point = (pole_step.detail["face"], np.array(pole_step.detail["barycentric"]))
         return SphereMap(
-            S=S, lon=lon, lat=lat, z=z, V=self.V, F=self.F, inward=self.inward, puncture_face=int(face),
-            puncture_point=self.V[self.F[face]].mean(axis=0), center=c, scale=scale, method=opts.method,
-            solve=info, timings=timings, report=self.report, poles=poles, normalize=opts.normalize,
-            north_point=north_point, steps=steps, options=opts,
-        )  # fmt: skip
+            S=S,
+            lon=lon,
+            lat=lat,
+            z=z,
+            V=self.V,
+            F=self.F,
+            inward=self.inward,
+            puncture_face=int(face),
+            puncture_point=self.V[self.F[face]].mean(axis=0),
+            center=c,
+            scale=scale,
+            method=opts.method,
+            solve=info,
+            timings=timings,
+            report=self.report,
+            poles=poles,
+            normalize=opts.normalize,
+            north_point=north_point,
+            steps=steps,
+            options=opts,
+        )
 
 
 #: Shape quality (:func:`~conformap.geometry.shape_quality`) below which a triangle is named as a

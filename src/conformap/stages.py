@@ -68,8 +68,8 @@ __all__ = [
 #: enough to fix three parameters, and it keeps each evaluation of the search cheap on large meshes.
 ANGLE_GAUGE_FACES = 20000
 #: The puncture correction holds this share of the vertices, those farthest from the puncture,
-#: where the paper's map is most accurate (and at least HOLD_MIN of them). Measured on seven
-#: shared meshes: 0.01-0.03 best; 0.001 breaks down on spot; Choi-Lam-Lui's 0.1 is 2-20% worse.
+#: where the paper's map is most accurate (and at least HOLD_MIN of them); Choi-Lam-Lui hold a
+#: tenth, which leaves the map worse.
 HOLD_SHARE = 0.02
 HOLD_MIN = 8
 #: How much higher a mean angle error the angle gauge accepts from the Moebius map towards the
@@ -80,9 +80,7 @@ ORIENT_MEAN_SLACK = 0.01
 ORIENT_VERTICES = 10000
 #: The refinement after the angle gauge runs only where the gauge changed the (sampled) angle energy
 #: by more than this fraction: a gauge that barely moves the energy leaves a settled map, and the
-#: mean-error pass does as well from it (the 16 shared meshes: the gauge moved it by 0-5% on all but
-#: the 8-vertex cube, 95%; balanced's mean without the pass -0.5% .. +0.5% on the 15, the brain
-#: 8.7 -> 7.4 s).
+#: mean-error pass does as well from it.
 GAUGE_REFINE_CHANGE = 0.1
 #: Weight of the area term, relative to the angle loss, in the refinement after ``normalize="area"``.
 AREA_TRADE = 0.1
@@ -306,7 +304,7 @@ class MapContext:
 
         A new one each call, not kept: a map needs it only while it chooses its poles, before
         its refinement, and its factorisation held on through that would raise the map's peak
-        memory (the 151k brain's by 107 MB: 518 -> 625 MB).
+        memory.
         """
         return HeatGeodesics(self.V, self.F, D=self.D, solver=self.solver, cot=self.cotangents, areas=self.vertex_areas)
 
@@ -465,7 +463,7 @@ def default_puncture(
     if faces is not None:
         q, areas = shape_quality(V, F[faces], return_areas=True)
         return int(faces[first_best(areas * q, None if rank is None else rank[faces])])
-    q, areas = shape_quality(V, F, return_areas=True)  # (one pass over the edges: the brain's 39 -> 22 ms)
+    q, areas = shape_quality(V, F, return_areas=True)  # (one pass over the edges)
     vq = np.full(len(V), np.inf)
     np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
     ring_q = np.minimum(np.minimum(vq[F[:, 0]], vq[F[:, 1]]), vq[F[:, 2]])
@@ -545,10 +543,10 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     w = sphere_to_plane(S @ HALF_TURN)  # (HALF_TURN is its own inverse and transpose)
     held = held[np.isfinite(w[held])]  # a vertex exactly at the antipode is left free
     k = len(held)
-    # (CG starts from the map itself, harmonic but for the chart: the multigrid solves of a 655k-vertex
-    # sphere 17 -> 10 iterations each; a factorisation has no use for it)
-    u, info = solve_dirichlet(ctx.D, held, w[held], ctx.solver.method, lower=ctx.solver.lower, share=ctx.solver.factor,
-                              guess=w)  # fmt: skip
+    # (CG starts from the map itself, harmonic but for the chart; a factorisation has no use for it)
+    u, info = solve_dirichlet(
+        ctx.D, held, w[held], ctx.solver.method, lower=ctx.solver.lower, share=ctx.solver.factor, guess=w
+    )
     T = inverse_stereographic(u) @ HALF_TURN
     before, after = ctx.angle_mean(S), ctx.angle_mean(T)
     kept = after < before
@@ -558,15 +556,22 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     )
     detail = {"held": int(k), "flipped": int(flipped_faces(T, ctx.F).size)}
     step = Step(
-        "puncture correction", time.perf_counter() - t0, {"angle_mean_deg": before}, {"angle_mean_deg": after},
-        kept=kept, detail=detail, line=line, timing="refine", info=info,
-    )  # fmt: skip
+        "puncture correction",
+        time.perf_counter() - t0,
+        {"angle_mean_deg": before},
+        {"angle_mean_deg": after},
+        kept=kept,
+        detail=detail,
+        line=line,
+        timing="refine",
+        info=info,
+    )
     return (T if kept else S), [step]
 
 
 def _lowest(z: np.ndarray, k: int) -> np.ndarray:
     """The ``k`` indices of the smallest entries of ``z``, ties to the lowest indices: the set of a stable
-    argsort's first ``k``, by a partition (the brain's 3000 of 151k: 16 -> 2 ms), in index order."""
+    argsort's first ``k``, by a partition rather than a sort, in index order."""
     t = np.partition(z, k - 1)[k - 1]
     below = np.flatnonzero(z < t)
     return np.concatenate([below, np.flatnonzero(z == t)[: k - len(below)]])
@@ -585,9 +590,15 @@ def _repair_step(ctx: MapContext, S: np.ndarray, name: str, timing: str) -> tupl
     )
     detail = {"patch_vertices": fix.patch_vertices, "rings": fix.rings}
     step = Step(
-        name, time.perf_counter() - t0, {"flipped": fix.flipped_before}, {"flipped": fix.flipped_after},
-        detail=detail, line=line, timing=timing, info=fix,
-    )  # fmt: skip
+        name,
+        time.perf_counter() - t0,
+        {"flipped": fix.flipped_before},
+        {"flipped": fix.flipped_after},
+        detail=detail,
+        line=line,
+        timing=timing,
+        info=fix,
+    )
     return S, [step]
 
 
@@ -612,8 +623,9 @@ def final_repair_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list
 def _refine_step(name: str, info: RefineInfo, line: str, **kw: Any) -> Step:
     before = kw.pop("before", {"energy": info.energy_start})
     after = kw.pop("after", {"energy": info.energy_end})
-    return Step(name, info.seconds, before, after, iterations=info.iterations, stopped=info.stopped, line=line,
-                info=info, **kw)  # fmt: skip
+    return Step(
+        name, info.seconds, before, after, iterations=info.iterations, stopped=info.stopped, line=line, info=info, **kw
+    )
 
 
 def refine_stage(
@@ -648,10 +660,9 @@ def angle_gauge_stage(
     vertex towards its direction from the centroid (:func:`conformap.mobius.direction_fit_mobius`)
     is taken instead where its mean angle error (on the gauge's face sample) is at most
     :data:`ORIENT_MEAN_SLACK` above the angle gauge's: on fine meshes the angle energy barely
-    tells boosts apart, and the brains' superior side then lands near the north (pycortex S1
-    37 -> 17 degrees), the area distortion falls (armadillo's mean |log area ratio| 9.4 -> 4.8)
-    and the mean angle error with it on most shared meshes (spot -9%); screwdriver, cheburashka,
-    elephant and bunny would lose 1-12% and keep the angle gauge.
+    tells boosts apart, and the brains' superior side then lands near the north, the area
+    distortion falls and the mean angle error with it on most meshes; where it would cost more
+    than the slack, the angle gauge is kept.
     """
     if flipped_faces(S, ctx.F).size:
         return S, []
@@ -670,8 +681,10 @@ def angle_gauge_stage(
                 To = mobius_apply_sphere(Mo, S)
                 if flipped_faces(To, ctx.F).size == 0:
                     T, after = To, ctx.angle_energy_sample(To)
-                    chosen = (f"the Moebius map towards the centroid directions (mean angle error "
-                              f"{mean_orient:.4g} deg; least energy's {mean_angle:.4g})")  # fmt: skip
+                    chosen = (
+                        f"the Moebius map towards the centroid directions (mean angle error "
+                        f"{mean_orient:.4g} deg; least energy's {mean_angle:.4g})"
+                    )
     if T is None and after < before:
         T = mobius_apply_sphere(M, S)
         T = T if flipped_faces(T, ctx.F).size == 0 else None
@@ -711,8 +724,7 @@ def mean_error_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[n
     """A last refinement on the mean corner error itself, kept only if it lowers the mean.
 
     A smoothed ``|e|`` with a quartic guard on the worst corners: the angle energy spends
-    effort on large errors that the mean weighs less. Measured: 4-10% lower mean on the
-    shared meshes, the worst corner about unchanged.
+    effort on large errors that the mean weighs less.
     """
     if iterations == 0 or flipped_faces(S, ctx.F).size:
         return S, []
@@ -740,8 +752,16 @@ def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
     """
     if iterations == 0 or flipped_faces(S, ctx.F).size:
         return S, []
-    T, info = polish_worst(ctx.V, ctx.F, S, threshold=POLISH_DEGREES, iterations=iterations, theta0=ctx.theta0,
-                           cot=ctx.cotangents, space=ctx.space)  # fmt: skip
+    T, info = polish_worst(
+        ctx.V,
+        ctx.F,
+        S,
+        threshold=POLISH_DEGREES,
+        iterations=iterations,
+        theta0=ctx.theta0,
+        cot=ctx.cotangents,
+        space=ctx.space,
+    )
     if info.faces == 0:
         return S, []
     line = f"worst-corner polish: {info.faces} faces off by more than {POLISH_DEGREES:g} deg, "
@@ -755,8 +775,18 @@ def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
     figures = {"before": {"angle_max_deg": info.max_before}, "after": {"angle_max_deg": info.max_after}}
     # (its steps are the patch's, not whole-mesh steps: not counted against refine_iterations)
     detail = {"faces": info.faces, "vertices": info.vertices, "steps": info.iterations}
-    return T, [Step("worst-corner polish", info.seconds, **figures, kept=info.kept, detail=detail, line=line,
-                    timing="refine", info=info)]  # fmt: skip
+    return T, [
+        Step(
+            "worst-corner polish",
+            info.seconds,
+            **figures,
+            kept=info.kept,
+            detail=detail,
+            line=line,
+            timing="refine",
+            info=info,
+        )
+    ]
 
 
 def area_refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
@@ -765,8 +795,7 @@ def area_refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[
     The Moebius map that balances area changes the chord triangles' angles, and the
     discretised map's triangle areas scatter about the smooth conformal factor; a mean-error
     refinement with :func:`conformap.refine.log_area_energy` weighted :data:`AREA_TRADE`
-    (relative to the angle loss) lowers both. Measured on the shared meshes: mean |log
-    area ratio| 1-13% lower, mean angle error within a few percent of before. A triangle
+    (relative to the angle loss) lowers both. A triangle
     the Moebius map folded is repaired first.
     """
     S, steps = final_repair_stage(ctx, S)

@@ -44,8 +44,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for name, mod in subcommands().items():
         epilog = glossary() if getattr(mod, "REPORTS_A_MAP", False) else None
-        p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__, epilog=epilog,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+        p = sub.add_parser(
+            name,
+            help=mod.HELP,
+            description=mod.__doc__,
+            epilog=epilog,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         mod.add_args(p)
         p.set_defaults(func=mod.run)
     return parser
@@ -103,8 +108,7 @@ def entry() -> int:
     Python's exit without its last garbage collection.
 
     Exiting, Python collects every object it still tracks, numba's and scipy's registries among
-    them: the brain's `conformap map` process took 0.30-0.36 s from main's return to its end, 0.04 s
-    so (a process that loads the compiled kernels and stops: 1.00 -> 0.82 s). The objects frozen
+    them, which takes a noticeable part of a short command's time. The objects frozen
     here are the process's own, its output already written and closed; their memory goes back with
     the process. (Not in :func:`main`, which tests and other Python code call and go on after.)
     """

@@ -56,37 +56,53 @@ def add_surface_options(p: argparse.ArgumentParser, *, pieces: bool = True) -> N
     """``--target``, ``--boundary`` and (``pieces``) ``--fill-holes``, ``--repair``, ``--component``."""
     g = p.add_argument_group("surface options")
     g.add_argument(
-        "--target", choices=TARGET_CHOICES, default="auto",
+        "--target",
+        choices=TARGET_CHOICES,
+        default="auto",
         help="map onto the sphere, the unit disk or into the plane (free boundary); auto (default): the sphere for a "
         "closed surface (or with --fill-holes), the disk for one with one boundary loop",
-    )  # fmt: skip
+    )
     g.add_argument(
-        "--boundary", choices=("conformal", "arclength"), default="conformal",
+        "--boundary",
+        choices=("conformal", "arclength"),
+        default="conformal",
         help="disk maps: the boundary slides along the circle as the refinement lowers the angle error "
         "(conformal, default) or stays where arc length puts it",
-    )  # fmt: skip
+    )
     if not pieces:
         return
     g.add_argument(
-        "--fill-holes", nargs="?", type=int, const=-1, default=None, metavar="MAX_EDGES",
+        "--fill-holes",
+        nargs="?",
+        type=int,
+        const=-1,
+        default=None,
+        metavar="MAX_EDGES",
         help="close boundary loops (of at most MAX_EDGES edges, if given) with a fan around an added vertex, "
         "which the output leaves out; for --target disk all but the largest loop",
-    )  # fmt: skip
+    )
     g.add_argument(
-        "--remove-handles", nargs="?", type=float, const=HANDLE_SIZE_DEFAULT, default=None, metavar="SIZE",
+        "--remove-handles",
+        nargs="?",
+        type=float,
+        const=HANDLE_SIZE_DEFAULT,
+        default=None,
+        metavar="SIZE",
         help="cut tiny handles (loops around them at most SIZE times the bounding box's diagonal, default "
         f"{HANDLE_SIZE_DEFAULT:g}) and cap both sides; the added vertices are left out of the output",
-    )  # fmt: skip
+    )
     g.add_argument(
-        "--repair", action="store_true",
+        "--repair",
+        action="store_true",
         help="repair the mesh first, as conformap repair does (merge duplicate vertices, drop degenerate, duplicate "
         "and stray elements, orient consistently, split pinched vertices); the changes are reported",
-    )  # fmt: skip
+    )
     g.add_argument(
-        "--component", metavar="largest|all|N",
+        "--component",
+        metavar="largest|all|N",
         help="map only the largest connected piece, each piece (NAME.partK.EXT each), or piece N (0 the "
         "largest); what is left out is reported, and NAME.vertex_map.txt gives each output vertex's input index",
-    )  # fmt: skip
+    )
 
 
 def prepared_pieces(args: argparse.Namespace, mf):
@@ -112,9 +128,14 @@ def prepared_pieces(args: argparse.Namespace, mf):
     if handles is not None and not 0 < handles < float("inf"):
         raise OptionError(f"--remove-handles SIZE must be a positive number, got {handles!r}")
     parts = pieces(
-        V, F, component=component, fill=fill, max_hole_edges=None if args.fill_holes in (None, -1) else
-        args.fill_holes, keep_loops=1 if args.target in ("disk", "plane") else 0, handles=handles,
-    )  # fmt: skip
+        V,
+        F,
+        component=component,
+        fill=fill,
+        max_hole_edges=None if args.fill_holes in (None, -1) else args.fill_holes,
+        keep_loops=1 if args.target in ("disk", "plane") else 0,
+        handles=handles,
+    )
     if vertex_map is not None:
         for p in parts:
             p.vertices = vertex_map[p.vertices]
@@ -179,9 +200,10 @@ def sphere_or_disk(args: argparse.Namespace, V, F, progress, north_default: Call
 def add_scene_mesh_arg(p: argparse.ArgumentParser) -> None:
     """``--scene-mesh NAME``: the mesh of a glTF scene to read (default: all of them, merged)."""
     p.add_argument(
-        "--scene-mesh", metavar="NAME",
+        "--scene-mesh",
+        metavar="NAME",
         help="glTF input: read only this node or mesh of the scene (default: every mesh, merged in the scene's order)",
-    )  # fmt: skip
+    )
 
 
 def read_input(args: argparse.Namespace):

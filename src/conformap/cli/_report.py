@@ -123,8 +123,10 @@ def glossary() -> str:
     """The figures' glosses as ``--help`` shows them."""
     import textwrap
 
-    items = [textwrap.fill(f"{name}: {text}", 100, initial_indent="  ", subsequent_indent="    ")
-             for name, text in GLOSSES.items()]  # fmt: skip
+    items = [
+        textwrap.fill(f"{name}: {text}", 100, initial_indent="  ", subsequent_indent="    ")
+        for name, text in GLOSSES.items()
+    ]
     return "the report's figures:\n" + "\n".join(items)
 
 
@@ -175,8 +177,10 @@ def budget_warnings(steps: list[dict[str, Any]]) -> list[str]:
 
 def _tail(rep: dict[str, Any]) -> list[str]:
     """The report's last lines, the same for every target: what was written, the steps, the notes."""
-    lines = [f"overlay {name + ':':11s}{o['path']} (mean {o['mean']:.4g}, mean |value| {o['mean_abs']:.4g})"
-             for name, o in (rep.get("distortion_overlays") or {}).items()]  # fmt: skip
+    lines = [
+        f"overlay {name + ':':11s}{o['path']} (mean {o['mean']:.4g}, mean |value| {o['mean_abs']:.4g})"
+        for name, o in (rep.get("distortion_overlays") or {}).items()
+    ]
     written = rep.get("output")
     lines += [f"wrote:             {f}" for f in ([written] if isinstance(written, str) else written or [])]
     lines += [

@@ -52,10 +52,12 @@ def add_up_arg(
     """``--up``; ``default``: an axis and why, for a command whose inputs have a usual one (else ``auto``)."""
     said = f"default {default[0]}: {default[1]}; auto" if default else "auto (the default)"
     p.add_argument(
-        "--up", choices=("x", "y", "z", "auto"), default=None,
+        "--up",
+        choices=("x", "y", "z", "auto"),
+        default=None,
         help=f"the model's up axis, {purpose} ({said}: by the file format, y for glTF, OBJ and PLY, z for STL, OFF "
         "and neuroimaging formats; the report says which)",
-    )  # fmt: skip
+    )
     p.set_defaults(up_default=default)
 
 

@@ -28,9 +28,11 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", choices=WRITE_FORMATS, help="the maps' format (default: each input's)")
     p.add_argument("--resume", action="store_true", help="skip the surfaces the manifest has done with these options")
     p.add_argument(
-        "--texture", metavar="EXT", choices=("glb", "obj", "ply"),
+        "--texture",
+        metavar="EXT",
+        choices=("glb", "obj", "ply"),
         help="also write NAME.texture.EXT as conformap texture does (with --grid, --checker or --image)",
-    )  # fmt: skip
+    )
     p.add_argument("--flatten", action="store_true", help="also write NAME.flat.png as conformap flatten does")
     g = p.add_argument_group("texture and flat map options")
     tex = g.add_mutually_exclusive_group()
@@ -107,8 +109,11 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError(f"--workers must be at least 1, got {args.workers}")
     if args.scheduler and args.workers:
         raise OptionError("give --workers (a local cluster) or --scheduler (an existing one), not both")
-    image = [*(["--image", args.image] if args.image else []), *(["--grid"] if args.grid else []),
-             *(["--checker"] if args.checker else [])]  # fmt: skip
+    image = [
+        *(["--image", args.image] if args.image else []),
+        *(["--grid"] if args.grid else []),
+        *(["--checker"] if args.checker else []),
+    ]
     if image and not args.texture:
         raise OptionError("--image, --grid and --checker go with --texture")
     if args.projection and not args.flatten:
@@ -122,11 +127,19 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         rows = map_many(
-            args.inputs, args.output, client=client, workers=args.workers, map_args=map_argv(args),
+            args.inputs,
+            args.output,
+            client=client,
+            workers=args.workers,
+            map_args=map_argv(args),
             texture=(f".{args.texture}", [*image, *map_argv(args, "texture")]) if args.texture else None,
             flatten=[*(["--projection", args.projection] if args.projection else []), *map_argv(args, "flatten")]
-            if args.flatten else None, fmt=args.format, resume=args.resume, progress=bar,
-        )  # fmt: skip
+            if args.flatten
+            else None,
+            fmt=args.format,
+            resume=args.resume,
+            progress=bar,
+        )
     finally:
         if client is not None:
             client.close()

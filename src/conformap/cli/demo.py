@@ -56,9 +56,15 @@ def run(args: argparse.Namespace) -> int:
     files.append(write_mesh(out / "demo_sphere.ply", m.S, F, point_data={"lon": m.lon, "lat": m.lat}))
     progress("rendering demo.png")
     render_surface(
-        t.V, t.F, uv=t.UV, image=img, views=["front", (120, 20), (240, -20)], size=(480, 420),
-        title="conformap demo: a photograph on a bumpy sphere", path=out / "demo.png",
-    )  # fmt: skip
+        t.V,
+        t.F,
+        uv=t.UV,
+        image=img,
+        views=["front", (120, 20), (240, -20)],
+        size=(480, 420),
+        title="conformap demo: a photograph on a bumpy sphere",
+        path=out / "demo.png",
+    )
     files.append(out / "demo.png")
     rep = map_report(m, notes)
     rep.update(texture=PHOTO, **texture_report(t), output=[str(f) for f in files])

@@ -97,14 +97,27 @@ def run(args: argparse.Namespace) -> int:
     from ..render import flat_figure
 
     lateral = (-90.0, 0.0) if V[:, 0].mean() < 0 else (90.0, 0.0)  # a left hemisphere's outside faces -x
-    flat_figure(V, mf.F, S, values, projection=args.projection, label=label, views=[lateral],
-                size=tuple(args.size), title=Path(args.input).name, path=args.output)  # fmt: skip
+    flat_figure(
+        V,
+        mf.F,
+        S,
+        values,
+        projection=args.projection,
+        label=label,
+        views=[lateral],
+        size=tuple(args.size),
+        title=Path(args.input).name,
+        path=args.output,
+    )
     written.insert(0, str(args.output))
     progress.finish()
     finite = values[np.isfinite(values)]
     rep.update(
-        output=written, projection=args.projection, pole=args.pole, overlay=label,
+        output=written,
+        projection=args.projection,
+        pole=args.pole,
+        overlay=label,
         overlay_range=[float(finite.min()), float(finite.max())] if finite.size else None,
-    )  # fmt: skip
+    )
     print_map_report(rep, args.json)
     return 0

@@ -109,8 +109,16 @@ def _figure4(kit: _Kit):
     H = mean_curvature(V, F)
     m = sphere_map(V, F, normalize="area")  # oriented like the brain: superior at the north
     w, h = kit.size
-    img = flat_figure(V, F, m.S, H, projection="latlong", label="mean curvature H (1/mm)", views=[(90.0, 0.0)],
-                      size=(int(0.75 * w), h))  # fmt: skip
+    img = flat_figure(
+        V,
+        F,
+        m.S,
+        H,
+        projection="latlong",
+        label="mean curvature H (1/mm)",
+        views=[(90.0, 0.0)],
+        size=(int(0.75 * w), h),
+    )
     return (
         "fig4_brain.png",
         img,
@@ -158,8 +166,9 @@ def _figure6(kit: _Kit):
         m, t = mapped(V, F, north=north, south=south, meridian=meridian, normalize="area")
         first = first or m
         sizes.append(len(F))
-        panels.append(render_surface(t.V, t.F, uv=t.UV, image=kit.photo, views=["front"], size=size,
-                                     title=f"{len(F)} triangles"))  # fmt: skip
+        panels.append(
+            render_surface(t.V, t.F, uv=t.UV, image=kit.photo, views=["front"], size=size, title=f"{len(F)} triangles")
+        )
     return (
         "fig6_resolutions.png",
         tile(panels),
@@ -178,8 +187,12 @@ def _figure7(kit: _Kit):
     size, mapped = kit.size, kit.mapped
     V, F = surfaces.bumpy_sphere(4)
     m, t = mapped(V, F)
-    changes = [("as mapped", {}), ("scaled x2", {"scale": 2.0}), ("rotated 30 deg", {"rotate": 30.0}),
-               ("shifted (0.25, 0.1)", {"shift": (0.25, 0.1)})]  # fmt: skip
+    changes = [
+        ("as mapped", {}),
+        ("scaled x2", {"scale": 2.0}),
+        ("rotated 30 deg", {"rotate": 30.0}),
+        ("shifted (0.25, 0.1)", {"shift": (0.25, 0.1)}),
+    ]
     panels = [
         render_surface(t.V, t.F, uv=affine_uv(t.UV, **kw), image=kit.checker, views=[(30, 20)], size=size, title=label)
         for label, kw in changes

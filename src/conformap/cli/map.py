@@ -33,28 +33,38 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)}, .gii, or a FreeSurfer surface such as lh.white)")
     add_scene_mesh_arg(p)
     p.add_argument(
-        "-o", "--output", help="write the sphere mesh here, same vertex order; format from the name (lh.sphere: "
+        "-o",
+        "--output",
+        help="write the sphere mesh here, same vertex order; format from the name (lh.sphere: "
         "FreeSurfer, .gii: GIFTI, .obj .ply .off .stl)",
-    )  # fmt: skip
+    )
     p.add_argument("--format", choices=WRITE_FORMATS, help="write this format whatever the output's name")
     p.add_argument(
-        "--radius", type=float, metavar="R", help="radius of the written sphere (default 100 for FreeSurfer and "
+        "--radius",
+        type=float,
+        metavar="R",
+        help="radius of the written sphere (default 100 for FreeSurfer and "
         "GIFTI, as FreeSurfer's spheres; 1 otherwise)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--structure", choices=("CortexLeft", "CortexRight"),
+        "--structure",
+        choices=("CortexLeft", "CortexRight"),
         help="GIFTI AnatomicalStructurePrimary (default: the input's, or from an lh./rh. name)",
-    )  # fmt: skip
+    )
     add_map_options(p, aliases=True)
     add_surface_options(p)
     p.add_argument(
-        "--write-distortion", metavar="PREFIX", help="also write per-vertex overlays PREFIX.areal (log2 area "
+        "--write-distortion",
+        metavar="PREFIX",
+        help="also write per-vertex overlays PREFIX.areal (log2 area "
         "ratio), PREFIX.angle (mean corner error, degrees) and PREFIX.curv (mean curvature of the input)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--overlay-format", choices=OVERLAY_SUFFIXES, default="freesurfer",
+        "--overlay-format",
+        choices=OVERLAY_SUFFIXES,
+        default="freesurfer",
         help="format of those overlays (default freesurfer morphometry, as lh.curv)",
-    )  # fmt: skip
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
 

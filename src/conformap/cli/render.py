@@ -74,9 +74,18 @@ def run(args: argparse.Namespace) -> int:
         progress("rendering")
         clim, cmap = colour_range(values)  # (2nd-98th percentiles: a few outliers do not wash the colours out)
         render_surface(
-            mf.V, mf.F, scalars=values, scalar_name=Path(args.scalar).stem, views=args.view, clim=clim, cmap=cmap,
-            size=tuple(args.size), inside=args.inside, path=args.output, up=up,
-        )  # fmt: skip
+            mf.V,
+            mf.F,
+            scalars=values,
+            scalar_name=Path(args.scalar).stem,
+            views=args.view,
+            clim=clim,
+            cmap=cmap,
+            size=tuple(args.size),
+            inside=args.inside,
+            path=args.output,
+            up=up,
+        )
     else:
         image = load_image(args.image) if args.image else None  # (an unreadable image fails before the map)
         m = pole_map(mf.V, mf.F, args, progress, up)
@@ -85,27 +94,50 @@ def run(args: argparse.Namespace) -> int:
         t, trep = textured(mf.V, mf.F, m, args)
         progress("rendering")
         render_surface(
-            t.V, t.F, uv=t.UV, image=img, views=args.view, size=tuple(args.size), inside=args.inside,
-            path=args.output, up=up,
-        )  # fmt: skip
+            t.V,
+            t.F,
+            uv=t.UV,
+            image=img,
+            views=args.view,
+            size=tuple(args.size),
+            inside=args.inside,
+            path=args.output,
+            up=up,
+        )
     progress.finish()
     if args.scalar:
-        rep = {"vertices": int(len(mf.V)), "faces": int(len(mf.F)), "scalar": str(args.scalar),
-               "range": [float(values.min()), float(values.max())], "views": [str(v) for v in args.view],
-               "up": up, "up_reason": up_why, "output": [str(args.output)]}  # fmt: skip
+        rep = {
+            "vertices": int(len(mf.V)),
+            "faces": int(len(mf.F)),
+            "scalar": str(args.scalar),
+            "range": [float(values.min()), float(values.max())],
+            "views": [str(v) for v in args.view],
+            "up": up,
+            "up_reason": up_why,
+            "output": [str(args.output)],
+        }
         if args.json:
             print(json_text(rep))
         else:
-            print("\n".join([
-                f"vertices:          {rep['vertices']}",
-                f"faces:             {rep['faces']}",
-                f"coloured by:       {rep['scalar']} (from {rep['range'][0]:.4g} to {rep['range'][1]:.4g})",
-                f"views:             {', '.join(rep['views'])}",
-                f"up axis:           {up} ({up_why})",
-                f"wrote:             {args.output}",
-            ]))  # fmt: skip
+            print(
+                "\n".join(
+                    [
+                        f"vertices:          {rep['vertices']}",
+                        f"faces:             {rep['faces']}",
+                        f"coloured by:       {rep['scalar']} (from {rep['range'][0]:.4g} to {rep['range'][1]:.4g})",
+                        f"views:             {', '.join(rep['views'])}",
+                        f"up axis:           {up} ({up_why})",
+                        f"wrote:             {args.output}",
+                    ]
+                )
+            )
         return 0
-    rep = map_report(m, mf.notes) | {"texture": name, **trep, "output": [str(args.output)], "up": up,
-                                     "up_reason": up_why}  # fmt: skip
+    rep = map_report(m, mf.notes) | {
+        "texture": name,
+        **trep,
+        "output": [str(args.output)],
+        "up": up,
+        "up_reason": up_why,
+    }
     print_map_report(rep, args.json)
     return 0

@@ -27,17 +27,25 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="the repaired mesh; OUTPUT.vertex_map.txt beside it")
     p.add_argument("--format", choices=WRITE_FORMATS, help="write this format whatever the output's name")
     p.add_argument(
-        "--tolerance", type=float, default=MERGE_TOLERANCE, metavar="T",
+        "--tolerance",
+        type=float,
+        default=MERGE_TOLERANCE,
+        metavar="T",
         help=f"merge vertices closer than T times the bounding box's diagonal (default {MERGE_TOLERANCE:g}; 0: only "
         "identical ones)",
-    )  # fmt: skip
+    )
     p.add_argument("--largest", action="store_true", help="keep only the largest connected piece")
     p.add_argument(
-        "--remove-handles", nargs="?", type=float, const=HANDLE_SIZE, default=None, metavar="SIZE",
+        "--remove-handles",
+        nargs="?",
+        type=float,
+        const=HANDLE_SIZE,
+        default=None,
+        metavar="SIZE",
         help="then cut tiny handles (loops around them at most SIZE times the bounding box's diagonal, default "
         f"{HANDLE_SIZE:g}) and cap both sides: the cut's copies and the caps' centres are added after the other "
         "vertices (index -1 in the index map for a centre)",
-    )  # fmt: skip
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
 
@@ -66,8 +74,15 @@ def run(args: argparse.Namespace) -> int:
     write_mesh(args.output, V, F, format=fmt, meta=mf.meta)
     vm = write_vertex_map(args.output, vertex_map)
     progress.finish()
-    report = dict(rep.to_dict(), input=str(args.input), output=[str(args.output), str(vm)], handles=handles_said,
-                  valid=after.valid, problems=[p.to_dict() for p in after.problems], notes=list(mf.notes))  # fmt: skip
+    report = dict(
+        rep.to_dict(),
+        input=str(args.input),
+        output=[str(args.output), str(vm)],
+        handles=handles_said,
+        valid=after.valid,
+        problems=[p.to_dict() for p in after.problems],
+        notes=list(mf.notes),
+    )
     if args.json:
         print(json_text(report))
         return 0
@@ -76,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         *(
             f"changed:           {line}"
             for line in rep.lines() + handles_said or ["nothing: no problem repair fixes was found"]
-        ),  # fmt: skip
+        ),
         f"output:            {len(V)} vertices, {len(F)} faces",
         f"wrote:             {args.output}",
         f"wrote:             {vm}",

@@ -31,10 +31,11 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
     add_up_arg(p)
     p.add_argument(
-        "--keep-attributes", action="store_true",
+        "--keep-attributes",
+        action="store_true",
         help="OBJ in and out: write a copy of the input with the texture coordinates in it and everything else "
         "kept (normals, groups, comments; vertex order), instead of a new mesh",
-    )  # fmt: skip
+    )
     add_surface_options(p, pieces=False)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
