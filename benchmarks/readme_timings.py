@@ -1,4 +1,4 @@
-"""Measure the timings the README quotes and write them into it, so that no figure there is typed in.
+"""Measure the timings the README and the documentation quote and write them in, none typed in.
 
 Run: python benchmarks/readme_timings.py [--dry-run | --from-json | --missing]
 
@@ -27,6 +27,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 README = HERE.parent / "README.md"
+#: The pages whose ``timings`` blocks this writes: the README and the documentation's.
+PAGES = [README, *sorted((HERE.parent / "docs").glob("*.md"))]
 FIGURES = HERE / "readme_timings.json"
 #: The speed table's rows: (speed.py's name of the mesh, the name the README shows).
 ROWS = [
@@ -164,7 +166,7 @@ def rewrite(text: str, new: dict[str, str]) -> str:
     return _BLOCK.sub(lambda m: f"<!-- timings:{m[1]} -->{new.get(m[1], m[2])}<!-- /timings:{m[1]} -->", text)
 
 
-def readme_blocks(text: str) -> dict[str, str]:
+def page_blocks(text: str) -> dict[str, str]:
     """The ``timings`` blocks of ``text``, by name."""
     return {m[1]: m[2] for m in _BLOCK.finditer(text)}
 
@@ -186,8 +188,9 @@ def main(argv=None) -> None:
         return
     if not args.from_json:
         FIGURES.write_text(json.dumps(figures, indent=1) + "\n")
-    README.write_text(rewrite(README.read_text(), new))
-    print(("" if args.from_json else f"wrote {FIGURES}; ") + f"rewrote the README's blocks: {', '.join(new)}")
+    for page in PAGES:
+        page.write_text(rewrite(page.read_text(), new))
+    print(("" if args.from_json else f"wrote {FIGURES}; ") + f"rewrote the pages' blocks: {', '.join(new)}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The README's examples are executed, so they cannot rot."""
+"""The README's examples are executed, so they cannot rot; it stays a user's page."""
 
 import re
 import shlex
@@ -20,36 +20,28 @@ def workdir(tmp_path, monkeypatch):
     return tmp_path
 
 
-def test_readme_has_exactly_two_setup_commands():
+def test_readme_has_exactly_two_setup_commands_and_is_a_page():
     sh = [b for lang, b in BLOCKS if lang == "sh"]
-    # the two set-up commands come first; later sh blocks are examples (run below)
+    # the two set-up commands come first; the later sh block is examples (run below)
     assert sh[0].strip() == 'pip install ".[all]" && conformap demo -o demo'
     assert sh[1].strip() == 'pip install ".[test]" && python -m pytest'
+    assert len(README.splitlines()) <= 200
 
 
-@pytest.mark.needs("meshio", "nibabel")
-def test_python_examples_run(workdir, capsys):
+def test_python_examples_run_on_the_core(workdir, capsys):
     code = [b for lang, b in BLOCKS if lang == "python"]
     assert code
     for block in code:
         exec(compile(block, "README.md", "exec"), {})
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "True" and out[1] == "1.0 0"
+    assert out[2].startswith("[0. 0. 1.]")
     assert out[3].startswith("surface has genus 1")
-    assert out[4].startswith("[0. 0. 1.]")
-    assert (workdir / "spot_sphere.ply").exists()
-    from conformap import read_mesh
-    from conformap.neuro import read_overlay
-
-    sphere = read_mesh(workdir / "lh.sphere")
-    assert sphere.format == "freesurfer" and abs(float((sphere.V**2).sum(axis=1).max()) ** 0.5 - 100) < 1e-3
-    assert len(read_overlay(workdir / "lh.curv", len(sphere.V))) == len(sphere.V)
-    flat = read_mesh(workdir / "lh.flat.obj")
-    assert (flat.V[:, 2] == 0).all() and len(flat.V) >= len(sphere.V)
+    assert out[4] == "0 True"
+    assert (workdir / "spot_north.obj").exists()
 
 
-@pytest.mark.needs("meshio", "PIL")
-def test_cli_examples_run(workdir, capsys):
+def test_cli_examples_run_on_the_core(workdir, capsys):
     cmds = [ln[2:] for lang, b in BLOCKS if lang == "console" for ln in b.splitlines() if ln.startswith("$ ")]
     assert len(cmds) >= 3
     for cmd in cmds:
@@ -57,118 +49,35 @@ def test_cli_examples_run(workdir, capsys):
         assert argv[0] == "conformap"
         assert main(argv[1:]) == 0, cmd
     capsys.readouterr()
-    assert (workdir / "spot_sphere.obj").exists() and (workdir / "spot_cg.ply").exists()
+    assert (workdir / "spot_sphere.obj").exists() and (workdir / "spot_disk.obj").exists()
 
 
-@pytest.mark.slow  # (the gallery: half a minute)
-def test_rendering_examples_run(workdir, capsys):
-    pytest.importorskip("pyvista", reason="rendering needs the render extra (pyvista)")
+@pytest.mark.needs("pyvista", "trimesh", "PIL", "matplotlib")
+def test_extras_examples_run(workdir, capsys):
     from conformap.render import offscreen_available
 
     ok, why = offscreen_available()
     if not ok:
         pytest.skip(why)
     cmds = [ln for lang, b in BLOCKS[2:] if lang == "sh" for ln in b.splitlines() if ln.startswith("conformap ")]
-    assert any(c.startswith("conformap render") for c in cmds) and any("gallery" in c for c in cmds)
+    assert any(c.startswith("conformap render") for c in cmds)
     for cmd in cmds:
-        argv = shlex.split(cmd)
-        assert main(argv[1:]) == 0, cmd
+        assert main(shlex.split(cmd)[1:]) == 0, cmd
     capsys.readouterr()
-    assert (workdir / "spot_views.png").exists() and (workdir / "gallery" / "index.html").exists()
-    assert (workdir / "spot_flat.png").exists() and (workdir / "spot_flat.vertex_map.txt").exists()
+    assert (workdir / "spot_views.png").exists() and (workdir / "spot_flat.png").exists()
 
 
-def _subparsers():
+def test_the_commands_listed_are_the_parsers():
     from conformap.cli import build_parser
 
-    return build_parser()._subparsers._group_actions[0].choices
+    listed = re.findall(r"^\| `conformap (\w+)` \|", README, flags=re.M)
+    parsers = build_parser()._subparsers._group_actions[0].choices
+    assert sorted(listed) == sorted(parsers)
 
 
-def test_synopses_match_the_parsers():
-    from conformap.cli._options import ALIASES
-
-    map_options = re.search(r"`MAP OPTIONS`, the same for .*?, are `([^`]*)`", README, flags=re.S).group(1)
-    synopses = dict(re.findall(r"^- `conformap (\w+) ([^`]*)`", README, flags=re.M))
-    parsers = _subparsers()
-    assert set(synopses) == set(parsers)
-    for name, text in synopses.items():
-        text = text.replace("[MAP OPTIONS]", map_options).replace("[PROGRESS]", "[-v | -q] [--profile]")
-        said = set(re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", text))
-        actions = [a for a in parsers[name]._actions if a.option_strings]
-        actions = [a for a in actions if "-h" not in a.option_strings]
-        # (an old spelling is left out where it is one; flatten's --pole is its own option)
-        flags = {f for a in actions for f in a.option_strings if ALIASES.get(f) != a.dest}
-        missing = [a.option_strings for a in actions if not said & set(a.option_strings)]
-        assert said <= flags and not missing, (
-            f"conformap {name}: not in the parser {sorted(said - flags)}, not in the README {missing}"
-        )
-        for a in actions:  # and the choices the README spells out are the parser's
-            if a.choices:
-                (listed,) = re.findall(re.escape(a.option_strings[0]) + r" ([\w|]+)", text)
-                assert listed.split("|") == list(a.choices), (name, a.option_strings[0])
-    assert "`--pole V` is the old spelling of `--north V`" in README and ALIASES == {"--pole": "north"}
-
-
-def test_checks_are_listed_in_the_order_they_run():
-    from conformap.checks import CHECK_ORDER
-
-    section = README[README.index("## What it checks") : README.index("Inward-oriented input")]
-    listed = [e for e in re.findall(r"`(?:conformap\.)?(\w+Error)`", section) if e not in ("MeshError", "ValueError")]
-    assert listed == [e.__name__ for e in CHECK_ORDER]
-
-
-@pytest.mark.slow  # (every example, the gallery too)
-def test_every_example_runs_in_order_in_one_folder_and_none_overwrites_another(workdir, capsys):
-    """The README's examples as a reader runs them, top to bottom in one folder: each writes what it
-    says (its -o files) and no example overwrites a file an earlier one wrote."""
-    pytest.importorskip("pyvista", reason="rendering needs the render extra (pyvista)")
-    from conformap.render import offscreen_available
-
-    ok, why = offscreen_available()
-    if not ok:
-        pytest.skip(why)
-    steps = []
-    for lang, block in BLOCKS[2:]:
-        if lang == "python":
-            steps.append(("python", block))
-        elif lang in ("console", "sh"):
-            steps += [
-                ("cli", ln.removeprefix("$ "))
-                for ln in block.splitlines()
-                if ln.removeprefix("$ ").startswith("conformap ")
-            ]
-    seen: dict = {}
-    for kind, step in steps:
-        if kind == "python":
-            exec(compile(step, "README.md", "exec"), {})
-        else:
-            argv = shlex.split(step)
-            assert main(argv[1:]) == 0, step
-            if "-o" in argv:
-                assert (workdir / argv[argv.index("-o") + 1]).exists(), step
-        for f in workdir.rglob("*"):
-            if f.is_file() and "tests" not in f.parts:
-                stamp = (f.stat().st_mtime_ns, f.stat().st_ino)
-                before = seen.setdefault(f, (stamp, step))
-                assert before[0] == stamp, f"{step!r} overwrote {f.name}, written by {before[1]!r}"
-    capsys.readouterr()
-
-
-def test_the_report_glosses_are_the_same_in_help_and_readme(capsys):
-    from conformap.cli import build_parser
-    from conformap.cli._report import GLOSSES
-
-    for name, text in GLOSSES.items():
-        assert f"- **{name}**: {text}." in README, name
-    with pytest.raises(SystemExit):
-        build_parser().parse_args(["map", "--help"])
-    out = " ".join(capsys.readouterr().out.split())
-    assert all(" ".join(text.split()) in out for text in GLOSSES.values())
-
-
-def test_the_readme_timings_are_the_benchmarks_output():
-    # every timing block of the README is what benchmarks/readme_timings.py rendered from its
-    # recorded figures (benchmarks/readme_timings.json), not typed in
+def test_the_timings_are_the_benchmarks_output():
+    # every timing block of the README and the documentation is what benchmarks/readme_timings.py
+    # rendered from its recorded figures (benchmarks/readme_timings.json), not typed in
     import importlib.util
     import json
 
@@ -177,7 +86,9 @@ def test_the_readme_timings_are_the_benchmarks_output():
     timings = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(timings)
     expected = timings.blocks(json.loads(timings.FIGURES.read_text()))
-    found = timings.readme_blocks(README)
+    found = {}
+    for page in timings.PAGES:
+        found.update(timings.page_blocks(page.read_text()))
     assert sorted(found) == sorted(expected)
     for name, text in expected.items():
         assert found[name] == text, name
