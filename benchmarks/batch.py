@@ -57,10 +57,11 @@ def batched(paths: list[Path], out: Path, args: list[str], workers: int) -> tupl
 
     t0 = time.perf_counter()
     with local_cluster(workers) as cluster, Client(cluster) as client:
-        rows = map_many(paths, out / "cold", client=client, map_args=args)
+        job = {"options": {"quality": args[args.index("--quality") + 1]}}
+        rows = map_many(paths, out / "cold", client=client, job=job)
         cold = time.perf_counter() - t0
         t1 = time.perf_counter()
-        map_many(paths, out / "warm", client=client, map_args=args)
+        map_many(paths, out / "warm", client=client, job=job)
         warm = time.perf_counter() - t1
     failed = [r for r in rows if r["status"] != "ok"]
     if failed:

@@ -18,7 +18,7 @@ from conformap.distortion import degree, flipped_faces
 distributed = pytest.importorskip("distributed", reason="batch mapping needs Dask (the batch extra)")
 from conformap.batch import find_inputs, local_cluster, map_many, output_name, read_manifest  # noqa: E402
 
-FAST = ["--quality", "fast"]
+FAST = {"options": {"quality": "fast"}}
 
 
 @pytest.fixture
@@ -53,14 +53,15 @@ def _check_sphere(path, source):
 
 def test_a_folder_maps_with_its_invalid_file_failed_alone(folder, tmp_path, client):
     out = tmp_path / "out"
-    rows = map_many([folder], out, client=client, map_args=FAST)
+    rows = map_many([folder], out, client=client, job=FAST)
     by_name = {os.path.basename(r["input"]): r for r in rows}
     assert len(rows) == len(find_inputs([folder])) == 4 + (folder / "knight.obj").exists()
     assert by_name["torus.obj"]["status"] == "failed" and by_name["torus.obj"]["error"].startswith("GenusError:")
     for name, r in by_name.items():
         if name == "torus.obj":
             continue
-        assert r["status"] == "ok" and r["flipped"] == 0 and r["conformap_version"] and r["options"] == "--quality fast"
+        assert r["status"] == "ok" and r["flipped"] == 0 and r["conformap_version"]
+        assert json.loads(r["options"]) == FAST
         _check_sphere(r["output"], r["input"])
     assert (out / "sub" / "lh.white.sphere").exists() and (out / "sub" / "ico.sphere.ply").exists()
     on_disk = read_manifest(out / "manifest.csv")
@@ -104,11 +105,11 @@ def test_an_interrupted_batch_resumes_without_redoing(folder, tmp_path, client):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        map_many([folder], out, client=client, map_args=FAST, progress=stop_after_two)
+        map_many([folder], out, client=client, job=FAST, progress=stop_after_two)
     first = read_manifest(out / "manifest.csv")
     assert len(first) == 2 and {r["input"] for r in first} == {r["input"] for r in seen}
     stamps = {r["input"]: os.stat(r["output"]).st_mtime_ns for r in first if r["status"] == "ok"}
-    rows = map_many([folder], out, client=client, map_args=FAST, resume=True)
+    rows = map_many([folder], out, client=client, job=FAST, resume=True)
     assert len(rows) == len(find_inputs([folder]))
     for r in rows:
         if r["input"] in stamps:
@@ -149,7 +150,7 @@ def test_the_command_reports_and_exits_1_when_a_surface_failed(folder, tmp_path,
     with open(out / "manifest.csv", newline="") as f:
         assert len(list(csv.DictReader(f))) == 3
     assert main(["batch", str(folder / "spot.obj"), "-o", str(out), "--workers", "1", "--json", "-q",
-                 "--texture", "obj", "--checker", *FAST]) == 0  # fmt: skip
+                 "--texture", "obj", "--checker", "--quality", "fast"]) == 0  # fmt: skip
     (row,) = json.loads(capsys.readouterr().out)
     assert row["status"] == "ok" and len(row["output"].split(";")) == 2
     assert (out / "spot.texture.obj").exists() and list(out.glob("*.png"))  # (the image's name is trimesh's)

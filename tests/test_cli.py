@@ -264,12 +264,12 @@ def test_map_with_poles(spot, tmp_path, capsys):
 def test_a_bug_is_not_taken_for_bad_input(spot, monkeypatch):
     # Only ConformapError is one line and exit 2; any other exception (here a ValueError
     # from inside the pipeline) is a bug and must show its traceback.
-    import conformap.cli.map as command
+    import conformap.job as job
 
     def broken(*args, **kw):
         raise ValueError("an internal bug")
 
-    monkeypatch.setattr(command, "map_report", broken)
+    monkeypatch.setattr(job, "map_report", broken)
     with pytest.raises(ValueError, match="an internal bug"):
         main(["map", str(spot)])
 
@@ -309,8 +309,8 @@ def test_map_quality_preset_is_reported_with_the_stage_times(spot, tmp_path, cap
 
 
 def test_an_unwritable_output_folder_fails_before_the_map(spot, tmp_path, capsys, monkeypatch):
-    import conformap.cli.map as cli_map
     import conformap.io as cio
+    import conformap.job as job
 
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
@@ -319,7 +319,7 @@ def test_an_unwritable_output_folder_fails_before_the_map(spot, tmp_path, capsys
         raise AssertionError("the map started although the output cannot be written")
 
     monkeypatch.setattr(cio.tempfile, "mkstemp", refuse)
-    monkeypatch.setattr(cli_map, "sphere_or_disk", never)
+    monkeypatch.setattr(job, "sphere_or_disk", never)
     before = sorted(tmp_path.iterdir())
     assert main(["map", str(spot), "-o", str(tmp_path / "out.obj")]) == 2
     err = capsys.readouterr().err

@@ -106,18 +106,21 @@ EVERY_OPTION = [
 
 @pytest.mark.parametrize("command", ["map", "texture", "render"])
 def test_map_texture_and_render_take_the_same_map_options(command):
-    from conformap.cli._options import map_options
+    from conformap.cli._options import job_from_args
+    from conformap.job import SurfaceJob, map_options
 
     parser = build_parser()
     out = {"map": [], "texture": ["-o", "x.glb"], "render": ["-o", "x.png"]}[command]
     args = parser.parse_args([command, "in.obj", *out, *EVERY_OPTION])
-    opts = map_options(args)
+    opts = map_options(job_from_args(SurfaceJob, args))
     assert opts == MapOptions(
         method="conformal", normalize="area", refine_iterations=7, solver="cg", puncture=4,
         north_point=(0.1, 0.2, 0.9), south=2, meridian=5,
     )  # fmt: skip
     # the old spelling of --north is still taken, and the same as --north
-    assert map_options(parser.parse_args([command, "in.obj", *out, "--pole", "3"])).north == 3
+    assert (
+        map_options(job_from_args(SurfaceJob, parser.parse_args([command, "in.obj", *out, "--pole", "3"]))).north == 3
+    )
     choices = {a.dest: a.choices for a in parser._subparsers._group_actions[0].choices[command]._actions}
     for name, spec in CLI_FIELDS.items():
         assert choices[name] == spec.get("choices")
@@ -125,10 +128,12 @@ def test_map_texture_and_render_take_the_same_map_options(command):
 
 @pytest.mark.parametrize("command", ["texture", "render"])
 def test_texture_and_render_default_the_north_pole_to_the_highest_vertex(command):
-    from conformap.cli._options import map_options
+    from conformap.cli._options import job_from_args
+    from conformap.job import SurfaceJob, map_options
 
     parser = build_parser()
     out = {"texture": "x.glb", "render": "x.png"}[command]
-    assert map_options(parser.parse_args([command, "in.obj", "-o", out]), north_default=lambda: 7).north == 7
+    job = job_from_args(SurfaceJob, parser.parse_args([command, "in.obj", "-o", out]))
+    assert map_options(job, north_default=lambda: 7).north == 7
     args = parser.parse_args([command, "in.obj", "-o", out, "--north-point", "0", "0", "1"])
-    assert map_options(args, north_default=lambda: 7).north is None
+    assert map_options(job_from_args(SurfaceJob, args), north_default=lambda: 7).north is None

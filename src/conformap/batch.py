@@ -3,7 +3,8 @@
 :func:`map_many` maps every input in its own task on a Dask ``distributed`` cluster: a local one
 of ``workers`` processes (one thread each) by default, or the ``client`` given (an existing
 scheduler, a SLURM or PBS cluster through dask-jobqueue). Each task runs exactly what
-``conformap map`` runs on the surface alone (and ``texture`` or ``flatten`` when asked), so a
+``conformap map`` runs on the surface alone (:func:`conformap.job.run_map`, and the texture or flatten
+job when asked), so a
 surface's output is the same in a batch as on its own; a bad surface fails alone, with its error
 in the manifest. Each result is appended to ``OUTDIR/manifest.csv`` as it arrives (and the
 manifest rewritten whole, atomically, at the end, with ``manifest.json`` beside it), so a crash
@@ -16,21 +17,17 @@ Dask is the ``batch`` extra (``pip install 'conformap[batch]'``).
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import glob
-import io as _io
 import json
 import os
-import shlex
-import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ._exceptions import OptionError
+from ._exceptions import ConformapError, OptionError
 from ._optional import require
 from .io import FORMATS, json_text, mesh_suffix
 
@@ -43,6 +40,8 @@ __all__ = [
     "MANIFEST_FIELDS",
     "read_manifest",
     "output_name",
+    "options_text",
+    "needs_dask",
 ]
 
 #: The manifest's columns, in order.
@@ -64,11 +63,8 @@ MANIFEST_FIELDS = (
     "conformap_version",
     "options",
 )
-#: map_one's commands print their reports on stdout, which a process has one of: a worker with
-#: several threads runs them one after another (give workers one thread each).
-_ONE_AT_A_TIME = threading.Lock()
-#: glibc's ``MALLOC_TRIM_THRESHOLD_`` for local workers (Dask's 64 KiB made a 1-worker batch of 12 small
-#: surfaces 61% slower than mapping them in one process, 9.7 s against 6.0; with 1 GiB, 5.6 s).
+#: glibc's ``MALLOC_TRIM_THRESHOLD_`` for local workers: Dask's 64 KiB hands every large temporary
+#: back to the system, and the page faults of getting it again slow a worker's maps noticeably.
 MALLOC_TRIM = 2**30
 #: The suffix each forced ``--format`` writes.
 FORMAT_SUFFIX = {**{fmt: s for s, fmt in FORMATS.items()}, "gifti": ".gii", "freesurfer": ""}
@@ -150,67 +146,73 @@ def output_name(relative: Path, fmt: str | None = None, what: str = "sphere", su
     return relative.with_name(f"{base}.{what}{suffix}")
 
 
-def map_one(path: str, output: str, map_args: Sequence[str], extra: Sequence[tuple[str, str, Sequence[str]]] = ()):
-    """Map one surface as ``conformap map`` does (then ``texture`` / ``flatten`` runs ``extra``): a manifest row.
+def map_one(path: str, output: str, job: Mapping[str, Any] | None = None, extra: Sequence[tuple] = ()):
+    """Map one surface as :func:`conformap.job.run_map` does (then the texture or flatten jobs of ``extra``):
+    a manifest row.
 
-    Runs in a Dask worker (or anywhere); never raises for a bad surface: its error goes in the row.
+    Runs in a Dask worker (or anywhere, several at once); never raises for a bad surface: its error
+    goes in the row.
 
     Parameters
     ----------
     path, output : str
-    map_args : list of str
-        ``conformap map``'s options (``--quality fast``, ``--fill-holes``, ...).
-    extra : list of (command, output, options)
-        Further commands on the same input, e.g. ``("texture", "a.glb", ["--grid"])``.
+    job : mapping, optional
+        The :class:`~conformap.job.MapJob` fields but ``input`` and ``output``, e.g.
+        ``{"options": {"quality": "fast"}, "fill_holes": -1}``.
+    extra : list of (kind, output, fields)
+        Further jobs on the same input, ``kind`` ``"texture"`` or ``"flatten"`` with the fields of its
+        :class:`~conformap.job.TextureJob` or :class:`~conformap.job.FlattenJob`, e.g.
+        ``("texture", "a.glb", {"grid": True})``.
 
     Returns
     -------
     dict
         The row's fields (:data:`MANIFEST_FIELDS`).
     """
-
-    from .cli import main
+    from .job import FlattenJob, MapJob, TextureJob, run_flatten, run_map, run_texture
 
     t0 = time.perf_counter()
-    row = _row(path, output, map_args, worker=_worker_name())
+    job = dict(job or {})
+    row = _row(path, output, job, worker=_worker_name())
     Path(output).parent.mkdir(parents=True, exist_ok=True)
     outputs = [output]
-    for command, out, args in [("map", output, list(map_args)), *extra]:
-        stdout, stderr = _io.StringIO(), _io.StringIO()
-        # (the command prints its report: one at a time per process, as stdout is the process's)
-        with _ONE_AT_A_TIME, contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            code = main([command, path, "-o", out, *args, "--json", "-q"])
-        if code != 0:
-            lines = [ln for ln in stderr.getvalue().splitlines() if ln.strip()]
-            message = lines[-1] if lines else f"exit status {code}"
-            row.update(status="failed", error=message.split(": error: ", 1)[-1], seconds=time.perf_counter() - t0)
-            return row
-        if command == "map":
-            rep = json.loads(stdout.getvalue())
-            rep = rep[0] if isinstance(rep, list) else rep  # (--component all: the largest piece's figures)
-            d = rep["distortion"]
-            row.update(
-                vertices=rep["vertices"],
-                faces=rep["faces"],
-                target=rep.get("target", "sphere"),
-                degree=d["degree"],
-                flipped=d["flipped"],
-                angle_mean=d["angle_mean"],
-                angle_max=d["angle_max"],
-                log_area_mean_abs=d["log_area_mean_abs"],
-            )
-        else:
+    try:
+        rep = run_map(MapJob(input=path, output=output, **job))[0]  # (--component all: the largest piece's)
+        d = rep["distortion"]
+        row.update(
+            vertices=rep["vertices"],
+            faces=rep["faces"],
+            target=rep.get("target", "sphere"),
+            degree=d["degree"],
+            flipped=d["flipped"],
+            angle_mean=d["angle_mean"],
+            angle_max=d["angle_max"],
+            log_area_mean_abs=d["log_area_mean_abs"],
+        )
+        for kind, out, fields in extra:
+            if kind == "texture":
+                run_texture(TextureJob(input=path, output=out, **fields))
+            else:
+                run_flatten(FlattenJob(input=path, output=out, **fields))
             outputs.append(out)
+    except ConformapError as exc:
+        row.update(status="failed", error=f"{type(exc).__name__}: {exc}", seconds=time.perf_counter() - t0)
+        return row
     row.update(status="ok", output=";".join(outputs), seconds=time.perf_counter() - t0)
     return row
 
 
-def _row(path: str, output: str, map_args: Sequence[str], **fields: Any) -> dict[str, Any]:
+def options_text(job: Mapping[str, Any]) -> str:
+    """A job's fields as the manifest's ``options`` column: compact JSON, keys sorted."""
+    return json.dumps(job, sort_keys=True, separators=(",", ":"), default=list)
+
+
+def _row(path: str, output: str, job: Mapping[str, Any], **fields: Any) -> dict[str, Any]:
     """A manifest row for a surface, its figures empty until the map fills them."""
     from . import __version__
 
     row: dict[str, Any] = dict.fromkeys(MANIFEST_FIELDS, "")
-    row.update(input=path, output=output, conformap_version=__version__, options=shlex.join(map_args), **fields)
+    row.update(input=path, output=output, conformap_version=__version__, options=options_text(job), **fields)
     return row
 
 
@@ -233,7 +235,7 @@ def read_manifest(path: str | os.PathLike) -> list[dict[str, str]]:
     return [r for r in rows if r.get("status") in ("ok", "failed", "skipped") and r.get("options") is not None]
 
 
-def _needs_dask():
+def needs_dask():
     """Dask's distributed scheduler, or MissingDependencyError naming the batch extra."""
     return require("distributed", extra="batch", feature="batch mapping (Dask)")
 
@@ -284,7 +286,7 @@ def local_cluster(workers: int | None = None):
     glibc's ``MALLOC_TRIM_THRESHOLD_`` to 64 KiB, which hands every large temporary array back to the
     system and costs the map's numpy work page faults: these workers get :data:`MALLOC_TRIM`.
     """
-    distributed = _needs_dask()
+    distributed = needs_dask()
     import dask
 
     # (the nannies take their environment from this setting when they start their workers)
@@ -305,9 +307,9 @@ def map_many(
     *,
     client: Any = None,
     workers: int | None = None,
-    map_args: Sequence[str] = (),
-    texture: tuple[str, Sequence[str]] | None = None,
-    flatten: Sequence[str] | None = None,
+    job: Mapping[str, Any] | None = None,
+    texture: tuple[str, Mapping[str, Any]] | None = None,
+    flatten: Mapping[str, Any] | None = None,
     fmt: str | None = None,
     resume: bool = False,
     progress: Callable[[dict, int, int], None] | None = None,
@@ -323,12 +325,16 @@ def map_many(
         Where to run (default: a local cluster of ``workers`` processes, closed at the end).
     workers : int, optional
         The local cluster's processes (default: the CPU count).
-    map_args : list of str
-        ``conformap map``'s options for every surface.
-    texture : (suffix, options), optional
-        Also write ``name.texture.SUFFIX`` as ``conformap texture`` does with ``options``.
-    flatten : list of str, optional
-        Also write ``name.flat.png`` as ``conformap flatten`` does with these options.
+    job : mapping, optional
+        The :class:`~conformap.job.MapJob` fields for every surface but ``input`` and ``output``:
+        ``{"options": {"quality": "fast"}}`` (the :class:`~conformap.MapOptions` fields), surface
+        options such as ``"fill_holes": -1``.
+    texture : (suffix, fields), optional
+        Also write ``name.texture.SUFFIX`` as :func:`conformap.job.run_texture` does with these
+        :class:`~conformap.job.TextureJob` fields.
+    flatten : mapping, optional
+        Also write ``name.flat.png`` as :func:`conformap.job.run_flatten` does with these
+        :class:`~conformap.job.FlattenJob` fields.
     fmt : str, optional
         The maps' format (``obj``, ``gifti``, ``freesurfer``, ...; default the input's).
     resume : bool
@@ -349,13 +355,14 @@ def map_many(
     OptionError
         For inputs that do not exist or collide.
     """
-    distributed = _needs_dask()
+    distributed = needs_dask()
     found = find_inputs(inputs)
     if not found:
         raise OptionError("no surface found in the inputs")
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    options = shlex.join(map_args)
+    job = dict(job or {})
+    options = options_text(job)
     previous = {r["input"]: r for r in read_manifest(out / "manifest.csv")} if resume else {}
     if not resume and (out / "manifest.csv").exists():
         (out / "manifest.csv").unlink()  # (a fresh batch: a fresh manifest)
@@ -364,15 +371,15 @@ def map_many(
         target = out / output_name(b.relative, fmt)
         extra = []
         if texture is not None:
-            extra.append(("texture", str(out / output_name(b.relative, None, "texture", texture[0])), list(texture[1])))
+            extra.append(("texture", str(out / output_name(b.relative, None, "texture", texture[0])), dict(texture[1])))
         if flatten is not None:
-            extra.append(("flatten", str(out / output_name(b.relative, None, "flat", ".png")), list(flatten)))
+            extra.append(("flatten", str(out / output_name(b.relative, None, "flat", ".png")), dict(flatten)))
         old = previous.get(str(b.path))
         done = old is not None and old["status"] == "ok" and old["options"] == options
         if done and all(Path(p).exists() for p in old["output"].split(";")):
             skipped.append(dict(old, status="skipped"))
         else:
-            jobs.append((str(b.path), str(target), list(map_args), extra))
+            jobs.append((str(b.path), str(target), job, extra))
     manifest = _Manifest(out / "manifest.csv", [] if not resume else list(previous.values()))
     total, count = len(found), 0
     for row in skipped:

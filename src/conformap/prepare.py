@@ -27,6 +27,7 @@ __all__ = [
     "Handle",
     "fill_holes",
     "remove_handles",
+    "cut_handles",
     "shortest_handle_loop",
     "pieces",
     "boundary_loop_count",
@@ -490,7 +491,7 @@ def pieces(
             )
         extra, cut = np.full(len(holes), -1, np.int64), []
         if handles is not None:
-            Vp, Fp2, extra, cut, said = _cut_handles(Vp, Fp2, extra, handles)
+            Vp, Fp2, extra, cut, said = cut_handles(Vp, Fp2, extra, handles)
             notes += [line.replace("vertices added)", "vertices added, left out of the output)") for line in said]
         label = f"component {k} of {len(sizes)}" if component is not None else ""
         number = k if component is not None else None
@@ -498,8 +499,25 @@ def pieces(
     return out
 
 
-def _cut_handles(V, F, extra, max_size):
-    """:func:`remove_handles` on a piece when it is a closed surface, and what to say about it."""
+def cut_handles(V, F, extra, max_size):
+    """:func:`remove_handles` on a piece when it is a closed surface, and what to say about it.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    extra : (k,) int array
+        The piece's added vertices so far (each's input vertex, -1 for none); the cut's are appended.
+    max_size : float
+        The longest handle cut, a share of the bounding box's diagonal.
+
+    Returns
+    -------
+    V2, F2 : the surface with its tiny handles cut and capped
+    extra : (k2,) int array
+    cut : list of the handles cut
+    said : list of str, the report's lines
+    """
     from .checks import validate
 
     problems = validate(V, F).problems

@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+import dataclasses
 
-import numpy as np
-
-from ..options import CLI_FIELDS, MapOptions
+from ..options import CLI_FIELDS
 
 #: Old spellings kept for one release: (command, old flag) -> field.
 ALIASES = {"--pole": "north"}
@@ -33,22 +31,30 @@ def add_map_options(p: argparse.ArgumentParser, *, north_default: str | None = N
         g.add_argument(*flags, dest=name, default=None, **kw)
 
 
-def map_options(args: argparse.Namespace, north_default: Callable[[], int] | None = None) -> MapOptions:
-    """The :class:`~conformap.options.MapOptions` of parsed arguments.
+def job_from_args(cls, args: argparse.Namespace, **given):
+    """A job of the library (:mod:`conformap.job`) from parsed arguments: every field the command has,
+    the map options it was given, and ``given``."""
+    fields = {f.name for f in dataclasses.fields(cls)} - {"options"}
+    values = {name: getattr(args, name) for name in fields if getattr(args, name, None) is not None}
+    options = {name: getattr(args, name) for name in CLI_FIELDS if getattr(args, name, None) is not None}
+    return cls(**{**values, "options": options, **given})
 
-    ``north_default`` gives the north pole vertex when neither ``--north`` nor
-    ``--north-point`` was given (``texture`` and ``render`` put a pole at a vertex, so no
-    triangle has one inside).
-    """
-    values = {name: getattr(args, name) for name in CLI_FIELDS if getattr(args, name) is not None}
-    if north_default is not None and "north" not in values and "north_point" not in values:
-        values["north"] = north_default()
-    return MapOptions(**values)
+
+def job_fields(cls, args: argparse.Namespace) -> dict:
+    """The fields of the job the arguments give, but ``input`` and ``output`` and those left at their
+    defaults (a batch's job for every surface)."""
+    job = job_from_args(cls, args, input="", output="")
+    out = {}
+    for f in dataclasses.fields(cls):
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        if f.name not in ("input", "output") and getattr(job, f.name) != default:
+            out[f.name] = getattr(job, f.name)
+    return out
 
 
 #: ``--remove-handles``'s default SIZE (:data:`conformap.prepare.HANDLE_SIZE`, kept here so the parser loads no numpy).
 HANDLE_SIZE_DEFAULT = 0.05
-#: ``--target``: what ``auto`` picks is said in :func:`prepared_pieces`.
+#: ``--target``: what ``auto`` picks is said in :func:`conformap.job.resolve_target`.
 TARGET_CHOICES = ("auto", "sphere", "disk", "plane")
 
 
@@ -103,98 +109,6 @@ def add_surface_options(p: argparse.ArgumentParser, *, pieces: bool = True) -> N
         help="map only the largest connected piece, each piece (NAME.partK.EXT each), or piece N (0 the "
         "largest); what is left out is reported, and NAME.vertex_map.txt gives each output vertex's input index",
     )
-
-
-def prepared_pieces(args: argparse.Namespace, mf):
-    """The pieces to map (:func:`conformap.prepare.pieces`), from the surface options."""
-    from .._exceptions import OptionError
-    from ..prepare import pieces
-
-    fill = args.fill_holes is not None
-    if fill and args.fill_holes != -1 and args.fill_holes < 3:
-        raise OptionError(f"--fill-holes MAX_EDGES must be at least 3, got {args.fill_holes}")
-    component = args.component
-    if component is not None and component not in ("largest", "all"):
-        component = _whole_number(component)
-    V, F, vertex_map, said, changed = mf.V, mf.F, None, [], False
-    if getattr(args, "repair", False):
-        from ..repair import repair_mesh, require_faces
-
-        V, F, vertex_map, rep = repair_mesh(V, F)
-        require_faces(F, rep)
-        changed = rep.changed
-        said = [f"repair: {line}" for line in rep.lines()] or ["repair: nothing to repair"]
-    handles = getattr(args, "remove_handles", None)
-    if handles is not None and not 0 < handles < float("inf"):
-        raise OptionError(f"--remove-handles SIZE must be a positive number, got {handles!r}")
-    parts = pieces(
-        V,
-        F,
-        component=component,
-        fill=fill,
-        max_hole_edges=None if args.fill_holes in (None, -1) else args.fill_holes,
-        keep_loops=1 if args.target in ("disk", "plane") else 0,
-        handles=handles,
-    )
-    if vertex_map is not None:
-        for p in parts:
-            p.vertices = vertex_map[p.vertices]
-            p.faces_changed = p.faces_changed or changed
-            p.notes[:0] = said
-    return parts
-
-
-def resolve_target(args: argparse.Namespace, V, F) -> str:
-    """``--target``, with ``auto`` resolved for a mesh: the disk for one boundary loop, else the sphere.
-
-    (A mesh whose faces do not index its vertices goes to the sphere map, whose checks name the problem.)
-    """
-    from ..prepare import boundary_loop_count
-
-    if args.target != "auto":
-        return args.target
-    F = np.asarray(F)
-    if F.ndim != 2 or F.shape[1:] != (3,) or not len(F) or F.dtype.kind not in "iu":
-        return "sphere"
-    if F.min() < 0 or F.max() >= len(V):
-        return "sphere"
-    return "disk" if boundary_loop_count(F) == 1 else "sphere"
-
-
-def _whole_number(text: str) -> int:
-    from .._exceptions import OptionError
-
-    try:
-        return int(text)
-    except ValueError:
-        raise OptionError(f"--component must be largest, all or a piece's number, got {text!r}") from None
-
-
-#: The map options a disk or plane map takes (the rest place the sphere's puncture, poles and gauge).
-DISK_FIELDS = ("quality", "refine_iterations")
-
-
-def sphere_or_disk(args: argparse.Namespace, V, F, progress, north_default: Callable[[], int] | None = None):
-    """Map a mesh onto its target (:func:`resolve_target`) with the command's options: a SphereMap or a DiskMap.
-
-    ``north_default`` as for :func:`map_options` (sphere maps only).
-    """
-    from .._exceptions import OptionError
-
-    target = resolve_target(args, V, F)
-    if target == "sphere":
-        from ..sphere import SphereMapper
-
-        opts = map_options(args, north_default)
-        mapper = SphereMapper(V, F, solver=opts.solver, progress=progress)
-        return mapper.map(options=opts, progress=progress)
-    from ..disk import disk_map
-
-    given = [CLI_FIELDS[n]["flag"] for n in CLI_FIELDS if n not in DISK_FIELDS and getattr(args, n, None) is not None]
-    if given:
-        raise OptionError(f"{', '.join(given)} apply to sphere maps only, not to --target {target}")
-    kw = {n: getattr(args, n) for n in DISK_FIELDS if getattr(args, n, None) is not None}
-    return disk_map(V, F, target=target, boundary=args.boundary, progress=progress, **kw)
 
 
 def add_scene_mesh_arg(p: argparse.ArgumentParser) -> None:

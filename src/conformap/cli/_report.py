@@ -8,9 +8,7 @@ import sys
 import time
 from typing import Any
 
-from ..disk import DiskMap
 from ..io import json_text
-from ..sphere import SphereMap
 
 #: Seconds since the last progress line before a refinement step gets a line of its own.
 STEP_LINE_SECONDS = 1.0
@@ -130,28 +128,6 @@ def glossary() -> str:
     return "the report's figures:\n" + "\n".join(items)
 
 
-def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[str, Any]:
-    """Everything ``conformap map`` reports, as JSON-ready values."""
-    d = m.to_dict()
-    d["warnings"] = budget_warnings(d["steps"])
-    if isinstance(m, DiskMap):
-        d["distortion"] = m.distortion()
-        d["notes"] = list(notes or [])
-        return d
-    d["target"] = "sphere"
-    d["distortion"] = m.distortion()
-    d["notes"] = list(notes or [])
-    if d["distortion"]["flipped"]:
-        d["notes"].append(
-            f"{d['distortion']['flipped']} triangles are flipped or collapsed (signed spherical area <= 0): "
-            "the paper's method folds triangles where cotangent weights are negative or protrusions crowd; "
-            "the default --method conformal repairs them"
-        )
-    if m.inward:
-        d["notes"].append("input faces point inward: each face was reversed for the map; output keeps your faces")
-    return d
-
-
 def print_map_reports(reports: list[dict[str, Any]], as_json: bool) -> None:
     """Several pieces' reports: a JSON list, or each report under its piece's label."""
     if as_json:
@@ -160,19 +136,6 @@ def print_map_reports(reports: list[dict[str, Any]], as_json: bool) -> None:
     for i, rep in enumerate(reports):
         print(("\n" if i else "") + f"piece:             {rep['piece']['label']}")
         print_map_report(rep, False)
-
-
-def budget_warnings(steps: list[dict[str, Any]]) -> list[str]:
-    """The warnings of a map's steps: triangles still flipped, refinements stopped by their budget."""
-    out = [st["line"].removeprefix("WARNING: ") for st in steps if st["name"] == "warning" and st["line"]]
-    spent = [st["name"] for st in steps if st["stopped"] == "iterations" and st["kept"]]
-    if spent:
-        out.append(
-            f"{len(spent)} refinement pass{'es' if len(spent) > 1 else ''} ({', '.join(spent)}) stopped at "
-            "the step budget, not converged: more steps would lower the angle error further "
-            "(--quality best, or --refine-iterations N)"
-        )
-    return out
 
 
 def _tail(rep: dict[str, Any]) -> list[str]:

@@ -13,7 +13,8 @@ import sys
 import time
 
 from ..io import WRITE_FORMATS, json_text
-from ._options import add_map_options, add_surface_options
+from ..job import FlattenJob, MapJob, TextureJob
+from ._options import add_map_options, add_surface_options, job_fields
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -48,35 +49,6 @@ def add_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
 
-def map_argv(args: argparse.Namespace, parts: str = "map") -> list[str]:
-    """Options of ``conformap map`` (``parts="map"``), ``texture`` or ``flatten`` from the parsed ones
-    (the same flags): the map options for all, the surface options for ``map`` (and ``--target``,
-    ``--boundary`` for ``texture``), ``--format`` for ``map``."""
-    from ..options import CLI_FIELDS
-
-    argv: list[str] = []
-    for name, spec in CLI_FIELDS.items():
-        value = getattr(args, name, None)
-        if value is not None:
-            argv += [spec["flag"], *map(str, value if isinstance(value, (list, tuple)) else [value])]
-    if parts in ("map", "texture"):
-        argv += ["--target", args.target] if args.target != "auto" else []
-        argv += ["--boundary", args.boundary] if args.boundary != "conformal" else []
-    if parts != "map":
-        return argv
-    if args.fill_holes is not None:
-        argv += ["--fill-holes"] + ([] if args.fill_holes == -1 else [str(args.fill_holes)])
-    if args.remove_handles is not None:
-        argv += ["--remove-handles", str(args.remove_handles)]
-    if args.repair:
-        argv.append("--repair")
-    if args.component is not None:
-        argv += ["--component", args.component]
-    if args.format is not None:
-        argv += ["--format", args.format]
-    return argv
-
-
 class _Bar:
     """Progress on stderr: a line per surface (verbose) or one line redrawn (a terminal)."""
 
@@ -109,20 +81,15 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError(f"--workers must be at least 1, got {args.workers}")
     if args.scheduler and args.workers:
         raise OptionError("give --workers (a local cluster) or --scheduler (an existing one), not both")
-    image = [
-        *(["--image", args.image] if args.image else []),
-        *(["--grid"] if args.grid else []),
-        *(["--checker"] if args.checker else []),
-    ]
-    if image and not args.texture:
+    if (args.image or args.grid or args.checker) and not args.texture:
         raise OptionError("--image, --grid and --checker go with --texture")
     if args.projection and not args.flatten:
         raise OptionError("--projection goes with --flatten")
     client = None
     if args.scheduler:
-        from ..batch import _needs_dask
+        from ..batch import needs_dask
 
-        client = _needs_dask().Client(args.scheduler)
+        client = needs_dask().Client(args.scheduler)
     bar = _Bar(args)
     t0 = time.perf_counter()
     try:
@@ -131,11 +98,9 @@ def run(args: argparse.Namespace) -> int:
             args.output,
             client=client,
             workers=args.workers,
-            map_args=map_argv(args),
-            texture=(f".{args.texture}", [*image, *map_argv(args, "texture")]) if args.texture else None,
-            flatten=[*(["--projection", args.projection] if args.projection else []), *map_argv(args, "flatten")]
-            if args.flatten
-            else None,
+            job=job_fields(MapJob, args),
+            texture=(f".{args.texture}", job_fields(TextureJob, args)) if args.texture else None,
+            flatten=job_fields(FlattenJob, args) if args.flatten else None,
             fmt=args.format,
             resume=args.resume,
             progress=bar,

@@ -14,8 +14,9 @@ from pathlib import Path
 from .. import gallery
 from .._exceptions import MeshWriteError
 from ..io import write_mesh
+from ..job import map_report
 from ..sphere import sphere_map
-from ._report import Progress, add_progress_args, map_report, print_map_report
+from ._report import Progress, add_progress_args, print_map_report
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -38,9 +39,9 @@ def run(args: argparse.Namespace) -> int:
         print_map_report(rep, args.json)
         return 0
     from ..export import export_textured
+    from ..job import PHOTO, texture_report
     from ..render import render_surface
     from ..texture import photo_texture, texture_coordinates
-    from ._texture import PHOTO, texture_report
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():

@@ -10,22 +10,13 @@ surface (a brain's superior side at the north); ``--pole V`` turns vertex V to t
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-import numpy as np
-
-from .._exceptions import OptionError
-from ..export import write_vertex_map
-from ..flatten import PROJECTIONS, flat_mesh, pole_rotation
-from ..io import FORMATS, write_mesh
-from ..laplacian import mean_curvature
-from ..render import up_rotation
-from ..sphere import SphereMapper
-from ._options import add_map_options, add_scene_mesh_arg, map_options, read_input
-from ._report import Progress, add_progress_args, map_report, print_map_report
-from ._texture import add_up_arg, resolved_up
-from .map import check_output_path
-from .render import load_scalars
+from ..flatten import PROJECTIONS
+from ..io import FORMATS
+from ..job import FlattenJob, run_flatten
+from ._options import add_map_options, add_scene_mesh_arg, job_from_args
+from ._report import Progress, add_progress_args, print_map_report
+from ._texture import add_up_arg
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -60,64 +51,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output_path(args.output, args.input, (".png",))
-    if args.mesh:
-        check_output_path(args.mesh, args.input, tuple(FORMATS))
     progress = Progress.from_args(args)
-    progress("read")
-    mf = read_input(args)
-    n = len(mf.V)
-    if args.pole is not None and not 0 <= args.pole < n:
-        raise OptionError(f"--pole {args.pole}: the mesh has vertices 0 to {n - 1}")
-    if args.overlay:
-        values = load_scalars(args.overlay, n)
-        name = args.name or Path(args.overlay).name
-    else:
-        values = mean_curvature(mf.V, mf.F)
-        name = args.name or "mean curvature H"
-    label = f"{name} ({args.units})" if args.units else name
-    opts = map_options(args)
-    m = SphereMapper(mf.V, mf.F, solver=opts.solver, progress=progress).map(options=opts, progress=progress)
-    up, why = resolved_up(args, mf)
-    R = up_rotation(up)  # (the views and the flat map see the surface and its sphere turned up to +z alike)
-    V, S = mf.V @ R.T, m.S @ R.T
-    S = S if args.pole is None else S @ pole_rotation(S, args.pole).T
-    rep = map_report(m, mf.notes)
-    rep.update(up=up, up_reason=why)
-    written = []
-    if args.mesh:
-        progress("flat mesh")
-        fm = flat_mesh(mf.V, mf.F, S, args.projection)
-        written.append(str(write_mesh(args.mesh, fm.V, fm.F)))
-        if len(fm.V) != n:
-            written.append(str(write_vertex_map(args.mesh, fm.vertex_map)))
-        dropped = int(len(mf.F) - len(fm.F))
-        rep["flat_mesh"] = {"vertices": int(len(fm.V)), "faces": int(len(fm.F)), "dropped_faces": dropped}
-    progress("render")
-    from ..render import flat_figure
-
-    lateral = (-90.0, 0.0) if V[:, 0].mean() < 0 else (90.0, 0.0)  # a left hemisphere's outside faces -x
-    flat_figure(
-        V,
-        mf.F,
-        S,
-        values,
-        projection=args.projection,
-        label=label,
-        views=[lateral],
-        size=tuple(args.size),
-        title=Path(args.input).name,
-        path=args.output,
-    )
-    written.insert(0, str(args.output))
+    rep = run_flatten(job_from_args(FlattenJob, args), progress)
     progress.finish()
-    finite = values[np.isfinite(values)]
-    rep.update(
-        output=written,
-        projection=args.projection,
-        pole=args.pole,
-        overlay=label,
-        overlay_range=[float(finite.min()), float(finite.max())] if finite.size else None,
-    )
     print_map_report(rep, args.json)
     return 0

@@ -9,18 +9,23 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
-from .._exceptions import MeshReadError
 from ..disk import DiskMap
 from ..io import json_text
-from ..neuro import read_overlay
+from ..job import (
+    TextureJob,
+    check_output_path,
+    choose_image,
+    load_scalars,
+    map_report,
+    pole_map,
+    resolved_up,
+    textured,
+)
 from ..render import VIEWS, colour_range, render_surface
 from ..texture import load_image
-from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, read_input
-from ._report import Progress, add_progress_args, map_report, print_map_report
-from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
-from .map import check_output_path
+from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args, read_input
+from ._report import Progress, add_progress_args, print_map_report
+from ._texture import add_image_args, add_up_arg
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -54,21 +59,13 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_progress_args(p)
 
 
-def load_scalars(path: str, n: int) -> np.ndarray:
-    """Per-vertex values for ``--scalar`` (any overlay :func:`conformap.neuro.read_overlay` reads), all finite."""
-    values = read_overlay(path, n)
-    if not np.all(np.isfinite(values)):
-        bad = np.flatnonzero(~np.isfinite(values))
-        raise MeshReadError(f"{path}: {bad.size} values are not finite (first at vertex {int(bad[0])})")
-    return values
-
-
 def run(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.input, (".png",))
+    job = job_from_args(TextureJob, args)
     progress = Progress.from_args(args)
     progress("read")
     mf = read_input(args)
-    up, up_why = resolved_up(args, mf)
+    up, up_why = resolved_up(job, mf)
     if args.scalar:
         values = load_scalars(args.scalar, len(mf.V))
         progress("rendering")
@@ -88,10 +85,10 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         image = load_image(args.image) if args.image else None  # (an unreadable image fails before the map)
-        m = pole_map(mf.V, mf.F, args, progress, up)
-        img, name = choose_image(args, square=isinstance(m, DiskMap), loaded=image)
+        m = pole_map(job, mf.V, mf.F, progress, up)
+        img, name = choose_image(job, square=isinstance(m, DiskMap), loaded=image)
         progress("texture coordinates")
-        t, trep = textured(mf.V, mf.F, m, args)
+        t, trep = textured(mf.V, mf.F, m, job)
         progress("rendering")
         render_surface(
             t.V,

@@ -11,12 +11,12 @@ import argparse
 
 from ..checks import validate
 from ..export import write_vertex_map
-from ..io import FORMATS, WRITE_FORMATS, json_text, write_mesh
+from ..io import FORMATS, WRITE_FORMATS, json_text, output_format, write_mesh
+from ..job import check_output_path
 from ..prepare import HANDLE_SIZE
 from ..repair import MERGE_TOLERANCE, repair_mesh, require_faces
 from ._options import add_scene_mesh_arg, read_input
 from ._report import Progress, add_progress_args
-from .map import check_output
 
 HELP = "repair a mesh (duplicates, degenerate faces, orientation, pinched vertices) and say what changed"
 
@@ -55,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.tolerance >= 0 or args.tolerance == float("inf"):
         raise OptionError(f"--tolerance must be a finite number >= 0, got {args.tolerance!r}")
-    fmt = check_output(args.output, args.input, args.format)
+    fmt = None if args.output is None else output_format(args.output, args.format)
+    check_output_path(args.output, args.input)
     progress = Progress.from_args(args)
     progress("read")
     mf = read_input(args)
@@ -109,9 +110,9 @@ def _remove_handles(V, F, vertex_map, size):
     """Cut tiny handles of a repaired closed surface; the index map grows with the copies (and -1 per centre)."""
     import numpy as np
 
-    from ..prepare import _cut_handles
+    from ..prepare import cut_handles
 
-    V2, F2, extra, cut, said = _cut_handles(V, F, np.zeros(0, np.int64), size)
+    V2, F2, extra, cut, said = cut_handles(V, F, np.zeros(0, np.int64), size)
     if not cut:
         return V, F, vertex_map, said
     lookup = np.concatenate([vertex_map, [-1]])  # (extra -1: a centre stays -1)

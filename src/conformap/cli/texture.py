@@ -9,14 +9,11 @@ from __future__ import annotations
 
 import argparse
 
-from .._exceptions import MeshWriteError
-from ..disk import DiskMap
-from ..export import TEXTURED_FORMATS, export_textured, uv_into_obj
-from ..texture import load_image
-from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, read_input
-from ._report import Progress, add_progress_args, map_report, print_map_report
-from ._texture import add_image_args, add_up_arg, choose_image, pole_map, resolved_up, textured
-from .map import check_output_path
+from ..export import TEXTURED_FORMATS
+from ..job import TextureJob, run_texture
+from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
+from ._report import Progress, add_progress_args, print_map_report
+from ._texture import add_image_args, add_up_arg
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -42,26 +39,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output_path(args.output, args.input, TEXTURED_FORMATS)
-    if args.keep_attributes and not (args.input.lower().endswith(".obj") and args.output.lower().endswith(".obj")):
-        raise MeshWriteError("--keep-attributes writes into a copy of an OBJ input: give an .obj input and output")
     progress = Progress.from_args(args)
-    progress("read")
-    mf = read_input(args)
-    image = load_image(args.image) if args.image else None  # (an unreadable image fails before the map)
-    up, up_why = resolved_up(args, mf)
-    m = pole_map(mf.V, mf.F, args, progress, up)
-    img, name = choose_image(args, square=isinstance(m, DiskMap), loaded=image)
-    progress("texture coordinates")
-    t, trep = textured(mf.V, mf.F, m, args)
-    progress("write")
-    keep = [p for p in (args.input, getattr(args, "image", None)) if p]
-    if args.keep_attributes:
-        files = uv_into_obj(args.input, args.output, t, img, keep=keep)
-    else:
-        files = export_textured(args.output, t, img, keep=keep)
-    rep = map_report(m, mf.notes)
-    rep.update(texture=name, **trep, output=[str(f) for f in files], up=up, up_reason=up_why)
+    rep = run_texture(job_from_args(TextureJob, args), progress)
     progress.finish()
     print_map_report(rep, args.json)
     return 0
