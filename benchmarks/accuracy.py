@@ -33,6 +33,7 @@ import numpy as np
 
 import conformap
 from conformap.distortion import distortion_summary
+from conformap.stages import StepKind
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 
@@ -44,7 +45,7 @@ def _ours(V, F, label, **kw):
     m = conformap.SphereMapper(V, F).map(**kw)
     if kw.get("normalize") == "area":
         # the map's own area step: conformap.mobius.area_normalization, the function timed below
-        STEP_SECONDS[label] = next(s.seconds for s in m.steps if s.name == "area normalisation")
+        STEP_SECONDS[label] = next(s.seconds for s in m.steps if s.kind is StepKind.AREA_NORMALISATION)
     return m.S
 
 

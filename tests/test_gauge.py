@@ -17,6 +17,7 @@ from conformap.gauge import (
 )
 from conformap.geometry import face_areas
 from conformap.mobius import SIMPLEX_XTOL, mobius_apply_sphere
+from conformap.stages import StepKind
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +55,7 @@ def test_median_gauge_recentres_a_moved_map(paper):
     assert abs(south_share(moved, ctx.F, A) - 0.5) > 0.05
     S, steps = MedianGauge().apply(ctx, moved, m.S)
     assert south_share(S, ctx.F, A) == pytest.approx(0.5, abs=0.01)
-    assert [s.name for s in steps] == ["median normalisation", "rotation"]
+    assert [s.kind for s in steps] == [StepKind.MEDIAN_NORMALISATION, StepKind.ROTATION]
     assert steps[0].after["south_share"] == pytest.approx(south_share(S, ctx.F, A))
     assert MedianGauge().apply(ctx, m.S, m.S) == (m.S, [])  # the projection already chose it
 
@@ -78,7 +79,7 @@ def test_pole_gauge_leaves_nothing_free(paper):
         np.testing.assert_allclose(S[[3, 50]], [[0, 0, 1], [0, 0, -1]], atol=1e-12)
         assert abs(np.arctan2(S[70, 1], S[70, 0])) < 1e-12 and S[70, 0] > 0
         assert steps[0].detail == {"north": 3, "south": 50, "meridian": 70}
-        assert not any(s.name == "rotation" for s in steps)
+        assert not any(s.kind is StepKind.ROTATION for s in steps)
 
 
 def test_locate_on_surface():
@@ -121,11 +122,11 @@ def test_unposed_maps_turn_towards_the_centroid_directions(monkeypatch):
     mapper = SphereMapper(mf.V, mf.F)
 
     def fit(m):
-        (step,) = [s for s in m.steps if s.name == "rotation"]
+        (step,) = [s for s in m.steps if s.kind is StepKind.ROTATION]
         return step.detail["orientation_fit_deg"]
 
     def gauge_line(m):
-        (step,) = [s for s in m.steps if s.name == "angle gauge"]
+        (step,) = [s for s in m.steps if s.kind is StepKind.ANGLE_GAUGE]
         return step.line
 
     m = mapper.map(quality="fast")

@@ -125,7 +125,7 @@ def test_a_map_in_the_spatial_layout_is_the_same_map_in_the_input_numbers(monkey
         if "north_point" in options:
             assert laid.north_point[0] == ref.north_point[0]
             np.testing.assert_allclose(laid.north_point[1], ref.north_point[1], atol=1e-12)
-        assert [s.name for s in laid.steps] == [s.name for s in ref.steps]
+        assert [s.kind for s in laid.steps] == [s.kind for s in ref.steps]
         assert degree(laid.S, F) == pytest.approx(1.0, abs=1e-9)
         if method == "paper":  # (two solves and a Moebius map: the same map but for rounding)
             np.testing.assert_allclose(laid.S, ref.S, atol=1e-9)

@@ -8,7 +8,7 @@ from _common import REFINED_ATOL
 from conformap import MapOptions, SphereMapper, gallery, sphere_map
 from conformap.gauge import south_share
 from conformap.geometry import face_areas
-from conformap.stages import Step
+from conformap.stages import Step, StepKind
 
 
 @pytest.mark.parametrize("method", ["paper", "conformal"])
@@ -32,7 +32,7 @@ def test_area_gauge_calls_area_normalization(monkeypatch):
     monkeypatch.setattr(gauge_module, "area_normalization", spy)
     V, F = gallery.bumpy_sphere(3)
     m = sphere_map(V, F, normalize="area", method="paper")
-    (step,) = [s for s in m.steps if s.name == "area normalisation"]
+    (step,) = [s for s in m.steps if s.kind is StepKind.AREA_NORMALISATION]
     assert calls == [{}] and step.after["log_area_mean_abs"] <= step.before["log_area_mean_abs"]
     sphere_map(V, F, normalize="area", north=0)
     assert calls[-1] == {"fix_poles": True}
@@ -61,10 +61,10 @@ def test_refine_iterations_bounds_every_refinement_step(budget, normalize):
 def test_steps_are_typed_records_with_report_lines():
     V, F = gallery.bumpy_sphere(3)
     m = sphere_map(V, F)
-    names = [s.name for s in m.steps]
-    assert names[:2] == ["solve", "project"] and names[-1] == "rotation"
+    kinds = [s.kind for s in m.steps]
+    assert kinds[:2] == [StepKind.SOLVE, StepKind.PROJECT] and kinds[-1] is StepKind.ROTATION
     assert all(isinstance(s, Step) and s.seconds >= 0 for s in m.steps)
-    ref = next(s for s in m.steps if s.name == "angle refinement")
+    ref = next(s for s in m.steps if s.kind is StepKind.ANGLE_REFINEMENT)
     assert ref.after["energy"] < ref.before["energy"] and ref.iterations > 0 and ref.stopped == "converged"
     assert (
         str(ref)
@@ -76,7 +76,7 @@ def test_steps_are_typed_records_with_report_lines():
     )
     assert m.step_lines == [s.line for s in m.steps if s.line]  # the paper's own stages have none
     d = m.to_dict()["steps"]
-    assert [s["name"] for s in d] == names and d[2]["iterations"] == m.steps[2].iterations
+    assert [s["name"] for s in d] == [k.value for k in kinds] and d[2]["iterations"] == m.steps[2].iterations
     # the stages' seconds add up to the timings
     assert m.timings["refine"] == pytest.approx(sum(s.seconds for s in m.steps if s.timing == "refine"))
 
@@ -109,6 +109,7 @@ def test_a_stage_can_be_swapped(normalize, monkeypatch):
     real = mapper.stages
     monkeypatch.setattr(mapper, "stages", lambda opts, north, point: real(opts, north, point)[5:])
     bare = mapper.map(normalize=normalize)
-    dropped = {"puncture correction", "flip repair", "angle refinement", "angle gauge", "mean-error refinement"}
-    assert not dropped & {s.name for s in bare.steps} and dropped & {s.name for s in full.steps}
+    dropped = {StepKind.CORRECTION, StepKind.FLIP_REPAIR, StepKind.ANGLE_REFINEMENT, StepKind.ANGLE_GAUGE}
+    dropped |= {StepKind.MEAN_ERROR_REFINEMENT}
+    assert not dropped & {s.kind for s in bare.steps} and dropped & {s.kind for s in full.steps}
     assert bare.distortion()["angle_mean"] > full.distortion()["angle_mean"]

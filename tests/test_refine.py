@@ -19,6 +19,7 @@ from conformap.refine import (
     refine_angles,
     repair_flips,
 )
+from conformap.stages import StepKind
 
 
 @pytest.fixture(scope="module")
@@ -37,23 +38,23 @@ def test_default_on_spot_is_bijective_and_beats_the_paper_and_the_peer(spot):
     # Measured: paper 6.00 / 53.6 deg, LaPy 1.7 (Choi-Lam-Lui) 3.31 / 19.0, conformap 2.72 / 17.0.
     assert d["angle_mean"] < 0.6 * p["angle_mean"] and d["angle_mean"] < 0.92 * 3.31
     assert d["angle_max"] < 19.0 < p["angle_max"]
-    assert any(s.name == "angle refinement" and s.iterations > 0 for s in m.steps)
+    assert any(s.kind is StepKind.ANGLE_REFINEMENT and s.iterations > 0 for s in m.steps)
     # the puncture correction removes most of the paper map's error (measured 6.00 -> 3.35 deg),
     # the refinement lowers the energy from there (measured 189 -> 170; 154 with the angle gauge,
     # which spot's gauge towards the centroid directions beats on the mean error, 2.98 -> 2.72)
-    (fix,) = [s for s in m.steps if s.name == "puncture correction"]
+    (fix,) = [s for s in m.steps if s.kind is StepKind.CORRECTION]
     assert fix.kept and fix.after["angle_mean_deg"] < 0.6 * fix.before["angle_mean_deg"]
     assert m.refine is not None and m.refine.energy_end < 0.95 * m.refine.energy_start
 
 
 def test_mean_error_refinement_lowers_the_mean_and_says_so(spot):
     mf, mapper, _, m = spot
-    (step,) = [s for s in m.steps if s.name == "mean-error refinement"]
+    (step,) = [s for s in m.steps if s.kind is StepKind.MEAN_ERROR_REFINEMENT]
     before, after = step.before["angle_mean_deg"], step.after["angle_mean_deg"]
     assert step.kept and after < 0.97 * before  # measured 3.121 -> 2.967
     assert m.distortion()["angle_mean"] == pytest.approx(after, rel=1e-3)
     assert step.line.startswith(f"mean-error refinement: {step.iterations} steps, mean angle error {before:.4g} -> ")
-    assert not any(s.name == "mean-error refinement" for s in mapper.map(refine_iterations=0).steps)
+    assert not any(s.kind is StepKind.MEAN_ERROR_REFINEMENT for s in mapper.map(refine_iterations=0).steps)
 
 
 def test_refinement_removes_the_puncture_artefact(spot):
@@ -161,13 +162,13 @@ def test_area_normalisation_lowers_log_area_and_stays_conformal(spot):
     assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
     # (it costs angle: measured 3.02 deg mean against the default's 2.72, LaPy's corrected 3.24)
     assert d["angle_mean"] < m.distortion()["angle_mean"] + 0.4 and d["angle_mean"] < 3.24
-    assert a.normalize == "area" and any(s.name == "area normalisation" for s in a.steps)
-    (step,) = [s for s in a.steps if s.name == "area refinement"]
+    assert a.normalize == "area" and any(s.kind is StepKind.AREA_NORMALISATION for s in a.steps)
+    (step,) = [s for s in a.steps if s.kind is StepKind.AREA_REFINEMENT]
     assert step.kept and not step.line.endswith("not kept")
     assert step.after["log_area_mean_abs"] < step.before["log_area_mean_abs"]
     # with poles only the dilation is free: no area refinement, and the north vertex stays on the pole
     p = mapper.map(normalize="area", north=0)
-    assert not any(s.name == "area refinement" for s in p.steps)
+    assert not any(s.kind is StepKind.AREA_REFINEMENT for s in p.steps)
     np.testing.assert_allclose(p.S[0], [0, 0, 1], atol=1e-12)
 
 
@@ -276,7 +277,7 @@ def test_default_is_bijective_on_a_mesh_full_of_slivers():
     assert paper.distortion()["flipped"] > 20  # the paper's map folds around the slivers
     d = m.distortion()
     assert d["flipped"] == 0 and d["degree"] == pytest.approx(1.0, abs=1e-9)
-    (fix,) = [s for s in m.steps if s.name == "puncture correction"]
+    (fix,) = [s for s in m.steps if s.kind is StepKind.CORRECTION]
     assert m.repair.flipped_before == fix.detail["flipped"] > 0 and m.repair.flipped_after == 0
     # Measured: paper 3.8 deg mean (73 flipped), repaired 9.9, refined 4.3 (7.1 before steps cut
     # short by a sliver about to flip went on with that sliver's corners held still). Near the
@@ -570,7 +571,11 @@ def test_the_passes_of_a_map_share_one_preconditioner(spot, monkeypatch):
 
     monkeypatch.setattr(refine, "SPDFactor", Counting)
     m = mapper.map(quality="balanced")
-    passes = [s for s in m.steps if s.name in ("angle refinement", "gauge refinement", "mean-error refinement")]
+    passes = [
+        s
+        for s in m.steps
+        if s.kind in (StepKind.ANGLE_REFINEMENT, StepKind.GAUGE_REFINEMENT, StepKind.MEAN_ERROR_REFINEMENT)
+    ]
     assert len(passes) >= 2
     assert built.count("the refinement's preconditioner") == 1
 
@@ -691,7 +696,7 @@ def test_a_patch_refines_inside_its_held_border():
 def test_a_map_polishes_its_worst_corners_and_says_so(monkeypatch):
     V, F = gallery.bumpy_sphere(3)
     plain = sphere_map(V, F)
-    assert not any(s.name == "worst-corner polish" for s in plain.steps)  # (its worst corner: 2 degrees)
+    assert not any(s.kind is StepKind.POLISH for s in plain.steps)  # (its worst corner: 2 degrees)
     # a hot spot left by the refinement passes (here: made after the last one) is polished away
     last = sphere.mean_error_stage
 
@@ -700,18 +705,18 @@ def test_a_map_polishes_its_worst_corners_and_says_so(monkeypatch):
 
     monkeypatch.setattr(sphere, "mean_error_stage", dragged)
     m = sphere_map(V, F)
-    (step,) = [s for s in m.steps if s.name == "worst-corner polish"]
+    (step,) = [s for s in m.steps if s.kind is StepKind.POLISH]
     assert step.kept and step.line.startswith(f"worst-corner polish: {step.detail['faces']} faces off by more than 40")
     assert step.before["angle_max_deg"] > 40 > 5 > step.after["angle_max_deg"]
     assert m.distortion()["angle_max"] < 5 and m.distortion()["flipped"] == 0
-    assert not any(s.name == "worst-corner polish" for s in sphere_map(V, F, refine_iterations=0).steps)
+    assert not any(s.kind is StepKind.POLISH for s in sphere_map(V, F, refine_iterations=0).steps)
 
 
 def test_a_map_with_too_many_bad_corners_for_a_patch_says_so(monkeypatch):
     # faces over the threshold whose patch would hold more than half the mesh are left to the passes
     V, F = gallery.bumpy_sphere(3)
     monkeypatch.setattr(stages, "POLISH_DEGREES", 0.0)
-    (step,) = [s for s in sphere_map(V, F).steps if s.name == "worst-corner polish"]
+    (step,) = [s for s in sphere_map(V, F).steps if s.kind is StepKind.POLISH]
     assert not step.kept and step.detail["faces"] == len(F) and step.detail["vertices"] == 0
     assert step.line == (
         f"worst-corner polish: {len(F)} faces off by more than 0 deg, too many for a patch of their own; not polished"

@@ -9,6 +9,7 @@ from _common import SHARED_INVALID, SHARED_SMOOTH, SHARED_VALID, shared_mesh
 from conformap import SphereMapper, read_mesh
 from conformap.cli import main
 from conformap.distortion import degree, flipped_faces
+from conformap.stages import StepKind
 
 #: Minutes of work on large meshes: left out of the README's test command, run by CI (-m slow).
 pytestmark = [pytest.mark.shared, pytest.mark.slow]
@@ -110,7 +111,8 @@ def test_walled_quasi_newton_run_changes_scale(monkeypatch):
 
     monkeypatch.setattr(refine, "_line_search", counted)
     m = SphereMapper(mf.V, mf.F).map()
-    steps = sum(s.iterations for s in m.steps if s.name.endswith("refinement"))
+    passes = (StepKind.ANGLE_REFINEMENT, StepKind.GAUGE_REFINEMENT, StepKind.MEAN_ERROR_REFINEMENT)
+    steps = sum(s.iterations for s in m.steps if s.kind in passes)
     assert steps >= 20 and len(calls) < 2.5 * steps
     assert m.distortion()["angle_mean"] < 2.45 and m.distortion()["flipped"] == 0
 

@@ -6,6 +6,7 @@ from conformap import SphereMapper, gallery, sphere_map
 from conformap.distortion import degree, flipped_faces, solid_angles
 from conformap.geometry import vertex_areas
 from conformap.sphere import default_puncture, inverse_stereographic, puncture_rhs, spherical_coordinates
+from conformap.stages import StepKind
 
 
 def test_puncture_rhs_on_the_papers_right_triangle():
@@ -144,7 +145,7 @@ def test_the_default_map_is_oriented_like_the_surface():
     m = sphere_map(V, F)
     top = np.argmax(V[:, 2])
     assert m.S[top, 2] > np.cos(np.radians(10))
-    fit = next(s for s in m.steps if s.name == "rotation").detail["orientation_fit_deg"]
+    fit = next(s for s in m.steps if s.kind is StepKind.ROTATION).detail["orientation_fit_deg"]
     assert 0 < fit < 15
     assert "orientation: rotated" in " ".join(m.step_lines)
 

@@ -9,6 +9,7 @@ from _common import rotation
 from conformap import SphereMapper, gallery
 from conformap.distortion import degree, flipped_faces
 from conformap.stages import (
+    StepKind,
     default_puncture,
     project_stage,
     puncture_rhs,
@@ -44,7 +45,7 @@ def test_solve_then_project(ctx):
     face = default_puncture(ctx.V, ctx.F)
     z, info, step = solve_stage(ctx, face)
     assert len(info.residuals) == 2 and max(info.residuals) < 1e-10
-    assert step.name == "solve" and step.line is None and step.detail["face"] == face
+    assert step.kind is StepKind.SOLVE and step.line is None and step.detail["face"] == face
     S, zn, c, scale, projected = project_stage(ctx, z)
     assert degree(S, ctx.F) == pytest.approx(1.0, abs=1e-9)
     lit, _, _ = solve_stage(ctx, face, literal=True)
@@ -62,7 +63,7 @@ def test_repair_and_refine_stages(ctx):
     bad[v] = -bad[v]  # fold the triangles around one vertex
     assert flipped_faces(bad, ctx.F).size
     skipped, steps = refine_stage(ctx, bad, 10)
-    assert skipped is bad and steps[0].name == "refinement skipped"
+    assert skipped is bad and steps[0].kind is StepKind.REFINEMENT_SKIPPED
     fixed, steps = repair_stage(ctx, bad)
     assert flipped_faces(fixed, ctx.F).size == 0
     assert steps[0].before["flipped"] > 0 and steps[0].after["flipped"] == 0
@@ -77,7 +78,7 @@ def test_puncture_correction_removes_most_of_the_puncture_error(ctx):
     z, _, _ = solve_stage(ctx, default_puncture(ctx.V, ctx.F))
     S, *_ = project_stage(ctx, z)
     T, (step,) = correction_stage(ctx, S)
-    assert step.name == "puncture correction" and step.kept and step.line.startswith("puncture correction: ")
+    assert step.kind is StepKind.CORRECTION and step.kept and step.line.startswith("puncture correction: ")
     # measured on bumpy_sphere(3): 2.00 -> 0.85 degrees mean
     assert step.after["angle_mean_deg"] < 0.6 * step.before["angle_mean_deg"]
     assert step.after["angle_mean_deg"] == pytest.approx(ctx.angle_mean(T))
@@ -113,10 +114,10 @@ def test_refinement_after_the_gauge_runs_only_where_the_gauge_moved_the_energy()
     )  # fmt: skip
     for (V, F), runs in ((cube, True), (gallery.bumpy_sphere(3), False)):
         m = SphereMapper(V, F).map(quality="balanced")
-        gauge = next(s for s in m.steps if s.name == "angle gauge")
+        gauge = next(s for s in m.steps if s.kind is StepKind.ANGLE_GAUGE)
         change = abs(gauge.after["energy"] - gauge.before["energy"]) / gauge.before["energy"]
         assert (change > GAUGE_REFINE_CHANGE) == runs
-        assert any(s.name == "gauge refinement" for s in m.steps) == runs
+        assert any(s.kind is StepKind.GAUGE_REFINEMENT for s in m.steps) == runs
         assert flipped_faces(m.S, F).size == 0
 
 

@@ -40,7 +40,7 @@ from .options import MapOptions, refine_schedule
 from .ordering import spatial_layout
 from .refine import WEIGHT_CAP, WEIGHT_FLOOR
 from .solve import SPDFactor, solve_dirichlet
-from .stages import MapContext, Step, mean_error_stage, refine_stage
+from .stages import MapContext, Step, StepKind, mean_error_stage, refine_stage
 
 __all__ = ["DiskMap", "PlaneSpace", "disk_map", "lscm", "tutte_map", "TARGETS", "BOUNDARIES"]
 
@@ -267,8 +267,8 @@ class DiskMap:
         }
 
 
-def _start_step(name: str, t0: float, line: str, **detail: Any) -> Step:
-    return Step(name, time.perf_counter() - t0, detail=detail, line=line, timing="solve")
+def _start_step(kind: StepKind, t0: float, line: str, **detail: Any) -> Step:
+    return Step(kind, time.perf_counter() - t0, detail=detail, line=line, timing="solve")
 
 
 def _flipped(w: np.ndarray, F: np.ndarray) -> int:
@@ -283,13 +283,15 @@ def disk_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Step
     w, _ = solve_dirichlet(ctx.D, loop, values)
     flipped = _flipped(w, ctx.F)
     if not flipped:
-        return w, [_start_step("disk start", t0, "disk start: harmonic (cotangent weights), 0 flipped", flipped=0)]
+        return w, [
+            _start_step(StepKind.DISK_START, t0, "disk start: harmonic (cotangent weights), 0 flipped", flipped=0)
+        ]
     # Positive weights cannot fold a disk with a convex boundary (Tutte, Floater).
     L = edge_weight_laplacian(ctx.F, np.clip(ctx.cotangents, WEIGHT_FLOOR, WEIGHT_CAP) / 2.0, len(ctx.V))
     w, _ = solve_dirichlet(L, loop, values)
     after = _flipped(w, ctx.F)
     line = f"disk start: harmonic, {flipped} flipped with cotangent weights -> {after} with clamped weights"
-    return w, [_start_step("disk start", t0, line, flipped=after, flipped_cotangent=flipped)]
+    return w, [_start_step(StepKind.DISK_START, t0, line, flipped=after, flipped_cotangent=flipped)]
 
 
 def plane_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Step]]:
@@ -298,10 +300,12 @@ def plane_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Ste
     w = lscm(ctx.V, ctx.F, loop, ctx.D)
     flipped = _flipped(w, ctx.F)
     if not flipped:
-        return w, [_start_step("plane start", t0, "plane start: least-squares conformal map, 0 flipped", flipped=0)]
+        return w, [
+            _start_step(StepKind.PLANE_START, t0, "plane start: least-squares conformal map, 0 flipped", flipped=0)
+        ]
     w, steps = disk_start(ctx, loop)
     line = f"plane start: least-squares conformal map folds {flipped} triangles; starting from the disk map"
-    return w, [_start_step("plane start", t0, line, flipped_lscm=flipped), *steps]
+    return w, [_start_step(StepKind.PLANE_START, t0, line, flipped_lscm=flipped), *steps]
 
 
 def disk_map(
@@ -395,7 +399,7 @@ def disk_map(
         (
             (s.before["energy"] - s.after["energy"]) / s.before["energy"]
             for s in more
-            if s.name == "angle refinement" and s.before.get("energy")
+            if s.kind is StepKind.ANGLE_REFINEMENT and s.before.get("energy")
         ),
         1.0,
     )
@@ -404,7 +408,7 @@ def disk_map(
             f"mean-error refinement skipped: the angle refinement gained {100 * gain:.2g}% "
             f"(below {100 * SKIP_MEAN_GAIN:g}%): the start was already close to its best"
         )
-        steps.append(Step("mean-error refinement skipped", line=line))
+        steps.append(Step(StepKind.MEAN_ERROR_SKIPPED, line=line))
     else:
         say("mean error refinement")
         P, more = mean_error_stage(ctx, P, caps.get("mean-error", 0))

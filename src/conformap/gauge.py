@@ -39,7 +39,7 @@ from .mobius import (
 )
 from .options import MapOptions
 from .projection import inverse_stereographic, sphere_to_plane
-from .stages import MapContext, Step, area_refine_stage, normalize_planar, polish_stage
+from .stages import MapContext, Step, StepKind, area_refine_stage, normalize_planar, polish_stage
 
 __all__ = [
     "MedianGauge",
@@ -129,7 +129,7 @@ def _rotated(ctx: MapContext, S: np.ndarray, about_z: bool = False) -> tuple[np.
         f"orientation: rotated{' about the polar axis' if about_z else ''} to match each vertex's direction "
         f"from the centroid, mean angle {fit:.1f} deg"
     )
-    return S, Step("rotation", time.perf_counter() - t0, detail=detail, line=line, timing="normalize")
+    return S, Step(StepKind.ROTATION, time.perf_counter() - t0, detail=detail, line=line, timing="normalize")
 
 
 @dataclass(frozen=True)
@@ -150,7 +150,7 @@ class MedianGauge:
         S = inverse_stereographic(z)
         S, rot = _rotated(ctx, S, about_z=True)
         figures = ({"south_share": before}, {"south_share": south_share(S, ctx.F, ctx.face_areas)})
-        return S, [Step("median normalisation", time.perf_counter() - t0, *figures, timing="normalize"), rot]
+        return S, [Step(StepKind.MEDIAN_NORMALISATION, time.perf_counter() - t0, *figures, timing="normalize"), rot]
 
 
 @dataclass(frozen=True)
@@ -172,7 +172,7 @@ class AngleGauge:
             line = f"angle normalisation: angle energy {before:.4g} -> {after:.4g} (Moebius)"
             steps.append(
                 Step(
-                    "angle normalisation",
+                    StepKind.ANGLE_NORMALISATION,
                     time.perf_counter() - t0,
                     {"energy": before},
                     {"energy": after},
@@ -204,7 +204,7 @@ class AreaGauge:
         S = mobius_apply_sphere(M, S)
         line = f"area normalisation: mean |log area ratio| {before:.4g} -> {after:.4g} (Moebius)"
         figures = ({"log_area_mean_abs": before}, {"log_area_mean_abs": after})
-        steps = [Step("area normalisation", time.perf_counter() - t0, *figures, line=line, timing="normalize")]
+        steps = [Step(StepKind.AREA_NORMALISATION, time.perf_counter() - t0, *figures, line=line, timing="normalize")]
         if self.refine_iterations:
             S, more = area_refine_stage(ctx, S, self.refine_iterations)
             S, polished = polish_stage(ctx, S, self.polish)
@@ -291,7 +291,7 @@ class PoleGauge:
                 f"south {detail['south']}, meridian {detail['meridian']} (Moebius)"
             )
         S = mobius_apply_sphere(M, S)
-        steps = [Step("poles", time.perf_counter() - t0, detail=detail, line=line, timing="normalize")]
+        steps = [Step(StepKind.POLES, time.perf_counter() - t0, detail=detail, line=line, timing="normalize")]
         if self.dilation != "median":
             S, step = self._dilate(ctx, S, south, meridian)
             steps.append(step)
@@ -306,9 +306,9 @@ class PoleGauge:
             M, before, after = ctx.angle_mobius(S, fix_poles=True)
         if self.point is not None:
             M = self._pin(ctx, S, south, meridian, M)
-        name = f"{self.dilation} normalisation about the poles"
-        line = f"{name}: {before:.4g} -> {after:.4g} (dilation)"
-        step = Step(name, time.perf_counter() - t0, {"value": before}, {"value": after}, line=line, timing="normalize")
+        kind = StepKind.AREA_DILATION if self.dilation == "area" else StepKind.ANGLE_DILATION
+        line = f"{kind.value}: {before:.4g} -> {after:.4g} (dilation)"
+        step = Step(kind, time.perf_counter() - t0, {"value": before}, {"value": after}, line=line, timing="normalize")
         return mobius_apply_sphere(M, S), step
 
     def _pin(self, ctx: MapContext, S: np.ndarray, south: int, meridian: int, M: np.ndarray) -> np.ndarray:

@@ -220,8 +220,10 @@ def sphere_or_disk(job: SurfaceJob, V, F, progress: Progress = None, north_defau
 def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[str, Any]:
     """Everything a map's report holds, as JSON-ready values."""
     d = m.to_dict()
-    d["warnings"] = budget_warnings(d["steps"])
     d["distortion"] = m.distortion()
+    d["warnings"] = budget_warnings(m.steps)
+    if d["distortion"]["flipped"] and getattr(m, "method", None) == "conformal":
+        d["warnings"].insert(0, f"{d['distortion']['flipped']} triangles are still flipped")
     d["notes"] = list(notes or [])
     if isinstance(m, DiskMap):
         return d
@@ -237,10 +239,10 @@ def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[s
     return d
 
 
-def budget_warnings(steps: list[dict[str, Any]]) -> list[str]:
-    """The warnings of a map's steps: triangles still flipped, refinements stopped by their budget."""
-    out = [st["line"].removeprefix("WARNING: ") for st in steps if st["name"] == "warning" and st["line"]]
-    spent = [st["name"] for st in steps if st["stopped"] == "iterations" and st["kept"]]
+def budget_warnings(steps) -> list[str]:
+    """The warning of a map's steps (:class:`~conformap.Step`): refinements stopped by their budget."""
+    out = []
+    spent = [st.name for st in steps if st.stopped == "iterations" and st.kept]
     if spent:
         out.append(
             f"{len(spent)} refinement pass{'es' if len(spent) > 1 else ''} ({', '.join(spent)}) stopped at "

@@ -44,6 +44,7 @@ from .solve import LaplacianSolver, SolveInfo, from_lower_triangle, resolve_solv
 from .stages import (
     MapContext,
     Step,
+    StepKind,
     angle_gauge_stage,
     chain_refine_info,
     correction_stage,
@@ -423,7 +424,7 @@ class SphereMapper:
         lon, lat = spherical_coordinates(S)
         timings = dict(self.timings, **{k: sum(s.seconds for s in steps if s.timing == k) for k in STAGE_TIMINGS})
         timings["total"] = sum(timings.values())
-        pole_step = next((s for s in steps if s.name == "poles"), None)
+        pole_step = next((s for s in steps if s.kind is StepKind.POLES), None)
         poles = None if pole_step is None else tuple(pole_step.detail[k] for k in ("north", "south", "meridian"))
         north_point = None
         if pole_step is not None and "face" in pole_step.detail:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from enum import Enum
 from functools import cached_property
 from typing import Any
 
@@ -48,6 +49,7 @@ from .refine import (
 from .solve import LaplacianSolver, SolveInfo, solve_dirichlet
 
 __all__ = [
+    "StepKind",
     "Step",
     "MapContext",
     "puncture_rhs",
@@ -88,14 +90,41 @@ AREA_TRADE = 0.1
 MEAN_LOSS_SCALE = 2.0
 
 
+class StepKind(str, Enum):
+    """What a :class:`Step` did: each stage of a map has its own kind (its value is the step's name)."""
+
+    SOLVE = "solve"
+    PROJECT = "project"
+    CORRECTION = "puncture correction"
+    FLIP_REPAIR = "flip repair"
+    FINAL_REPAIR = "flip repair after normalisation"
+    REFINEMENT_SKIPPED = "refinement skipped"
+    ANGLE_REFINEMENT = "angle refinement"
+    ANGLE_GAUGE = "angle gauge"
+    GAUGE_REFINEMENT = "gauge refinement"
+    MEAN_ERROR_REFINEMENT = "mean-error refinement"
+    AREA_REFINEMENT = "area refinement"
+    POLISH = "worst-corner polish"
+    ANGLE_NORMALISATION = "angle normalisation"
+    MEDIAN_NORMALISATION = "median normalisation"
+    AREA_NORMALISATION = "area normalisation"
+    ROTATION = "rotation"
+    POLES = "poles"
+    ANGLE_DILATION = "angle normalisation about the poles"
+    AREA_DILATION = "area normalisation about the poles"
+    DISK_START = "disk start"
+    PLANE_START = "plane start"
+    MEAN_ERROR_SKIPPED = "mean-error refinement skipped"
+
+
 @dataclass(frozen=True)
 class Step:
     """What one stage of a map did.
 
     Attributes
     ----------
-    name : str
-        The stage, e.g. ``"solve"``, ``"flip repair"``, ``"angle refinement"``, ``"poles"``.
+    kind : StepKind
+        The stage (``StepKind.SOLVE``, ``StepKind.FLIP_REPAIR``, ...); ``name`` is its value.
     seconds : float
     before, after : dict of str to float
         The figures the stage changes (flipped triangles, energy, mean angle error, ...).
@@ -116,7 +145,7 @@ class Step:
         The stage's detailed record, not serialised.
     """
 
-    name: str
+    kind: StepKind
     seconds: float = 0.0
     before: Mapping[str, float] = field(default_factory=dict)
     after: Mapping[str, float] = field(default_factory=dict)
@@ -127,6 +156,11 @@ class Step:
     line: str | None = None
     timing: str = "refine"
     info: Any = None
+
+    @property
+    def name(self) -> str:
+        """The stage's name, as reports print it."""
+        return self.kind.value
 
     def __str__(self) -> str:
         return self.line if self.line is not None else f"{self.name} ({self.seconds:.3g} s)"
@@ -501,7 +535,7 @@ def solve_stage(ctx: MapContext, face: int, literal: bool = False) -> tuple[np.n
     (x, y), info = ctx.solver.solve_many([a, -b])  # the paper's Dy = -b, so that D z = a - ib
     z = x + 1j * y if literal else x - 1j * y
     detail = {"face": ctx.input_face(face), "right_hand_sides": 2, "iterations": list(info.iterations)}
-    return z, info, Step("solve", time.perf_counter() - t0, detail=detail, timing="solve", info=info)
+    return z, info, Step(StepKind.SOLVE, time.perf_counter() - t0, detail=detail, timing="solve", info=info)
 
 
 def project_stage(
@@ -521,7 +555,7 @@ def project_stage(
         if 0.0 < inner <= 1.0:
             z, scale = z * (2.0 / inner), scale * inner / 2.0
     S = inverse_stereographic(z)
-    return S, z, c, scale, Step("project", time.perf_counter() - t0, timing="project")
+    return S, z, c, scale, Step(StepKind.PROJECT, time.perf_counter() - t0, timing="project")
 
 
 def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[Step]]:
@@ -556,7 +590,7 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     )
     detail = {"held": int(k), "flipped": int(flipped_faces(T, ctx.F).size)}
     step = Step(
-        "puncture correction",
+        StepKind.CORRECTION,
         time.perf_counter() - t0,
         {"angle_mean_deg": before},
         {"angle_mean_deg": after},
@@ -577,20 +611,20 @@ def _lowest(z: np.ndarray, k: int) -> np.ndarray:
     return np.concatenate([below, np.flatnonzero(z == t)[: k - len(below)]])
 
 
-def _repair_step(ctx: MapContext, S: np.ndarray, name: str, timing: str) -> tuple[np.ndarray, list[Step]]:
+def _repair_step(ctx: MapContext, S: np.ndarray, kind: StepKind, timing: str) -> tuple[np.ndarray, list[Step]]:
     t0 = time.perf_counter()
     T, fix = repair_flips(ctx.V, ctx.F, S)  # (it counts the flips first: no count of its own here)
     if fix.flipped_before == 0:
         return S, []
     S = T
-    rings = f", {fix.rings} rings" if name == "flip repair" else ""
+    rings = f", {fix.rings} rings" if kind is StepKind.FLIP_REPAIR else ""
     line = (
-        f"{name}: {fix.flipped_before} -> {fix.flipped_after} flipped triangles "
+        f"{kind.value}: {fix.flipped_before} -> {fix.flipped_after} flipped triangles "
         f"({fix.patch_vertices} vertices re-solved{rings})"
     )
     detail = {"patch_vertices": fix.patch_vertices, "rings": fix.rings}
     step = Step(
-        name,
+        kind,
         time.perf_counter() - t0,
         {"flipped": fix.flipped_before},
         {"flipped": fix.flipped_after},
@@ -604,7 +638,7 @@ def _repair_step(ctx: MapContext, S: np.ndarray, name: str, timing: str) -> tupl
 
 def repair_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[Step]]:
     """Untangle the paper map's folded triangles (:func:`conformap.refine.repair_flips`)."""
-    return _repair_step(ctx, S, "flip repair", "refine")
+    return _repair_step(ctx, S, StepKind.FLIP_REPAIR, "refine")
 
 
 def final_repair_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[Step]]:
@@ -613,18 +647,14 @@ def final_repair_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list
     A Moebius map keeps the map conformal but, in crowded regions, rounding can fold a
     tiny triangle: it is repaired locally (the poles, far from it, stay where they are).
     """
-    S, steps = _repair_step(ctx, S, "flip repair after normalisation", "normalize")
-    left = steps[0].after["flipped"] if steps else 0
-    if left:
-        steps.append(Step("warning", line=f"WARNING: {left} triangles are still flipped", timing="normalize"))
-    return S, steps
+    return _repair_step(ctx, S, StepKind.FINAL_REPAIR, "normalize")
 
 
-def _refine_step(name: str, info: RefineInfo, line: str, **kw: Any) -> Step:
+def _refine_step(kind: StepKind, info: RefineInfo, line: str, **kw: Any) -> Step:
     before = kw.pop("before", {"energy": info.energy_start})
     after = kw.pop("after", {"energy": info.energy_end})
     return Step(
-        name, info.seconds, before, after, iterations=info.iterations, stopped=info.stopped, line=line, info=info, **kw
+        kind, info.seconds, before, after, iterations=info.iterations, stopped=info.stopped, line=line, info=info, **kw
     )
 
 
@@ -639,13 +669,13 @@ def refine_stage(
     if iterations == 0:
         return S, []
     if flipped_faces(S, ctx.F).size:
-        return S, [Step("refinement skipped", line="refinement skipped: the map still has flipped triangles")]
+        return S, [Step(StepKind.REFINEMENT_SKIPPED, line="refinement skipped: the map still has flipped triangles")]
     S, info = ctx.refine(S, iterations, max_plain=max_plain)
     line = (
         f"angle refinement: {info.iterations} steps, energy {info.energy_start:.4g} -> "
         f"{info.energy_end:.4g} ({info.stopped})"
     )
-    return S, [_refine_step("angle refinement", info, line)]
+    return S, [_refine_step(StepKind.ANGLE_REFINEMENT, info, line)]
 
 
 def angle_gauge_stage(
@@ -691,11 +721,11 @@ def angle_gauge_stage(
     kept = T is not None
     figures = ({"energy": before}, {"energy": after})
     if not kept:
-        return S, [Step("angle gauge", time.perf_counter() - t0, *figures, kept=False)]
+        return S, [Step(StepKind.ANGLE_GAUGE, time.perf_counter() - t0, *figures, kept=False)]
     sampled = min(len(ctx.F), ANGLE_GAUGE_FACES)
     where = "all faces" if sampled == len(ctx.F) else f"{sampled} sampled faces"
     line = f"angle gauge: {chosen}, energy {before:.4g} -> {after:.4g} on {where}"
-    steps = [Step("angle gauge", time.perf_counter() - t0, *figures, line=line)]
+    steps = [Step(StepKind.ANGLE_GAUGE, time.perf_counter() - t0, *figures, line=line)]
     if iterations == 0 or abs(after - before) <= GAUGE_REFINE_CHANGE * before:
         return T, steps
     T, again = ctx.refine(T, iterations)
@@ -703,7 +733,7 @@ def angle_gauge_stage(
         f"refinement after the gauge: {again.iterations} steps, energy {again.energy_start:.4g} -> "
         f"{again.energy_end:.4g} ({again.stopped})"
     )
-    return T, [*steps, _refine_step("gauge refinement", again, line)]
+    return T, [*steps, _refine_step(StepKind.GAUGE_REFINEMENT, again, line)]
 
 
 def _mean_error_refine(ctx: MapContext, S: np.ndarray, iterations: int, area_trade: float = 0.0):
@@ -739,7 +769,7 @@ def mean_error_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[n
     energy = angle_energy(T if kept else S, ctx.F, ctx.theta0)[0]
     info = RefineInfo(info.iterations, info.energy_start, energy, info.stopped, info.seconds)
     figures = {"before": {"angle_mean_deg": mean_before}, "after": {"angle_mean_deg": mean_after}}
-    return (T if kept else S), [_refine_step("mean-error refinement", info, line, kept=kept, **figures)]
+    return (T if kept else S), [_refine_step(StepKind.MEAN_ERROR_REFINEMENT, info, line, kept=kept, **figures)]
 
 
 def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
@@ -777,7 +807,7 @@ def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
     detail = {"faces": info.faces, "vertices": info.vertices, "steps": info.iterations}
     return T, [
         Step(
-            "worst-corner polish",
+            StepKind.POLISH,
             info.seconds,
             **figures,
             kept=info.kept,
@@ -813,7 +843,7 @@ def area_refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[
         "before": {"log_area_mean_abs": before, "angle_mean_deg": mean_before},
         "after": {"log_area_mean_abs": after, "angle_mean_deg": mean_after},
     }
-    steps.append(_refine_step("area refinement", info, line, kept=kept, **figures))
+    steps.append(_refine_step(StepKind.AREA_REFINEMENT, info, line, kept=kept, **figures))
     return (T if kept else S), steps
 
 
@@ -822,7 +852,9 @@ def chain_refine_info(steps: list[Step]) -> RefineInfo | None:
     infos = [
         s.info
         for s in steps
-        if s.name in ("angle refinement", "gauge refinement", "mean-error refinement") and s.kept and s.info is not None
+        if s.kind in (StepKind.ANGLE_REFINEMENT, StepKind.GAUGE_REFINEMENT, StepKind.MEAN_ERROR_REFINEMENT)
+        and s.kept
+        and s.info is not None
     ]
     if not infos:
         return None
@@ -837,4 +869,4 @@ def chain_refine_info(steps: list[Step]) -> RefineInfo | None:
 
 def first_repair_info(steps: list[Step]) -> RepairInfo | None:
     """The RepairInfo of the flip repair of the paper's map, if one ran."""
-    return next((s.info for s in steps if s.name == "flip repair"), None)
+    return next((s.info for s in steps if s.kind is StepKind.FLIP_REPAIR), None)

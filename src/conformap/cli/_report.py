@@ -146,9 +146,7 @@ def _tail(rep: dict[str, Any]) -> list[str]:
     ]
     written = rep.get("output")
     lines += [f"wrote:             {f}" for f in ([written] if isinstance(written, str) else written or [])]
-    lines += [
-        f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None and st["name"] != "warning"
-    ]
+    lines += [f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None]
     lines += [f"warning:           {w}" for w in rep.get("warnings", [])]
     lines += [f"note:              {n}" for n in rep["notes"]]
     return lines
@@ -247,5 +245,5 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
 def stage_times(rep: dict[str, Any]) -> str:
     """The seconds of every stage, in order: the mapper's set-up, then each step of the map."""
     setup = [(k, rep["timings"][k]) for k in ("validate", "laplacian", "factor") if k in rep["timings"]]
-    steps = [(s["name"], s["seconds"]) for s in rep["steps"] if s["name"] != "warning"]
+    steps = [(s["name"], s["seconds"]) for s in rep["steps"]]
     return ", ".join(f"{name} {sec:.2f}" for name, sec in setup + steps) + " s"
