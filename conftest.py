@@ -3,8 +3,8 @@ the `needs` marker that skips a test, naming its extra, where an optional module
 
 import os
 
-# A call of the built kernels with other types than conformap._kernels.SIGNATURES raises instead of
-# going quietly to numba's JIT: every call the tests make must fit (see conformap._aot).
+# A call of the built kernels with other types than conformap._compiled.kernels.SIGNATURES raises instead of
+# going quietly to numba's JIT: every call the tests make must fit (see conformap._compiled.aot).
 os.environ.setdefault("CONFORMAP_KERNELS_STRICT", "1")
 
 import importlib.util  # noqa: E402
@@ -25,9 +25,9 @@ EXTRA_OF = {
 
 #: The doctests of src that need an extra, by item name.
 DOCTEST_NEEDS = {
-    "conformap.export.export_textured": ("PIL", "trimesh", "matplotlib"),
-    "conformap.neuro": ("nibabel",),
-    "conformap.solve.MultigridPreconditioner": ("pyamg",),
+    "conformap.texture.export.export_textured": ("PIL", "trimesh", "matplotlib"),
+    "conformap.io.neuro": ("nibabel",),
+    "conformap.linalg.solve.MultigridPreconditioner": ("pyamg",),
 }
 
 

@@ -43,8 +43,8 @@ HEURISTICS = {
     "frozen corners": ("conformap.refine", "FREEZE_ROUNDS", 0, "a blocked step retried with blockers held"),
     "stall rule": ("conformap.refine", "STALL_STEPS", 1, "a blocked step's small gain does not end a run"),
     "plain steps first": ("conformap.refine", "QN_SWITCH", math.inf, "plain steps until one gains < 1%"),
-    "fast's plain cap": ("conformap.options", "QUALITY_MAX_PLAIN", {}, "fast takes at most 3 plain steps"),
-    "worst-corner polish": ("conformap.sphere", "POLISH_STEPS", 0, "the worst corners' patches refined alone"),
+    "fast's plain cap": ("conformap.maps.options", "QUALITY_MAX_PLAIN", {}, "fast takes at most 3 plain steps"),
+    "worst-corner polish": ("conformap.maps.sphere", "POLISH_STEPS", 0, "the worst corners' patches refined alone"),
 }
 
 
@@ -90,7 +90,7 @@ def worker(heuristic: str | None, meshes: list[str], presets: list[str]) -> list
     import importlib
 
     import conformap
-    from conformap.distortion import distortion_summary
+    from conformap.mesh.distortion import distortion_summary
 
     if heuristic is not None:
         module, name, off, _ = HEURISTICS[heuristic]

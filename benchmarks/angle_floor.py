@@ -26,7 +26,7 @@ from scipy.optimize import minimize
 
 import conformap
 from accuracy import _lapy  # (this folder is on sys.path when run as a script)
-from conformap.distortion import angle_distortion, corner_angles, flipped_faces
+from conformap.mesh.distortion import angle_distortion, corner_angles, flipped_faces
 from conformap.refine import angle_energy, mean_error_loss
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"

@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from conformap import disk_map, gallery, read_mesh
-from conformap.disk import tutte_map
-from conformap.distortion import planar_summary
-from conformap.geometry import boundary_loops
-from conformap.prepare import pieces
+from conformap.maps.disk import tutte_map
+from conformap.mesh.distortion import planar_summary
+from conformap.mesh.geometry import boundary_loops
+from conformap.mesh.prepare import pieces
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from conformap import read_mesh, validate
-from conformap.repair import repair_mesh
+from conformap.mesh.repair import repair_mesh
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "meshes"

@@ -65,8 +65,8 @@ def _timed(fn, repeat: int):
 
 def run(mesh: str, repeat: int, preset: str = "balanced", angle=ANGLE, mean=MEAN) -> dict:
     import conformap
-    from conformap import options
-    from conformap.distortion import distortion_summary
+    from conformap.maps import options
+    from conformap.mesh.distortion import distortion_summary
 
     mf = conformap.read_mesh(Path(os.environ.get("CONFORMAP_SHARED_MESHES", SHARED)) / f"{mesh}.obj")
     V, F = mf.V, mf.F

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import conformap
-import conformap.stages as stages
+import conformap.maps.stages as stages
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 DEFAULT = ["spot", "cheburashka", "screwdriver", "decimated_max", "decimated_knight"]

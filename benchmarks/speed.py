@@ -117,8 +117,8 @@ def _map(V, F, method: str) -> tuple[np.ndarray, dict]:
 def worker(spec: str, method: str) -> dict:
     """One run in this process: the figures as a dict."""
     import conformap
-    import conformap.sphere  # noqa: F401  (the package loads its modules when first used: not in the timed call)
-    from conformap.distortion import distortion_summary
+    import conformap.maps.sphere  # noqa: F401  (the package loads its modules when first used: not in the timed call)
+    from conformap.mesh.distortion import distortion_summary
 
     if method.startswith("peer"):
         import lapy.conformal  # noqa: F401  (likewise)

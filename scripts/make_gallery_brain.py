@@ -12,7 +12,7 @@ import numpy as np
 import pyvista as pv
 
 from conformap import read_mesh
-from conformap.checks import validate
+from conformap.mesh.checks import validate
 
 SOURCE = Path(__file__).resolve().parents[1].parent / "shared" / "meshes" / "brain_rh_white_pycortex_S1.obj"
 TARGET = Path(__file__).resolve().parents[1] / "src" / "conformap" / "data" / "brain_rh_white_S1_20k.npz"

@@ -1,4 +1,5 @@
-"""The kernels built ahead of time (conformap._aot): guarded calls, the cache, and the same maps as numba's JIT."""
+"""The kernels built ahead of time (conformap._compiled.aot): guarded calls, the cache, and the same
+maps as numba's JIT."""
 
 import shutil
 import subprocess
@@ -7,7 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from conformap import _aot, _kernels, gallery, sphere_map
+from conformap import gallery, sphere_map
+from conformap._compiled import aot as _aot
+from conformap._compiled import kernels as _kernels
 
 
 def _numba_or_skip() -> None:
@@ -107,12 +110,13 @@ def test_a_large_mesh_is_mapped_without_importing_numba():
     # the built module needs no numba (0.75-0.85 s a process on 2 cores to import and set up)
     _built_or_skip()
     code = (
-        "import sys, conformap; from conformap import _kernels; V, F = conformap.gallery.bumpy_sphere(6); "
+        "import sys, conformap; from conformap._compiled import kernels as _kernels; "
+        "V, F = conformap.gallery.bumpy_sphere(6); "
         "assert len(F) >= _kernels.MIN_FACES; m = conformap.sphere_map(V, F, quality='fast'); "
         "print(m.distortion()['flipped'], 'numba' in sys.modules, _kernels.load().angle_loss.__module__)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.split() == ["0", "False", "conformap._aot"]
+    assert out.split() == ["0", "False", "conformap._compiled.aot"]
 
 
 def test_the_built_kernels_map_as_numbas_jit(monkeypatch):
@@ -123,11 +127,11 @@ def test_the_built_kernels_map_as_numbas_jit(monkeypatch):
     try:
         _clear()
         built = sphere_map(V, F, quality="fast")
-        assert _kernels.load().axpy.__module__ == "conformap._aot"
+        assert _kernels.load().axpy.__module__ == "conformap._compiled.aot"
         monkeypatch.setenv("CONFORMAP_AOT", "0")
         _clear()
         jit = sphere_map(V, F, quality="fast")
-        assert _kernels.load().axpy.__module__ != "conformap._aot"
+        assert _kernels.load().axpy.__module__ != "conformap._compiled.aot"
     finally:
         monkeypatch.undo()
         _clear()

@@ -13,7 +13,7 @@ import pytest
 from _common import DATA, SHARED
 from conformap import MissingDependencyError, OptionError, gallery, read_mesh, write_mesh
 from conformap.cli import main
-from conformap.distortion import degree, flipped_faces
+from conformap.mesh.distortion import degree, flipped_faces
 
 distributed = pytest.importorskip("distributed", reason="batch mapping needs Dask (the batch extra)")
 from conformap.batch import find_inputs, local_cluster, map_many, output_name, read_manifest  # noqa: E402

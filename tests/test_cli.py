@@ -309,7 +309,7 @@ def test_map_quality_preset_is_reported_with_the_stage_times(spot, tmp_path, cap
 
 
 def test_an_unwritable_output_folder_fails_before_the_map(spot, tmp_path, capsys, monkeypatch):
-    import conformap.io as cio
+    import conformap.io.files as cio
     import conformap.job as job
 
     def refuse(*args, **kwargs):
@@ -422,8 +422,8 @@ def test_a_map_with_the_fast_extra_imports_no_scipy_linalg(tmp_path):
     import subprocess
     import sys
 
-    from conformap import _kernels
-    from conformap.solve import cholesky_backend
+    from conformap._compiled import kernels as _kernels
+    from conformap.linalg.solve import cholesky_backend
 
     if cholesky_backend("auto") != "cholmod" or _kernels.built() is None:
         pytest.skip("needs cvxopt and the built kernels (the fast extra with a C compiler)")

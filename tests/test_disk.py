@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from conformap import GenusError, MapOptions, NotClosedError, OptionError, disk_map, gallery
-from conformap.disk import DISK_FAST_STEPS, PlaneSpace, lifted, lscm, tutte_map
-from conformap.distortion import planar_areas, planar_summary
-from conformap.geometry import boundary_loops
+from conformap.maps.disk import DISK_FAST_STEPS, PlaneSpace, lifted, lscm, tutte_map
+from conformap.mesh.distortion import planar_areas, planar_summary
+from conformap.mesh.geometry import boundary_loops
 from conformap.refine import refine_angles
 
 DISKS = {
@@ -126,7 +126,7 @@ def test_texture_of_a_disk_comes_straight_from_the_map(tmp_path, capsys):
 def test_a_disk_map_in_the_spatial_layout_is_the_same_map(monkeypatch, target):
     # (the layout large, badly numbered meshes get, forced: faces reordered, vertices renumbered;
     # the map and its report are the input's)
-    import conformap.ordering as ordering
+    import conformap.mesh.ordering as ordering
 
     V, F = gallery.hemisphere(3)
     start, plain = disk_map(V, F, target=target, refine_iterations=0), disk_map(V, F, target=target)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conformap import gallery
-from conformap.distortion import (
+from conformap.mesh.distortion import (
     angle_distortion,
     corner_angles,
     degree,
@@ -63,7 +63,7 @@ def test_summary_measures_a_known_stretch():
 
 
 def test_coverage_and_flipped_area_of_a_folded_map():
-    from conformap.distortion import coverage, solid_angles
+    from conformap.mesh.distortion import coverage, solid_angles
 
     V, F = gallery.icosphere(2)
     S = V.copy()
@@ -94,7 +94,7 @@ def test_summary_of_a_map_with_collapsed_triangles_says_inf_without_a_warning():
 def test_summary_figures_are_those_of_the_per_face_functions():
     # the summary's one pass of corner products a mesh: the angles exactly angle_distortion's, the
     # area figures log_area_ratio's to rounding, a collapsed image triangle (-inf) among them
-    from conformap.geometry import unit_scale
+    from conformap.mesh.geometry import unit_scale
 
     V, F = gallery.bumpy_sphere(3)
     V = 1e3 * V

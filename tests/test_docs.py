@@ -35,7 +35,7 @@ def test_python_examples_run(workdir, capsys):
     assert out[4].startswith("[0. 0. 1.]")
     assert (workdir / "spot_sphere.ply").exists()
     from conformap import read_mesh
-    from conformap.neuro import read_overlay
+    from conformap.io.neuro import read_overlay
 
     sphere = read_mesh(workdir / "lh.sphere")
     assert sphere.format == "freesurfer" and abs(float((sphere.V**2).sum(axis=1).max()) ** 0.5 - 100) < 1e-3
@@ -107,7 +107,7 @@ def test_synopses_match_the_parsers():
 
 
 def test_checks_are_listed_in_the_order_they_run():
-    from conformap.checks import CHECK_ORDER
+    from conformap.mesh.checks import CHECK_ORDER
 
     section = CLI_PAGE[CLI_PAGE.index("## What it checks") : CLI_PAGE.index("Inward-oriented input")]
     listed = [e for e in re.findall(r"`(?:conformap\.)?(\w+Error)`", section) if e not in ("MeshError", "ValueError")]

@@ -7,8 +7,8 @@ import pytest
 
 from _common import DATA
 from conformap import MeshWriteError, read_mesh, sphere_map
-from conformap.export import export_textured, write_png
 from conformap.texture import checkerboard, load_image, texture_coordinates
+from conformap.texture.export import export_textured, write_png
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +138,7 @@ def test_keep_attributes_writes_uv_into_a_copy_of_the_users_obj(tmp_path, capsys
 
 
 def test_index_map_names_keep_a_freesurfer_name_whole(tmp_path):
-    from conformap.export import write_vertex_map
+    from conformap.texture.export import write_vertex_map
 
     assert write_vertex_map(tmp_path / "lh.sphere", np.arange(3)).name == "lh.sphere.vertex_map.txt"
     assert write_vertex_map(tmp_path / "s.obj", np.arange(3)).name == "s.vertex_map.txt"

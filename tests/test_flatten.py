@@ -8,9 +8,9 @@ import pytest
 from _common import DATA
 from conformap import gallery, read_mesh
 from conformap.cli import main
-from conformap.distortion import corner_angles, solid_angles
-from conformap.flatten import PROJECTIONS, flat_mesh, flat_raster, pole_rotation, project, unproject
-from conformap.geometry import face_areas
+from conformap.mesh.distortion import corner_angles, solid_angles
+from conformap.mesh.geometry import face_areas
+from conformap.texture.flatten import PROJECTIONS, flat_mesh, flat_raster, pole_rotation, project, unproject
 
 
 def _points(k=2000, seed=0):

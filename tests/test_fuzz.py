@@ -22,7 +22,7 @@ from hypothesis import strategies as st  # noqa: E402
 
 from conformap import ConformapError, gallery, sphere_map, validate, write_mesh  # noqa: E402
 from conformap.cli import main  # noqa: E402
-from conformap.repair import repair_mesh  # noqa: E402
+from conformap.mesh.repair import repair_mesh  # noqa: E402
 
 #: What a repaired mesh may still be (repair does not close holes, join pieces or cut handles).
 REPAIR_LEAVES = {"NotClosedError", "DisconnectedError", "GenusError", "OrientationError", "NonFiniteCoordinatesError"}
@@ -263,7 +263,7 @@ def _read_both_ways(text: str):
     by line reader alone gives."""
     from unittest import mock
 
-    import conformap._obj as obj
+    import conformap.io.obj as obj
 
     def read(p):
         try:

@@ -32,7 +32,7 @@ def test_icosphere_sizes_and_radius():
 
 
 def test_subdivide_keeps_the_shape_the_vertices_and_the_orientation():
-    from conformap.geometry import signed_volume
+    from conformap.mesh.geometry import signed_volume
 
     V, F = gallery.bumpy_sphere(2)
     V2, F2 = gallery.subdivide(V, F, times=2)

@@ -5,7 +5,7 @@ import pytest
 
 from _common import rotation
 from conformap import MapOptions, SphereMapper, gallery
-from conformap.gauge import (
+from conformap.maps.gauge import (
     AngleGauge,
     AreaGauge,
     MedianGauge,
@@ -15,9 +15,9 @@ from conformap.gauge import (
     locate_on_surface,
     south_share,
 )
-from conformap.geometry import face_areas
-from conformap.mobius import SIMPLEX_XTOL, mobius_apply_sphere
-from conformap.stages import StepKind
+from conformap.maps.mobius import SIMPLEX_XTOL, mobius_apply_sphere
+from conformap.maps.stages import StepKind
+from conformap.mesh.geometry import face_areas
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +116,8 @@ def test_unposed_maps_turn_towards_the_centroid_directions(monkeypatch):
     # centroid when it costs at most ORIENT_MEAN_SLACK of mean angle error: on spot (measured) the
     # orientation fit 31 -> 10 degrees and the mean 3.12 -> 2.89; with a pole, the least energy's.
     from _common import DATA
-    from conformap import read_mesh, stages
+    from conformap import read_mesh
+    from conformap.maps import stages
 
     mf = read_mesh(DATA / "spot.obj")
     mapper = SphereMapper(mf.V, mf.F)

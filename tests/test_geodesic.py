@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conformap import gallery, sphere_map
-from conformap.geodesic import HeatGeodesics, geodesic_distances
-from conformap.geometry import edge_path_distances
+from conformap.linalg.geodesic import HeatGeodesics, geodesic_distances
+from conformap.mesh.geometry import edge_path_distances
 
 
 def test_sphere_distances_match_great_circles_and_beat_edge_paths():
@@ -44,7 +44,7 @@ def test_multigrid_maps_find_the_same_distances():
     # there would be lost: 2.5% off at the far side of an icosphere, measured. Only the Poisson
     # step goes through the multigrid solver.)
     pytest.importorskip("pyamg", reason="pyamg (the amg extra) is not installed")
-    from conformap.solve import LaplacianSolver
+    from conformap.linalg.solve import LaplacianSolver
 
     V, F = gallery.icosphere(4)
     heat = HeatGeodesics(V, F)
@@ -58,7 +58,7 @@ def test_default_poles_cost_the_map_no_refactorisation(monkeypatch):
     # The poles' Poisson solves use the map's own factorisation, whose analysis the puncture
     # correction and the refinement's preconditioner take in turn: found before them, the map's
     # cotangent matrix is factorised once (found after, it was factorised again for them).
-    from conformap import solve
+    from conformap.linalg import solve
 
     numeric = []
     original = solve.SPDFactor._numeric

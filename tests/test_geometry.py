@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conformap import gallery
-from conformap.geometry import (
+from conformap.mesh.geometry import (
     corner_products,
     edge_path_distances,
     edge_vectors,
@@ -66,10 +66,10 @@ def _messy_mesh():
 
 
 def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
-    # the counting sorts and union-find of conformap._kernels give exactly numpy's and scipy's
-    import conformap._kernels as kernels
+    # the counting sorts and union-find of conformap._compiled.kernels give exactly numpy's and scipy's
+    import conformap._compiled.kernels as kernels
     from conformap import validate
-    from conformap.geometry import (
+    from conformap.mesh.geometry import (
         corner_fans,
         edges,
         first_same_face,

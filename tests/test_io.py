@@ -109,12 +109,12 @@ def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, mesh, monk
     assert target.read_text() == "precious\n"
     assert sorted(os.listdir(tmp_path)) == ["out.ply"]
     # conformap's own OBJ writer: the same, through write_bytes
-    import conformap._obj
+    import conformap.io.obj
 
     def fails(V, F):
         raise OSError("disk full")
 
-    monkeypatch.setattr(conformap._obj, "obj_bytes", fails)
+    monkeypatch.setattr(conformap.io.obj, "obj_bytes", fails)
     target = tmp_path / "out.obj"
     target.write_text("precious\n")
     with pytest.raises((MeshWriteError, OSError), match="disk full"):
@@ -184,7 +184,7 @@ def _plain_obj_spellings():
 
 @pytest.mark.parametrize("name", list(_plain_obj_spellings()))
 def test_whole_file_obj_reader_gives_the_line_by_line_readers_arrays(name, tmp_path, monkeypatch):
-    import conformap._obj as obj
+    import conformap.io.obj as obj
 
     p = tmp_path / "m.obj"
     p.write_bytes(_plain_obj_spellings()[name].encode())
@@ -200,7 +200,7 @@ def test_whole_file_obj_reader_reads_floats_through_orjson_as_numpy_does(tmp_pat
     # orjson (the fast extra) parses the vertex block as one JSON array: the same bits as numpy's
     # parse for every spelling (shortest, fixed, long exponents, subnormals, integers, signed zeros),
     # and the spellings JSON lacks (+1, .5, 1., inf, an integer -0) fall to numpy
-    import conformap._obj as obj
+    import conformap.io.obj as obj
 
     if obj._orjson() is None:
         pytest.skip("orjson (the fast extra) is not installed")
@@ -252,7 +252,7 @@ def test_whole_file_obj_reader_reads_floats_through_orjson_as_numpy_does(tmp_pat
     ],
 )
 def test_whole_file_obj_reader_leaves_the_other_files_to_the_line_by_line_reader(text, tmp_path):
-    import conformap._obj as obj
+    import conformap.io.obj as obj
 
     assert obj._read_plain(text.encode()) is None
 
@@ -337,7 +337,7 @@ def test_obj_written_by_conformap_reads_back_bit_for_bit_and_is_reproducible(tmp
 
 
 def test_obj_writer_with_orjson_writes_the_bytes_of_the_one_without(monkeypatch):
-    import conformap._obj as obj
+    import conformap.io.obj as obj
 
     if obj._orjson() is None:
         pytest.skip("orjson is not installed (the fast extra): only the repr writer is here")

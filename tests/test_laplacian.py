@@ -3,7 +3,7 @@ import pytest
 import scipy.sparse as sp
 
 from conformap import cotangent_laplacian, gallery
-from conformap.laplacian import cotangents
+from conformap.linalg.laplacian import cotangents
 
 
 def test_cotangents_of_a_right_triangle():
@@ -54,8 +54,8 @@ def test_dirichlet_energy_of_a_linear_function_is_its_area_times_gradient():
 
 def test_the_lower_pattern_is_the_same_compiled_and_in_numpy(monkeypatch):
     # LowerPattern by counting sorts (numba) against scipy's assembly: the same pattern and slots
-    import conformap._kernels as kernels
-    from conformap.laplacian import LowerPattern, edge_weight_laplacian
+    import conformap._compiled.kernels as kernels
+    from conformap.linalg.laplacian import LowerPattern, edge_weight_laplacian
 
     if kernels.load() is None:
         pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")

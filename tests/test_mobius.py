@@ -3,8 +3,7 @@ import pytest
 
 from _common import rotation
 from conformap import gallery
-from conformap.distortion import angle_distortion, degree, flipped_faces, log_area_ratio
-from conformap.mobius import (
+from conformap.maps.mobius import (
     homogeneous_to_sphere,
     mobius_apply,
     mobius_apply_sphere,
@@ -15,7 +14,8 @@ from conformap.mobius import (
     sphere_to_homogeneous,
     sphere_to_plane,
 )
-from conformap.sphere import inverse_stereographic
+from conformap.maps.sphere import inverse_stereographic
+from conformap.mesh.distortion import angle_distortion, degree, flipped_faces, log_area_ratio
 
 M1 = np.array([[1 + 2j, 0.5], [0.3j, 2 - 1j]])
 M2 = np.array([[0.2, 1], [-1, 3j]])
@@ -130,14 +130,14 @@ def test_area_normalisation_reaches_the_optimum_of_a_multistart_search():
 
     from _common import DATA
     from conformap import read_mesh, sphere_map
-    from conformap.geometry import face_areas
-    from conformap.mobius import (
+    from conformap.maps.mobius import (
         area_normalization,
         boost,
         homogeneous_to_sphere,
         log_area_objective,
         sphere_to_homogeneous,
     )
+    from conformap.mesh.geometry import face_areas
 
     mf = read_mesh(DATA / "spot.obj")
     # (the default map, pushed off: it comes near the area balance itself, 2.19 against 2.15)
@@ -156,7 +156,7 @@ def test_area_normalisation_reaches_the_optimum_of_a_multistart_search():
 
 @pytest.mark.parametrize("v", [(0.0, 0.0, 1.0), (0.0, 0.0, -2.0), (1.0, 0.3, -0.2), (0.5, -3.0, 1.0)])
 def test_boost_is_its_moebius_matrix(v):
-    from conformap.mobius import boost, boost_mobius
+    from conformap.maps.mobius import boost, boost_mobius
 
     rng = np.random.default_rng(4)
     S = rng.normal(size=(500, 3))
@@ -171,8 +171,8 @@ def test_boost_is_its_moebius_matrix(v):
 
 def test_angle_gauge_search_finds_a_far_boost():
     # a conformal map pushed far off: Newton over the boost finds its way back (several capped steps)
-    from conformap.distortion import corner_angles
-    from conformap.mobius import boost, optimal_mobius
+    from conformap.maps.mobius import boost, optimal_mobius
+    from conformap.mesh.distortion import corner_angles
     from conformap.refine import angle_energy
 
     S, F = gallery.icosphere(3)

@@ -35,7 +35,7 @@ def _same_info(a, b):
 
 
 def test_freesurfer_round_trip_is_exact_and_found_by_content(brain, tmp_path):
-    from conformap.neuro import STAMP
+    from conformap.io.neuro import STAMP
 
     V, F = brain
     for name in ("lh.white", "surface.pial", "noname"):
@@ -148,7 +148,7 @@ def test_truncated_freesurfer_file_is_a_read_error(brain, tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["lh.thickness", "lh.curv.mgh", "lh.curv.mgz", "lh.sulc.shape.gii", "x.npy", "x.txt"])
 def test_overlay_round_trip_and_length_check(name, tmp_path):
-    from conformap.neuro import read_overlay, write_overlay
+    from conformap.io.neuro import read_overlay, write_overlay
 
     values = np.random.default_rng(0).normal(size=642)
     path = write_overlay(tmp_path / name, values)
@@ -164,7 +164,7 @@ def test_overlay_round_trip_and_length_check(name, tmp_path):
 
 
 def test_overlay_that_is_not_one_is_a_read_error(brain, tmp_path):
-    from conformap.neuro import read_overlay
+    from conformap.io.neuro import read_overlay
 
     surface = write_mesh(tmp_path / "lh.white", *brain, format="freesurfer")
     with pytest.raises(MeshReadError, match="not a FreeSurfer morphometry file"):
@@ -174,7 +174,7 @@ def test_overlay_that_is_not_one_is_a_read_error(brain, tmp_path):
 
 
 def test_render_colours_by_a_freesurfer_overlay(brain, tmp_path):
-    from conformap.neuro import write_overlay
+    from conformap.io.neuro import write_overlay
 
     pytest.importorskip("pyvista", reason="rendering needs the render extra (part of the test extra)")
     V, F = brain
@@ -188,7 +188,7 @@ def test_render_colours_by_a_freesurfer_overlay(brain, tmp_path):
 
 
 def test_mean_curvature_signs():
-    from conformap.laplacian import mean_curvature
+    from conformap.linalg.laplacian import mean_curvature
 
     V, F = gallery.icosphere(4)
     H = mean_curvature(2.0 * V, F)
@@ -214,9 +214,9 @@ def test_mean_curvature_signs():
 def test_distortion_overlays_add_up_to_the_report(brain, tmp_path, capsys):
     import json
 
-    from conformap.distortion import vertex_distortion
-    from conformap.geometry import vertex_areas
-    from conformap.neuro import read_overlay
+    from conformap.io.neuro import read_overlay
+    from conformap.mesh.distortion import vertex_distortion
+    from conformap.mesh.geometry import vertex_areas
 
     V, F = brain
     src = write_mesh(tmp_path / "lh.white", V, F, format="freesurfer")
@@ -233,7 +233,7 @@ def test_distortion_overlays_add_up_to_the_report(brain, tmp_path, capsys):
     # the sphere's vertex-area shares sum to one: sum 2^areal * (the surface's share) = 1
     a = vertex_areas(read_mesh(src).V, F)
     assert np.sum(2.0**areal * a / a.sum()) == pytest.approx(1.0, rel=1e-5)
-    from conformap.laplacian import mean_curvature
+    from conformap.linalg.laplacian import mean_curvature
 
     np.testing.assert_allclose(curv, mean_curvature(read_mesh(src).V, F), rtol=1e-6, atol=1e-6)  # (float32 file)
     # vertex order is the input's: permuted vertices give permuted overlays

@@ -6,7 +6,7 @@ import pytest
 
 from conformap import OptionError, gallery, sphere_map
 from conformap.cli import build_parser
-from conformap.options import CLI_FIELDS, MapOptions, refine_schedule
+from conformap.maps.options import CLI_FIELDS, MapOptions, refine_schedule
 
 
 def test_defaults_depend_on_the_method():

@@ -1,4 +1,4 @@
-"""The nested-dissection elimination order (conformap.ordering) and its use by the map."""
+"""The nested-dissection elimination order (conformap.mesh.ordering) and its use by the map."""
 
 import numpy as np
 import pytest
@@ -6,9 +6,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from conformap import gallery, sphere_map
-from conformap.distortion import angle_distortion, degree, flipped_faces
-from conformap.laplacian import LowerPattern, cotangent_laplacian
-from conformap.ordering import geometric_nested_dissection
+from conformap.linalg.laplacian import LowerPattern, cotangent_laplacian
+from conformap.mesh.distortion import angle_distortion, degree, flipped_faces
+from conformap.mesh.ordering import geometric_nested_dissection
 
 
 def _order(V, F, **kw):
@@ -51,7 +51,7 @@ def test_the_order_reduces_the_fill_of_the_cholesky_factor():
 
 def test_a_map_factorised_in_the_order_is_the_same_map(monkeypatch):
     # large meshes are factorised in this order; below the threshold too when it is lowered
-    import conformap.sphere as sphere
+    import conformap.maps.sphere as sphere
 
     V, F = gallery.bumpy_sphere(4)
     plain = sphere_map(V, F, quality="fast")
@@ -63,7 +63,7 @@ def test_a_map_factorised_in_the_order_is_the_same_map(monkeypatch):
 
 
 def test_the_compiled_order_is_numpys(monkeypatch):
-    import conformap._kernels as kernels
+    import conformap._compiled.kernels as kernels
 
     if kernels.load() is None:
         pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
@@ -77,14 +77,14 @@ def test_the_compiled_order_is_numpys(monkeypatch):
 
 def _forced_layout(monkeypatch):
     """Every mesh mapped in the spatial face order (the layout large, badly numbered meshes get)."""
-    import conformap.ordering as ordering
+    import conformap.mesh.ordering as ordering
 
     monkeypatch.setattr(ordering, "LAYOUT_MIN_FACES", 0)
     monkeypatch.setattr(ordering, "LAYOUT_SHARE", 1.01)
 
 
 def test_the_spatial_face_order_puts_neighbours_together():
-    from conformap.ordering import _neighbour_share, spatial_face_order
+    from conformap.mesh.ordering import _neighbour_share, spatial_face_order
 
     V, F = gallery.bumpy_sphere(7)  # (numbered by subdivision: consecutive faces far apart)
     order = spatial_face_order(V, F)
@@ -95,7 +95,7 @@ def test_the_spatial_face_order_puts_neighbours_together():
 
 
 def test_morton_codes_interleave_the_coordinates():
-    from conformap.ordering import morton_codes
+    from conformap.mesh.ordering import morton_codes
 
     X = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0]])
     c = morton_codes(X)
@@ -110,7 +110,7 @@ def test_morton_codes_interleave_the_coordinates():
 def test_a_map_in_the_spatial_layout_is_the_same_map_in_the_input_numbers(monkeypatch, options):
     # the icosphere ties many faces for the default puncture and many vertices for the default
     # poles: they must go by the input's numbers, as must every face the result and report name
-    import conformap.sphere as sphere
+    import conformap.maps.sphere as sphere
 
     V, F = gallery.icosphere(3)
     V = V * [1.0, 0.9, 0.8]
@@ -137,7 +137,7 @@ def test_a_map_in_the_spatial_layout_is_the_same_map_in_the_input_numbers(monkey
 
 def test_the_samples_are_of_the_input_faces_and_vertices_whatever_their_numbers(monkeypatch):
     from conformap._numeric import fixed_sample
-    from conformap.sphere import SphereMapper
+    from conformap.maps.sphere import SphereMapper
 
     V, F = gallery.bumpy_sphere(3)
     _forced_layout(monkeypatch)
@@ -156,7 +156,7 @@ def test_the_samples_are_of_the_input_faces_and_vertices_whatever_their_numbers(
 
 
 def test_the_first_use_order_is_the_same_compiled_or_not(monkeypatch):
-    from conformap.ordering import first_use_order
+    from conformap.mesh.ordering import first_use_order
 
     V, F = gallery.bumpy_sphere(6)  # (81,920 faces: the compiled pass where numba is installed)
     F = np.vstack([F[np.argsort(F[:, 1], kind="stable")], [[0, 1, 2]]])
@@ -172,8 +172,8 @@ def test_the_first_use_order_is_the_same_compiled_or_not(monkeypatch):
 
 
 def test_the_compiled_face_layout_is_numpys(monkeypatch):
-    import conformap._kernels as kernels
-    from conformap.ordering import spatial_face_order
+    import conformap._compiled.kernels as kernels
+    from conformap.mesh.ordering import spatial_face_order
 
     if kernels.load() is None:
         pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from conformap import gallery, sphere_map
-from conformap.distortion import distortion_summary, flipped_faces, planar_summary
-from conformap.geometry import orientation, planar_orientation
+from conformap.mesh.distortion import distortion_summary, flipped_faces, planar_summary
+from conformap.mesh.geometry import orientation, planar_orientation
 
 
 def _exact_signs(P, F):

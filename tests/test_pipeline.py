@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-import conformap.gauge as gauge_module
+import conformap.maps.gauge as gauge_module
 from _common import REFINED_ATOL
 from conformap import MapOptions, SphereMapper, gallery, sphere_map
-from conformap.gauge import south_share
-from conformap.geometry import face_areas
-from conformap.stages import Step, StepKind
+from conformap.maps.gauge import south_share
+from conformap.maps.stages import Step, StepKind
+from conformap.mesh.geometry import face_areas
 
 
 @pytest.mark.parametrize("method", ["paper", "conformal"])

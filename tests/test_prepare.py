@@ -8,7 +8,7 @@ import pytest
 from _common import DATA
 from conformap import NonManifoldVertexError, OptionError, gallery, read_mesh, sphere_map, validate
 from conformap.cli import main
-from conformap.prepare import boundary_loop_count, fill_holes, pieces
+from conformap.mesh.prepare import boundary_loop_count, fill_holes, pieces
 
 
 def test_fill_holes_closes_every_loop_after_the_input_vertices():
@@ -147,7 +147,7 @@ def test_rejections_name_the_options_that_help(tmp_path, capsys):
 
 
 def test_remove_handles_cuts_a_tiny_handle_only():
-    from conformap.prepare import remove_handles, shortest_handle_loop
+    from conformap.mesh.prepare import remove_handles, shortest_handle_loop
 
     V, F = gallery.sphere_with_handle()
     assert validate(V, F).genus == 1
@@ -202,8 +202,8 @@ def test_check_accepts_a_disk_and_says_so(tmp_path, capsys):
 def test_boundary_loop_count_of_closed_meshes_by_paired_edges():
     # the O(m) test of paired directed edges (no sort) says 0 for closed consistent meshes at once;
     # any face taken away, a face turned over, a non-manifold edge: the exact count decides, as before
-    from conformap.geometry import boundary_loop_sizes
-    from conformap.prepare import _reverses_paired, boundary_loop_count
+    from conformap.mesh.geometry import boundary_loop_sizes
+    from conformap.mesh.prepare import _reverses_paired, boundary_loop_count
 
     V, F = gallery.icosphere(1)
     assert _reverses_paired(F, len(V)) and boundary_loop_count(F) == 0

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conformap.projection import (
+from conformap.mesh.projection import (
     homogeneous_ratio,
     homogeneous_to_sphere,
     inverse_stereographic,
@@ -43,10 +43,11 @@ def test_texture_and_refine_use_these_projections_not_the_pipeline():
     import conformap
 
     src = Path(conformap.__file__).parent
-    for module, allowed in (("texture", {"projection", "_optional", "_exceptions"}), ("refine", None)):
-        tree = ast.parse((src / f"{module}.py").read_text())
-        used = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 1}
-        assert "sphere" not in used and "stages" not in used and "projection" in used
+    texture = {"conformap.mesh.projection", "conformap._optional", "conformap._exceptions"}
+    for path, allowed in ((src / "texture" / "__init__.py", texture), (src / "refine" / "__init__.py", None)):
+        tree = ast.parse(path.read_text())
+        used = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module.startswith("conformap")}
+        assert not used & {"conformap.maps.sphere", "conformap.maps.stages"} and "conformap.mesh.projection" in used
         if allowed is not None:
             assert used <= allowed, used
 
@@ -55,7 +56,7 @@ def test_texture_and_refine_use_these_projections_not_the_pipeline():
     "c", [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (1.0, 2.0, 2.0), (0.0, 1.0, 1e-9), (1e-4, 1e-4, 1.0), (0.0, 1e-7, 1.0)]
 )
 def test_rotation_to_south_is_a_rotation_taking_c_down(c):
-    from conformap.projection import rotation_to_south
+    from conformap.mesh.projection import rotation_to_south
 
     c = np.array(c) / np.linalg.norm(c)
     R = rotation_to_south(c)

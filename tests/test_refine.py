@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from _common import DATA, REFINED_ATOL, REFINED_RTOL
-from conformap import SphereMapper, gallery, read_mesh, refine, sphere, sphere_map, stages
-from conformap.distortion import angle_distortion, corner_angles, degree, flipped_faces
-from conformap.geometry import face_areas
-from conformap.mobius import log_area_objective
+from conformap import SphereMapper, gallery, read_mesh, refine, sphere_map
+from conformap.maps import sphere, stages
+from conformap.maps.mobius import log_area_objective
+from conformap.maps.stages import StepKind
+from conformap.mesh.distortion import angle_distortion, corner_angles, degree, flipped_faces
+from conformap.mesh.geometry import face_areas
 from conformap.refine import (
     POLISH_DEGREES,
     POLISH_MEAN_SLACK,
@@ -19,7 +21,6 @@ from conformap.refine import (
     refine_angles,
     repair_flips,
 )
-from conformap.stages import StepKind
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +129,7 @@ def test_repair_counts_what_is_left_as_a_full_recount_does():
 
 def test_folded_paper_map_is_repaired_and_said(monkeypatch):
     # Force a folded start through the public path: the default method must repair and say so.
-    import conformap.stages as stages
+    import conformap.maps.stages as stages
 
     V, F = gallery.bumpy_sphere(3)
     real = stages.inverse_stereographic
@@ -340,7 +341,7 @@ def test_cli_map_defaults_to_the_api_default(capsys):
 
 def _compiled_kernels():
     """The kernels module, or a skip where numba is missing or switched off."""
-    import conformap._kernels as kernels
+    import conformap._compiled.kernels as kernels
 
     if kernels.load() is None:
         pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
@@ -387,7 +388,7 @@ def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
 
 def test_kernels_as_plain_python_match_numpy():
     # the kernels' source, run uncompiled (so this holds without numba too), on a small mesh
-    from conformap import _kernels
+    from conformap._compiled import kernels as _kernels
     from conformap.refine import _orientation_cubic, angle_energy, mean_error_loss
 
     S, F = gallery.icosphere(1)
@@ -449,8 +450,8 @@ def test_geometry_kernels_match_numpy(monkeypatch):
     # solid angles (flips, degree), corner products (angles, cotangents) and face areas, compiled and
     # in numpy, on a map with flipped and collapsed triangles
     kernels = _compiled_kernels()
-    from conformap.distortion import solid_angles
-    from conformap.geometry import corner_products
+    from conformap.mesh.distortion import solid_angles
+    from conformap.mesh.geometry import corner_products
 
     V, F = gallery.bumpy_sphere(3)
     rng = np.random.default_rng(6)
@@ -472,7 +473,7 @@ def test_geometry_kernels_match_numpy(monkeypatch):
 def test_an_error_in_a_loss_thread_is_raised_not_summed(monkeypatch):
     from types import SimpleNamespace
 
-    from conformap import _kernels
+    from conformap._compiled import kernels as _kernels
 
     calls = []
 
@@ -494,7 +495,7 @@ def test_an_error_in_a_loss_thread_is_raised_not_summed(monkeypatch):
 
 
 def test_vertex_kernels_as_plain_python_match_numpy():
-    from conformap import _kernels
+    from conformap._compiled import kernels as _kernels
     from conformap.refine import _mobius_free, _tangent
 
     S, _ = gallery.icosphere(1)
@@ -540,7 +541,7 @@ def test_plain_steps_give_way_to_lbfgs_after_max_plain_even_while_they_gain_much
     # the paper's map of a bumpy sphere: plain preconditioned steps gain more than QN_SWITCH for
     # 6 steps (the last 1.1%), but with max_plain (fast's) the L-BFGS directions take over after that many
     from conformap import refine
-    from conformap.options import QUALITY_MAX_PLAIN
+    from conformap.maps.options import QUALITY_MAX_PLAIN
 
     V, F = gallery.bumpy_sphere(3)
     m = sphere_map(V, F, method="paper")
@@ -614,7 +615,7 @@ def test_a_later_trial_taken_comes_with_its_gradient_where_it_is_cheap(compiled,
 def test_a_pass_of_k_steps_solves_k_times(spot, monkeypatch):
     # one preconditioner solve a step, done when the step needs it: the step after the last
     # one is never taken, so its solve is not made (a pass of k steps made k + 1)
-    from conformap import solve
+    from conformap.linalg import solve
 
     mf, _, paper, _ = spot
     S, _ = repair_flips(mf.V, paper.F, paper.S)
@@ -725,8 +726,8 @@ def test_a_map_with_too_many_bad_corners_for_a_patch_says_so(monkeypatch):
 
 def _two_loop_case():
     """A preconditioner of icosphere(3)'s pattern and five L-BFGS pairs (s, y, 1 / y.s, K^-1 y)."""
-    from conformap.laplacian import LowerPattern, cotangents
-    from conformap.solve import SPDFactor
+    from conformap.linalg.laplacian import LowerPattern, cotangents
+    from conformap.linalg.solve import SPDFactor
 
     S, F = gallery.icosphere(3)
     rng = np.random.default_rng(8)
@@ -765,7 +766,7 @@ def test_two_loop_compiled_matches_numpy(scaling, monkeypatch):
 
 
 def test_two_loop_kernels_as_plain_python_match_numpy():
-    from conformap import _kernels
+    from conformap._compiled import kernels as _kernels
 
     G, W, history, lu = _two_loop_case()
     s, y, rho, Z = history[0]

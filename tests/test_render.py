@@ -147,8 +147,8 @@ def test_gallery_regenerates_the_seven_experiments(tmp_path, capsys):
 def test_texture_never_overwrites_the_users_image_and_writes_all_or_nothing(tmp_path, capsys, monkeypatch):
     import shutil
 
-    import conformap.io as cio
-    from conformap.export import png_bytes
+    import conformap.io.files as cio
+    from conformap.texture.export import png_bytes
 
     src = tmp_path / "spot.obj"
     shutil.copy(DATA / "spot.obj", src)

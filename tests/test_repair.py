@@ -8,7 +8,7 @@ import pytest
 from _common import DATA
 from conformap import NotTriangleMeshError, gallery, read_mesh, sphere_map, validate, write_mesh
 from conformap.cli import main
-from conformap.repair import repair_mesh
+from conformap.mesh.repair import repair_mesh
 
 
 def _soup(V, F):
@@ -140,7 +140,7 @@ def test_repair_of_nothing_usable_is_empty_or_a_documented_error():
 
 def test_pieces_of_arrays_with_bad_indices_is_a_documented_error():
     from conformap import FaceIndexError
-    from conformap.prepare import pieces
+    from conformap.mesh.prepare import pieces
 
     V, F = gallery.icosphere(1)
     for bad in (-1, 10**12):

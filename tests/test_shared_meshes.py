@@ -8,8 +8,8 @@ import pytest
 from _common import SHARED_INVALID, SHARED_SMOOTH, SHARED_VALID, shared_mesh
 from conformap import SphereMapper, read_mesh
 from conformap.cli import main
-from conformap.distortion import degree, flipped_faces
-from conformap.stages import StepKind
+from conformap.maps.stages import StepKind
+from conformap.mesh.distortion import degree, flipped_faces
 
 #: Minutes of work on large meshes: left out of the README's test command, run by CI (-m slow).
 pytestmark = [pytest.mark.shared, pytest.mark.slow]
@@ -73,7 +73,7 @@ def test_default_map_does_not_move_with_rounding(name, monkeypatch):
     # A few-ulp change of the start (as another CPU or BLAS would make) must not move the
     # default map's mean error beyond 2% (benchmarks/sensitivity.py: measured 0.38% and 0.00%;
     # before the gauge's search got exact slopes, 4.9% and 11.4%).
-    import conformap.stages as stages
+    import conformap.maps.stages as stages
 
     mf = read_mesh(shared_mesh(name))
     mapper = SphereMapper(mf.V, mf.F)
@@ -162,7 +162,7 @@ def test_brains_are_oriented_like_the_brain(name, normalize):
 
 
 def _centroid_directions(V, F):
-    from conformap.geometry import vertex_areas
+    from conformap.mesh.geometry import vertex_areas
 
     w = vertex_areas(V, F)
     d = V - (w @ V) / w.sum()
@@ -200,9 +200,9 @@ def test_bunny_open_maps_to_the_sphere_with_fill_holes(tmp_path, capsys):
 
 def test_bunny_open_maps_to_the_disk_inside_its_largest_hole():
     from conformap import disk_map
-    from conformap.disk import tutte_map
-    from conformap.distortion import planar_summary
-    from conformap.prepare import pieces
+    from conformap.maps.disk import tutte_map
+    from conformap.mesh.distortion import planar_summary
+    from conformap.mesh.prepare import pieces
 
     mf = read_mesh(shared_mesh("invalid/bunny_open"))
     (piece,) = pieces(mf.V, mf.F, fill=True, keep_loops=1)

@@ -3,12 +3,12 @@ import pytest
 
 from _common import DATA
 from conformap import LaplacianSolver, SolverError, cotangent_laplacian, gallery, read_mesh, sphere_map
-from conformap.solve import CHOLESKY_BACKENDS, solve_laplacian
+from conformap.linalg.solve import CHOLESKY_BACKENDS, solve_laplacian
 
 
 def _skip_unless_installed(backend: str) -> None:
     """Skip a test of the CHOLMOD backend where cvxopt is missing or switched off."""
-    from conformap.solve import cholesky_backend
+    from conformap.linalg.solve import cholesky_backend
 
     if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
         pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
@@ -46,7 +46,7 @@ def test_factorisation_is_reused_for_several_right_hand_sides():
 def test_several_right_hand_sides_in_one_block_match_one_by_one(backend, monkeypatch):
     # the direct method solves the columns as one block: the same solutions and records as alone,
     # a column not summing to zero projected first and a zero column solved as zero
-    import conformap.solve as cs
+    import conformap.linalg.solve as cs
 
     _skip_unless_installed(backend)
     if backend == "superlu":
@@ -118,8 +118,8 @@ def test_spd_factor_solves_and_names_a_singular_matrix():
     import scipy.sparse as sp
 
     from conformap import SolverError
-    from conformap.geometry import vertex_areas
-    from conformap.solve import SPDFactor
+    from conformap.linalg.solve import SPDFactor
+    from conformap.mesh.geometry import vertex_areas
 
     V, F = gallery.icosphere(3)
     D = cotangent_laplacian(V, F)
@@ -147,7 +147,7 @@ def _dirichlet_problem(method: str, level: int, count: int, seed: int):
 
 @pytest.mark.parametrize("method", ["direct", "cg", "amg"])
 def test_dirichlet_solve_is_harmonic_off_the_held_vertices(method):
-    from conformap.solve import solve_dirichlet
+    from conformap.linalg.solve import solve_dirichlet
 
     D, held, values, _ = _dirichlet_problem(method, 3, 40, 2)
     u, info = solve_dirichlet(D, held, values, method)
@@ -164,7 +164,7 @@ def test_dirichlet_solve_is_harmonic_off_the_held_vertices(method):
 
 @pytest.mark.parametrize("method", ["cg", "amg"])
 def test_dirichlet_cg_started_near_the_answer_takes_fewer_iterations_to_the_same_solution(method):
-    from conformap.solve import solve_dirichlet
+    from conformap.linalg.solve import solve_dirichlet
 
     D, held, values, rng = _dirichlet_problem(method, 4, 60, 4)
     u, info = solve_dirichlet(D, held, values, method, rtol=1e-10)
@@ -178,7 +178,7 @@ def test_dirichlet_cg_started_near_the_answer_takes_fewer_iterations_to_the_same
 
 def test_dirichlet_solve_rejects_an_unknown_solver():
     from conformap import OptionError
-    from conformap.solve import solve_dirichlet
+    from conformap.linalg.solve import solve_dirichlet
 
     V, F = gallery.octahedron()
     with pytest.raises(OptionError, match="unknown solver 'lu'"):
@@ -189,7 +189,7 @@ def test_dirichlet_solve_rejects_an_unknown_solver():
 def test_each_cholesky_backend_solves_and_refactors(backend):
     import scipy.sparse as sp
 
-    from conformap.solve import SPDFactor
+    from conformap.linalg.solve import SPDFactor
 
     _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
@@ -228,8 +228,8 @@ def test_a_factor_from_the_lower_triangle_of_a_fixed_pattern(backend):
     # assembled matrix
     import scipy.sparse as sp
 
-    from conformap.laplacian import LowerPattern, edge_weight_laplacian
-    from conformap.solve import SPDFactor
+    from conformap.linalg.laplacian import LowerPattern, edge_weight_laplacian
+    from conformap.linalg.solve import SPDFactor
 
     _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
@@ -257,8 +257,8 @@ def test_factors_sharing_an_analysis_take_turns(backend):
     # in any order of solves, and a failed factorisation must not spoil the others
     import scipy.sparse as sp
 
-    from conformap.laplacian import LowerPattern
-    from conformap.solve import SPDFactor
+    from conformap.linalg.laplacian import LowerPattern
+    from conformap.linalg.solve import SPDFactor
 
     _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
@@ -293,7 +293,7 @@ def test_factors_sharing_an_analysis_take_turns(backend):
 
 def test_unknown_cholesky_backend_is_an_option_error():
     from conformap import OptionError
-    from conformap.solve import cholesky_backend
+    from conformap.linalg.solve import cholesky_backend
 
     with pytest.raises(OptionError, match="superlu"):
         cholesky_backend("mumps")
@@ -304,7 +304,7 @@ def test_a_zero_diagonal_entry_keeps_its_place_in_the_pattern():
     # factorisations) and the Dirichlet solve need every diagonal entry stored
     import scipy.sparse as sp
 
-    from conformap.solve import _with_diagonal, lower_triangle, solve_dirichlet
+    from conformap.linalg.solve import _with_diagonal, lower_triangle, solve_dirichlet
 
     V, F = gallery.icosphere(2)
     D = cotangent_laplacian(V, F).tolil()
@@ -334,7 +334,7 @@ def test_multigrid_solver_solves_to_its_tolerance():
 def test_a_multigrid_v_cycle_is_a_symmetric_positive_definite_approximate_inverse():
     import scipy.sparse as sp
 
-    from conformap.solve import MultigridPreconditioner
+    from conformap.linalg.solve import MultigridPreconditioner
 
     _skip_without_pyamg()
     V, F = gallery.bumpy_sphere(4)
@@ -356,7 +356,7 @@ def test_a_multigrid_v_cycle_is_a_symmetric_positive_definite_approximate_invers
 
 
 def test_auto_takes_multigrid_only_where_cholmod_is_missing_and_the_mesh_is_large(monkeypatch):
-    import conformap.solve as cs
+    import conformap.linalg.solve as cs
     from conformap import MissingDependencyError, OptionError
 
     big = cs.AMG_MIN_VERTICES
@@ -406,8 +406,8 @@ def test_a_multigrid_map_is_reproducible_and_leaves_numpys_random_numbers_alone(
 @pytest.mark.parametrize("columns", [1, 2, 3, 5])
 def test_quadratic_form_of_a_factored_matrix(columns):
     # sum_j x_j . A x_j from the lower triangle (the kernels' pass for three columns) or A's product
-    from conformap.laplacian import LowerPattern, cotangents
-    from conformap.solve import SPDFactor, from_lower_triangle
+    from conformap.linalg.laplacian import LowerPattern, cotangents
+    from conformap.linalg.solve import SPDFactor, from_lower_triangle
 
     V, F = gallery.icosphere(2)
     L = LowerPattern(F, len(V)).lower(cotangents(V, F) + 0.2, 1e-3)

@@ -3,10 +3,10 @@ import pytest
 
 from _common import REFINED_ATOL, rotation
 from conformap import SphereMapper, gallery, sphere_map
-from conformap.distortion import degree, flipped_faces, solid_angles
-from conformap.geometry import vertex_areas
-from conformap.sphere import default_puncture, inverse_stereographic, puncture_rhs, spherical_coordinates
-from conformap.stages import StepKind
+from conformap.maps.sphere import default_puncture, inverse_stereographic, puncture_rhs, spherical_coordinates
+from conformap.maps.stages import StepKind
+from conformap.mesh.distortion import degree, flipped_faces, solid_angles
+from conformap.mesh.geometry import vertex_areas
 
 
 def test_puncture_rhs_on_the_papers_right_triangle():
@@ -281,9 +281,9 @@ def test_a_failed_solve_names_the_needle_triangle(monkeypatch, laid_out):
     # cotangent weights break every solver (residual 2e-4 with SuperLU and with CHOLMOD); the error
     # names the triangle instead of suggesting the other solver (by the input's number, also when
     # the mesh is mapped renumbered: the layout forced)
-    import conformap.ordering as ordering
+    import conformap.mesh.ordering as ordering
     from conformap import SolverError, validate
-    from conformap.geometry import shape_quality
+    from conformap.mesh.geometry import shape_quality
 
     if laid_out:
         monkeypatch.setattr(ordering, "LAYOUT_MIN_FACES", 0)

@@ -7,8 +7,7 @@ import pytest
 
 from _common import rotation
 from conformap import SphereMapper, gallery
-from conformap.distortion import degree, flipped_faces
-from conformap.stages import (
+from conformap.maps.stages import (
     StepKind,
     default_puncture,
     project_stage,
@@ -17,6 +16,7 @@ from conformap.stages import (
     repair_stage,
     solve_stage,
 )
+from conformap.mesh.distortion import degree, flipped_faces
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +73,7 @@ def test_repair_and_refine_stages(ctx):
 
 
 def test_puncture_correction_removes_most_of_the_puncture_error(ctx):
-    from conformap.stages import HOLD_SHARE, correction_stage
+    from conformap.maps.stages import HOLD_SHARE, correction_stage
 
     z, _, _ = solve_stage(ctx, default_puncture(ctx.V, ctx.F))
     S, *_ = project_stage(ctx, z)
@@ -91,7 +91,7 @@ def test_puncture_correction_removes_most_of_the_puncture_error(ctx):
 
 
 def test_puncture_correction_that_does_not_help_is_not_kept(ctx):
-    from conformap.stages import correction_stage
+    from conformap.maps.stages import correction_stage
 
     # on a round sphere's exact map there is nothing to correct: kept only if the mean drops
     S, F = gallery.icosphere(3)
@@ -104,7 +104,7 @@ def test_refinement_after_the_gauge_runs_only_where_the_gauge_moved_the_energy()
     # On a cube the gauge moves the chord triangles' angle energy by 95%: the angles are refined
     # again from the gauged map (0.04 deg mean after; 0.0425 without). On a bumpy sphere it moves
     # it by far less than GAUGE_REFINE_CHANGE, and the mean-error pass follows the gauge at once.
-    from conformap.stages import GAUGE_REFINE_CHANGE
+    from conformap.maps.stages import GAUGE_REFINE_CHANGE
 
     cube = (  # (../shared's cube.obj: a square prism of eight vertices, twelve outward triangles)
         np.array([[1, 0, 1], [0, 1, 1], [-1, 0, 1], [0, -1, 1],
@@ -125,7 +125,7 @@ def test_refinement_after_the_gauge_runs_only_where_the_gauge_moved_the_energy()
 def test_the_correction_holds_the_set_a_stable_sort_would(seed, rounded):
     # the held vertices by a partition: the same set as the first k of a stable argsort, ties
     # (rounded heights, all equal) going to the lowest indices as the sort puts them
-    from conformap.stages import _lowest
+    from conformap.maps.stages import _lowest
 
     z = np.random.default_rng(seed).normal(size=2000)
     z = np.round(z, 1) if rounded else z

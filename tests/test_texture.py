@@ -5,7 +5,6 @@ import pytest
 
 from _common import DATA
 from conformap import ImageReadError, gallery, read_mesh, sphere_map
-from conformap.export import write_png
 from conformap.texture import (
     affine_uv,
     checkerboard,
@@ -16,6 +15,7 @@ from conformap.texture import (
     spherical_uv,
     texture_coordinates,
 )
+from conformap.texture.export import write_png
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from ._exceptions import (
+from conformap._exceptions import (
     ConformapError,
     DegenerateFaceError,
     DisconnectedError,
@@ -43,47 +43,52 @@ from ._exceptions import (
 
 # The rest is imported when first used (PEP 562): `import conformap` and the command's start-up then
 # load no numpy or scipy, so Ctrl-C during those imports lands in the command's own handler.
+#: The modules reached as attributes of the package (the subpackages, and the public modules of __all__).
 _SUBMODULES = {
-    "batch",
-    "disk",
-    "distortion",
-    "export",
-    "flatten",
-    "gallery",
-    "neuro",
-    "prepare",
-    "render",
-    "repair",
-    "texture",
+    "batch": "batch",
+    "distortion": "mesh.distortion",
+    "flatten": "texture.flatten",
+    "gallery": "gallery",
+    "io": "io",
+    "job": "job",
+    "linalg": "linalg",
+    "maps": "maps",
+    "mesh": "mesh",
+    "neuro": "io.neuro",
+    "prepare": "mesh.prepare",
+    "refine": "refine",
+    "render": "render",
+    "texture": "texture",
 }
+#: The top-level names and the module each comes from.
 _NAMES = {
-    "MeshReport": "checks",
-    "check_mesh": "checks",
-    "validate": "checks",
+    "MeshReport": "mesh.checks",
+    "check_mesh": "mesh.checks",
+    "validate": "mesh.checks",
     "MeshFile": "io",
     "read_mesh": "io",
     "write_mesh": "io",
-    "cotangent_laplacian": "laplacian",
-    "MapOptions": "options",
-    "LaplacianSolver": "solve",
-    "SolveInfo": "solve",
-    "SphereMap": "sphere",
-    "SphereMapper": "sphere",
-    "sphere_map": "sphere",
-    "Step": "stages",
-    "StepKind": "stages",
-    "DiskMap": "disk",
-    "disk_map": "disk",
-    "texture_mesh": "textured",
+    "cotangent_laplacian": "linalg.laplacian",
+    "MapOptions": "maps.options",
+    "LaplacianSolver": "linalg.solve",
+    "SolveInfo": "linalg.solve",
+    "SphereMap": "maps.sphere",
+    "SphereMapper": "maps.sphere",
+    "sphere_map": "maps.sphere",
+    "Step": "maps.stages",
+    "StepKind": "maps.stages",
+    "DiskMap": "maps.disk",
+    "disk_map": "maps.disk",
+    "texture_mesh": "texture.textured",
     "UVMesh": "texture",
-    "export_textured": "export",
+    "export_textured": "texture.export",
     "render_mesh": "render",
 }
 
 
 def __getattr__(name: str) -> Any:
     if name in _SUBMODULES:
-        return importlib.import_module(f".{name}", __name__)
+        return importlib.import_module(f".{_SUBMODULES[name]}", __name__)
     if name in _NAMES:
         value = getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
         globals()[name] = value  # (found directly next time)
@@ -92,7 +97,7 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | _SUBMODULES | set(_NAMES))
+    return sorted(set(globals()) | set(_SUBMODULES) | set(_NAMES))
 
 
 __version__ = "0.1.0"

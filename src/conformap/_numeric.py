@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _tol
+from conformap import _tol
 
 
 def weighted_median(values: np.ndarray, weights: np.ndarray | None = None) -> float:

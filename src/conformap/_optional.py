@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-from ._exceptions import MissingDependencyError
+from conformap._exceptions import MissingDependencyError
 
 
 def installed(module: str) -> ModuleType | None:

@@ -27,9 +27,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ._exceptions import ConformapError, OptionError
-from ._optional import require
-from .io import FORMATS, json_text, mesh_suffix
+from conformap._exceptions import ConformapError, OptionError
+from conformap._optional import require
+from conformap.io import FORMATS, mesh_suffix
+from conformap.io.files import json_text
 
 __all__ = [
     "BatchInput",
@@ -84,7 +85,7 @@ def _mesh_suffix(name: str) -> str:
 
 
 def _is_surface(p: Path) -> bool:
-    from .neuro import is_freesurfer
+    from conformap.io.neuro import is_freesurfer
 
     if _mesh_suffix(p.name):
         return True
@@ -169,7 +170,7 @@ def map_one(path: str, output: str, job: Mapping[str, Any] | None = None, extra:
     dict
         The row's fields (:data:`MANIFEST_FIELDS`).
     """
-    from .job import FlattenJob, MapJob, TextureJob, run_flatten, run_map, run_texture
+    from conformap.job import FlattenJob, MapJob, TextureJob, run_flatten, run_map, run_texture
 
     t0 = time.perf_counter()
     job = dict(job or {})
@@ -209,7 +210,7 @@ def options_text(job: Mapping[str, Any]) -> str:
 
 def _row(path: str, output: str, job: Mapping[str, Any], **fields: Any) -> dict[str, Any]:
     """A manifest row for a surface, its figures empty until the map fills them."""
-    from . import __version__
+    from conformap import __version__
 
     row: dict[str, Any] = dict.fromkeys(MANIFEST_FIELDS, "")
     row.update(input=path, output=output, conformap_version=__version__, options=options_text(job), **fields)
@@ -260,7 +261,7 @@ class _Manifest:
 
     def close(self, order: list[str]) -> list[dict]:
         """Rewrite the manifest with one row per input, in input order (atomically); the rows."""
-        from .io import atomic_write, write_bytes
+        from conformap.io.files import atomic_write, write_bytes
 
         self.f.close()
         rows = [self.rows[i] for i in order if i in self.rows]

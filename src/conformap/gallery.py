@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._exceptions import OptionError
+from conformap._exceptions import OptionError
 
 __all__ = [
     "tetrahedron",
@@ -351,7 +351,7 @@ def vase(n_around: int = 96, n_wall: int = 40) -> tuple[np.ndarray, np.ndarray]:
 
     Examples
     --------
-    >>> from conformap.checks import validate
+    >>> from conformap.mesh.checks import validate
     >>> V, F = vase(32, 12)
     >>> validate(V, F).genus
     0
@@ -382,7 +382,7 @@ def vase(n_around: int = 96, n_wall: int = 40) -> tuple[np.ndarray, np.ndarray]:
     F.append(np.stack([np.zeros(n, int), idx[0], nxt[0]], -1))  # base centre fan
     F.append(np.stack([np.full(n, len(V) - 1), nxt[-1], idx[-1]], -1))  # inner floor centre fan
     F = np.vstack(F)
-    from .geometry import signed_volume
+    from conformap.mesh.geometry import signed_volume
 
     if signed_volume(V, F) < 0:
         F = F[:, ::-1]
@@ -524,14 +524,14 @@ def sphere_with_handle(
     The fans of the north pole and of a vertex of the same valence nearby are removed and their
     two holes joined by a tube of ``rings`` rings bowed ``bulge`` outwards, its inner rings
     shrunk to ``neck`` of the holes' size (the default's thinnest loop: about 3.5% of the
-    bounding box's diagonal). For :func:`conformap.prepare.remove_handles`.
+    bounding box's diagonal). For :func:`conformap.mesh.prepare.remove_handles`.
 
     Returns
     -------
     V : (n, 3) float array
     F : (m, 3) int array, outward, closed, genus 1
     """
-    from .geometry import boundary_loops
+    from conformap.mesh.geometry import boundary_loops
 
     V, F = icosphere(subdivisions)
     valence = np.bincount(F.ravel(), minlength=len(V))

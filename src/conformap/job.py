@@ -28,14 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from . import texture as tx
-from ._exceptions import MeshReadError, MeshWriteError, OptionError
-from .disk import DiskMap
-from .io import FORMATS, check_writable, output_format, read_mesh, write_mesh
-from .neuro import SPHERE_RADIUS
-from .options import CLI_FIELDS, MapOptions
-from .prepare import Piece
-from .sphere import SphereMap, SphereMapper
+from conformap import texture as tx
+from conformap._exceptions import MeshReadError, MeshWriteError, OptionError
+from conformap.io import FORMATS, output_format, read_mesh, write_mesh
+from conformap.io.files import check_writable
+from conformap.io.neuro import SPHERE_RADIUS
+from conformap.maps.disk import DiskMap
+from conformap.maps.options import CLI_FIELDS, MapOptions
+from conformap.maps.sphere import SphereMap, SphereMapper
+from conformap.mesh.prepare import Piece
 
 __all__ = [
     "SurfaceJob",
@@ -189,7 +190,7 @@ def resolve_target(target: str, V, F) -> str:
 
     (A mesh whose faces do not index its vertices goes to the sphere map, whose checks name the problem.)
     """
-    from .prepare import boundary_loop_count
+    from conformap.mesh.prepare import boundary_loop_count
 
     if target != "auto":
         return target
@@ -208,7 +209,7 @@ def sphere_or_disk(job: SurfaceJob, V, F, progress: Progress = None, north_defau
         opts = map_options(job, north_default)
         mapper = SphereMapper(V, F, solver=opts.solver, progress=progress)
         return mapper.map(options=opts, progress=progress)
-    from .disk import disk_map
+    from conformap.maps.disk import disk_map
 
     given = [CLI_FIELDS[n]["flag"] for n in job.options if n not in DISK_FIELDS]
     if given:
@@ -253,8 +254,8 @@ def budget_warnings(steps) -> list[str]:
 
 
 def load_scalars(path: str, n: int) -> np.ndarray:
-    """Per-vertex values of an overlay file (:func:`conformap.neuro.read_overlay`), all finite."""
-    from .neuro import read_overlay
+    """Per-vertex values of an overlay file (:func:`conformap.io.neuro.read_overlay`), all finite."""
+    from conformap.io.neuro import read_overlay
 
     values = read_overlay(path, n)
     if not np.all(np.isfinite(values)):
@@ -267,8 +268,8 @@ def load_scalars(path: str, n: int) -> np.ndarray:
 
 
 def prepared_pieces(job: MapJob, mf) -> list[Piece]:
-    """The pieces to map (:func:`conformap.prepare.pieces`), from the job's surface options."""
-    from .prepare import pieces
+    """The pieces to map (:func:`conformap.mesh.prepare.pieces`), from the job's surface options."""
+    from conformap.mesh.prepare import pieces
 
     fill = job.fill_holes is not None
     if fill and job.fill_holes != -1 and job.fill_holes < 3:
@@ -281,7 +282,7 @@ def prepared_pieces(job: MapJob, mf) -> list[Piece]:
             raise OptionError(f"--component must be largest, all or a piece's number, got {component!r}") from None
     V, F, vertex_map, said, changed = mf.V, mf.F, None, [], False
     if job.repair:
-        from .repair import repair_mesh, require_faces
+        from conformap.mesh.repair import repair_mesh, require_faces
 
         V, F, vertex_map, rep = repair_mesh(V, F)
         require_faces(F, rep)
@@ -330,7 +331,7 @@ def write_map(out: str, m, mf, piece: Piece, fmt: str | None, job: MapJob) -> di
     write_mesh(out, P, mf.F if whole else piece.F_output, point_data=data, format=fmt, meta=meta)
     written: dict[str, Any] = {"output": str(out), "output_format": fmt, "radius": radius}
     if not whole:
-        from .export import write_vertex_map
+        from conformap.texture.export import write_vertex_map
 
         written["output"] = [str(out), str(write_vertex_map(out, piece.vertices))]
     return written
@@ -338,9 +339,9 @@ def write_map(out: str, m, mf, piece: Piece, fmt: str | None, job: MapJob) -> di
 
 def write_distortion(prefix: str, fmt: str, structure: str | None, m) -> dict:
     """The map's per-vertex distortion and the input's mean curvature as overlays; their paths and means."""
-    from .distortion import vertex_distortion
-    from .laplacian import mean_curvature
-    from .neuro import write_overlay
+    from conformap.io.neuro import write_overlay
+    from conformap.linalg.laplacian import mean_curvature
+    from conformap.mesh.distortion import vertex_distortion
 
     overlays = {**vertex_distortion(m.V, m.S, m.F), "curv": mean_curvature(m.V, m.F)}
     out = {}
@@ -388,7 +389,7 @@ def run_map(job: MapJob, progress: Progress = None) -> list[dict[str, Any]]:
 
 def resolved_up(job: TextureJob | FlattenJob, mf) -> tuple[str, str]:
     """The job's up axis for a file read (``auto`` by its format; not given: the job's default) and why."""
-    from .render import up_axis
+    from conformap.render import up_axis
 
     if job.up is None and job.up_default is not None:
         return job.up_default[0], f"the default: {job.up_default[1]}"
@@ -441,7 +442,7 @@ def texture_report(t: tx.UVMesh) -> dict[str, Any]:
 
 def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
     """Run a :class:`TextureJob`: the textured files written, and the map's report."""
-    from .export import TEXTURED_FORMATS, export_textured, uv_into_obj
+    from conformap.texture.export import TEXTURED_FORMATS, export_textured, uv_into_obj
 
     check_output_path(job.output, job.input, TEXTURED_FORMATS)
     if job.keep_attributes and not (job.input.lower().endswith(".obj") and job.output.lower().endswith(".obj")):
@@ -470,10 +471,10 @@ def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
 
 def run_flatten(job: FlattenJob, progress: Progress = None) -> dict[str, Any]:
     """Run a :class:`FlattenJob`: the three-panel image (and the flat mesh) written, and the map's report."""
-    from .export import write_vertex_map
-    from .flatten import flat_mesh, pole_rotation
-    from .laplacian import mean_curvature
-    from .render import flat_figure, up_rotation
+    from conformap.linalg.laplacian import mean_curvature
+    from conformap.render import flat_figure, up_rotation
+    from conformap.texture.export import write_vertex_map
+    from conformap.texture.flatten import flat_mesh, pole_rotation
 
     check_output_path(job.output, job.input, (".png",))
     if job.mesh:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ._optional import require
+from conformap._optional import require
 
 __all__ = [
     "render_mesh",
@@ -227,7 +227,7 @@ def render_surface(
         panels.append(_panel(pv, mesh, angles, size, inside, look, title if i == 0 else None))
     img = tile(panels)
     if path is not None:
-        from .export import write_png
+        from conformap.texture.export import write_png
 
         write_png(Path(path), img)
     return img
@@ -272,7 +272,7 @@ def render_mesh(
     >>> img is None or img.shape == (48, 128, 3)
     True
     """
-    from .texture import UVMesh, photo_texture
+    from conformap.texture import UVMesh, photo_texture
 
     look = {"views": views, "size": size, "up": up, "inside": inside, "path": path}
     if not isinstance(mesh, UVMesh):
@@ -458,7 +458,7 @@ def flat_figure(
 ) -> np.ndarray:
     """Three panels coloured alike, with one colour bar: the surface, its sphere, and the flat map.
 
-    The flat map samples ``values`` through :func:`conformap.flatten.flat_raster` (no seams or
+    The flat map samples ``values`` through :func:`conformap.texture.flatten.flat_raster` (no seams or
     pole notches); the 3D panels are offscreen renders (:func:`render_surface`). Matplotlib
     lays the figure out and saves it trimmed to what it draws, so no label is cut at an edge.
 
@@ -490,7 +490,7 @@ def flat_figure(
     import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize
 
-    from .flatten import flat_raster
+    from conformap.texture.flatten import flat_raster
 
     clim, cmap = colour_range(values)
     look = {"scalars": values, "scalar_name": label, "cmap": cmap, "clim": clim, "size": size, "scalar_bar": False}
@@ -527,7 +527,7 @@ def flat_figure(
     from PIL import Image
 
     if path is not None:  # matplotlib's PNG as it is (decoding and encoding again gained nothing)
-        from .io import write_bytes
+        from conformap.io.files import write_bytes
 
         write_bytes(Path(path), buf.getvalue(), what="PNG")
     return np.asarray(Image.open(_io.BytesIO(buf.getvalue())).convert("RGB"))

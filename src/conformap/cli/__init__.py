@@ -16,7 +16,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from .._exceptions import ConformapError
+from conformap._exceptions import ConformapError
 
 __all__ = ["main", "entry"]
 
@@ -32,8 +32,8 @@ def subcommands() -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .. import __version__
-    from ._report import glossary
+    from conformap import __version__
+    from conformap.cli._report import glossary
 
     parser = argparse.ArgumentParser(
         prog="conformap",

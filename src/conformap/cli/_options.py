@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from ..options import CLI_FIELDS
+from conformap.maps.options import CLI_FIELDS
 
 #: Old spellings kept for one release: (command, old flag) -> field.
 ALIASES = {"--pole": "north"}
 
 
 def add_map_options(p: argparse.ArgumentParser, *, north_default: str | None = None, aliases: bool = False) -> None:
-    """Add the map options of :class:`~conformap.options.MapOptions` to a subcommand's parser.
+    """Add the map options of :class:`~conformap.maps.options.MapOptions` to a subcommand's parser.
 
     ``north_default`` says in ``--north``'s help what the command does without one;
     ``aliases`` adds the old spellings (``--pole`` for ``--north``), said in the help.
@@ -52,7 +52,8 @@ def job_fields(cls, args: argparse.Namespace) -> dict:
     return out
 
 
-#: ``--remove-handles``'s default SIZE (:data:`conformap.prepare.HANDLE_SIZE`, kept here so the parser loads no numpy).
+#: ``--remove-handles``'s default SIZE (:data:`conformap.mesh.prepare.HANDLE_SIZE`, kept here so the
+#: parser loads no numpy).
 HANDLE_SIZE_DEFAULT = 0.05
 #: ``--target``: what ``auto`` picks is said in :func:`conformap.job.resolve_target`.
 TARGET_CHOICES = ("auto", "sphere", "disk", "plane")
@@ -122,6 +123,6 @@ def add_scene_mesh_arg(p: argparse.ArgumentParser) -> None:
 
 def read_input(args: argparse.Namespace):
     """The command's input mesh (with ``--scene-mesh`` for a glTF scene)."""
-    from ..io import read_mesh
+    from conformap.io import read_mesh
 
     return read_mesh(args.input, mesh=getattr(args, "scene_mesh", None))

@@ -8,7 +8,7 @@ import sys
 import time
 from typing import Any
 
-from ..io import json_text
+from conformap.io.files import json_text
 
 #: Seconds since the last progress line before a refinement step gets a line of its own.
 STEP_LINE_SECONDS = 1.0

@@ -12,9 +12,10 @@ import argparse
 import sys
 import time
 
-from ..io import WRITE_FORMATS, json_text
-from ..job import FlattenJob, MapJob, TextureJob
-from ._options import add_map_options, add_surface_options, job_fields
+from conformap.cli._options import add_map_options, add_surface_options, job_fields
+from conformap.io import WRITE_FORMATS
+from conformap.io.files import json_text
+from conformap.job import FlattenJob, MapJob, TextureJob
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -74,8 +75,8 @@ class _Bar:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .._exceptions import OptionError
-    from ..batch import map_many
+    from conformap._exceptions import OptionError
+    from conformap.batch import map_many
 
     if args.workers is not None and args.workers < 1:
         raise OptionError(f"--workers must be at least 1, got {args.workers}")
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError("--projection goes with --flatten")
     client = None
     if args.scheduler:
-        from ..batch import needs_dask
+        from conformap.batch import needs_dask
 
         client = needs_dask().Client(args.scheduler)
     bar = _Bar(args)

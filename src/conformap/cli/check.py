@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import argparse
 
-from .._exceptions import MeshError
-from ..checks import MeshReport, Problem, validate
-from ..io import FORMATS, json_text
-from ._options import add_scene_mesh_arg, read_input
+from conformap._exceptions import MeshError
+from conformap.cli._options import add_scene_mesh_arg, read_input
+from conformap.io import FORMATS
+from conformap.io.files import json_text
+from conformap.mesh.checks import MeshReport, Problem, validate
 
 HELP = "check a mesh's validity and topology (closed or disk-like)"
 

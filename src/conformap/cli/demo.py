@@ -11,12 +11,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .. import gallery
-from .._exceptions import MeshWriteError
-from ..io import write_mesh
-from ..job import map_report
-from ..sphere import sphere_map
-from ._report import Progress, add_progress_args, print_map_report
+from conformap import gallery
+from conformap._exceptions import MeshWriteError
+from conformap.cli._report import Progress, add_progress_args, print_map_report
+from conformap.io import write_mesh
+from conformap.job import map_report
+from conformap.maps.sphere import sphere_map
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -38,10 +38,10 @@ def run(args: argparse.Namespace) -> int:
         rep = map_report(sphere_map(V, F), notes)
         print_map_report(rep, args.json)
         return 0
-    from ..export import export_textured
-    from ..job import PHOTO, texture_report
-    from ..render import render_surface
-    from ..texture import photo_texture, texture_coordinates
+    from conformap.job import PHOTO, texture_report
+    from conformap.render import render_surface
+    from conformap.texture import photo_texture, texture_coordinates
+    from conformap.texture.export import export_textured
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():

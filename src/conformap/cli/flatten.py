@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import argparse
 
-from ..flatten import PROJECTIONS
-from ..io import FORMATS
-from ..job import FlattenJob, run_flatten
-from ._options import add_map_options, add_scene_mesh_arg, job_from_args
-from ._report import Progress, add_progress_args, print_map_report
-from ._texture import add_up_arg
+from conformap.cli._options import add_map_options, add_scene_mesh_arg, job_from_args
+from conformap.cli._report import Progress, add_progress_args, print_map_report
+from conformap.cli._texture import add_up_arg
+from conformap.io import FORMATS
+from conformap.job import FlattenJob, run_flatten
+from conformap.texture.flatten import PROJECTIONS
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True

@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import gallery as surfaces
-from .._exceptions import MeshWriteError
-from ..io import write_bytes
-from ..sphere import sphere_map
-from ._report import Progress, add_progress_args
+from conformap import gallery as surfaces
+from conformap._exceptions import MeshWriteError
+from conformap.cli._report import Progress, add_progress_args
+from conformap.io.files import write_bytes
+from conformap.maps.sphere import sphere_map
 
 HELP = "regenerate the paper's experiments as images and an index.html"
 
@@ -38,7 +38,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 def _figure1(kit: _Kit):
     """Figure 1: checkerboard on a bumpy sphere."""
-    from ..render import render_surface, tile
+    from conformap.render import render_surface, tile
 
     size, mapped = kit.size, kit.mapped
     V, F = surfaces.bumpy_sphere(5)
@@ -61,7 +61,7 @@ def _figure1(kit: _Kit):
 
 def _figure2(kit: _Kit):
     """Figure 2: a photograph on a tooth."""
-    from ..render import render_surface
+    from conformap.render import render_surface
 
     size, mapped = kit.size, kit.mapped
     V, F = surfaces.tooth(5)
@@ -79,7 +79,7 @@ def _figure2(kit: _Kit):
 
 def _figure3(kit: _Kit):
     """Figure 3: a vase, outside and inside."""
-    from ..render import render_surface, tile
+    from conformap.render import render_surface, tile
 
     size, mapped = kit.size, kit.mapped
     V, F = surfaces.vase()
@@ -102,8 +102,8 @@ def _figure3(kit: _Kit):
 
 def _figure4(kit: _Kit):
     """Figure 4: a real brain (pycortex S1, decimated) coloured by mean curvature, its sphere and its flat map."""
-    from ..laplacian import mean_curvature
-    from ..render import flat_figure
+    from conformap.linalg.laplacian import mean_curvature
+    from conformap.render import flat_figure
 
     V, F = surfaces.pycortex_brain()
     H = mean_curvature(V, F)
@@ -132,7 +132,7 @@ def _figure4(kit: _Kit):
 
 def _figure5(kit: _Kit):
     """Figure 5: orthogonal grids with two pole choices."""
-    from ..render import render_surface, tile
+    from conformap.render import render_surface, tile
 
     size, mapped = kit.size, kit.mapped
     V, F = surfaces.ellipsoid((1.4, 1.0, 0.8), 5)
@@ -156,7 +156,7 @@ def _figure5(kit: _Kit):
 
 def _figure6(kit: _Kit):
     """Figure 6: one surface at four resolutions."""
-    from ..render import render_surface, tile
+    from conformap.render import render_surface, tile
 
     size, mapped = kit.size, kit.mapped
     panels, sizes, first = [], [], None
@@ -181,8 +181,8 @@ def _figure6(kit: _Kit):
 
 def _figure7(kit: _Kit):
     """Figure 7: affine changes of the texture."""
-    from ..render import render_surface, tile
-    from ..texture import affine_uv
+    from conformap.render import render_surface, tile
+    from conformap.texture import affine_uv
 
     size, mapped = kit.size, kit.mapped
     V, F = surfaces.bumpy_sphere(4)
@@ -221,14 +221,14 @@ class _Kit:
     """What every figure uses: the panel size, the three textures and the map + texture coordinates."""
 
     def __init__(self, size: tuple[int, int]):
-        from ..texture import checkerboard, grid_texture, photo_texture
+        from conformap.texture import checkerboard, grid_texture, photo_texture
 
         self.size = size
         self.photo, self.checker, self.grid = photo_texture(), checkerboard(), grid_texture()
 
     @staticmethod
     def mapped(V, F, **kw):
-        from ..texture import texture_coordinates
+        from conformap.texture import texture_coordinates
 
         north = kw.pop("north", int(np.argmax(V[:, 2])))
         m = sphere_map(V, F, north=north, **kw)
@@ -242,7 +242,7 @@ def _stats(m) -> dict[str, float]:
 
 
 def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
-    from ..export import write_png
+    from conformap.texture.export import write_png
 
     kit = _Kit(size)
     figs: list[dict[str, Any]] = []
@@ -255,8 +255,8 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
 
 def _decimated(mesh: tuple[np.ndarray, np.ndarray], targets) -> list[tuple[np.ndarray, np.ndarray]]:
     """The surface decimated to about each target triangle count (VTK quadric decimation)."""
-    from ..checks import validate
-    from ..render import pyvista
+    from conformap.mesh.checks import validate
+    from conformap.render import pyvista
 
     pv = pyvista()
     V, F = mesh

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from ..io import FORMATS, WRITE_FORMATS, output_format
-from ..job import OVERLAY_SUFFIXES, MapJob, check_output_path, run_map
-from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
-from ._report import Progress, add_progress_args, print_map_report, print_map_reports
+from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
+from conformap.cli._report import Progress, add_progress_args, print_map_report, print_map_reports
+from conformap.io import FORMATS, WRITE_FORMATS, output_format
+from conformap.job import OVERLAY_SUFFIXES, MapJob, check_output_path, run_map
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True

@@ -9,9 +9,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..disk import DiskMap
-from ..io import json_text
-from ..job import (
+from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args, read_input
+from conformap.cli._report import Progress, add_progress_args, print_map_report
+from conformap.cli._texture import add_image_args, add_up_arg
+from conformap.io.files import json_text
+from conformap.job import (
     TextureJob,
     check_output_path,
     choose_image,
@@ -21,11 +23,9 @@ from ..job import (
     resolved_up,
     textured,
 )
-from ..render import VIEWS, colour_range, render_surface
-from ..texture import load_image
-from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args, read_input
-from ._report import Progress, add_progress_args, print_map_report
-from ._texture import add_image_args, add_up_arg
+from conformap.maps.disk import DiskMap
+from conformap.render import VIEWS, colour_range, render_surface
+from conformap.texture import load_image
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True

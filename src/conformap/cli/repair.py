@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import argparse
 
-from ..checks import validate
-from ..export import write_vertex_map
-from ..io import FORMATS, WRITE_FORMATS, json_text, output_format, write_mesh
-from ..job import check_output_path
-from ..prepare import HANDLE_SIZE
-from ..repair import MERGE_TOLERANCE, repair_mesh, require_faces
-from ._options import add_scene_mesh_arg, read_input
-from ._report import Progress, add_progress_args
+from conformap.cli._options import add_scene_mesh_arg, read_input
+from conformap.cli._report import Progress, add_progress_args
+from conformap.io import FORMATS, WRITE_FORMATS, output_format, write_mesh
+from conformap.io.files import json_text
+from conformap.job import check_output_path
+from conformap.mesh.checks import validate
+from conformap.mesh.prepare import HANDLE_SIZE
+from conformap.mesh.repair import MERGE_TOLERANCE, repair_mesh, require_faces
+from conformap.texture.export import write_vertex_map
 
 HELP = "repair a mesh (duplicates, degenerate faces, orientation, pinched vertices) and say what changed"
 
@@ -51,7 +52,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .._exceptions import OptionError
+    from conformap._exceptions import OptionError
 
     if not args.tolerance >= 0 or args.tolerance == float("inf"):
         raise OptionError(f"--tolerance must be a finite number >= 0, got {args.tolerance!r}")
@@ -110,7 +111,7 @@ def _remove_handles(V, F, vertex_map, size):
     """Cut tiny handles of a repaired closed surface; the index map grows with the copies (and -1 per centre)."""
     import numpy as np
 
-    from ..prepare import cut_handles
+    from conformap.mesh.prepare import cut_handles
 
     V2, F2, extra, cut, said = cut_handles(V, F, np.zeros(0, np.int64), size)
     if not cut:

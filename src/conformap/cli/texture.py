@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import argparse
 
-from ..export import TEXTURED_FORMATS
-from ..job import TextureJob, run_texture
-from ._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
-from ._report import Progress, add_progress_args, print_map_report
-from ._texture import add_image_args, add_up_arg
+from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
+from conformap.cli._report import Progress, add_progress_args, print_map_report
+from conformap.cli._texture import add_image_args, add_up_arg
+from conformap.job import TextureJob, run_texture
+from conformap.texture.export import TEXTURED_FORMATS
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True

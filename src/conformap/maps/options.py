@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from ._exceptions import OptionError
-from .solve import SOLVERS
+from conformap._exceptions import OptionError
+from conformap.linalg.solve import SOLVERS
 
 __all__ = ["MapOptions", "METHODS", "NORMALIZE", "QUALITIES", "SOLVERS", "CLI_FIELDS", "refine_schedule"]
 
@@ -77,7 +77,7 @@ class MapOptions:
     north_point : (3,) floats, optional
         A surface point for the north pole instead of ``north``.
     solver : {"auto", "direct", "cg", "amg"}
-        The linear solver (default ``"auto"``: see :func:`conformap.solve.resolve_solver`).
+        The linear solver (default ``"auto"``: see :func:`conformap.linalg.solve.resolve_solver`).
     quality : {"fast", "balanced", "best"}, optional
         How much refinement the conformal method does (default ``"balanced"``): the steps per
         pass in :data:`QUALITY_STEPS` (``fast`` 4 steps in all, in one pass, ``balanced`` 50,

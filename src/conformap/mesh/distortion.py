@@ -8,9 +8,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels
-from ._numeric import cross_rows, dot_rows
-from .geometry import corner_products, face_areas, orientation, planar_orientation, unit_scale, vertex_areas
+from conformap._compiled import kernels as _kernels
+from conformap._numeric import cross_rows, dot_rows
+from conformap.mesh.geometry import (
+    corner_products,
+    face_areas,
+    orientation,
+    planar_orientation,
+    unit_scale,
+    vertex_areas,
+)
 
 __all__ = [
     "vertex_distortion",
@@ -102,7 +109,7 @@ def degree(S: np.ndarray, F: np.ndarray) -> float:
 
 
 def flipped_faces(S: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Indices of flipped triangles: those whose exact :func:`~conformap.geometry.orientation` is not positive.
+    """Indices of flipped triangles: those whose exact :func:`~conformap.mesh.geometry.orientation` is not positive.
 
     A triangle whose three points lie on a great circle (its chord triangle through the centre)
     or that collapsed counts as flipped.
@@ -204,7 +211,7 @@ def coverage(omega: np.ndarray, flipped: np.ndarray | None = None) -> tuple[floa
     ----------
     omega : (m,) float array, the faces' :func:`solid_angles`
     flipped : (m,) bool array, optional
-        The flipped faces by :func:`~conformap.geometry.orientation` (default: ``omega <= 0``,
+        The flipped faces by :func:`~conformap.mesh.geometry.orientation` (default: ``omega <= 0``,
         which differs only where a face's points lie exactly on a great circle).
 
     Returns

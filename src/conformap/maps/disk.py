@@ -14,7 +14,7 @@ The paper's future work names surfaces with boundary; an open scan of a face or 
   disk's start where LSCM folds a triangle, then the same refinement with every vertex free.
 
 The refinement is the sphere map's own (:func:`conformap.refine.refine_angles` through
-:func:`conformap.stages.refine_stage` and :func:`~conformap.stages.mean_error_stage`): a
+:func:`conformap.maps.stages.refine_stage` and :func:`~conformap.maps.stages.mean_error_stage`): a
 planar map is carried as the points ``(x, y, 1)``, whose chord triangles have the plane's
 angles and whose ``det(p0, p1, p2)`` is twice the signed planar area, and a
 :class:`PlaneSpace` says how those points may move.
@@ -30,17 +30,17 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ._exceptions import OptionError
-from ._numeric import inverse_permutation
-from .checks import MeshReport, check_mesh
-from .distortion import planar_areas, planar_summary
-from .geometry import boundary_loops, edges, face_areas, planar_orientation, unit_scale
-from .laplacian import cotangent_laplacian, edge_weight_laplacian
-from .options import MapOptions, refine_schedule
-from .ordering import spatial_layout
-from .refine import WEIGHT_CAP, WEIGHT_FLOOR
-from .solve import SPDFactor, solve_dirichlet
-from .stages import MapContext, Step, StepKind, mean_error_stage, refine_stage
+from conformap._exceptions import OptionError
+from conformap._numeric import inverse_permutation
+from conformap.linalg.laplacian import cotangent_laplacian, edge_weight_laplacian
+from conformap.linalg.solve import SPDFactor, solve_dirichlet
+from conformap.maps.options import MapOptions, refine_schedule
+from conformap.maps.stages import MapContext, Step, StepKind, mean_error_stage, refine_stage
+from conformap.mesh.checks import MeshReport, check_mesh
+from conformap.mesh.distortion import planar_areas, planar_summary
+from conformap.mesh.geometry import boundary_loops, edges, face_areas, planar_orientation, unit_scale
+from conformap.mesh.ordering import spatial_layout
+from conformap.refine import WEIGHT_CAP, WEIGHT_FLOOR
 
 __all__ = ["DiskMap", "PlaneSpace", "disk_map", "lscm", "tutte_map", "TARGETS", "BOUNDARIES"]
 
@@ -147,7 +147,7 @@ def lscm(V: np.ndarray, F: np.ndarray, loop: np.ndarray, D: sp.spmatrix | None =
     --------
     >>> import numpy as np
     >>> from conformap import gallery
-    >>> from conformap.geometry import boundary_loops
+    >>> from conformap.mesh.geometry import boundary_loops
     >>> V, F = gallery.disk_patch(4)  # a flat disk: LSCM is a similarity of it
     >>> w = lscm(V, F, boundary_loops(F)[0])
     >>> z = V[:, 0] + 1j * V[:, 1]
@@ -186,7 +186,7 @@ def tutte_map(V: np.ndarray, F: np.ndarray, loop: np.ndarray | None = None) -> n
     --------
     >>> import numpy as np
     >>> from conformap import gallery
-    >>> from conformap.distortion import planar_areas
+    >>> from conformap.mesh.distortion import planar_areas
     >>> V, F = gallery.face_patch(8)
     >>> bool((planar_areas(tutte_map(V, F), F) > 0).all())
     True
@@ -246,7 +246,7 @@ class DiskMap:
         return (xy - lo) / float((xy.max(axis=0) - lo).max())
 
     def distortion(self) -> dict[str, float]:
-        """:func:`~conformap.distortion.planar_summary` of the map."""
+        """:func:`~conformap.mesh.distortion.planar_summary` of the map."""
         return planar_summary(self.V, self.w, self.F, self.boundary, circle=self.target == "disk")
 
     @property

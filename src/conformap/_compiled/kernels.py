@@ -7,7 +7,7 @@ of a step, and the step's vertex-wise arithmetic (two arctan2 a face instead of 
 checks' and the factorisations' combinatorics, O(size) where numpy sorts: counting sorts, runs of
 equal keys, union-find components and the nested-dissection order. Their gains are measured by
 ``benchmarks/`` (see the documentation's benchmarks page). Built once per machine ahead of time into an extension module
-(:mod:`conformap._aot`, about 15 s; a millisecond to load), used for meshes of every size; where
+(:mod:`conformap._compiled.aot`, about 15 s; a millisecond to load), used for meshes of every size; where
 that cannot be built, numba's JIT-compiled kernels serve meshes of at least :data:`MIN_FACES` faces.
 
 :func:`available` returns the kernels for a mesh's size, :func:`load` whichever kind there is and
@@ -23,11 +23,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from . import _aot
-from ._optional import installed
+from conformap._compiled import aot as _aot
+from conformap._optional import installed
 
 #: Meshes with fewer faces than this use numpy unless the kernels are built ahead of time
-#: (:mod:`conformap._aot`, a millisecond to load): numba's JIT-compiled ones cost 0.75-0.85 s a
+#: (:mod:`conformap._compiled.aot`, a millisecond to load): numba's JIT-compiled ones cost 0.75-0.85 s a
 #: process to import and set up, more than they save on smaller meshes. The built ones serve
 #: every size.
 MIN_FACES = 50000
@@ -39,7 +39,7 @@ MAX_THREADS = 4
 #: mesh has about twice as many faces as vertices).
 MIN_POINTS = MIN_FACES // 2
 #: The shifts and masks that spread 21 bits to every third bit (bit ``i`` to bit ``3 i``): the Z-curve
-#: codes of :func:`conformap.ordering.morton_codes` and of :func:`corner_sum_codes`.
+#: codes of :func:`conformap.mesh.ordering.morton_codes` and of :func:`corner_sum_codes`.
 MORTON_SPREAD = (
     (32, 0x1F00000000FFFF),
     (16, 0x1F0000FF0000FF),
@@ -117,7 +117,7 @@ def available_points(n: int) -> SimpleNamespace | None:
 
 
 #: Each kernel's types, as numba.pycc declares them (C-contiguous arrays): the ahead-of-time build's
-#: (:mod:`conformap._aot`), whose functions take only these; a call of other types goes to numba's JIT.
+#: (:mod:`conformap._compiled.aot`), whose functions take only these; a call of other types goes to numba's JIT.
 SIGNATURES = {
     "angle_loss": "f8(f8[:,::1], i8[:,::1], f8[:,::1], i8, f8, f8, f8, b1, f8[:,::1], f8[::1], f8[::1])",
     "orientation_cubic": "void(f8[:,::1], f8[:,::1], i8[:,::1], f8[:,::1])",
@@ -148,7 +148,7 @@ SIGNATURES = {
 
 @functools.cache  # loaded once per process (read-only afterwards)
 def _built() -> SimpleNamespace | None:
-    return _aot.load(SIGNATURES, _jit)  # (no numba imported: see conformap._aot)
+    return _aot.load(SIGNATURES, _jit)  # (no numba imported: see conformap._compiled.aot)
 
 
 @functools.cache  # (as _built)
@@ -370,12 +370,12 @@ def lower_quadratic(indptr, indices, data, X):
     return total
 
 
-# Face-wise geometry of the checks and the figures (the same formulas as :mod:`conformap.geometry`
-# and :mod:`conformap.distortion`, in one pass without gathered copies).
+# Face-wise geometry of the checks and the figures (the same formulas as :mod:`conformap.mesh.geometry`
+# and :mod:`conformap.mesh.distortion`, in one pass without gathered copies).
 
 
 def corner_products(V, F, dot, cross):
-    """:func:`conformap.geometry.corner_products` face by face, into ``dot`` and ``cross`` (m, 3)."""
+    """:func:`conformap.mesh.geometry.corner_products` face by face, into ``dot`` and ``cross`` (m, 3)."""
     for f in range(F.shape[0]):
         i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
         e0x, e0y, e0z = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
@@ -392,7 +392,8 @@ def corner_products(V, F, dot, cross):
 
 
 def double_areas(V, F, out):
-    """Twice each face's area, ``|(p2 - p1) x (p0 - p2)|`` as :func:`conformap.geometry.face_areas`, into ``out``."""
+    """Twice each face's area, ``|(p2 - p1) x (p0 - p2)|`` as :func:`conformap.mesh.geometry.face_areas`,
+    into ``out``."""
     for f in range(F.shape[0]):
         i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
         ax, ay, az = V[i2, 0] - V[i1, 0], V[i2, 1] - V[i1, 1], V[i2, 2] - V[i1, 2]
@@ -402,7 +403,7 @@ def double_areas(V, F, out):
 
 
 def zero_area(V, F, eps, out):
-    """:func:`conformap.geometry.zero_area_faces` face by face, into ``out`` (m,) bool."""
+    """:func:`conformap.mesh.geometry.zero_area_faces` face by face, into ``out`` (m,) bool."""
     for f in range(F.shape[0]):
         i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
         e0x, e0y, e0z = V[i2, 0] - V[i1, 0], V[i2, 1] - V[i1, 1], V[i2, 2] - V[i1, 2]
@@ -416,7 +417,7 @@ def zero_area(V, F, eps, out):
 
 
 def signed_volume(V, F, c):
-    """Six times :func:`conformap.geometry.signed_volume`, about the point ``c``."""
+    """Six times :func:`conformap.mesh.geometry.signed_volume`, about the point ``c``."""
     total = 0.0
     for f in range(F.shape[0]):
         i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
@@ -428,7 +429,7 @@ def signed_volume(V, F, c):
 
 
 def solid_angles(S, F, out):
-    """:func:`conformap.distortion.solid_angles` face by face, into ``out`` (m,)."""
+    """:func:`conformap.mesh.distortion.solid_angles` face by face, into ``out`` (m,)."""
     for f in range(F.shape[0]):
         i0, i1, i2 = F[f, 0], F[f, 1], F[f, 2]
         ax, ay, az = S[i0, 0], S[i0, 1], S[i0, 2]
@@ -519,7 +520,7 @@ def both_ways(u, v, start, adj):
 
 
 def nested_dissection(X, start, adj, leaf, perm):
-    """:func:`conformap.ordering.geometric_nested_dissection` part by part (the same cuts and the
+    """:func:`conformap.mesh.ordering.geometric_nested_dissection` part by part (the same cuts and the
     same order) on the graph of :func:`both_ways`; ``perm`` (set to ``arange`` by the caller) ends
     as the elimination order."""
     n = X.shape[0]
@@ -574,7 +575,7 @@ def nested_dissection(X, start, adj, leaf, perm):
 
 
 def corner_sum_codes(V, F, lo, factor, top, out):
-    """:func:`conformap.ordering.morton_codes` of each face's corner sum ``V[F].sum(axis=1)`` (with
+    """:func:`conformap.mesh.ordering.morton_codes` of each face's corner sum ``V[F].sum(axis=1)`` (with
     ``lo`` (3,) and ``factor``, ``top`` as there), into ``out`` (m,) uint64: the face layout's keys.
     (All in uint64: numba turns uint64 and int64 mixed into float64.)"""
     for f in range(F.shape[0]):
@@ -601,3 +602,11 @@ def first_use(F, seen, out):
                 out[k] = v
                 k += 1
     return k
+
+
+def build_module(outdir: str, name: str) -> None:
+    """Build these kernels ahead of time into the module ``name`` in ``outdir`` (run in a child process
+    by :mod:`conformap._compiled.aot`)."""
+    import sys
+
+    _aot.build(outdir, name, SIGNATURES, sys.modules[__name__])

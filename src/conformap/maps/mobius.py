@@ -6,7 +6,7 @@ multiplying matrices. Points of the sphere are carried in homogeneous
 coordinates ``(p : q)`` of the extended plane (``z = p / q``, the north pole is
 ``(1 : 0)``), so the poles and points near them need no special case and lose no
 precision. The plane is identified with the sphere by the projection of
-:func:`conformap.projection.inverse_stereographic`: 0 is the south pole, infinity the north.
+:func:`conformap.mesh.projection.inverse_stereographic`: 0 is the south pole, infinity the north.
 
 Any map to the sphere composed with one of these is still conformal; choosing
 one is how poles and normalisation are set (paper, section 4 and Figure 5).
@@ -18,10 +18,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._numeric import dot_rows, fixed_sample, weighted_median
-from .geometry import face_areas
-from .projection import homogeneous_ratio as _ratio
-from .projection import homogeneous_to_sphere, sphere_to_homogeneous, sphere_to_plane
+from conformap._numeric import dot_rows, fixed_sample, weighted_median
+from conformap.mesh.geometry import face_areas
+from conformap.mesh.projection import homogeneous_ratio as _ratio
+from conformap.mesh.projection import homogeneous_to_sphere, sphere_to_homogeneous, sphere_to_plane
 
 __all__ = [
     "mobius_apply",

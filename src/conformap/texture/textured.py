@@ -1,6 +1,6 @@
 """Texture a surface in one call: its map (sphere or disk) and texture coordinates, as ``conformap texture``.
 
-On top of the pipeline (:mod:`conformap.sphere`, :mod:`conformap.disk`) and the texture stage
+On top of the pipeline (:mod:`conformap.maps.sphere`, :mod:`conformap.maps.disk`) and the texture stage
 (:mod:`conformap.texture`), which knows nothing of how the map was made.
 """
 
@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from .checks import as_mesh_arrays
-from .prepare import boundary_loop_count
-from .texture import UVMesh, affine_uv, texture_coordinates
+from conformap.mesh.checks import as_mesh_arrays
+from conformap.mesh.prepare import boundary_loop_count
+from conformap.texture import UVMesh, affine_uv, texture_coordinates
 
 __all__ = ["texture_mesh"]
 
@@ -63,11 +63,11 @@ def texture_mesh(
     """
     V, F = as_mesh_arrays(V, F)
     if boundary_loop_count(F) == 1:
-        from .disk import disk_map
+        from conformap.maps.disk import disk_map
 
         t = UVMesh(V, F, disk_map(V, F, **map_options).uv, np.arange(len(V)))
     else:
-        from .sphere import sphere_map
+        from conformap.maps.sphere import sphere_map
 
         if "north" not in map_options and "north_point" not in map_options:
             map_options["north"] = int(np.argmax(V[:, "xyz".index(up)]))

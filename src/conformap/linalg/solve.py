@@ -39,9 +39,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from . import _kernels, _tol
-from ._exceptions import MissingDependencyError, OptionError, SolverError
-from ._optional import installed
+from conformap import _tol
+from conformap._compiled import kernels as _kernels
+from conformap._exceptions import MissingDependencyError, OptionError, SolverError
+from conformap._optional import installed
 
 __all__ = [
     "SolveInfo",
@@ -344,7 +345,7 @@ class SPDFactor(_OfMatrix):
         only), so each always solves with its own matrix.
     order : (k,) int array, optional
         A fill-reducing elimination order for CHOLMOD's analysis (e.g.
-        :func:`conformap.ordering.geometric_nested_dissection`); CHOLMOD keeps the better of it
+        :func:`conformap.mesh.ordering.geometric_nested_dissection`); CHOLMOD keeps the better of it
         and its own minimum-degree order. SuperLU ignores it.
 
     Attributes
@@ -459,7 +460,7 @@ class SPDFactor(_OfMatrix):
 
     def refactor_lower(self, L: sp.csc_matrix) -> SPDFactor:
         """:meth:`refactor` given only the lower triangle ``L`` (CSC, sorted), e.g.
-        :meth:`conformap.laplacian.LowerPattern.lower`'s: CHOLMOD takes it as it is."""
+        :meth:`conformap.linalg.laplacian.LowerPattern.lower`'s: CHOLMOD takes it as it is."""
         self._factorise(None, L)
         return self
 
@@ -635,7 +636,7 @@ class LaplacianSolver:
         CG iteration limit (default ``10 * n``).
     lower : (n, n) scipy.sparse.csc_matrix, optional
         ``D``'s lower triangle, sorted, where the caller has it (e.g. from
-        :class:`conformap.laplacian.LowerPattern`, whose pattern the refinement's
+        :class:`conformap.linalg.laplacian.LowerPattern`, whose pattern the refinement's
         preconditioner has too, so that the two share one analysis).
     order : (n,) int array, optional
         An elimination order for the direct method's analysis (see :class:`SPDFactor`).

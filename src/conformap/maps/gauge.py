@@ -11,12 +11,12 @@ gives the moved sphere:
 * :class:`MedianGauge`: half the area in each hemisphere (translation and scale in the
   plane); leaves the rotation about the polar axis, fixed without moving the equator.
 * :class:`AngleGauge`: the least angle error (three parameters); leaves a rotation.
-* :class:`AreaGauge`: the least mean ``|log area ratio|`` (:func:`conformap.mobius.area_normalization`);
+* :class:`AreaGauge`: the least mean ``|log area ratio|`` (:func:`conformap.maps.mobius.area_normalization`);
   leaves a rotation.
 * :class:`PoleGauge`: chosen vertices (or a surface point) at the poles and on the prime
   meridian, then the dilation about the poles by ``normalize``; leaves nothing.
 
-:func:`gauge_for` picks one from :class:`~conformap.options.MapOptions`.
+:func:`gauge_for` picks one from :class:`~conformap.maps.options.MapOptions`.
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from ._exceptions import OptionError
-from ._numeric import first_best
-from .mobius import (
+from conformap._exceptions import OptionError
+from conformap._numeric import first_best
+from conformap.maps.mobius import (
     area_normalization,
     best_rotation,
     mobius_apply_sphere,
@@ -37,9 +37,9 @@ from .mobius import (
     mobius_from_points,
     pole_normalization,
 )
-from .options import MapOptions
-from .projection import inverse_stereographic, sphere_to_plane
-from .stages import MapContext, Step, StepKind, area_refine_stage, normalize_planar, polish_stage
+from conformap.maps.options import MapOptions
+from conformap.maps.stages import MapContext, Step, StepKind, area_refine_stage, normalize_planar, polish_stage
+from conformap.mesh.projection import inverse_stereographic, sphere_to_plane
 
 __all__ = [
     "MedianGauge",
@@ -134,7 +134,8 @@ def _rotated(ctx: MapContext, S: np.ndarray, about_z: bool = False) -> tuple[np.
 
 @dataclass(frozen=True)
 class MedianGauge:
-    """Half the area in each hemisphere: the plane's translation and scale (:func:`conformap.stages.normalize_planar`).
+    """Half the area in each hemisphere: the plane's translation and scale
+    (:func:`conformap.maps.stages.normalize_planar`).
 
     The projection already chose it for the paper's map; after a refinement (which moves
     the map along the nearly free Moebius directions) it is chosen again. The rotation
@@ -157,7 +158,7 @@ class MedianGauge:
 class AngleGauge:
     """The Moebius map with the least angle error; the rotation it leaves is fixed by :func:`orientation_fit`.
 
-    ``search=False`` when the conformal method's :func:`~conformap.stages.angle_gauge_stage`
+    ``search=False`` when the conformal method's :func:`~conformap.maps.stages.angle_gauge_stage`
     already chose it (before its last refinements).
     """
 
@@ -188,8 +189,8 @@ class AngleGauge:
 class AreaGauge:
     """The Moebius map with the least mean ``|log area ratio|``, then (conformal method) an area refinement.
 
-    ``refine_iterations`` bounds :func:`~conformap.stages.area_refine_stage` (0: none); after it,
-    the worst-corner polish (:func:`~conformap.stages.polish_stage`, up to ``polish`` steps) that
+    ``refine_iterations`` bounds :func:`~conformap.maps.stages.area_refine_stage` (0: none); after it,
+    the worst-corner polish (:func:`~conformap.maps.stages.polish_stage`, up to ``polish`` steps) that
     the map would otherwise have run before the gauge (a polished patch runs its triangles up
     against flipping and stalls a pass after it). The rotation left
     is fixed by :func:`orientation_fit`.
@@ -222,7 +223,7 @@ class PoleGauge:
     numbers of them all) the vertex of that
     triangle nearest to the surface point, whose interpolated image is then pinned exactly
     on the pole. ``south`` defaults to the vertex farthest from the north pole in geodesic
-    distance (:mod:`conformap.geodesic`), ``meridian`` to the one farthest from both (ties,
+    distance (:mod:`conformap.linalg.geodesic`), ``meridian`` to the one farthest from both (ties,
     to rounding, to the lowest input number: :func:`conformap._numeric.first_best`).
     Three points fix the map up to the dilation about the poles, chosen by ``dilation``:
     ``"median"`` half the area per hemisphere, ``"angle"`` or ``"area"`` the least error.

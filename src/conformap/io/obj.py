@@ -18,8 +18,8 @@ import warnings
 
 import numpy as np
 
-from ._exceptions import MeshReadError, NotTriangleMeshError
-from ._optional import installed
+from conformap._exceptions import MeshReadError, NotTriangleMeshError
+from conformap._optional import installed
 
 __all__ = ["read_obj", "obj_bytes"]
 

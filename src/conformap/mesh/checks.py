@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ._exceptions import (
+from conformap._exceptions import (
     DegenerateFaceError,
     DisconnectedError,
     DuplicateFaceError,
@@ -32,7 +32,7 @@ from ._exceptions import (
     OrientationError,
     UnreferencedVertexError,
 )
-from .geometry import (
+from conformap.mesh.geometry import (
     boundary_loop_sizes,
     corner_fans,
     edges,
@@ -393,10 +393,10 @@ def _check_boundary(mesh: _Mesh) -> list[Problem]:
     if mesh.target == "disk":
         way = (
             "a disk map needs exactly one boundary loop: --fill-holes closes all loops but the largest "
-            "(in Python: conformap.prepare.pieces(V, F, fill=True, keep_loops=1))"
+            "(in Python: conformap.mesh.prepare.pieces(V, F, fill=True, keep_loops=1))"
         )
     else:
-        way = "a sphere map needs a closed surface: --fill-holes closes the holes (conformap.prepare.pieces)" + (
+        way = "a sphere map needs a closed surface: --fill-holes closes the holes (conformap.mesh.prepare.pieces)" + (
             ", or map the surface to the disk, as `conformap map` does by default for one loop (--target disk)"
             if rep.n_boundary_loops == 1
             else ", or close all but the largest and map to the disk (--target disk --fill-holes)"
@@ -457,7 +457,7 @@ def _check_components(mesh: _Mesh) -> list[Problem]:
     msg = (
         f"mesh has {comp.size} connected components (faces per component, largest first: "
         f"{sorted(sizes.tolist(), reverse=True)[:N_FIRST]}); map the largest with --component largest, "
-        "each one separately with --component all, or one by number with --component N (conformap.prepare.pieces)"
+        "each one separately with --component all, or one by number with --component N (conformap.mesh.prepare.pieces)"
     )
     return [Problem(DisconnectedError, msg, int(comp.size), [])]
 
@@ -483,7 +483,7 @@ def _check_genus(mesh: _Mesh) -> list[Problem]:
         f"surface has genus {rep.genus} (Euler characteristic {chi}, expected {2 - loops}): it has handles, and a "
         f"map to {target} needs genus 0: cut the surface along each handle first, or, if the handles are tiny "
         "(scanning or remeshing artefacts), cut and cap them with --remove-handles [SIZE] on map or repair "
-        "(conformap.prepare.remove_handles)"
+        "(conformap.mesh.prepare.remove_handles)"
     )
     return [Problem(GenusError, msg, rep.genus, [])]
 

@@ -4,7 +4,7 @@ The paper's recipe is two stages: :func:`solve_stage` (the puncture's right-hand
 ``a - ib`` of section 3.2 and the two solves of section 3.3) and :func:`project_stage`
 (normalisation in the plane and the inverse stereographic projection of section 3.4).
 The default ``"conformal"`` method then runs :func:`repair_stage`, :func:`refine_stage`,
-:func:`angle_gauge_stage` and :func:`mean_error_stage`; a gauge of :mod:`conformap.gauge`
+:func:`angle_gauge_stage` and :func:`mean_error_stage`; a gauge of :mod:`conformap.maps.gauge`
 fixes the Moebius freedom; :func:`final_repair_stage` untangles what rounding in a
 Moebius map folded. :class:`conformap.SphereMapper` lists them; each can be timed
 (``Step.seconds``) and swapped on its own.
@@ -25,15 +25,16 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from . import _kernels
-from ._numeric import first_best, fixed_sample, inverse_permutation, weighted_median
-from .distortion import corner_angles, flipped_faces, log_area_ratio
-from .geodesic import HeatGeodesics
-from .geometry import face_areas, shape_quality, vertex_areas
-from .laplacian import LowerPattern, cotangents
-from .mobius import direction_fit_mobius, mobius_apply_sphere, optimal_mobius
-from .projection import HALF_TURN, inverse_stereographic, sphere_to_plane
-from .refine import (
+from conformap._compiled import kernels as _kernels
+from conformap._numeric import first_best, fixed_sample, inverse_permutation, weighted_median
+from conformap.linalg.geodesic import HeatGeodesics
+from conformap.linalg.laplacian import LowerPattern, cotangents
+from conformap.linalg.solve import LaplacianSolver, SolveInfo, solve_dirichlet
+from conformap.maps.mobius import direction_fit_mobius, mobius_apply_sphere, optimal_mobius
+from conformap.mesh.distortion import corner_angles, flipped_faces, log_area_ratio
+from conformap.mesh.geometry import face_areas, shape_quality, vertex_areas
+from conformap.mesh.projection import HALF_TURN, inverse_stereographic, sphere_to_plane
+from conformap.refine import (
     POLISH_DEGREES,
     SPHERE,
     PreconditionerSlot,
@@ -46,7 +47,6 @@ from .refine import (
     refine_angles,
     repair_flips,
 )
-from .solve import LaplacianSolver, SolveInfo, solve_dirichlet
 
 __all__ = [
     "StepKind",
@@ -215,7 +215,7 @@ class MapContext:
     solver : LaplacianSolver or None, its factorisation (None where no stage needs it)
     space : SphereSpace, optional
         Where the refinements move the points: the unit sphere, or a planar map's
-        (:class:`conformap.disk.PlaneSpace`, points ``(x, y, 1)``).
+        (:class:`conformap.maps.disk.PlaneSpace`, points ``(x, y, 1)``).
     pattern : LowerPattern, optional
         The mesh's edge pattern, when the mapper built ``D`` from it (the refinement's
         preconditioner fills it in anew each pass).
@@ -223,13 +223,13 @@ class MapContext:
         The input's cotangents, when the caller has them.
     face_order : (m,) int array, optional
         Where ``F`` holds the input's faces in another order (``F = F_input[face_order]``, a
-        cache-friendly one: :func:`conformap.ordering.spatial_face_order`), the input's number of
+        cache-friendly one: :func:`conformap.mesh.ordering.spatial_face_order`), the input's number of
         each row: :meth:`input_face` and :meth:`context_face` translate, steps report the input's
         numbers, and ties and samples go by them.
     vertex_order : (n,) int array, optional
         Likewise for the vertices (``V = V_input[vertex_order]``, ``F`` in these numbers):
         :meth:`input_vertex`, :meth:`context_vertex`, :meth:`vertex_sample` and :meth:`to_input`
-        translate (:func:`conformap.ordering.spatial_layout`).
+        translate (:func:`conformap.mesh.ordering.spatial_layout`).
     """
 
     def __init__(
@@ -297,7 +297,7 @@ class MapContext:
     def centroid_directions(self) -> tuple[np.ndarray, np.ndarray]:
         """Each vertex's direction from the surface's area-weighted centroid, and its weight.
 
-        The target of the default orientation (:func:`conformap.gauge.orientation_fit`):
+        The target of the default orientation (:func:`conformap.maps.gauge.orientation_fit`):
         weights are the vertex areas, zero for a vertex at the centroid itself.
         """
         w = self.vertex_areas
@@ -368,7 +368,7 @@ class MapContext:
         return verts, objective
 
     def angle_mobius(self, S: np.ndarray, *, fix_poles: bool = False) -> tuple[np.ndarray, float, float]:
-        """:func:`~conformap.mobius.optimal_mobius` of the angle energy on a fixed sample of faces.
+        """:func:`~conformap.maps.mobius.optimal_mobius` of the angle energy on a fixed sample of faces.
 
         Only the sample's vertices are transformed while searching (a 150k-vertex map: 20 times
         fewer points per evaluation). ``fix_poles``: a dilation about the poles only (Newton's
@@ -402,7 +402,7 @@ class OneMap:
     this map's own, in the CHOLMOD analysis of the mapper's cotangent factor (the correction's
     too): factors sharing an analysis take turns in it, each refactorising its own matrix when
     another held it last, so maps of one mapper, even in threads at once, never solve with
-    another's matrix (:class:`conformap.solve.SPDFactor`).
+    another's matrix (:class:`conformap.linalg.solve.SPDFactor`).
     """
 
     def __init__(self, context: MapContext, steps: Callable[[int], None] | None = None):
@@ -565,7 +565,7 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     the discrete solution approximates a pole. In a chart centred on the puncture (the
     sphere turned so the puncture is at the south pole, then projected), the
     :data:`HOLD_SHARE` of the vertices nearest the antipode keep their positions and all
-    others are replaced by their harmonic extension (:func:`conformap.solve.solve_dirichlet`
+    others are replaced by their harmonic extension (:func:`conformap.linalg.solve.solve_dirichlet`
     with the cotangent matrix): Choi, Lam and Lui's second step, whose Beltrami solve is
     exactly this harmonic extension for a piecewise-linear map. Kept only when it lowers
     the mean angle error; it may fold triangles, which the flip repair then untangles.
@@ -687,7 +687,7 @@ def angle_gauge_stage(
     The chord triangles' angles depend on the Moebius gauge (much on coarse meshes). The
     gauge is kept only when it lowers the energy and flips nothing (its objective sees a
     sample of faces). With ``orient`` (a map without poles) the Moebius map that turns each
-    vertex towards its direction from the centroid (:func:`conformap.mobius.direction_fit_mobius`)
+    vertex towards its direction from the centroid (:func:`conformap.maps.mobius.direction_fit_mobius`)
     is taken instead where its mean angle error (on the gauge's face sample) is at most
     :data:`ORIENT_MEAN_SLACK` above the angle gauge's: on fine meshes the angle energy barely
     tells boosts apart, and the brains' superior side then lands near the north, the area

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ._exceptions import MeshWriteError
-from ._optional import require
-from .io import mesh_suffix, write_all, write_bytes
-from .texture import UVMesh
+from conformap._exceptions import MeshWriteError
+from conformap._optional import require
+from conformap.io import mesh_suffix
+from conformap.io.files import write_all, write_bytes
+from conformap.texture import UVMesh
 
 __all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png", "uv_into_obj"]
 
@@ -97,7 +98,7 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
     """
     p = Path(path)
     if img is None:
-        from .texture import photo_texture
+        from conformap.texture import photo_texture
 
         img = photo_texture()
     suffix = p.suffix.lower()
@@ -118,7 +119,7 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
     elif suffix == ".obj":
         # (written here, not by trimesh: its writer and its import took 1.0 and 0.5 s of the brain's
         # 8 s texture command, and spelled the numbers to 8 decimals)
-        from ._obj import textured_obj_bytes
+        from conformap.io.obj import textured_obj_bytes
 
         files += [
             (stem.with_suffix(".png"), png_bytes(img[..., :3]), "PNG"),
@@ -191,13 +192,13 @@ def uv_into_obj(
     -------
     list of pathlib.Path
     """
-    from ._obj import BOM
+    from conformap.io.obj import BOM
 
     src, p = Path(source), Path(path)
     if p.suffix.lower() != ".obj" or src.suffix.lower() != ".obj":
         raise MeshWriteError(f"{p}: texture coordinates go into a copy of an OBJ input as OBJ (got {src.name})")
     if img is None:
-        from .texture import photo_texture
+        from conformap.texture import photo_texture
 
         img = photo_texture()
     text = src.read_bytes().removeprefix(BOM).decode("utf-8", errors="replace").splitlines()

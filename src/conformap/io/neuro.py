@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from ._exceptions import MeshReadError, MeshWriteError
-from ._numeric import as_float64
-from ._optional import require
+from conformap._exceptions import MeshReadError, MeshWriteError
+from conformap._numeric import as_float64
+from conformap._optional import require
 
 __all__ = [
     "FREESURFER_MAGIC",
@@ -77,7 +77,7 @@ def _magic(path: str | os.PathLike) -> bytes:
 
 def _write_bytes_gz(path: str | os.PathLike, data: bytes, what: str, gz_suffix: str = ".gz"):
     """Write ``data`` atomically, gzipped when ``path`` ends in ``gz_suffix`` (mtime 0: the same bytes every run)."""
-    from .io import write_bytes
+    from conformap.io.files import write_bytes
 
     if str(path).lower().endswith(gz_suffix):
         data = gzip.compress(data, mtime=0)
@@ -106,7 +106,7 @@ def read_freesurfer(path: str | os.PathLike):
     MeshReadError
         For a truncated or otherwise unreadable file.
     """
-    from .io import MeshFile
+    from conformap.io.files import MeshFile
 
     fsio = require("nibabel.freesurfer.io", extra="neuro", package="nibabel", feature="reading FreeSurfer surfaces")
     try:
@@ -128,7 +128,7 @@ def read_gifti(path: str | os.PathLike):
     MeshReadError
         If the file is unreadable or holds no point set and triangles.
     """
-    from .io import MeshFile
+    from conformap.io.files import MeshFile
 
     nib = require("nibabel", extra="neuro", feature="reading GIFTI surfaces")
     try:
@@ -167,7 +167,7 @@ def write_freesurfer(path: str | os.PathLike, V: np.ndarray, F: np.ndarray, *, v
     -------
     pathlib.Path
     """
-    from .io import atomic_write
+    from conformap.io.files import atomic_write
 
     fsio = require("nibabel.freesurfer.io", extra="neuro", package="nibabel", feature="writing FreeSurfer surfaces")
     V, F = np.asarray(V, dtype=np.float64), np.asarray(F)
@@ -298,7 +298,7 @@ def write_overlay(path: str | os.PathLike, values: np.ndarray, *, structure: str
     """
     import io as _io
 
-    from .io import atomic_write, write_bytes
+    from conformap.io.files import atomic_write, write_bytes
 
     values = np.asarray(values, dtype=float).ravel()
     fmt = overlay_format(path)

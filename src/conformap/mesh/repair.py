@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels
-from ._exceptions import NotTriangleMeshError
-from .checks import as_mesh_arrays
-from .geometry import (
+from conformap._compiled import kernels as _kernels
+from conformap._exceptions import NotTriangleMeshError
+from conformap.mesh.checks import as_mesh_arrays
+from conformap.mesh.geometry import (
     component_labels,
     edges,
     face_components,

@@ -31,13 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from . import _kernels
-from ._numeric import cross_rows, dot_rows
-from .distortion import corner_angles, flipped_faces
-from .geometry import component_labels, face_areas, faces_touching
-from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
-from .projection import inverse_stereographic, rotation_to_south, sphere_to_plane
-from .solve import MultigridPreconditioner, SPDFactor
+from conformap._compiled import kernels as _kernels
+from conformap._numeric import cross_rows, dot_rows
+from conformap.linalg.laplacian import LowerPattern, cotangents, edge_weight_laplacian
+from conformap.linalg.solve import MultigridPreconditioner, SPDFactor
+from conformap.mesh.distortion import corner_angles, flipped_faces
+from conformap.mesh.geometry import component_labels, face_areas, faces_touching
+from conformap.mesh.projection import inverse_stereographic, rotation_to_south, sphere_to_plane
 
 __all__ = [
     "PolishInfo",
@@ -199,8 +199,8 @@ def angle_energy(
         ``e^2 (1 + e^2 / tau^2)`` (e.g. a smoothed ``|e|`` to minimise the mean error itself).
     compiled : bool, optional
         Sum with the compiled kernels (the ``fast`` extra, where installed) or with numpy; by
-        default as :func:`conformap._kernels.available` chooses (every size with the kernels built
-        ahead of time; numba's JIT-compiled ones from :data:`conformap._kernels.MIN_FACES` faces,
+        default as :func:`conformap._compiled.kernels.available` chooses (every size with the kernels built
+        ahead of time; numba's JIT-compiled ones from :data:`conformap._compiled.kernels.MIN_FACES` faces,
         where they repay importing numba).
 
     Returns
@@ -333,7 +333,7 @@ def log_area_energy(
     Examples
     --------
     >>> from conformap import gallery
-    >>> from conformap.geometry import face_areas
+    >>> from conformap.mesh.geometry import face_areas
     >>> S, F = gallery.icosphere(1)
     >>> a = face_areas(S, F)
     >>> E, _ = log_area_energy(S, F, a / a.sum(), 1.0)
@@ -366,9 +366,9 @@ class PreconditionerSlot:
     pattern : LowerPattern, optional
         The mesh's edge pattern, when the caller has it.
     share : SPDFactor, optional
-        See :class:`conformap.solve.SPDFactor`.
+        See :class:`conformap.linalg.solve.SPDFactor`.
     multigrid : bool
-        A multigrid V-cycle (:class:`conformap.solve.MultigridPreconditioner`) in place of the
+        A multigrid V-cycle (:class:`conformap.linalg.solve.MultigridPreconditioner`) in place of the
         factorisation, for maps with the ``"amg"`` solver.
     held : (n,) bool array, optional
         Vertices that do not move (:class:`PatchSpace`'s): their rows and columns are the
@@ -476,7 +476,7 @@ class SphereSpace:
 
     A space gives the steps' tangent part (``tangent``), the point a step lands on
     (``retract``) and the step without its gauge motions (``gauge_free``). The planar maps of
-    :mod:`conformap.disk` give their own (points ``(x, y, 1)``, on which the chord triangles'
+    :mod:`conformap.maps.disk` give their own (points ``(x, y, 1)``, on which the chord triangles'
     angles and ``det(p0, p1, p2)`` are the plane's), so one refinement serves every target.
     """
 
@@ -711,12 +711,12 @@ def refine_angles(
         How the quasi-Newton start is scaled (see ``_lbfgs_direction``); the mean-error
         refinement uses ``"bb1"``.
     space : SphereSpace, optional
-        Where the points move (default the unit sphere; :mod:`conformap.disk` gives the plane's).
+        Where the points move (default the unit sphere; :mod:`conformap.maps.disk` gives the plane's).
     preconditioner : PreconditionerSlot, optional
         Where the preconditioner is kept for the next pass over the same mesh (the map's passes share one).
     max_plain : int, optional
         Plain preconditioned steps before the L-BFGS ones at most (default: until one gains less
-        than :data:`QN_SWITCH`; see :data:`conformap.options.QUALITY_MAX_PLAIN`).
+        than :data:`QN_SWITCH`; see :data:`conformap.maps.options.QUALITY_MAX_PLAIN`).
     progress : callable, optional
         Called after each step with the steps taken so far (every run's: a rerun or a race
         below counts on), e.g. to show that a long pass moves.
@@ -735,7 +735,7 @@ def refine_angles(
     --------
     >>> import numpy as np
     >>> from conformap import gallery, sphere_map
-    >>> from conformap.distortion import angle_distortion
+    >>> from conformap.mesh.distortion import angle_distortion
     >>> V, F = gallery.bumpy_sphere(2)
     >>> m = sphere_map(V, F, method="paper")
     >>> S2, info = refine_angles(m.V, m.F, m.S)
@@ -823,7 +823,7 @@ def polish_worst(
     space : SphereSpace, optional
         Where the points move (default the unit sphere): a space whose steps treat each point
         alone, since the patch is refined in its own numbering (not the disk map's
-        :class:`~conformap.disk.PlaneSpace`, which names its boundary by the whole mesh's numbers).
+        :class:`~conformap.maps.disk.PlaneSpace`, which names its boundary by the whole mesh's numbers).
 
     Returns
     -------
@@ -838,7 +838,7 @@ def polish_worst(
 
     >>> import numpy as np
     >>> from conformap import gallery, sphere_map
-    >>> from conformap.distortion import angle_distortion, flipped_faces
+    >>> from conformap.mesh.distortion import angle_distortion, flipped_faces
     >>> V, F = gallery.bumpy_sphere(2)
     >>> S = sphere_map(V, F).S
     >>> S[0] = S[0] + 0.8 * (S[F[F[:, 0] == 0][0, 1]] - S[0])

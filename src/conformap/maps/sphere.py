@@ -1,8 +1,8 @@
 """The conformal map of a closed genus-0 surface onto the unit sphere (paper section 3).
 
 :class:`SphereMapper` checks the mesh, builds the cotangent matrix and factorises it
-once; :meth:`SphereMapper.map` runs the stages of :mod:`conformap.stages` and a gauge of
-:mod:`conformap.gauge` with one validated :class:`~conformap.options.MapOptions`;
+once; :meth:`SphereMapper.map` runs the stages of :mod:`conformap.maps.stages` and a gauge of
+:mod:`conformap.maps.gauge` with one validated :class:`~conformap.maps.options.MapOptions`;
 :func:`sphere_map` is the one-call form.
 
 Two things differ from the paper taken literally:
@@ -30,18 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from ._exceptions import OptionError, SolverError
-from .checks import MeshReport, check_mesh
-from .distortion import distortion_summary
-from .gauge import AreaGauge, PoleGauge, gauge_for, locate_on_surface
-from .geometry import shape_quality, unit_scale
-from .laplacian import LowerPattern, cotangents, edge_weight_laplacian
-from .options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
-from .ordering import geometric_nested_dissection, spatial_layout
-from .projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
-from .refine import POLISH_STEPS, RefineInfo, RepairInfo
-from .solve import LaplacianSolver, SolveInfo, from_lower_triangle, resolve_solver
-from .stages import (
+from conformap._exceptions import OptionError, SolverError
+from conformap.linalg.laplacian import LowerPattern, cotangents, edge_weight_laplacian
+from conformap.linalg.solve import LaplacianSolver, SolveInfo, from_lower_triangle, resolve_solver
+from conformap.maps.gauge import AreaGauge, PoleGauge, gauge_for, locate_on_surface
+from conformap.maps.options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
+from conformap.maps.stages import (
     MapContext,
     Step,
     StepKind,
@@ -60,6 +54,12 @@ from .stages import (
     repair_stage,
     solve_stage,
 )
+from conformap.mesh.checks import MeshReport, check_mesh
+from conformap.mesh.distortion import distortion_summary
+from conformap.mesh.geometry import shape_quality, unit_scale
+from conformap.mesh.ordering import geometric_nested_dissection, spatial_layout
+from conformap.mesh.projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
+from conformap.refine import POLISH_STEPS, RefineInfo, RepairInfo
 
 __all__ = [
     "SphereMap",
@@ -76,7 +76,7 @@ __all__ = [
 ]
 
 #: Meshes of at least this many vertices have their factorisations ordered by nested dissection
-#: (:mod:`conformap.ordering`; one order for the map's, the correction's and the refinement's).
+#: (:mod:`conformap.mesh.ordering`; one order for the map's, the correction's and the refinement's).
 #: Below it CHOLMOD's own AMD order has as little fill or less, and finding ours would cost more
 #: than it saves.
 ORDER_MIN_VERTICES = 250_000
@@ -169,7 +169,7 @@ class SphereMap:
         return [s.line for s in self.steps if s.line is not None]
 
     def distortion(self) -> dict[str, float]:
-        """Distortion figures of this map; see :func:`conformap.distortion.distortion_summary`."""
+        """Distortion figures of this map; see :func:`conformap.mesh.distortion.distortion_summary`."""
         return distortion_summary(self.V, self.S, self.F)
 
     def to_dict(self) -> dict[str, Any]:
@@ -202,7 +202,7 @@ class SphereMapper:
     constructor; each :meth:`map` then costs two triangular solves and its stages.
     Large meshes whose faces are numbered without locality are worked on with their faces in
     Z-curve order and their vertices renumbered to match (``self.context``;
-    :func:`conformap.ordering.spatial_layout`): every result, report line and error names the
+    :func:`conformap.mesh.ordering.spatial_layout`): every result, report line and error names the
     input's faces and vertices all the same, and the result's arrays are in the input's order.
 
     Parameters
@@ -212,8 +212,8 @@ class SphereMapper:
         A closed, manifold, connected genus-0 triangle mesh, oriented consistently
         (inward is fine: it is detected and handled).
     solver : {"auto", "direct", "cg", "amg"}
-        See :mod:`conformap.solve`; ``"auto"`` (default) is resolved for this mesh by
-        :func:`~conformap.solve.resolve_solver` (``self.solver.method`` holds the result).
+        See :mod:`conformap.linalg.solve`; ``"auto"`` (default) is resolved for this mesh by
+        :func:`~conformap.linalg.solve.resolve_solver` (``self.solver.method`` holds the result).
     rtol : float, optional
         CG stopping tolerance.
     progress : callable, optional
@@ -299,12 +299,12 @@ class SphereMapper:
         Parameters
         ----------
         puncture : int, optional
-            Face index for the puncture; default :func:`~conformap.stages.default_puncture`
+            Face index for the puncture; default :func:`~conformap.maps.stages.default_puncture`
             (with ``method="paper"``, next to the north pole when one is chosen).
         options : MapOptions, optional
             All options at once; or give them as keywords (``method``, ``normalize``,
             ``north``, ``south``, ``meridian``, ``north_point``, ``refine_iterations``,
-            ``literal_orientation``; see :class:`~conformap.options.MapOptions`), not both.
+            ``literal_orientation``; see :class:`~conformap.maps.options.MapOptions`), not both.
         progress : callable, optional
             Called with each stage's name as it starts (``"solve"``, ``"project"``,
             ``"correction"``, ``"repair"``, ...), e.g. to print progress or time the stages.
@@ -453,7 +453,7 @@ class SphereMapper:
         )
 
 
-#: Shape quality (:func:`~conformap.geometry.shape_quality`) below which a triangle is named as a
+#: Shape quality (:func:`~conformap.mesh.geometry.shape_quality`) below which a triangle is named as a
 #: needle or sliver when a solve fails: its cotangent weights are then of order 1e6 or more.
 THIN_QUALITY = 1e-6
 
@@ -491,7 +491,7 @@ def stage_label(stage: Callable) -> str:
 
     Examples
     --------
-    >>> from conformap.stages import correction_stage
+    >>> from conformap.maps.stages import correction_stage
     >>> stage_label(correction_stage)
     'correction'
     """
@@ -517,13 +517,13 @@ def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) 
     solver : {"auto", "direct", "cg", "amg"}
         Sparse factorisation reused for both solves, the paper's conjugate gradients or
         multigrid-preconditioned ones; ``"auto"`` (default) picks by the mesh and what is
-        installed (:func:`~conformap.solve.resolve_solver`).
+        installed (:func:`~conformap.linalg.solve.resolve_solver`).
     method : {"conformal", "paper"}
         ``"conformal"`` (default): the paper's map with flips repaired and the
         angle error minimised on the sphere; ``"paper"``: the paper's map alone,
         orientation corrected (degree +1).
     normalize : {"angle", "median", "area"}, optional
-        Moebius gauge (:mod:`conformap.gauge`): least angle error (default for
+        Moebius gauge (:mod:`conformap.maps.gauge`): least angle error (default for
         ``"conformal"``), half the area per hemisphere (default for ``"paper"``), or
         least area distortion (then, with ``"conformal"`` and no poles, a refinement with a
         small area term).
@@ -536,7 +536,7 @@ def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) 
     refine_iterations : int, optional
         Most refinement steps in all, ``"conformal"`` only (fewer: faster, less accurate).
     quality : {"fast", "balanced", "best"}, optional
-        The refinement's preset (default ``"balanced"``; see :class:`~conformap.options.MapOptions`).
+        The refinement's preset (default ``"balanced"``; see :class:`~conformap.maps.options.MapOptions`).
     progress : callable, optional
         Called with each stage's name as it starts (``"validate"``, ..., ``"solve"``, ...).
 

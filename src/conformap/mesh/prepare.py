@@ -16,10 +16,17 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ._exceptions import NonManifoldVertexError, OptionError
-from ._numeric import fixed_sample
-from .checks import check_arrays
-from .geometry import boundary_loop_sizes, boundary_loops, edges, face_components, half_edge_pairs, split_fans
+from conformap._exceptions import NonManifoldVertexError, OptionError
+from conformap._numeric import fixed_sample
+from conformap.mesh.checks import check_arrays
+from conformap.mesh.geometry import (
+    boundary_loop_sizes,
+    boundary_loops,
+    edges,
+    face_components,
+    half_edge_pairs,
+    split_fans,
+)
 
 __all__ = [
     "Piece",
@@ -173,7 +180,7 @@ def fill_holes(
     Examples
     --------
     >>> from conformap import gallery
-    >>> from conformap.checks import validate
+    >>> from conformap.mesh.checks import validate
     >>> V, F = gallery.holed_sphere(2, holes=3)
     >>> V2, F2, holes = fill_holes(V, F)
     >>> len(holes), len(V2) - len(V), validate(V2, F2).valid
@@ -518,7 +525,7 @@ def cut_handles(V, F, extra, max_size):
     cut : list of the handles cut
     said : list of str, the report's lines
     """
-    from .checks import validate
+    from conformap.mesh.checks import validate
 
     problems = validate(V, F).problems
     if problems and problems[0].error.__name__ != "GenusError":

@@ -1,7 +1,7 @@
 """Geometry primitives of a triangle mesh: edges, edge vectors, areas, shape quality, volume.
 
 Plain arrays in and out (``V`` float (n, 3), ``F`` int (m, 3)); nothing here checks the
-mesh (that is :mod:`conformap.checks`) or changes it.
+mesh (that is :mod:`conformap.mesh.checks`) or changes it.
 """
 
 from __future__ import annotations
@@ -12,8 +12,9 @@ from types import SimpleNamespace
 import numpy as np
 import scipy.sparse as sp
 
-from . import _kernels, _tol
-from ._numeric import cross_rows, dot_rows
+from conformap import _tol
+from conformap._compiled import kernels as _kernels
+from conformap._numeric import cross_rows, dot_rows
 
 __all__ = [
     "unit_scale",
@@ -119,7 +120,7 @@ def distinct_pairs(
 
     As ``np.unique`` of the keys ``lo * n + hi`` with its inverse and counts, by two counting sorts
     and one pass over the runs (the compiled ``kernels``): :func:`edges` and
-    :class:`conformap.laplacian.LowerPattern` number a mesh's edges so.
+    :class:`conformap.linalg.laplacian.LowerPattern` number a mesh's edges so.
     """
     order = stable_order(lo, n, stable_order(hi, n, kernels=kernels), kernels)  # (by lo, then hi)
     h = len(order)
@@ -136,7 +137,7 @@ def stable_order(
     """``order`` (default all of ``keys``' indices) stably sorted by ``keys[order]``, integers in ``[0, nkeys)``.
 
     ``np.argsort(keys[order], kind="stable")`` taken back to ``order``'s indices; a counting sort
-    with ``kernels`` (:func:`conformap._kernels.available`'s, which the caller asks for by its mesh's
+    with ``kernels`` (:func:`conformap._compiled.kernels.available`'s, which the caller asks for by its mesh's
     size: the checks of a 655k-vertex mesh sort its 3.9M half-edges this way, 0.5 s by np.unique,
     about 0.05 s so).
     """
@@ -156,7 +157,7 @@ def component_labels(a: np.ndarray, b: np.ndarray, count: int, kernels: SimpleNa
     numbers them; by union-find with ``kernels`` (see :func:`stable_order`).
     """
     if kernels is None:
-        from scipy.sparse.csgraph import connected_components  # (0.08-0.14 s to import: see conformap.solve)
+        from scipy.sparse.csgraph import connected_components  # (0.08-0.14 s to import: see conformap.linalg.solve)
 
         g = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(count, count))
         return connected_components(g, directed=False)[1]

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .projection import spherical_coordinates
+from conformap.mesh.projection import spherical_coordinates
 
 __all__ = [
     "UVMesh",
@@ -287,7 +287,7 @@ def photo_texture() -> np.ndarray:
     -------
     img : (h, w, 3) uint8 array
     """
-    from ._optional import require
+    from conformap._optional import require
 
     cbook = require("matplotlib.cbook", extra="render")
     image = require("PIL.Image", extra="render")
@@ -329,8 +329,8 @@ def load_image(path) -> np.ndarray:
     ImageReadError
         Missing file, or not an image.
     """
-    from ._exceptions import ImageReadError
-    from ._optional import require
+    from conformap._exceptions import ImageReadError
+    from conformap._optional import require
 
     image = require("PIL.Image", extra="texture", package="pillow", feature="reading texture images")
     try:

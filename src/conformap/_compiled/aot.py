@@ -13,7 +13,7 @@ a marker file keeps later processes from trying again and numba's JIT-compiled k
 before. ``CONFORMAP_AOT=0`` turns the built module off.
 
 The module's functions do not check their arguments: another dtype, a strided array or a
-read-only one would be used as if it were of :data:`conformap._kernels.SIGNATURES`' types (wrong
+read-only one would be used as if it were of :data:`conformap._compiled.kernels.SIGNATURES`' types (wrong
 numbers or a crash). So each is wrapped in a check that hands any other call to the JIT-compiled
 kernel (``CONFORMAP_KERNELS_STRICT=1`` raises TypeError instead: the tests run so, to prove every
 call fits).
@@ -41,10 +41,8 @@ from typing import Any
 import numpy as np
 
 #: numba's handling of a division by zero in the kernels: IEEE's inf or nan, as numpy's, not a
-#: test before every division that raises ZeroDivisionError (the angle loss 1-4% quicker a call,
-#: both builds' calls alternated in one process on homer, spot and the brain; the same bits). A
-#: trial point with a degenerate triangle is rejected by its caller (the line search's det > 0),
-#: where a zero-length edge there had raised from inside the gradient.
+#: test before every division that raises ZeroDivisionError (quicker, the same bits). A trial
+#: point with a degenerate triangle is rejected by its caller (the line search's det > 0).
 ERROR_MODEL = "numpy"
 #: Seconds a build may take (about 15 on 2 cores).
 BUILD_SECONDS = 600
@@ -75,7 +73,7 @@ def module_name() -> str | None:
         return None
     h = hashlib.sha256()
     here = Path(__file__).resolve().parent
-    for path in (here / "_kernels.py", here / "_aot.py", *(_version_file(s) for s in (numba, llvmlite))):
+    for path in (here / "kernels.py", here / "aot.py", *(_version_file(s) for s in (numba, llvmlite))):
         h.update(path.read_bytes() if path.is_file() else str(path).encode())
     h.update(f"{np.__version__} {sys.version} {sysconfig.get_config_var('EXT_SUFFIX')} {platform.machine()}".encode())
     return "_conformap_kernels_" + h.hexdigest()[:16]
@@ -144,8 +142,11 @@ def _build_into(where: Path, name: str, path: Path, failed: Path) -> None:
     tmp = Path(tempfile.mkdtemp(prefix=name + ".", dir=where))
     try:
         # (this very package first on the child's path, whatever the working folder holds)
-        root = str(Path(__file__).resolve().parents[1])
-        code = f"import sys; sys.path.insert(0, {root!r}); import conformap._aot as a; a.build(*sys.argv[1:])"
+        root = str(Path(__file__).resolve().parents[2])
+        code = (
+            f"import sys; sys.path.insert(0, {root!r}); "
+            "import conformap._compiled.kernels as k; k.build_module(*sys.argv[1:])"
+        )
         cmd = [sys.executable, "-c", code, str(tmp), name]
         try:
             run = subprocess.run(cmd, capture_output=True, text=True, timeout=BUILD_SECONDS)
@@ -213,8 +214,9 @@ def _describe(a: Any) -> str:
     return type(a).__name__
 
 
-def build(outdir: str, name: str) -> None:
-    """Compile :data:`conformap._kernels.SIGNATURES` with numba.pycc into the module ``name`` in ``outdir``."""
+def build(outdir: str, name: str, signatures: dict[str, str], functions) -> None:
+    """Compile the kernels (``signatures``, each function an attribute of ``functions``) with numba.pycc
+    into the module ``name`` in ``outdir`` (:func:`conformap._compiled.kernels.build_module` calls it)."""
     import warnings
 
     if module_name() != name:  # (another conformap's kernels would pass for these)
@@ -227,18 +229,16 @@ def build(outdir: str, name: str) -> None:
         def __init__(self, *args, **kw):
             super().__init__(*args, **kw)
             self.release_gil = True
-            self.error_model = ERROR_MODEL  # (as the JIT-compiled kernels: conformap._kernels._jit)
+            self.error_model = ERROR_MODEL  # (as the JIT-compiled kernels: conformap._compiled.kernels._jit)
 
     pycc_compiler.Flags = _ReleaseGIL  # (in this child process only)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # (pycc's pending deprecation)
         from numba.pycc import CC
 
-        from conformap import _kernels
-
         cc = CC(name)
         cc.output_dir = outdir
         cc.verbose = False
-        for fname, sig in _kernels.SIGNATURES.items():
-            cc.export(fname, sig)(getattr(_kernels, fname))
+        for fname, sig in signatures.items():
+            cc.export(fname, sig)(getattr(functions, fname))
         cc.compile()

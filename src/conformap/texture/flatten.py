@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .projection import inverse_stereographic, rotation_to_south
+from conformap.mesh.projection import inverse_stereographic, rotation_to_south
 
 __all__ = [
     "PROJECTIONS",
@@ -72,7 +72,7 @@ class FlatMesh:
 
 
 def _check(projection: str) -> None:
-    from ._exceptions import OptionError
+    from conformap._exceptions import OptionError
 
     if projection not in PROJECTIONS:
         raise OptionError(f"unknown projection {projection!r}; choose one of {', '.join(PROJECTIONS)}")
@@ -201,7 +201,7 @@ def flat_mesh(V: np.ndarray, F: np.ndarray, S: np.ndarray, projection: str = "la
     >>> bool(np.array_equal(fm.vertex_map[: len(V)], np.arange(len(V)))), bool(np.all(fm.V[:, 2] == 0))
     (True, True)
     """
-    from .texture import texture_coordinates
+    from conformap.texture import texture_coordinates
 
     _check(projection)
     S = np.asarray(S, dtype=float)

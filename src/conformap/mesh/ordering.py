@@ -8,7 +8,7 @@ about ``sqrt(n)`` vertices. :func:`geometric_nested_dissection` finds them from 
 positions, by coordinate bisection (no graph partitioner): the cut of each part is the plane
 halfway across its longest extent, its separator the vertices on one side with an edge across.
 On large meshes it costs less fill-in than AMD, nearly as little as METIS's nested dissection
-at a fraction of its time; see :data:`conformap.sphere.ORDER_MIN_VERTICES` for where the map uses it.
+at a fraction of its time; see :data:`conformap.maps.sphere.ORDER_MIN_VERTICES` for where the map uses it.
 
 The faces' order matters too, to memory rather than to fill-in: every pass over the faces (the
 cotangents, the refinement's angle loss and orientation tests) gathers its corners' points, and
@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels
-from ._numeric import inverse_permutation
+from conformap._compiled import kernels as _kernels
+from conformap._numeric import inverse_permutation
 
 __all__ = [
     "geometric_nested_dissection",
@@ -42,8 +42,8 @@ __all__ = [
 
 #: Parts of at most this many vertices are not cut further (their order inside is the input's).
 LEAF_SIZE = 64
-#: Meshes of fewer faces keep their numbers (those of the compiled kernels, :data:`conformap._kernels.MIN_FACES`:
-#: smaller ones fit in the cache either way).
+#: Meshes of fewer faces keep their numbers (those of the compiled kernels,
+#: :data:`conformap._compiled.kernels.MIN_FACES`: smaller ones fit in the cache either way).
 LAYOUT_MIN_FACES = _kernels.MIN_FACES
 #: ... and so do those where at least this share of consecutive faces share a vertex (a local order
 #: already: the 151k-vertex brain 0.74, FreeSurfer's fsaverage5 0.80, Morton order about 0.8; a
@@ -65,7 +65,7 @@ def geometric_nested_dissection(
     indptr, indices : int arrays
         The graph in compressed columns: ``indices[indptr[j]:indptr[j + 1]]`` are neighbours of
         ``j`` (each edge given once or twice, the diagonal allowed), e.g. a lower triangle's
-        (:class:`conformap.laplacian.LowerPattern`).
+        (:class:`conformap.linalg.laplacian.LowerPattern`).
     leaf : int
         Parts this small are not cut.
 
@@ -78,7 +78,7 @@ def geometric_nested_dissection(
     --------
     >>> import numpy as np
     >>> from conformap import gallery
-    >>> from conformap.laplacian import LowerPattern
+    >>> from conformap.linalg.laplacian import LowerPattern
     >>> V, F = gallery.icosphere(3)
     >>> P = LowerPattern(F, len(V))
     >>> order = geometric_nested_dissection(V, P.indptr, P.indices, leaf=16)

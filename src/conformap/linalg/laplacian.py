@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from . import _kernels
-from .geometry import corner_products, distinct_pairs, vertex_areas
+from conformap._compiled import kernels as _kernels
+from conformap.mesh.geometry import corner_products, distinct_pairs, vertex_areas
 
 __all__ = ["cotangents", "cotangent_laplacian", "edge_weight_laplacian", "mean_curvature"]
 

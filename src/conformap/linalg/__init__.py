@@ -1,0 +1,1 @@
+"""Linear algebra: the cotangent Laplacian, the factorisations and solves, heat geodesics."""

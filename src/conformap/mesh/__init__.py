@@ -1,0 +1,1 @@
+"""The mesh and its measures: geometry, projections, distortion, checks, preparation, repair, orderings."""
