@@ -4,8 +4,8 @@ Run: python benchmarks/ablation.py [--meshes NAME ...] [--presets fast,balanced]
 
 For every heuristic below, the shared meshes (and generated ones nothing was tuned on: a bumpy
 sphere with needle triangles, minimum angle under 0.1 degree and edge ratios over 200, and a folded
-cortex-like surface) are mapped with the heuristic and without it, in a fresh process each (the
-module constant that switches it off is set there), for each preset. Printed per heuristic and
+cortex-like surface) are mapped with the heuristic and without it, alternately in one process per
+heuristic (the module constant that switches it off is set for each map), for each preset. Printed per heuristic and
 preset: the largest rise of a mean angle error when it is off, the meshes whose worst corner then
 exceeds the peer's (LaPy's Choi-Lam-Lui map) and the time ratio (sum of map seconds off / on), with
 a verdict: ``keep`` where switching it off raises some mean by more than 1%, puts a worst corner
@@ -35,14 +35,26 @@ MESHES = [
     "screwdriver", "spot", "vaselion_choi", "gen:needles", "gen:folded",
 ]  # fmt: skip
 
+#: Each map is made this many times with the heuristic and without it, alternately (the least seconds kept).
+ROUNDS = 2
 #: name: (module, constant, the value that switches the heuristic off, what it does).
 HEURISTICS = {
-    "bb1 rerun": ("conformap.refine", "BB1_RETRY_MAX", -1, "a short bb1 run that stops early is rerun with bb2"),
-    "plain-step race": ("conformap.refine", "WALLED_SHARE", math.inf, "walled runs raced by plain steps"),
-    "tiny-step switch": ("conformap.refine", "TINY_RUN", 10**9, "bb1 goes on with bb2 after a run of tiny steps"),
-    "frozen corners": ("conformap.refine", "FREEZE_ROUNDS", 0, "a blocked step retried with blockers held"),
-    "stall rule": ("conformap.refine", "STALL_STEPS", 1, "a blocked step's small gain does not end a run"),
-    "plain steps first": ("conformap.refine", "QN_SWITCH", math.inf, "plain steps until one gains < 1%"),
+    "bb1 rerun": (
+        "conformap.refine.descent",
+        "BB1_RETRY_MAX",
+        -1,
+        "a short bb1 run stopping early rerun with bb2",
+    ),
+    "plain-step race": ("conformap.refine.descent", "WALLED_SHARE", math.inf, "walled runs raced by plain steps"),
+    "tiny-step switch": (
+        "conformap.refine.descent",
+        "TINY_RUN",
+        10**9,
+        "bb1 goes on as bb2 after tiny steps",
+    ),
+    "frozen corners": ("conformap.refine.descent", "FREEZE_ROUNDS", 0, "a blocked step retried with blockers held"),
+    "stall rule": ("conformap.refine.descent", "STALL_STEPS", 1, "a blocked step's small gain does not end a run"),
+    "plain steps first": ("conformap.refine.descent", "QN_SWITCH", math.inf, "plain steps until one gains < 1%"),
     "fast's plain cap": ("conformap.maps.options", "QUALITY_MAX_PLAIN", {}, "fast takes at most 3 plain steps"),
     "worst-corner polish": ("conformap.maps.sphere", "POLISH_STEPS", 0, "the worst corners' patches refined alone"),
 }
@@ -85,41 +97,58 @@ def load(name: str):
     return mf.V, mf.F
 
 
+def _row(mesh, preset, seconds, V, S, F) -> dict:
+    from conformap.mesh.distortion import distortion_summary
+
+    d = distortion_summary(V, S, F)
+    return {"mesh": mesh, "preset": preset, "seconds": seconds, "degree": d["degree"], "flipped": d["flipped"],
+            "mean": d["angle_mean"], "max": d["angle_max"]}  # fmt: skip
+
+
+def _peer(V, F):
+    from lapy import TriaMesh
+    from lapy.conformal import spherical_conformal_map
+
+    return spherical_conformal_map(TriaMesh(V, F))
+
+
 def worker(heuristic: str | None, meshes: list[str], presets: list[str]) -> list[dict]:
-    """Every map of one configuration, in this process: one row per mesh and preset."""
+    """Every map of one configuration in this process, one row per mesh and preset. With a
+    ``heuristic``, each map is made with it and without it in turn (``ROUNDS`` times, the least
+    seconds kept), so that the two times are measured side by side; without one, the peer's."""
     import importlib
 
     import conformap
-    from conformap.mesh.distortion import distortion_summary
 
-    if heuristic is not None:
-        module, name, off, _ = HEURISTICS[heuristic]
-        setattr(importlib.import_module(module), name, off)
     conformap.sphere_map(*conformap.gallery.icosphere(2))  # (the process's first-call costs, untimed)
     rows = []
     for mesh in meshes:
         V, F = load(mesh)
+        if heuristic is None:
+            try:
+                t = time.perf_counter()
+                S = _peer(V, F)
+                rows.append(_row(mesh, "peer", time.perf_counter() - t, V, S, F))
+            except Exception as exc:  # (the peer's own failures are reported, not fatal; ImportError too)
+                rows.append({"mesh": mesh, "preset": "peer", "error": repr(exc)})
+            continue
+        module, name, off, _ = HEURISTICS[heuristic]
+        module = importlib.import_module(module)
+        on = getattr(module, name)
         for preset in presets:
-            if preset == "peer":
-                try:
-                    from lapy import TriaMesh
-                    from lapy.conformal import spherical_conformal_map
-                except ImportError:
-                    continue
-                t = time.perf_counter()
-                try:
-                    S = spherical_conformal_map(TriaMesh(V, F))
-                except Exception as exc:  # (the peer's own failures are reported, not fatal)
-                    rows.append({"mesh": mesh, "preset": preset, "error": repr(exc)})
-                    continue
-                seconds = time.perf_counter() - t
-            else:
-                t = time.perf_counter()
-                S = conformap.sphere_map(V, F, quality=preset).S
-                seconds = time.perf_counter() - t
-            d = distortion_summary(V, S, F)
-            rows.append({"mesh": mesh, "preset": preset, "seconds": seconds, "degree": d["degree"],
-                         "flipped": d["flipped"], "mean": d["angle_mean"], "max": d["angle_max"]})  # fmt: skip
+            best = {}
+            for _ in range(ROUNDS):
+                for state, value in (("on", on), ("off", off)):
+                    setattr(module, name, value)
+                    t = time.perf_counter()
+                    S = conformap.sphere_map(V, F, quality=preset).S
+                    seconds = time.perf_counter() - t
+                    if state not in best or seconds < best[state][0]:
+                        best[state] = (seconds, S)
+            setattr(module, name, on)
+            row = _row(mesh, preset, best["off"][0], V, best["off"][1], F)
+            row["on"] = _row(mesh, preset, best["on"][0], V, best["on"][1], F)
+            rows.append(row)
     return rows
 
 
@@ -129,21 +158,21 @@ def run(heuristic: str | None, meshes: list[str], presets: list[str]) -> list[di
     return json.loads(out.splitlines()[-1])
 
 
-def verdicts(base: list[dict], off: dict[str, list[dict]], peer: dict[str, float], presets: list[str]):
+def verdicts(off: dict[str, list[dict]], peer: dict[str, float], presets: list[str]) -> list[dict]:
     """One row per heuristic and preset: worst mean rise, worst corners above the peer's, time ratio."""
-    on = {(r["mesh"], r["preset"]): r for r in base}
     table = []
     for name, rows in off.items():
         for preset in presets:
-            pairs = [(on[(r["mesh"], preset)], r) for r in rows if r["preset"] == preset]
+            pairs = [(r["on"], r) for r in rows if r["preset"] == preset]
             rise = max(pairs, key=lambda p: p[1]["mean"] / p[0]["mean"])
             above = [b["mesh"] for a, b in pairs if b["max"] > peer.get(b["mesh"], math.inf) >= a["max"]]
             broken = [b["mesh"] for _, b in pairs if b["flipped"] or abs(b["degree"] - 1) > 1e-6]
+            changed = sum(abs(b["mean"] - a["mean"]) > 1e-12 * a["mean"] or b["max"] != a["max"] for a, b in pairs)
             ratio = sum(b["seconds"] for _, b in pairs) / sum(a["seconds"] for a, _ in pairs)
             worse = rise[1]["mean"] / rise[0]["mean"] - 1
             keep = worse > 0.01 or above or broken or ratio > 1.05
             table.append({"heuristic": name, "preset": preset, "mean_rise": worse, "at": rise[0]["mesh"],
-                          "above_peer": above, "broken": broken, "time_ratio": ratio,
+                          "above_peer": above, "broken": broken, "changed": changed, "time_ratio": ratio,
                           "verdict": "keep" if keep else "remove"})  # fmt: skip
     return table
 
@@ -156,15 +185,16 @@ def markdown(table: list[dict], meshes: list[str]) -> str:
         f"Measured by `python benchmarks/ablation.py` on {len(meshes)} meshes (the shared ones and two generated:",
         "needle triangles, a folded cortex-like surface); each heuristic switched off alone. Mean rise: the",
         "largest relative rise of a mesh's mean angle error without it (negative: every mesh did as well or",
-        "better); above peer: meshes whose worst corner then exceeds LaPy's; time: map seconds off / on.",
+        "better); changed: meshes whose map changed at all; above peer: meshes whose worst corner then exceeds",
+        "LaPy's; time: the map seconds off / on, measured side by side in one process.",
         "",
-        "| heuristic | what it does | switched off by | preset | mean rise | above peer | time | verdict |",
-        "|---|---|---|---|---|---|---|---|",
+        "| heuristic | what it does | switched off by | preset | changed | mean rise | above peer | time | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in table:
         above = ", ".join(r["above_peer"] + [f"{m} (flips)" for m in r["broken"]]) or "none"
         lines.append(
-            f"| {r['heuristic']} | {what[r['heuristic']]} | {const[r['heuristic']]} | {r['preset']} | "
+            f"| {r['heuristic']} | {what[r['heuristic']]} | {const[r['heuristic']]} | {r['preset']} | {r['changed']} | "
             f"{100 * r['mean_rise']:+.2f}% ({r['at']}) | {above} | {r['time_ratio']:.2f}x | {r['verdict']} |"
         )
     return "\n".join(lines) + "\n"
@@ -183,19 +213,16 @@ def main(argv=None) -> None:
         return
     presets = args.presets.split(",")
     t0 = time.perf_counter()
-    base = run(None, args.meshes, [*presets, "peer"])
-    peer = {r["mesh"]: r["max"] for r in base if r["preset"] == "peer" and "max" in r}
-    for r in base:
-        if "mean" in r:
-            print(f"{r['mesh']:28s} {r['preset']:9s} {r['mean']:.4f} / {r['max']:.2f} deg, {r['seconds']:.2f} s")
+    base = run(None, args.meshes, presets)
+    peer = {r["mesh"]: r["max"] for r in base if "max" in r}
     off = {}
     for name in args.only:
         off[name] = run(name, args.meshes, presets)
         print(f"[{time.perf_counter() - t0:6.0f} s] {name}: done", flush=True)
-    table = verdicts([r for r in base if r["preset"] != "peer"], off, peer, presets)
+    table = verdicts(off, peer, presets)
     text = markdown(table, args.meshes)
     print(text)
-    (HERE / "ablation.json").write_text(json.dumps({"base": base, "off": off}, indent=1) + "\n")
+    (HERE / "ablation.json").write_text(json.dumps({"peer": base, "off": off}, indent=1) + "\n")
     if args.write:
         page = TUNING.read_text()
         block = f"<!-- ablation -->{text}<!-- /ablation -->"

@@ -27,7 +27,7 @@ from scipy.optimize import minimize
 import conformap
 from accuracy import _lapy  # (this folder is on sys.path when run as a script)
 from conformap.mesh.distortion import angle_distortion, corner_angles, flipped_faces
-from conformap.refine import angle_energy, mean_error_loss
+from conformap.refine.energies import angle_energy, mean_error_loss
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 DEFAULT = ["spot", "bumpy_cube", "david_choi", "brain_lh_white_fsaverage5", "elephant", "fandisk"]

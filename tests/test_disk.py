@@ -7,7 +7,7 @@ from conformap import GenusError, MapOptions, NotClosedError, OptionError, disk_
 from conformap.maps.disk import DISK_FAST_STEPS, PlaneSpace, lifted, lscm, tutte_map
 from conformap.mesh.distortion import planar_areas, planar_summary
 from conformap.mesh.geometry import boundary_loops
-from conformap.refine import refine_angles
+from conformap.refine.descent import refine_angles
 
 DISKS = {
     "hemisphere": lambda: gallery.hemisphere(3),

@@ -173,7 +173,7 @@ def test_angle_gauge_search_finds_a_far_boost():
     # a conformal map pushed far off: Newton over the boost finds its way back (several capped steps)
     from conformap.maps.mobius import boost, optimal_mobius
     from conformap.mesh.distortion import corner_angles
-    from conformap.refine import angle_energy
+    from conformap.refine.energies import angle_energy
 
     S, F = gallery.icosphere(3)
     th = corner_angles(S, F)

@@ -44,9 +44,10 @@ def test_texture_and_refine_use_these_projections_not_the_pipeline():
 
     src = Path(conformap.__file__).parent
     texture = {"conformap.mesh.projection", "conformap._optional", "conformap._exceptions"}
-    for path, allowed in ((src / "texture" / "__init__.py", texture), (src / "refine" / "__init__.py", None)):
-        tree = ast.parse(path.read_text())
-        used = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module.startswith("conformap")}
+    for paths, allowed in (([src / "texture" / "__init__.py"], texture), (sorted((src / "refine").glob("*.py")), None)):
+        trees = [ast.parse(path.read_text()) for path in paths]
+        used = {n.module for t in trees for n in ast.walk(t) if isinstance(n, ast.ImportFrom)}
+        used = {u for u in used if u.startswith("conformap")}
         assert not used & {"conformap.maps.sphere", "conformap.maps.stages"} and "conformap.mesh.projection" in used
         if allowed is not None:
             assert used <= allowed, used

@@ -12,15 +12,10 @@ from conformap.maps.mobius import log_area_objective
 from conformap.maps.stages import StepKind
 from conformap.mesh.distortion import angle_distortion, corner_angles, degree, flipped_faces
 from conformap.mesh.geometry import face_areas
-from conformap.refine import (
-    POLISH_DEGREES,
-    POLISH_MEAN_SLACK,
-    POLISH_RINGS,
-    angle_energy,
-    polish_worst,
-    refine_angles,
-    repair_flips,
-)
+from conformap.refine.descent import refine_angles
+from conformap.refine.energies import angle_energy
+from conformap.refine.flips import repair_flips
+from conformap.refine.polish import POLISH_DEGREES, POLISH_MEAN_SLACK, POLISH_RINGS, polish_worst
 
 
 @pytest.fixture(scope="module")
@@ -290,7 +285,7 @@ def test_default_is_bijective_on_a_mesh_full_of_slivers():
 
 
 def test_orientation_cubic_is_the_determinant_along_the_step():
-    from conformap.refine import _orientation_cubic
+    from conformap.refine.spaces import _orientation_cubic
 
     rng = np.random.default_rng(5)
     S, F = gallery.icosphere(2)
@@ -351,7 +346,8 @@ def _compiled_kernels():
 @pytest.mark.parametrize("mean_error, threads", [(False, 1), (True, 1), (False, 3), (True, 3)])
 def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
     kernels = _compiled_kernels()
-    from conformap.refine import _orientation_cubic, angle_energy, mean_error_loss
+    from conformap.refine.energies import angle_energy, mean_error_loss
+    from conformap.refine.spaces import _orientation_cubic
 
     S, F = gallery.icosphere(3)
     rng = np.random.default_rng(1)
@@ -389,7 +385,8 @@ def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
 def test_kernels_as_plain_python_match_numpy():
     # the kernels' source, run uncompiled (so this holds without numba too), on a small mesh
     from conformap._compiled import kernels as _kernels
-    from conformap.refine import _orientation_cubic, angle_energy, mean_error_loss
+    from conformap.refine.energies import angle_energy, mean_error_loss
+    from conformap.refine.spaces import _orientation_cubic
 
     S, F = gallery.icosphere(1)
     rng = np.random.default_rng(2)
@@ -412,7 +409,7 @@ def test_kernels_as_plain_python_match_numpy():
 
 
 def _step_parts(P, X, D):
-    from conformap.refine import SPHERE, _all_keep_orientation, _axpy, _mobius_free, _orientation_cubic, _tangent
+    from conformap.refine.spaces import SPHERE, _all_keep_orientation, _axpy, _mobius_free, _orientation_cubic, _tangent
 
     Y = X.copy()
     _axpy(-0.3, D, Y)
@@ -496,7 +493,7 @@ def test_an_error_in_a_loss_thread_is_raised_not_summed(monkeypatch):
 
 def test_vertex_kernels_as_plain_python_match_numpy():
     from conformap._compiled import kernels as _kernels
-    from conformap.refine import _mobius_free, _tangent
+    from conformap.refine.spaces import _mobius_free, _tangent
 
     S, _ = gallery.icosphere(1)
     rng = np.random.default_rng(5)
@@ -522,7 +519,7 @@ def test_vertex_kernels_as_plain_python_match_numpy():
 
 
 def test_steps_are_free_of_the_moebius_motions():
-    from conformap.refine import _mobius_free, _tangent
+    from conformap.refine.spaces import _mobius_free, _tangent
 
     rng = np.random.default_rng(3)
     P = rng.normal(size=(500, 3))
@@ -540,8 +537,8 @@ def test_steps_are_free_of_the_moebius_motions():
 def test_plain_steps_give_way_to_lbfgs_after_max_plain_even_while_they_gain_much(monkeypatch):
     # the paper's map of a bumpy sphere: plain preconditioned steps gain more than QN_SWITCH for
     # 6 steps (the last 1.1%), but with max_plain (fast's) the L-BFGS directions take over after that many
-    from conformap import refine
     from conformap.maps.options import QUALITY_MAX_PLAIN
+    from conformap.refine import descent as refine
 
     V, F = gallery.bumpy_sphere(3)
     m = sphere_map(V, F, method="paper")
@@ -560,7 +557,7 @@ def test_plain_steps_give_way_to_lbfgs_after_max_plain_even_while_they_gain_much
 def test_the_passes_of_a_map_share_one_preconditioner(spot, monkeypatch):
     # balanced runs three refinement passes; each refactorises the one preconditioner in place
     # (CHOLMOD keeps its ordering and analysis), none builds its own
-    from conformap import refine
+    from conformap.refine import preconditioner as refine
 
     mf, mapper, _, _ = spot
     built = []
@@ -587,7 +584,8 @@ def test_a_later_trial_taken_comes_with_its_gradient_where_it_is_cheap(compiled,
     # kernels every trial is evaluated with its gradient, in numpy only the first)
     import functools
 
-    from conformap.refine import _line_search, _orientation_cubic, _tangent
+    from conformap.refine.descent import _line_search
+    from conformap.refine.spaces import _orientation_cubic, _tangent
 
     if compiled:
         kernels = _compiled_kernels()
@@ -675,7 +673,7 @@ def test_polish_leaves_a_map_without_outliers_or_gain_as_it_is(monkeypatch):
     assert S2 is S and info.faces == len(F) and info.vertices == 0 and not info.kept
     # a polish that would raise the mean at all (here: unless it lowered it by the whole map's) is not kept
     V, F, S = _hot_spot()
-    monkeypatch.setattr(refine, "POLISH_MEAN_SLACK", -1.0)
+    monkeypatch.setattr(refine.polish, "POLISH_MEAN_SLACK", -1.0)
     S2, info = polish_worst(V, F, S)
     assert S2 is S and info.faces > 0 and info.vertices > 0 and not info.kept
     assert info.max_after == info.max_before
@@ -747,7 +745,7 @@ def test_two_loop_compiled_matches_numpy(scaling, monkeypatch):
     # triangle) against numpy's dot products and updates; a column slice as a pair's K^-1 y (as a
     # joint solve gives them) goes to numpy, the same direction
     kernels = _compiled_kernels()
-    from conformap.refine import _lbfgs_direction
+    from conformap.refine.descent import _lbfgs_direction
 
     G, W, history, lu = _two_loop_case()
     monkeypatch.setenv("CONFORMAP_NUMBA", "0")

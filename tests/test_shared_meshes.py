@@ -97,7 +97,7 @@ def test_walled_quasi_newton_run_changes_scale(monkeypatch):
     # screwdriver's mean-error pass: bb1's scale is 2e11 times bb2's and every quasi-Newton step
     # was cut to 1e-11 of its length after five to seven energy evaluations (144 for 40 steps);
     # after five such steps in a row the pass goes on with bb2 (74 evaluations, the mean lower).
-    import conformap.refine as refine
+    import conformap.refine.descent as refine
 
     mf = read_mesh(shared_mesh("screwdriver"))
     real, calls = refine._line_search, []

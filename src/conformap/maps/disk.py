@@ -40,7 +40,7 @@ from conformap.mesh.checks import MeshReport, check_mesh
 from conformap.mesh.distortion import planar_areas, planar_summary
 from conformap.mesh.geometry import boundary_loops, edges, face_areas, planar_orientation, unit_scale
 from conformap.mesh.ordering import spatial_layout
-from conformap.refine import WEIGHT_CAP, WEIGHT_FLOOR
+from conformap.refine.preconditioner import WEIGHT_CAP, WEIGHT_FLOOR
 
 __all__ = ["DiskMap", "PlaneSpace", "disk_map", "lscm", "tutte_map", "TARGETS", "BOUNDARIES"]
 

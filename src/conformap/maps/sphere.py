@@ -59,7 +59,9 @@ from conformap.mesh.distortion import distortion_summary
 from conformap.mesh.geometry import shape_quality, unit_scale
 from conformap.mesh.ordering import geometric_nested_dissection, spatial_layout
 from conformap.mesh.projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
-from conformap.refine import POLISH_STEPS, RefineInfo, RepairInfo
+from conformap.refine.descent import RefineInfo
+from conformap.refine.flips import RepairInfo
+from conformap.refine.polish import POLISH_STEPS
 
 __all__ = [
     "SphereMap",

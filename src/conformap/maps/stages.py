@@ -34,19 +34,12 @@ from conformap.maps.mobius import direction_fit_mobius, mobius_apply_sphere, opt
 from conformap.mesh.distortion import corner_angles, flipped_faces, log_area_ratio
 from conformap.mesh.geometry import face_areas, shape_quality, vertex_areas
 from conformap.mesh.projection import HALF_TURN, inverse_stereographic, sphere_to_plane
-from conformap.refine import (
-    POLISH_DEGREES,
-    SPHERE,
-    PreconditionerSlot,
-    RefineInfo,
-    RepairInfo,
-    SphereSpace,
-    angle_energy,
-    mean_error_loss,
-    polish_worst,
-    refine_angles,
-    repair_flips,
-)
+from conformap.refine.descent import RefineInfo, refine_angles
+from conformap.refine.energies import angle_energy, mean_error_loss
+from conformap.refine.flips import RepairInfo, repair_flips
+from conformap.refine.polish import POLISH_DEGREES, polish_worst
+from conformap.refine.preconditioner import PreconditionerSlot
+from conformap.refine.spaces import SPHERE, SphereSpace
 
 __all__ = [
     "StepKind",
