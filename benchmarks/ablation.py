@@ -3,13 +3,14 @@
 Run: python benchmarks/ablation.py [--meshes NAME ...] [--presets fast,balanced] [--only NAME ...] [--write]
 
 For every heuristic below, the shared meshes (and generated ones nothing was tuned on: a bumpy
-sphere with needle triangles, minimum angle under 0.1 degree and edge ratios over 200, and a folded
-cortex-like surface) are mapped with the heuristic and without it, alternately in one process per
-heuristic (the module constant that switches it off is set for each map), for each preset. Printed per heuristic and
-preset: the largest rise of a mean angle error when it is off, the meshes whose worst corner then
-exceeds the peer's (LaPy's Choi-Lam-Lui map) and the time ratio (sum of map seconds off / on), with
-a verdict: ``keep`` where switching it off raises some mean by more than 1%, puts a worst corner
-above the peer's or costs more than 5% of time; else ``remove``. ``--write`` puts the table into
+sphere with needle triangles, minimum angle under 0.1 degree and edge ratios over 200, one with
+slivers, corners over 179 degrees, and a folded cortex-like surface) are mapped with the heuristic
+and without it, alternately in one process per heuristic (the module constant that switches it off
+is set for each map), for each preset. Printed per heuristic and preset: the largest rise of a mean
+angle error when it is off, the meshes whose worst corner then exceeds the peer's (LaPy's
+Choi-Lam-Lui map) and the time ratio (sum of map seconds off / on), with a verdict: ``keep`` where
+switching it off raises some mean by more than 1%, puts a worst corner above the peer's or costs
+more than 5% of time; else ``remove``. ``--write`` puts the table into
 docs/tuning.md between its ``ablation`` markers. Nothing is asserted.
 """
 
@@ -32,30 +33,19 @@ TUNING = HERE.parent / "docs" / "tuning.md"
 MESHES = [
     "armadillo", "brain_lh_white_fsaverage5", "brain_rh_white_pycortex_S1", "bumpy_cube", "bunny_closed",
     "cheburashka", "cube", "david_choi", "decimated_knight", "decimated_max", "elephant", "fandisk", "homer",
-    "screwdriver", "spot", "vaselion_choi", "gen:needles", "gen:folded",
+    "screwdriver", "spot", "vaselion_choi", "gen:needles", "gen:slivers", "gen:folded",
 ]  # fmt: skip
 
 #: Each map is made this many times with the heuristic and without it, alternately (the least seconds kept).
 ROUNDS = 2
-#: name: (module, constant, the value that switches the heuristic off, what it does).
+#: name: (module, constant, the value that switches the heuristic off, what it does): the heuristics
+#: of the descent that earned their place (docs/tuning.md has the rows of those that did not and went).
 HEURISTICS = {
-    "bb1 rerun": (
-        "conformap.refine.descent",
-        "BB1_RETRY_MAX",
-        -1,
-        "a short bb1 run stopping early rerun with bb2",
-    ),
-    "plain-step race": ("conformap.refine.descent", "WALLED_SHARE", math.inf, "walled runs raced by plain steps"),
-    "tiny-step switch": (
-        "conformap.refine.descent",
-        "TINY_RUN",
-        10**9,
-        "bb1 goes on as bb2 after tiny steps",
-    ),
+    "bb1 rerun": ("conformap.refine.descent", "BB1_RETRY_MAX", -1, "a short bb1 run stopping early rerun with bb2"),
+    "tiny-step switch": ("conformap.refine.descent", "TINY_RUN", 10**9, "bb1 goes on as bb2 after tiny steps"),
     "frozen corners": ("conformap.refine.descent", "FREEZE_ROUNDS", 0, "a blocked step retried with blockers held"),
-    "stall rule": ("conformap.refine.descent", "STALL_STEPS", 1, "a blocked step's small gain does not end a run"),
     "plain steps first": ("conformap.refine.descent", "QN_SWITCH", math.inf, "plain steps until one gains < 1%"),
-    "fast's plain cap": ("conformap.maps.options", "QUALITY_MAX_PLAIN", {}, "fast takes at most 3 plain steps"),
+    "fast's plain cap": ("conformap.maps.sphere", "QUALITY_MAX_PLAIN", {}, "fast takes at most 3 plain steps"),
     "worst-corner polish": ("conformap.maps.sphere", "POLISH_STEPS", 0, "the worst corners' patches refined alone"),
 }
 
@@ -86,11 +76,30 @@ def needles(subdivisions: int = 4, t: float = 1e-3):
     return np.array(V), np.array(out)
 
 
+def slivers(subdivisions: int = 3, count: int = 150, t: float = 0.002, seed: int = 3):
+    """A bumpy sphere with ``count`` faces split 1-to-3 at a point next to one edge: two slivers each
+    (a corner of over 179 degrees), where the paper's map folds."""
+    import conformap
+
+    V, F = conformap.gallery.bumpy_sphere(subdivisions)
+    chosen = set(np.random.default_rng(seed).choice(len(F), count, replace=False).tolist())
+    V, out = list(V), []
+    for f, (a, b, c) in enumerate(F):
+        if f not in chosen:
+            out.append([a, b, c])
+            continue
+        V.append((0.5 - t / 2) * V[a] + (0.5 - t / 2) * V[b] + t * V[c])
+        out += [[a, b, len(V) - 1], [b, c, len(V) - 1], [c, a, len(V) - 1]]
+    return np.array(V), np.array(out)
+
+
 def load(name: str):
     import conformap
 
     if name == "gen:needles":
         return needles()
+    if name == "gen:slivers":
+        return slivers()
     if name == "gen:folded":
         return conformap.gallery.brain_like(6, folds=14.0, depth=0.12)
     mf = conformap.read_mesh(SHARED / f"{name}.obj")
@@ -182,11 +191,11 @@ def markdown(table: list[dict], meshes: list[str]) -> str:
     const = {k: f"`{m.rsplit('.', 1)[1]}.{c}` off: `{o!r}`" for k, (m, c, o, _) in HEURISTICS.items()}
     lines = [
         "",
-        f"Measured by `python benchmarks/ablation.py` on {len(meshes)} meshes (the shared ones and two generated:",
-        "needle triangles, a folded cortex-like surface); each heuristic switched off alone. Mean rise: the",
-        "largest relative rise of a mesh's mean angle error without it (negative: every mesh did as well or",
-        "better); changed: meshes whose map changed at all; above peer: meshes whose worst corner then exceeds",
-        "LaPy's; time: the map seconds off / on, measured side by side in one process.",
+        f"Measured by `python benchmarks/ablation.py` on {len(meshes)} meshes (the shared ones and three",
+        "generated: needle triangles, slivers, a folded cortex-like surface); each heuristic switched off alone.",
+        "Mean rise: the largest relative rise of a mesh's mean angle error without it (negative: every",
+        "mesh did as well or better); changed: meshes whose map changed at all; above peer: meshes whose",
+        "worst corner then exceeds LaPy's; time: the map seconds off / on, side by side in one process.",
         "",
         "| heuristic | what it does | switched off by | preset | changed | mean rise | above peer | time | verdict |",
         "|---|---|---|---|---|---|---|---|---|",

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 import conformap
-from conformap.maps.stages import StepKind
+from conformap.maps.steps import StepKind
 from conformap.mesh.distortion import distortion_summary
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
@@ -44,14 +44,15 @@ STEP_SECONDS: dict[str, float] = {}  # seconds of the area step alone, per metho
 def _ours(V, F, label, **kw):
     m = conformap.SphereMapper(V, F).map(**kw)
     if kw.get("normalize") == "area":
-        # the map's own area step: conformap.maps.mobius.area_normalization, the function timed below
+        # the map's own area step: conformap.maps.mobius_search.area_normalization, the function timed below
         STEP_SECONDS[label] = next(s.seconds for s in m.steps if s.kind is StepKind.AREA_NORMALISATION)
     return m.S
 
 
 def _lapy_then_ours(V, F):
     """LaPy's relaxed map, then conformap's area normalisation: the two area steps on the same input."""
-    from conformap.maps.mobius import area_normalization, mobius_apply_sphere
+    from conformap.maps.mobius import mobius_apply_sphere
+    from conformap.maps.mobius_search import area_normalization
     from conformap.mesh.geometry import face_areas
 
     S = _lapy(V, F, True, False)

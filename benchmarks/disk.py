@@ -25,8 +25,8 @@ import numpy as np
 from conformap import disk_map, gallery, read_mesh
 from conformap.maps.disk import tutte_map
 from conformap.mesh.distortion import planar_summary
-from conformap.mesh.geometry import boundary_loops
 from conformap.mesh.prepare import pieces
+from conformap.mesh.topology import boundary_loops
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 

@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from conformap.linalg.factor import SPDFactor, _grounded, from_lower_triangle
 from conformap.linalg.laplacian import LowerPattern, cotangents  # noqa: E402
-from conformap.linalg.solve import SPDFactor, _grounded, from_lower_triangle  # noqa: E402
 from conformap.maps.options import QUALITY_STEPS  # noqa: E402
-from conformap.mesh.checks import check_mesh  # noqa: E402
+from conformap.mesh.checks import check_mesh
 from conformap.mesh.ordering import geometric_nested_dissection  # noqa: E402
 from speed import load  # noqa: E402
 

@@ -61,7 +61,7 @@ def test_every_signature_declares_each_argument_of_its_kernel():
     import inspect
 
     for name, signature in _kernels.SIGNATURES.items():
-        params = inspect.signature(getattr(_kernels, name)).parameters
+        params = inspect.signature(_kernels._function(name)).parameters
         assert len(_aot._checks(signature)) == len(params), name
 
 

@@ -6,7 +6,7 @@ import pytest
 from conformap import GenusError, MapOptions, NotClosedError, OptionError, disk_map, gallery
 from conformap.maps.disk import DISK_FAST_STEPS, PlaneSpace, lifted, lscm, tutte_map
 from conformap.mesh.distortion import planar_areas, planar_summary
-from conformap.mesh.geometry import boundary_loops
+from conformap.mesh.topology import boundary_loops
 from conformap.refine.descent import refine_angles
 
 DISKS = {

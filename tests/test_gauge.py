@@ -15,8 +15,9 @@ from conformap.maps.gauge import (
     locate_on_surface,
     south_share,
 )
-from conformap.maps.mobius import SIMPLEX_XTOL, mobius_apply_sphere
-from conformap.maps.stages import StepKind
+from conformap.maps.mobius import mobius_apply_sphere
+from conformap.maps.mobius_search import SIMPLEX_XTOL
+from conformap.maps.steps import StepKind
 from conformap.mesh.geometry import face_areas
 
 

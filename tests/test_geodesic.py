@@ -5,7 +5,7 @@ import pytest
 
 from conformap import gallery, sphere_map
 from conformap.linalg.geodesic import HeatGeodesics, geodesic_distances
-from conformap.mesh.geometry import edge_path_distances
+from conformap.mesh.topology import edge_path_distances
 
 
 def test_sphere_distances_match_great_circles_and_beat_edge_paths():

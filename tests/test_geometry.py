@@ -6,14 +6,13 @@ import pytest
 from conformap import gallery
 from conformap.mesh.geometry import (
     corner_products,
-    edge_path_distances,
     edge_vectors,
-    edges,
     face_areas,
     shape_quality,
     signed_volume,
     vertex_areas,
 )
+from conformap.mesh.topology import edge_path_distances, edges
 
 
 def test_edges_and_signed_volume():
@@ -69,15 +68,14 @@ def test_the_checks_topology_is_the_same_compiled_and_in_numpy(monkeypatch):
     # the counting sorts and union-find of conformap._compiled.kernels give exactly numpy's and scipy's
     import conformap._compiled.kernels as kernels
     from conformap import validate
-    from conformap.mesh.geometry import (
+    from conformap.mesh.geometry import signed_volume, zero_area_faces
+    from conformap.mesh.topology import (
         corner_fans,
         edges,
         first_same_face,
         half_edge_pairs,
-        signed_volume,
         stable_order,
         vertex_components,
-        zero_area_faces,
     )
 
     if kernels.load() is None:

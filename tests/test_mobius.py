@@ -4,18 +4,20 @@ import pytest
 from _common import rotation
 from conformap import gallery
 from conformap.maps.mobius import (
-    homogeneous_to_sphere,
     mobius_apply,
     mobius_apply_sphere,
     mobius_compose,
     mobius_from_points,
     mobius_inverse,
     rotation_mobius,
+)
+from conformap.mesh.distortion import angle_distortion, degree, flipped_faces, log_area_ratio
+from conformap.mesh.projection import (
+    homogeneous_to_sphere,
+    inverse_stereographic,
     sphere_to_homogeneous,
     sphere_to_plane,
 )
-from conformap.maps.sphere import inverse_stereographic
-from conformap.mesh.distortion import angle_distortion, degree, flipped_faces, log_area_ratio
 
 M1 = np.array([[1 + 2j, 0.5], [0.3j, 2 - 1j]])
 M2 = np.array([[0.2, 1], [-1, 3j]])
@@ -130,14 +132,10 @@ def test_area_normalisation_reaches_the_optimum_of_a_multistart_search():
 
     from _common import DATA
     from conformap import read_mesh, sphere_map
-    from conformap.maps.mobius import (
-        area_normalization,
-        boost,
-        homogeneous_to_sphere,
-        log_area_objective,
-        sphere_to_homogeneous,
-    )
+    from conformap.maps.mobius import boost
+    from conformap.maps.mobius_search import area_normalization, log_area_objective
     from conformap.mesh.geometry import face_areas
+    from conformap.mesh.projection import homogeneous_to_sphere, sphere_to_homogeneous
 
     mf = read_mesh(DATA / "spot.obj")
     # (the default map, pushed off: it comes near the area balance itself, 2.19 against 2.15)
@@ -171,7 +169,8 @@ def test_boost_is_its_moebius_matrix(v):
 
 def test_angle_gauge_search_finds_a_far_boost():
     # a conformal map pushed far off: Newton over the boost finds its way back (several capped steps)
-    from conformap.maps.mobius import boost, optimal_mobius
+    from conformap.maps.mobius import boost
+    from conformap.maps.mobius_search import optimal_mobius
     from conformap.mesh.distortion import corner_angles
     from conformap.refine.energies import angle_energy
 

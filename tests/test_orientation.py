@@ -66,3 +66,17 @@ def test_small_solids_map_flip_free_with_and_without_kernels(name, kernels, monk
         m = sphere_map(V, F, quality=quality)
         assert (orientation(m.S, m.F) > 0).all()
         assert m.distortion()["degree"] == pytest.approx(1.0) and m.distortion()["flipped"] == 0
+
+
+def test_the_compiled_filter_gives_the_numpy_signs(monkeypatch):
+    from conformap._compiled import kernels
+
+    if kernels.load() is None:
+        pytest.skip("numba is not installed (the fast extra) or CONFORMAP_NUMBA=0: the numpy code ran instead")
+    rng = np.random.default_rng(3)
+    V, F = gallery.icosphere(6)  # (40,960 faces: the compiled pass where numba is installed)
+    P = V + 1e-13 * rng.normal(size=V.shape)
+    P[F[:50, 2]] = P[F[:50, 0]] + 1e-300  # collapsed and underflowing triangles among them
+    compiled = orientation(P, F)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
+    np.testing.assert_array_equal(compiled, orientation(P, F))

@@ -7,7 +7,7 @@ import conformap.maps.gauge as gauge_module
 from _common import REFINED_ATOL
 from conformap import MapOptions, SphereMapper, gallery, sphere_map
 from conformap.maps.gauge import south_share
-from conformap.maps.stages import Step, StepKind
+from conformap.maps.steps import Step, StepKind
 from conformap.mesh.geometry import face_areas
 
 

@@ -202,8 +202,8 @@ def test_check_accepts_a_disk_and_says_so(tmp_path, capsys):
 def test_boundary_loop_count_of_closed_meshes_by_paired_edges():
     # the O(m) test of paired directed edges (no sort) says 0 for closed consistent meshes at once;
     # any face taken away, a face turned over, a non-manifold edge: the exact count decides, as before
-    from conformap.mesh.geometry import boundary_loop_sizes
     from conformap.mesh.prepare import _reverses_paired, boundary_loop_count
+    from conformap.mesh.topology import boundary_loop_sizes
 
     V, F = gallery.icosphere(1)
     assert _reverses_paired(F, len(V)) and boundary_loop_count(F) == 0

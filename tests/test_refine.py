@@ -8,8 +8,8 @@ import pytest
 from _common import DATA, REFINED_ATOL, REFINED_RTOL
 from conformap import SphereMapper, gallery, read_mesh, refine, sphere_map
 from conformap.maps import sphere, stages
-from conformap.maps.mobius import log_area_objective
-from conformap.maps.stages import StepKind
+from conformap.maps.mobius_search import log_area_objective
+from conformap.maps.steps import StepKind
 from conformap.mesh.distortion import angle_distortion, corner_angles, degree, flipped_faces
 from conformap.mesh.geometry import face_areas
 from conformap.refine.descent import refine_angles
@@ -724,8 +724,8 @@ def test_a_map_with_too_many_bad_corners_for_a_patch_says_so(monkeypatch):
 
 def _two_loop_case():
     """A preconditioner of icosphere(3)'s pattern and five L-BFGS pairs (s, y, 1 / y.s, K^-1 y)."""
+    from conformap.linalg.factor import SPDFactor
     from conformap.linalg.laplacian import LowerPattern, cotangents
-    from conformap.linalg.solve import SPDFactor
 
     S, F = gallery.icosphere(3)
     rng = np.random.default_rng(8)

@@ -8,7 +8,7 @@ import pytest
 from _common import SHARED_INVALID, SHARED_SMOOTH, SHARED_VALID, shared_mesh
 from conformap import SphereMapper, read_mesh
 from conformap.cli import main
-from conformap.maps.stages import StepKind
+from conformap.maps.steps import StepKind
 from conformap.mesh.distortion import degree, flipped_faces
 
 #: Minutes of work on large meshes: left out of the README's test command, run by CI (-m slow).

@@ -3,12 +3,13 @@ import pytest
 
 from _common import DATA
 from conformap import LaplacianSolver, SolverError, cotangent_laplacian, gallery, read_mesh, sphere_map
-from conformap.linalg.solve import CHOLESKY_BACKENDS, solve_laplacian
+from conformap.linalg.factor import CHOLESKY_BACKENDS
+from conformap.linalg.solve import solve_laplacian
 
 
 def _skip_unless_installed(backend: str) -> None:
     """Skip a test of the CHOLMOD backend where cvxopt is missing or switched off."""
-    from conformap.linalg.solve import cholesky_backend
+    from conformap.linalg.factor import cholesky_backend
 
     if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
         pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
@@ -46,7 +47,7 @@ def test_factorisation_is_reused_for_several_right_hand_sides():
 def test_several_right_hand_sides_in_one_block_match_one_by_one(backend, monkeypatch):
     # the direct method solves the columns as one block: the same solutions and records as alone,
     # a column not summing to zero projected first and a zero column solved as zero
-    import conformap.linalg.solve as cs
+    import conformap.linalg.factor as cs
 
     _skip_unless_installed(backend)
     if backend == "superlu":
@@ -118,7 +119,7 @@ def test_spd_factor_solves_and_names_a_singular_matrix():
     import scipy.sparse as sp
 
     from conformap import SolverError
-    from conformap.linalg.solve import SPDFactor
+    from conformap.linalg.factor import SPDFactor
     from conformap.mesh.geometry import vertex_areas
 
     V, F = gallery.icosphere(3)
@@ -189,7 +190,7 @@ def test_dirichlet_solve_rejects_an_unknown_solver():
 def test_each_cholesky_backend_solves_and_refactors(backend):
     import scipy.sparse as sp
 
-    from conformap.linalg.solve import SPDFactor
+    from conformap.linalg.factor import SPDFactor
 
     _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
@@ -228,8 +229,8 @@ def test_a_factor_from_the_lower_triangle_of_a_fixed_pattern(backend):
     # assembled matrix
     import scipy.sparse as sp
 
+    from conformap.linalg.factor import SPDFactor
     from conformap.linalg.laplacian import LowerPattern, edge_weight_laplacian
-    from conformap.linalg.solve import SPDFactor
 
     _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
@@ -257,8 +258,8 @@ def test_factors_sharing_an_analysis_take_turns(backend):
     # in any order of solves, and a failed factorisation must not spoil the others
     import scipy.sparse as sp
 
+    from conformap.linalg.factor import SPDFactor
     from conformap.linalg.laplacian import LowerPattern
-    from conformap.linalg.solve import SPDFactor
 
     _skip_unless_installed(backend)
     V, F = gallery.bumpy_sphere(2)
@@ -293,7 +294,7 @@ def test_factors_sharing_an_analysis_take_turns(backend):
 
 def test_unknown_cholesky_backend_is_an_option_error():
     from conformap import OptionError
-    from conformap.linalg.solve import cholesky_backend
+    from conformap.linalg.factor import cholesky_backend
 
     with pytest.raises(OptionError, match="superlu"):
         cholesky_backend("mumps")
@@ -304,7 +305,8 @@ def test_a_zero_diagonal_entry_keeps_its_place_in_the_pattern():
     # factorisations) and the Dirichlet solve need every diagonal entry stored
     import scipy.sparse as sp
 
-    from conformap.linalg.solve import _with_diagonal, lower_triangle, solve_dirichlet
+    from conformap.linalg.factor import _with_diagonal, lower_triangle
+    from conformap.linalg.solve import solve_dirichlet
 
     V, F = gallery.icosphere(2)
     D = cotangent_laplacian(V, F).tolil()
@@ -334,7 +336,7 @@ def test_multigrid_solver_solves_to_its_tolerance():
 def test_a_multigrid_v_cycle_is_a_symmetric_positive_definite_approximate_inverse():
     import scipy.sparse as sp
 
-    from conformap.linalg.solve import MultigridPreconditioner
+    from conformap.linalg.iterative import MultigridPreconditioner
 
     _skip_without_pyamg()
     V, F = gallery.bumpy_sphere(4)
@@ -406,8 +408,8 @@ def test_a_multigrid_map_is_reproducible_and_leaves_numpys_random_numbers_alone(
 @pytest.mark.parametrize("columns", [1, 2, 3, 5])
 def test_quadratic_form_of_a_factored_matrix(columns):
     # sum_j x_j . A x_j from the lower triangle (the kernels' pass for three columns) or A's product
+    from conformap.linalg.factor import SPDFactor, from_lower_triangle
     from conformap.linalg.laplacian import LowerPattern, cotangents
-    from conformap.linalg.solve import SPDFactor, from_lower_triangle
 
     V, F = gallery.icosphere(2)
     L = LowerPattern(F, len(V)).lower(cotangents(V, F) + 0.2, 1e-3)

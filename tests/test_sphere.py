@@ -3,10 +3,11 @@ import pytest
 
 from _common import REFINED_ATOL, rotation
 from conformap import SphereMapper, gallery, sphere_map
-from conformap.maps.sphere import default_puncture, inverse_stereographic, puncture_rhs, spherical_coordinates
-from conformap.maps.stages import StepKind
+from conformap.maps.stages import default_puncture, puncture_rhs
+from conformap.maps.steps import StepKind
 from conformap.mesh.distortion import degree, flipped_faces, solid_angles
 from conformap.mesh.geometry import vertex_areas
+from conformap.mesh.projection import inverse_stereographic, spherical_coordinates
 
 
 def test_puncture_rhs_on_the_papers_right_triangle():

@@ -7,15 +7,8 @@ import pytest
 
 from _common import rotation
 from conformap import SphereMapper, gallery
-from conformap.maps.stages import (
-    StepKind,
-    default_puncture,
-    project_stage,
-    puncture_rhs,
-    refine_stage,
-    repair_stage,
-    solve_stage,
-)
+from conformap.maps.stages import default_puncture, project_stage, puncture_rhs, refine_stage, repair_stage, solve_stage
+from conformap.maps.steps import StepKind
 from conformap.mesh.distortion import degree, flipped_faces
 
 

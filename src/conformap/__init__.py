@@ -62,7 +62,7 @@ _SUBMODULES = {
 }
 #: The top-level names and the module each comes from.
 _NAMES = {
-    "MeshReport": "mesh.checks",
+    "MeshReport": "mesh.problems",
     "check_mesh": "mesh.checks",
     "validate": "mesh.checks",
     "MeshFile": "io",
@@ -75,8 +75,8 @@ _NAMES = {
     "SphereMap": "maps.sphere",
     "SphereMapper": "maps.sphere",
     "sphere_map": "maps.sphere",
-    "Step": "maps.stages",
-    "StepKind": "maps.stages",
+    "Step": "maps.steps",
+    "StepKind": "maps.steps",
     "DiskMap": "maps.disk",
     "disk_map": "maps.disk",
     "texture_mesh": "texture.textured",

@@ -302,6 +302,27 @@ def local_cluster(workers: int | None = None):
         )
 
 
+def _plan(found, out: Path, fmt, job: dict, texture, flatten, previous: dict) -> tuple[list, list]:
+    """The tasks of a batch, ``(input, output, job, extra)`` each, and the manifest rows of the
+    inputs a resumed batch skips (done before with the same options, every output still there)."""
+    options = options_text(job)
+    jobs, skipped = [], []
+    for b in found:
+        target = out / output_name(b.relative, fmt)
+        extra = []
+        if texture is not None:
+            extra.append(("texture", str(out / output_name(b.relative, None, "texture", texture[0])), dict(texture[1])))
+        if flatten is not None:
+            extra.append(("flatten", str(out / output_name(b.relative, None, "flat", ".png")), dict(flatten)))
+        old = previous.get(str(b.path))
+        done = old is not None and old["status"] == "ok" and old["options"] == options
+        if done and all(Path(p).exists() for p in old["output"].split(";")):
+            skipped.append(dict(old, status="skipped"))
+        else:
+            jobs.append((str(b.path), str(target), job, extra))
+    return jobs, skipped
+
+
 def map_many(
     inputs: Iterable[str | os.PathLike],
     outdir: str | os.PathLike,
@@ -363,24 +384,10 @@ def map_many(
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     job = dict(job or {})
-    options = options_text(job)
     previous = {r["input"]: r for r in read_manifest(out / "manifest.csv")} if resume else {}
     if not resume and (out / "manifest.csv").exists():
         (out / "manifest.csv").unlink()  # (a fresh batch: a fresh manifest)
-    jobs, skipped = [], []
-    for b in found:
-        target = out / output_name(b.relative, fmt)
-        extra = []
-        if texture is not None:
-            extra.append(("texture", str(out / output_name(b.relative, None, "texture", texture[0])), dict(texture[1])))
-        if flatten is not None:
-            extra.append(("flatten", str(out / output_name(b.relative, None, "flat", ".png")), dict(flatten)))
-        old = previous.get(str(b.path))
-        done = old is not None and old["status"] == "ok" and old["options"] == options
-        if done and all(Path(p).exists() for p in old["output"].split(";")):
-            skipped.append(dict(old, status="skipped"))
-        else:
-            jobs.append((str(b.path), str(target), job, extra))
+    jobs, skipped = _plan(found, out, fmt, job, texture, flatten, previous)
     manifest = _Manifest(out / "manifest.csv", [] if not resume else list(previous.values()))
     total, count = len(found), 0
     for row in skipped:

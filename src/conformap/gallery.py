@@ -531,7 +531,7 @@ def sphere_with_handle(
     V : (n, 3) float array
     F : (m, 3) int array, outward, closed, genus 1
     """
-    from conformap.mesh.geometry import boundary_loops
+    from conformap.mesh.topology import boundary_loops
 
     V, F = icosphere(subdivisions)
     valence = np.bincount(F.ravel(), minlength=len(V))

@@ -73,7 +73,8 @@ def module_name() -> str | None:
         return None
     h = hashlib.sha256()
     here = Path(__file__).resolve().parent
-    for path in (here / "kernels.py", here / "aot.py", *(_version_file(s) for s in (numba, llvmlite))):
+    sources = (here / "kernels.py", here / "mesh_kernels.py", here / "aot.py")
+    for path in (*sources, *(_version_file(s) for s in (numba, llvmlite))):
         h.update(path.read_bytes() if path.is_file() else str(path).encode())
     h.update(f"{np.__version__} {sys.version} {sysconfig.get_config_var('EXT_SUFFIX')} {platform.machine()}".encode())
     return "_conformap_kernels_" + h.hexdigest()[:16]

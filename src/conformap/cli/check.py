@@ -12,7 +12,8 @@ from conformap._exceptions import MeshError
 from conformap.cli._options import add_scene_mesh_arg, read_input
 from conformap.io import FORMATS
 from conformap.io.files import json_text
-from conformap.mesh.checks import MeshReport, Problem, validate
+from conformap.mesh.checks import validate
+from conformap.mesh.problems import MeshReport, Problem
 
 HELP = "check a mesh's validity and topology (closed or disk-like)"
 

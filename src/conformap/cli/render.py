@@ -67,74 +67,75 @@ def run(args: argparse.Namespace) -> int:
     mf = read_input(args)
     up, up_why = resolved_up(job, mf)
     if args.scalar:
-        values = load_scalars(args.scalar, len(mf.V))
-        progress("rendering")
-        clim, cmap = colour_range(values)  # (2nd-98th percentiles: a few outliers do not wash the colours out)
-        render_surface(
-            mf.V,
-            mf.F,
-            scalars=values,
-            scalar_name=Path(args.scalar).stem,
-            views=args.view,
-            clim=clim,
-            cmap=cmap,
-            size=tuple(args.size),
-            inside=args.inside,
-            path=args.output,
-            up=up,
-        )
+        rep = _render_scalars(args, mf, up, progress)
     else:
-        image = load_image(args.image) if args.image else None  # (an unreadable image fails before the map)
-        m = pole_map(job, mf.V, mf.F, progress, up)
-        img, name = choose_image(job, square=isinstance(m, DiskMap), loaded=image)
-        progress("texture coordinates")
-        t, trep = textured(mf.V, mf.F, m, job)
-        progress("rendering")
-        render_surface(
-            t.V,
-            t.F,
-            uv=t.UV,
-            image=img,
-            views=args.view,
-            size=tuple(args.size),
-            inside=args.inside,
-            path=args.output,
-            up=up,
-        )
+        rep = _render_texture(args, job, mf, up, progress)
     progress.finish()
-    if args.scalar:
-        rep = {
-            "vertices": int(len(mf.V)),
-            "faces": int(len(mf.F)),
-            "scalar": str(args.scalar),
-            "range": [float(values.min()), float(values.max())],
-            "views": [str(v) for v in args.view],
-            "up": up,
-            "up_reason": up_why,
-            "output": [str(args.output)],
-        }
-        if args.json:
-            print(json_text(rep))
-        else:
-            print(
-                "\n".join(
-                    [
-                        f"vertices:          {rep['vertices']}",
-                        f"faces:             {rep['faces']}",
-                        f"coloured by:       {rep['scalar']} (from {rep['range'][0]:.4g} to {rep['range'][1]:.4g})",
-                        f"views:             {', '.join(rep['views'])}",
-                        f"up axis:           {up} ({up_why})",
-                        f"wrote:             {args.output}",
-                    ]
-                )
+    rep.update(up=up, up_reason=up_why, output=[str(args.output)])
+    if not args.scalar:
+        print_map_report(rep, args.json)
+    elif args.json:
+        print(json_text(rep))
+    else:
+        print(
+            "\n".join(
+                [
+                    f"vertices:          {rep['vertices']}",
+                    f"faces:             {rep['faces']}",
+                    f"coloured by:       {rep['scalar']} (from {rep['range'][0]:.4g} to {rep['range'][1]:.4g})",
+                    f"views:             {', '.join(rep['views'])}",
+                    f"up axis:           {up} ({up_why})",
+                    f"wrote:             {args.output}",
+                ]
             )
-        return 0
-    rep = map_report(m, mf.notes) | {
-        "texture": name,
-        **trep,
-        "output": [str(args.output)],
-        "up": up,
-        "up_reason": up_why,
-    }
-    print_map_report(rep, args.json)
+        )
     return 0
+
+
+def _render_scalars(args: argparse.Namespace, mf, up: str, progress) -> dict:
+    """The surface coloured by ``--scalar``'s values, rendered; its report."""
+    values = load_scalars(args.scalar, len(mf.V))
+    progress("rendering")
+    clim, cmap = colour_range(values)  # (2nd-98th percentiles: a few outliers do not wash the colours out)
+    render_surface(
+        mf.V,
+        mf.F,
+        scalars=values,
+        scalar_name=Path(args.scalar).stem,
+        views=args.view,
+        clim=clim,
+        cmap=cmap,
+        size=tuple(args.size),
+        inside=args.inside,
+        path=args.output,
+        up=up,
+    )
+    return {
+        "vertices": int(len(mf.V)),
+        "faces": int(len(mf.F)),
+        "scalar": str(args.scalar),
+        "range": [float(values.min()), float(values.max())],
+        "views": [str(v) for v in args.view],
+    }
+
+
+def _render_texture(args: argparse.Namespace, job: TextureJob, mf, up: str, progress) -> dict:
+    """The surface mapped and textured as ``texture`` does, rendered; the map's report."""
+    image = load_image(args.image) if args.image else None  # (an unreadable image fails before the map)
+    m = pole_map(job, mf.V, mf.F, progress, up)
+    img, name = choose_image(job, square=isinstance(m, DiskMap), loaded=image)
+    progress("texture coordinates")
+    t, trep = textured(mf.V, mf.F, m, job)
+    progress("rendering")
+    render_surface(
+        t.V,
+        t.F,
+        uv=t.UV,
+        image=img,
+        views=args.view,
+        size=tuple(args.size),
+        inside=args.inside,
+        path=args.output,
+        up=up,
+    )
+    return map_report(m, mf.notes) | {"texture": name, **trep}

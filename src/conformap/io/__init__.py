@@ -300,18 +300,9 @@ PLY_TYPES = {
 _PLY_ORDER = {"binary_little_endian": "<", "binary_big_endian": ">"}
 
 
-def _read_binary_ply_triangles(p: Path) -> tuple[np.ndarray, np.ndarray] | None:
-    """``V`` (float64) and ``F`` (int64) of a binary PLY holding vertices and triangles alone, read as
-    numpy records; None for any other PLY, which meshio reads (or names what is wrong with it).
-
-    meshio parses a binary PLY's faces one by one in Python (a 1.28M-vertex mesh: 1.2 s, against
-    0.06-0.4 s so). Taken only where the header declares exactly a ``vertex`` element of scalar
-    properties with ``x``, ``y`` and ``z`` and then a ``face`` element of one list property
-    (``vertex_indices`` or ``vertex_index``), the file's size is exactly what that many records of
-    triangles take, and every face's count is 3.
-    """
-    with open(p, "rb") as fh:
-        head = fh.read(PLY_HEADER_MAX)
+def _ply_header(head: bytes):
+    """A binary PLY header's byte order, its elements ``(name, count, properties)`` and where it ends;
+    None for anything else (ASCII, a version other than 1.0, a line it does not know)."""
     end = head.find(b"end_header")
     stop = head.find(b"\n", end) if end >= 0 else -1
     if not head.startswith(b"ply") or stop < 0:
@@ -333,7 +324,26 @@ def _read_binary_ply_triangles(p: Path) -> tuple[np.ndarray, np.ndarray] | None:
             elements[-1][2].append(words[1:])
         else:
             return None
-    if order is None or [e[0] for e in elements] != ["vertex", "face"]:
+    return None if order is None else (order, elements, stop)
+
+
+def _read_binary_ply_triangles(p: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """``V`` (float64) and ``F`` (int64) of a binary PLY holding vertices and triangles alone, read as
+    numpy records; None for any other PLY, which meshio reads (or names what is wrong with it).
+
+    meshio parses a binary PLY's faces one by one in Python, many times slower. Taken only where
+    the header declares exactly a ``vertex`` element of scalar properties with ``x``, ``y`` and
+    ``z`` and then a ``face`` element of one list property
+    (``vertex_indices`` or ``vertex_index``), the file's size is exactly what that many records of
+    triangles take, and every face's count is 3.
+    """
+    with open(p, "rb") as fh:
+        head = fh.read(PLY_HEADER_MAX)
+    header = _ply_header(head)
+    if header is None:
+        return None
+    order, elements, stop = header
+    if [e[0] for e in elements] != ["vertex", "face"]:
         return None
     (_, nv, vprops), (_, nf, fprops) = elements
     names = [w[1] for w in vprops if len(w) == 2]

@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from conformap.linalg.factor import SPDFactor, lower_triangle, scaled_plus_diagonal
 from conformap.linalg.laplacian import cotangent_laplacian, cotangents
-from conformap.linalg.solve import LaplacianSolver, SPDFactor, lower_triangle, scaled_plus_diagonal
+from conformap.linalg.solve import LaplacianSolver
 from conformap.mesh.geometry import opposite_edges, vertex_areas
 
 __all__ = ["HeatGeodesics", "geodesic_distances"]

@@ -6,7 +6,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from conformap._compiled import kernels as _kernels
-from conformap.mesh.geometry import corner_products, distinct_pairs, vertex_areas
+from conformap.mesh.geometry import corner_products, vertex_areas
+from conformap.mesh.topology import distinct_pairs
 
 __all__ = ["cotangents", "cotangent_laplacian", "edge_weight_laplacian", "mean_curvature"]
 

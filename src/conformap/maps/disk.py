@@ -32,14 +32,19 @@ import scipy.sparse as sp
 
 from conformap._exceptions import OptionError
 from conformap._numeric import inverse_permutation
+from conformap.linalg.factor import SPDFactor
 from conformap.linalg.laplacian import cotangent_laplacian, edge_weight_laplacian
-from conformap.linalg.solve import SPDFactor, solve_dirichlet
+from conformap.linalg.solve import solve_dirichlet
+from conformap.maps.context import MapContext
 from conformap.maps.options import MapOptions, refine_schedule
-from conformap.maps.stages import MapContext, Step, StepKind, mean_error_stage, refine_stage
-from conformap.mesh.checks import MeshReport, check_mesh
+from conformap.maps.stages import mean_error_stage, refine_stage
+from conformap.maps.steps import Step, StepKind
+from conformap.mesh.checks import check_mesh
 from conformap.mesh.distortion import planar_areas, planar_summary
-from conformap.mesh.geometry import boundary_loops, edges, face_areas, planar_orientation, unit_scale
+from conformap.mesh.geometry import face_areas, planar_orientation, unit_scale
 from conformap.mesh.ordering import spatial_layout
+from conformap.mesh.problems import MeshReport
+from conformap.mesh.topology import boundary_loops, edges
 from conformap.refine.preconditioner import WEIGHT_CAP, WEIGHT_FLOOR
 
 __all__ = ["DiskMap", "PlaneSpace", "disk_map", "lscm", "tutte_map", "TARGETS", "BOUNDARIES"]
@@ -147,7 +152,7 @@ def lscm(V: np.ndarray, F: np.ndarray, loop: np.ndarray, D: sp.spmatrix | None =
     --------
     >>> import numpy as np
     >>> from conformap import gallery
-    >>> from conformap.mesh.geometry import boundary_loops
+    >>> from conformap.mesh.topology import boundary_loops
     >>> V, F = gallery.disk_patch(4)  # a flat disk: LSCM is a similarity of it
     >>> w = lscm(V, F, boundary_loops(F)[0])
     >>> z = V[:, 0] + 1j * V[:, 1]
@@ -308,6 +313,30 @@ def plane_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Ste
     return w, [_start_step(StepKind.PLANE_START, t0, line, flipped_lscm=flipped), *steps]
 
 
+def _refined(ctx: MapContext, P: np.ndarray, caps: dict, say) -> tuple[np.ndarray, list[Step]]:
+    """The angle refinement, then the mean-error one unless the angle refinement gained less than
+    :data:`SKIP_MEAN_GAIN` (the start was already close to its best)."""
+    say("refine")
+    P, steps = refine_stage(ctx, P, caps.get("angle", 0) + caps.get("gauge", 0))
+    gain = next(
+        (
+            (s.before["energy"] - s.after["energy"]) / s.before["energy"]
+            for s in steps
+            if s.kind is StepKind.ANGLE_REFINEMENT and s.before.get("energy")
+        ),
+        1.0,
+    )
+    if caps.get("mean-error", 0) and gain < SKIP_MEAN_GAIN:
+        line = (
+            f"mean-error refinement skipped: the angle refinement gained {100 * gain:.2g}% "
+            f"(below {100 * SKIP_MEAN_GAIN:g}%): the start was already close to its best"
+        )
+        return P, [*steps, Step(StepKind.MEAN_ERROR_SKIPPED, line=line)]
+    say("mean error refinement")
+    P, more = mean_error_stage(ctx, P, caps.get("mean-error", 0))
+    return P, [*steps, *more]
+
+
 def disk_map(
     V: Any,
     F: Any,
@@ -392,27 +421,8 @@ def disk_map(
     say(f"{target} start")
     w, steps = (plane_start if target == "plane" else disk_start)(ctx, inner)
     P = lifted(w)
-    say("refine")
-    P, more = refine_stage(ctx, P, caps.get("angle", 0) + caps.get("gauge", 0))
+    P, more = _refined(ctx, P, caps, say)
     steps += more
-    gain = next(
-        (
-            (s.before["energy"] - s.after["energy"]) / s.before["energy"]
-            for s in more
-            if s.kind is StepKind.ANGLE_REFINEMENT and s.before.get("energy")
-        ),
-        1.0,
-    )
-    if caps.get("mean-error", 0) and gain < SKIP_MEAN_GAIN:
-        line = (
-            f"mean-error refinement skipped: the angle refinement gained {100 * gain:.2g}% "
-            f"(below {100 * SKIP_MEAN_GAIN:g}%): the start was already close to its best"
-        )
-        steps.append(Step(StepKind.MEAN_ERROR_SKIPPED, line=line))
-    else:
-        say("mean error refinement")
-        P, more = mean_error_stage(ctx, P, caps.get("mean-error", 0))
-        steps += more
     w = ctx.to_input(P[:, 0] + 1j * P[:, 1])
     if target == "plane":  # centred, and as large as the input (the angles fix the shape only)
         a = face_areas(V, F)

@@ -11,7 +11,7 @@ gives the moved sphere:
 * :class:`MedianGauge`: half the area in each hemisphere (translation and scale in the
   plane); leaves the rotation about the polar axis, fixed without moving the equator.
 * :class:`AngleGauge`: the least angle error (three parameters); leaves a rotation.
-* :class:`AreaGauge`: the least mean ``|log area ratio|`` (:func:`conformap.maps.mobius.area_normalization`);
+* :class:`AreaGauge`: the least mean ``|log area ratio|`` (:func:`conformap.maps.mobius_search.area_normalization`);
   leaves a rotation.
 * :class:`PoleGauge`: chosen vertices (or a surface point) at the poles and on the prime
   meridian, then the dilation about the poles by ``normalize``; leaves nothing.
@@ -29,16 +29,12 @@ import numpy as np
 
 from conformap._exceptions import OptionError
 from conformap._numeric import first_best
-from conformap.maps.mobius import (
-    area_normalization,
-    best_rotation,
-    mobius_apply_sphere,
-    mobius_compose,
-    mobius_from_points,
-    pole_normalization,
-)
+from conformap.maps.context import MapContext
+from conformap.maps.mobius import best_rotation, mobius_apply_sphere, mobius_compose, mobius_from_points
+from conformap.maps.mobius_search import area_normalization, pole_normalization
 from conformap.maps.options import MapOptions
-from conformap.maps.stages import MapContext, Step, StepKind, area_refine_stage, normalize_planar, polish_stage
+from conformap.maps.stages import area_refine_stage, normalize_planar, polish_stage
+from conformap.maps.steps import Step, StepKind
 from conformap.mesh.projection import inverse_stereographic, sphere_to_plane
 
 __all__ = [

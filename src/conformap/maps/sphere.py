@@ -31,14 +31,13 @@ from typing import Any
 import numpy as np
 
 from conformap._exceptions import OptionError, SolverError
+from conformap.linalg.factor import from_lower_triangle
 from conformap.linalg.laplacian import LowerPattern, cotangents, edge_weight_laplacian
-from conformap.linalg.solve import LaplacianSolver, SolveInfo, from_lower_triangle, resolve_solver
+from conformap.linalg.solve import LaplacianSolver, SolveInfo, resolve_solver
+from conformap.maps.context import MapContext
 from conformap.maps.gauge import AreaGauge, PoleGauge, gauge_for, locate_on_surface
 from conformap.maps.options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
 from conformap.maps.stages import (
-    MapContext,
-    Step,
-    StepKind,
     angle_gauge_stage,
     chain_refine_info,
     correction_stage,
@@ -54,10 +53,12 @@ from conformap.maps.stages import (
     repair_stage,
     solve_stage,
 )
-from conformap.mesh.checks import MeshReport, check_mesh
+from conformap.maps.steps import Step, StepKind
+from conformap.mesh.checks import check_mesh
 from conformap.mesh.distortion import distortion_summary
 from conformap.mesh.geometry import shape_quality, unit_scale
 from conformap.mesh.ordering import geometric_nested_dissection, spatial_layout
+from conformap.mesh.problems import MeshReport
 from conformap.mesh.projection import inverse_stereographic, sphere_to_plane, spherical_coordinates
 from conformap.refine.descent import RefineInfo
 from conformap.refine.flips import RepairInfo

@@ -10,408 +10,60 @@ Moebius map folded. :class:`conformap.SphereMapper` lists them; each can be time
 (``Step.seconds``) and swapped on its own.
 
 Every stage takes a :class:`MapContext` (the mesh and what is computed once for it) and the
-points ``S`` (n, 3) on the unit sphere, and returns ``(S, steps)``; nothing is changed in place.
-"""
+points ``S`` (n, 3) on the unit sphere, and returns ``(S, steps)``; nothing is changed in place."""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from enum import Enum
-from functools import cached_property
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
-from conformap._compiled import kernels as _kernels
-from conformap._numeric import first_best, fixed_sample, inverse_permutation, weighted_median
-from conformap.linalg.geodesic import HeatGeodesics
-from conformap.linalg.laplacian import LowerPattern, cotangents
-from conformap.linalg.solve import LaplacianSolver, SolveInfo, solve_dirichlet
-from conformap.maps.mobius import direction_fit_mobius, mobius_apply_sphere, optimal_mobius
-from conformap.mesh.distortion import corner_angles, flipped_faces, log_area_ratio
-from conformap.mesh.geometry import face_areas, shape_quality, vertex_areas
+from conformap._numeric import first_best, weighted_median
+from conformap.linalg.solve import SolveInfo, solve_dirichlet
+from conformap.maps.context import ANGLE_GAUGE_FACES, MapContext
+from conformap.maps.mobius import mobius_apply_sphere
+from conformap.maps.mobius_search import direction_fit_mobius
+from conformap.maps.steps import Step, StepKind
+from conformap.mesh.distortion import corner_angles, flipped_faces
+from conformap.mesh.geometry import shape_quality
 from conformap.mesh.projection import HALF_TURN, inverse_stereographic, sphere_to_plane
-from conformap.refine.descent import RefineInfo, refine_angles
+from conformap.refine.descent import RefineInfo
 from conformap.refine.energies import angle_energy, mean_error_loss
 from conformap.refine.flips import RepairInfo, repair_flips
 from conformap.refine.polish import POLISH_DEGREES, polish_worst
-from conformap.refine.preconditioner import PreconditionerSlot
-from conformap.refine.spaces import SPHERE, SphereSpace
 
-__all__ = [
-    "StepKind",
-    "Step",
-    "MapContext",
-    "puncture_rhs",
-    "default_puncture",
-    "normalize_planar",
-    "solve_stage",
-    "project_stage",
-    "correction_stage",
-    "repair_stage",
-    "refine_stage",
-    "angle_gauge_stage",
-    "mean_error_stage",
-    "area_refine_stage",
-    "final_repair_stage",
-]
-
-#: The angle gauge's objective is evaluated on a fixed sample of at most this many faces:
-#: enough to fix three parameters, and it keeps each evaluation of the search cheap on large meshes.
-ANGLE_GAUGE_FACES = 20000
 #: The puncture correction holds this share of the vertices, those farthest from the puncture,
 #: where the paper's map is most accurate (and at least HOLD_MIN of them); Choi-Lam-Lui hold a
 #: tenth, which leaves the map worse.
 HOLD_SHARE = 0.02
+
+
 HOLD_MIN = 8
+
+
 #: How much higher a mean angle error the angle gauge accepts from the Moebius map towards the
 #: centroid directions (the brains' orientation), relative to its own (see angle_gauge_stage).
 ORIENT_MEAN_SLACK = 0.01
+
+
 #: ... which is fitted on a fixed sample of at most this many vertices (a smooth least-squares fit of
 #: three parameters; on all 151k of a brain it cost 2.3 s).
 ORIENT_VERTICES = 10000
+
+
 #: The refinement after the angle gauge runs only where the gauge changed the (sampled) angle energy
 #: by more than this fraction: a gauge that barely moves the energy leaves a settled map, and the
 #: mean-error pass does as well from it.
 GAUGE_REFINE_CHANGE = 0.1
+
+
 #: Weight of the area term, relative to the angle loss, in the refinement after ``normalize="area"``.
 AREA_TRADE = 0.1
+
+
 #: The mean-error loss is scaled by this times the RMS corner error (the preconditioner's step size holds).
 MEAN_LOSS_SCALE = 2.0
-
-
-class StepKind(str, Enum):
-    """What a :class:`Step` did: each stage of a map has its own kind (its value is the step's name)."""
-
-    SOLVE = "solve"
-    PROJECT = "project"
-    CORRECTION = "puncture correction"
-    FLIP_REPAIR = "flip repair"
-    FINAL_REPAIR = "flip repair after normalisation"
-    REFINEMENT_SKIPPED = "refinement skipped"
-    ANGLE_REFINEMENT = "angle refinement"
-    ANGLE_GAUGE = "angle gauge"
-    GAUGE_REFINEMENT = "gauge refinement"
-    MEAN_ERROR_REFINEMENT = "mean-error refinement"
-    AREA_REFINEMENT = "area refinement"
-    POLISH = "worst-corner polish"
-    ANGLE_NORMALISATION = "angle normalisation"
-    MEDIAN_NORMALISATION = "median normalisation"
-    AREA_NORMALISATION = "area normalisation"
-    ROTATION = "rotation"
-    POLES = "poles"
-    ANGLE_DILATION = "angle normalisation about the poles"
-    AREA_DILATION = "area normalisation about the poles"
-    DISK_START = "disk start"
-    PLANE_START = "plane start"
-    MEAN_ERROR_SKIPPED = "mean-error refinement skipped"
-
-
-@dataclass(frozen=True)
-class Step:
-    """What one stage of a map did.
-
-    Attributes
-    ----------
-    kind : StepKind
-        The stage (``StepKind.SOLVE``, ``StepKind.FLIP_REPAIR``, ...); ``name`` is its value.
-    seconds : float
-    before, after : dict of str to float
-        The figures the stage changes (flipped triangles, energy, mean angle error, ...).
-    kept : bool
-        False when the stage's result was measured worse and thrown away.
-    iterations : int or None
-        Refinement steps taken (steps count against ``refine_iterations`` whether kept or not).
-    stopped : str or None
-        Why a refinement stopped (``"converged"``, ``"iterations"``, ``"line search"``, ...).
-    detail : dict
-        Anything else worth reporting (patch sizes, pole vertices, ...), JSON-ready.
-    line : str or None
-        The report line (``conformap map``'s ``step:`` lines); None for the paper's own
-        stages, which are not reported as steps.
-    timing : str
-        The ``SphereMap.timings`` entry its seconds count towards.
-    info : RefineInfo, RepairInfo, SolveInfo or None
-        The stage's detailed record, not serialised.
-    """
-
-    kind: StepKind
-    seconds: float = 0.0
-    before: Mapping[str, float] = field(default_factory=dict)
-    after: Mapping[str, float] = field(default_factory=dict)
-    kept: bool = True
-    iterations: int | None = None
-    stopped: str | None = None
-    detail: Mapping[str, Any] = field(default_factory=dict)
-    line: str | None = None
-    timing: str = "refine"
-    info: Any = None
-
-    @property
-    def name(self) -> str:
-        """The stage's name, as reports print it."""
-        return self.kind.value
-
-    def __str__(self) -> str:
-        return self.line if self.line is not None else f"{self.name} ({self.seconds:.3g} s)"
-
-    def to_dict(self) -> dict[str, Any]:
-        """The step's fields as JSON-ready values (``info`` left out)."""
-        return {
-            "name": self.name,
-            "seconds": float(self.seconds),
-            "before": {k: float(v) for k, v in self.before.items()},
-            "after": {k: float(v) for k, v in self.after.items()},
-            "kept": self.kept,
-            "iterations": self.iterations,
-            "stopped": self.stopped,
-            "detail": dict(self.detail),
-            "line": self.line,
-        }
-
-
-class _Numbering:
-    """A context's numbers of a mesh's faces or vertices against the input's: ``order[k]`` is the
-    input's number of element ``k`` (``order`` None: the same numbers)."""
-
-    def __init__(self, order: np.ndarray | None, count: int):
-        self.order, self.count = order, count
-
-    @cached_property
-    def rank(self) -> np.ndarray:
-        """Each input element's number in the context (the inverse of ``order``)."""
-        return inverse_permutation(self.order)
-
-    def input(self, k: int) -> int:
-        return int(k) if self.order is None else int(self.order[k])
-
-    def context(self, k: int) -> int:
-        return int(k) if self.order is None else int(self.rank[k])
-
-    def sample(self, k: int) -> np.ndarray:
-        """The context's numbers of :func:`~conformap._numeric.fixed_sample`'s ``k`` input elements, sorted."""
-        pick = fixed_sample(self.count, k)
-        return pick if self.order is None else np.sort(self.rank[pick])
-
-
-class MapContext:
-    """One mesh and what every map of it shares, each part computed once when first needed.
-
-    Parameters
-    ----------
-    V : (n, 3) float array
-    F : (m, 3) int array, outward oriented
-    D : (n, n) sparse matrix, the cotangent matrix
-    solver : LaplacianSolver or None, its factorisation (None where no stage needs it)
-    space : SphereSpace, optional
-        Where the refinements move the points: the unit sphere, or a planar map's
-        (:class:`conformap.maps.disk.PlaneSpace`, points ``(x, y, 1)``).
-    pattern : LowerPattern, optional
-        The mesh's edge pattern, when the mapper built ``D`` from it (the refinement's
-        preconditioner fills it in anew each pass).
-    cotangents : (m, 3) float array, optional
-        The input's cotangents, when the caller has them.
-    face_order : (m,) int array, optional
-        Where ``F`` holds the input's faces in another order (``F = F_input[face_order]``, a
-        cache-friendly one: :func:`conformap.mesh.ordering.spatial_face_order`), the input's number of
-        each row: :meth:`input_face` and :meth:`context_face` translate, steps report the input's
-        numbers, and ties and samples go by them.
-    vertex_order : (n,) int array, optional
-        Likewise for the vertices (``V = V_input[vertex_order]``, ``F`` in these numbers):
-        :meth:`input_vertex`, :meth:`context_vertex`, :meth:`vertex_sample` and :meth:`to_input`
-        translate (:func:`conformap.mesh.ordering.spatial_layout`).
-    """
-
-    def __init__(
-        self,
-        V: np.ndarray,
-        F: np.ndarray,
-        D: sp.spmatrix,
-        solver: LaplacianSolver | None,
-        space: SphereSpace = SPHERE,
-        *,
-        pattern: LowerPattern | None = None,
-        cotangents: np.ndarray | None = None,
-        face_order: np.ndarray | None = None,
-        vertex_order: np.ndarray | None = None,
-    ):
-        self.V, self.F, self.D, self.solver, self.space, self.pattern = V, F, D, solver, space, pattern
-        self.face_order, self.vertex_order = face_order, vertex_order
-        self.face_areas = face_areas(V, F)
-        self.vertex_areas = vertex_areas(V, F, self.face_areas)  # (from those areas: computed once)
-        if cotangents is not None:
-            self.__dict__["cotangents"] = cotangents  # (the cached property's value, computed by the caller)
-
-    @cached_property
-    def _faces(self) -> _Numbering:
-        return _Numbering(self.face_order, len(self.F))
-
-    @cached_property
-    def _vertices(self) -> _Numbering:
-        return _Numbering(self.vertex_order, len(self.V))
-
-    def input_face(self, f: int) -> int:
-        """The input's number of the face in row ``f`` of ``F``."""
-        return self._faces.input(f)
-
-    def context_face(self, f: int) -> int:
-        """The row of ``F`` holding the input's face ``f``."""
-        return self._faces.context(f)
-
-    def face_sample(self, k: int) -> np.ndarray:
-        """Rows of ``F`` holding ``k`` of the input's faces, the same ones whatever the order of ``F``
-        (:func:`~conformap._numeric.fixed_sample` of the input's numbers), sorted."""
-        return self._faces.sample(k)
-
-    def input_vertex(self, v: int) -> int:
-        """The input's number of vertex ``v`` of ``V``."""
-        return self._vertices.input(v)
-
-    def context_vertex(self, v: int | None) -> int | None:
-        """The number in ``V`` of the input's vertex ``v`` (None stays None)."""
-        return None if v is None else self._vertices.context(v)
-
-    def vertex_sample(self, k: int) -> np.ndarray:
-        """Vertices of ``V`` that are ``k`` of the input's, the same ones whatever the numbering (sorted)."""
-        return self._vertices.sample(k)
-
-    def to_input(self, X: np.ndarray) -> np.ndarray:
-        """Per-vertex rows ``X`` (n, ...) of ``V``'s vertices in the input's order."""
-        if self.vertex_order is None:
-            return X
-        out = np.empty_like(X)
-        out[self.vertex_order] = X
-        return out
-
-    @cached_property
-    def centroid_directions(self) -> tuple[np.ndarray, np.ndarray]:
-        """Each vertex's direction from the surface's area-weighted centroid, and its weight.
-
-        The target of the default orientation (:func:`conformap.maps.gauge.orientation_fit`):
-        weights are the vertex areas, zero for a vertex at the centroid itself.
-        """
-        w = self.vertex_areas
-        d = self.V - (w @ self.V) / w.sum()
-        r = np.linalg.norm(d, axis=1)
-        ok = r > 0
-        U = np.zeros_like(d)
-        U[ok] = d[ok] / r[ok, None]
-        return U, np.where(ok, w, 0.0)
-
-    @cached_property
-    def theta0(self) -> np.ndarray:
-        """The input's corner angles, (m, 3)."""
-        return corner_angles(self.V, self.F)
-
-    @cached_property
-    def cotangents(self) -> np.ndarray:
-        """The cotangents of the input's corner angles, (m, 3)."""
-        return cotangents(self.V, self.F)
-
-    def refine(self, S: np.ndarray, iterations: int, **kw: Any) -> tuple[np.ndarray, RefineInfo]:
-        """:func:`conformap.refine.refine_angles` of ``S`` with this mesh's angles and cotangents."""
-        return refine_angles(
-            self.V, self.F, S, iterations=iterations, theta0=self.theta0, cot=self.cotangents, space=self.space, **kw
-        )
-
-    def one_map(self, progress: Callable[[str], None] | None = None) -> OneMap:
-        """A view of this context for one map, with what that map keeps to itself.
-
-        Where ``progress`` (the map's stage callback) has a ``step`` method, each refinement
-        pass calls it with its steps so far (:class:`conformap.cli._report.Progress` shows a
-        long pass's steps that way); a plain callable hears of the stages only.
-        """
-        return OneMap(self, getattr(progress, "step", None))
-
-    def geodesics(self) -> HeatGeodesics:
-        """Heat-method distances for the default poles, on the map's factorisation.
-
-        A new one each call, not kept: a map needs it only while it chooses its poles, before
-        its refinement, and its factorisation held on through that would raise the map's peak
-        memory.
-        """
-        return HeatGeodesics(self.V, self.F, D=self.D, solver=self.solver, cot=self.cotangents, areas=self.vertex_areas)
-
-    @cached_property
-    def _angle_sample(self) -> tuple[np.ndarray, Callable[[np.ndarray], float]]:
-        """The vertices of a fixed face sample, and the angle energy of those faces' points.
-
-        The energy is ``inf`` if any sampled face is flipped and has a ``.gradient``.
-        """
-        F, th = self.F, self.theta0
-        # (the sample of a mesh large enough for the compiled kernels is summed by them too)
-        compiled = _kernels.available(len(F)) is not None
-        if len(F) > ANGLE_GAUGE_FACES:
-            pick = self.face_sample(ANGLE_GAUGE_FACES)
-            F, th = F[pick], th[pick]
-        verts, F = np.unique(F, return_inverse=True)
-        F = F.reshape(-1, 3)
-
-        def objective(T: np.ndarray) -> float:
-            E, _, det, _ = angle_energy(T, F, th, compiled=compiled)
-            return E if np.all(det > 0) else np.inf
-
-        def gradient(T: np.ndarray) -> np.ndarray:
-            return angle_energy(T, F, th, gradient=True, compiled=compiled)[1]
-
-        objective.gradient, objective.mean = gradient, lambda T: _mean_angle_error(T, F, th)
-        return verts, objective
-
-    def angle_mobius(self, S: np.ndarray, *, fix_poles: bool = False) -> tuple[np.ndarray, float, float]:
-        """:func:`~conformap.maps.mobius.optimal_mobius` of the angle energy on a fixed sample of faces.
-
-        Only the sample's vertices are transformed while searching (a 150k-vertex map: 20 times
-        fewer points per evaluation). ``fix_poles``: a dilation about the poles only (Newton's
-        method over the boosts along their axis).
-        """
-        verts, objective = self._angle_sample
-        return optimal_mobius(S[verts], objective, fix_poles=fix_poles, gradient=objective.gradient)
-
-    def angle_energy_sample(self, S: np.ndarray) -> float:
-        """The angle gauge's objective (the angle energy on its face sample) of ``S``."""
-        verts, objective = self._angle_sample
-        return float(objective(S[verts]))
-
-    def angle_mean(self, S: np.ndarray) -> float:
-        """Mean corner-angle error of ``S`` in degrees (as ``angle_distortion``, on the cached :attr:`theta0`)."""
-        return _mean_angle_error(S, self.F, self.theta0)
-
-    def log_area_mean(self, S: np.ndarray) -> float:
-        """Mean ``|log area ratio|`` of ``S``."""
-        return float(np.abs(log_area_ratio(self.V, S, self.F)).mean())
-
-
-def _mean_angle_error(S: np.ndarray, F: np.ndarray, theta0: np.ndarray) -> float:
-    """Mean |corner angle of ``S`` - ``theta0``| over the faces ``F``, in degrees."""
-    return float(np.degrees(np.abs(corner_angles(S, F) - theta0)).mean())
-
-
-class OneMap:
-    """One map's view of a :class:`MapContext`: everything the context shares between maps, plus
-    the refinement's preconditioner, which this map's passes refactorise in turn. Its factor is
-    this map's own, in the CHOLMOD analysis of the mapper's cotangent factor (the correction's
-    too): factors sharing an analysis take turns in it, each refactorising its own matrix when
-    another held it last, so maps of one mapper, even in threads at once, never solve with
-    another's matrix (:class:`conformap.linalg.solve.SPDFactor`).
-    """
-
-    def __init__(self, context: MapContext, steps: Callable[[int], None] | None = None):
-        self.context = context
-        factor = None if context.solver is None else context.solver.factor
-        amg = context.solver is not None and context.solver.method == "amg"
-        self.preconditioner = PreconditionerSlot(pattern=context.pattern, share=factor, multigrid=amg)
-        self.step_progress = steps  # (told each refinement pass's steps so far: see one_map)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.context, name)
-
-    def refine(self, S: np.ndarray, iterations: int, **kw: Any) -> tuple[np.ndarray, RefineInfo]:
-        """:meth:`MapContext.refine` with this map's preconditioner (and its step progress)."""
-        kw.setdefault("progress", self.step_progress)
-        return self.context.refine(S, iterations, preconditioner=self.preconditioner, **kw)
 
 
 def puncture_rhs(V: np.ndarray, F: np.ndarray, face: int) -> tuple[np.ndarray, np.ndarray]:
@@ -680,7 +332,7 @@ def angle_gauge_stage(
     The chord triangles' angles depend on the Moebius gauge (much on coarse meshes). The
     gauge is kept only when it lowers the energy and flips nothing (its objective sees a
     sample of faces). With ``orient`` (a map without poles) the Moebius map that turns each
-    vertex towards its direction from the centroid (:func:`conformap.maps.mobius.direction_fit_mobius`)
+    vertex towards its direction from the centroid (:func:`conformap.maps.mobius_search.direction_fit_mobius`)
     is taken instead where its mean angle error (on the gauge's face sample) is at most
     :data:`ORIENT_MEAN_SLACK` above the angle gauge's: on fine meshes the angle energy barely
     tells boosts apart, and the brains' superior side then lands near the north, the area

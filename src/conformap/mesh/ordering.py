@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from conformap._compiled import kernels as _kernels
+from conformap._compiled.mesh_kernels import MORTON_SPREAD
 from conformap._numeric import inverse_permutation
 
 __all__ = [
@@ -313,6 +314,6 @@ def _scale(span: float) -> tuple[float, int]:
 def _spread(x: np.ndarray) -> np.ndarray:
     """The 21 low bits of each ``x`` moved to every third bit (bit ``i`` to bit ``3 i``)."""
     x = x & np.uint64(0x1FFFFF)
-    for shift, mask in _kernels.MORTON_SPREAD:
+    for shift, mask in MORTON_SPREAD:
         x = (x | (x << np.uint64(shift))) & np.uint64(mask)
     return x

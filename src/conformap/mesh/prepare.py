@@ -19,7 +19,7 @@ import scipy.sparse as sp
 from conformap._exceptions import NonManifoldVertexError, OptionError
 from conformap._numeric import fixed_sample
 from conformap.mesh.checks import check_arrays
-from conformap.mesh.geometry import (
+from conformap.mesh.topology import (
     boundary_loop_sizes,
     boundary_loops,
     edges,

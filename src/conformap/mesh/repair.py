@@ -26,15 +26,14 @@ import numpy as np
 from conformap._compiled import kernels as _kernels
 from conformap._exceptions import NotTriangleMeshError
 from conformap.mesh.checks import as_mesh_arrays
-from conformap.mesh.geometry import (
+from conformap.mesh.geometry import unit_scale, zero_area_faces
+from conformap.mesh.topology import (
     component_labels,
     edges,
     face_components,
     first_same_face,
     half_edge_pairs,
     split_fans,
-    unit_scale,
-    zero_area_faces,
 )
 
 __all__ = ["RepairReport", "repair_mesh", "require_faces", "MERGE_TOLERANCE"]

@@ -5,14 +5,14 @@ from __future__ import annotations
 import itertools
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from conformap._compiled import kernels as _kernels
 from conformap.linalg.laplacian import cotangents
 from conformap.mesh.distortion import corner_angles, flipped_faces
-from conformap.mesh.geometry import faces_touching
+from conformap.mesh.topology import faces_touching
 from conformap.refine.energies import TAU, _objective
 from conformap.refine.preconditioner import PreconditionerSlot, _preconditioner
 from conformap.refine.spaces import (
@@ -72,15 +72,8 @@ class RefineInfo:
 FREEZE_ROUNDS = 3
 
 
-#: Steps in a row with a small gain, each cut short by a triangle about to flip, that end a run.
-STALL_STEPS = 3
-
-
-#: Steps over which a plain retry's pace is measured against the quasi-Newton run it races.
-RACE_GRACE = 5
-
-
-#: Budgets up to which a ``"bb1"`` run that stops early is raced by a ``"bb2"`` one (see refine_angles).
+#: Budgets up to which a ``"bb1"`` run that stops early is run again with ``"bb2"`` (see
+#: :func:`refine_angles`): on a mesh full of slivers it had stalled at a mean half as large again.
 BB1_RETRY_MAX = 50
 
 
@@ -104,11 +97,6 @@ TINY_RUN = 5
 #: Relative energy gain per plain step below which the descent switches to L-BFGS (or after
 #: ``max_plain`` plain steps, where :func:`refine_angles` is given one: the fast preset's).
 QN_SWITCH = 1e-2
-
-
-#: Share of a quasi-Newton run's steps cut short by a triangle about to flip above which
-#: plain preconditioned steps are raced against it.
-WALLED_SHARE = 0.5
 
 
 def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: str = "bb2") -> np.ndarray:
@@ -204,8 +192,7 @@ def refine_angles(
         Plain preconditioned steps before the L-BFGS ones at most (default: until one gains less
         than :data:`QN_SWITCH`; see :data:`conformap.maps.options.QUALITY_MAX_PLAIN`).
     progress : callable, optional
-        Called after each step with the steps taken so far (every run's: a rerun or a race
-        below counts on), e.g. to show that a long pass moves.
+        Called after each step with the steps taken so far, e.g. to show that a long pass moves.
 
     Returns
     -------
@@ -235,140 +222,176 @@ def refine_angles(
     P0 = np.array(S, dtype=float)
     theta0 = corner_angles(V, F) if theta0 is None else theta0
     cot = cotangents(V, F) if cot is None else cot
-    energy = _objective(V, F, theta0, tau, loss, area_weight)
-    start = energy(P0, gradient=True)  # (every run below starts from it: evaluated once)
     flipped = flipped_faces(P0, F).size
     if flipped:
         raise ValueError(f"refine_angles needs a map without flipped triangles; {flipped} are flipped")
-    # (one preconditioner for every run below, and for the caller's next pass when it gives a slot)
+    energy = _objective(V, F, theta0, tau, loss, area_weight)
     slot = PreconditionerSlot() if preconditioner is None else preconditioner
-    common = {"space": space, "slot": slot, "start": start, "max_plain": max_plain, "on_step": None}
+    problem = _Problem(F, energy, cot, space, slot)
+    params = Descent(iterations, rtol, refactor_every, scaling, max_plain)
+    on_step = None
     if progress is not None:
         taken = itertools.count(1)
-        common["on_step"] = lambda: progress(next(taken))
-    P, E0, E, it, stopped, walled, trace = _descend(
-        P0, F, energy, cot, iterations, rtol, refactor_every, quasi_newton=True, scaling=scaling, **common
-    )
-    if scaling == "bb1" and stopped == "converged" and it < iterations <= BB1_RETRY_MAX:
+
+        def on_step():
+            progress(next(taken))
+
+    start = energy(P0, gradient=True)
+    run = _descend(P0, start, problem, params, on_step)
+    if params.scaling == "bb1" and run.stopped == "converged" and run.iterations < iterations <= BB1_RETRY_MAX:
         # bb1's long steps can stall against slivers about to flip: a short run that stops early
-        # is run again with bb2 from the start, the better kept (long runs, best's, are not).
-        P2, _, E2, it2, stopped2, walled2, trace2 = _descend(
-            P0, F, energy, cot, iterations, rtol, refactor_every, quasi_newton=True, scaling="bb2", **common
-        )
-        if E2 < E:  # (the race below looks at the run kept, not at the last one run)
-            P, E, stopped, walled, trace = P2, E2, stopped2, walled2, trace2
-        it += it2
-    if stopped != "iterations" and walled > WALLED_SHARE and it < iterations:
-        # Most quasi-Newton steps were cut short by triangles about to flip (input slivers,
-        # whose angles barely change as they degenerate): such runs can stall against
-        # that wall, so race plain preconditioned steps against it from the start, given up
-        # once they fall behind, and keep the better. Both runs share the step budget.
-        P2, _, E2, it2, stopped2, _, _ = _descend(
-            P0, F, energy, cot, iterations - it, rtol, refactor_every, quasi_newton=False, rival=trace, **common
-        )
-        if E2 < E:
-            P, E, it, stopped = P2, E2, it + it2, stopped2
-    return P, RefineInfo(it, E0, E, stopped, time.perf_counter() - t0)
+        # is run again with bb2 from the start, the better kept, both runs' steps counted.
+        again = _descend(P0, start, problem, replace(params, scaling="bb2"), on_step)
+        best = again if again.energy_end < run.energy_end else run
+        run = replace(best, iterations=run.iterations + again.iterations)
+    return run.P, RefineInfo(run.iterations, run.energy_start, run.energy_end, run.stopped, time.perf_counter() - t0)
 
 
-def _descend(
-    P,
-    F,
-    energy,
-    cot,
-    iterations,
-    rtol,
-    refactor_every,
-    *,
-    quasi_newton,
-    rival=None,
-    scaling="bb2",
-    space=SPHERE,
-    slot,
-    start=None,
-    max_plain=None,
-    on_step=None,
-):
-    """The descent loop of :func:`refine_angles`: L-BFGS on the preconditioner, or plain preconditioned steps.
+@dataclass(frozen=True)
+class Descent:
+    """The parameters of one descent (a refinement pass).
 
-    Returns the points, the start and end energies, the steps taken, why it stopped,
-    the share of steps whose first trial would have flipped a triangle and the energy
-    after each step. With ``rival`` (another run's energies per step) the run stops
-    (``"behind"``) once, at its pace over the last ``RACE_GRACE`` steps, it would not get
-    below the rival's final energy within the budget. ``start``: ``energy(P, gradient=True)``, where
-    the caller has it. ``max_plain``: see :func:`refine_angles`. ``on_step``: called after each step.
-    A ``"bb1"`` run whose quasi-Newton steps are taken at under :data:`TINY_STEP` of their length
-    :data:`TINY_RUN` times in a row goes on with ``"bb2"``.
+    Attributes
+    ----------
+    iterations : int
+        Steps at most.
+    rtol : float
+        A step that lowers the energy by less than this fraction ends the run (or its L-BFGS phase).
+    refactor_every : int
+        Steps between refactorisations of the preconditioner.
+    scaling : {"bb2", "bb1"}
+        How the L-BFGS start is scaled (:func:`_lbfgs_direction`).
+    max_plain : int or None
+        Plain preconditioned steps at most before the L-BFGS ones (None: until one gains less
+        than :data:`QN_SWITCH`).
     """
-    E, G, _, area2 = energy(P, gradient=True) if start is None else start
-    E0, step, stopped, it, walled = E, 1.0, "iterations", 0, 0
-    lu = None
-    history: list[tuple[np.ndarray, ...]] = []  # L-BFGS pairs (s, y, 1 / y.s, K^-1 y)
-    qn_on = False  # plain preconditioned steps first: they take the large early corrections best
+
+    iterations: int = 40
+    rtol: float = REFINE_RTOL
+    refactor_every: int = REFACTOR_EVERY
+    scaling: str = "bb2"
+    max_plain: int | None = None
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """What a descent minimises and where: the faces, the energy (with its gradient), the input's
+    cotangents (for the preconditioner), the space the points move in, the preconditioner's slot."""
+
+    F: np.ndarray
+    energy: Callable
+    cot: np.ndarray
+    space: SphereSpace
+    slot: PreconditionerSlot
+
+
+@dataclass
+class _Run:
+    """What a descent did: the points, the energies, the steps taken and why it stopped."""
+
+    P: np.ndarray
+    energy_start: float
+    energy_end: float
+    iterations: int
+    stopped: str
+
+
+class _Phase:
+    """Plain preconditioned steps first (they take the large early corrections best), then L-BFGS
+    once a plain step gains less than :data:`QN_SWITCH` (or after ``max_plain``), back to plain
+    steps for good when the L-BFGS ones stall or lead nowhere."""
+
+    def __init__(self, max_plain: int | None):
+        self.max_plain, self.lbfgs, self.allowed = max_plain, False, True
+        self.history: list[tuple[np.ndarray, ...]] = []  # L-BFGS pairs (s, y, 1 / y.s, K^-1 y)
+
+    def pairs(self) -> list:
+        return self.history if self.lbfgs else []
+
+    def give_up(self) -> bool:
+        """Back to plain steps for good; False where they were taken already (the run ends)."""
+        was = self.lbfgs
+        self.lbfgs = self.allowed = False
+        self.history.clear()
+        return was
+
+    def after(self, gain: float, it: int) -> None:
+        slow = gain < QN_SWITCH or (self.max_plain is not None and it >= self.max_plain)
+        self.lbfgs = self.lbfgs or (self.allowed and slow)
+
+
+def _descend(P, start, problem: _Problem, params: Descent, on_step=None) -> _Run:
+    """The descent loop of :func:`refine_angles` from ``P``, whose ``energy(P, gradient=True)`` is ``start``.
+
+    Each step solves the preconditioner once, takes the L-BFGS (or plain) direction in the
+    space's tangent plane, and a line search that flips nothing (:func:`_feasible_step`). A
+    ``"bb1"`` run whose L-BFGS steps are taken at under :data:`TINY_STEP` of their length
+    :data:`TINY_RUN` times in a row goes on with ``"bb2"``: its scale is off.
+    """
+    E, G, _, area2 = start
+    E0, step, stopped, it, scaling, tiny = E, 1.0, "iterations", 0, params.scaling, 0
+    phase, space = _Phase(params.max_plain), problem.space
+    lu = W = W_last = None  # the preconditioner; K^-1 G, the step's one solve; K^-1 G of the step before
     G = space.tangent(G, P)
-    W = W_last = None  # K^-1 G, the step's one solve; K^-1 G of the step before
-    trace: list[float] = []
-    stall = tiny = 0  # (tiny: quasi-Newton steps in a row taken at under TINY_STEP)
-    for it in range(1, iterations + 1):
-        refactor = lu is None or (it - 1) % refactor_every == 0
-        lu, W = _step_solve(lu, refactor, G, W, W_last, history, (F, cot, area2, slot))
-        d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, history if qn_on else [], lu, scaling), P), P)
-        slope = _dot(G, d)
-        if slope >= 0 and qn_on:  # not a descent direction: restart from the preconditioned gradient
-            history.clear()
-            d = space.gauge_free(space.tangent(-W, P), P)
-            slope = _dot(G, d)
+    for it in range(1, params.iterations + 1):
+        refactor = lu is None or (it - 1) % params.refactor_every == 0
+        lu, W = _step_solve(lu, refactor, G, W, W_last, phase.history, (problem.F, problem.cot, area2, problem.slot))
+        d, slope = _direction(P, G, W, phase, lu, scaling, space)
         if slope >= 0:
             stopped = "converged"
             break
-        step = 1.0 if qn_on and history else min(1.0, PLAIN_GROWTH * step)
-        cubic = _orientation_cubic(P, d, F)
-        found, blocked = _line_search(P, d, slope, step, E, F, energy, cubic, space=space)
-        walled += blocked
-        if blocked:
-            found = _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space)
+        step = 1.0 if phase.pairs() else min(1.0, PLAIN_GROWTH * step)
+        found = _feasible_step(P, d, G, slope, step, E, problem)
         if found is None:
-            if qn_on:  # the quasi-Newton direction led nowhere: go on with plain preconditioned steps
-                qn_on = quasi_newton = False
-                history.clear()
+            if phase.give_up():  # (the L-BFGS direction led nowhere: plain steps from here)
                 continue
-            stopped = "line search"
-            it -= 1
+            stopped, it = "line search", it - 1
             break
-        Q, E2, step, G2, a2 = found
-        tiny = tiny + 1 if qn_on and history and step < TINY_STEP else 0
+        Q, E2, step, G2, area2 = _evaluated(found, problem)
+        tiny = tiny + 1 if phase.pairs() and step < TINY_STEP else 0
         scaling = "bb2" if tiny >= TINY_RUN else scaling
-        if G2 is None:  # (a later trial, evaluated without its gradient)
-            E2, G2, _, a2 = energy(Q, gradient=True)
-        G2 = space.tangent(G2, Q)
-        if quasi_newton:  # (switched off for good after a stall; its K^-1 y comes with the next solve)
-            _remember(history, P, Q, G, G2, space)
-        P, G, W, W_last, area2 = Q, G2, None, W, a2
+        if phase.allowed:  # (its K^-1 y comes with the next solve)
+            _remember(phase.history, P, Q, G, G2, space)
         gain = (E - E2) / E if E > 0 else 0.0
-        E = E2
-        trace.append(E)
+        P, G, W, W_last, E = Q, G2, None, W, E2
         if on_step is not None:
             on_step()
-        if rival and it > RACE_GRACE and E > rival[-1]:
-            # Given up when, at its recent pace, it would not reach the rival's end within the budget.
-            pace = (trace[-1 - RACE_GRACE] - E) / RACE_GRACE
-            if pace <= 0 or (E - rival[-1]) / pace > iterations - it:
-                stopped = "behind"
-                break
-        stall = stall + 1 if gain < rtol else 0
-        if gain < rtol and (not blocked or stall >= STALL_STEPS):
-            # (a small gain from a step cut short by a triangle about to flip is no sign of
-            # convergence: the next direction may well go round it)
-            if qn_on:  # a stalled quasi-Newton run: go on with plain preconditioned steps for good
-                qn_on = quasi_newton = False
-                history.clear()
-                stall = 0
+        if gain < params.rtol:
+            if phase.give_up():  # (a stalled L-BFGS run: plain steps from here)
                 continue
             stopped = "converged"
             break
-        if quasi_newton and not qn_on and (gain < QN_SWITCH or (max_plain is not None and it >= max_plain)):
-            qn_on = True  # plain steps have reached their slow, linear phase (or their count): L-BFGS
-    return P, E0, E, it, stopped, walled / max(it, 1), trace
+        phase.after(gain, it)
+    return _Run(P, E0, E, it, stopped)
+
+
+def _direction(P, G, W, phase: _Phase, lu, scaling: str, space: SphereSpace):
+    """The step's direction (L-BFGS's, or the preconditioned gradient where that is no descent) and its slope."""
+    d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, phase.pairs(), lu, scaling), P), P)
+    slope = _dot(G, d)
+    if slope >= 0 and phase.lbfgs:  # not a descent direction: restart from the preconditioned gradient
+        phase.history.clear()
+        d = space.gauge_free(space.tangent(-W, P), P)
+        slope = _dot(G, d)
+    return d, slope
+
+
+def _feasible_step(P, d, G, slope, step, E, problem: _Problem):
+    """The line search along ``d``; a step blocked by a triangle about to flip is also tried with the
+    blocking corners held still (:func:`_try_frozen`). ``(Q, E2, step, G2, area2)`` or None."""
+    cubic = _orientation_cubic(P, d, problem.F)
+    found, blocked = _line_search(P, d, slope, step, E, problem.F, problem.energy, cubic, space=problem.space)
+    if blocked:
+        found = _try_frozen(P, d, G, slope, step, E, problem.F, problem.energy, cubic, found, problem.space)
+    return found
+
+
+def _evaluated(found, problem: _Problem):
+    """The line search's point with its gradient (a later trial is evaluated without one), in the tangent plane."""
+    Q, E2, step, G2, area2 = found
+    if G2 is None:
+        E2, G2, _, area2 = problem.energy(Q, gradient=True)
+    return Q, E2, step, problem.space.tangent(G2, Q), area2
 
 
 def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):

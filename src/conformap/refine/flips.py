@@ -8,11 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from conformap._compiled import kernels as _kernels
+from conformap.linalg.factor import SPDFactor
 from conformap.linalg.laplacian import cotangents, edge_weight_laplacian
-from conformap.linalg.solve import SPDFactor
 from conformap.mesh.distortion import flipped_faces
-from conformap.mesh.geometry import component_labels, faces_touching
 from conformap.mesh.projection import inverse_stereographic, rotation_to_south, sphere_to_plane
+from conformap.mesh.topology import component_labels, faces_touching
 from conformap.refine.preconditioner import WEIGHT_CAP, WEIGHT_FLOOR
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from conformap.linalg.laplacian import cotangents
 from conformap.mesh.distortion import corner_angles
-from conformap.mesh.geometry import faces_touching
+from conformap.mesh.topology import faces_touching
 from conformap.refine.descent import refine_angles
 from conformap.refine.preconditioner import PreconditionerSlot
 from conformap.refine.spaces import SPHERE, PatchSpace, SphereSpace

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from conformap.linalg.factor import SPDFactor
+from conformap.linalg.iterative import MultigridPreconditioner
 from conformap.linalg.laplacian import LowerPattern
-from conformap.linalg.solve import MultigridPreconditioner, SPDFactor
 
 #: Cotangent weights are clamped to at least this in the repair patch and the preconditioner.
 WEIGHT_FLOOR = 1e-3
@@ -36,9 +37,9 @@ class PreconditionerSlot:
     pattern : LowerPattern, optional
         The mesh's edge pattern, when the caller has it.
     share : SPDFactor, optional
-        See :class:`conformap.linalg.solve.SPDFactor`.
+        See :class:`conformap.linalg.factor.SPDFactor`.
     multigrid : bool
-        A multigrid V-cycle (:class:`conformap.linalg.solve.MultigridPreconditioner`) in place of the
+        A multigrid V-cycle (:class:`conformap.linalg.iterative.MultigridPreconditioner`) in place of the
         factorisation, for maps with the ``"amg"`` solver.
     held : (n,) bool array, optional
         Vertices that do not move (:class:`PatchSpace`'s): their rows and columns are the
