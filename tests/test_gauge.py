@@ -33,7 +33,7 @@ def test_gauge_for_picks_the_strategy():
     assert gauge_for(MapOptions(), None, None).search is False  # the conformal chain chose it
     assert gauge_for(MapOptions(method="paper", normalize="angle"), None, None).search is True
     assert isinstance(gauge_for(MapOptions(normalize="median"), None, None), MedianGauge)
-    assert gauge_for(MapOptions(normalize="area"), None, None, 9) == AreaGauge(9)
+    assert gauge_for(MapOptions(normalize="area"), None, None) == AreaGauge()
     pole = gauge_for(MapOptions(north=4, normalize="area"), 4, None)
     assert isinstance(pole, PoleGauge) and pole.dilation == "area" and pole.north == 4
 

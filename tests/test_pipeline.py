@@ -102,12 +102,18 @@ def test_options_must_match_the_mapper():
 
 @pytest.mark.parametrize("normalize", ["angle", "median", "area"])
 def test_a_stage_can_be_swapped(normalize, monkeypatch):
-    # the mapper's stages are a list: dropping the refinements leaves the paper map + gauge
+    # the mapper's pipeline is a list of stages: dropping the refinements leaves the paper map + gauge
     V, F = gallery.bumpy_sphere(2)
     mapper = SphereMapper(V, F)
     full = mapper.map(normalize=normalize)
-    real = mapper.stages
-    monkeypatch.setattr(mapper, "stages", lambda opts, north, point: real(opts, north, point)[5:])
+    from conformap.maps import stages
+
+    improving = (stages.correction_stage, stages.repair_stage, stages.refine_stage, stages.angle_gauge_stage,
+                 stages.mean_error_stage)  # fmt: skip
+    real = mapper.pipeline
+    monkeypatch.setattr(
+        mapper, "pipeline", lambda opts, gauge: [s for s in real(opts, gauge) if s.run not in improving]
+    )
     bare = mapper.map(normalize=normalize)
     dropped = {StepKind.CORRECTION, StepKind.FLIP_REPAIR, StepKind.ANGLE_REFINEMENT, StepKind.ANGLE_GAUGE}
     dropped |= {StepKind.MEAN_ERROR_REFINEMENT}

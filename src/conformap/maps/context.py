@@ -244,6 +244,11 @@ def _mean_angle_error(S: np.ndarray, F: np.ndarray, theta0: np.ndarray) -> float
     return float(np.degrees(np.abs(corner_angles(S, F) - theta0)).mean())
 
 
+def _shared(name: str) -> property:
+    """A :class:`OneMap` attribute that is its context's ``name``."""
+    return property(lambda self: getattr(self.context, name), doc=f"The context's ``{name}``.")
+
+
 class OneMap:
     """One map's view of a :class:`MapContext`: everything the context shares between maps, plus
     the refinement's preconditioner, which this map's passes refactorise in turn. Its factor is
@@ -260,8 +265,33 @@ class OneMap:
         self.preconditioner = PreconditionerSlot(pattern=context.pattern, share=factor, multigrid=amg)
         self.step_progress = steps  # (told each refinement pass's steps so far: see one_map)
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.context, name)
+    # What the mesh owns, read from its context (named one by one: a map's view adds, never hides)
+    V = _shared("V")
+    F = _shared("F")
+    D = _shared("D")
+    solver = _shared("solver")
+    space = _shared("space")
+    vertex_areas = _shared("vertex_areas")
+    face_areas = _shared("face_areas")
+    theta0 = _shared("theta0")
+    cotangents = _shared("cotangents")
+    vertex_order = _shared("vertex_order")
+    face_order = _shared("face_order")
+    pattern = _shared("pattern")
+    to_input = _shared("to_input")
+    input_face = _shared("input_face")
+    input_vertex = _shared("input_vertex")
+    context_face = _shared("context_face")
+    context_vertex = _shared("context_vertex")
+    face_sample = _shared("face_sample")
+    vertex_sample = _shared("vertex_sample")
+    centroid_directions = _shared("centroid_directions")
+    geodesics = _shared("geodesics")
+    angle_mobius = _shared("angle_mobius")
+    angle_energy_sample = _shared("angle_energy_sample")
+    angle_mean = _shared("angle_mean")
+    log_area_mean = _shared("log_area_mean")
+    _angle_sample = _shared("_angle_sample")
 
     def refine(self, S: np.ndarray, iterations: int, **kw: Any) -> tuple[np.ndarray, RefineInfo]:
         """:meth:`MapContext.refine` with this map's preconditioner (and its step progress)."""

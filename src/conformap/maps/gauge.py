@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -33,9 +33,8 @@ from conformap.maps.context import MapContext
 from conformap.maps.mobius import best_rotation, mobius_apply_sphere, mobius_compose, mobius_from_points
 from conformap.maps.mobius_search import area_normalization, pole_normalization
 from conformap.maps.options import MapOptions
-from conformap.maps.stages import area_refine_stage, normalize_planar, polish_stage
 from conformap.maps.steps import Step, StepKind
-from conformap.mesh.projection import inverse_stereographic, sphere_to_plane
+from conformap.mesh.projection import inverse_stereographic, normalize_planar, sphere_to_plane
 
 __all__ = [
     "MedianGauge",
@@ -131,12 +130,16 @@ def _rotated(ctx: MapContext, S: np.ndarray, about_z: bool = False) -> tuple[np.
 @dataclass(frozen=True)
 class MedianGauge:
     """Half the area in each hemisphere: the plane's translation and scale
-    (:func:`conformap.maps.stages.normalize_planar`).
+    (:func:`conformap.mesh.projection.normalize_planar`).
 
     The projection already chose it for the paper's map; after a refinement (which moves
     the map along the nearly free Moebius directions) it is chosen again. The rotation
     about the polar axis it leaves is fixed by :func:`orientation_fit`.
     """
+
+    #: How the progress lines name it, and whether the map's angle gauge may orient the map instead.
+    name: ClassVar[str] = "median"
+    orients: ClassVar[bool] = False
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
         if S is paper:
@@ -159,6 +162,8 @@ class AngleGauge:
     """
 
     search: bool = True
+    name: ClassVar[str] = "angle"
+    orients: ClassVar[bool] = True  # (no poles: the orientation is the gauge's to choose)
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
         steps = []
@@ -183,17 +188,12 @@ class AngleGauge:
 
 @dataclass(frozen=True)
 class AreaGauge:
-    """The Moebius map with the least mean ``|log area ratio|``, then (conformal method) an area refinement.
+    """The Moebius map with the least mean ``|log area ratio|``; the rotation left is fixed by
+    :func:`orientation_fit`. (The map's pipeline refines the mean angle error with an area term
+    after it: :func:`~conformap.maps.stages.area_refine_stage`.)"""
 
-    ``refine_iterations`` bounds :func:`~conformap.maps.stages.area_refine_stage` (0: none); after it,
-    the worst-corner polish (:func:`~conformap.maps.stages.polish_stage`, up to ``polish`` steps) that
-    the map would otherwise have run before the gauge (a polished patch runs its triangles up
-    against flipping and stalls a pass after it). The rotation left
-    is fixed by :func:`orientation_fit`.
-    """
-
-    refine_iterations: int = 0
-    polish: int = 0
+    name: ClassVar[str] = "area"
+    orients: ClassVar[bool] = False
 
     def apply(self, ctx: MapContext, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
         t0 = time.perf_counter()
@@ -201,13 +201,9 @@ class AreaGauge:
         S = mobius_apply_sphere(M, S)
         line = f"area normalisation: mean |log area ratio| {before:.4g} -> {after:.4g} (Moebius)"
         figures = ({"log_area_mean_abs": before}, {"log_area_mean_abs": after})
-        steps = [Step(StepKind.AREA_NORMALISATION, time.perf_counter() - t0, *figures, line=line, timing="normalize")]
-        if self.refine_iterations:
-            S, more = area_refine_stage(ctx, S, self.refine_iterations)
-            S, polished = polish_stage(ctx, S, self.polish)
-            steps += more + polished
+        step = Step(StepKind.AREA_NORMALISATION, time.perf_counter() - t0, *figures, line=line, timing="normalize")
         S, rot = _rotated(ctx, S)
-        return S, [*steps, rot]
+        return S, [step, rot]
 
 
 @dataclass(frozen=True)
@@ -231,6 +227,8 @@ class PoleGauge:
     meridian: int | None = None
     point: tuple[int, np.ndarray] | None = None
     dilation: str = "median"
+    name: ClassVar[str] = "pole"
+    orients: ClassVar[bool] = False
     #: Seconds that :meth:`resolved` spent finding the defaults (the poles' step reports them).
     resolved_in: float = 0.0
 
@@ -367,9 +365,7 @@ def locate_on_surface(V: np.ndarray, F: np.ndarray, point: Any) -> tuple[int, np
     return best[1], best[2]
 
 
-def gauge_for(
-    options: MapOptions, north: int | None, point: tuple[int, np.ndarray] | None, refine: int = 0, polish: int = 0
-):
+def gauge_for(options: MapOptions, north: int | None, point: tuple[int, np.ndarray] | None):
     """The gauge a map with these options uses.
 
     Parameters
@@ -379,10 +375,6 @@ def gauge_for(
         The north pole vertex (resolved from ``north_point`` when that was given).
     point : (face, barycentric) or None
         The north pole as a surface point.
-    refine : int
-        Steps for the area refinement (``normalize="area"``, conformal method, no poles).
-    polish : int
-        Steps for the worst-corner polish after that refinement, where there is one.
 
     Returns
     -------
@@ -394,4 +386,4 @@ def gauge_for(
         return MedianGauge()
     if options.normalize == "angle":
         return AngleGauge(search=options.method != "conformal")
-    return AreaGauge(refine, polish)
+    return AreaGauge()

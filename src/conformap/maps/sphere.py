@@ -39,13 +39,13 @@ from conformap.maps.gauge import AreaGauge, PoleGauge, gauge_for, locate_on_surf
 from conformap.maps.options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
 from conformap.maps.stages import (
     angle_gauge_stage,
+    area_refine_stage,
     chain_refine_info,
     correction_stage,
     default_puncture,
     final_repair_stage,
     first_repair_info,
     mean_error_stage,
-    normalize_planar,
     polish_stage,
     project_stage,
     puncture_rhs,
@@ -72,7 +72,6 @@ __all__ = [
     "default_puncture",
     "inverse_stereographic",
     "spherical_coordinates",
-    "normalize_planar",
     "locate_on_surface",
     "METHODS",
     "NORMALIZE",
@@ -83,6 +82,22 @@ __all__ = [
 #: Below it CHOLMOD's own AMD order has as little fill or less, and finding ours would cost more
 #: than it saves.
 ORDER_MIN_VERTICES = 250_000
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of the pipeline after the projection: ``run(ctx, S, **kwargs) -> (S, steps)``, named
+    ``label`` on the progress lines; with ``paper``, ``run`` is also given the paper's map (a gauge
+    fixes the freedom it leaves closest to it)."""
+
+    label: str
+    run: Callable[..., tuple[np.ndarray, list[Step]]]
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    paper: bool = False
+
+    def __call__(self, ctx, S: np.ndarray, paper: np.ndarray) -> tuple[np.ndarray, list[Step]]:
+        return self.run(ctx, S, paper, **self.kwargs) if self.paper else self.run(ctx, S, **self.kwargs)
+
 
 #: The ``SphereMap.timings`` entries the stages' seconds add up to.
 STAGE_TIMINGS = ("solve", "project", "refine", "normalize")
@@ -349,57 +364,41 @@ class SphereMapper:
         say("project")
         S, z, c, scale, projected = project_stage(ctx, z, face)
         paper, steps = S, [solved, projected]
-        for stage in self.stages(staged, north, point):
-            say(stage_label(stage))
+        gauge = gauge_for(staged, north, point)
+        if isinstance(gauge, PoleGauge):  # (the default poles, found with the map's own factorisation)
+            say("default poles")
+            gauge = gauge.resolved(ctx)
+        for stage in self.pipeline(staged, gauge):
+            say(stage.label)
             S, more = stage(ctx, S, paper)
             steps += more
         if S is not paper:  # moved after the projection: z follows S
             z = sphere_to_plane(S)
         return self._result(opts, ctx.to_input(S), ctx.to_input(z), ctx.input_face(face), c, scale, info, steps)
 
-    def stages(self, opts: MapOptions, north: int | None, point: Any) -> list:
-        """The stages after the projection, in order: each ``stage(ctx, S, paper) -> (S, steps)``.
-
-        The conformal method's repair and refinements, the gauge (which fixes the freedom it
-        leaves closest to the paper's map ``paper``) and a last repair.
-        """
+    def pipeline(self, opts: MapOptions, gauge) -> list[Stage]:
+        """The stages after the projection, in order: the conformal method's repair and refinements,
+        the gauge (which fixes the freedom it leaves closest to the paper's map), with
+        ``normalize="area"`` a refinement of the mean angle error with an area term and the
+        worst-corner polish after it (a polish before would stall it), and a last repair."""
+        normalise = Stage(f"{gauge.name} normalisation", gauge.apply, paper=True)
+        if opts.method != "conformal":
+            return [normalise]
         caps = refine_schedule(opts)
-
-        def plain(stage, **kw):  # a stage that does not look at the paper's map
-            def run(ctx, S, paper):
-                return stage(ctx, S, **kw)
-
-            run.__name__ = stage.__name__
-            return run
-
-        conformal = opts.method == "conformal"
-        unposed = north is None and opts.normalize == "angle"  # (the orientation is the gauge's to choose)
-        polish = POLISH_STEPS if opts.refine_iterations else 0
-        gauge = gauge_for(opts, north, point, caps.get("area", 0), polish)
-        if isinstance(gauge, AreaGauge) and gauge.refine_iterations:
-            polish = 0  # (the gauge polishes after its area refinement: a polish before would stall that)
-        improve = [
-            plain(correction_stage),
-            plain(repair_stage),
-            plain(refine_stage, iterations=caps.get("angle", 0), max_plain=QUALITY_MAX_PLAIN.get(opts.quality)),
-            plain(angle_gauge_stage, iterations=caps.get("gauge", 0), orient=unposed),
-            plain(mean_error_stage, iterations=caps.get("mean-error", 0)),
-            plain(polish_stage, iterations=polish),
+        polish = Stage("polish", polish_stage, {"iterations": POLISH_STEPS if opts.refine_iterations else 0})
+        area = caps.get("area", 0) if isinstance(gauge, AreaGauge) else 0
+        plain = {"iterations": caps.get("angle", 0), "max_plain": QUALITY_MAX_PLAIN.get(opts.quality)}
+        return [
+            Stage("correction", correction_stage),
+            Stage("repair", repair_stage),
+            Stage("refine", refine_stage, plain),
+            Stage("angle gauge", angle_gauge_stage, {"iterations": caps.get("gauge", 0), "orient": gauge.orients}),
+            Stage("mean error", mean_error_stage, {"iterations": caps.get("mean-error", 0)}),
+            *([] if area else [polish]),
+            normalise,
+            *([Stage("area refine", area_refine_stage, {"iterations": area}), polish] if area else []),
+            Stage("final repair", final_repair_stage),
         ]
-        first, last = [], gauge.apply
-        if isinstance(gauge, PoleGauge):  # (its default poles found first: see PoleGauge.resolved)
-            chosen = {"gauge": gauge}
-
-            def default_poles(ctx, S, paper):
-                chosen["gauge"] = gauge.resolved(ctx)
-                return S, []
-
-            def pole_normalisation(ctx, S, paper):  # (named as stage_label names a gauge's apply)
-                return chosen["gauge"].apply(ctx, S, paper)
-
-            first, last = [default_poles], pole_normalisation
-        improve = improve if conformal else []
-        return [*first, *improve, last, *([plain(final_repair_stage)] if conformal else [])]
 
     def _options(self, options: MapOptions | None, puncture: int | None, kw: dict[str, Any]) -> MapOptions:
         if options is None:
@@ -487,21 +486,6 @@ def _thin_triangles_named(V: np.ndarray, F: np.ndarray, face_order: np.ndarray |
 
 def _silent(name: str) -> None:
     """The progress callback when none is given."""
-
-
-def stage_label(stage: Callable) -> str:
-    """A stage's name for progress lines: ``repair_stage`` -> ``"repair"``, a gauge's ``apply`` -> its normalisation.
-
-    Examples
-    --------
-    >>> from conformap.maps.stages import correction_stage
-    >>> stage_label(correction_stage)
-    'correction'
-    """
-    owner = getattr(stage, "__self__", None)
-    if owner is not None:  # a gauge strategy's apply
-        return type(owner).__name__.removesuffix("Gauge").lower() + " normalisation"
-    return stage.__name__.removesuffix("_stage").replace("_", " ")
 
 
 def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) -> SphereMap:

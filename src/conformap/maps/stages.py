@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from conformap._numeric import first_best, weighted_median
+from conformap._numeric import first_best
 from conformap.linalg.solve import SolveInfo, solve_dirichlet
 from conformap.maps.context import ANGLE_GAUGE_FACES, MapContext
 from conformap.maps.mobius import mobius_apply_sphere
@@ -27,7 +27,7 @@ from conformap.maps.mobius_search import direction_fit_mobius
 from conformap.maps.steps import Step, StepKind
 from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.geometry import shape_quality
-from conformap.mesh.projection import HALF_TURN, inverse_stereographic, sphere_to_plane
+from conformap.mesh.projection import HALF_TURN, inverse_stereographic, normalize_planar, sphere_to_plane
 from conformap.refine.descent import RefineInfo
 from conformap.refine.energies import angle_energy, mean_error_loss
 from conformap.refine.flips import RepairInfo, repair_flips
@@ -147,26 +147,6 @@ def default_puncture(
     np.minimum.at(vq, F.ravel(), np.repeat(q, 3))
     ring_q = np.minimum(np.minimum(vq[F[:, 0]], vq[F[:, 1]]), vq[F[:, 2]])
     return int(first_best(areas * ring_q, rank))
-
-
-def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, complex, float]:
-    """Translate and scale planar coordinates so half the weight lies inside the unit circle.
-
-    Parameters
-    ----------
-    z : (n,) complex array
-    weights : (n,) positive float array (vertex areas)
-
-    Returns
-    -------
-    z_norm : (n,) complex array, ``(z - c) / s``
-    c : complex, the weighted mean of ``z``
-    s : float, the weighted median of ``|z - c|``
-    """
-    w = np.asarray(weights, dtype=float)
-    c = complex(np.sum(w * z) / np.sum(w))
-    s = weighted_median(np.abs(z - c), w)
-    return (z - c) / s, c, s
 
 
 def solve_stage(ctx: MapContext, face: int, literal: bool = False) -> tuple[np.ndarray, SolveInfo, Step]:

@@ -20,9 +20,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from conformap._numeric import weighted_median
+
 __all__ = [
     "inverse_stereographic",
     "sphere_to_plane",
+    "normalize_planar",
     "sphere_to_homogeneous",
     "homogeneous_to_sphere",
     "spherical_coordinates",
@@ -198,3 +201,23 @@ def spherical_coordinates(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     lon = np.arctan2(S[:, 1], S[:, 0])
     lat = np.arcsin(np.clip(S[:, 2], -1.0, 1.0))
     return lon, lat
+
+
+def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, complex, float]:
+    """Translate and scale planar coordinates so half the weight lies inside the unit circle.
+
+    Parameters
+    ----------
+    z : (n,) complex array
+    weights : (n,) positive float array (vertex areas)
+
+    Returns
+    -------
+    z_norm : (n,) complex array, ``(z - c) / s``
+    c : complex, the weighted mean of ``z``
+    s : float, the weighted median of ``|z - c|``
+    """
+    w = np.asarray(weights, dtype=float)
+    c = complex(np.sum(w * z) / np.sum(w))
+    s = weighted_median(np.abs(z - c), w)
+    return (z - c) / s, c, s
