@@ -27,7 +27,7 @@ EXTRA_OF = {
 DOCTEST_NEEDS = {
     "conformap.texture.export.export_textured": ("PIL", "trimesh", "matplotlib"),
     "conformap.io.neuro": ("nibabel",),
-    "conformap.linalg.solve.MultigridPreconditioner": ("pyamg",),
+    "conformap.linalg.iterative.MultigridPreconditioner": ("pyamg",),
 }
 
 
