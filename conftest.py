@@ -48,3 +48,14 @@ def pytest_runtest_setup(item):
         if missing:
             extras = sorted({EXTRA_OF[m] for m in missing})
             pytest.skip(f"needs {', '.join(missing)}, not installed (pip install 'conformap[{','.join(extras)}]')")
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """A fresh folder holding a copy of tests/data, as the working folder: where a page's examples run."""
+    import shutil
+    from pathlib import Path
+
+    shutil.copytree(Path(__file__).parent / "tests" / "data", tmp_path / "tests" / "data")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path

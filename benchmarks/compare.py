@@ -40,6 +40,13 @@ def load(name: str):
     return mf.V, mf.F
 
 
+def _exact_zero_only(values, name):
+    import numpy as np
+
+    if np.any(np.asarray(values) == 0):
+        raise ValueError(f"{name} contains exact zeros")
+
+
 def worker(name: str, presets: list[str]) -> list[dict]:
     """The maps of one mesh by the conformap on this process's path."""
     import time
@@ -52,14 +59,19 @@ def worker(name: str, presets: list[str]) -> list[dict]:
     for preset in presets:
         if preset == "peer":
             try:
-                from lapy import TriaMesh
-                from lapy.conformal import spherical_conformal_map
+                import lapy
+                import lapy.conformal as lc
             except ImportError:
                 continue
             from conformap import distortion
 
+            # (its zero-area check relaxed to exact zeros, as Choi's original behaves: see speed.py)
+            lc._ensure_nonzero_array = _exact_zero_only
             t = time.perf_counter()
-            S = spherical_conformal_map(TriaMesh(V, F))
+            try:
+                S = lc.spherical_conformal_map(lapy.TriaMesh(V, F))
+            except Exception:  # (the peer's own failure: no figures for it)
+                continue
             seconds, d = time.perf_counter() - t, distortion.distortion_summary(V, S, F)
         else:
             t = time.perf_counter()
@@ -72,8 +84,8 @@ def worker(name: str, presets: list[str]) -> list[dict]:
 
 def run(src: str, name: str, presets: list[str]) -> list[dict]:
     env = dict(os.environ, PYTHONPATH=src)
-    cmd = [sys.executable, __file__, "--worker", json.dumps([name, presets])]
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env, cwd="/").stdout
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps([name, presets])]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env).stdout
     return json.loads(out.splitlines()[-1])
 
 

@@ -52,3 +52,15 @@ def rotation(seed: int = 0) -> np.ndarray:
     if np.linalg.det(q) < 0:
         q[:, 0] = -q[:, 0]
     return q
+
+
+def run_python_blocks(blocks: list[str], filename: str) -> list[str]:
+    """Run a page's Python examples in order, each in a fresh namespace; the lines they printed."""
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        for block in blocks:
+            exec(compile(block, filename, "exec"), {})
+    return out.getvalue().splitlines()

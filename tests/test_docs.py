@@ -2,11 +2,10 @@
 
 import re
 import shlex
-import shutil
 
 import pytest
 
-from _common import DATA, ROOT
+from _common import ROOT, run_python_blocks
 from conformap.cli import main
 
 PYTHON_PAGE = (ROOT / "docs" / "python.md").read_text()
@@ -15,21 +14,11 @@ CLI_PAGE = (ROOT / "docs" / "cli.md").read_text()
 BLOCKS = re.findall(r"```(\w+)\n(.*?)```", PYTHON_PAGE + CLI_PAGE, flags=re.S)
 
 
-@pytest.fixture
-def workdir(tmp_path, monkeypatch):
-    shutil.copytree(DATA, tmp_path / "tests" / "data")
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
-@pytest.mark.needs("meshio", "nibabel")
 @pytest.mark.needs("meshio", "nibabel", "PIL", "trimesh")
 def test_python_examples_run(workdir, capsys):
     code = [b for lang, b in BLOCKS if lang == "python"]
     assert code
-    for block in code:
-        exec(compile(block, "docs/python.md", "exec"), {})
-    out = capsys.readouterr().out.splitlines()
+    out = run_python_blocks(code, "docs/python.md")
     assert out[0] == "True" and out[1] == "1.0 0"
     assert out[3].startswith("surface has genus 1")
     assert out[4].startswith("[0. 0. 1.]")

@@ -2,22 +2,14 @@
 
 import re
 import shlex
-import shutil
 
 import pytest
 
-from _common import DATA, ROOT
+from _common import ROOT, run_python_blocks
 from conformap.cli import main
 
 README = (ROOT / "README.md").read_text()
 BLOCKS = re.findall(r"```(\w+)\n(.*?)```", README, flags=re.S)
-
-
-@pytest.fixture
-def workdir(tmp_path, monkeypatch):
-    shutil.copytree(DATA, tmp_path / "tests" / "data")
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 def test_readme_has_exactly_two_setup_commands_and_is_a_page():
@@ -31,9 +23,7 @@ def test_readme_has_exactly_two_setup_commands_and_is_a_page():
 def test_python_examples_run_on_the_core(workdir, capsys):
     code = [b for lang, b in BLOCKS if lang == "python"]
     assert code
-    for block in code:
-        exec(compile(block, "README.md", "exec"), {})
-    out = capsys.readouterr().out.splitlines()
+    out = run_python_blocks(code, "README.md")
     assert out[0] == "True" and out[1] == "1.0 0"
     assert out[2].startswith("[0. 0. 1.]")
     assert out[3].startswith("surface has genus 1")
