@@ -64,6 +64,7 @@ def test_summary_measures_a_known_stretch():
 
 def test_coverage_and_flipped_area_of_a_folded_map():
     from conformap.mesh.distortion import coverage, solid_angles
+    from conformap.mesh.geometry import orientation
 
     V, F = gallery.icosphere(2)
     S = V.copy()
@@ -72,12 +73,12 @@ def test_coverage_and_flipped_area_of_a_folded_map():
     far = S[r] + 1.5 * (S[r] - S[0])  # vertex 0 pushed past a neighbour: part of its fan turns over
     S[0] = far / np.linalg.norm(far)
     omega = solid_angles(S, F)
-    covered, flipped = coverage(omega)
+    covered, flipped = coverage(omega, orientation(S, F) <= 0)
     assert covered == 1.0  # degree +1 still: every point covered
     assert flipped == pytest.approx(np.abs(omega[omega <= 0]).sum() / (4 * np.pi)) and flipped > 0
     collapsed = np.zeros_like(V)
     collapsed[:, 2] = 1.0  # everything on one point: degree 0, nothing covered
-    assert coverage(solid_angles(collapsed, F)) == (0.0, 0.0)
+    assert coverage(solid_angles(collapsed, F), orientation(collapsed, F) <= 0) == (0.0, 0.0)
 
 
 def test_summary_of_a_map_with_collapsed_triangles_says_inf_without_a_warning():

@@ -172,6 +172,13 @@ def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, 
     check_writable(out)
 
 
+def checked_output(output: str | None, input_path: str, forced: str | None = None) -> str | None:
+    """The format ``output`` is written in (None without an output), after :func:`check_output_path`."""
+    fmt = None if output is None else output_format(output, forced)
+    check_output_path(output, input_path)
+    return fmt
+
+
 def read_surface(job: SurfaceJob):
     """The job's input mesh (:class:`~conformap.io.MeshFile`)."""
     return read_mesh(job.input, mesh=job.scene_mesh)
@@ -357,8 +364,7 @@ def _listed(output) -> list:
 
 def run_map(job: MapJob, progress: Progress = None) -> list[dict[str, Any]]:
     """Run a :class:`MapJob`: one report per piece mapped (one for a whole surface)."""
-    fmt = None if job.output is None else output_format(job.output, job.format)
-    check_output_path(job.output, job.input)
+    fmt = checked_output(job.output, job.input, job.format)
     _say(progress, "read")
     mf = read_surface(job)
     parts = prepared_pieces(job, mf)

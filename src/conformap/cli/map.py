@@ -6,8 +6,8 @@ import argparse
 
 from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
 from conformap.cli._report import Progress, add_progress_args, print_map_report, print_map_reports
-from conformap.io import FORMATS, WRITE_FORMATS, output_format
-from conformap.job import OVERLAY_SUFFIXES, MapJob, check_output_path, run_map
+from conformap.io import FORMATS, WRITE_FORMATS
+from conformap.job import OVERLAY_SUFFIXES, MapJob, run_map
 
 #: --help ends with the glosses of the report's figures.
 REPORTS_A_MAP = True
@@ -52,13 +52,6 @@ def add_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
-
-
-def check_output(output: str | None, input_path: str, forced: str | None = None) -> str | None:
-    """Fail before any work if the output can't be written or would overwrite the input; its format."""
-    fmt = None if output is None else output_format(output, forced)
-    check_output_path(output, input_path)
-    return fmt
 
 
 def run(args: argparse.Namespace) -> int:

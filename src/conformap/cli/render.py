@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args, read_input
+from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
 from conformap.cli._report import Progress, add_progress_args, print_map_report
 from conformap.cli._texture import add_image_args, add_up_arg
 from conformap.io.files import json_text
@@ -20,6 +20,7 @@ from conformap.job import (
     load_scalars,
     map_report,
     pole_map,
+    read_surface,
     resolved_up,
     textured,
 )
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     job = job_from_args(TextureJob, args)
     progress = Progress.from_args(args)
     progress("read")
-    mf = read_input(args)
+    mf = read_surface(job)
     up, up_why = resolved_up(job, mf)
     if args.scalar:
         rep = _render_scalars(args, mf, up, progress)

@@ -11,9 +11,9 @@ import argparse
 
 from conformap.cli._options import add_scene_mesh_arg, read_input
 from conformap.cli._report import Progress, add_progress_args
-from conformap.io import FORMATS, WRITE_FORMATS, output_format, write_mesh
+from conformap.io import FORMATS, WRITE_FORMATS, write_mesh
 from conformap.io.files import json_text
-from conformap.job import check_output_path
+from conformap.job import checked_output
 from conformap.mesh.checks import validate
 from conformap.mesh.prepare import HANDLE_SIZE
 from conformap.mesh.repair import MERGE_TOLERANCE, repair_mesh, require_faces
@@ -56,8 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.tolerance >= 0 or args.tolerance == float("inf"):
         raise OptionError(f"--tolerance must be a finite number >= 0, got {args.tolerance!r}")
-    fmt = None if args.output is None else output_format(args.output, args.format)
-    check_output_path(args.output, args.input)
+    fmt = checked_output(args.output, args.input, args.format)
     progress = Progress.from_args(args)
     progress("read")
     mf = read_input(args)

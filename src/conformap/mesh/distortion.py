@@ -199,7 +199,7 @@ def vertex_distortion(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict[str, 
     return {"areal": areal, "angle": angle}
 
 
-def coverage(omega: np.ndarray, flipped: np.ndarray | None = None) -> tuple[float, float]:
+def coverage(omega: np.ndarray, flipped: np.ndarray) -> tuple[float, float]:
     """The share of the sphere the map covers and the share taken by flipped triangles.
 
     The figures a neuroimaging pipeline gates a sphere on. A continuous map of a closed surface
@@ -210,9 +210,8 @@ def coverage(omega: np.ndarray, flipped: np.ndarray | None = None) -> tuple[floa
     Parameters
     ----------
     omega : (m,) float array, the faces' :func:`solid_angles`
-    flipped : (m,) bool array, optional
-        The flipped faces by :func:`~conformap.mesh.geometry.orientation` (default: ``omega <= 0``,
-        which differs only where a face's points lie exactly on a great circle).
+    flipped : (m,) bool array
+        The flipped faces (``orientation(S, F) <= 0``, :func:`~conformap.mesh.geometry.orientation`).
 
     Returns
     -------
@@ -223,14 +222,14 @@ def coverage(omega: np.ndarray, flipped: np.ndarray | None = None) -> tuple[floa
     --------
     >>> from conformap import gallery
     >>> V, F = gallery.octahedron()
-    >>> coverage(solid_angles(V, F))
+    >>> coverage(solid_angles(V, F), orientation(V, F) <= 0)
     (1.0, 0.0)
-    >>> coverage(solid_angles(V, F[:, ::-1]))  # a mirror image covers the sphere too, all flipped
+    >>> mirror = F[:, ::-1]  # (a mirror image covers the sphere too, all of it flipped)
+    >>> coverage(solid_angles(V, mirror), orientation(V, mirror) <= 0)
     (1.0, 1.0)
     """
     full = 4.0 * np.pi
-    bad = ~(omega > 0) if flipped is None else np.asarray(flipped, dtype=bool)
-    share = float(np.abs(omega[bad]).sum() / full)
+    share = float(np.abs(omega[np.asarray(flipped, dtype=bool)]).sum() / full)
     if round(float(omega.sum() / full)) != 0:
         return 1.0, share
     return float(min(1.0, omega[omega > 0].sum() / full)), share
