@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from conformap import GenusError, MapOptions, NotClosedError, OptionError, disk_map, gallery
+from conformap.cli._steps import step_lines
 from conformap.maps.disk import DISK_FAST_STEPS, PlaneSpace, lifted, lscm, tutte_map
 from conformap.mesh.distortion import planar_areas, planar_summary
 from conformap.mesh.topology import boundary_loops
@@ -134,7 +135,9 @@ def test_a_disk_map_in_the_spatial_layout_is_the_same_map(monkeypatch, target):
     monkeypatch.setattr(ordering, "LAYOUT_SHARE", 1.01)
     assert ordering.spatial_face_order(V, F) is not None
     laid_start, laid = disk_map(V, F, target=target, refine_iterations=0), disk_map(V, F, target=target)
-    assert np.array_equal(laid.F, F) and [s.line for s in laid_start.steps] == [s.line for s in start.steps]
+    assert np.array_equal(laid.F, F) and step_lines(laid_start.to_dict()["steps"]) == step_lines(
+        start.to_dict()["steps"]
+    )
     np.testing.assert_allclose(laid_start.w, start.w, atol=1e-9)  # (the start: the same solve)
     # The refinement's stopping rule can flip on rounding (another backend, the faces' order), and
     # this small disk's figures with it (2.821 / 2.808 degrees here, 2.835 / 2.794 with SuperLU, 0.12

@@ -5,6 +5,7 @@ import pytest
 
 from _common import rotation
 from conformap import MapOptions, SphereMapper, gallery
+from conformap.cli._steps import step_line
 from conformap.maps.gauge import (
     AngleGauge,
     AreaGauge,
@@ -129,7 +130,7 @@ def test_unposed_maps_turn_towards_the_centroid_directions(monkeypatch):
 
     def gauge_line(m):
         (step,) = [s for s in m.steps if s.kind is StepKind.ANGLE_GAUGE]
-        return step.line
+        return step_line(step.to_dict())
 
     m = mapper.map(quality="fast")
     assert "towards the centroid directions" in gauge_line(m)

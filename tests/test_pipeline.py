@@ -6,6 +6,7 @@ import pytest
 import conformap.maps.gauge as gauge_module
 from _common import REFINED_ATOL
 from conformap import MapOptions, SphereMapper, gallery, sphere_map
+from conformap.cli._steps import FORMATS, step_line
 from conformap.maps.gauge import south_share
 from conformap.maps.steps import Step, StepKind
 from conformap.mesh.geometry import face_areas
@@ -66,15 +67,12 @@ def test_steps_are_typed_records_with_report_lines():
     assert all(isinstance(s, Step) and s.seconds >= 0 for s in m.steps)
     ref = next(s for s in m.steps if s.kind is StepKind.ANGLE_REFINEMENT)
     assert ref.after["energy"] < ref.before["energy"] and ref.iterations > 0 and ref.stopped == "converged"
-    assert (
-        str(ref)
-        == ref.line
-        == (
-            f"angle refinement: {ref.iterations} steps, energy {ref.before['energy']:.4g} -> {ref.after['energy']:.4g} "
-            "(converged)"
-        )
+    assert str(ref) == f"angle refinement ({ref.seconds:.3g} s)"
+    assert step_line(ref.to_dict()) == (
+        f"angle refinement: {ref.iterations} steps, energy {ref.before['energy']:.4g} -> {ref.after['energy']:.4g} "
+        "(converged)"
     )
-    assert m.step_lines == [s.line for s in m.steps if s.line]  # the paper's own stages have none
+    assert step_line(m.steps[0].to_dict()) is None  # the paper's own stages have none
     d = m.to_dict()["steps"]
     assert [s["name"] for s in d] == [k.value for k in kinds] and d[2]["iterations"] == m.steps[2].iterations
     # the stages' seconds add up to the timings
@@ -119,3 +117,31 @@ def test_a_stage_can_be_swapped(normalize, monkeypatch):
     dropped |= {StepKind.MEAN_ERROR_REFINEMENT}
     assert not dropped & {s.kind for s in bare.steps} and dropped & {s.kind for s in full.steps}
     assert bare.distortion()["angle_mean"] > full.distortion()["angle_mean"]
+
+
+def test_every_step_the_maps_record_has_its_report_line():
+    # the stages record figures only; the CLI's formatters word every kind a map can record
+    from conformap import disk_map
+
+    V, F = gallery.bumpy_sphere(3)
+    maps = [
+        sphere_map(V, F),
+        sphere_map(V, F, normalize="area"),
+        sphere_map(V, F, normalize="median"),
+        sphere_map(V, F, north=0, south=len(V) - 1),
+        sphere_map(V, F, north=0, normalize="area"),
+        sphere_map(V, F, north_point=[0.2, 0.3, 0.5] @ V[F[3]]),
+    ]
+    H, G = gallery.hemisphere(3)
+    maps += [disk_map(H, G), disk_map(H, G, target="plane")]
+    seen = set()
+    for m in maps:
+        for st in m.to_dict()["steps"]:
+            kind = StepKind(st["name"])
+            seen.add(kind)
+            line = step_line(st)
+            assert (line is None) == (kind not in FORMATS or not st["kept"] and kind is StepKind.ANGLE_GAUGE)
+            assert line is None or line.startswith(kind.value.split()[0]) or kind is StepKind.ROTATION
+    assert {StepKind.POLES, StepKind.AREA_DILATION, StepKind.ANGLE_DILATION, StepKind.AREA_REFINEMENT} <= seen
+    assert {StepKind.AREA_NORMALISATION, StepKind.ROTATION, StepKind.DISK_START, StepKind.PLANE_START} <= seen
+    assert set(FORMATS) | {StepKind.SOLVE, StepKind.PROJECT, StepKind.MEDIAN_NORMALISATION} == set(StepKind)

@@ -7,6 +7,7 @@ import pytest
 
 from _common import DATA, REFINED_ATOL, REFINED_RTOL
 from conformap import SphereMapper, gallery, read_mesh, refine, sphere_map
+from conformap.cli._steps import step_line, step_lines
 from conformap.maps import sphere, stages
 from conformap.maps.mobius_search import log_area_objective
 from conformap.maps.steps import StepKind
@@ -49,7 +50,9 @@ def test_mean_error_refinement_lowers_the_mean_and_says_so(spot):
     before, after = step.before["angle_mean_deg"], step.after["angle_mean_deg"]
     assert step.kept and after < 0.97 * before  # measured 3.121 -> 2.967
     assert m.distortion()["angle_mean"] == pytest.approx(after, rel=1e-3)
-    assert step.line.startswith(f"mean-error refinement: {step.iterations} steps, mean angle error {before:.4g} -> ")
+    assert step_line(step.to_dict()).startswith(
+        f"mean-error refinement: {step.iterations} steps, mean angle error {before:.4g} -> "
+    )
     assert not any(s.kind is StepKind.MEAN_ERROR_REFINEMENT for s in mapper.map(refine_iterations=0).steps)
 
 
@@ -142,7 +145,7 @@ def test_folded_paper_map_is_repaired_and_said(monkeypatch):
     m = SphereMapper(V, F).map()
     monkeypatch.undo()
     assert m.repair is not None and m.repair.flipped_before > 0 and m.repair.flipped_after == 0
-    assert [line for line in m.step_lines if line.startswith("flip repair: ")]
+    assert [line for line in step_lines(m.to_dict()["steps"]) if line.startswith("flip repair: ")]
     assert m.distortion()["flipped"] == 0
 
 
@@ -160,7 +163,7 @@ def test_area_normalisation_lowers_log_area_and_stays_conformal(spot):
     assert d["angle_mean"] < m.distortion()["angle_mean"] + 0.4 and d["angle_mean"] < 3.24
     assert a.normalize == "area" and any(s.kind is StepKind.AREA_NORMALISATION for s in a.steps)
     (step,) = [s for s in a.steps if s.kind is StepKind.AREA_REFINEMENT]
-    assert step.kept and not step.line.endswith("not kept")
+    assert step.kept and not step_line(step.to_dict()).endswith("not kept")
     assert step.after["log_area_mean_abs"] < step.before["log_area_mean_abs"]
     # with poles only the dilation is free: no area refinement, and the north vertex stays on the pole
     p = mapper.map(normalize="area", north=0)
@@ -705,7 +708,9 @@ def test_a_map_polishes_its_worst_corners_and_says_so(monkeypatch):
     monkeypatch.setattr(sphere, "mean_error_stage", dragged)
     m = sphere_map(V, F)
     (step,) = [s for s in m.steps if s.kind is StepKind.POLISH]
-    assert step.kept and step.line.startswith(f"worst-corner polish: {step.detail['faces']} faces off by more than 40")
+    assert step.kept and step_line(step.to_dict()).startswith(
+        f"worst-corner polish: {step.detail['faces']} faces off by more than 40"
+    )
     assert step.before["angle_max_deg"] > 40 > 5 > step.after["angle_max_deg"]
     assert m.distortion()["angle_max"] < 5 and m.distortion()["flipped"] == 0
     assert not any(s.kind is StepKind.POLISH for s in sphere_map(V, F, refine_iterations=0).steps)
@@ -717,7 +722,7 @@ def test_a_map_with_too_many_bad_corners_for_a_patch_says_so(monkeypatch):
     monkeypatch.setattr(stages, "POLISH_DEGREES", 0.0)
     (step,) = [s for s in sphere_map(V, F).steps if s.kind is StepKind.POLISH]
     assert not step.kept and step.detail["faces"] == len(F) and step.detail["vertices"] == 0
-    assert step.line == (
+    assert step_line(step.to_dict()) == (
         f"worst-corner polish: {len(F)} faces off by more than 0 deg, too many for a patch of their own; not polished"
     )
 

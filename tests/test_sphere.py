@@ -3,6 +3,7 @@ import pytest
 
 from _common import REFINED_ATOL, rotation
 from conformap import SphereMapper, gallery, sphere_map
+from conformap.cli._steps import step_lines
 from conformap.maps.stages import default_puncture, puncture_rhs
 from conformap.maps.steps import StepKind
 from conformap.mesh.distortion import degree, flipped_faces, solid_angles
@@ -148,7 +149,7 @@ def test_the_default_map_is_oriented_like_the_surface():
     assert m.S[top, 2] > np.cos(np.radians(10))
     fit = next(s for s in m.steps if s.kind is StepKind.ROTATION).detail["orientation_fit_deg"]
     assert 0 < fit < 15
-    assert "orientation: rotated" in " ".join(m.step_lines)
+    assert "orientation: rotated" in " ".join(step_lines(m.to_dict()["steps"]))
 
 
 def test_inward_faces_are_handled_and_said():

@@ -7,6 +7,7 @@ import pytest
 
 from _common import rotation
 from conformap import SphereMapper, gallery
+from conformap.cli._steps import step_line
 from conformap.maps.stages import default_puncture, project_stage, puncture_rhs, refine_stage, repair_stage, solve_stage
 from conformap.maps.steps import StepKind
 from conformap.mesh.distortion import degree, flipped_faces
@@ -38,7 +39,7 @@ def test_solve_then_project(ctx):
     face = default_puncture(ctx.V, ctx.F)
     z, info, step = solve_stage(ctx, face)
     assert len(info.residuals) == 2 and max(info.residuals) < 1e-10
-    assert step.kind is StepKind.SOLVE and step.line is None and step.detail["face"] == face
+    assert step.kind is StepKind.SOLVE and step_line(step.to_dict()) is None and step.detail["face"] == face
     S, zn, c, scale, projected = project_stage(ctx, z)
     assert degree(S, ctx.F) == pytest.approx(1.0, abs=1e-9)
     lit, _, _ = solve_stage(ctx, face, literal=True)
@@ -71,7 +72,9 @@ def test_puncture_correction_removes_most_of_the_puncture_error(ctx):
     z, _, _ = solve_stage(ctx, default_puncture(ctx.V, ctx.F))
     S, *_ = project_stage(ctx, z)
     T, (step,) = correction_stage(ctx, S)
-    assert step.kind is StepKind.CORRECTION and step.kept and step.line.startswith("puncture correction: ")
+    assert (
+        step.kind is StepKind.CORRECTION and step.kept and step_line(step.to_dict()).startswith("puncture correction: ")
+    )
     # measured on bumpy_sphere(3): 2.00 -> 0.85 degrees mean
     assert step.after["angle_mean_deg"] < 0.6 * step.before["angle_mean_deg"]
     assert step.after["angle_mean_deg"] == pytest.approx(ctx.angle_mean(T))
@@ -90,7 +93,7 @@ def test_puncture_correction_that_does_not_help_is_not_kept(ctx):
     S, F = gallery.icosphere(3)
     mapper = SphereMapper(S, F)
     T, (step,) = correction_stage(mapper.context, S)
-    assert not step.kept and T is S and step.line.endswith("; not kept")
+    assert not step.kept and T is S and step_line(step.to_dict()).endswith("; not kept")
 
 
 def test_refinement_after_the_gauge_runs_only_where_the_gauge_moved_the_energy():

@@ -8,6 +8,7 @@ import sys
 import time
 from typing import Any
 
+from conformap.cli._steps import step_lines
 from conformap.io.files import json_text
 
 #: Seconds since the last progress line before a refinement step gets a line of its own.
@@ -20,9 +21,8 @@ class Progress:
     Call it with a stage's name when the stage starts (the map's stages call it through
     ``progress=``); the stage ends when the next one starts or at :meth:`finish`. With
     ``profile`` each stage's seconds, the process's peak resident memory at its end and how much
-    the stage raised it are recorded and printed by :meth:`finish`. (Tracing allocations with
-    tracemalloc, as before, made Python-heavy stages several times slower: reading a brain's OBJ
-    6.3 s traced, 0.9 s not; the resident peak costs nothing.)
+    the stage raised it are recorded and printed by :meth:`finish` (the resident peak, which costs
+    nothing, rather than tracemalloc, which slows Python-heavy stages several times).
     """
 
     def __init__(self, enabled: bool, profile: bool = False):
@@ -146,7 +146,7 @@ def _tail(rep: dict[str, Any]) -> list[str]:
     ]
     written = rep.get("output")
     lines += [f"wrote:             {f}" for f in ([written] if isinstance(written, str) else written or [])]
-    lines += [f"step:              {st['line']}" for st in rep["steps"] if st["line"] is not None]
+    lines += [f"step:              {line}" for line in step_lines(rep["steps"])]
     lines += [f"warning:           {w}" for w in rep.get("warnings", [])]
     lines += [f"note:              {n}" for n in rep["notes"]]
     return lines

@@ -254,10 +254,6 @@ class DiskMap:
         """:func:`~conformap.mesh.distortion.planar_summary` of the map."""
         return planar_summary(self.V, self.w, self.F, self.boundary, circle=self.target == "disk")
 
-    @property
-    def step_lines(self) -> list[str]:
-        return [s.line for s in self.steps if s.line is not None]
-
     def to_dict(self) -> dict[str, Any]:
         """Everything but the arrays, as JSON-ready values."""
         return {
@@ -272,8 +268,8 @@ class DiskMap:
         }
 
 
-def _start_step(kind: StepKind, t0: float, line: str, **detail: Any) -> Step:
-    return Step(kind, time.perf_counter() - t0, detail=detail, line=line, timing="solve")
+def _start_step(kind: StepKind, t0: float, **detail: Any) -> Step:
+    return Step(kind, time.perf_counter() - t0, detail=detail, timing="solve")
 
 
 def _flipped(w: np.ndarray, F: np.ndarray) -> int:
@@ -288,15 +284,12 @@ def disk_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Step
     w, _ = solve_dirichlet(ctx.D, loop, values)
     flipped = _flipped(w, ctx.F)
     if not flipped:
-        return w, [
-            _start_step(StepKind.DISK_START, t0, "disk start: harmonic (cotangent weights), 0 flipped", flipped=0)
-        ]
+        return w, [_start_step(StepKind.DISK_START, t0, flipped=0)]
     # Positive weights cannot fold a disk with a convex boundary (Tutte, Floater).
     L = edge_weight_laplacian(ctx.F, np.clip(ctx.cotangents, WEIGHT_FLOOR, WEIGHT_CAP) / 2.0, len(ctx.V))
     w, _ = solve_dirichlet(L, loop, values)
     after = _flipped(w, ctx.F)
-    line = f"disk start: harmonic, {flipped} flipped with cotangent weights -> {after} with clamped weights"
-    return w, [_start_step(StepKind.DISK_START, t0, line, flipped=after, flipped_cotangent=flipped)]
+    return w, [_start_step(StepKind.DISK_START, t0, flipped=after, flipped_cotangent=flipped)]
 
 
 def plane_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Step]]:
@@ -305,12 +298,9 @@ def plane_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Ste
     w = lscm(ctx.V, ctx.F, loop, ctx.D)
     flipped = _flipped(w, ctx.F)
     if not flipped:
-        return w, [
-            _start_step(StepKind.PLANE_START, t0, "plane start: least-squares conformal map, 0 flipped", flipped=0)
-        ]
+        return w, [_start_step(StepKind.PLANE_START, t0, flipped=0)]
     w, steps = disk_start(ctx, loop)
-    line = f"plane start: least-squares conformal map folds {flipped} triangles; starting from the disk map"
-    return w, [_start_step(StepKind.PLANE_START, t0, line, flipped_lscm=flipped), *steps]
+    return w, [_start_step(StepKind.PLANE_START, t0, flipped_lscm=flipped), *steps]
 
 
 def _refined(ctx: MapContext, P: np.ndarray, caps: dict, say) -> tuple[np.ndarray, list[Step]]:
@@ -327,11 +317,8 @@ def _refined(ctx: MapContext, P: np.ndarray, caps: dict, say) -> tuple[np.ndarra
         1.0,
     )
     if caps.get("mean-error", 0) and gain < SKIP_MEAN_GAIN:
-        line = (
-            f"mean-error refinement skipped: the angle refinement gained {100 * gain:.2g}% "
-            f"(below {100 * SKIP_MEAN_GAIN:g}%): the start was already close to its best"
-        )
-        return P, [*steps, Step(StepKind.MEAN_ERROR_SKIPPED, line=line)]
+        skipped = Step(StepKind.MEAN_ERROR_SKIPPED, detail={"gain": gain, "threshold": SKIP_MEAN_GAIN})
+        return P, [*steps, skipped]
     say("mean error refinement")
     P, more = mean_error_stage(ctx, P, caps.get("mean-error", 0))
     return P, [*steps, *more]

@@ -120,11 +120,7 @@ def _rotated(ctx: MapContext, S: np.ndarray, about_z: bool = False) -> tuple[np.
     R, fit = orientation_fit(S, U, w, about_z)
     S = S @ R.T
     detail = {"axis": "z" if about_z else "any", "orientation_fit_deg": fit}
-    line = (
-        f"orientation: rotated{' about the polar axis' if about_z else ''} to match each vertex's direction "
-        f"from the centroid, mean angle {fit:.1f} deg"
-    )
-    return S, Step(StepKind.ROTATION, time.perf_counter() - t0, detail=detail, line=line, timing="normalize")
+    return S, Step(StepKind.ROTATION, time.perf_counter() - t0, detail=detail, timing="normalize")
 
 
 @dataclass(frozen=True)
@@ -171,14 +167,12 @@ class AngleGauge:
             t0 = time.perf_counter()
             M, before, after = ctx.angle_mobius(S)
             S = mobius_apply_sphere(M, S)
-            line = f"angle normalisation: angle energy {before:.4g} -> {after:.4g} (Moebius)"
             steps.append(
                 Step(
                     StepKind.ANGLE_NORMALISATION,
                     time.perf_counter() - t0,
                     {"energy": before},
                     {"energy": after},
-                    line=line,
                     timing="normalize",
                 )
             )
@@ -199,9 +193,8 @@ class AreaGauge:
         t0 = time.perf_counter()
         M, before, after = area_normalization(S, ctx.F, ctx.face_areas)
         S = mobius_apply_sphere(M, S)
-        line = f"area normalisation: mean |log area ratio| {before:.4g} -> {after:.4g} (Moebius)"
         figures = ({"log_area_mean_abs": before}, {"log_area_mean_abs": after})
-        step = Step(StepKind.AREA_NORMALISATION, time.perf_counter() - t0, *figures, line=line, timing="normalize")
+        step = Step(StepKind.AREA_NORMALISATION, time.perf_counter() - t0, *figures, timing="normalize")
         S, rot = _rotated(ctx, S)
         return S, [step, rot]
 
@@ -270,7 +263,6 @@ class PoleGauge:
         detail: dict[str, Any] = dict(zip(("north", "south", "meridian"), named, strict=True))
         if self.point is None:
             M = pole_normalization(S, self.north, south, meridian, ctx.vertex_areas)
-            line = f"poles: north {detail['north']}, south {detail['south']}, meridian {detail['meridian']} (Moebius)"
         else:
             # The point's image (barycentric on its chord triangle) as one more row, with no
             # weight in the area balance.
@@ -281,12 +273,8 @@ class PoleGauge:
             M = self._pin(ctx, S, south, meridian, M)
             shown = ctx.input_face(face)  # (``face`` is a row of ctx.F; the report names the input's face)
             detail.update(face=shown, barycentric=[float(b) for b in bary])
-            line = (
-                f"poles: north point in face {shown} (barycentric {np.round(bary, 6).tolist()}), "
-                f"south {detail['south']}, meridian {detail['meridian']} (Moebius)"
-            )
         S = mobius_apply_sphere(M, S)
-        steps = [Step(StepKind.POLES, time.perf_counter() - t0, detail=detail, line=line, timing="normalize")]
+        steps = [Step(StepKind.POLES, time.perf_counter() - t0, detail=detail, timing="normalize")]
         if self.dilation != "median":
             S, step = self._dilate(ctx, S, south, meridian)
             steps.append(step)
@@ -302,8 +290,7 @@ class PoleGauge:
         if self.point is not None:
             M = self._pin(ctx, S, south, meridian, M)
         kind = StepKind.AREA_DILATION if self.dilation == "area" else StepKind.ANGLE_DILATION
-        line = f"{kind.value}: {before:.4g} -> {after:.4g} (dilation)"
-        step = Step(kind, time.perf_counter() - t0, {"value": before}, {"value": after}, line=line, timing="normalize")
+        step = Step(kind, time.perf_counter() - t0, {"value": before}, {"value": after}, timing="normalize")
         return mobius_apply_sphere(M, S), step
 
     def _pin(self, ctx: MapContext, S: np.ndarray, south: int, meridian: int, M: np.ndarray) -> np.ndarray:

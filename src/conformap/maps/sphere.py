@@ -144,8 +144,8 @@ class SphereMap:
         Where the north pole sits when it was given as a surface point (then
         ``poles[0]`` is the nearest vertex of that triangle).
     steps : list of Step
-        Every stage in order, with its figures and seconds (``str(step)`` is its report line;
-        the paper's own stages, solve and project, have none).
+        Every stage in order, with its figures and seconds (``conformap map`` words them as
+        its ``step:`` lines).
     options : MapOptions
         The options the map ran with, defaults filled in.
     """
@@ -180,11 +180,6 @@ class SphereMap:
     def refine(self) -> RefineInfo | None:
         """The conformal method's refinements taken together, when they ran."""
         return chain_refine_info(self.steps)
-
-    @property
-    def step_lines(self) -> list[str]:
-        """The report lines of the steps beyond the paper's recipe, in order."""
-        return [s.line for s in self.steps if s.line is not None]
 
     def distortion(self) -> dict[str, float]:
         """Distortion figures of this map; see :func:`conformap.mesh.distortion.distortion_summary`."""

@@ -209,11 +209,7 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     T = inverse_stereographic(u) @ HALF_TURN
     before, after = ctx.angle_mean(S), ctx.angle_mean(T)
     kept = after < before
-    line = (
-        f"puncture correction: mean angle error {before:.4g} -> {after:.4g} deg "
-        f"({k} vertices far from the puncture held, {n - k} re-solved)" + ("" if kept else "; not kept")
-    )
-    detail = {"held": int(k), "flipped": int(flipped_faces(T, ctx.F).size)}
+    detail = {"held": int(k), "re_solved": int(n - k), "flipped": int(flipped_faces(T, ctx.F).size)}
     step = Step(
         StepKind.CORRECTION,
         time.perf_counter() - t0,
@@ -221,7 +217,6 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
         {"angle_mean_deg": after},
         kept=kept,
         detail=detail,
-        line=line,
         timing="refine",
         info=info,
     )
@@ -242,11 +237,6 @@ def _repair_step(ctx: MapContext, S: np.ndarray, kind: StepKind, timing: str) ->
     if fix.flipped_before == 0:
         return S, []
     S = T
-    rings = f", {fix.rings} rings" if kind is StepKind.FLIP_REPAIR else ""
-    line = (
-        f"{kind.value}: {fix.flipped_before} -> {fix.flipped_after} flipped triangles "
-        f"({fix.patch_vertices} vertices re-solved{rings})"
-    )
     detail = {"patch_vertices": fix.patch_vertices, "rings": fix.rings}
     step = Step(
         kind,
@@ -254,7 +244,6 @@ def _repair_step(ctx: MapContext, S: np.ndarray, kind: StepKind, timing: str) ->
         {"flipped": fix.flipped_before},
         {"flipped": fix.flipped_after},
         detail=detail,
-        line=line,
         timing=timing,
         info=fix,
     )
@@ -275,12 +264,10 @@ def final_repair_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list
     return _repair_step(ctx, S, StepKind.FINAL_REPAIR, "normalize")
 
 
-def _refine_step(kind: StepKind, info: RefineInfo, line: str, **kw: Any) -> Step:
+def _refine_step(kind: StepKind, info: RefineInfo, **kw: Any) -> Step:
     before = kw.pop("before", {"energy": info.energy_start})
     after = kw.pop("after", {"energy": info.energy_end})
-    return Step(
-        kind, info.seconds, before, after, iterations=info.iterations, stopped=info.stopped, line=line, info=info, **kw
-    )
+    return Step(kind, info.seconds, before, after, iterations=info.iterations, stopped=info.stopped, info=info, **kw)
 
 
 def refine_stage(
@@ -294,13 +281,9 @@ def refine_stage(
     if iterations == 0:
         return S, []
     if flipped_faces(S, ctx.F).size:
-        return S, [Step(StepKind.REFINEMENT_SKIPPED, line="refinement skipped: the map still has flipped triangles")]
+        return S, [Step(StepKind.REFINEMENT_SKIPPED)]
     S, info = ctx.refine(S, iterations, max_plain=max_plain)
-    line = (
-        f"angle refinement: {info.iterations} steps, energy {info.energy_start:.4g} -> "
-        f"{info.energy_end:.4g} ({info.stopped})"
-    )
-    return S, [_refine_step(StepKind.ANGLE_REFINEMENT, info, line)]
+    return S, [_refine_step(StepKind.ANGLE_REFINEMENT, info)]
 
 
 def angle_gauge_stage(
@@ -323,7 +306,7 @@ def angle_gauge_stage(
         return S, []
     t0 = time.perf_counter()
     M, before, after = ctx.angle_mobius(S)
-    chosen, T = "the Moebius map of least angle energy", None
+    chosen, T = {"gauge": "least energy"}, None
     if orient:  # (compared on the gauge's face sample; the loser is never applied to every vertex)
         verts, sample = ctx._angle_sample
         U, w = ctx.centroid_directions
@@ -336,10 +319,11 @@ def angle_gauge_stage(
                 To = mobius_apply_sphere(Mo, S)
                 if flipped_faces(To, ctx.F).size == 0:
                     T, after = To, ctx.angle_energy_sample(To)
-                    chosen = (
-                        f"the Moebius map towards the centroid directions (mean angle error "
-                        f"{mean_orient:.4g} deg; least energy's {mean_angle:.4g})"
-                    )
+                    chosen = {
+                        "gauge": "centroid directions",
+                        "mean_angle_deg": float(mean_orient),
+                        "least_energy_mean_angle_deg": float(mean_angle),
+                    }
     if T is None and after < before:
         T = mobius_apply_sphere(M, S)
         T = T if flipped_faces(T, ctx.F).size == 0 else None
@@ -347,18 +331,12 @@ def angle_gauge_stage(
     figures = ({"energy": before}, {"energy": after})
     if not kept:
         return S, [Step(StepKind.ANGLE_GAUGE, time.perf_counter() - t0, *figures, kept=False)]
-    sampled = min(len(ctx.F), ANGLE_GAUGE_FACES)
-    where = "all faces" if sampled == len(ctx.F) else f"{sampled} sampled faces"
-    line = f"angle gauge: {chosen}, energy {before:.4g} -> {after:.4g} on {where}"
-    steps = [Step(StepKind.ANGLE_GAUGE, time.perf_counter() - t0, *figures, line=line)]
+    detail = {**chosen, "faces_sampled": min(len(ctx.F), ANGLE_GAUGE_FACES), "faces": len(ctx.F)}
+    steps = [Step(StepKind.ANGLE_GAUGE, time.perf_counter() - t0, *figures, detail=detail)]
     if iterations == 0 or abs(after - before) <= GAUGE_REFINE_CHANGE * before:
         return T, steps
     T, again = ctx.refine(T, iterations)
-    line = (
-        f"refinement after the gauge: {again.iterations} steps, energy {again.energy_start:.4g} -> "
-        f"{again.energy_end:.4g} ({again.stopped})"
-    )
-    return T, [*steps, _refine_step(StepKind.GAUGE_REFINEMENT, again, line)]
+    return T, [*steps, _refine_step(StepKind.GAUGE_REFINEMENT, again)]
 
 
 def _mean_error_refine(ctx: MapContext, S: np.ndarray, iterations: int, area_trade: float = 0.0):
@@ -386,15 +364,11 @@ def mean_error_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[n
     T, info, mean_before = _mean_error_refine(ctx, S, iterations)
     mean_after = ctx.angle_mean(T)
     kept = mean_after < mean_before
-    line = (
-        f"mean-error refinement: {info.iterations} steps, mean angle error "
-        f"{mean_before:.4g} -> {mean_after:.4g} deg ({info.stopped})" + ("" if kept else "; not kept")
-    )
     # (energies stay those of angle_energy's default loss, comparable with the start)
     energy = angle_energy(T if kept else S, ctx.F, ctx.theta0)[0]
     info = RefineInfo(info.iterations, info.energy_start, energy, info.stopped, info.seconds)
     figures = {"before": {"angle_mean_deg": mean_before}, "after": {"angle_mean_deg": mean_after}}
-    return (T if kept else S), [_refine_step(StepKind.MEAN_ERROR_REFINEMENT, info, line, kept=kept, **figures)]
+    return (T if kept else S), [_refine_step(StepKind.MEAN_ERROR_REFINEMENT, info, kept=kept, **figures)]
 
 
 def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.ndarray, list[Step]]:
@@ -419,17 +393,10 @@ def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
     )
     if info.faces == 0:
         return S, []
-    line = f"worst-corner polish: {info.faces} faces off by more than {POLISH_DEGREES:g} deg, "
-    if info.vertices == 0:  # (their patch would hold more than half the mesh: polish_worst leaves it)
-        line += "too many for a patch of their own; not polished"
-    else:
-        line += (
-            f"{info.vertices} vertices around them refined in {info.iterations} steps, max angle error "
-            f"{info.max_before:.4g} -> {info.max_after:.4g} deg" + ("" if info.kept else "; not kept")
-        )
     figures = {"before": {"angle_max_deg": info.max_before}, "after": {"angle_max_deg": info.max_after}}
     # (its steps are the patch's, not whole-mesh steps: not counted against refine_iterations)
-    detail = {"faces": info.faces, "vertices": info.vertices, "steps": info.iterations}
+    # (no vertices: their patch would hold more than half the mesh, and polish_worst leaves it)
+    detail = {"faces": info.faces, "vertices": info.vertices, "steps": info.iterations, "threshold_deg": POLISH_DEGREES}
     return T, [
         Step(
             StepKind.POLISH,
@@ -437,7 +404,6 @@ def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
             **figures,
             kept=info.kept,
             detail=detail,
-            line=line,
             timing="refine",
             info=info,
         )
@@ -460,15 +426,11 @@ def area_refine_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[
     before, after = ctx.log_area_mean(S), ctx.log_area_mean(T)
     mean_after = ctx.angle_mean(T)
     kept = after < before
-    line = (
-        f"area refinement: {info.iterations} steps, mean |log area ratio| {before:.4g} -> {after:.4g}, "
-        f"mean angle error {mean_before:.4g} -> {mean_after:.4g} deg ({info.stopped})" + ("" if kept else "; not kept")
-    )
     figures = {
         "before": {"log_area_mean_abs": before, "angle_mean_deg": mean_before},
         "after": {"log_area_mean_abs": after, "angle_mean_deg": mean_after},
     }
-    steps.append(_refine_step(StepKind.AREA_REFINEMENT, info, line, kept=kept, **figures))
+    steps.append(_refine_step(StepKind.AREA_REFINEMENT, info, kept=kept, **figures))
     return (T if kept else S), steps
 
 

@@ -54,9 +54,6 @@ class Step:
         Why a refinement stopped (``"converged"``, ``"iterations"``, ``"line search"``, ...).
     detail : dict
         Anything else worth reporting (patch sizes, pole vertices, ...), JSON-ready.
-    line : str or None
-        The report line (``conformap map``'s ``step:`` lines); None for the paper's own
-        stages, which are not reported as steps.
     timing : str
         The ``SphereMap.timings`` entry its seconds count towards.
     info : RefineInfo, RepairInfo, SolveInfo or None
@@ -71,7 +68,6 @@ class Step:
     iterations: int | None = None
     stopped: str | None = None
     detail: Mapping[str, Any] = field(default_factory=dict)
-    line: str | None = None
     timing: str = "refine"
     info: Any = None
 
@@ -81,7 +77,7 @@ class Step:
         return self.kind.value
 
     def __str__(self) -> str:
-        return self.line if self.line is not None else f"{self.name} ({self.seconds:.3g} s)"
+        return f"{self.name} ({self.seconds:.3g} s)"
 
     def to_dict(self) -> dict[str, Any]:
         """The step's fields as JSON-ready values (``info`` left out)."""
@@ -94,5 +90,4 @@ class Step:
             "iterations": self.iterations,
             "stopped": self.stopped,
             "detail": dict(self.detail),
-            "line": self.line,
         }
