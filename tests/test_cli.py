@@ -423,7 +423,7 @@ def test_a_map_with_the_fast_extra_imports_no_scipy_linalg(tmp_path):
     import sys
 
     from conformap._compiled import kernels as _kernels
-    from conformap.linalg.factor import cholesky_backend
+    from conformap.backend import cholesky_backend
 
     if cholesky_backend("auto") != "cholmod" or _kernels.built() is None:
         pytest.skip("needs cvxopt and the built kernels (the fast extra with a C compiler)")

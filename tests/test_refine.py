@@ -7,6 +7,7 @@ import pytest
 
 from _common import DATA, REFINED_ATOL, REFINED_RTOL
 from conformap import SphereMapper, gallery, read_mesh, refine, sphere_map
+from conformap.backend import NUMPY, Backend, resolve_backend
 from conformap.cli._steps import step_line, step_lines
 from conformap.maps import sphere, stages
 from conformap.maps.mobius_search import log_area_objective
@@ -359,30 +360,23 @@ def test_compiled_kernels_match_numpy(mean_error, threads, monkeypatch):
     D = 0.1 * rng.normal(size=S.shape)
     th = corner_angles(*gallery.bumpy_sphere(3))[: len(F)]
     loss = mean_error_loss(0.05) if mean_error else None
-    monkeypatch.setenv("CONFORMAP_NUMBA", "0")  # numpy
-    E0, G0, det0, c0 = angle_energy(P, F, th, gradient=True, loss=loss)
-    cubic0 = _orientation_cubic(P, D, F)
-    monkeypatch.setenv("CONFORMAP_NUMBA", "1")
-    # compiled=True: the kernels on a mesh of any size (a process that has them loaded)
+    E0, G0, det0, c0 = angle_energy(P, F, th, gradient=True, loss=loss, backend=NUMPY)
+    cubic0 = _orientation_cubic(P, D, F)  # (no kernels: numpy)
+    compiled = Backend(kernels.load(), every_size=True)  # (the kernels on a mesh of any size)
     calls, summed = [], kernels.angle_loss_threaded
     monkeypatch.setattr(kernels, "angle_loss_threaded", lambda *a: calls.append(1) or summed(*a))
-    Ec, Gc, _, _ = angle_energy(P, F, th, gradient=True, loss=loss, compiled=True)
-    assert calls and Ec == pytest.approx(E0, rel=1e-12)
-    np.testing.assert_allclose(Gc, G0, rtol=0, atol=1e-12 * np.abs(G0).max())
-    monkeypatch.setattr(kernels, "MIN_FACES", 0)  # compiled
     monkeypatch.setattr(kernels, "THREAD_FACES", 0)  # (in threads, each summing a slice of the faces)
     monkeypatch.setattr(kernels, "threads", lambda: threads)
-    assert kernels.available(len(F)) is not None
-    E1, G1, det1, c1 = angle_energy(P, F, th, gradient=True, loss=loss)
-    assert E1 == pytest.approx(E0, rel=1e-12)
+    E1, G1, det1, c1 = angle_energy(P, F, th, gradient=True, loss=loss, backend=compiled)
+    assert calls and E1 == pytest.approx(E0, rel=1e-12)
     np.testing.assert_allclose(G1, G0, rtol=0, atol=1e-12 * np.abs(G0).max())
     np.testing.assert_allclose(det1, det0, rtol=1e-12, atol=1e-18)
     np.testing.assert_allclose(c1, c0, rtol=1e-12)
-    np.testing.assert_allclose(_orientation_cubic(P, D, F), cubic0, rtol=1e-12, atol=1e-18)
-    assert angle_energy(P, F, th, loss=loss)[1] is None
-    assert angle_energy(P, F, th, gradient=True, loss=loss, compiled=False)[0] == E0  # (numpy's sums exactly)
-    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
-    assert kernels.available(len(F)) is None
+    np.testing.assert_allclose(_orientation_cubic(P, D, F, kernels.load()), cubic0, rtol=1e-12, atol=1e-18)
+    assert angle_energy(P, F, th, loss=loss, backend=compiled)[1] is None
+    assert angle_energy(P, F, th, gradient=True, loss=loss, backend=NUMPY)[0] == E0  # (numpy's sums exactly)
+    monkeypatch.setenv("CONFORMAP_NUMBA", "0")  # (the environment's switch, read where a backend is resolved)
+    assert resolve_backend().kernels is None
 
 
 def test_kernels_as_plain_python_match_numpy():
@@ -411,14 +405,14 @@ def test_kernels_as_plain_python_match_numpy():
     np.testing.assert_allclose(out, _orientation_cubic(P, D, F), rtol=1e-12, atol=1e-15)
 
 
-def _step_parts(P, X, D):
+def _step_parts(P, X, D, k=None):
     from conformap.refine.spaces import SPHERE, _all_keep_orientation, _axpy, _mobius_free, _orientation_cubic, _tangent
 
     Y = X.copy()
-    _axpy(-0.3, D, Y)
-    cubic = _orientation_cubic(P, D, gallery.icosphere(3)[1])
-    return (_tangent(X, P), _mobius_free(X, P), SPHERE.retract(P, 0.7, D), Y,
-            [_all_keep_orientation(cubic, t) for t in (1e-3, 1.0, 50.0)])  # fmt: skip
+    _axpy(-0.3, D, Y, k)
+    cubic = _orientation_cubic(P, D, gallery.icosphere(3)[1], k)
+    return (_tangent(X, P, k), _mobius_free(X, P, k), SPHERE.retract(P, 0.7, D, k), Y,
+            [_all_keep_orientation(cubic, t, k) for t in (1e-3, 1.0, 50.0)])  # fmt: skip
 
 
 @pytest.mark.parametrize("fortran", [False, True])
@@ -434,13 +428,8 @@ def test_vertex_kernels_match_numpy(fortran, monkeypatch):
     X, D = rng.normal(size=S.shape), 0.05 * rng.normal(size=S.shape)
     if fortran:
         X, D = np.asfortranarray(X), np.asfortranarray(D)
-    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
     want = _step_parts(P, X, D)
-    monkeypatch.setenv("CONFORMAP_NUMBA", "1")
-    monkeypatch.setattr(kernels, "MIN_FACES", 0)
-    monkeypatch.setattr(kernels, "MIN_POINTS", 0)
-    assert kernels.available_points(len(P)) is not None
-    got = _step_parts(P, X, D)
+    got = _step_parts(P, X, D, kernels.load())
     for a, b in zip(got[:4], want[:4], strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
     assert got[4] == want[4] and want[4][0] and not want[4][2]  # (both answers occur)
@@ -587,15 +576,10 @@ def test_a_later_trial_taken_comes_with_its_gradient_where_it_is_cheap(compiled,
     # kernels every trial is evaluated with its gradient, in numpy only the first)
     import functools
 
-    from conformap.refine.descent import _line_search
-    from conformap.refine.spaces import _orientation_cubic, _tangent
+    from conformap.refine.descent import _line_search, _Problem
+    from conformap.refine.spaces import SPHERE, _orientation_cubic, _tangent
 
-    if compiled:
-        kernels = _compiled_kernels()
-        monkeypatch.setattr(kernels, "MIN_FACES", 0)
-        monkeypatch.setattr(kernels, "MIN_POINTS", 0)
-    else:
-        monkeypatch.setenv("CONFORMAP_NUMBA", "0")
+    backend = Backend(_compiled_kernels().load(), every_size=True) if compiled else NUMPY
     S, F = gallery.icosphere(3)
     P = S + 0.01 * np.random.default_rng(1).normal(size=S.shape)
     P /= np.linalg.norm(P, axis=1, keepdims=True)
@@ -603,8 +587,9 @@ def test_a_later_trial_taken_comes_with_its_gradient_where_it_is_cheap(compiled,
     E, G, _, _ = angle_energy(P, F, th, gradient=True)
     d = _tangent(-G, P)
     d *= 0.1 / np.abs(d).max()
-    energy = functools.partial(angle_energy, F=F, theta0=th)
-    found, blocked = _line_search(P, d, float(np.sum(G * d)), 1.0, E, F, energy, _orientation_cubic(P, d, F))
+    energy = functools.partial(angle_energy, F=F, theta0=th, backend=backend)
+    problem = _Problem(F, energy, None, SPHERE, None, backend.faces(len(F)), backend.points(len(P)))
+    found, blocked = _line_search(P, d, float(np.sum(G * d)), 1.0, E, problem, _orientation_cubic(P, d, F))
     Q, E2, step, G2, _ = found
     assert step == 0.5 and not blocked and E2 < E
     if compiled:
@@ -753,18 +738,17 @@ def test_two_loop_compiled_matches_numpy(scaling, monkeypatch):
     from conformap.refine.descent import _lbfgs_direction
 
     G, W, history, lu = _two_loop_case()
-    monkeypatch.setenv("CONFORMAP_NUMBA", "0")
-    want = _lbfgs_direction(G, W, history, lu, scaling)
-    assert lu.quadratic(history[-1][0]) == pytest.approx(float(np.sum(history[-1][0] * (lu.matrix @ history[-1][0]))))
-    monkeypatch.setenv("CONFORMAP_NUMBA", "1")
-    monkeypatch.setattr(kernels, "MIN_POINTS", 0)
-    got = _lbfgs_direction(G, W, history, lu, scaling)
+    want = _lbfgs_direction(G, W, history, lu, scaling)  # (no kernels: numpy)
+    s = history[-1][0]
+    assert lu.quadratic(s) == pytest.approx(float(np.sum(s * (lu.matrix @ s))))
+    assert lu.quadratic(s, kernels.load()) == pytest.approx(lu.quadratic(s), rel=1e-12)
+    got = _lbfgs_direction(G, W, history, lu, scaling, kernels.load())
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
     assert not np.allclose(got, W, atol=1e-3 * np.abs(W).max())  # (the pairs did change the direction)
     sliced = np.hstack([history[0][3], history[0][3]])[:, :3]
     assert not sliced.flags.c_contiguous
     history[0] = (*history[0][:3], sliced)
-    again = _lbfgs_direction(G, W, history, lu, scaling)
+    again = _lbfgs_direction(G, W, history, lu, scaling, kernels.load())
     np.testing.assert_allclose(again, want, rtol=0, atol=1e-12 * np.abs(want).max())
 
 

@@ -3,13 +3,14 @@ import pytest
 
 from _common import DATA
 from conformap import LaplacianSolver, SolverError, cotangent_laplacian, gallery, read_mesh, sphere_map
-from conformap.linalg.factor import CHOLESKY_BACKENDS
+from conformap._optional import installed
+from conformap.backend import CHOLESKY_BACKENDS
 from conformap.linalg.solve import solve_laplacian
 
 
 def _skip_unless_installed(backend: str) -> None:
     """Skip a test of the CHOLMOD backend where cvxopt is missing or switched off."""
-    from conformap.linalg.factor import cholesky_backend
+    from conformap.backend import cholesky_backend
 
     if backend == "cholmod" and cholesky_backend("auto") != "cholmod":
         pytest.skip("cvxopt (the fast extra) is not installed, or CONFORMAP_CHOLMOD=0: SuperLU is the backend")
@@ -44,16 +45,14 @@ def test_factorisation_is_reused_for_several_right_hand_sides():
 
 
 @pytest.mark.parametrize("backend", CHOLESKY_BACKENDS)
-def test_several_right_hand_sides_in_one_block_match_one_by_one(backend, monkeypatch):
+def test_several_right_hand_sides_in_one_block_match_one_by_one(backend):
     # the direct method solves the columns as one block: the same solutions and records as alone,
     # a column not summing to zero projected first and a zero column solved as zero
-    import conformap.linalg.factor as cs
+    from conformap.backend import resolve_backend
 
     _skip_unless_installed(backend)
-    if backend == "superlu":
-        monkeypatch.setattr(cs, "_cholmod", lambda: None)
     V, F = gallery.icosphere(3)
-    s = LaplacianSolver(cotangent_laplacian(V, F))
+    s = LaplacianSolver(cotangent_laplacian(V, F), backend=resolve_backend(backend))
     cols = [_rhs(len(V), 0), _rhs(len(V), 1) + 0.25, np.zeros(len(V))]
     X, info = s.solve_many(cols)
     assert s.factor.backend == backend
@@ -294,7 +293,7 @@ def test_factors_sharing_an_analysis_take_turns(backend):
 
 def test_unknown_cholesky_backend_is_an_option_error():
     from conformap import OptionError
-    from conformap.linalg.factor import cholesky_backend
+    from conformap.backend import cholesky_backend
 
     with pytest.raises(OptionError, match="superlu"):
         cholesky_backend("mumps")
@@ -360,18 +359,16 @@ def test_a_multigrid_v_cycle_is_a_symmetric_positive_definite_approximate_invers
 def test_auto_takes_multigrid_only_where_cholmod_is_missing_and_the_mesh_is_large(monkeypatch):
     import conformap.linalg.solve as cs
     from conformap import MissingDependencyError, OptionError
+    from conformap.backend import Backend
 
     big = cs.AMG_MIN_VERTICES
-    monkeypatch.setattr(cs, "cholesky_backend", lambda backend="auto": "cholmod")
-    assert cs.resolve_solver("auto", 10 * big) == "direct"
-    monkeypatch.setattr(cs, "cholesky_backend", lambda backend="auto": "superlu")
-    monkeypatch.setattr(cs, "_pyamg", lambda: object())
-    assert [cs.resolve_solver("auto", n) for n in (big - 1, big)] == ["direct", "amg"]
-    assert [cs.resolve_solver(m, big) for m in ("direct", "cg", "amg")] == ["direct", "cg", "amg"]
-    monkeypatch.setattr(cs, "_pyamg", lambda: None)
-    assert cs.resolve_solver("auto", 10 * big) == "direct"
+    assert cs.resolve_solver("auto", 10 * big, Backend(cholesky="cholmod", multigrid=True)) == "direct"
+    amg = Backend(cholesky="superlu", multigrid=True)
+    assert [cs.resolve_solver("auto", n, amg) for n in (big - 1, big)] == ["direct", "amg"]
+    assert [cs.resolve_solver(m, big, amg) for m in ("direct", "cg", "amg")] == ["direct", "cg", "amg"]
+    assert cs.resolve_solver("auto", 10 * big, Backend(cholesky="superlu")) == "direct"
     with pytest.raises(MissingDependencyError, match=r"pip install 'conformap\[amg\]'"):
-        cs.resolve_solver("amg", 10)
+        cs.resolve_solver("amg", 10, Backend())
     with pytest.raises(OptionError, match="unknown solver 'lu'"):
         cs.resolve_solver("lu", 10)
 
@@ -417,3 +414,14 @@ def test_quadratic_form_of_a_factored_matrix(columns):
     for factor in (SPDFactor.from_lower(L), SPDFactor(from_lower_triangle(L))):
         assert factor.quadratic(X) == pytest.approx(float(np.sum(X * (factor.matrix @ X))), rel=1e-12)
     assert SPDFactor(from_lower_triangle(L)).lower is None
+
+
+def test_the_three_methods_solve_one_dirichlet_problem_alike():
+    # one formulation (D with the held rows the identity's) whatever solves it
+    from conformap.linalg.solve import solve_dirichlet
+
+    methods = ["direct", "cg", "amg"] if installed("pyamg") else ["direct", "cg"]
+    D, held, values, _ = _dirichlet_problem("direct", 3, 40, 5)
+    u = {m: solve_dirichlet(D, held, values, m, rtol=1e-12)[0] for m in methods}
+    for m in methods[1:]:
+        assert np.abs(u[m] - u["direct"]).max() < 1e-8 * np.abs(values).max()

@@ -10,8 +10,8 @@ equal keys, union-find components and the nested-dissection order. Their gains a
 (:mod:`conformap._compiled.aot`, about 15 s; a millisecond to load), used for meshes of every size; where
 that cannot be built, numba's JIT-compiled kernels serve meshes of at least :data:`MIN_FACES` faces.
 
-:func:`available` returns the kernels for a mesh's size, :func:`load` whichever kind there is and
-:func:`built` the built ones, or None when numba is not installed or ``CONFORMAP_NUMBA=0``.
+:func:`load` returns whichever kind there is and :func:`built` the built ones, or None where numba is
+not installed; :func:`conformap.backend.resolve_backend` decides whether and for which sizes they are used.
 """
 
 from __future__ import annotations
@@ -42,25 +42,15 @@ MIN_POINTS = MIN_FACES // 2
 
 
 def load() -> SimpleNamespace | None:
-    """The compiled kernels, or None (numba missing, or switched off by ``CONFORMAP_NUMBA=0``): the
-    ones built ahead of time where they can be built, else numba's JIT-compiled ones."""
-    if os.environ.get("CONFORMAP_NUMBA", "1") == "0":
-        return None
+    """The compiled kernels, or None (numba missing): the ones built ahead of time where they can
+    be built, else numba's JIT-compiled ones."""
     return _compile()
 
 
 def built() -> SimpleNamespace | None:
     """The kernels built ahead of time (building them once per machine where they are missing), or
-    None (numba missing or switched off, no C compiler, ``CONFORMAP_AOT=0``)."""
-    if os.environ.get("CONFORMAP_NUMBA", "1") == "0":
-        return None
+    None (numba missing, no C compiler, ``CONFORMAP_AOT=0``)."""
     return _built()
-
-
-def available(m: int) -> SimpleNamespace | None:
-    """The kernels for a mesh of ``m`` faces, or None where numpy is the better choice (a mesh of
-    fewer than :data:`MIN_FACES` faces without the built kernels)."""
-    return load() if m >= MIN_FACES else built()
 
 
 def threads() -> int:
@@ -101,11 +91,6 @@ def angle_loss_threaded(kernels, P, F, theta0, spec, gradient, G, det, c2) -> fl
     for Gk in Gs[1:]:
         G += Gk
     return sum(totals)
-
-
-def available_points(n: int) -> SimpleNamespace | None:
-    """The kernels for ``n`` points (the vertex-wise ones), or None where numpy is the better choice."""
-    return load() if n >= MIN_POINTS else built()
 
 
 #: Each kernel's types, as numba.pycc declares them (C-contiguous arrays): the ahead-of-time build's

@@ -3,16 +3,13 @@ or SuperLU, one analysis shared by the factorisations of one pattern."""
 
 from __future__ import annotations
 
-import functools
-import os
 import threading
 
 import numpy as np
 import scipy.sparse as sp
 
-from conformap._compiled import kernels as _kernels
-from conformap._exceptions import OptionError, SolverError
-from conformap._optional import installed
+from conformap._exceptions import SolverError
+from conformap.backend import cholesky_backend, cholmod_module
 
 
 class _OfMatrix:
@@ -35,47 +32,16 @@ class _OfMatrix:
         """The matrix's lower triangle (CSC), where it was given as one; else None."""
         return self._lower
 
-    def quadratic(self, X: np.ndarray) -> float:
+    def quadratic(self, X: np.ndarray, kernels=None) -> float:
         """``sum_j X[:, j] . A X[:, j]`` of the matrix ``A`` for an (n, 3) ``X``: in one pass over its lower
-        triangle where it was given as one and the compiled kernels are at hand, else ``X . (A X)``
-        (any number of columns)."""
+        triangle where it was given as one and ``kernels`` (compiled, or None) are given, else
+        ``X . (A X)`` (any number of columns)."""
         L = self._lower
         typed = L is not None and L.indices.dtype == L.indptr.dtype == np.int32 and L.data.dtype == np.float64
-        kernels = _kernels.available_points(len(X)) if typed and np.ndim(X) == 2 and np.shape(X)[1] == 3 else None
+        kernels = kernels if typed and np.ndim(X) == 2 and np.shape(X)[1] == 3 else None
         if kernels is not None:
             return float(kernels.lower_quadratic(L.indptr, L.indices, L.data, np.ascontiguousarray(X, dtype=float)))
         return float(np.einsum("ij,ij->", X, self.matrix @ X))
-
-
-#: Sparse Cholesky backends, best first: CHOLMOD (supernodal, through cvxopt, the ``fast`` extra)
-#: and SuperLU (scipy, always there). Brain, 151k vertices, 2 cores: CHOLMOD analyses in 0.15 s and
-#: factorises in 0.17 s where SuperLU takes 1.25 s; solves cost about the same.
-CHOLESKY_BACKENDS = ("cholmod", "superlu")
-
-
-@functools.cache  # looked up once per process (read-only afterwards)
-def _cholmod():
-    """cvxopt's CHOLMOD module, or None when cvxopt is missing or ``CONFORMAP_CHOLMOD=0``."""
-    if os.environ.get("CONFORMAP_CHOLMOD", "1") == "0":
-        return None
-    return installed("cvxopt.cholmod")
-
-
-def cholesky_backend(backend: str = "auto") -> str:
-    """The backend ``backend`` names: ``"auto"`` is CHOLMOD where cvxopt is installed, else SuperLU.
-
-    Raises
-    ------
-    OptionError
-        For an unknown name, or ``"cholmod"`` without cvxopt.
-    """
-    if backend == "auto":
-        return "cholmod" if _cholmod() is not None else "superlu"
-    if backend not in CHOLESKY_BACKENDS:
-        raise OptionError(f"unknown Cholesky backend {backend!r}; choose one of auto, {', '.join(CHOLESKY_BACKENDS)}")
-    if backend == "cholmod" and _cholmod() is None:
-        raise OptionError("the CHOLMOD backend needs cvxopt; install with: pip install 'conformap[fast]'")
-    return backend
 
 
 class SPDFactor(_OfMatrix):
@@ -95,7 +61,7 @@ class SPDFactor(_OfMatrix):
     what : str
         Named in the error when the factorisation fails.
     backend : {"auto", "cholmod", "superlu"}
-        See :func:`cholesky_backend`.
+        See :func:`conformap.backend.cholesky_backend`.
     lower : (k, k) scipy.sparse.csc_matrix, optional
         Only ``A``'s lower triangle, sorted (CHOLMOD reads no more), in place of ``A``.
     share : SPDFactor, optional
@@ -189,17 +155,18 @@ class SPDFactor(_OfMatrix):
     def _symbolic(self, M):
         """CHOLMOD's analysis of ``M``, with the order given, if any (it keeps the better of that and AMD)."""
         if self._order is None:
-            return _cholmod().symbolic(M, uplo="L")
+            return cholmod_module().symbolic(M, uplo="L")
         from cvxopt import matrix
 
-        return _cholmod().symbolic(M, p=matrix(np.asarray(self._order, dtype=np.int32).tolist(), tc="i"), uplo="L")
+        order = matrix(np.asarray(self._order, dtype=np.int32).tolist(), tc="i")
+        return cholmod_module().symbolic(M, p=order, uplo="L")
 
     def _numeric(self) -> None:
         """CHOLMOD's numeric factorisation of this matrix in the (shared) analysis; the caller holds its lock."""
         a = self._analysis
         a.holder = None
         try:
-            _cholmod().numeric(self._M, a.symbolic)
+            cholmod_module().numeric(self._M, a.symbolic)
         except ArithmeticError as exc:
             a.broken = True  # (it holds a failed factor: whoever uses it next analyses afresh)
             raise SolverError(f"factorising {self.what} failed: not positive definite (column {exc})") from None
@@ -258,7 +225,7 @@ class SPDFactor(_OfMatrix):
                     # whose supernodal solve reads the factor once for all of them
                     return self._block_solve(b)
                 B = matrix(np.asfortranarray(b))
-                _cholmod().solve(a.symbolic, B)
+                cholmod_module().solve(a.symbolic, B)
             return np.ascontiguousarray(np.array(B).reshape(b.shape))  # (cvxopt's are column-major)
         x = np.empty_like(b)
         x[self._perm] = self._lu.solve(np.ascontiguousarray(b[self._perm]))
@@ -281,7 +248,7 @@ class SPDFactor(_OfMatrix):
         _, B, values, view = self._block
         view[:] = b.T
         B.V = values  # (copied into B's own values, column-major as the view wrote them)
-        X = _cholmod().spsolve(self._analysis.symbolic, B)
+        X = cholmod_module().spsolve(self._analysis.symbolic, B)
         if len(X) == k * r:  # (a full pattern, as CHOLMOD gives for a dense block; sorted by column, then row)
             rows = np.asarray(memoryview(X.I)).reshape(r, k)
             if np.array_equal(rows, np.broadcast_to(np.arange(k), (r, k))):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from conformap._compiled import kernels as _kernels
+from conformap.backend import resolve_backend
 from conformap.mesh.geometry import corner_products, vertex_areas
 from conformap.mesh.topology import distinct_pairs
 
@@ -126,7 +126,7 @@ class LowerPattern:
         self._i, self._j = _edge_ends(np.asarray(F, dtype=np.int64))
         col, row = np.minimum(self._i, self._j), np.maximum(self._i, self._j)
         self.n = n
-        kernels = _kernels.available(len(F))
+        kernels = resolve_backend().faces(len(F))
         if kernels is not None and bool(np.all(col < row)):
             self._sorted(col, row, kernels)
             return

@@ -37,8 +37,9 @@ import scipy.sparse as sp
 
 from conformap import _tol
 from conformap._exceptions import MissingDependencyError, OptionError, SolverError
-from conformap.linalg.factor import SPDFactor, _columns, _grounded, _with_diagonal, cholesky_backend, lower_triangle
-from conformap.linalg.iterative import MultigridPreconditioner, _jacobi_cg, _pyamg
+from conformap.backend import Backend, resolve_backend
+from conformap.linalg.factor import SPDFactor, _columns, _grounded, _with_diagonal, from_lower_triangle, lower_triangle
+from conformap.linalg.iterative import MultigridPreconditioner, _jacobi_cg
 
 SOLVERS = ("auto", "direct", "cg", "amg")
 
@@ -110,12 +111,13 @@ def _check_method(method: str) -> None:
         raise OptionError(f"unknown solver {method!r}; choose one of {', '.join(SOLVERS)}")
 
 
-def resolve_solver(method: str, n: int) -> str:
-    """The solver ``method`` stands for on a mesh of ``n`` vertices (``"auto"`` resolved).
+def resolve_solver(method: str, n: int, backend: Backend | None = None) -> str:
+    """The solver ``method`` stands for on a mesh of ``n`` vertices with ``backend`` (default the
+    environment's: :func:`conformap.backend.resolve_backend`), ``"auto"`` resolved.
 
-    ``"auto"``: ``"direct"`` where CHOLMOD is installed (the fastest measured at every size here)
-    or the mesh has fewer than :data:`AMG_MIN_VERTICES` vertices, else ``"amg"`` where pyamg is
-    installed, else ``"direct"`` (SuperLU).
+    ``"auto"``: ``"direct"`` where the backend's Cholesky is CHOLMOD (the fastest measured at every
+    size here) or the mesh has fewer than :data:`AMG_MIN_VERTICES` vertices, else ``"amg"`` where
+    pyamg is installed, else ``"direct"`` (SuperLU).
 
     Raises
     ------
@@ -132,13 +134,14 @@ def resolve_solver(method: str, n: int) -> str:
     'cg'
     """
     _check_method(method)
-    if method == "amg" and _pyamg() is None:
+    backend = resolve_backend() if backend is None else backend
+    if method == "amg" and not backend.multigrid:
         raise MissingDependencyError(
             "the amg solver needs 'pyamg', which is not installed; install with: pip install 'conformap[amg]'"
         )
     if method != "auto":
         return method
-    if cholesky_backend("auto") == "cholmod" or n < AMG_MIN_VERTICES or _pyamg() is None:
+    if backend.cholesky == "cholmod" or n < AMG_MIN_VERTICES or not backend.multigrid:
         return "direct"
     return "amg"
 
@@ -172,6 +175,8 @@ class LaplacianSolver:
         preconditioner has too, so that the two share one analysis).
     order : (n,) int array, optional
         An elimination order for the direct method's analysis (see :class:`SPDFactor`).
+    backend : Backend, optional
+        The Cholesky backend and what ``"auto"`` resolves to (default the environment's).
 
     Examples
     --------
@@ -197,10 +202,13 @@ class LaplacianSolver:
         maxiter: int | None = None,
         lower: sp.csc_matrix | None = None,
         order: np.ndarray | None = None,
+        backend: Backend | None = None,
     ):
         self.D = sp.csr_matrix(D)
         n = self.D.shape[0]
-        self.method = method = resolve_solver(method, n)
+        #: What the solver runs on (default the environment's: :func:`conformap.backend.resolve_backend`).
+        self.backend = resolve_backend() if backend is None else backend
+        self.method = method = resolve_solver(method, n, self.backend)
         self.rtol = _default_rtol(method) if rtol is None else rtol
         self.maxiter = maxiter if maxiter is not None else 10 * n
         #: The direct method's factorisation (None for CG): of ``D + d_g e_g e_g^T``, which other
@@ -211,7 +219,9 @@ class LaplacianSolver:
         t0 = time.perf_counter()
         if method == "direct":
             self.lower = lower_triangle(self.D) if lower is None else lower
-            self.factor = SPDFactor.from_lower(_grounded(self.lower), "the cotangent matrix", order=order)
+            self.factor = SPDFactor.from_lower(
+                _grounded(self.lower), "the cotangent matrix", self.backend.cholesky, order=order
+            )
         elif method == "amg":  # (CG on the grounded matrix, SPD, whose solution solves D x = f)
             self.lower = lower_triangle(self.D) if lower is None else lower
             self._multigrid = MultigridPreconditioner.from_lower(_grounded(self.lower), "the cotangent matrix")
@@ -332,16 +342,17 @@ def solve_dirichlet(
     lower: sp.csc_matrix | None = None,
     share: SPDFactor | None = None,
     guess: np.ndarray | None = None,
+    backend: Backend | None = None,
 ) -> tuple[np.ndarray, SolveInfo]:
     """The harmonic extension of ``values`` on the vertices ``fixed``: ``D u = 0`` off them, ``u = values`` on them.
 
     ``D_II u_I = -D_IB u_B`` on the free vertices ``I``, whose block is positive definite
-    once one vertex is fixed. Complex values are solved as two real right-hand sides on
-    one factorisation (``"direct"``), by Jacobi-preconditioned CG each (``"cg"``) or by CG with a
-    multigrid V-cycle (``"amg"``). The direct and multigrid methods work on ``D`` with the fixed
-    rows and columns replaced by the identity's (times ``D``'s mean diagonal): the same solution
-    for ``I``, with ``D``'s own pattern, so no block is cut out and the analysis of a
-    factorisation of ``D`` can serve (``share``).
+    once one vertex is fixed. Every method works on ``D`` with the fixed rows and columns
+    replaced by the identity's (times ``D``'s mean diagonal): the same solution for ``I``, with
+    ``D``'s own pattern, so no block is cut out and the analysis of a factorisation of ``D`` can
+    serve (``share``). Complex values are solved as two real right-hand sides on one
+    factorisation (``"direct"``), by Jacobi-preconditioned CG each (``"cg"``) or by CG with a
+    multigrid V-cycle (``"amg"``).
 
     Parameters
     ----------
@@ -360,6 +371,9 @@ def solve_dirichlet(
         Where CG starts (``"cg"``, ``"amg"``; the direct method has no use for it): a solution
         near the answer saves iterations (the puncture correction starts from the map it corrects).
         Non-finite entries start at 0.
+    backend : Backend, optional
+        The Cholesky backend (``"direct"``) and what ``"auto"`` resolves to; default the
+        environment's (:func:`conformap.backend.resolve_backend`).
 
     Returns
     -------
@@ -383,86 +397,37 @@ def solve_dirichlet(
     """
     D = sp.csr_matrix(D)
     n = D.shape[0]
-    method = resolve_solver(method, n)
+    backend = resolve_backend() if backend is None else backend
+    method = resolve_solver(method, n, backend)
     rtol = _default_rtol(method) if rtol is None else rtol
     free = np.ones(n, dtype=bool)
     free[fixed] = False
-    values = np.asarray(values)
-    fixed = np.asarray(fixed)
-    if method in ("direct", "amg"):
-        L = lower_triangle(D) if lower is None else lower
-        return _dirichlet_full(D, L, free, fixed, values, share if method == "direct" else None, method, rtol, guess)
-    A, B = D[free][:, free], D[free][:, fixed]
+    values, fixed = np.asarray(values), np.asarray(fixed)
     t0 = time.perf_counter()
-    rhs = -(B @ values)
-    parts = [rhs.real, rhs.imag] if np.iscomplexobj(rhs) else [rhs]
-    starts = _starts(guess, len(parts), free)
-    xs, its, res = [], [], []
-    for r, x0 in zip(parts, starts, strict=True):
-        r = np.ascontiguousarray(r)
-        rn = float(np.linalg.norm(r))
-        x, k = (np.zeros_like(r), 0) if rn == 0 else _jacobi_cg(A, r, rtol, x0=x0)
-        rel = float(np.linalg.norm(A @ x - r) / rn) if rn else 0.0
-        if not np.all(np.isfinite(x)) or rel > _tol.SOLVE_FAIL_RTOL:
-            raise SolverError(f"{method} Dirichlet solve is inaccurate: relative residual {rel:.2e}")
-        xs.append(x)
-        its.append(k)
-        res.append(rel)
-    u = np.zeros(n, dtype=values.dtype)
-    u[fixed] = values
-    u[free] = xs[0] + 1j * xs[1] if len(xs) == 2 else xs[0]
-    return u, SolveInfo(method, its, res, 0.0, time.perf_counter() - t0, None)
-
-
-def _starts(guess: np.ndarray | None, columns: int, rows=slice(None)) -> list[np.ndarray | None]:
-    """CG's start for each real column (the real and the imaginary part of a complex ``guess``, its
-    ``rows``), non-finite entries 0; Nones without a guess."""
-    if guess is None:
-        return [None] * columns
-    g = np.asarray(guess)[rows]
-    g = np.where(np.isfinite(g), g, 0.0)
-    return [np.ascontiguousarray(c, dtype=float) for c in ([g.real, g.imag] if columns == 2 else [g.real])]
-
-
-def _dirichlet_full(
-    D: sp.csr_matrix,
-    L: sp.csc_matrix,
-    free: np.ndarray,
-    fixed: np.ndarray,
-    values: np.ndarray,
-    share,
-    method: str = "direct",
-    rtol: float = _tol.CG_RTOL,
-    guess: np.ndarray | None = None,
-) -> tuple[np.ndarray, SolveInfo]:
-    """:func:`solve_dirichlet`'s direct and multigrid methods on ``D``'s whole pattern (fixed rows the identity's)."""
-    t0 = time.perf_counter()
-    isfixed = ~free
-    A, slots = _with_diagonal(L.copy())
-    A.data[isfixed[A.indices] | isfixed[_columns(A.indptr)]] = 0.0
-    scale = float(np.abs(L.diagonal()).mean()) or 1.0
-    A.data[slots[fixed]] = scale
+    A, scale = _identity_rows(lower_triangle(D) if lower is None else lower, fixed)
     what = "the Dirichlet block of the cotangent matrix"
-    if method == "amg":
+    if method == "direct":
+        factor = SPDFactor.from_lower(A, what, backend.cholesky, share=share)
+    elif method == "amg":
         factor = MultigridPreconditioner.from_lower(A, what)
     else:
-        factor = SPDFactor.from_lower(A, what, share=share)
+        factor = _JacobiCG(A)
     t1 = time.perf_counter()
-    u0 = np.zeros(len(free), dtype=values.dtype)
+    u0 = np.zeros(n, dtype=values.dtype)
     u0[fixed] = values
     rhs = -(D @ u0)
     rhs[fixed] = scale * values
     cols = [rhs.real, rhs.imag] if np.iscomplexobj(rhs) else [rhs]
     its = [0] * len(cols)
-    if method == "amg":
-        X = np.zeros((len(free), len(cols)))
+    if method == "direct":
+        X = factor.solve(np.stack(cols, axis=1))
+    else:
+        X = np.zeros((n, len(cols)))
         for k, (r, x0) in enumerate(zip(cols, _starts(guess, len(cols)), strict=True)):
             if x0 is not None:
                 x0[fixed] = r[fixed] / scale  # (the fixed rows' own solution: no residual there)
             if np.any(r):
-                X[:, k], its[k] = factor.cg(r, rtol, 10 * len(free), x0)
-    else:
-        X = factor.solve(np.stack(cols, axis=1))
+                X[:, k], its[k] = factor.cg(r, rtol, 10 * n, x0)
     X[fixed] = np.stack([values.real, values.imag] if len(cols) == 2 else [values.real], axis=1)  # (exactly)
     R = D @ X  # (D u on the free vertices is D_II u_I - rhs: the residual)
     res = []
@@ -474,5 +439,38 @@ def _dirichlet_full(
         res.append(rel)
     u = X[:, 0] + 1j * X[:, 1] if len(cols) == 2 else X[:, 0].astype(values.dtype)
     u[fixed] = values
-    backend = "pyamg" if method == "amg" else factor.backend
-    return u, SolveInfo(method, its, res, t1 - t0, time.perf_counter() - t1, backend)
+    name = {"direct": getattr(factor, "backend", None), "amg": "pyamg"}.get(method)
+    return u, SolveInfo(method, its, res, t1 - t0, time.perf_counter() - t1, name)
+
+
+def _identity_rows(L: sp.csc_matrix, fixed: np.ndarray) -> tuple[sp.csc_matrix, float]:
+    """``D``'s lower triangle with the ``fixed`` rows and columns the identity's times ``D``'s mean
+    diagonal (returned too): positive definite, and ``D``'s own pattern."""
+    isfixed = np.zeros(L.shape[0], dtype=bool)
+    isfixed[fixed] = True
+    A, slots = _with_diagonal(L.copy())
+    A.data[isfixed[A.indices] | isfixed[_columns(A.indptr)]] = 0.0
+    scale = float(np.abs(L.diagonal()).mean()) or 1.0
+    A.data[slots[fixed]] = scale
+    return A, scale
+
+
+class _JacobiCG:
+    """Jacobi-preconditioned CG on the symmetric matrix whose lower triangle is ``L`` (the
+    ``"cg"`` method's counterpart of a factorisation)."""
+
+    def __init__(self, L: sp.csc_matrix):
+        self.matrix = from_lower_triangle(L)
+
+    def cg(self, b: np.ndarray, rtol: float, maxiter: int, x0: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+        return _jacobi_cg(self.matrix, np.ascontiguousarray(b, dtype=float), rtol, maxiter, x0=x0)
+
+
+def _starts(guess: np.ndarray | None, columns: int) -> list[np.ndarray | None]:
+    """CG's start for each real column (the real and the imaginary part of a complex ``guess``),
+    non-finite entries 0; Nones without a guess."""
+    if guess is None:
+        return [None] * columns
+    g = np.asarray(guess)
+    g = np.where(np.isfinite(g), g, 0.0)
+    return [np.ascontiguousarray(c, dtype=float) for c in ([g.real, g.imag] if columns == 2 else [g.real])]

@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from conformap._compiled import kernels as _kernels
 from conformap._numeric import fixed_sample, inverse_permutation
+from conformap.backend import Backend, resolve_backend
 from conformap.linalg.geodesic import HeatGeodesics
 from conformap.linalg.laplacian import LowerPattern, cotangents
 from conformap.linalg.solve import LaplacianSolver
@@ -78,6 +78,9 @@ class MapContext:
         Likewise for the vertices (``V = V_input[vertex_order]``, ``F`` in these numbers):
         :meth:`input_vertex`, :meth:`context_vertex`, :meth:`vertex_sample` and :meth:`to_input`
         translate (:func:`conformap.mesh.ordering.spatial_layout`).
+    backend : Backend, optional
+        What every refinement and energy of the maps runs on (default the environment's,
+        :func:`conformap.backend.resolve_backend`, resolved here once).
     """
 
     def __init__(
@@ -92,8 +95,10 @@ class MapContext:
         cotangents: np.ndarray | None = None,
         face_order: np.ndarray | None = None,
         vertex_order: np.ndarray | None = None,
+        backend: Backend | None = None,
     ):
         self.V, self.F, self.D, self.solver, self.space, self.pattern = V, F, D, solver, space, pattern
+        self.backend = resolve_backend() if backend is None else backend
         self.face_order, self.vertex_order = face_order, vertex_order
         self.face_areas = face_areas(V, F)
         self.vertex_areas = vertex_areas(V, F, self.face_areas)  # (from those areas: computed once)
@@ -169,7 +174,15 @@ class MapContext:
     def refine(self, S: np.ndarray, iterations: int, **kw: Any) -> tuple[np.ndarray, RefineInfo]:
         """:func:`conformap.refine.refine_angles` of ``S`` with this mesh's angles and cotangents."""
         return refine_angles(
-            self.V, self.F, S, iterations=iterations, theta0=self.theta0, cot=self.cotangents, space=self.space, **kw
+            self.V,
+            self.F,
+            S,
+            iterations=iterations,
+            theta0=self.theta0,
+            cot=self.cotangents,
+            space=self.space,
+            backend=self.backend,
+            **kw,
         )
 
     def one_map(self, progress: Callable[[str], None] | None = None) -> OneMap:
@@ -198,7 +211,8 @@ class MapContext:
         """
         F, th = self.F, self.theta0
         # (the sample of a mesh large enough for the compiled kernels is summed by them too)
-        compiled = _kernels.available(len(F)) is not None
+        kernels = self.backend.faces(len(F))
+        backend = Backend(kernels, every_size=True) if kernels is not None else Backend()
         if len(F) > ANGLE_GAUGE_FACES:
             pick = self.face_sample(ANGLE_GAUGE_FACES)
             F, th = F[pick], th[pick]
@@ -206,11 +220,11 @@ class MapContext:
         F = F.reshape(-1, 3)
 
         def objective(T: np.ndarray) -> float:
-            E, _, det, _ = angle_energy(T, F, th, compiled=compiled)
+            E, _, det, _ = angle_energy(T, F, th, backend=backend)
             return E if np.all(det > 0) else np.inf
 
         def gradient(T: np.ndarray) -> np.ndarray:
-            return angle_energy(T, F, th, gradient=True, compiled=compiled)[1]
+            return angle_energy(T, F, th, gradient=True, backend=backend)[1]
 
         objective.gradient, objective.mean = gradient, lambda T: _mean_angle_error(T, F, th)
         return verts, objective
@@ -270,6 +284,7 @@ class OneMap:
     F = _shared("F")
     D = _shared("D")
     solver = _shared("solver")
+    backend = _shared("backend")
     space = _shared("space")
     vertex_areas = _shared("vertex_areas")
     face_areas = _shared("face_areas")

@@ -73,6 +73,8 @@ class PlaneSpace:
         disk's three infinitesimal Moebius motions (``iz``, ``z^2 - 1``, ``i (z^2 + 1)``, tangent
         to the circle there); ``"fixed"``: boundary vertices stay; ``"free"``: every vertex moves,
         and steps leave out the plane's similarities (``1``, ``i``, ``z``, ``iz``), which change no angle.
+
+    Its operations are numpy's (they take a refinement's ``kernels`` and leave them).
     """
 
     def __init__(self, boundary: np.ndarray, mode: str):
@@ -80,7 +82,7 @@ class PlaneSpace:
             raise ValueError(f"mode must be 'circle', 'fixed' or 'free', not {mode!r}")
         self.boundary, self.mode = np.asarray(boundary), mode
 
-    def tangent(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+    def tangent(self, X: np.ndarray, P: np.ndarray, kernels=None) -> np.ndarray:
         T = np.array(X, dtype=float)
         T[:, 2] = 0.0
         b = self.boundary
@@ -91,7 +93,7 @@ class PlaneSpace:
             T[b, :2] -= np.einsum("ij,ij->i", T[b, :2], r)[:, None] * r
         return T
 
-    def retract(self, P: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
+    def retract(self, P: np.ndarray, t: float, D: np.ndarray, kernels=None) -> np.ndarray:
         Q = P + t * D
         Q[:, 2] = 1.0
         if self.mode == "circle":
@@ -99,7 +101,7 @@ class PlaneSpace:
             Q[b, :2] /= np.linalg.norm(Q[b, :2], axis=1, keepdims=True)
         return Q
 
-    def gauge_free(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+    def gauge_free(self, X: np.ndarray, P: np.ndarray, kernels=None) -> np.ndarray:
         if self.mode == "fixed":
             return X
         z = P[:, 0] + 1j * P[:, 1]
@@ -281,13 +283,13 @@ def disk_start(ctx: MapContext, loop: np.ndarray) -> tuple[np.ndarray, list[Step
     """The harmonic map onto the disk, boundary by arc length; clamped weights where cotangents fold it."""
     t0 = time.perf_counter()
     values = arclength_circle(ctx.V, loop)
-    w, _ = solve_dirichlet(ctx.D, loop, values)
+    w, _ = solve_dirichlet(ctx.D, loop, values, backend=ctx.backend)
     flipped = _flipped(w, ctx.F)
     if not flipped:
         return w, [_start_step(StepKind.DISK_START, t0, flipped=0)]
     # Positive weights cannot fold a disk with a convex boundary (Tutte, Floater).
     L = edge_weight_laplacian(ctx.F, np.clip(ctx.cotangents, WEIGHT_FLOOR, WEIGHT_CAP) / 2.0, len(ctx.V))
-    w, _ = solve_dirichlet(L, loop, values)
+    w, _ = solve_dirichlet(L, loop, values, backend=ctx.backend)
     after = _flipped(w, ctx.F)
     return w, [_start_step(StepKind.DISK_START, t0, flipped=after, flipped_cotangent=flipped)]
 

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from conformap._exceptions import OptionError, SolverError
+from conformap.backend import resolve_backend
 from conformap.linalg.factor import from_lower_triangle
 from conformap.linalg.laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from conformap.linalg.solve import LaplacianSolver, SolveInfo, resolve_solver
@@ -256,7 +257,9 @@ class SphereMapper:
         progress: Callable[[str], None] | None = None,
     ):
         MapOptions(solver=solver)  # an unknown solver is an OptionError before any work
-        resolve_solver(solver, 0)  # ... and "amg" without pyamg a MissingDependencyError
+        #: What the mapper's solves and refinements run on, resolved once (:mod:`conformap.backend`).
+        self.backend = resolve_backend()
+        resolve_solver(solver, 0, self.backend)  # ... and "amg" without pyamg a MissingDependencyError
         say = progress or _silent
         t0 = time.perf_counter()
         say("validate")
@@ -271,7 +274,7 @@ class SphereMapper:
         Vu, Fc, face_order, vertex_order = spatial_layout(Vu, self.F)
         cot, n = cotangents(Vu, Fc), len(Vu)
         pattern = lower = None
-        solver = resolve_solver(solver, n)
+        solver = resolve_solver(solver, n, self.backend)
         if solver in ("direct", "amg"):  # (D from the edge pattern the factorisations share: see stages.OneMap)
             pattern = LowerPattern(Fc, n)
             lower = pattern.lower(0.5 * cot)
@@ -285,7 +288,7 @@ class SphereMapper:
             order = geometric_nested_dissection(Vu, pattern.indptr, pattern.indices)
         with _thin_triangles_named(Vu, Fc, face_order):
             kw = {} if rtol is None else {"rtol": rtol}
-            self.solver = LaplacianSolver(self.D, solver, lower=lower, order=order, **kw)
+            self.solver = LaplacianSolver(self.D, solver, lower=lower, order=order, backend=self.backend, **kw)
         t3 = time.perf_counter()
         self.context = MapContext(
             Vu,
@@ -296,6 +299,7 @@ class SphereMapper:
             cotangents=cot,
             face_order=face_order,
             vertex_order=vertex_order,
+            backend=self.backend,
         )
         self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 

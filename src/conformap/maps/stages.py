@@ -204,7 +204,14 @@ def correction_stage(ctx: MapContext, S: np.ndarray) -> tuple[np.ndarray, list[S
     k = len(held)
     # (CG starts from the map itself, harmonic but for the chart; a factorisation has no use for it)
     u, info = solve_dirichlet(
-        ctx.D, held, w[held], ctx.solver.method, lower=ctx.solver.lower, share=ctx.solver.factor, guess=w
+        ctx.D,
+        held,
+        w[held],
+        ctx.solver.method,
+        lower=ctx.solver.lower,
+        share=ctx.solver.factor,
+        guess=w,
+        backend=ctx.backend,
     )
     T = inverse_stereographic(u) @ HALF_TURN
     before, after = ctx.angle_mean(S), ctx.angle_mean(T)
@@ -233,7 +240,7 @@ def _lowest(z: np.ndarray, k: int) -> np.ndarray:
 
 def _repair_step(ctx: MapContext, S: np.ndarray, kind: StepKind, timing: str) -> tuple[np.ndarray, list[Step]]:
     t0 = time.perf_counter()
-    T, fix = repair_flips(ctx.V, ctx.F, S)  # (it counts the flips first: no count of its own here)
+    T, fix = repair_flips(ctx.V, ctx.F, S, backend=ctx.backend)  # (it counts the flips first: no count here)
     if fix.flipped_before == 0:
         return S, []
     S = T
@@ -365,7 +372,7 @@ def mean_error_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[n
     mean_after = ctx.angle_mean(T)
     kept = mean_after < mean_before
     # (energies stay those of angle_energy's default loss, comparable with the start)
-    energy = angle_energy(T if kept else S, ctx.F, ctx.theta0)[0]
+    energy = angle_energy(T if kept else S, ctx.F, ctx.theta0, backend=ctx.backend)[0]
     info = RefineInfo(info.iterations, info.energy_start, energy, info.stopped, info.seconds)
     figures = {"before": {"angle_mean_deg": mean_before}, "after": {"angle_mean_deg": mean_after}}
     return (T if kept else S), [_refine_step(StepKind.MEAN_ERROR_REFINEMENT, info, kept=kept, **figures)]
@@ -390,6 +397,7 @@ def polish_stage(ctx: MapContext, S: np.ndarray, iterations: int) -> tuple[np.nd
         theta0=ctx.theta0,
         cot=ctx.cotangents,
         space=ctx.space,
+        backend=ctx.backend,
     )
     if info.faces == 0:
         return S, []

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from conformap._compiled import kernels as _kernels
 from conformap._numeric import cross_rows, dot_rows
+from conformap.backend import resolve_backend
 from conformap.mesh.geometry import (
     corner_products,
     face_areas,
@@ -77,7 +77,7 @@ def solid_angles(S: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     S = np.asarray(S, dtype=float)
     F = np.asarray(F)
-    kernels = _kernels.available(len(F))
+    kernels = resolve_backend().faces(len(F))
     if kernels is not None:
         out = np.empty(len(F))
         kernels.solid_angles(np.ascontiguousarray(S), np.ascontiguousarray(F), out)

@@ -10,8 +10,8 @@ from fractions import Fraction
 import numpy as np
 
 from conformap import _tol
-from conformap._compiled import kernels as _kernels
 from conformap._numeric import cross_rows, dot_rows
+from conformap.backend import resolve_backend
 
 
 def unit_scale(V: np.ndarray) -> np.ndarray:
@@ -49,7 +49,7 @@ def unit_scale(V: np.ndarray) -> np.ndarray:
 
 def zero_area_faces(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Faces whose doubled area is at the level of rounding (the checks' ``DegenerateFaceError``), (m,) bool."""
-    kernels = _kernels.available(len(F))
+    kernels = resolve_backend().faces(len(F))
     if kernels is not None:  # (one pass, no (m, 3) gathers)
         out = np.empty(len(F), dtype=bool)
         kernels.zero_area(np.ascontiguousarray(V, dtype=float), np.ascontiguousarray(F), _tol.DEGENERATE_AREA_EPS, out)
@@ -109,7 +109,7 @@ def corner_products(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarra
     dot, cross : (m, 3) float arrays
     """
     V, F = np.asarray(V, dtype=float), np.asarray(F)
-    kernels = _kernels.available(len(F))
+    kernels = resolve_backend().faces(len(F))
     if kernels is not None:
         dot, cross = np.empty((len(F), 3)), np.empty((len(F), 3))
         kernels.corner_products(np.ascontiguousarray(V), np.ascontiguousarray(F), dot, cross)
@@ -138,7 +138,7 @@ def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     A : (m,) float array
     """
     V, F = np.asarray(V, dtype=float), np.asarray(F)
-    kernels = _kernels.available(len(F)) if F.dtype == np.int64 else None
+    kernels = resolve_backend().faces(len(F)) if F.dtype == np.int64 else None
     if kernels is not None:  # (one pass, no gathered copies)
         out = np.empty(len(F))
         kernels.double_areas(np.ascontiguousarray(V), np.ascontiguousarray(F), out)
@@ -200,7 +200,7 @@ def signed_volume(V: np.ndarray, F: np.ndarray) -> float:
     used = np.zeros(len(V), dtype=bool)
     used[F.ravel()] = True
     c = V[used].mean(axis=0)  # about the centroid, to avoid cancellation far from 0
-    kernels = _kernels.available(len(F))
+    kernels = resolve_backend().faces(len(F))
     if kernels is not None:  # (one pass, no gathered copies)
         return float(kernels.signed_volume(np.ascontiguousarray(V), np.ascontiguousarray(F), c) / 6.0)
     a, b, d = V[F[:, 0]] - c, V[F[:, 1]] - c, V[F[:, 2]] - c
@@ -246,7 +246,7 @@ def orientation(P: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     P = np.asarray(P, dtype=float)
     F = np.asarray(F)
-    kernels = _kernels.available(len(F)) if F.dtype == np.int64 else None
+    kernels = resolve_backend().faces(len(F)) if F.dtype == np.int64 else None
     if kernels is not None:  # (the same sums in one pass, no gathered copies)
         P = np.ascontiguousarray(P)
         det, permanent = np.empty(len(F)), np.empty(len(F))

@@ -29,6 +29,7 @@ import numpy as np
 from conformap._compiled import kernels as _kernels
 from conformap._compiled.mesh_kernels import MORTON_SPREAD
 from conformap._numeric import inverse_permutation
+from conformap.backend import resolve_backend
 
 __all__ = [
     "geometric_nested_dissection",
@@ -93,7 +94,7 @@ def geometric_nested_dissection(
     keep = u != v
     u, v = u[keep], v[keep]  # (the edges, the diagonal left out)
     perm = np.arange(n, dtype=np.int64)  # perm[position] = vertex; each part a range of positions
-    kernels = _kernels.available_points(n)
+    kernels = resolve_backend().points(n)
     if kernels is not None:  # (655k vertices: 1.1 s in numpy)
         start, adj = np.zeros(n + 1, dtype=np.int64), np.empty(2 * len(u), dtype=np.int64)
         kernels.both_ways(u, v, start, adj)
@@ -183,7 +184,7 @@ def spatial_face_order(V: np.ndarray, F: np.ndarray) -> np.ndarray | None:
         return None
     V = np.asarray(V, dtype=float)
     lo, span = _cube(V)  # (of the vertices: the corner sums lie in the cube three times its size)
-    kernels = _kernels.available(len(F))
+    kernels = resolve_backend().faces(len(F))
     if kernels is None:
         codes = morton_codes(V[F[:, 0]] + V[F[:, 1]] + V[F[:, 2]], 3.0 * lo, 3.0 * span)
     else:  # (the same codes in one pass)
@@ -215,7 +216,7 @@ def first_use_order(F: np.ndarray, n: int) -> np.ndarray:
     [3, 1, 4, 5, 0, 2]
     """
     F = np.ascontiguousarray(F, dtype=np.int64)
-    kernels = _kernels.available(len(F))
+    kernels = resolve_backend().faces(len(F))
     if kernels is not None:  # (one pass; numpy's minimum.at and argsort: 0.13 s at 655k vertices)
         seen, order = np.zeros(n, dtype=np.bool_), np.empty(n, dtype=np.int64)
         k = kernels.first_use(F, seen, order)

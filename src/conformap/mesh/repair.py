@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from conformap._compiled import kernels as _kernels
 from conformap._exceptions import NotTriangleMeshError
+from conformap.backend import resolve_backend
 from conformap.mesh.checks import as_mesh_arrays
 from conformap.mesh.geometry import unit_scale, zero_area_faces
 from conformap.mesh.topology import (
@@ -117,7 +117,7 @@ def _merge(V: np.ndarray, tol: float) -> np.ndarray:
         from scipy.spatial import cKDTree
 
         pairs = cKDTree(V[idx]).query_pairs(tol, output_type="ndarray")
-        lab = component_labels(pairs[:, 0], pairs[:, 1], len(idx), _kernels.available_points(len(idx)))
+        lab = component_labels(pairs[:, 0], pairs[:, 1], len(idx), resolve_backend().points(len(idx)))
     else:
         lab = np.unique(V[idx], axis=0, return_inverse=True)[1].ravel()
     first = np.full(lab.max() + 1 if len(lab) else 0, len(idx))
@@ -158,8 +158,8 @@ def _orient(F: np.ndarray) -> tuple[np.ndarray, int, int]:
     f1, f2 = h1 // 3, h2 // 3
     rows = np.concatenate([f1, f1 + m])
     cols = np.concatenate([np.where(same, f2 + m, f2), np.where(same, f2, f2 + m)])
-    lab = component_labels(rows, cols, 2 * m, _kernels.available(m))
-    piece = component_labels(f1, f2, m, _kernels.available(m))
+    lab = component_labels(rows, cols, 2 * m, resolve_backend().faces(m))
+    piece = component_labels(f1, f2, m, resolve_backend().faces(m))
     first = np.full(piece.max() + 1, m)
     np.minimum.at(first, piece, np.arange(m))
     root = first[piece]

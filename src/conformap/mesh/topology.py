@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import scipy.sparse as sp
 
-from conformap._compiled import kernels as _kernels
+from conformap.backend import resolve_backend
 
 
 def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -40,7 +40,7 @@ def edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     dst = np.roll(F, -1, axis=1).ravel()
     lo, hi = np.minimum(src, dst), np.maximum(src, dst)
     n = int(F.max()) + 1 if F.size else 0
-    kernels = _kernels.available(len(F))
+    kernels = resolve_backend().faces(len(F))
     if kernels is None or not n:
         E_keys, he_edge, count = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
         E = np.stack([E_keys // n, E_keys % n], axis=1) if n else np.zeros((0, 2), np.int64)
@@ -72,9 +72,8 @@ def stable_order(
     """``order`` (default all of ``keys``' indices) stably sorted by ``keys[order]``, integers in ``[0, nkeys)``.
 
     ``np.argsort(keys[order], kind="stable")`` taken back to ``order``'s indices; a counting sort
-    with ``kernels`` (:func:`conformap._compiled.kernels.available`'s, which the caller asks for by its mesh's
-    size: the checks of a 655k-vertex mesh sort its 3.9M half-edges this way, 0.5 s by np.unique,
-    about 0.05 s so).
+    with ``kernels`` (:meth:`conformap.backend.Backend.faces`'s for the caller's mesh; on a large mesh
+    several times faster than ``np.unique``'s sort).
     """
     keys = np.ascontiguousarray(keys, dtype=np.int64)
     order = np.arange(len(keys), dtype=np.int64) if order is None else np.ascontiguousarray(order, dtype=np.int64)
@@ -181,7 +180,7 @@ def boundary_loop_sizes(F: np.ndarray, n: int | None = None, edge_data: tuple | 
 
 def vertex_components(E: np.ndarray, n: int) -> np.ndarray:
     """The connected component of each of ``n`` vertices through the edges ``E`` (k, 2), (n,) labels."""
-    return component_labels(E[:, 0], E[:, 1], n, _kernels.available_points(n))
+    return component_labels(E[:, 0], E[:, 1], n, resolve_backend().points(n))
 
 
 def face_components(F: np.ndarray, n: int, E: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -233,7 +232,7 @@ def first_same_face(F: np.ndarray) -> np.ndarray:
     if not m:
         return np.zeros(0, np.int64)
     Fs = np.sort(F, axis=1)
-    kernels = _kernels.available(m)
+    kernels = resolve_backend().faces(m)
     if kernels is not None:
         n = int(Fs.max()) + 1  # (three counting sorts, the last column first)
         order = stable_order(Fs[:, 2], n, kernels=kernels)
@@ -258,7 +257,7 @@ def half_edge_pairs(F: np.ndarray, edge_data: tuple | None = None) -> tuple[np.n
     """
     F = np.asarray(F, dtype=np.int64)
     _, he_edge, ecount = edges(F) if edge_data is None else edge_data
-    order = stable_order(he_edge, len(ecount), kernels=_kernels.available(len(F)))
+    order = stable_order(he_edge, len(ecount), kernels=resolve_backend().faces(len(F)))
     starts = np.concatenate([[0], np.cumsum(ecount)[:-1]])
     two = np.flatnonzero(ecount == 2)
     h1, h2 = order[starts[two]], order[starts[two] + 1]
@@ -290,7 +289,7 @@ def corner_fans(F: np.ndarray, pairs: tuple | None = None) -> np.ndarray:
 
     a1, b1, a2, b2 = h1, nxt(h1), h2, nxt(h2)  # corners of src and dst of each half-edge
     ra, rb = np.where(same_dir, a2, b2), np.where(same_dir, b2, a2)
-    return component_labels(np.concatenate([a1, b1]), np.concatenate([ra, rb]), 3 * m, _kernels.available(m))
+    return component_labels(np.concatenate([a1, b1]), np.concatenate([ra, rb]), 3 * m, resolve_backend().faces(m))
 
 
 def split_fans(F: np.ndarray, n: int, pairs: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:

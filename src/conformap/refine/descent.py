@@ -6,10 +6,11 @@ import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
-from conformap._compiled import kernels as _kernels
+from conformap.backend import Backend, resolve_backend
 from conformap.linalg.laplacian import cotangents
 from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.topology import faces_touching
@@ -99,26 +100,27 @@ TINY_RUN = 5
 QN_SWITCH = 1e-2
 
 
-def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: str = "bb2") -> np.ndarray:
+def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: str = "bb2", kernels=None) -> np.ndarray:
     """``H G`` for the L-BFGS inverse Hessian built on ``lu`` (the preconditioner ``K``) as its start.
 
     ``W`` is ``K^-1 G`` and each pair ``(s, y, 1 / y.s, K^-1 y)`` carries its own solve, so by
     linearity the start's ``K^-1 q`` needs no solve here: one solve a step in all (the bb2
     scaling would otherwise need a second, of ``y``). The start is ``gamma K^-1`` with ``gamma`` from the newest pair:
-    ``"bb2"`` ``s.y / y.K^-1 y``, ``"bb1"`` ``s.K s / s.y`` (``lu.matrix`` is ``K``).
+    ``"bb2"`` ``s.y / y.K^-1 y``, ``"bb1"`` ``s.K s / s.y`` (``lu.matrix`` is ``K``). ``kernels``:
+    the run's vertex-wise kernels, or None.
     """
     # (each pair's dot product and updates in one compiled pass where the kernels are at hand, in
     # place of some 30 calls of numpy)
-    kernels = _kernels.available_points(len(G)) if all(_c_arrays(h[:2] + h[3:]) for h in history) else None
+    paired = kernels if all(_c_arrays(h[:2] + h[3:]) for h in history) else None
     q, u = G.copy(), W.copy()
     alphas = []
     for s, y, rho, Z in reversed(history):
-        if kernels is not None:
-            a = kernels.pair_back(s, y, Z, rho, q, u)
+        if paired is not None:
+            a = paired.pair_back(s, y, Z, rho, q, u)
         else:
             a = rho * _dot(s, q)
-            _axpy(-a, y, q)
-            _axpy(-a, Z, u)  # (u = K^-1 q throughout)
+            _axpy(-a, y, q, kernels)
+            _axpy(-a, Z, u, kernels)  # (u = K^-1 q throughout)
         alphas.append(a)
     if history:
         # Scale the start like the newest pair's curvature (s.y / y.K^-1 y, Nocedal and Wright 7.20
@@ -127,16 +129,16 @@ def _lbfgs_direction(G: np.ndarray, W: np.ndarray, history: list, lu, scaling: s
         # runs it goes on where "bb2" stalls.
         s, y, rho, Z = history[-1]
         if scaling == "bb1":
-            r = u * (lu.quadratic(s) * rho)
+            r = u * (lu.quadratic(s, kernels) * rho)
         else:
             r = u * (1.0 / (rho * _dot(y, Z)))
     else:
         r = u
     for (s, y, rho, _), a in zip(history, reversed(alphas), strict=True):
-        if kernels is not None:
-            kernels.pair_forward(y, s, rho, a, r)
+        if paired is not None:
+            paired.pair_forward(y, s, rho, a, r)
         else:
-            _axpy(a - rho * _dot(y, r), s, r)
+            _axpy(a - rho * _dot(y, r), s, r, kernels)
     return r
 
 
@@ -158,6 +160,7 @@ def refine_angles(
     preconditioner: PreconditionerSlot | None = None,
     max_plain: int | None = None,
     progress: Callable[[int], None] | None = None,
+    backend: Backend | None = None,
 ) -> tuple[np.ndarray, RefineInfo]:
     """Lower the corner-angle error of a bijective map to the sphere, keeping it bijective.
 
@@ -193,6 +196,9 @@ def refine_angles(
         than :data:`QN_SWITCH`; see :data:`conformap.maps.options.QUALITY_MAX_PLAIN`).
     progress : callable, optional
         Called after each step with the steps taken so far, e.g. to show that a long pass moves.
+    backend : Backend, optional
+        Whose compiled kernels the passes use for this mesh's size (default the environment's:
+        :func:`conformap.backend.resolve_backend`); chosen once, before the first step.
 
     Returns
     -------
@@ -225,9 +231,10 @@ def refine_angles(
     flipped = flipped_faces(P0, F).size
     if flipped:
         raise ValueError(f"refine_angles needs a map without flipped triangles; {flipped} are flipped")
-    energy = _objective(V, F, theta0, tau, loss, area_weight)
+    backend = resolve_backend() if backend is None else backend
+    energy = _objective(V, F, theta0, tau, loss, area_weight, backend)
     slot = PreconditionerSlot() if preconditioner is None else preconditioner
-    problem = _Problem(F, energy, cot, space, slot)
+    problem = _Problem(F, energy, cot, space, slot, backend.faces(len(F)), backend.points(len(P0)))
     params = Descent(iterations, rtol, refactor_every, scaling, max_plain)
     on_step = None
     if progress is not None:
@@ -276,13 +283,19 @@ class Descent:
 @dataclass(frozen=True)
 class _Problem:
     """What a descent minimises and where: the faces, the energy (with its gradient), the input's
-    cotangents (for the preconditioner), the space the points move in, the preconditioner's slot."""
+    cotangents (for the preconditioner), the space the points move in, the preconditioner's slot,
+    and the compiled kernels for its faces and its points (None: numpy)."""
 
     F: np.ndarray
     energy: Callable
     cot: np.ndarray
     space: SphereSpace
     slot: PreconditionerSlot
+    face_kernels: Any = None
+    point_kernels: Any = None
+
+    def tangent(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+        return self.space.tangent(X, P, self.point_kernels)
 
 
 @dataclass
@@ -330,13 +343,13 @@ def _descend(P, start, problem: _Problem, params: Descent, on_step=None) -> _Run
     """
     E, G, _, area2 = start
     E0, step, stopped, it, scaling, tiny = E, 1.0, "iterations", 0, params.scaling, 0
-    phase, space = _Phase(params.max_plain), problem.space
+    phase = _Phase(params.max_plain)
     lu = W = W_last = None  # the preconditioner; K^-1 G, the step's one solve; K^-1 G of the step before
-    G = space.tangent(G, P)
+    G = problem.tangent(G, P)
     for it in range(1, params.iterations + 1):
         refactor = lu is None or (it - 1) % params.refactor_every == 0
         lu, W = _step_solve(lu, refactor, G, W, W_last, phase.history, (problem.F, problem.cot, area2, problem.slot))
-        d, slope = _direction(P, G, W, phase, lu, scaling, space)
+        d, slope = _direction(P, G, W, phase, lu, scaling, problem)
         if slope >= 0:
             stopped = "converged"
             break
@@ -351,7 +364,7 @@ def _descend(P, start, problem: _Problem, params: Descent, on_step=None) -> _Run
         tiny = tiny + 1 if phase.pairs() and step < TINY_STEP else 0
         scaling = "bb2" if tiny >= TINY_RUN else scaling
         if phase.allowed:  # (its K^-1 y comes with the next solve)
-            _remember(phase.history, P, Q, G, G2, space)
+            _remember(phase.history, P, Q, G, G2, problem)
         gain = (E - E2) / E if E > 0 else 0.0
         P, G, W, W_last, E = Q, G2, None, W, E2
         if on_step is not None:
@@ -365,13 +378,14 @@ def _descend(P, start, problem: _Problem, params: Descent, on_step=None) -> _Run
     return _Run(P, E0, E, it, stopped)
 
 
-def _direction(P, G, W, phase: _Phase, lu, scaling: str, space: SphereSpace):
+def _direction(P, G, W, phase: _Phase, lu, scaling: str, problem: _Problem):
     """The step's direction (L-BFGS's, or the preconditioned gradient where that is no descent) and its slope."""
-    d = space.gauge_free(space.tangent(-_lbfgs_direction(G, W, phase.pairs(), lu, scaling), P), P)
+    k, free = problem.point_kernels, problem.space.gauge_free
+    d = free(problem.tangent(-_lbfgs_direction(G, W, phase.pairs(), lu, scaling, k), P), P, k)
     slope = _dot(G, d)
     if slope >= 0 and phase.lbfgs:  # not a descent direction: restart from the preconditioned gradient
         phase.history.clear()
-        d = space.gauge_free(space.tangent(-W, P), P)
+        d = free(problem.tangent(-W, P), P, k)
         slope = _dot(G, d)
     return d, slope
 
@@ -379,10 +393,10 @@ def _direction(P, G, W, phase: _Phase, lu, scaling: str, space: SphereSpace):
 def _feasible_step(P, d, G, slope, step, E, problem: _Problem):
     """The line search along ``d``; a step blocked by a triangle about to flip is also tried with the
     blocking corners held still (:func:`_try_frozen`). ``(Q, E2, step, G2, area2)`` or None."""
-    cubic = _orientation_cubic(P, d, problem.F)
-    found, blocked = _line_search(P, d, slope, step, E, problem.F, problem.energy, cubic, space=problem.space)
+    cubic = _orientation_cubic(P, d, problem.F, problem.face_kernels)
+    found, blocked = _line_search(P, d, slope, step, E, problem, cubic)
     if blocked:
-        found = _try_frozen(P, d, G, slope, step, E, problem.F, problem.energy, cubic, found, problem.space)
+        found = _try_frozen(P, d, G, slope, step, E, problem, cubic, found)
     return found
 
 
@@ -391,16 +405,17 @@ def _evaluated(found, problem: _Problem):
     Q, E2, step, G2, area2 = found
     if G2 is None:
         E2, G2, _, area2 = problem.energy(Q, gradient=True)
-    return Q, E2, step, problem.space.tangent(G2, Q), area2
+    return Q, E2, step, problem.tangent(G2, Q), area2
 
 
-def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):
+def _try_frozen(P, d, G, slope, step, E, problem: _Problem, cubic, found):
     """A step blocked by near-degenerate triangles, tried again with their corners held still.
 
     Near-degenerate triangles can cut every step short; the full step is also tried with the
     corners of the blocking triangles held still (up to :data:`FREEZE_ROUNDS` times, as more
     triangles block), and whichever of ``found`` and this is lower is returned.
     """
+    F = problem.F
     d2, slope2, c = d, slope, cubic.copy()
     for _ in range(FREEZE_ROUNDS):
         hit = ~_keeps_orientation(c, step)
@@ -412,9 +427,9 @@ def _try_frozen(P, d, G, slope, step, E, F, energy, cubic, found, space=SPHERE):
         d2[held] = 0.0
         slope2 = _dot(G, d2)
         near = np.flatnonzero(faces_touching(held, F))  # only these faces' cubics change
-        c[:, near] = _orientation_cubic(P, d2, F[near])
+        c[:, near] = _orientation_cubic(P, d2, F[near], problem.face_kernels)
     if slope2 < 0 and d2 is not d:
-        other, _ = _line_search(P, d2, slope2, step, E, F, energy, c, halvings=2, space=space)
+        other, _ = _line_search(P, d2, slope2, step, E, problem, c, halvings=2)
         if other is not None and (found is None or other[1] < found[1]):
             return other
     return found
@@ -449,21 +464,21 @@ def _resolve_pairs(history: list, lu) -> None:
         history[:] = [(s, y, rho, np.ascontiguousarray(Z)) for (s, y, rho, _), Z in zip(history, Zs, strict=True)]
 
 
-def _remember(history: list, P, Q, G, G2, space=SPHERE) -> None:
+def _remember(history: list, P, Q, G, G2, problem: _Problem) -> None:
     """Add the L-BFGS pair of the step ``P -> Q`` (gradients ``G``, ``G2``) if its curvature is positive.
 
     ``y = G2 - G`` without moving ``G`` to ``Q``'s tangent plane, so that ``K^-1 y`` is the
     difference of the two steps' solves (:func:`_step_solve` fills it in with the next one); ``s``
     lies in that plane, so ``s.y`` is the same either way.
     """
-    sk, yk = space.tangent(Q - P, Q), G2 - G
+    sk, yk = problem.tangent(Q - P, Q), G2 - G
     ys = _dot(yk, sk)
     if ys > CURVATURE_RTOL * float(np.sqrt(_dot(yk, yk) * _dot(sk, sk))):  # curvature condition
         history.append((sk, yk, 1.0 / ys, None))  # (K^-1 y: None until the next solve)
         del history[:-LBFGS_MEMORY]
 
 
-def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40, space=SPHERE):
+def _line_search(P, d, slope, step, E, problem: _Problem, cubic, halvings=40):
     """Backtrack from ``step`` along ``d`` to a point that lowers the energy enough and flips nothing.
 
     Returns ``((Q, E2, step, G2, area2) or None, blocked)``, ``blocked`` when the first trial would
@@ -474,14 +489,14 @@ def _line_search(P, d, slope, step, E, F, energy, cubic, halvings=40, space=SPHE
     costs little more than the energy there): a later trial taken needs no second evaluation.
     """
     blocked = None
-    every = _kernels.available(len(F)) is not None
+    every = problem.face_kernels is not None
     first = True
     for _ in range(halvings):
-        if not _all_keep_orientation(cubic, step):
+        if not _all_keep_orientation(cubic, step, problem.face_kernels):
             blocked = True if blocked is None else blocked
         else:
-            Q = space.retract(P, step, d)
-            E2, G2, det2, area2 = energy(Q, gradient=first or every)
+            Q = problem.space.retract(P, step, d, problem.point_kernels)
+            E2, G2, det2, area2 = problem.energy(Q, gradient=first or every)
             first = False
             feasible = bool(np.all(det2 > 0))  # the cubic's sign, checked once more after rounding
             blocked = (not feasible) if blocked is None else blocked

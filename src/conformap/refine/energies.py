@@ -10,6 +10,7 @@ import numpy as np
 
 from conformap._compiled import kernels as _kernels
 from conformap._numeric import cross_rows, dot_rows
+from conformap.backend import Backend, resolve_backend
 from conformap.mesh.geometry import face_areas
 
 #: Corner errors beyond this many radians are penalised quartically (keeps the worst corner down).
@@ -46,7 +47,7 @@ def angle_energy(
     tau: float = TAU,
     gradient: bool = False,
     loss: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
-    compiled: bool | None = None,
+    backend: Backend | None = None,
 ) -> tuple[float, np.ndarray | None, np.ndarray, np.ndarray]:
     """The refinement's objective: corner-angle error of the chord triangles.
 
@@ -63,11 +64,9 @@ def angle_energy(
     loss : callable, optional
         ``loss(e) -> (values, derivatives)`` per corner, replacing the default
         ``e^2 (1 + e^2 / tau^2)`` (e.g. a smoothed ``|e|`` to minimise the mean error itself).
-    compiled : bool, optional
-        Sum with the compiled kernels (the ``fast`` extra, where installed) or with numpy; by
-        default as :func:`conformap._compiled.kernels.available` chooses (every size with the kernels built
-        ahead of time; numba's JIT-compiled ones from :data:`conformap._compiled.kernels.MIN_FACES` faces,
-        where they repay importing numba).
+    backend : Backend, optional
+        Sum with its compiled kernels for this many faces (:meth:`conformap.backend.Backend.faces`)
+        or with numpy; default the environment's (:func:`conformap.backend.resolve_backend`).
 
     Returns
     -------
@@ -88,7 +87,7 @@ def angle_energy(
     >>> bool(E < 1e-20), bool((det > 0).all())
     (True, True)
     """
-    kernels = _kernels.available(len(F)) if compiled is None else (_kernels.load() if compiled else None)
+    kernels = (resolve_backend() if backend is None else backend).faces(len(F))
     spec = (0, tau, 0.0, 0.0) if loss is None else getattr(loss, "spec", None)
     if kernels is not None and spec is not None:  # the same sums, compiled (the fast extra)
         P = np.ascontiguousarray(P, dtype=float)
@@ -221,9 +220,9 @@ def log_area_energy(
     return E, _corner_sums(F, grads, len(P))
 
 
-def _objective(V, F, theta0, tau, loss, area_weight):
+def _objective(V, F, theta0, tau, loss, area_weight, backend: Backend):
     """The energy :func:`refine_angles` descends: :func:`angle_energy`, plus :func:`log_area_energy` if weighted."""
-    angles = functools.partial(angle_energy, F=F, theta0=theta0, tau=tau, loss=loss)
+    angles = functools.partial(angle_energy, F=F, theta0=theta0, tau=tau, loss=loss, backend=backend)
     if not area_weight:
         return angles
     share = face_areas(V, F)

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from conformap._compiled import kernels as _kernels
-from conformap.linalg.factor import SPDFactor
+from conformap.backend import Backend, resolve_backend
 from conformap.linalg.laplacian import cotangents, edge_weight_laplacian
+from conformap.linalg.solve import solve_dirichlet
 from conformap.mesh.distortion import flipped_faces
 from conformap.mesh.projection import inverse_stereographic, rotation_to_south, sphere_to_plane
 from conformap.mesh.topology import component_labels, faces_touching
@@ -45,6 +45,7 @@ def repair_flips(
     *,
     max_rings: int = 64,
     weight_floor: float = WEIGHT_FLOOR,
+    backend: Backend | None = None,
 ) -> tuple[np.ndarray, RepairInfo]:
     """Untangle flipped triangles by re-solving a growing patch around them.
 
@@ -65,6 +66,8 @@ def repair_flips(
         Largest patch tried.
     weight_floor : float
         Smallest cotangent weight in the patch.
+    backend : Backend, optional
+        What the patches' solves run on (default the environment's).
 
     Returns
     -------
@@ -74,6 +77,7 @@ def repair_flips(
     t0 = time.perf_counter()
     V, F = np.asarray(V, dtype=float), np.asarray(F)
     S = np.array(S, dtype=float)
+    backend = resolve_backend() if backend is None else backend
     flipped = flipped_faces(S, F)
     before = int(flipped.size)
     if before == 0:
@@ -85,7 +89,7 @@ def repair_flips(
         improved = False
         k = 1
         while k <= max_rings:
-            trial, size, faces = _resolve_patches(V, S if not improved else best, F, flipped, k, weight_floor)
+            trial, size, faces = _resolve_patches(V, S if not improved else best, F, flipped, k, weight_floor, backend)
             if trial is None:
                 break
             left = faces[flipped_faces(trial, F[faces])]  # (only the patches' faces moved; every flip is one)
@@ -100,7 +104,7 @@ def repair_flips(
     return best, RepairInfo(before, best_count, rings, patch_size, time.perf_counter() - t0)
 
 
-def _resolve_patches(V, S, F, flipped, k, weight_floor):
+def _resolve_patches(V, S, F, flipped, k, weight_floor, backend: Backend):
     """Re-solve every connected patch of the ``k``-ring around ``flipped`` in its own chart.
 
     Returns the new points, the number of vertices re-solved and the faces that touch them
@@ -120,7 +124,7 @@ def _resolve_patches(V, S, F, flipped, k, weight_floor):
     L = edge_weight_laplacian(local.reshape(-1, 3), w, len(verts))  # (every edge at a patch vertex, whole)
     inner = np.flatnonzero(mask[verts])
     sub = L[inner][:, inner].tocoo()
-    label = component_labels(sub.row, sub.col, len(inner), _kernels.available_points(len(inner)))
+    label = component_labels(sub.row, sub.col, len(inner), backend.points(len(inner)))
     trial = S.copy()
     for c in range(label.max() + 1):
         part = inner[label == c]
@@ -130,8 +134,8 @@ def _resolve_patches(V, S, F, flipped, k, weight_floor):
         centre = S[verts[part]].sum(axis=0)
         R = rotation_to_south(centre / np.linalg.norm(centre))
         w_border = sphere_to_plane(S[verts[border]] @ R.T)
-        rhs = -(row[:, border] @ w_border)
-        x = SPDFactor(row[:, part], "a flip repair's patch").solve(np.stack([rhs.real, rhs.imag], axis=1))
-        u = inverse_stereographic(x[:, 0] + 1j * x[:, 1]) @ R
+        patch = np.concatenate([part, border])
+        z, _ = solve_dirichlet(L[patch][:, patch], np.arange(len(part), len(patch)), w_border, backend=backend)
+        u = inverse_stereographic(z[: len(part)]) @ R
         trial[verts[part]] = u / np.linalg.norm(u, axis=1, keepdims=True)
     return trial, int(inner.size), faces

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from conformap.backend import Backend
 from conformap.linalg.laplacian import cotangents
 from conformap.mesh.distortion import corner_angles
 from conformap.mesh.topology import faces_touching
@@ -73,6 +74,7 @@ def polish_worst(
     theta0: np.ndarray | None = None,
     cot: np.ndarray | None = None,
     space: SphereSpace = SPHERE,
+    backend: Backend | None = None,
 ) -> tuple[np.ndarray, PolishInfo]:
     """Refine the patch around the worst corners alone, everything outside it held.
 
@@ -101,6 +103,8 @@ def polish_worst(
         Where the points move (default the unit sphere): a space whose steps treat each point
         alone, since the patch is refined in its own numbering (not the disk map's
         :class:`~conformap.maps.disk.PlaneSpace`, which names its boundary by the whole mesh's numbers).
+    backend : Backend, optional
+        What the patch's refinement runs on (default the environment's).
 
     Returns
     -------
@@ -157,6 +161,7 @@ def polish_worst(
         cot=cot[faces],
         space=PatchSpace(held, space),
         preconditioner=slot,
+        backend=backend,
     )
     after = np.abs(corner_angles(P, Fp) - theta0[faces])
     before = corner_err[faces]

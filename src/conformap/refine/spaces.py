@@ -1,15 +1,18 @@
 """Where the points move: the unit sphere (or a patch of it, its border held), tangent projections,
-the orientation cubic of a step."""
+the orientation cubic of a step.
+
+Each operation takes ``kernels``: the compiled kernels a refinement chose for its mesh
+(:meth:`conformap.backend.Backend.faces` or ``points``), or None for numpy.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from conformap._compiled import kernels as _kernels
 from conformap._numeric import cross_rows, dot_rows
 
 
-def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarray:
+def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray, kernels=None) -> np.ndarray:
     """Coefficients ``c0..c3`` of ``det(p0 + t d0, p1 + t d1, p2 + t d2)`` per face, shape (4, m).
 
     Normalising the moved points scales each row by a positive number, so the sign of
@@ -17,7 +20,6 @@ def _orientation_cubic(P: np.ndarray, D: np.ndarray, F: np.ndarray) -> np.ndarra
     infeasible trial steps are rejected without evaluating the energy. Edge differences
     keep the sign of tiny triangles (``p0 . (p1 x p2)`` would lose it).
     """
-    kernels = _kernels.available(len(F))
     if kernels is not None:
         out = np.empty((4, len(F)))
         kernels.orientation_cubic(np.ascontiguousarray(P), np.ascontiguousarray(D), np.ascontiguousarray(F), out)
@@ -40,16 +42,14 @@ def _keeps_orientation(cubic: np.ndarray, t: float) -> np.ndarray:
     return c0 + t * (c1 + t * (c2 + t * c3)) > 0
 
 
-def _all_keep_orientation(cubic: np.ndarray, t: float) -> bool:
+def _all_keep_orientation(cubic: np.ndarray, t: float, kernels=None) -> bool:
     """Does every face's :func:`_orientation_cubic` stay positive at step ``t``?"""
-    kernels = _kernels.available(cubic.shape[1])
     if kernels is not None:
         return bool(kernels.keeps_orientation(cubic, t))
     return bool(np.all(_keeps_orientation(cubic, t)))
 
 
-def _tangent(X: np.ndarray, P: np.ndarray) -> np.ndarray:
-    kernels = _kernels.available_points(len(P))
+def _tangent(X: np.ndarray, P: np.ndarray, kernels=None) -> np.ndarray:
     if kernels is not None:
         out = np.empty_like(P)
         kernels.tangent(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(P), out)
@@ -67,13 +67,12 @@ class SphereSpace:
     """
 
     @staticmethod
-    def tangent(X: np.ndarray, P: np.ndarray) -> np.ndarray:
-        return _tangent(X, P)
+    def tangent(X: np.ndarray, P: np.ndarray, kernels=None) -> np.ndarray:
+        return _tangent(X, P, kernels)
 
     @staticmethod
-    def retract(P: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
+    def retract(P: np.ndarray, t: float, D: np.ndarray, kernels=None) -> np.ndarray:
         """Where a step ``t D`` from ``P`` lands: ``P + t D`` back on the sphere."""
-        kernels = _kernels.available_points(len(P))
         if kernels is not None:
             out = np.empty_like(P)
             kernels.retract(np.ascontiguousarray(P), t, np.ascontiguousarray(D, dtype=float), out)
@@ -82,8 +81,8 @@ class SphereSpace:
         return Q / np.sqrt(dot_rows(Q, Q))[:, None]
 
     @staticmethod
-    def gauge_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
-        return _mobius_free(X, P)
+    def gauge_free(X: np.ndarray, P: np.ndarray, kernels=None) -> np.ndarray:
+        return _mobius_free(X, P, kernels)
 
 
 SPHERE = SphereSpace()
@@ -105,21 +104,21 @@ class PatchSpace(SphereSpace):
     def __init__(self, held: np.ndarray, base: SphereSpace = SPHERE):
         self.held, self.base = np.asarray(held, dtype=bool), base
 
-    def tangent(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
-        T = self.base.tangent(X, P)
+    def tangent(self, X: np.ndarray, P: np.ndarray, kernels=None) -> np.ndarray:
+        T = self.base.tangent(X, P, kernels)
         T[self.held] = 0.0
         return T
 
-    def retract(self, P: np.ndarray, t: float, D: np.ndarray) -> np.ndarray:
-        Q = self.base.retract(P, t, D)
+    def retract(self, P: np.ndarray, t: float, D: np.ndarray, kernels=None) -> np.ndarray:
+        Q = self.base.retract(P, t, D, kernels)
         Q[self.held] = P[self.held]  # (exactly: a retraction of a zero step may round)
         return Q
 
-    def gauge_free(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+    def gauge_free(self, X: np.ndarray, P: np.ndarray, kernels=None) -> np.ndarray:
         return X
 
 
-def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
+def _mobius_free(X: np.ndarray, P: np.ndarray, kernels=None) -> np.ndarray:
     """Remove from a tangent field its part along the six infinitesimal Moebius motions.
 
     Rotations ``p x e`` and conformal dilations ``e - (e . p) p`` change the energy
@@ -130,7 +129,6 @@ def _mobius_free(X: np.ndarray, P: np.ndarray) -> np.ndarray:
     # fields' products are (p x e_j).(p x e_k) = (e_j - p_j p).(e_k - p_k p) = delta_jk - p_j p_k
     # and (p x e_j).(e_k - p_k p) = eps_jkl p_l; their products with X are X x p and X's tangent
     # part. No (3n, 6) matrix is built.
-    kernels = _kernels.available_points(len(P))
     if kernels is not None:  # (the same sums in one pass)
         X = np.ascontiguousarray(X, dtype=float)
         sums = np.empty(18)
@@ -177,9 +175,8 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.einsum("ij,ij->", a, b))
 
 
-def _axpy(a: float, x: np.ndarray, y: np.ndarray) -> None:
+def _axpy(a: float, x: np.ndarray, y: np.ndarray, kernels=None) -> None:
     """``y += a x`` in place, without the temporary ``a x`` where the kernels are at hand."""
-    kernels = _kernels.available_points(len(y))
     if kernels is not None and y.flags.c_contiguous:
         kernels.axpy(a, np.ascontiguousarray(x, dtype=float), y)
     else:
