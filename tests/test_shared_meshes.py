@@ -97,17 +97,19 @@ def test_walled_quasi_newton_run_changes_scale(monkeypatch):
     # screwdriver's mean-error pass: bb1's scale is 2e11 times bb2's and every quasi-Newton step
     # was cut to 1e-11 of its length after five to seven energy evaluations (144 for 40 steps);
     # after five such steps in a row the pass goes on with bb2 (74 evaluations, the mean lower).
+    import dataclasses
+
     import conformap.refine.descent as refine
 
     mf = read_mesh(shared_mesh("screwdriver"))
     real, calls = refine._line_search, []
 
-    def counted(P, d, slope, step, E, F, energy, *args, **kwargs):
+    def counted(P, d, slope, step, E, problem, *args, **kwargs):
         def counting(Q, gradient=False):
             calls.append(1)
-            return energy(Q, gradient=gradient)
+            return problem.energy(Q, gradient=gradient)
 
-        return real(P, d, slope, step, E, F, counting, *args, **kwargs)
+        return real(P, d, slope, step, E, dataclasses.replace(problem, energy=counting), *args, **kwargs)
 
     monkeypatch.setattr(refine, "_line_search", counted)
     m = SphereMapper(mf.V, mf.F).map()
