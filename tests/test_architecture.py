@@ -106,3 +106,28 @@ def test_no_library_module_imports_the_command_line():
     bad = [n for n, p in modules.items() if ".cli" not in n and n.split(".")[-1] != "__main__"]
     bad = [n for n in bad if any(t.startswith("conformap.cli") for t in _imports(modules[n], n, modules))]
     assert not bad, bad
+
+
+def _code_lines(node: ast.AST, lines: list[str]) -> int:
+    """Lines of code of a function: its body's lines, docstrings, blank lines and comments aside."""
+    body = node.body
+    if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+        body = body[1:]  # (the docstring)
+    if not body:
+        return 0
+    span = lines[body[0].lineno - 1 : node.end_lineno]
+    return sum(1 for line in span if line.strip() and not line.strip().startswith("#"))
+
+
+def test_modules_and_functions_stay_readable_in_size():
+    # at most 600 lines a module and 60 lines of code a function (docstrings aside)
+    long_modules, long_functions = [], []
+    for path in SRC.rglob("*.py"):
+        text = path.read_text()
+        lines = text.splitlines()
+        if len(lines) > 600:
+            long_modules.append((path.name, len(lines)))
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and _code_lines(node, lines) > 60:
+                long_functions.append((path.name, node.name, _code_lines(node, lines)))
+    assert not long_modules and not long_functions
