@@ -168,6 +168,31 @@ def test_inputs_and_names():
                                                                             "spot_holes.obj"]  # fmt: skip
 
 
+@pytest.mark.needs("meshio")
+def test_inputs_of_one_name_get_outputs_of_their_own(tmp_path, client):
+    # ico.off, ico.stl, ico.ply and ico.obj mapped to OBJ: four maps, four files (the suffix kept)
+    src = tmp_path / "in"
+    src.mkdir()
+    for suffix in (".off", ".stl", ".ply", ".obj"):
+        write_mesh(src / f"ico{suffix}", *gallery.icosphere(2))
+    write_mesh(src / "alone.obj", *gallery.icosphere(1))
+    rows = map_many([src], tmp_path / "out", client=client, job=FAST, fmt="obj", texture=(".obj", {}))
+    outputs = [r["output"] for r in rows]
+    assert all(r["status"] == "ok" for r in rows) and len(set(outputs)) == 5
+    names = sorted(os.path.basename(o.split(";")[0]) for o in outputs)
+    assert names == ["alone.sphere.obj", "ico.obj.sphere.obj", "ico.off.sphere.obj", "ico.ply.sphere.obj",
+                     "ico.stl.sphere.obj"]  # fmt: skip
+
+
+def test_an_output_folder_inside_the_inputs_is_left_out(tmp_path, client):
+    src = tmp_path / "in"
+    src.mkdir()
+    write_mesh(src / "ico.obj", *gallery.icosphere(2))
+    first = map_many([src], src / "out", client=client, job=FAST)
+    again = map_many([src], src / "out", client=client, job=FAST)
+    assert [r["input"] for r in first] == [r["input"] for r in again] == [str(src / "ico.obj")]
+
+
 def test_without_dask_the_command_says_how_to_install(monkeypatch, tmp_path, capsys):
     import sys
 

@@ -145,9 +145,9 @@ def test_gallery_regenerates_the_seven_experiments(tmp_path, capsys):
 
 
 def test_texture_never_overwrites_the_users_image_and_writes_all_or_nothing(tmp_path, capsys, monkeypatch):
+    import pathlib
     import shutil
 
-    import conformap.io.files as cio
     from conformap.texture.export import png_bytes
 
     src = tmp_path / "spot.obj"
@@ -171,16 +171,15 @@ def test_texture_never_overwrites_the_users_image_and_writes_all_or_nothing(tmp_
     capsys.readouterr()
     old = {p.name: p.read_bytes() for p in out.iterdir()}
     assert {"S.obj", "S.mtl", "S.vertex_map.txt"} <= set(old) and len(old) == 4  # and the texture
-    real, calls = cio.os.fdopen, []
+    real, calls = pathlib.Path.write_bytes, []
 
-    def full_disk(fd, mode):
-        calls.append(fd)
+    def full_disk(self, data):
+        calls.append(self)
         if len(calls) == 2:
-            cio.os.close(fd)
             raise OSError(28, "No space left on device")
-        return real(fd, mode)
+        return real(self, data)
 
-    monkeypatch.setattr(cio.os, "fdopen", full_disk)
+    monkeypatch.setattr(pathlib.Path, "write_bytes", full_disk)
     assert main(["texture", str(src), "-o", str(out / "S.obj"), "--grid", "--quality", "fast", "-q"]) == 2
     assert "No space left" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == old  # nothing new, nothing replaced, no .tmp

@@ -22,6 +22,7 @@ import glob
 import json
 import os
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -95,13 +96,14 @@ def _is_surface(p: Path) -> bool:
         return False
 
 
-def find_inputs(items: Iterable[str | os.PathLike]) -> list[BatchInput]:
+def find_inputs(items: Iterable[str | os.PathLike], exclude: str | os.PathLike | None = None) -> list[BatchInput]:
     """The surfaces of files, folders (searched recursively) and glob patterns, in a stable order.
 
     A folder gives its mesh files (OBJ, PLY, OFF, STL, GIFTI, and FreeSurfer surfaces found by
     content) with their paths relative to it; a file or a glob's match gives its name (a glob's,
     relative to the pattern's fixed part). A file named directly is taken whatever it holds (a
-    bad one fails in the manifest).
+    bad one fails in the manifest). Folders and globs leave out what lies in ``exclude`` (the
+    batch's output folder, where a rerun would find the maps written before).
 
     Raises
     ------
@@ -126,6 +128,10 @@ def find_inputs(items: Iterable[str | os.PathLike]) -> list[BatchInput]:
             out.append(BatchInput(p, Path(p.name)))
         else:
             raise OptionError(f"{text}: no such file or folder")
+    if exclude is not None:
+        skip = Path(exclude).resolve()
+        named = {Path(str(item)).resolve() for item in items}
+        out = [b for b in out if b.path.resolve() in named or skip not in b.path.resolve().parents]
     seen: dict[Path, Path] = {}
     for b in out:
         if b.relative in seen and seen[b.relative] != b.path:
@@ -137,14 +143,28 @@ def find_inputs(items: Iterable[str | os.PathLike]) -> list[BatchInput]:
     return out
 
 
-def output_name(relative: Path, fmt: str | None = None, what: str = "sphere", suffix: str | None = None) -> Path:
+def output_name(
+    relative: Path, fmt: str | None = None, what: str = "sphere", suffix: str | None = None, keep_suffix: bool = False
+) -> Path:
     """Where a surface's output goes under the output folder: ``name.sphere.ext`` (``lh.white.sphere``
-    for a FreeSurfer surface), in the input's format or ``fmt``'s, or with ``suffix``."""
+    for a FreeSurfer surface), in the input's format or ``fmt``'s, or with ``suffix``; with
+    ``keep_suffix`` the input's suffix stays in the name (``name.off.sphere.obj``: see :func:`shared_names`)."""
     own = _mesh_suffix(relative.name)
-    base = relative.name[: len(relative.name) - len(own)]
+    base = relative.name if keep_suffix else relative.name[: len(relative.name) - len(own)]
     if suffix is None:
         suffix = FORMAT_SUFFIX[fmt] if fmt is not None else (".gii" if own.lower() == ".gii.gz" else own)
     return relative.with_name(f"{base}.{what}{suffix}")
+
+
+def _without_suffix(relative: Path) -> Path:
+    return relative.with_name(relative.name[: len(relative.name) - len(_mesh_suffix(relative.name))])
+
+
+def shared_names(found: list[BatchInput]) -> set[Path]:
+    """The inputs whose names without their suffixes are another input's too (``ico.off`` and
+    ``ico.stl``): their outputs keep the suffix in their names, so that every input has its own."""
+    count = Counter(_without_suffix(b.relative) for b in found)
+    return {b.relative for b in found if count[_without_suffix(b.relative)] > 1}
 
 
 def map_one(path: str, output: str, job: Mapping[str, Any] | None = None, extra: Sequence[tuple] = ()):
@@ -307,13 +327,17 @@ def _plan(found, out: Path, fmt, job: dict, texture, flatten, previous: dict) ->
     inputs a resumed batch skips (done before with the same options, every output still there)."""
     options = options_text(job)
     jobs, skipped = [], []
+    shared = shared_names(found)
     for b in found:
-        target = out / output_name(b.relative, fmt)
+        keep = b.relative in shared
+        target = out / output_name(b.relative, fmt, keep_suffix=keep)
         extra = []
         if texture is not None:
-            extra.append(("texture", str(out / output_name(b.relative, None, "texture", texture[0])), dict(texture[1])))
+            name = output_name(b.relative, None, "texture", texture[0], keep_suffix=keep)
+            extra.append(("texture", str(out / name), dict(texture[1])))
         if flatten is not None:
-            extra.append(("flatten", str(out / output_name(b.relative, None, "flat", ".png")), dict(flatten)))
+            name = output_name(b.relative, None, "flat", ".png", keep_suffix=keep)
+            extra.append(("flatten", str(out / name), dict(flatten)))
         old = previous.get(str(b.path))
         done = old is not None and old["status"] == "ok" and old["options"] == options
         if done and all(Path(p).exists() for p in old["output"].split(";")):
@@ -378,7 +402,8 @@ def map_many(
         For inputs that do not exist or collide.
     """
     distributed = needs_dask()
-    found = find_inputs(inputs)
+    inputs = list(inputs)
+    found = find_inputs(inputs, exclude=outdir)
     if not found:
         raise OptionError("no surface found in the inputs")
     out = Path(outdir)

@@ -20,7 +20,6 @@ Examples
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,8 +30,8 @@ import numpy as np
 from conformap import texture as tx
 from conformap._exceptions import MeshReadError, MeshWriteError, OptionError
 from conformap.io import FORMATS, output_format, read_mesh, write_mesh
-from conformap.io.files import check_writable
 from conformap.io.neuro import SPHERE_RADIUS
+from conformap.io.outputs import OutputSet
 from conformap.maps.disk import DiskMap
 from conformap.maps.options import CLI_FIELDS, MapOptions
 from conformap.maps.sphere import SphereMap, SphereMapper
@@ -160,16 +159,17 @@ def _say(progress: Progress, stage: str) -> None:
 # --- the steps every job shares ------------------------------------------------------------------
 
 
-def check_output_path(output: str | None, input_path: str, suffixes: tuple[str, ...] | None = None) -> None:
-    """Fail before any work if ``output`` has none of ``suffixes`` (if given), is the input, or can't be written."""
+def check_output_path(
+    output: str | None, inputs: str | list[str | None], suffixes: tuple[str, ...] | None = None
+) -> None:
+    """Fail before any work if ``output`` has none of ``suffixes`` (if given), is one of the ``inputs``,
+    a folder, read-only, or can't be written (:meth:`conformap.io.outputs.OutputSet.plan`)."""
     if output is None:
         return
     out = Path(output)
     if suffixes and out.suffix.lower() not in suffixes:
         raise MeshWriteError(f"{output}: unknown output format {out.suffix or '(none)'}; use {', '.join(suffixes)}")
-    if out.exists() and Path(input_path).exists() and os.path.samefile(out, input_path):
-        raise MeshWriteError(f"{output}: refusing to overwrite the input mesh; choose another output name")
-    check_writable(out)
+    OutputSet([inputs] if isinstance(inputs, str) else inputs).plan(out)
 
 
 def checked_output(output: str | None, input_path: str, forced: str | None = None) -> str | None:
@@ -323,8 +323,42 @@ def part_path(output: str | None, piece: Piece, count: int) -> str | None:
     return str(p.with_suffix("")) + f".part{piece.number}" + p.suffix
 
 
-def write_map(out: str, m, mf, piece: Piece, fmt: str | None, job: MapJob) -> dict:
-    """Write a piece's map in the input's vertex order (and its index map when it is not the whole input)."""
+#: The overlays ``--write-distortion`` writes, in order: the map's per-vertex distortion
+#: (:func:`conformap.mesh.distortion.vertex_distortion`) and the input's mean curvature.
+OVERLAYS = ("areal", "angle", "curv")
+
+
+@dataclass
+class _PieceFiles:
+    """The files one piece's map is written to (None: not written): planned before it is mapped."""
+
+    mesh: Path | None = None
+    vertex_map: Path | None = None
+    overlays: dict[str, Path] = field(default_factory=dict)
+
+
+def _plan_piece(outs: OutputSet, job: MapJob, piece: Piece | None, count: int, whole: bool) -> _PieceFiles:
+    """Plan a piece's files in ``outs`` (``piece`` None: the whole input's, for the checks before reading)."""
+    from conformap.texture.export import vertex_map_path
+
+    files = _PieceFiles()
+    if job.output:
+        out = job.output if piece is None else part_path(job.output, piece, count)
+        files.mesh = outs.plan(out, "the map")
+        if not whole:
+            files.vertex_map = outs.plan(vertex_map_path(out), "its index map")
+    sphere = piece is None or resolve_target(job.target, piece.V, piece.F) == "sphere"
+    if job.write_distortion and sphere:
+        prefix = job.write_distortion if count == 1 else f"{job.write_distortion}.part{piece.number}"
+        suffix = OVERLAY_SUFFIXES[job.overlay_format]
+        files.overlays = {name: outs.plan(f"{prefix}.{name}{suffix}", f"the {name} overlay") for name in OVERLAYS}
+    return files
+
+
+def write_map(outs: OutputSet, files: _PieceFiles, m, mf, piece: Piece, fmt: str | None, job: MapJob) -> dict:
+    """Stage a piece's map in the input's vertex order (and its index map when it is not the whole input)."""
+    from conformap.texture.export import write_vertex_map
+
     k = piece.n_input_vertices
     meta = dict(mf.meta, structure=job.structure or mf.meta.get("structure"))
     if isinstance(m, SphereMap):
@@ -334,26 +368,26 @@ def write_map(out: str, m, mf, piece: Piece, fmt: str | None, job: MapJob) -> di
         radius = job.radius if job.radius is not None else 1.0
         P, data = radius * m.P[:k], {"u": m.uv[:k, 0], "v": m.uv[:k, 1]}
         meta["geometric_type"] = "Flat"
-    whole = piece.is_whole(len(mf.V))
-    write_mesh(out, P, mf.F if whole else piece.F_output, point_data=data, format=fmt, meta=meta)
-    written: dict[str, Any] = {"output": str(out), "output_format": fmt, "radius": radius}
-    if not whole:
-        from conformap.texture.export import write_vertex_map
-
-        written["output"] = [str(out), str(write_vertex_map(out, piece.vertices))]
+    F = mf.F if files.vertex_map is None else piece.F_output
+    write_mesh(outs.path(files.mesh), P, F, point_data=data, format=fmt, meta=meta)
+    written: dict[str, Any] = {"output": str(files.mesh), "output_format": fmt, "radius": radius}
+    if files.vertex_map is not None:
+        write_vertex_map(outs.path(files.mesh), piece.vertices)
+        written["output"] = [str(files.mesh), str(files.vertex_map)]
     return written
 
 
-def write_distortion(prefix: str, fmt: str, structure: str | None, m) -> dict:
-    """The map's per-vertex distortion and the input's mean curvature as overlays; their paths and means."""
+def write_distortion(outs: OutputSet, files: _PieceFiles, structure: str | None, m) -> dict:
+    """Stage the map's per-vertex distortion and the input's mean curvature as overlays; their paths and means."""
     from conformap.io.neuro import write_overlay
     from conformap.linalg.laplacian import mean_curvature
     from conformap.mesh.distortion import vertex_distortion
 
     overlays = {**vertex_distortion(m.V, m.S, m.F), "curv": mean_curvature(m.V, m.F)}
     out = {}
-    for name, values in overlays.items():
-        path = write_overlay(f"{prefix}.{name}{OVERLAY_SUFFIXES[fmt]}", values, structure=structure)
+    for name, path in files.overlays.items():
+        values = overlays[name]
+        write_overlay(outs.path(path), values, structure=structure)
         out[name] = {"path": str(path), "mean": float(np.mean(values)), "mean_abs": float(np.mean(np.abs(values)))}
     return out
 
@@ -363,30 +397,36 @@ def _listed(output) -> list:
 
 
 def run_map(job: MapJob, progress: Progress = None) -> list[dict[str, Any]]:
-    """Run a :class:`MapJob`: one report per piece mapped (one for a whole surface)."""
-    fmt = checked_output(job.output, job.input, job.format)
+    """Run a :class:`MapJob`: one report per piece mapped (one for a whole surface).
+
+    Every output is checked before the mesh is read, and again by its piece's name once the
+    pieces are known; all are written together at the end (:class:`conformap.io.outputs.OutputSet`).
+    """
+    fmt = None if job.output is None else output_format(job.output, job.format)
+    _plan_piece(OutputSet([job.input]), job, None, 1, True)  # (the checks, before any work)
     _say(progress, "read")
     mf = read_surface(job)
     parts = prepared_pieces(job, mf)
     reports = []
-    for piece in parts:
-        out = part_path(job.output, piece, len(parts))
-        m = sphere_or_disk(job, piece.V, piece.F, progress)
-        _say(progress, "measure distortion")
-        rep = map_report(m, [*mf.notes, *piece.notes])
-        if piece.label:
-            rep["piece"] = piece.to_dict()
-        if out:
-            _say(progress, "write")
-            rep.update(write_map(out, m, mf, piece, fmt, job))
-        if job.write_distortion and isinstance(m, SphereMap):
-            _say(progress, "write distortion")
-            structure = job.structure or mf.meta.get("structure")  # the sphere's side, as written
-            prefix = job.write_distortion if len(parts) == 1 else f"{job.write_distortion}.part{piece.number}"
-            overlays = write_distortion(prefix, job.overlay_format, structure, m)
-            rep["distortion_overlays"] = overlays
-            rep["output"] = [*_listed(rep.get("output")), *(o["path"] for o in overlays.values())]
-        reports.append(rep)
+    with OutputSet([job.input]) as outs:
+        plans = [_plan_piece(outs, job, p, len(parts), p.is_whole(len(mf.V))) for p in parts]
+        for piece, files in zip(parts, plans, strict=True):
+            m = sphere_or_disk(job, piece.V, piece.F, progress)
+            _say(progress, "measure distortion")
+            rep = map_report(m, [*mf.notes, *piece.notes])
+            if piece.label:
+                rep["piece"] = piece.to_dict()
+            if files.mesh is not None:
+                _say(progress, "write")
+                rep.update(write_map(outs, files, m, mf, piece, fmt, job))
+            if files.overlays and isinstance(m, SphereMap):
+                _say(progress, "write distortion")
+                structure = job.structure or mf.meta.get("structure")  # the sphere's side, as written
+                rep["distortion_overlays"] = write_distortion(outs, files, structure, m)
+                paths = [o["path"] for o in rep["distortion_overlays"].values()]
+                rep["output"] = [*_listed(rep.get("output")), *paths]
+            reports.append(rep)
+        outs.commit()
     return reports
 
 
@@ -448,11 +488,14 @@ def texture_report(t: tx.UVMesh) -> dict[str, Any]:
 
 def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
     """Run a :class:`TextureJob`: the textured files written, and the map's report."""
-    from conformap.texture.export import TEXTURED_FORMATS, export_textured, uv_into_obj
+    from conformap.texture.export import TEXTURED_FORMATS, export_textured, textured_paths, uv_into_obj
 
-    check_output_path(job.output, job.input, TEXTURED_FORMATS)
+    check_output_path(job.output, [job.input, job.image], TEXTURED_FORMATS)
     if job.keep_attributes and not (job.input.lower().endswith(".obj") and job.output.lower().endswith(".obj")):
         raise MeshWriteError("--keep-attributes writes into a copy of an OBJ input: give an .obj input and output")
+    planned = OutputSet([job.input, job.image])  # (every file of the set, checked before any work)
+    for path in textured_paths(job.output, copy=job.keep_attributes):
+        planned.plan(path)
     _say(progress, "read")
     mf = read_surface(job)
     image = tx.load_image(job.image) if job.image else None  # (an unreadable image fails before the map)
@@ -477,14 +520,26 @@ def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
 
 def run_flatten(job: FlattenJob, progress: Progress = None) -> dict[str, Any]:
     """Run a :class:`FlattenJob`: the three-panel image (and the flat mesh) written, and the map's report."""
+    from conformap.texture.export import vertex_map_path
+
+    check_output_path(job.output, [job.input, job.overlay], (".png",))
+    if job.mesh:
+        check_output_path(job.mesh, [job.input, job.overlay], tuple(FORMATS))
+    with OutputSet([job.input, job.overlay]) as outs:
+        png = outs.plan(job.output, "the figure")
+        flat = None if not job.mesh else (outs.plan(job.mesh, "the flat mesh"), outs.plan(vertex_map_path(job.mesh)))
+        rep = _flatten(job, progress, outs, png, flat)
+        outs.commit()
+    return rep
+
+
+def _flatten(job: FlattenJob, progress: Progress, outs: OutputSet, png: Path, flat: tuple | None) -> dict[str, Any]:
+    """:func:`run_flatten`'s work, its files staged in ``outs``."""
     from conformap.linalg.laplacian import mean_curvature
     from conformap.render import flat_figure, up_rotation
     from conformap.texture.export import write_vertex_map
     from conformap.texture.flatten import flat_mesh, pole_rotation
 
-    check_output_path(job.output, job.input, (".png",))
-    if job.mesh:
-        check_output_path(job.mesh, job.input, tuple(FORMATS))
     _say(progress, "read")
     mf = read_surface(job)
     n = len(mf.V)
@@ -506,12 +561,14 @@ def run_flatten(job: FlattenJob, progress: Progress = None) -> dict[str, Any]:
     rep = map_report(m, mf.notes)
     rep.update(up=up, up_reason=why)
     written = []
-    if job.mesh:
+    if flat:
         _say(progress, "flat mesh")
         fm = flat_mesh(mf.V, mf.F, S, job.projection)
-        written.append(str(write_mesh(job.mesh, fm.V, fm.F)))
+        write_mesh(outs.path(flat[0]), fm.V, fm.F)
+        written.append(str(flat[0]))
         if len(fm.V) != n:
-            written.append(str(write_vertex_map(job.mesh, fm.vertex_map)))
+            write_vertex_map(outs.path(flat[0]), fm.vertex_map)
+            written.append(str(flat[1]))
         rep["flat_mesh"] = {"vertices": int(len(fm.V)), "faces": int(len(fm.F)), "dropped_faces": len(mf.F) - len(fm.F)}
     _say(progress, "render")
     lateral = (-90.0, 0.0) if V[:, 0].mean() < 0 else (90.0, 0.0)  # a left hemisphere's outside faces -x
@@ -525,9 +582,9 @@ def run_flatten(job: FlattenJob, progress: Progress = None) -> dict[str, Any]:
         views=[lateral],
         size=tuple(job.size),
         title=Path(job.input).name,
-        path=job.output,
+        path=outs.path(png),
     )
-    written.insert(0, str(job.output))
+    written.insert(0, str(png))
     finite = values[np.isfinite(values)]
     rep.update(
         output=written,

@@ -87,8 +87,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConformapError as exc:
         print(f"conformap {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"conformap {args.command}: interrupted; no output written", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"conformap {args.command}: interrupted; {_what_was_written(exc)}", file=sys.stderr)
         return 130
     except BrokenPipeError:  # (the report piped into `head`, which has closed the pipe): not an error
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -96,11 +96,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 141
     except Terminated as exc:
         name = signal.Signals(exc.signum).name
-        print(f"conformap {args.command}: stopped by {name}; no partial output left", file=sys.stderr)
+        print(f"conformap {args.command}: stopped by {name}; {_what_was_written(exc)}", file=sys.stderr)
         return 128 + exc.signum
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _what_was_written(exc: BaseException) -> str:
+    """What a signal left: the output set's files already in place (an exception's ``written``,
+    :class:`conformap.io.outputs.OutputSet`), or nothing; never a partial file."""
+    written = getattr(exc, "written", None)
+    if written:
+        return f"{len(written)} file{'s' if len(written) > 1 else ''} written, complete: {', '.join(written)}"
+    return "no output written"
 
 
 def entry() -> int:

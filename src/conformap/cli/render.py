@@ -61,7 +61,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output_path(args.output, args.input, (".png",))
+    check_output_path(args.output, [args.input, args.image, args.scalar], (".png",))
     job = job_from_args(TextureJob, args)
     progress = Progress.from_args(args)
     progress("read")

@@ -1,7 +1,7 @@
 """Files: the mesh a reader returns, and writes that never leave a partial or clobbered file.
 
 A file is written under a temporary name in the target's folder and renamed over the target only
-once complete; a set of files is replaced together or not at all.
+once complete (a set of files is one :class:`conformap.io.outputs.OutputSet`).
 """
 
 from __future__ import annotations
@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -19,7 +20,7 @@ import numpy as np
 
 from conformap._exceptions import MeshWriteError
 
-__all__ = ["MeshFile", "atomic_write", "check_writable", "write_all", "write_bytes", "json_text"]
+__all__ = ["MeshFile", "atomic_write", "check_writable", "write_bytes", "json_text"]
 
 
 @dataclass
@@ -76,11 +77,13 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], Any], *, what: 
         If the folder is missing or ``write`` fails; no temporary file remains.
     """
     p = Path(path)
+    if p.exists() and read_only(p):
+        raise MeshWriteError(f"{p}: is read-only; refusing to replace it (make it writable or choose another name)")
     fd, tmp = _temporary(p)
     os.close(fd)
     try:
         write(tmp)
-        _normal_permissions(tmp)
+        _keep_mode(tmp, p)
         os.replace(tmp, p)
     except BaseException as exc:
         try:
@@ -91,57 +94,6 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], Any], *, what: 
             raise MeshWriteError(f"{p}: cannot write {what}: {type(exc).__name__}: {exc}") from None
         raise
     return p
-
-
-def write_all(files: list[tuple[str | os.PathLike, bytes, str]], *, keep: tuple = ()) -> list[Path]:
-    """Write several files as one: each to a temporary beside it, then all renamed into place.
-
-    A failure while writing leaves none of them new and none of the old ones replaced; only the
-    renames at the end (each atomic) could be cut between files.
-
-    Parameters
-    ----------
-    files : list of (path, data, what)
-        ``what`` names the format in errors.
-    keep : tuple of paths
-        Files the set must not overwrite (the user's input mesh and image).
-
-    Returns
-    -------
-    list of pathlib.Path, in the order given
-
-    Raises
-    ------
-    MeshWriteError
-        A path that is one of ``keep``, a folder that cannot be written, or a failed write.
-    """
-    paths = [Path(path) for path, _, _ in files]
-    for q in paths:
-        for k in keep:
-            if q.exists() and Path(k).exists() and os.path.samefile(q, k):
-                raise MeshWriteError(f"{q}: refusing to overwrite an input ({k}); choose another output name")
-    temps: list[str] = []
-    try:
-        for q, (_, data, what) in zip(paths, files, strict=True):
-            fd, tmp = _temporary(q)
-            temps.append(tmp)
-            try:
-                with os.fdopen(fd, "wb") as fh:
-                    fh.write(data)
-            except OSError as exc:
-                raise MeshWriteError(f"{q}: cannot write {what}: {type(exc).__name__}: {exc}") from None
-        for tmp in temps:
-            _normal_permissions(tmp)
-        for q, tmp in zip(paths, temps, strict=True):
-            os.replace(tmp, q)
-        temps = []
-    finally:
-        for tmp in temps:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-    return paths
 
 
 def _temporary(p: Path, prefix: str | None = None) -> tuple[int, str]:
@@ -161,11 +113,21 @@ def _temporary(p: Path, prefix: str | None = None) -> tuple[int, str]:
         raise MeshWriteError(f"{p}: cannot write in folder {folder}: {exc.strerror or exc}") from None
 
 
-def _normal_permissions(tmp: str) -> None:
-    """mkstemp makes 0600; give the file what the umask allows, as a plain open would."""
+def _keep_mode(tmp: str, target: Path) -> None:
+    """mkstemp makes 0600: give the file the mode of the one it replaces, or else what the umask
+    allows, as a plain open would."""
+    if target.exists():
+        os.chmod(tmp, stat.S_IMODE(target.stat().st_mode))
+        return
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)
+
+
+def read_only(p: Path) -> bool:
+    """Is ``p`` a file nobody may write (no write bit in its mode), or one this user may not?"""
+    mode = p.stat().st_mode
+    return not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH) or not os.access(p, os.W_OK)
 
 
 def check_writable(path: str | os.PathLike) -> Path:

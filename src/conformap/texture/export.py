@@ -17,7 +17,8 @@ import numpy as np
 from conformap._exceptions import MeshWriteError
 from conformap._optional import require
 from conformap.io import mesh_suffix
-from conformap.io.files import write_all, write_bytes
+from conformap.io.files import write_bytes
+from conformap.io.outputs import write_all
 from conformap.texture import UVMesh
 
 __all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png", "uv_into_obj"]
@@ -56,6 +57,25 @@ def _trimesh(t: UVMesh, img: np.ndarray, name: str):
     )
     visual = trimesh.visual.TextureVisuals(uv=t.UV, material=material)
     return trimesh.Trimesh(t.V, t.F, visual=visual, process=False)
+
+
+def textured_paths(path: str | os.PathLike, copy: bool = False) -> list[Path]:
+    """Every file :func:`export_textured` writes for ``path`` (``copy``: :func:`uv_into_obj`'s), in its order.
+
+    Examples
+    --------
+    >>> [p.name for p in textured_paths("out/ball.obj")]
+    ['ball.png', 'ball.mtl', 'ball.obj', 'ball.vertex_map.txt']
+    """
+    p = Path(path)
+    suffix, stem = p.suffix.lower(), p.with_suffix("")
+    if copy or suffix == ".obj":
+        files = [stem.with_suffix(".png"), stem.with_suffix(".mtl"), p]
+    elif suffix == ".ply":
+        files = [stem.with_suffix(".png"), p]
+    else:
+        files = [p]
+    return files if copy else [*files, vertex_map_path(p)]
 
 
 def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, *, keep=()) -> list[Path]:
@@ -133,7 +153,7 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
         buf = io.BytesIO()
         meshio.ply.write(buf, mesh, binary=True)
         files += [(stem.with_suffix(".png"), png_bytes(img), "PNG"), (p, buf.getvalue(), "PLY")]
-    files.append((_vertex_map_path(p), _vertex_map_text(t.vertex_map), "index map"))
+    files.append((vertex_map_path(p), _vertex_map_text(t.vertex_map), "index map"))
     # One set: nothing is replaced unless every file was written, and never the user's inputs.
     return write_all(files, keep=tuple(keep))
 
@@ -146,7 +166,7 @@ def _mtl_bytes(png: str) -> bytes:
     return f"newmtl {MATERIAL}\nKa 1 1 1\nKd 1 1 1\nmap_Kd {png}\n".encode()
 
 
-def _vertex_map_path(path: Path) -> Path:
+def vertex_map_path(path: str | os.PathLike) -> Path:
     """``NAME.vertex_map.txt`` for ``NAME.EXT``; a name without a mesh suffix (FreeSurfer's ``lh.sphere``)
     keeps its whole name: ``lh.sphere.vertex_map.txt``, not ``lh.vertex_map.txt``."""
     p = Path(path)
@@ -165,7 +185,7 @@ def write_vertex_map(path: str | os.PathLike, vertex_map: np.ndarray) -> Path:
     pathlib.Path
         The index map's path.
     """
-    return write_bytes(_vertex_map_path(Path(path)), _vertex_map_text(vertex_map), what="index map")
+    return write_bytes(vertex_map_path(Path(path)), _vertex_map_text(vertex_map), what="index map")
 
 
 def uv_into_obj(
