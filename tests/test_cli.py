@@ -264,7 +264,7 @@ def test_map_with_poles(spot, tmp_path, capsys):
 def test_a_bug_is_not_taken_for_bad_input(spot, monkeypatch):
     # Only ConformapError is one line and exit 2; any other exception (here a ValueError
     # from inside the pipeline) is a bug and must show its traceback.
-    import conformap.job as job
+    import conformap.job.map as job
 
     def broken(*args, **kw):
         raise ValueError("an internal bug")

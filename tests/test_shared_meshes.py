@@ -10,6 +10,8 @@ from conformap import SphereMapper, read_mesh
 from conformap.cli import main
 from conformap.maps.steps import StepKind
 from conformap.mesh.distortion import degree, flipped_faces
+from conformap.mesh.geometry import orientation
+from conformap.mesh.stored import stored_sphere
 
 #: Minutes of work on large meshes: left out of the README's test command, run by CI (-m slow).
 pytestmark = [pytest.mark.shared, pytest.mark.slow]
@@ -30,6 +32,11 @@ def test_valid_mesh_maps_with_degree_one(name):
     assert flips.size == 0  # the default method is bijective on every valid mesh
     assert d["angle_max"] < 100.0
     assert max(m.solve.residuals) < 1e-10
+    # as a float32 file stores it (FreeSurfer, GIFTI, STL): flip-free with degree +1 on its own numbers
+    for radius in (1.0, 100.0):
+        stored = stored_sphere(m.S, m.F, radius)
+        assert stored.flipped == 0 and np.array_equal(stored.P, stored.P.astype(np.float32))
+        assert degree(stored.P / np.linalg.norm(stored.P, axis=1, keepdims=True), m.F) == pytest.approx(1.0, abs=1e-6)
     # the paper's map alone: the same with the paper's conjugate gradients
     p = mapper.map(method="paper")
     if name in SHARED_SMOOTH:
@@ -228,3 +235,18 @@ def test_rocker_arm_handle_is_no_tiny_handle(capsys):
     path = shared_mesh("invalid/rocker_arm_genus1")
     assert main(["map", str(path), "--remove-handles", "-q"]) == 2
     assert "GenusError" in capsys.readouterr().err  # its handle's loop is 62% of its size: a real one
+
+
+@pytest.mark.parametrize("out", ["sd.surf.gii", "lh.sphere", "sd.stl"])
+def test_a_crowded_map_written_in_float32_is_flip_free_in_the_file(out, tmp_path, capsys):
+    # the screwdriver's tip crowds triangles far below float32's spacing: rounding folded 203 of them
+    if out.endswith(".stl"):
+        pytest.importorskip("meshio", reason="STL is written by meshio (the io extra)")
+    assert main(["map", str(shared_mesh("screwdriver")), "-o", str(tmp_path / out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    back = read_mesh(tmp_path / out)
+    assert np.count_nonzero(orientation(back.V, back.F) <= 0) == 0 == rep["distortion"]["flipped"]
+    unit = back.V / np.linalg.norm(back.V, axis=1, keepdims=True)
+    assert degree(unit, back.F) == pytest.approx(1.0, abs=1e-6)
+    assert any("float32 rounding folds" in n for n in rep["notes"])
+    assert rep["stored"]["folded_by_rounding"] > 100 and 0 < rep["stored"]["turned_deg"] < 1  # (the tip: by the pole)

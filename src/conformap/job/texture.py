@@ -1,0 +1,192 @@
+"""``conformap texture``'s and ``flatten``'s jobs: a textured mesh, and the flat map's figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from conformap import texture as tx
+from conformap._exceptions import MeshWriteError, OptionError
+from conformap.io import FORMATS, write_mesh
+from conformap.io.outputs import OutputSet
+from conformap.job.common import (
+    PHOTO,
+    FlattenJob,
+    Progress,
+    SurfaceJob,
+    TextureJob,
+    _say,
+    check_output_path,
+    load_scalars,
+    map_options,
+    map_report,
+    read_surface,
+    sphere_or_disk,
+)
+from conformap.maps.disk import DiskMap
+from conformap.maps.sphere import SphereMap, SphereMapper
+
+
+def resolved_up(job: TextureJob | FlattenJob, mf) -> tuple[str, str]:
+    """The job's up axis for a file read (``auto`` by its format; not given: the job's default) and why."""
+    from conformap.render import up_axis
+
+    if job.up is None and job.up_default is not None:
+        return job.up_default[0], f"the default: {job.up_default[1]}"
+    return up_axis(job.up or "auto", mf.format)
+
+
+def pole_map(job: SurfaceJob, V, F, progress: Progress = None, up: str = "z") -> SphereMap | DiskMap:
+    """The job's map: on the sphere, its north pole at a vertex (default: the highest along ``up``), or
+    (its target) the disk or plane."""
+    axis = "xyz".index(up)
+    return sphere_or_disk(job, V, F, progress, north_default=lambda: int(np.argmax(np.asarray(V)[:, axis])))
+
+
+def choose_image(job: TextureJob, square: bool = False, loaded: np.ndarray | None = None):
+    """The job's texture image and its name; ``square``: for texture coordinates of equal scale in u
+    and v (a disk map's), whose checkerboard then has square cells; ``loaded``: the image already read."""
+    if job.image:
+        return (tx.load_image(job.image) if loaded is None else loaded), str(job.image)
+    if job.grid:
+        return tx.grid_texture(), "grid"
+    if job.checker:
+        return tx.checkerboard(squares=(16, 16) if square else (16, 8)), "checkerboard"
+    return tx.photo_texture(), PHOTO
+
+
+def textured(V, F, m: SphereMap | DiskMap, job: TextureJob) -> tuple[tx.UVMesh, dict[str, Any]]:
+    """Texture coordinates of the map, with the job's affine change, and their report.
+
+    A sphere map's are its longitude and latitude (split at the date line and the poles); a disk
+    or plane map's come straight from it, no vertex split.
+    """
+    if isinstance(m, DiskMap):
+        t = tx.UVMesh(np.asarray(V, dtype=float), np.asarray(F), m.uv, np.arange(len(V)))
+    else:
+        t = tx.texture_coordinates(V, F, m.S)
+    t.UV = tx.affine_uv(t.UV, scale=job.uv_scale, rotate=job.uv_rotate, shift=tuple(job.uv_shift))
+    return t, texture_report(t)
+
+
+def texture_report(t: tx.UVMesh) -> dict[str, Any]:
+    """The seam and pole figures of a textured mesh, for the map report."""
+    return {
+        "output_vertices": int(len(t.V)),
+        "seam_faces": t.seam_faces,
+        "pole_faces": t.pole_faces,
+        "pole_inside": t.pole_inside,
+        "max_u_span": float(t.u_span().max()),
+    }
+
+
+def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
+    """Run a :class:`TextureJob`: the textured files written, and the map's report."""
+    from conformap.texture.export import TEXTURED_FORMATS, export_textured, textured_paths, uv_into_obj
+
+    check_output_path(job.output, [job.input, job.image], TEXTURED_FORMATS)
+    if job.keep_attributes and not (job.input.lower().endswith(".obj") and job.output.lower().endswith(".obj")):
+        raise MeshWriteError("--keep-attributes writes into a copy of an OBJ input: give an .obj input and output")
+    planned = OutputSet([job.input, job.image])  # (every file of the set, checked before any work)
+    for path in textured_paths(job.output, copy=job.keep_attributes):
+        planned.plan(path)
+    _say(progress, "read")
+    mf = read_surface(job)
+    image = tx.load_image(job.image) if job.image else None  # (an unreadable image fails before the map)
+    up, up_why = resolved_up(job, mf)
+    m = pole_map(job, mf.V, mf.F, progress, up)
+    img, name = choose_image(job, square=isinstance(m, DiskMap), loaded=image)
+    _say(progress, "texture coordinates")
+    t, trep = textured(mf.V, mf.F, m, job)
+    _say(progress, "write")
+    keep = [p for p in (job.input, job.image) if p]
+    if job.keep_attributes:
+        files = uv_into_obj(job.input, job.output, t, img, keep=keep)
+    else:
+        files = export_textured(job.output, t, img, keep=keep)
+    rep = map_report(m, mf.notes)
+    rep.update(texture=name, **trep, output=[str(f) for f in files], up=up, up_reason=up_why)
+    return rep
+
+
+# --- flatten -------------------------------------------------------------------------------------
+
+
+def run_flatten(job: FlattenJob, progress: Progress = None) -> dict[str, Any]:
+    """Run a :class:`FlattenJob`: the three-panel image (and the flat mesh) written, and the map's report."""
+    from conformap.texture.export import vertex_map_path
+
+    check_output_path(job.output, [job.input, job.overlay], (".png",))
+    if job.mesh:
+        check_output_path(job.mesh, [job.input, job.overlay], tuple(FORMATS))
+    with OutputSet([job.input, job.overlay]) as outs:
+        png = outs.plan(job.output, "the figure")
+        flat = None if not job.mesh else (outs.plan(job.mesh, "the flat mesh"), outs.plan(vertex_map_path(job.mesh)))
+        rep = _flatten(job, progress, outs, png, flat)
+        outs.commit()
+    return rep
+
+
+def _flatten(job: FlattenJob, progress: Progress, outs: OutputSet, png: Path, flat: tuple | None) -> dict[str, Any]:
+    """:func:`run_flatten`'s work, its files staged in ``outs``."""
+    from conformap.linalg.laplacian import mean_curvature
+    from conformap.render import flat_figure, up_rotation
+    from conformap.texture.export import write_vertex_map
+    from conformap.texture.flatten import flat_mesh, pole_rotation
+
+    _say(progress, "read")
+    mf = read_surface(job)
+    n = len(mf.V)
+    if job.pole is not None and not 0 <= job.pole < n:
+        raise OptionError(f"--pole {job.pole}: the mesh has vertices 0 to {n - 1}")
+    if job.overlay:
+        values = load_scalars(job.overlay, n)
+        name = job.name or Path(job.overlay).name
+    else:
+        values = mean_curvature(mf.V, mf.F)
+        name = job.name or "mean curvature H"
+    label = f"{name} ({job.units})" if job.units else name
+    opts = map_options(job)
+    m = SphereMapper(mf.V, mf.F, solver=opts.solver, progress=progress).map(options=opts, progress=progress)
+    up, why = resolved_up(job, mf)
+    R = up_rotation(up)  # (the views and the flat map see the surface and its sphere turned up to +z alike)
+    V, S = mf.V @ R.T, m.S @ R.T
+    S = S if job.pole is None else S @ pole_rotation(S, job.pole).T
+    rep = map_report(m, mf.notes)
+    rep.update(up=up, up_reason=why)
+    written = []
+    if flat:
+        _say(progress, "flat mesh")
+        fm = flat_mesh(mf.V, mf.F, S, job.projection)
+        write_mesh(outs.path(flat[0]), fm.V, fm.F)
+        written.append(str(flat[0]))
+        if len(fm.V) != n:
+            write_vertex_map(outs.path(flat[0]), fm.vertex_map)
+            written.append(str(flat[1]))
+        rep["flat_mesh"] = {"vertices": int(len(fm.V)), "faces": int(len(fm.F)), "dropped_faces": len(mf.F) - len(fm.F)}
+    _say(progress, "render")
+    lateral = (-90.0, 0.0) if V[:, 0].mean() < 0 else (90.0, 0.0)  # a left hemisphere's outside faces -x
+    flat_figure(
+        V,
+        mf.F,
+        S,
+        values,
+        projection=job.projection,
+        label=label,
+        views=[lateral],
+        size=tuple(job.size),
+        title=Path(job.input).name,
+        path=outs.path(png),
+    )
+    written.insert(0, str(png))
+    finite = values[np.isfinite(values)]
+    rep.update(
+        output=written,
+        projection=job.projection,
+        pole=job.pole,
+        overlay=label,
+        overlay_range=[float(finite.min()), float(finite.max())] if finite.size else None,
+    )
+    return rep
