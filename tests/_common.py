@@ -64,3 +64,17 @@ def run_python_blocks(blocks: list[str], filename: str) -> list[str]:
         for block in blocks:
             exec(compile(block, filename, "exec"), {})
     return out.getvalue().splitlines()
+
+
+def photograph_top_and_middle(glb) -> tuple[np.ndarray, np.ndarray]:
+    """Where a textured glTF file puts its image's top row and its middle, as mean unit directions
+    from the mesh's centre (read back with trimesh, as a viewer reads it)."""
+    import trimesh
+
+    g = trimesh.load(glb, force="mesh", process=False)
+    P, uv = np.asarray(g.vertices), np.asarray(g.visual.uv)
+    P = P - P.mean(axis=0)
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    top = uv[:, 1] > 0.9
+    middle = (np.abs(uv[:, 0] - 0.5) < 0.05) & (np.abs(uv[:, 1] - 0.5) < 0.05)
+    return P[top].mean(axis=0), P[middle].mean(axis=0)

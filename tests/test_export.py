@@ -5,8 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from _common import DATA
-from conformap import MeshWriteError, read_mesh, sphere_map
+from _common import DATA, photograph_top_and_middle
+from conformap import MeshWriteError, gallery, read_mesh, sphere_map, write_mesh
+from conformap.cli import main
+from conformap.mesh.projection import gltf_rotation
 from conformap.texture import checkerboard, load_image, texture_coordinates
 from conformap.texture.export import export_textured, write_png
 
@@ -28,7 +30,8 @@ def test_export_round_trips_in_trimesh(spot_uv, tmp_path, suffix):
     np.testing.assert_array_equal(np.loadtxt(tmp_path / "spot.vertex_map.txt", dtype=int), t.vertex_map)
     back = trimesh.load(tmp_path / f"spot{suffix}", force="mesh", process=False)
     assert len(back.vertices) == len(t.V) and len(back.faces) == len(t.F)
-    np.testing.assert_allclose(back.vertices, t.V, atol=1e-6)
+    R = gltf_rotation("z") if suffix == ".glb" else np.eye(3)  # (glTF is +Y up: the z-up surface turned)
+    np.testing.assert_allclose(back.vertices, t.V @ R.T, atol=1e-6)
     np.testing.assert_allclose(back.visual.uv, t.UV, atol=1e-6)
     if suffix == ".obj":  # (conformap's own writer: every number read back bit for bit, no trimesh needed)
         lines = (tmp_path / "spot.obj").read_text().splitlines()
@@ -42,6 +45,18 @@ def test_export_round_trips_in_trimesh(spot_uv, tmp_path, suffix):
     else:
         assert (tmp_path / "spot.png").exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
+
+
+@pytest.mark.parametrize("up", ["y", "z", "x"])
+def test_a_gltf_texture_stands_upright_facing_the_viewer(up, tmp_path, capsys):
+    # glTF's viewers look from +Z with +Y up: the photograph's top at +Y, its middle at +Z
+    V, F = gallery.bumpy_sphere(3)
+    turn = {"z": np.eye(3), "y": gltf_rotation("z"), "x": gltf_rotation("x").T @ gltf_rotation("z")}[up]
+    src = write_mesh(tmp_path / "b.obj", V @ turn.T, F)  # (the same surface, its top along +up)
+    assert main(["texture", str(src), "-o", str(tmp_path / "b.glb"), "--up", up, "--quality", "fast"]) == 0
+    assert ("glTF is +Y up" in capsys.readouterr().out) == (up != "y")
+    top, middle = photograph_top_and_middle(tmp_path / "b.glb")
+    assert top[1] > 0.9 and middle[2] > 0.9
 
 
 def test_export_refuses_unknown_suffix(spot_uv, tmp_path):

@@ -134,6 +134,10 @@ def test_texture_and_render_default_the_north_pole_to_the_highest_vertex(command
     parser = build_parser()
     out = {"texture": "x.glb", "render": "x.png"}[command]
     job = job_from_args(SurfaceJob, parser.parse_args([command, "in.obj", "-o", out]))
-    assert map_options(job, north_default=lambda: 7).north == 7
+    opts = map_options(job, pole_default=lambda: {"north": 7, "meridian": 3})
+    assert (opts.north, opts.meridian) == (7, 3)
     args = parser.parse_args([command, "in.obj", "-o", out, "--north-point", "0", "0", "1"])
-    assert map_options(job_from_args(SurfaceJob, args), north_default=lambda: 7).north is None
+    assert map_options(job_from_args(SurfaceJob, args), pole_default=lambda: {"north": 7}).north is None
+    args = parser.parse_args([command, "in.obj", "-o", out, "--north", "2"])  # (a pole given: none defaulted)
+    opts = map_options(job_from_args(SurfaceJob, args), pole_default=lambda: {"north": 7, "meridian": 3})
+    assert (opts.north, opts.meridian) == (2, None)

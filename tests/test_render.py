@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from _common import DATA
+from _common import DATA, photograph_top_and_middle
 from conformap import gallery, read_mesh, sphere_map
 from conformap.cli import main
 from conformap.texture import grid_texture, load_image, texture_coordinates
@@ -124,6 +124,8 @@ def test_demo_writes_glb_and_png(tmp_path, capsys):
     assert rep["distortion"]["flipped"] == 0 and rep["max_u_span"] <= 0.5
     g = trimesh.load(tmp_path / "demo.glb", force="mesh", process=False)
     assert g.visual.uv is not None and g.visual.material.baseColorTexture is not None
+    top, middle = photograph_top_and_middle(tmp_path / "demo.glb")  # (upright, facing a glTF viewer)
+    assert top[1] > 0.9 and middle[2] > 0.9
     _not_blank(load_image(tmp_path / "demo.png"), 0.1)
     assert main(["demo", "-o", str(tmp_path / "again"), "--subdivisions", "3"]) == 0  # the README's set-up: text
     text = capsys.readouterr().out

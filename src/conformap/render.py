@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from conformap._optional import require
+from conformap.mesh.projection import up_rotation
 
 __all__ = [
     "render_mesh",
@@ -27,7 +28,6 @@ __all__ = [
     "colour_range",
     "offscreen_available",
     "tile",
-    "up_rotation",
     "UP_BY_FORMAT",
     "up_axis",
 ]
@@ -102,26 +102,6 @@ def up_axis(up: str, fmt: str | None = None) -> tuple[str, str]:
     return up, "given"
 
 
-def up_rotation(up: str) -> np.ndarray:
-    """The rotation (3, 3) that turns axis ``up`` to +z, as the views expect, with the model's front to the camera.
-
-    For ``"y"``, a quarter turn about x: +y goes to +z and +z (a y-up model's front, glTF's) to -y,
-    where the front view looks from. For ``"x"``: +x to +z, +z to -x.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> R = up_rotation("y")
-    >>> (R @ [0, 1, 0]).tolist(), (R @ [0, 0, 1]).tolist(), round(float(np.linalg.det(R)), 12)
-    ([0.0, 0.0, 1.0], [0.0, -1.0, 0.0], 1.0)
-    """
-    return {
-        "z": np.eye(3),
-        "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
-        "x": np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]]),
-    }[up]
-
-
 @functools.cache
 def pyvista():
     """PyVista, with VTK's logger told to print only errors on stderr.
@@ -190,7 +170,8 @@ def render_surface(
     scalar_bar : bool
         Draw a colour bar with ``scalars`` (off when a figure draws one of its own).
     up : {"x", "y", "z"}
-        The model's up axis: the views turn with it (:func:`up_rotation`), so ``top`` looks down on it.
+        The model's up axis: the views turn with it (:func:`conformap.mesh.projection.up_rotation`),
+        so ``top`` looks down on it.
     labels : bool
         Name each panel's view in its lower left corner.
 

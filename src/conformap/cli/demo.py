@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
         rep = map_report(sphere_map(V, F), notes)
         print_map_report(rep, args.json)
         return 0
-    from conformap.job import PHOTO, texture_report
+    from conformap.job import PHOTO, texture_report, upright_poles
     from conformap.render import render_surface
     from conformap.texture import photo_texture, texture_coordinates
     from conformap.texture.export import export_textured
@@ -47,13 +47,13 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise MeshWriteError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    top = int(V[:, 2].argmax())
-    progress(f"mapping (north pole at the top vertex, {top})")
-    m = sphere_map(V, F, north=top)
+    poles = upright_poles(V, "z")  # (the photograph upright, its middle to the front)
+    progress(f"mapping (north pole at the top vertex, {poles['north']})")
+    m = sphere_map(V, F, **poles)
     t = texture_coordinates(V, F, m.S)
     img = photo_texture()
     progress("writing demo.glb")
-    files = export_textured(out / "demo.glb", t, img)
+    files = export_textured(out / "demo.glb", t, img, up="z")
     files.append(write_mesh(out / "demo_sphere.ply", m.S, F, point_data={"lon": m.lon, "lat": m.lat}))
     progress("rendering demo.png")
     render_surface(

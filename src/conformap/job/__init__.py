@@ -46,6 +46,7 @@ from conformap.job.texture import (
     run_texture,
     texture_report,
     textured,
+    upright_poles,
 )
 
 __all__ = [
@@ -70,6 +71,7 @@ __all__ = [
     "sphere_or_disk",
     "texture_report",
     "textured",
+    "upright_poles",
     "part_path",
     "prepared_pieces",
     "DISK_FIELDS",

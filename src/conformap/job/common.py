@@ -150,11 +150,12 @@ def read_surface(job: SurfaceJob):
     return read_mesh(job.input, mesh=job.scene_mesh)
 
 
-def map_options(job: SurfaceJob, north_default: Callable[[], int] | None = None) -> MapOptions:
-    """The job's :class:`~conformap.MapOptions`; ``north_default`` gives the north pole where no pole was given."""
+def map_options(job: SurfaceJob, pole_default: Callable[[], dict] | None = None) -> MapOptions:
+    """The job's :class:`~conformap.MapOptions`; ``pole_default`` gives the poles (``{"north": ...}``,
+    with ``"meridian"`` where it has one) where no pole was given."""
     values = dict(job.options)
-    if north_default is not None and "north" not in values and "north_point" not in values:
-        values["north"] = north_default()
+    if pole_default is not None and not {"north", "north_point", "south", "meridian"} & set(values):
+        values.update(pole_default())
     return MapOptions(**values)
 
 
@@ -175,11 +176,11 @@ def resolve_target(target: str, V, F) -> str:
     return "disk" if boundary_loop_count(F) == 1 else "sphere"
 
 
-def sphere_or_disk(job: SurfaceJob, V, F, progress: Progress = None, north_default=None) -> SphereMap | DiskMap:
+def sphere_or_disk(job: SurfaceJob, V, F, progress: Progress = None, pole_default=None) -> SphereMap | DiskMap:
     """Map a mesh onto the job's target with its options: a SphereMap or a DiskMap."""
     target = resolve_target(job.target, V, F)
     if target == "sphere":
-        opts = map_options(job, north_default)
+        opts = map_options(job, pole_default)
         mapper = SphereMapper(V, F, solver=opts.solver, progress=progress)
         return mapper.map(options=opts, progress=progress)
     from conformap.maps.disk import disk_map

@@ -27,6 +27,7 @@ from conformap.job.common import (
 )
 from conformap.maps.disk import DiskMap
 from conformap.maps.sphere import SphereMap, SphereMapper
+from conformap.mesh.projection import front_axis
 
 
 def resolved_up(job: TextureJob | FlattenJob, mf) -> tuple[str, str]:
@@ -39,10 +40,20 @@ def resolved_up(job: TextureJob | FlattenJob, mf) -> tuple[str, str]:
 
 
 def pole_map(job: SurfaceJob, V, F, progress: Progress = None, up: str = "z") -> SphereMap | DiskMap:
-    """The job's map: on the sphere, its north pole at a vertex (default: the highest along ``up``), or
-    (its target) the disk or plane."""
-    axis = "xyz".index(up)
-    return sphere_or_disk(job, V, F, progress, north_default=lambda: int(np.argmax(np.asarray(V)[:, axis])))
+    """The job's map: on the sphere, its poles at vertices (default: :func:`upright_poles`), or (its
+    target) the disk or plane."""
+    return sphere_or_disk(job, V, F, progress, pole_default=lambda: upright_poles(V, up))
+
+
+def upright_poles(V, up: str) -> dict[str, int]:
+    """The default poles of a texture: the north at the highest vertex along ``up``, the prime
+    meridian (the image's seam, ``u = 0``) at the vertex farthest towards the back, so that the
+    image stands up with its middle to the front (:func:`conformap.mesh.projection.front_axis`),
+    as the front view and glTF's viewers show it."""
+    V = np.asarray(V, dtype=float)
+    north = int(np.argmax(V[:, "xyz".index(up)]))
+    back = int(np.argmin(V @ front_axis(up)))
+    return {"north": north} if back == north else {"north": north, "meridian": back}
 
 
 def choose_image(job: TextureJob, square: bool = False, loaded: np.ndarray | None = None):
@@ -105,8 +116,10 @@ def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
     if job.keep_attributes:
         files = uv_into_obj(job.input, job.output, t, img, keep=keep)
     else:
-        files = export_textured(job.output, t, img, keep=keep)
+        files = export_textured(job.output, t, img, keep=keep, up=up)
     rep = map_report(m, mf.notes)
+    if Path(job.output).suffix.lower() in (".glb", ".gltf") and up != "y":
+        rep["notes"].append(f"glTF is +Y up: the surface's +{up} is written as +Y and its front as +Z")
     rep.update(texture=name, **trep, output=[str(f) for f in files], up=up, up_reason=up_why)
     return rep
 
@@ -132,7 +145,8 @@ def run_flatten(job: FlattenJob, progress: Progress = None) -> dict[str, Any]:
 def _flatten(job: FlattenJob, progress: Progress, outs: OutputSet, png: Path, flat: tuple | None) -> dict[str, Any]:
     """:func:`run_flatten`'s work, its files staged in ``outs``."""
     from conformap.linalg.laplacian import mean_curvature
-    from conformap.render import flat_figure, up_rotation
+    from conformap.mesh.projection import up_rotation
+    from conformap.render import flat_figure
     from conformap.texture.export import write_vertex_map
     from conformap.texture.flatten import flat_mesh, pole_rotation
 

@@ -221,3 +221,48 @@ def normalize_planar(z: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, co
     c = complex(np.sum(w * z) / np.sum(w))
     s = weighted_median(np.abs(z - c), w)
     return (z - c) / s, c, s
+
+
+def up_rotation(up: str) -> np.ndarray:
+    """The rotation (3, 3) that turns axis ``up`` to +z, as the views expect, with the model's front to the camera.
+
+    For ``"y"``, a quarter turn about x: +y goes to +z and +z (a y-up model's front, glTF's) to -y,
+    where the front view looks from. For ``"x"``: +x to +z, +z to -x.
+
+    Examples
+    --------
+    >>> R = up_rotation("y")
+    >>> (R @ [0, 1, 0]).tolist(), (R @ [0, 0, 1]).tolist(), round(float(np.linalg.det(R)), 12)
+    ([0.0, 0.0, 1.0], [0.0, -1.0, 0.0], 1.0)
+    """
+    return {
+        "z": np.eye(3),
+        "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+        "x": np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]]),
+    }[up]
+
+
+def gltf_rotation(up: str) -> np.ndarray:
+    """The rotation (3, 3) from a model whose up axis is ``up`` to glTF's frame: +Y up, the front
+    (the side :func:`up_rotation`'s front view shows) towards +Z, where a glTF viewer's camera is.
+
+    Examples
+    --------
+    >>> (gltf_rotation("z") @ [0, 0, 1]).tolist(), (gltf_rotation("z") @ [0, -1, 0]).tolist()
+    ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
+    >>> bool((gltf_rotation("y") == np.eye(3)).all())
+    True
+    """
+    return up_rotation("y").T @ up_rotation(up)
+
+
+def front_axis(up: str) -> np.ndarray:
+    """The direction a model whose up axis is ``up`` faces: where :func:`up_rotation`'s front view looks
+    from (``-y`` for z-up and x-up models, ``+z`` for y-up ones, glTF's).
+
+    Examples
+    --------
+    >>> front_axis("z").tolist(), front_axis("y").tolist()
+    ([0.0, -1.0, 0.0], [0.0, 0.0, 1.0])
+    """
+    return up_rotation(up).T @ np.array([0.0, -1.0, 0.0])

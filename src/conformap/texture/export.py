@@ -19,6 +19,7 @@ from conformap._optional import require
 from conformap.io import mesh_suffix
 from conformap.io.files import write_bytes
 from conformap.io.outputs import write_all
+from conformap.mesh.projection import gltf_rotation
 from conformap.texture import UVMesh
 
 __all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png", "uv_into_obj"]
@@ -49,14 +50,16 @@ def png_bytes(img: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _trimesh(t: UVMesh, img: np.ndarray, name: str):
+def _trimesh(t: UVMesh, img: np.ndarray, name: str, up: str):
+    """The textured mesh as trimesh's, turned to glTF's frame (:func:`conformap.mesh.projection.gltf_rotation`)."""
     trimesh = require("trimesh", extra="texture", feature="textured export")
     image = require("PIL.Image", extra="texture", package="pillow", feature="textured export")
     material = trimesh.visual.material.SimpleMaterial(
         image=image.fromarray(np.ascontiguousarray(img[..., :3])), diffuse=(255, 255, 255, 255), name=name
     )
     visual = trimesh.visual.TextureVisuals(uv=t.UV, material=material)
-    return trimesh.Trimesh(t.V, t.F, visual=visual, process=False)
+    V = np.asarray(t.V, dtype=float) @ gltf_rotation(up).T
+    return trimesh.Trimesh(V, t.F, visual=visual, process=False)
 
 
 def textured_paths(path: str | os.PathLike, copy: bool = False) -> list[Path]:
@@ -78,11 +81,14 @@ def textured_paths(path: str | os.PathLike, copy: bool = False) -> list[Path]:
     return files if copy else [*files, vertex_map_path(p)]
 
 
-def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, *, keep=()) -> list[Path]:
+def export_textured(
+    path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, *, keep=(), up: str = "z"
+) -> list[Path]:
     """Write a textured mesh; the suffix picks the format.
 
     ``.glb``: one binary glTF file with the image embedded; ``.gltf``: glTF's JSON form, its
-    buffers and the image embedded as data URIs (one file, nothing beside it to lose). ``.obj``: the OBJ with
+    buffers and the image embedded as data URIs (one file, nothing beside it to lose); both in
+    glTF's frame, +Y up and the front towards +Z (the surface's ``up`` axis turned to +Y). ``.obj``: the OBJ with
     ``vt`` coordinates, ``<name>.mtl`` and ``<name>.png`` beside it. ``.ply``: the
     mesh with per-vertex ``texture_u``/``texture_v`` (and ``input_index``), plus
     ``<name>.png``. All formats also get ``<name>.vertex_map.txt``.
@@ -95,6 +101,8 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
         The texture (default: the built-in photograph, :func:`conformap.texture.photo_texture`).
     keep : sequence of paths
         Files the set must not overwrite (``conformap texture`` passes its input mesh and image).
+    up : {"z", "y", "x"}
+        The surface's up axis (glTF's files turn it to +Y; the other formats keep the coordinates).
 
     Returns
     -------
@@ -130,10 +138,10 @@ def export_textured(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None =
     files: list[tuple[Path, bytes, str]] = []
     if suffix == ".glb":
         trimesh = require("trimesh", extra="texture", feature="textured export")
-        files.append((p, trimesh.exchange.gltf.export_glb(trimesh.Scene(_trimesh(t, img, p.stem))), "GLB"))
+        files.append((p, trimesh.exchange.gltf.export_glb(trimesh.Scene(_trimesh(t, img, p.stem, up))), "GLB"))
     elif suffix == ".gltf":
         trimesh = require("trimesh", extra="texture", feature="textured export")
-        parts = trimesh.exchange.gltf.export_gltf(trimesh.Scene(_trimesh(t, img, p.stem)), embed_buffers=True)
+        parts = trimesh.exchange.gltf.export_gltf(trimesh.Scene(_trimesh(t, img, p.stem, up)), embed_buffers=True)
         (data,) = (v for k, v in parts.items() if k.endswith(".gltf"))  # (embedded: the JSON is all)
         files.append((p, data, "glTF"))
     elif suffix == ".obj":
