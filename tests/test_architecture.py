@@ -10,7 +10,7 @@ SRC = Path(conformap.__file__).parent
 #: Each top-level part of the package and its layer: a module may import from its own layer and
 #: those below it, never from above (function-level imports included).
 LAYERS = {
-    "_exceptions": 0, "_optional": 0, "_numeric": 0, "_tol": 0, "_compiled": 0, "backend": 0,
+    "_exceptions": 0, "_optional": 0, "_numeric": 0, "_tol": 0, "_compiled": 0, "backend": 0, "_ranges": 0,
     "mesh": 1, "io": 1, "gallery": 1,
     "linalg": 2,
     "refine": 3,

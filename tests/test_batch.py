@@ -193,6 +193,17 @@ def test_an_output_folder_inside_the_inputs_is_left_out(tmp_path, client):
     assert [r["input"] for r in first] == [r["input"] for r in again] == [str(src / "ico.obj")]
 
 
+def test_workers_are_bounded_by_the_machine(tmp_path, capsys):
+    from conformap.batch import max_workers
+
+    most, why = max_workers()
+    assert 1 <= most <= (os.cpu_count() or 1)
+    assert main(["batch", str(DATA / "spot.obj"), "-o", str(tmp_path / "o"), "--workers", "100000"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"must be an integer from 1 to {most}, got 100000" in err and "cores" in err
+    assert not (tmp_path / "o").exists()
+
+
 def test_without_dask_the_command_says_how_to_install(monkeypatch, tmp_path, capsys):
     import sys
 

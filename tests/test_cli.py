@@ -107,7 +107,28 @@ def test_failed_map_keeps_an_existing_output(torus, tmp_path):
         (["map", "{spot}", "--method", "paper", "--refine-iterations", "5"], "OptionError: refine_iterations=5"),
         (["texture", "{spot}", "-o", "{tmp}/x.glb", "--north", "0", "--south", "0"], "three different vertices"),
         (["render", "{spot}", "-o", "{tmp}/x.png", "--north", "99999"], "north vertex 99999 is out of range"),
-        (["demo", "--subdivisions", "-1"], "OptionError: subdivisions must be >= 0"),
+        (["demo", "--subdivisions", "-1"], "--subdivisions must be an integer from 0 to 8, got -1"),
+        (["demo", "--subdivisions", "40"], "--subdivisions must be an integer from 0 to 8, got 40"),
+        *[
+            (
+                ["map", "{spot}", "-o", "{tmp}/x.obj", "--radius", r],
+                f"--radius must be a number from 1e-30 to 1e+30, got {r}",
+            )
+            for r in ("nan", "inf", "0.0", "-1.0", "1e-320")
+        ],
+        (["render", "{spot}", "-o", "{tmp}/x.png", "--size", "-5", "10"], "--size must be an integer from 16 to 8192"),
+        (["render", "{spot}", "-o", "{tmp}/x.png", "--size", "0", "0"], "--size must be an integer from 16 to 8192"),
+        (["render", "{spot}", "-o", "{tmp}/x.png", "--size", "100000", "100000"], "from 16 to 8192, got 100000"),
+        (["render", "{spot}", "-o", "{tmp}/x.png", "--view", "nan,nan"], "the elevation from -90 to 90"),
+        (["gallery", "-o", "{tmp}/g", "--size", "-1", "-1"], "--size must be an integer from 16 to 8192"),
+        (["gallery", "-o", "{tmp}/g", "--size", "0", "0"], "--size must be an integer from 16 to 8192"),
+        (["flatten", "{spot}", "-o", "{tmp}/f.png", "--size", "0", "0"], "--size must be an integer from 16 to 8192"),
+        (["texture", "{spot}", "-o", "{tmp}/x.glb", "--uv-scale", "0"], "--uv-scale must be a number from -1e+06"),
+        (
+            ["texture", "{spot}", "-o", "{tmp}/x.glb", "--uv-shift", "nan", "0"],
+            "--uv-shift: 'nan' is not a finite number",
+        ),
+        (["map", "{spot}", "--bogus"], "unrecognized arguments: --bogus (see conformap --help)"),
     ],
 )
 def test_user_mistakes_are_one_line_and_exit_2(argv, msg, spot, tmp_path, capsys):

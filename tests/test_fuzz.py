@@ -300,3 +300,59 @@ def _check_obj_readers_agree(text: str) -> None:
     assert not isinstance(fast[0], str), fast
     assert np.array_equal(fast[0], slow[0], equal_nan=True) and fast[0].dtype == slow[0].dtype
     assert np.array_equal(fast[1], slow[1]) and fast[1].dtype == slow[1].dtype and fast[2] == slow[2]
+
+
+#: Numbers a user may type: the edges of every range, and what no range takes.
+_numbers = st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "0", "-0", "1e-320", "1e308", "-1", "1", "2", "3", "100000", "1e9", "0.5"]),
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.integers(-(10**6), 10**6).map(str),
+)
+
+#: (command, option, how many numbers it takes, whether the run reads the real mesh).
+_NUMERIC_OPTIONS = [
+    ("map", "--radius", 1, True),
+    ("map", "--puncture", 1, True),
+    ("map", "--north", 1, True),
+    ("map", "--refine-iterations", 1, True),
+    ("map", "--fill-holes", 1, True),
+    ("map", "--remove-handles", 1, True),
+    ("map", "--north-point", 3, True),
+    ("texture", "--uv-scale", 1, True),
+    ("texture", "--uv-rotate", 1, True),
+    ("texture", "--uv-shift", 2, True),
+    ("render", "--size", 2, False),
+    ("render", "--view", 1, False),
+    ("flatten", "--size", 2, False),
+    ("flatten", "--pole", 1, False),
+    ("gallery", "--size", 2, False),
+    ("demo", "--subdivisions", 1, False),
+    ("batch", "--workers", 1, False),
+]
+
+
+@QUICK
+@given(case=st.tuples(st.sampled_from(_NUMERIC_OPTIONS), st.lists(_numbers, min_size=3, max_size=3)))
+@pytest.mark.needs("PIL")
+def test_numeric_options_are_checked_with_one_line(case, tmp_path, capsys):
+    # any value of any numeric option: a map, or exit 2 with one line; never a traceback
+    (command, option, count, real), numbers = case
+    values = numbers[:count]
+    if option == "--view":
+        values = [f"{numbers[0]},{numbers[1]}"]
+    folder = tmp_path / f"case{next(_CASES)}"
+    folder.mkdir()
+    mesh = write_mesh(folder / "m.obj", *gallery.icosphere(1)) if real else folder / "missing.obj"
+    blocked = folder / "a_file"  # (where a folder is wanted: commands that would render stop there)
+    blocked.write_text("")
+    out = {"map": "s.obj", "texture": "t.obj", "render": "r.png", "flatten": "f.png"}.get(command)
+    argv = {
+        "gallery": ["gallery", "-o", str(blocked)],
+        "demo": ["demo", "-o", str(blocked)],
+        "batch": ["batch", str(mesh), "-o", str(blocked)],
+    }.get(command, [command, str(mesh), "-o", str(folder / (out or "x")), "--quality", "fast", "-q"])
+    given = [f"{option}={values[0]}"] if count == 1 else [option, *values]  # (argparse reads -inf as a flag)
+    code, err = _run([*argv, *given], capsys)
+    assert code in (0, 2), err
+    if code == 2:  # (a usage error the top parser finds, such as a value read as a flag, names no command)
+        assert err.count("\n") == 1 and err.startswith("conformap") and ": error: " in err, err

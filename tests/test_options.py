@@ -141,3 +141,14 @@ def test_texture_and_render_default_the_north_pole_to_the_highest_vertex(command
     args = parser.parse_args([command, "in.obj", "-o", out, "--north", "2"])  # (a pole given: none defaulted)
     opts = map_options(job_from_args(SurfaceJob, args), pole_default=lambda: {"north": 7, "meridian": 3})
     assert (opts.north, opts.meridian) == (2, None)
+
+
+def test_a_north_point_off_the_surface_is_an_error_naming_it():
+    from conformap import OptionError, gallery, sphere_map
+
+    V, F = gallery.bumpy_sphere(2)
+    for far in ([1e9, 0, 0], [0, 0, 1e308], [0, 0, 1.5]):  # (the last: half a radius above the top)
+        with pytest.raises(OptionError, match="north point .* off the surface|from the surface"):
+            sphere_map(V, F, north_point=far)
+    near = V[F[5]].mean(axis=0) * 1.001  # (a point read from a viewer: a little off its triangle)
+    assert sphere_map(V, F, north_point=near).north_point[0] == 5

@@ -189,9 +189,9 @@ def test_texture_never_overwrites_the_users_image_and_writes_all_or_nothing(tmp_
 
 @pytest.mark.parametrize("flag", [["--uv-scale", "nan"], ["--uv-rotate", "inf"], ["--uv-shift", "0", "nan"]])
 def test_non_finite_uv_changes_are_refused(flag, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["texture", str(DATA / "spot.obj"), "-o", "x.glb", *flag])
-    assert exc.value.code == 2 and "not a finite number" in capsys.readouterr().err
+    assert main(["texture", str(DATA / "spot.obj"), "-o", "x.glb", *flag]) == 2
+    err = capsys.readouterr().err
+    assert "not a finite number" in err and err.count("\n") == 1
 
 
 @needs_renderer

@@ -30,6 +30,7 @@ from typing import Any
 
 from conformap._exceptions import ConformapError, OptionError
 from conformap._optional import require
+from conformap._ranges import in_range
 from conformap.io import FORMATS, mesh_suffix
 from conformap.io.files import json_text
 
@@ -297,6 +298,21 @@ class _Manifest:
         return rows
 
 
+#: The memory each local worker is counted to need: a 150k-vertex brain's map peaks near 1 GiB.
+WORKER_GIB = 1.0
+
+
+def max_workers() -> tuple[int, str]:
+    """The most local workers this machine runs, and why: one a core, and :data:`WORKER_GIB` each of memory."""
+    cores = os.cpu_count() or 1
+    try:
+        gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    except (ValueError, OSError, AttributeError):  # (no sysconf: the cores alone)
+        return cores, f"this machine's {cores} cores"
+    most = max(1, min(cores, int(gib // WORKER_GIB)))
+    return most, f"this machine's {cores} cores and {gib:.0f} GiB, {WORKER_GIB:g} GiB a worker"
+
+
 def local_cluster(workers: int | None = None):
     """A Dask cluster on this machine: ``workers`` processes (default the CPU count) of one thread each,
     listening on the loopback interface only (``distributed.LocalCluster``; close it when done).
@@ -307,13 +323,16 @@ def local_cluster(workers: int | None = None):
     glibc's ``MALLOC_TRIM_THRESHOLD_`` to 64 KiB, which hands every large temporary array back to the
     system and costs the map's numpy work page faults: these workers get :data:`MALLOC_TRIM`.
     """
+    most, why = max_workers()
+    if workers is not None:
+        in_range(f"workers ({why})", workers, 1, most, integer=True)
     distributed = needs_dask()
     import dask
 
     # (the nannies take their environment from this setting when they start their workers)
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": MALLOC_TRIM}):
         return distributed.LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
+            n_workers=workers or most,
             threads_per_worker=1,
             processes=True,
             dashboard_address="127.0.0.1:0",

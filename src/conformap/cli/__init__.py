@@ -31,11 +31,18 @@ def subcommands() -> dict:
     return {name: importlib.import_module(f".{name}", __name__) for name in SUBCOMMAND_NAMES}
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser whose usage errors are one line (and exit 2), as every other error is."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from conformap import __version__
     from conformap.cli._report import glossary
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="conformap",
         description="Conformal maps of closed genus-0 triangle surfaces onto the unit sphere.",
     )
@@ -76,7 +83,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("conformap: interrupted while starting; nothing done", file=sys.stderr)
         return 130
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # (--help, --version, or a usage error already said in one line)
+        return int(exc.code or 0)
     previous = {}
     if threading.current_thread() is threading.main_thread():  # (signals reach the main thread only)
         for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):

@@ -76,10 +76,14 @@ class _Bar:
 
 def run(args: argparse.Namespace) -> int:
     from conformap._exceptions import OptionError
+    from conformap._ranges import in_range
     from conformap.batch import map_many
 
-    if args.workers is not None and args.workers < 1:
-        raise OptionError(f"--workers must be at least 1, got {args.workers}")
+    if args.workers is not None:
+        from conformap.batch import max_workers
+
+        most, why = max_workers()
+        in_range(f"--workers ({why})", args.workers, 1, most, integer=True)
     if args.scheduler and args.workers:
         raise OptionError("give --workers (a local cluster) or --scheduler (an existing one), not both")
     if (args.image or args.grid or args.checker) and not args.texture:

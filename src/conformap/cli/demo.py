@@ -13,6 +13,7 @@ from pathlib import Path
 
 from conformap import gallery
 from conformap._exceptions import MeshWriteError
+from conformap._ranges import in_range
 from conformap.cli._report import Progress, add_progress_args, print_map_report
 from conformap.io import write_mesh
 from conformap.job import map_report
@@ -30,7 +31,12 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_progress_args(p)
 
 
+#: The largest --subdivisions: icosphere(8) has 655,362 vertices (a minute's map); each level is four times more.
+MAX_SUBDIVISIONS = 8
+
+
 def run(args: argparse.Namespace) -> int:
+    in_range("--subdivisions", args.subdivisions, 0, MAX_SUBDIVISIONS, integer=True)
     progress = Progress.from_args(args)
     V, F = gallery.bumpy_sphere(args.subdivisions)
     notes = [f"built-in surface: gallery.bumpy_sphere({args.subdivisions})"]

@@ -21,6 +21,7 @@ import numpy as np
 
 from conformap import gallery as surfaces
 from conformap._exceptions import MeshWriteError
+from conformap._ranges import image_size
 from conformap.cli._report import Progress, add_progress_args
 from conformap.io.files import write_bytes
 from conformap.maps.sphere import sphere_map
@@ -297,6 +298,7 @@ def _index_html(figs: list[dict[str, Any]], seconds: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    image_size("--size", args.size)
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise MeshWriteError(f"{out}: exists and is not a folder")

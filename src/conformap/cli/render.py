@@ -7,8 +7,10 @@ drawn side by side; ``--inside`` cuts away the half facing the camera.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
+from conformap._ranges import image_size
 from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
 from conformap.cli._report import Progress, add_progress_args, print_map_report
 from conformap.cli._texture import add_image_args, add_up_arg
@@ -40,6 +42,8 @@ def parse_view(text: str):
         az, el = (float(x) for x in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"view {text!r}: use {', '.join(VIEWS)} or AZIMUTH,ELEVATION") from None
+    if not (math.isfinite(az) and -90.0 <= el <= 90.0):
+        raise argparse.ArgumentTypeError(f"view {text!r}: the azimuth a finite number, the elevation from -90 to 90")
     return (az, el)
 
 
@@ -61,6 +65,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    image_size("--size", args.size)
     check_output_path(args.output, [args.input, args.image, args.scalar], (".png",))
     job = job_from_args(TextureJob, args)
     progress = Progress.from_args(args)

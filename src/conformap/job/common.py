@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from conformap._exceptions import MeshReadError, MeshWriteError, OptionError
+from conformap._ranges import image_size, in_range
 from conformap.io import output_format, read_mesh
 from conformap.io.outputs import OutputSet
 from conformap.maps.disk import DiskMap
@@ -20,6 +21,10 @@ from conformap.maps.sphere import SphereMap, SphereMapper
 DISK_FIELDS = ("quality", "refine_iterations")
 #: Formats whose spheres have FreeSurfer's radius by default.
 NEURO = ("freesurfer", "gifti")
+#: The radii a map may be written at: far from float32's and float64's limits either way.
+RADII = (1e-30, 1e30)
+#: The largest texture coordinates' scale (either sign).
+UV_SCALE = 1e6
 #: The suffix each distortion overlay gets, by format (FreeSurfer morphometry has none).
 OVERLAY_SUFFIXES = {"freesurfer": "", "gifti": ".shape.gii", "mgh": ".mgh", "npy": ".npy", "txt": ".txt"}
 #: The default image's name in reports.
@@ -74,6 +79,10 @@ class MapJob(SurfaceJob):
     write_distortion: str | None = None
     overlay_format: str = "freesurfer"
 
+    def __post_init__(self):
+        if self.radius is not None:
+            in_range("--radius", self.radius, *RADII)
+
 
 @dataclass(frozen=True, kw_only=True)
 class TextureJob(SurfaceJob):
@@ -96,6 +105,12 @@ class TextureJob(SurfaceJob):
     up_default: tuple[str, str] | None = None
     keep_attributes: bool = False
 
+    def __post_init__(self):
+        in_range("--uv-scale", self.uv_scale, -UV_SCALE, UV_SCALE, nonzero=True)
+        in_range("--uv-rotate", self.uv_rotate)
+        for shift in self.uv_shift:
+            in_range("--uv-shift", shift)
+
 
 @dataclass(frozen=True, kw_only=True)
 class FlattenJob(SurfaceJob):
@@ -115,6 +130,9 @@ class FlattenJob(SurfaceJob):
     size: tuple[int, int] = (480, 420)
     up: str | None = None
     up_default: tuple[str, str] | None = ("z", "brains' RAS coordinates put superior at +z")
+
+    def __post_init__(self):
+        image_size("--size", self.size)
 
 
 def _say(progress: Progress, stage: str) -> None:

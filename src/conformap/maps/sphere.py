@@ -209,6 +209,11 @@ class SphereMap:
         }
 
 
+#: How far from the surface a ``north_point`` may be, as a share of the bounding box's diagonal (the
+#: nearest surface point is taken: a point typed from a viewer sits a little off the triangles).
+NORTH_POINT_REACH = 0.05
+
+
 class SphereMapper:
     """Precompute everything a sphere map of one mesh needs; map with any puncture and options.
 
@@ -418,7 +423,22 @@ class SphereMapper:
         """The north pole vertex and, for ``north_point``, its face and barycentric coordinates."""
         if opts.north_point is None:
             return opts.north, None
-        face, bary = locate_on_surface(self.V, self.F, opts.north_point)
+        x = np.asarray(opts.north_point, dtype=float)
+        lo, hi = self.V.min(axis=0), self.V.max(axis=0)
+        size = float(np.linalg.norm(hi - lo))
+        away = np.maximum(np.maximum(lo - x, x - hi), 0.0)  # (per axis, from the bounding box)
+        if away.max() > NORTH_POINT_REACH * size:
+            raise OptionError(
+                f"north point {x.tolist()} is off the surface (farther than {NORTH_POINT_REACH:g} of its size, "
+                f"{size:.4g}, from its bounding box): give a point on it"
+            )
+        face, bary = locate_on_surface(self.V, self.F, x)
+        gap = float(np.linalg.norm(bary @ self.V[self.F[face]] - x))
+        if gap > NORTH_POINT_REACH * size:
+            raise OptionError(
+                f"north point {x.tolist()} is {gap:.4g} from the surface, more than {NORTH_POINT_REACH:g} of its "
+                f"size ({size:.4g}): give a point on it"
+            )
         return int(self.F[face][np.argmax(bary)]), (face, bary)
 
     def _result(self, opts, S, z, face, c, scale, info, steps) -> SphereMap:
