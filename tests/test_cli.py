@@ -458,3 +458,16 @@ def test_a_map_with_the_fast_extra_imports_no_scipy_linalg(tmp_path):
         run = subprocess.run([sys.executable, "-c", code, "map", str(DATA / "spot.obj"), "-o", str(out), "-q", *poles],
                              capture_output=True, text=True, check=True)  # fmt: skip
         assert run.stdout.splitlines()[-1] == "0 []" and out.exists()
+
+
+@pytest.mark.parametrize("command", ["map", "check", "texture"])
+def test_with_json_an_error_is_json_on_stdout_too(command, torus, tmp_path, capsys):
+    out = [] if command == "check" else ["-o", str(tmp_path / ("t.glb" if command == "texture" else "t.obj"))]
+    code = main([command, str(tmp_path / "missing.obj"), *out, "--json"])
+    assert code == 2
+    captured = capsys.readouterr()
+    error = json.loads(captured.out)["error"]
+    assert error["type"] == "MeshReadError" and "no such file" in error["message"]
+    assert captured.err.count("\n") == 1
+    assert main(["map", str(torus), "--json"]) == 2
+    assert json.loads(capsys.readouterr().out)["error"]["type"] == "GenusError"

@@ -5,7 +5,8 @@ import pytest
 
 import conformap.io as cio
 from _common import DATA
-from conformap import MeshReadError, MeshWriteError, NotTriangleMeshError, gallery, read_mesh, write_mesh
+from conformap import MeshReadError, MeshWriteError, NotTriangleMeshError, gallery, read_mesh, sphere_map, write_mesh
+from conformap._optional import installed
 from conformap.cli import main
 
 
@@ -453,3 +454,39 @@ def test_other_plys_go_to_meshio(tmp_path, monkeypatch):
         read_mesh(tmp_path / "edge.ply")
     np.testing.assert_array_equal(read_mesh(tmp_path / "w.ply").F, F)
     assert len(calls) == 1  # (w.ply, as write_mesh writes it, by records)
+
+
+def test_damaged_files_are_named_in_words_not_the_readers_exceptions(tmp_path):
+    foreign = ("IndexError", "AssertionError", "FileNotFoundError", "EOFError", "struct.error")
+    cases = {"empty.glb": b"", "lh.white": b"\xff\xff\xfe"}
+    cases["junk.gltf"] = b'{"asset": {"version": "2.0"}, "buffers": [{"uri": "model.bin", "byteLength": 10}]}'
+    expect = {"empty.glb": "empty or cut short", "lh.white": "empty or cut short", "junk.gltf": "names model.bin"}
+    for name, data in cases.items():
+        if name.endswith((".glb", ".gltf")) and not installed("trimesh"):
+            continue
+        if name == "lh.white" and not installed("nibabel"):
+            continue
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(MeshReadError) as caught:
+            read_mesh(tmp_path / name)
+        assert expect[name] in str(caught.value) and not any(f in str(caught.value) for f in foreign), caught.value
+    if installed("nibabel"):
+        gii = write_mesh(tmp_path / "a.surf.gii", *gallery.icosphere(1))
+        gii.write_text(gii.read_text().replace('Dimensionality="2"', 'Dimensionality="3"', 1))
+        with pytest.raises(MeshReadError) as caught:
+            read_mesh(gii)
+        assert "AssertionError" not in str(caught.value)
+
+
+def test_the_api_names_bad_arrays_in_its_own_errors():
+    from conformap import FaceIndexError, NotTriangleMeshError, OptionError, cotangent_laplacian, export_textured
+
+    V, F = gallery.icosphere(1)
+    with pytest.raises(NotTriangleMeshError):
+        cotangent_laplacian(V, F[:, :2])
+    with pytest.raises(FaceIndexError):
+        cotangent_laplacian(V, F + 100)  # (the compiled kernels once read out of bounds here)
+    with pytest.raises(OptionError, match="UVMesh"):
+        export_textured("x.glb", None)
+    with pytest.raises(OptionError, match="progress must be a callable"):
+        sphere_map(V, F, progress=5)

@@ -1,6 +1,7 @@
 """Nothing lost: every output checked against every input before any work, a set of files written as one."""
 
 import os
+import re
 import signal
 import stat
 
@@ -144,3 +145,37 @@ def test_an_interrupted_command_names_what_it_wrote(tmp_path, monkeypatch, capsy
     assert main(argv) == 130
     err = capsys.readouterr().err
     assert "4 files written, complete:" in err and str(tmp_path / "s.curv") in err
+
+
+def test_write_mesh_refuses_what_conformap_would_not_read_back(tmp_path):
+    V, F = gallery.icosphere(1)
+    cases = {
+        "an (n, 3) array of numbers": (V[:, :2], F),
+        "non-finite coordinates (first: [3])": (np.where(np.arange(len(V))[:, None] == 3, np.nan, V), F),
+        "faces name vertices outside 0 to 41": (V, F + 100),
+        "an (m, 3) array of integers": (V, F[:, :2]),
+    }
+    for message, (A, B) in cases.items():
+        with pytest.raises(MeshWriteError, match=re.escape(message)):
+            write_mesh(tmp_path / "w.obj", A, B)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")
+@pytest.mark.parametrize("command", [["check"], ["map", "-q"]])
+def test_a_report_to_a_full_device_is_one_line(command, tmp_path):
+    import subprocess
+    import sys
+
+    from _common import DATA
+
+    argv = [sys.executable, "-m", "conformap", command[0], str(DATA / "spot.obj"), *command[1:]]
+    with open("/dev/full", "w") as full:
+        run = subprocess.run(argv, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "No space left on device" in run.stderr
+
+
+def test_a_file_name_too_long_is_one_line(tmp_path, capsys):
+    assert main(["check", str(tmp_path / ("a" * 300 + ".obj"))]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "File name too long" in err

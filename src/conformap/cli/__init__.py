@@ -95,15 +95,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ConformapError as exc:
+        _json_error(args, exc)
         print(f"conformap {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
         print(f"conformap {args.command}: interrupted; {_what_was_written(exc)}", file=sys.stderr)
         return 130
     except BrokenPipeError:  # (the report piped into `head`, which has closed the pipe): not an error
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())  # (Python's own flush at exit would fail again)
+        _quiet_stdout()
         return 141
+    except OSError as exc:  # (the machine's, not the input's: a full disk or /dev/full for stdout, a name too long)
+        where = f" ({exc.filename})" if exc.filename else ""
+        _quiet_stdout()
+        print(f"conformap {args.command}: error: {type(exc).__name__}: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
     except Terminated as exc:
         name = signal.Signals(exc.signum).name
         print(f"conformap {args.command}: stopped by {name}; {_what_was_written(exc)}", file=sys.stderr)
@@ -111,6 +116,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _json_error(args: argparse.Namespace, exc: BaseException) -> None:
+    """With ``--json``, the error on stdout too, as JSON (``{"error": {"type": ..., "message": ...}}``)."""
+    if getattr(args, "json", False):
+        import json
+
+        try:
+            print(json.dumps({"error": {"type": type(exc).__name__, "message": str(exc)}}, indent=2), flush=True)
+        except OSError:
+            _quiet_stdout()
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at the null device: Python's own flush at exit would fail again."""
+    try:
+        sys.stdout.flush()
+    except OSError:
+        pass
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # (a test's captured stdout has no descriptor)
+        pass
 
 
 def _what_was_written(exc: BaseException) -> str:

@@ -21,7 +21,7 @@ import numpy as np
 from conformap._exceptions import ConformapError, MeshReadError, MeshWriteError, NotTriangleMeshError
 from conformap._numeric import as_float64
 from conformap._optional import require
-from conformap.io.files import MeshFile, atomic_write, write_bytes
+from conformap.io.files import MeshFile, atomic_write, unreadable, write_bytes
 
 __all__ = [
     "FORMATS",
@@ -169,7 +169,7 @@ def _read_gltf(p: Path, name: str | None) -> MeshFile:
             if isinstance(g, trimesh.Trimesh) and len(g.faces):
                 parts.append((node, geom, trimesh.transform_points(np.asarray(g.vertices), transform), g.faces))
     except Exception as exc:  # trimesh's loaders raise many types on a damaged file
-        raise MeshReadError(f"{p}: cannot read as glTF: {type(exc).__name__}: {_one_line(exc)}") from None
+        raise unreadable(p, "glTF", exc) from None
     if name is not None:
         chosen = [q for q in parts if name in (q[0], q[1])]
         if not chosen:
@@ -216,7 +216,7 @@ def _read_with_meshio(p: Path, fmt: str) -> MeshFile:
             raise NotTriangleMeshError(
                 f"{p}: holds faces that are not triangles; conformap maps triangle meshes (triangulate first)"
             ) from None
-        raise MeshReadError(f"{p}: cannot read as {fmt.upper()}: {type(exc).__name__}: {_one_line(exc)}") from None
+        raise unreadable(p, fmt.upper(), exc) from None
     tris = [c.data for c in m.cells if c.type == "triangle"]
     other = {c.type: len(c.data) for c in m.cells if c.type != "triangle"}
     if other:
@@ -390,12 +390,26 @@ def _check_binary_stl(p: Path) -> None:
 _PRECHECKS = {"stl": _check_binary_stl, "ply": _check_ply_header}
 
 
-def _one_line(exc: Exception) -> str:
-    """An exception's message on one line: numpy's loadtxt lists every bad row (a PLY whose header
-    count is wrong: 321 lines), so the first two are kept and the rest counted."""
-    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-    more = f" (and {len(lines) - 2} more)" if len(lines) > 2 else ""
-    return " ".join(lines[:2]) + more
+def _checked_arrays(p: Path, V: Any, F: Any, point_data: dict | None) -> tuple[np.ndarray, np.ndarray]:
+    """``V`` and ``F`` as arrays a file can hold and conformap read back, or a MeshWriteError naming
+    what is wrong (with counts and the first offending indices)."""
+    V, F = np.asarray(V), np.asarray(F)
+    if V.ndim != 2 or V.shape[1:] != (3,) or V.dtype.kind not in "iuf":
+        raise MeshWriteError(f"{p}: vertices must be an (n, 3) array of numbers, got shape {V.shape} of {V.dtype}")
+    if F.ndim != 2 or F.shape[1:] != (3,) or (F.size and F.dtype.kind not in "iu"):
+        raise MeshWriteError(f"{p}: faces must be an (m, 3) array of integers, got shape {F.shape} of {F.dtype}")
+    bad = np.flatnonzero(~np.isfinite(V).all(axis=1))
+    if bad.size:
+        raise MeshWriteError(f"{p}: {bad.size} vertices have non-finite coordinates (first: {bad[:5].tolist()})")
+    out = np.flatnonzero(((F < 0) | (F >= len(V))).any(axis=1)) if F.size else np.zeros(0, int)
+    if out.size:
+        raise MeshWriteError(
+            f"{p}: {out.size} faces name vertices outside 0 to {len(V) - 1} (first: {out[:5].tolist()})"
+        )
+    for name, values in (point_data or {}).items():
+        if len(np.asarray(values)) != len(V):
+            raise MeshWriteError(f"{p}: point data {name!r} has {len(values)} values for {len(V)} vertices")
+    return V, F
 
 
 def write_mesh(
@@ -432,12 +446,15 @@ def write_mesh(
     Raises
     ------
     MeshWriteError
-        If writing fails; the target is then untouched and no temporary file remains.
+        For arrays no mesh file holds (not (n, 3) vertices and (m, 3) faces, non-finite
+        coordinates, faces naming missing vertices), or if writing fails; the target is then
+        untouched and no temporary file remains.
     """
     from conformap.io import neuro
 
     p = Path(path)
     fmt = output_format(p, format)
+    V, F = _checked_arrays(p, V, F, point_data)
     meta = meta or {}
     if fmt == "freesurfer":
         return neuro.write_freesurfer(p, V, F, volume_info=meta.get("volume_info"))

@@ -10,6 +10,7 @@ import json
 import math
 import os
 import stat
+import struct
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -18,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from conformap._exceptions import MeshWriteError
+from conformap._exceptions import MeshReadError, MeshWriteError
 
 __all__ = ["MeshFile", "atomic_write", "check_writable", "write_bytes", "json_text"]
 
@@ -128,6 +129,24 @@ def read_only(p: Path) -> bool:
     """Is ``p`` a file nobody may write (no write bit in its mode), or one this user may not?"""
     mode = p.stat().st_mode
     return not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH) or not os.access(p, os.W_OK)
+
+
+def unreadable(path: str | os.PathLike, what: str, exc: BaseException) -> MeshReadError:
+    """The error for a file a reader library failed on, in words a user can act on rather than
+    the library's exception (an IndexError on an empty file, an AssertionError on a broken one)."""
+    if isinstance(exc, FileNotFoundError):
+        missing = Path(exc.filename or str(exc).strip("'\"") or "a file").name
+        why = f"it names {missing}, which is not there (a .gltf keeps its buffers beside it; a .glb holds them)"
+    elif isinstance(exc, IndexError | EOFError | struct.error) or Path(path).exists() and not Path(path).stat().st_size:
+        why = "it is empty or cut short"
+    elif isinstance(exc, AssertionError):
+        why = f"it breaks the format's rules{': ' + str(exc) if str(exc) else ''}"
+    else:
+        # (numpy's loadtxt lists every bad row, 321 lines for a PLY whose count is wrong: two kept)
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        more = f" (and {len(lines) - 2} more)" if len(lines) > 2 else ""
+        why = " ".join(lines[:2]) + more if lines else type(exc).__name__
+    return MeshReadError(f"{path}: cannot read as {what}: {why}")
 
 
 def check_writable(path: str | os.PathLike) -> Path:

@@ -106,7 +106,7 @@ def read_freesurfer(path: str | os.PathLike):
     MeshReadError
         For a truncated or otherwise unreadable file.
     """
-    from conformap.io.files import MeshFile
+    from conformap.io.files import MeshFile, unreadable
 
     fsio = require("nibabel.freesurfer.io", extra="neuro", package="nibabel", feature="reading FreeSurfer surfaces")
     try:
@@ -114,7 +114,7 @@ def read_freesurfer(path: str | os.PathLike):
             warnings.simplefilter("ignore", UserWarning)
             V, F, volume_info, stamp = fsio.read_geometry(str(path), read_metadata=True, read_stamp=True)
     except Exception as exc:  # nibabel raises ValueError, struct errors, ... on bad files
-        raise MeshReadError(f"{path}: cannot read as a FreeSurfer surface: {type(exc).__name__}: {exc}") from None
+        raise unreadable(path, "a FreeSurfer surface", exc) from None
     meta = {"volume_info": dict(volume_info) if volume_info else {}, "stamp": stamp}
     meta["structure"] = structure_of(path)
     return MeshFile(V=as_float64(V), F=np.asarray(F, dtype=np.int64), path=Path(path), format="freesurfer", meta=meta)
@@ -128,7 +128,7 @@ def read_gifti(path: str | os.PathLike):
     MeshReadError
         If the file is unreadable or holds no point set and triangles.
     """
-    from conformap.io.files import MeshFile
+    from conformap.io.files import MeshFile, unreadable
 
     nib = require("nibabel", extra="neuro", feature="reading GIFTI surfaces")
     try:
@@ -136,7 +136,7 @@ def read_gifti(path: str | os.PathLike):
         points = [d for d in img.darrays if d.intent == nib.nifti1.intent_codes["NIFTI_INTENT_POINTSET"]]
         tris = [d for d in img.darrays if d.intent == nib.nifti1.intent_codes["NIFTI_INTENT_TRIANGLE"]]
     except Exception as exc:
-        raise MeshReadError(f"{path}: cannot read as GIFTI: {type(exc).__name__}: {exc}") from None
+        raise unreadable(path, "GIFTI", exc) from None
     if len(points) != 1 or len(tris) != 1:
         raise MeshReadError(
             f"{path}: a GIFTI surface needs one point set and one triangle array; found {len(points)} and {len(tris)}"

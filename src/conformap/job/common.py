@@ -158,9 +158,8 @@ def check_output_path(
 
 def checked_output(output: str | None, input_path: str, forced: str | None = None) -> str | None:
     """The format ``output`` is written in (None without an output), after :func:`check_output_path`."""
-    fmt = None if output is None else output_format(output, forced)
-    check_output_path(output, input_path)
-    return fmt
+    check_output_path(output, input_path)  # (first: a folder given as the output is said so)
+    return None if output is None else output_format(output, forced)
 
 
 def read_surface(job: SurfaceJob):

@@ -198,8 +198,8 @@ def run_map(job: MapJob, progress: Progress = None) -> list[dict[str, Any]]:
     Every output is checked before the mesh is read, and again by its piece's name once the
     pieces are known; all are written together at the end (:class:`conformap.io.outputs.OutputSet`).
     """
-    fmt = None if job.output is None else output_format(job.output, job.format)
     _plan_piece(OutputSet([job.input]), job, None, 1, True)  # (the checks, before any work)
+    fmt = None if job.output is None else output_format(job.output, job.format)
     _say(progress, "read")
     mf = read_surface(job)
     parts = prepared_pieces(job, mf)

@@ -6,6 +6,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from conformap.backend import resolve_backend
+from conformap.mesh.checks import check_arrays
 from conformap.mesh.geometry import corner_products, vertex_areas
 from conformap.mesh.topology import distinct_pairs
 
@@ -63,8 +64,7 @@ def cotangent_laplacian(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     >>> bool(np.allclose(D.toarray()[0], np.array([4, 0, -1, -1, -1, -1]) / np.sqrt(3)))
     True
     """
-    V = np.asarray(V, dtype=float)
-    F = np.asarray(F)
+    V, F = check_arrays(V, F)  # (shapes and indices: the compiled kernels trust both)
     return edge_weight_laplacian(F, 0.5 * cotangents(V, F), len(V))
 
 

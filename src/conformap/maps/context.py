@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from conformap._exceptions import OptionError
 from conformap._numeric import fixed_sample, inverse_permutation
 from conformap.backend import Backend, resolve_backend
 from conformap.linalg.geodesic import HeatGeodesics
@@ -26,6 +27,20 @@ from conformap.refine.spaces import SPHERE, SphereSpace
 #: The angle gauge's objective is evaluated on a fixed sample of at most this many faces:
 #: enough to fix three parameters, and it keeps each evaluation of the search cheap on large meshes.
 ANGLE_GAUGE_FACES = 20000
+
+
+def _silent(name: str) -> None:
+    """The progress callback when none is given."""
+
+
+def progress_callback(progress: Any) -> Callable[[str], None]:
+    """A map's ``progress``, or one that says nothing for None; an OptionError for something that
+    cannot be called."""
+    if progress is None:
+        return _silent
+    if not callable(progress):
+        raise OptionError(f"progress must be a callable taking a stage's name, got {type(progress).__name__}")
+    return progress
 
 
 class _Numbering:

@@ -35,7 +35,7 @@ from conformap._numeric import inverse_permutation
 from conformap.linalg.factor import SPDFactor
 from conformap.linalg.laplacian import cotangent_laplacian, edge_weight_laplacian
 from conformap.linalg.solve import solve_dirichlet
-from conformap.maps.context import MapContext
+from conformap.maps.context import MapContext, progress_callback
 from conformap.maps.options import MapOptions, refine_schedule
 from conformap.maps.stages import mean_error_stage, refine_stage
 from conformap.maps.steps import Step, StepKind
@@ -387,12 +387,12 @@ def disk_map(
         refine_iterations = DISK_FAST_STEPS
     opts = MapOptions(quality=quality, refine_iterations=refine_iterations)
     caps = refine_schedule(opts)
-    say = progress or (lambda name: None)
+    say = progress_callback(progress)
     t0 = time.perf_counter()
     say("validate")
     V, F, report = check_mesh(V, F, target="disk")
     if not report.n_boundary_loops:
-        raise OptionError("the surface is closed (no boundary loop): map it to the sphere (sphere_map)")
+        raise OptionError("the surface is closed (no boundary loop): a closed surface maps to the sphere")
     loop = boundary_loops(F)[0]
     t1 = time.perf_counter()
     say("laplacian")

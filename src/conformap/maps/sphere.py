@@ -35,7 +35,7 @@ from conformap.backend import resolve_backend
 from conformap.linalg.factor import from_lower_triangle
 from conformap.linalg.laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from conformap.linalg.solve import LaplacianSolver, SolveInfo, resolve_solver
-from conformap.maps.context import MapContext
+from conformap.maps.context import MapContext, progress_callback
 from conformap.maps.gauge import AreaGauge, PoleGauge, gauge_for, locate_on_surface
 from conformap.maps.options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
 from conformap.maps.stages import (
@@ -265,7 +265,7 @@ class SphereMapper:
         #: What the mapper's solves and refinements run on, resolved once (:mod:`conformap.backend`).
         self.backend = resolve_backend()
         resolve_solver(solver, 0, self.backend)  # ... and "amg" without pyamg a MissingDependencyError
-        say = progress or _silent
+        say = progress_callback(progress)
         t0 = time.perf_counter()
         say("validate")
         self.V, self.F_input, self.report = check_mesh(V, F)
@@ -361,7 +361,7 @@ class SphereMapper:
             face = default_puncture(ctx.V, ctx.F, ring, rank=ctx.face_order)
         else:
             face = ctx.context_face(opts.puncture)
-        say = progress or _silent
+        say = progress_callback(progress)
         say("solve")
         with _thin_triangles_named(ctx.V, ctx.F, ctx.face_order):
             z, info, solved = solve_stage(ctx, face, opts.literal_orientation)
@@ -501,10 +501,6 @@ def _thin_triangles_named(V: np.ndarray, F: np.ndarray, face_order: np.ndarray |
             f"the thinnest: faces {', '.join(map(str, named))}, quality {q[worst[0]]:.1e}), whose cotangent weights "
             "no solver can take: collapse or remove them (merge their nearly coincident vertices), then map again"
         ) from None
-
-
-def _silent(name: str) -> None:
-    """The progress callback when none is given."""
 
 
 def sphere_map(V: Any, F: Any, *, options: MapOptions | None = None, **kw: Any) -> SphereMap:

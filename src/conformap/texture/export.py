@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from conformap._exceptions import MeshWriteError
+from conformap._exceptions import MeshWriteError, OptionError
 from conformap._optional import require
 from conformap.io import mesh_suffix
 from conformap.io.files import write_bytes
@@ -124,6 +124,8 @@ def export_textured(
     ...     [f.name for f in files]
     ['ball.glb', 'ball.vertex_map.txt']
     """
+    if not isinstance(t, UVMesh):
+        raise OptionError(f"export_textured needs a UVMesh (from conformap.texture_mesh), got {type(t).__name__}")
     p = Path(path)
     if img is None:
         from conformap.texture import photo_texture
