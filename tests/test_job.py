@@ -51,3 +51,29 @@ def test_batch_tasks_run_side_by_side_and_print_nothing(ball, tmp_path, capsys):
     assert rows["a"]["angle_mean"] == rows["b"]["angle_mean"]
     assert rows["bad"]["status"] == "failed" and rows["bad"]["error"].startswith("GenusError: ")
     assert capsys.readouterr() == ("", "")
+
+
+def test_a_default_map_of_a_good_mesh_has_no_warning(tmp_path):
+    # a preset's budget is its design: a pass stopped by it is no warning
+    from conformap.job import map_warnings
+
+    src = write_mesh(tmp_path / "b.obj", *gallery.bumpy_sphere(3))
+    (rep,) = run_map(MapJob(input=str(src)))
+    assert any(s["stopped"] == "iterations" for s in rep["steps"]) and rep["warnings"] == []
+    typical = {"flipped": 0, "angle_max": 20.0, "angle_p99": 8.0}
+    assert map_warnings(typical) == []
+    assert "worst corner is 116 deg off" in map_warnings(dict(typical, angle_max=116.0))[0]
+    assert map_warnings(dict(typical, flipped=3))[0] == "3 triangles are still flipped"
+
+
+def test_a_changed_input_and_a_crowded_texture_warn(tmp_path):
+    from conformap.job import TextureJob, run_texture
+
+    src = write_mesh(tmp_path / "h.obj", *gallery.hemisphere(3))
+    (rep,) = run_map(MapJob(input=str(src), target="sphere", fill_holes=-1))
+    assert any("changed before its map" in w for w in rep["warnings"])
+    V, F = gallery.bumpy_sphere(3)
+    V = V * [1.0, 1.0, 6.0]  # (a long spindle: the conformal map crowds its tips)
+    spindle = write_mesh(tmp_path / "s.obj", V, F)
+    rep = run_texture(TextureJob(input=str(spindle), output=str(tmp_path / "s.obj.glb"), image=None, checker=True))
+    assert any("texture cannot show it" in w for w in rep["warnings"]), rep["warnings"]

@@ -213,9 +213,7 @@ def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[s
     """Everything a map's report holds, as JSON-ready values."""
     d = m.to_dict()
     d["distortion"] = m.distortion()
-    d["warnings"] = budget_warnings(m.steps)
-    if d["distortion"]["flipped"] and getattr(m, "method", None) == "conformal":
-        d["warnings"].insert(0, f"{d['distortion']['flipped']} triangles are still flipped")
+    d["warnings"] = map_warnings(d["distortion"], getattr(m, "method", "conformal"))
     d["notes"] = list(notes or [])
     if isinstance(m, DiskMap):
         return d
@@ -231,15 +229,23 @@ def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[s
     return d
 
 
-def budget_warnings(steps) -> list[str]:
-    """The warning of a map's steps (:class:`~conformap.Step`): refinements stopped by their budget."""
+#: A worst corner needs a look where it is off by more than this many degrees ...
+WORST_CORNER_DEG = 60.0
+#: ... and this many times the 99th percentile of the corners' errors (the mesh's typical worst).
+WORST_OVER_P99 = 3.0
+
+
+def map_warnings(dist: Mapping[str, float], method: str = "conformal") -> list[str]:
+    """What in a map's figures needs a look: triangles still flipped, and a worst corner far above the
+    mesh's typical one. (A preset's step budget is its design: a pass stopped by it is no warning.)"""
     out = []
-    spent = [st.name for st in steps if st.stopped == "iterations" and st.kept]
-    if spent:
+    if dist["flipped"] and method == "conformal":
+        out.append(f"{dist['flipped']} triangles are still flipped")
+    worst, p99 = dist["angle_max"], dist["angle_p99"]
+    if worst > WORST_CORNER_DEG and worst > WORST_OVER_P99 * p99:
         out.append(
-            f"{len(spent)} refinement pass{'es' if len(spent) > 1 else ''} ({', '.join(spent)}) stopped at "
-            "the step budget, not converged: more steps would lower the angle error further "
-            "(--quality best, or --refine-iterations N)"
+            f"the worst corner is {worst:.0f} deg off, {worst / p99:.0f} times the 99th percentile "
+            f"({p99:.1f} deg): a sliver of the mesh or a spot the map crowds"
         )
     return out
 

@@ -210,6 +210,10 @@ def run_map(job: MapJob, progress: Progress = None) -> list[dict[str, Any]]:
             m = sphere_or_disk(job, piece.V, piece.F, progress)
             _say(progress, "measure distortion")
             rep = map_report(m, [*mf.notes, *piece.notes])
+            if piece.faces_changed or piece.holes or piece.handles:
+                rep["warnings"].append(
+                    "the input was changed before its map (see the notes): the map is the changed surface's"
+                )
             if piece.label:
                 rep["piece"] = piece.to_dict()
             if files.mesh is not None:

@@ -93,6 +93,29 @@ def texture_report(t: tx.UVMesh) -> dict[str, Any]:
     }
 
 
+#: The share of a surface's area that may be crowded past what its texture shows before a texture warns.
+STARVED_SHARE = 0.1
+#: A triangle is crowded where its share of the image is below this fraction of its share of the surface.
+CROWDED = 1.0 / 25.0
+
+
+def texel_starved_share(t: tx.UVMesh, shape: tuple[int, ...]) -> float:
+    """The share of the surface's area in triangles the map crowds (their share of the image under
+    :data:`CROWDED` of their share of the surface) to less than one texel of an image of ``shape``
+    (rows, columns, ...): the texture cannot show them. (Small triangles of a fine mesh, not
+    crowded, are not counted: the image is spread over them as evenly as over the rest.)"""
+    uv = t.UV[t.F]
+    a, b = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    image = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    P = np.asarray(t.V, dtype=float)[t.F]
+    area = 0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
+    total, covered = float(area.sum()), float(image.sum())
+    if total <= 0 or covered <= 0:
+        return 0.0
+    starved = (image * shape[0] * shape[1] < 1.0) & (image / covered < CROWDED * area / total)
+    return float(area[starved].sum() / total)
+
+
 def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
     """Run a :class:`TextureJob`: the textured files written, and the map's report."""
     from conformap.texture.export import TEXTURED_FORMATS, export_textured, textured_paths, uv_into_obj
@@ -118,6 +141,13 @@ def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
     else:
         files = export_textured(job.output, t, img, keep=keep, up=up)
     rep = map_report(m, mf.notes)
+    starved = texel_starved_share(t, img.shape)
+    if starved > STARVED_SHARE:
+        rep["warnings"].append(
+            f"the map crowds {100 * starved:.1f}% of the surface's area to less than one texel of the "
+            f"{img.shape[1]}x{img.shape[0]} image a triangle: the texture cannot show it there "
+            "(a larger image, or --normalize area)"
+        )
     if Path(job.output).suffix.lower() in (".glb", ".gltf") and up != "y":
         rep["notes"].append(f"glTF is +Y up: the surface's +{up} is written as +Y and its front as +Z")
     rep.update(texture=name, **trep, output=[str(f) for f in files], up=up, up_reason=up_why)
