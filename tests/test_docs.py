@@ -82,7 +82,7 @@ def test_synopses_match_the_parsers():
         said = set(re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", text))
         actions = [a for a in parsers[name]._actions if a.option_strings]
         actions = [a for a in actions if "-h" not in a.option_strings]
-        # (an old spelling is left out where it is one; flatten's --pole is its own option)
+        # (an old spelling is left out where it is one)
         flags = {f for a in actions for f in a.option_strings if ALIASES.get(f) != a.dest}
         missing = [a.option_strings for a in actions if not said & set(a.option_strings)]
         assert said <= flags and not missing, (

@@ -130,8 +130,8 @@ def test_flatten_bad_overlay_or_pole_is_one_line_and_writes_nothing(spot, tmp_pa
     assert main(["flatten", str(spot), "-o", str(out), "--overlay", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "10" in err and "2930" in err and err.count("\n") == 1
-    assert main(["flatten", str(spot), "-o", str(out), "--pole", "99999"]) == 2
-    assert "--pole 99999" in capsys.readouterr().err
+    assert main(["flatten", str(spot), "-o", str(out), "--turn-north", "99999"]) == 2
+    assert "--turn-north 99999" in capsys.readouterr().err
     assert not out.exists() and sorted(tmp_path.iterdir()) == sorted([spot, bad])
 
 

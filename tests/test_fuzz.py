@@ -324,7 +324,7 @@ _NUMERIC_OPTIONS = [
     ("render", "--size", 2, False),
     ("render", "--view", 1, False),
     ("flatten", "--size", 2, False),
-    ("flatten", "--pole", 1, False),
+    ("flatten", "--turn-north", 1, False),
     ("gallery", "--size", 2, False),
     ("demo", "--subdivisions", 1, False),
     ("batch", "--workers", 1, False),

@@ -85,7 +85,7 @@ def test_map_writes_a_freesurfer_sphere_of_radius_100(brain, tmp_path, capsys):
     src = write_mesh(tmp_path / "lh.white", V, F, format="freesurfer", meta={"volume_info": VOLUME_INFO})
     obj = write_mesh(tmp_path / "white.obj", V.astype(np.float32).astype(float), F)
     out = tmp_path / "lh.sphere"
-    assert main(["map", str(src), "-o", str(out), "-q"]) == 0
+    assert main(["map", str(src), "-o", str(out)]) == 0
     assert f"wrote:             {out}" in capsys.readouterr().out
     mf = read_mesh(out)
     assert mf.format == "freesurfer"

@@ -162,7 +162,7 @@ def test_write_mesh_refuses_what_conformap_would_not_read_back(tmp_path):
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")
-@pytest.mark.parametrize("command", [["check"], ["map", "-q"]])
+@pytest.mark.parametrize("command", [["check"], ["map", "--quality", "fast"]])
 def test_a_report_to_a_full_device_is_one_line(command, tmp_path):
     import subprocess
     import sys
@@ -173,6 +173,14 @@ def test_a_report_to_a_full_device_is_one_line(command, tmp_path):
     with open("/dev/full", "w") as full:
         run = subprocess.run(argv, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
     assert run.returncode == 2 and run.stderr.count("\n") == 1 and "No space left on device" in run.stderr
+
+
+def test_quiet_prints_warnings_alone(tmp_path, capsys):
+    # -q as in pip and git: no report, no progress; a warning still on stderr
+    src = write_mesh(tmp_path / "h.obj", *gallery.hemisphere(3))
+    assert main(["map", str(src), "-o", str(tmp_path / "s.obj"), "--target", "sphere", "--fill-holes", "-q"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("warning: the input was changed")
 
 
 def test_a_file_name_too_long_is_one_line(tmp_path, capsys):

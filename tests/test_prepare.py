@@ -89,7 +89,7 @@ def test_map_picks_the_disk_for_one_loop_and_says_so(tmp_path, capsys):
     V, F = gallery.face_patch(8)
     src = _obj(tmp_path / "face.obj", V, F)
     out = tmp_path / "disk.obj"
-    assert main(["map", src, "-o", str(out), "-q"]) == 0
+    assert main(["map", src, "-o", str(out)]) == 0
     text = capsys.readouterr().out
     assert "target:            the unit disk" in text and "wrote:" in text
     res = read_mesh(out)

@@ -31,6 +31,11 @@ def subcommands() -> dict:
     return {name: importlib.import_module(f".{name}", __name__) for name in SUBCOMMAND_NAMES}
 
 
+def _plain(doc: str | None) -> str | None:
+    """A module docstring as help text: without reStructuredText's double backticks."""
+    return None if doc is None else doc.replace("``", "")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse's parser whose usage errors are one line (and exit 2), as every other error is."""
 
@@ -44,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(
         prog="conformap",
-        description="Conformal maps of closed genus-0 triangle surfaces onto the unit sphere.",
+        description="Conformal maps of triangle surfaces: closed genus-0 ones onto the unit sphere, disks "
+        "(one boundary loop) onto the unit disk or the plane; textures, flat maps and figures from them.",
     )
     parser.add_argument("--version", action="version", version=f"conformap {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -54,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(
             name,
             help=mod.HELP,
-            description=mod.__doc__,
+            description=_plain(mod.__doc__),
             epilog=epilog,
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )

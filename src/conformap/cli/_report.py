@@ -11,6 +11,8 @@ from typing import Any
 from conformap.cli._steps import step_lines
 from conformap.io.files import json_text
 
+#: Seconds of the kernels' build (or load) from which the stage times show it as a stage of its own.
+KERNELS_SHOWN = 0.05
 #: Seconds since the last progress line before a refinement step gets a line of its own.
 STEP_LINE_SECONDS = 1.0
 
@@ -89,7 +91,7 @@ def add_progress_args(p: argparse.ArgumentParser) -> None:
     """``-v``, ``-q`` and ``--profile``, the same for every command that maps."""
     g = p.add_mutually_exclusive_group()
     g.add_argument("-v", "--verbose", action="store_true", help="print progress on stderr (default on a terminal)")
-    g.add_argument("-q", "--quiet", action="store_true", help="no progress lines, even on a terminal")
+    g.add_argument("-q", "--quiet", action="store_true", help="print errors and warnings only: no progress, no report")
     p.add_argument(
         "--profile", action="store_true", help="print each stage's seconds and peak memory on stderr at the end"
     )
@@ -128,10 +130,15 @@ def glossary() -> str:
     return "the report's figures:\n" + "\n".join(items)
 
 
-def print_map_reports(reports: list[dict[str, Any]], as_json: bool) -> None:
-    """Several pieces' reports: a JSON list, or each report under its piece's label."""
+def print_map_reports(reports: list[dict[str, Any]], as_json: bool, quiet: bool = False) -> None:
+    """Several pieces' reports: a JSON list, or each report under its piece's label (``quiet``: their
+    warnings alone, on stderr)."""
     if as_json:
         print(json_text(reports))
+        return
+    if quiet:
+        for rep in reports:
+            _print_warnings(rep)
         return
     for i, rep in enumerate(reports):
         print(("\n" if i else "") + f"piece:             {rep['piece']['label']}")
@@ -203,9 +210,18 @@ def print_disk_report(rep: dict[str, Any]) -> None:
     print("\n".join(lines + _tail(rep)))
 
 
-def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
+def _print_warnings(rep: dict[str, Any]) -> None:
+    for w in rep.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
+
+
+def print_map_report(rep: dict[str, Any], as_json: bool, quiet: bool = False) -> None:
+    """A map's report on stdout, or JSON; ``quiet`` (``-q``, as in pip and git): its warnings alone, on stderr."""
     if as_json:
         print(json_text(rep))
+        return
+    if quiet:
+        _print_warnings(rep)
         return
     if rep.get("target") in ("disk", "plane"):
         print_disk_report(rep)
@@ -245,5 +261,7 @@ def print_map_report(rep: dict[str, Any], as_json: bool) -> None:
 def stage_times(rep: dict[str, Any]) -> str:
     """The seconds of every stage, in order: the mapper's set-up, then each step of the map."""
     setup = [(k, rep["timings"][k]) for k in ("validate", "laplacian", "factor") if k in rep["timings"]]
+    if rep["timings"].get("kernels", 0.0) >= KERNELS_SHOWN:  # (the first map on a machine builds them)
+        setup.insert(0, ("compile kernels", rep["timings"]["kernels"]))
     steps = [(s["name"], s["seconds"]) for s in rep["steps"]]
     return ", ".join(f"{name} {sec:.2f}" for name, sec in setup + steps) + " s"

@@ -10,7 +10,7 @@ import argparse
 
 from conformap._exceptions import MeshError
 from conformap.cli._options import add_scene_mesh_arg, read_input
-from conformap.io import FORMATS
+from conformap.io import READABLE
 from conformap.io.files import json_text
 from conformap.mesh.checks import validate
 from conformap.mesh.problems import MeshReport, Problem
@@ -19,7 +19,7 @@ HELP = "check a mesh's validity and topology (closed or disk-like)"
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)})")
+    p.add_argument("input", help=f"input mesh: {READABLE}")
     add_scene_mesh_arg(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
 

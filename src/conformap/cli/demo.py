@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     notes = [f"built-in surface: gallery.bumpy_sphere({args.subdivisions})"]
     if not args.output:
         rep = map_report(sphere_map(V, F), notes)
-        print_map_report(rep, args.json)
+        print_map_report(rep, args.json, args.quiet)
         return 0
     from conformap.job import PHOTO, texture_report, upright_poles
     from conformap.render import render_surface
@@ -75,5 +75,5 @@ def run(args: argparse.Namespace) -> int:
     files.append(out / "demo.png")
     rep = map_report(m, notes)
     rep.update(texture=PHOTO, **texture_report(t), output=[str(f) for f in files])
-    print_map_report(rep, args.json)
+    print_map_report(rep, args.json, args.quiet)
     return 0

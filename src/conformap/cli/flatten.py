@@ -4,7 +4,8 @@ as a mesh (z = 0) for other tools.
 
 The flat map is a projection of the sphere (latlong: longitude and latitude; mollweide: equal-area;
 stereographic: conformal, the north hemisphere inside the unit circle). The sphere is oriented like the
-surface (a brain's superior side at the north); ``--pole V`` turns vertex V to the north instead.
+surface (a brain's superior side at the north); ``--turn-north V`` turns vertex V to the flat map's
+north instead (the map itself unchanged; ``--north V`` puts V at the map's own north pole).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import argparse
 from conformap.cli._options import add_map_options, add_scene_mesh_arg, job_from_args
 from conformap.cli._report import Progress, add_progress_args, print_map_report
 from conformap.cli._texture import add_up_arg
-from conformap.io import FORMATS
+from conformap.io import FORMATS, READABLE
 from conformap.job import FlattenJob, run_flatten
 from conformap.texture.flatten import PROJECTIONS
 
@@ -24,7 +25,7 @@ HELP = "flatten a surface through its sphere: a three-panel image and a flat mes
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", help="input mesh")
+    p.add_argument("input", help=f"input mesh: {READABLE}")
     add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help="output PNG")
     p.add_argument(
@@ -36,7 +37,12 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--name", help="the values' name for the colour bar (default: the overlay's file name)")
     p.add_argument("--units", default=None, help="the values' units for the colour bar, e.g. mm")
     p.add_argument("--projection", choices=PROJECTIONS, default="latlong", help="flat map projection (default latlong)")
-    p.add_argument("--pole", type=int, metavar="V", help="turn vertex V to the flat map's north (top or centre)")
+    p.add_argument(
+        "--turn-north",
+        type=int,
+        metavar="V",
+        help="turn the sphere so vertex V is the flat map's north (top or centre), the map itself unchanged",
+    )
     add_up_arg(p, "for the views and the flat map's north", default=("z", "brains' RAS coordinates put superior at +z"))
     p.add_argument(
         "--mesh",
@@ -54,5 +60,5 @@ def run(args: argparse.Namespace) -> int:
     progress = Progress.from_args(args)
     rep = run_flatten(job_from_args(FlattenJob, args), progress)
     progress.finish()
-    print_map_report(rep, args.json)
+    print_map_report(rep, args.json, args.quiet)
     return 0

@@ -6,7 +6,7 @@ import argparse
 
 from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
 from conformap.cli._report import Progress, add_progress_args, print_map_report, print_map_reports
-from conformap.io import FORMATS, WRITE_FORMATS
+from conformap.io import READABLE, WRITE_FORMATS
 from conformap.job import OVERLAY_SUFFIXES, MapJob, run_map
 
 #: --help ends with the glosses of the report's figures.
@@ -15,7 +15,7 @@ HELP = "map a mesh to the sphere (closed) or the disk (one boundary loop)"
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)}, .gii, or a FreeSurfer surface such as lh.white)")
+    p.add_argument("input", help=f"input mesh: {READABLE}")
     add_scene_mesh_arg(p)
     p.add_argument(
         "-o",
@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     reports = run_map(job_from_args(MapJob, args), progress)
     progress.finish()
     if len(reports) == 1:
-        print_map_report(reports[0], args.json)
+        print_map_report(reports[0], args.json, args.quiet)
     else:
-        print_map_reports(reports, args.json)
+        print_map_reports(reports, args.json, args.quiet)
     return 0

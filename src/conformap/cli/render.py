@@ -14,6 +14,7 @@ from conformap._ranges import image_size
 from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
 from conformap.cli._report import Progress, add_progress_args, print_map_report
 from conformap.cli._texture import add_image_args, add_up_arg
+from conformap.io import READABLE
 from conformap.io.files import json_text
 from conformap.job import (
     TextureJob,
@@ -48,7 +49,7 @@ def parse_view(text: str):
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", help="input mesh")
+    p.add_argument("input", help=f"input mesh: {READABLE}")
     add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help="output PNG")
     add_image_args(p, scalar=True)
@@ -79,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     progress.finish()
     rep.update(up=up, up_reason=up_why, output=[str(args.output)])
     if not args.scalar:
-        print_map_report(rep, args.json)
+        print_map_report(rep, args.json, args.quiet)
     elif args.json:
         print(json_text(rep))
     else:

@@ -11,7 +11,7 @@ import argparse
 
 from conformap.cli._options import add_scene_mesh_arg, read_input
 from conformap.cli._report import Progress, add_progress_args
-from conformap.io import FORMATS, WRITE_FORMATS, write_mesh
+from conformap.io import READABLE, WRITE_FORMATS, write_mesh
 from conformap.io.files import json_text
 from conformap.job import checked_output
 from conformap.mesh.checks import validate
@@ -23,7 +23,7 @@ HELP = "repair a mesh (duplicates, degenerate faces, orientation, pinched vertic
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", help=f"input mesh ({', '.join(FORMATS)}, .gii, or a FreeSurfer surface)")
+    p.add_argument("input", help=f"input mesh: {READABLE}")
     add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help="the repaired mesh; OUTPUT.vertex_map.txt beside it")
     p.add_argument("--format", choices=WRITE_FORMATS, help="write this format whatever the output's name")

@@ -12,6 +12,7 @@ import argparse
 from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
 from conformap.cli._report import Progress, add_progress_args, print_map_report
 from conformap.cli._texture import add_image_args, add_up_arg
+from conformap.io import READABLE
 from conformap.job import TextureJob, run_texture
 from conformap.texture.export import TEXTURED_FORMATS
 
@@ -21,7 +22,7 @@ HELP = "write a textured mesh (.glb, .obj, .ply)"
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", help="input mesh")
+    p.add_argument("input", help=f"input mesh: {READABLE}")
     add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help=f"output ({', '.join(TEXTURED_FORMATS)})")
     add_image_args(p)
@@ -42,5 +43,5 @@ def run(args: argparse.Namespace) -> int:
     progress = Progress.from_args(args)
     rep = run_texture(job_from_args(TextureJob, args), progress)
     progress.finish()
-    print_map_report(rep, args.json)
+    print_map_report(rep, args.json, args.quiet)
     return 0

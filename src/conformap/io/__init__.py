@@ -39,6 +39,8 @@ __all__ = [
 FORMATS: dict[str, str] = {".obj": "obj", ".ply": "ply", ".off": "off", ".stl": "stl"}
 #: glTF's suffixes: read (through trimesh, the texture extra), written textured by ``conformap texture``.
 GLTF_SUFFIXES = (".glb", ".gltf")
+#: What :func:`read_mesh` reads, in words (the commands' help says it).
+READABLE = "OBJ, PLY, OFF, STL, GIFTI (.gii, .gii.gz), a FreeSurfer surface (lh.white, ...) or glTF (.glb, .gltf)"
 #: Every format ``write_mesh`` can be told to write (``format=``, ``conformap map --format``).
 WRITE_FORMATS = (*FORMATS.values(), "freesurfer", "gifti")
 

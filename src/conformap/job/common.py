@@ -116,7 +116,7 @@ class TextureJob(SurfaceJob):
 class FlattenJob(SurfaceJob):
     """``conformap flatten``: the surface, its sphere and its flat map in one image (and the flat mesh).
 
-    Coloured by ``overlay`` (a per-vertex file) or the input's mean curvature; ``pole`` turns a
+    Coloured by ``overlay`` (a per-vertex file) or the input's mean curvature; ``turn_north`` turns a
     vertex to the flat map's north; ``mesh`` also writes the flat map as a mesh with z = 0.
     """
 
@@ -125,7 +125,7 @@ class FlattenJob(SurfaceJob):
     name: str | None = None
     units: str | None = None
     projection: str = "latlong"
-    pole: int | None = None
+    turn_north: int | None = None
     mesh: str | None = None
     size: tuple[int, int] = (480, 420)
     up: str | None = None

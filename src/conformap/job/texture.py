@@ -183,8 +183,8 @@ def _flatten(job: FlattenJob, progress: Progress, outs: OutputSet, png: Path, fl
     _say(progress, "read")
     mf = read_surface(job)
     n = len(mf.V)
-    if job.pole is not None and not 0 <= job.pole < n:
-        raise OptionError(f"--pole {job.pole}: the mesh has vertices 0 to {n - 1}")
+    if job.turn_north is not None and not 0 <= job.turn_north < n:
+        raise OptionError(f"--turn-north {job.turn_north}: the mesh has vertices 0 to {n - 1}")
     if job.overlay:
         values = load_scalars(job.overlay, n)
         name = job.name or Path(job.overlay).name
@@ -197,7 +197,7 @@ def _flatten(job: FlattenJob, progress: Progress, outs: OutputSet, png: Path, fl
     up, why = resolved_up(job, mf)
     R = up_rotation(up)  # (the views and the flat map see the surface and its sphere turned up to +z alike)
     V, S = mf.V @ R.T, m.S @ R.T
-    S = S if job.pole is None else S @ pole_rotation(S, job.pole).T
+    S = S if job.turn_north is None else S @ pole_rotation(S, job.turn_north).T
     rep = map_report(m, mf.notes)
     rep.update(up=up, up_reason=why)
     written = []
@@ -229,7 +229,7 @@ def _flatten(job: FlattenJob, progress: Progress, outs: OutputSet, png: Path, fl
     rep.update(
         output=written,
         projection=job.projection,
-        pole=job.pole,
+        turn_north=job.turn_north,
         overlay=label,
         overlay_range=[float(finite.min()), float(finite.max())] if finite.size else None,
     )

@@ -257,9 +257,9 @@ CLI_FIELDS: dict[str, dict[str, Any]] = {
     "quality": {
         "flag": "--quality",
         "choices": QUALITIES,
-        "help": "how much refinement --method conformal does: fast (4 steps, one pass; 9 for a disk map), "
-        "balanced (50; the default) or best (250); with --normalize area 19, 70, 350; each then polishes its "
-        "worst corners",
+        "help": "fast: a quick preview (a few refinement steps); balanced (the default): the map for most "
+        "uses; best: the least angle error, for figures and measurements (about five times balanced's "
+        "refinement); each polishes its worst corners (budgets: the documentation's tuning page)",
     },
     "refine_iterations": {
         "flag": "--refine-iterations",
@@ -278,7 +278,8 @@ CLI_FIELDS: dict[str, dict[str, Any]] = {
         "flag": "--puncture",
         "type": int,
         "metavar": "FACE",
-        "help": "face index that goes to the north pole",
+        "help": "the face the paper's map punctures (its stereographic pole: north with --method paper; "
+        "the default map's gauge then moves it); default: one chosen from the mesh",
     },
     "north": {
         "flag": "--north",

@@ -262,10 +262,12 @@ class SphereMapper:
         progress: Callable[[str], None] | None = None,
     ):
         MapOptions(solver=solver)  # an unknown solver is an OptionError before any work
-        #: What the mapper's solves and refinements run on, resolved once (:mod:`conformap.backend`).
+        say = progress_callback(progress)
+        tk = time.perf_counter()
+        #: What the mapper's solves and refinements run on, resolved once (:mod:`conformap.backend`;
+        #: the first map on a machine builds the compiled kernels here: timings' "kernels").
         self.backend = resolve_backend()
         resolve_solver(solver, 0, self.backend)  # ... and "amg" without pyamg a MissingDependencyError
-        say = progress_callback(progress)
         t0 = time.perf_counter()
         say("validate")
         self.V, self.F_input, self.report = check_mesh(V, F)
@@ -306,7 +308,7 @@ class SphereMapper:
             vertex_order=vertex_order,
             backend=self.backend,
         )
-        self.timings = {"validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
+        self.timings = {"kernels": t0 - tk, "validate": t1 - t0, "laplacian": t2 - t1, "factor": t3 - t2}
 
     def map(
         self,
