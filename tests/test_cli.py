@@ -129,6 +129,8 @@ def test_failed_map_keeps_an_existing_output(torus, tmp_path):
             "--uv-shift: 'nan' is not a finite number",
         ),
         (["map", "{spot}", "--bogus"], "unrecognized arguments: --bogus (see conformap --help)"),
+        (["map", "{spot}", "--boundary", "arclength"], "--boundary arclength applies to disk maps"),
+        (["map", "{spot}", "--overlay-format", "gifti"], "--overlay-format says how --write-distortion writes"),
     ],
 )
 def test_user_mistakes_are_one_line_and_exit_2(argv, msg, spot, tmp_path, capsys):

@@ -72,7 +72,6 @@ def add_surface_options(p: argparse.ArgumentParser, *, pieces: bool = True) -> N
     g.add_argument(
         "--boundary",
         choices=("conformal", "arclength"),
-        default="conformal",
         help="disk maps: the boundary slides along the circle as the refinement lowers the angle error "
         "(conformal, default) or stays where arc length puts it",
     )

@@ -47,7 +47,6 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--overlay-format",
         choices=OVERLAY_SUFFIXES,
-        default="freesurfer",
         help="format of those overlays (default freesurfer morphometry, as lh.curv)",
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON")

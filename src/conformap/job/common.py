@@ -47,15 +47,16 @@ class SurfaceJob:
         glTF input: the one mesh of the scene to read.
     target : {"auto", "sphere", "disk", "plane"}
         ``auto``: the disk for a surface with one boundary loop, else the sphere.
-    boundary : {"conformal", "arclength"}
-        Disk maps: the boundary slides along the circle, or stays where arc length puts it.
+    boundary : {"conformal", "arclength"}, optional
+        Disk maps: the boundary slides along the circle (conformal, the default), or stays where
+        arc length puts it; an error for a surface mapped to the sphere.
     """
 
     input: str
     options: Mapping[str, Any] = field(default_factory=dict)
     scene_mesh: str | None = None
     target: str = "auto"
-    boundary: str = "conformal"
+    boundary: str | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -77,11 +78,13 @@ class MapJob(SurfaceJob):
     repair: bool = False
     component: str | None = None
     write_distortion: str | None = None
-    overlay_format: str = "freesurfer"
+    overlay_format: str | None = None
 
     def __post_init__(self):
         if self.radius is not None:
             in_range("--radius", self.radius, *RADII)
+        if self.overlay_format is not None and self.write_distortion is None:
+            raise OptionError("--overlay-format says how --write-distortion writes its overlays: give both, or neither")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -196,6 +199,8 @@ def resolve_target(target: str, V, F) -> str:
 def sphere_or_disk(job: SurfaceJob, V, F, progress: Progress = None, pole_default=None) -> SphereMap | DiskMap:
     """Map a mesh onto the job's target with its options: a SphereMap or a DiskMap."""
     target = resolve_target(job.target, V, F)
+    if target == "sphere" and job.boundary is not None:
+        raise OptionError(f"--boundary {job.boundary} applies to disk maps; this surface maps to the sphere")
     if target == "sphere":
         opts = map_options(job, pole_default)
         mapper = SphereMapper(V, F, solver=opts.solver, progress=progress)
@@ -206,7 +211,7 @@ def sphere_or_disk(job: SurfaceJob, V, F, progress: Progress = None, pole_defaul
     if given:
         raise OptionError(f"{', '.join(given)} apply to sphere maps only, not to --target {target}")
     kw = {n: job.options[n] for n in DISK_FIELDS if n in job.options}
-    return disk_map(V, F, target=target, boundary=job.boundary, progress=progress, **kw)
+    return disk_map(V, F, target=target, boundary=job.boundary or "conformal", progress=progress, **kw)
 
 
 def map_report(m: SphereMap | DiskMap, notes: list[str] | None = None) -> dict[str, Any]:

@@ -105,7 +105,7 @@ def _plan_piece(outs: OutputSet, job: MapJob, piece: Piece | None, count: int, w
     sphere = piece is None or resolve_target(job.target, piece.V, piece.F) == "sphere"
     if job.write_distortion and sphere:
         prefix = job.write_distortion if count == 1 else f"{job.write_distortion}.part{piece.number}"
-        suffix = OVERLAY_SUFFIXES[job.overlay_format]
+        suffix = OVERLAY_SUFFIXES[job.overlay_format or "freesurfer"]
         files.overlays = {name: outs.plan(f"{prefix}.{name}{suffix}", f"the {name} overlay") for name in OVERLAYS}
     return files
 
