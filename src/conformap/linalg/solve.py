@@ -430,9 +430,12 @@ def solve_dirichlet(
                 X[:, k], its[k] = factor.cg(r, rtol, 10 * n, x0)
     X[fixed] = np.stack([values.real, values.imag] if len(cols) == 2 else [values.real], axis=1)  # (exactly)
     R = D @ X  # (D u on the free vertices is D_II u_I - rhs: the residual)
+    # (relative to the larger of the right-hand side and the terms D u sums: a right-hand side
+    # that cancels to rounding, as on a symmetric solid, is no measure of a residual)
+    terms = abs(D) @ np.abs(X)
     res = []
     for k, r in enumerate(cols):
-        rn = float(np.linalg.norm(r[free]))
+        rn = max(float(np.linalg.norm(r[free])), float(np.linalg.norm(terms[free, k])))
         rel = float(np.linalg.norm(R[free, k]) / rn) if rn else 0.0
         if not np.all(np.isfinite(X[:, k])) or rel > _tol.SOLVE_FAIL_RTOL:
             raise SolverError(f"{method} Dirichlet solve is inaccurate: relative residual {rel:.2e}")
