@@ -177,6 +177,17 @@ def test_map_remove_handles_writes_the_input_faces(tmp_path, capsys):
     assert main(["map", src, "--remove-handles", "0"]) == 2 and "positive" in capsys.readouterr().err
 
 
+def test_a_handle_too_long_to_cut_is_said_with_the_size_that_would_cut_it(tmp_path, capsys):
+    V, F = gallery.sphere_with_handle()
+    src = _obj(tmp_path / "h.obj", V, F)
+    assert main(["map", src, "-q", "--remove-handles", "0.001"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "GenusError" in err and "cut 0 handles" in err and len(err.splitlines()) == 1
+    size = err.split("--remove-handles ")[-1].split()[0]  # the size it names
+    assert 0.001 < float(size) < 0.05
+    assert main(["map", src, "-q", "--remove-handles", size, "-o", str(tmp_path / "s.obj")]) == 0
+
+
 def test_repair_remove_handles_marks_new_vertices(tmp_path, capsys):
     V, F = gallery.sphere_with_handle()
     src = _obj(tmp_path / "h.obj", V, F)

@@ -95,6 +95,47 @@ def test_a_pinched_vertex_is_split_and_a_fin_detached():
     assert rep.nonmanifold_edge_faces == 1 and validate(W, G).valid
 
 
+def test_at_a_fin_the_surface_is_kept_and_the_fin_dropped():
+    V, F = gallery.icosphere(2)
+    a, b = F[0, 0], F[0, 1]
+    V2 = np.concatenate([V, [V[a] + V[b]]])
+    for faces in ([[a, b, len(V)]], F), (F, [[a, b, len(V)]]):  # the fin first, then last
+        W, G, vmap, rep = repair_mesh(V2, np.concatenate(faces))
+        assert rep.nonmanifold_edge_faces == 1 and rep.opened_edges == 0 and validate(W, G).valid
+        assert np.array_equal(vmap, np.arange(len(V)))
+
+
+def test_a_repair_that_opens_holes_counts_their_edges():
+    V, F = gallery.icosphere(2)
+    V = V.copy()
+    V[F[5, 2]] = (V[F[5, 0]] + V[F[5, 1]]) / 2  # face 5 now has zero area: dropped
+    F2 = np.concatenate([F, [[0, 1, 999]]])  # out of range: dropped, and the sphere's edges stay closed
+    _, _, _, rep = repair_mesh(V, F2)
+    assert rep.zero_area_faces == 1 and rep.out_of_range_faces == 1 and rep.opened_edges == 3
+    far = int(np.argmin(V @ V[F[5, 0]]))  # (its hole apart from face 5's)
+    V[far] = np.nan  # its faces dropped: a hole of as many more edges
+    k = int(np.count_nonzero((F == far).any(axis=1)))
+    _, _, _, rep = repair_mesh(V, F)
+    assert rep.nonfinite_faces == k and rep.opened_edges == 3 + k
+
+
+@pytest.mark.needs("meshio")
+def test_map_repair_that_opens_a_hole_says_so_and_fill_holes_closes_it(tmp_path, capsys):
+    V, F = gallery.icosphere(2)
+    V = V.copy()
+    V[100] = np.nan  # a damaged vertex: the repair drops its faces
+    src = tmp_path / "nan.obj"  # (written by hand: write_mesh refuses NaN)
+    src.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in V) + "".join(f"f {a} {b} {c}\n" for a, b, c in F + 1))
+    out = tmp_path / "s.obj"
+    assert main(["map", str(src), "--repair", "-q", "-o", str(out)]) == 2  # (was mapped onto a disk)
+    err = capsys.readouterr().err.strip()
+    k = int(np.count_nonzero((F == 100).any(axis=1)))
+    assert f"opened {k} boundary edges" in err and "--fill-holes" in err and not out.exists()
+    assert main(["map", str(src), "--repair", "--fill-holes", "-q", "-o", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["target"] == "sphere" and rep["distortion"]["flipped"] == 0
+
+
 @pytest.mark.needs("meshio")
 def test_repair_command_writes_the_mesh_and_the_index_map(tmp_path, capsys):
     V, F = _soup(*gallery.icosphere(2))

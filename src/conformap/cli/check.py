@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from conformap._exceptions import MeshError
+from conformap._exceptions import MeshError, NotClosedError
 from conformap.cli._options import add_scene_mesh_arg, read_input
 from conformap.io import READABLE
 from conformap.io.files import json_text
@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
         rep = MeshReport(problems=[Problem(type(exc), str(exc), 1)])
     else:
         rep = validate(mf.V, mf.F)
-        if rep.n_boundary_loops == 1 and rep.problems and rep.problems[0].error.__name__ == "NotClosedError":
+        if rep.n_boundary_loops == 1 and rep.problems and rep.problems[0].error is NotClosedError:
             disk = validate(mf.V, mf.F, target="disk")  # (one loop: a disk map is possible)
             rep = disk if disk.valid else rep
         notes = mf.notes

@@ -13,11 +13,12 @@ from conformap.cli._options import add_scene_mesh_arg, read_input
 from conformap.cli._report import Progress, add_progress_args
 from conformap.io import READABLE, WRITE_FORMATS, write_mesh
 from conformap.io.files import json_text
+from conformap.io.outputs import OutputSet
 from conformap.job import checked_output
 from conformap.mesh.checks import validate
 from conformap.mesh.prepare import HANDLE_SIZE
 from conformap.mesh.repair import MERGE_TOLERANCE, repair_mesh, require_faces
-from conformap.texture.export import write_vertex_map
+from conformap.texture.export import vertex_map_path, write_vertex_map
 
 HELP = "repair a mesh (duplicates, degenerate faces, orientation, pinched vertices) and say what changed"
 
@@ -52,28 +53,33 @@ def add_args(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from conformap._exceptions import OptionError
+    from conformap._exceptions import GenusError, OptionError
 
     if not args.tolerance >= 0 or args.tolerance == float("inf"):
         raise OptionError(f"--tolerance must be a finite number >= 0, got {args.tolerance!r}")
     fmt = checked_output(args.output, args.input, args.format)
+    outs = OutputSet([args.input])
+    mesh_out = outs.plan(args.output, "the repaired mesh")
+    vm = outs.plan(vertex_map_path(args.output), "its index map")
     progress = Progress.from_args(args)
     progress("read")
     mf = read_input(args)
     progress("repair")
     V, F, vertex_map, rep = repair_mesh(mf.V, mf.F, tolerance=args.tolerance, largest_only=args.largest)
     require_faces(F, rep)  # (nothing is written for a mesh the repair emptied)
-    handles_said = []
+    handles_said, handles_left = [], ""
     if args.remove_handles is not None:
         if not 0 < args.remove_handles < float("inf"):
             raise OptionError(f"--remove-handles SIZE must be a positive number, got {args.remove_handles!r}")
         progress("remove handles")
-        V, F, vertex_map, handles_said = _remove_handles(V, F, vertex_map, args.remove_handles)
+        V, F, vertex_map, handles_said, handles_left = _remove_handles(V, F, vertex_map, args.remove_handles)
     progress("check")
     after = validate(V, F)
     progress("write")
-    write_mesh(args.output, V, F, format=fmt, meta=mf.meta)
-    vm = write_vertex_map(args.output, vertex_map)
+    with outs:
+        write_mesh(outs.path(mesh_out), V, F, format=fmt, meta=mf.meta)
+        write_vertex_map(outs.path(mesh_out), vertex_map)
+        outs.commit()
     progress.finish()
     report = dict(
         rep.to_dict(),
@@ -100,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
     if after.valid:
         lines.append("now:               a closed genus-0 surface: conformap map maps it to the sphere")
     else:
-        lines += [f"still:             {p.message}" for p in after.problems]
+        still = [handles_left if handles_left and p.error is GenusError else p.message for p in after.problems]
+        lines += [f"still:             {line}" for line in still]
     lines += [f"note:              {n}" for n in mf.notes]
     print("\n".join(lines))
     return 0
@@ -112,8 +119,8 @@ def _remove_handles(V, F, vertex_map, size):
 
     from conformap.mesh.prepare import cut_handles
 
-    V2, F2, extra, cut, said = cut_handles(V, F, np.zeros(0, np.int64), size)
+    V2, F2, extra, cut, said, left = cut_handles(V, F, np.zeros(0, np.int64), size)
     if not cut:
-        return V, F, vertex_map, said
+        return V, F, vertex_map, said, left
     lookup = np.concatenate([vertex_map, [-1]])  # (extra -1: a centre stays -1)
-    return V2, F2, np.concatenate([vertex_map, lookup[np.where(extra >= 0, extra, -1)]]), said
+    return V2, F2, np.concatenate([vertex_map, lookup[np.where(extra >= 0, extra, -1)]]), said, left

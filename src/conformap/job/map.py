@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from conformap._exceptions import OptionError
+from conformap._exceptions import GenusError, NotClosedError, OptionError
 from conformap.io import output_format, write_mesh
 from conformap.io.neuro import SPHERE_RADIUS
 from conformap.io.outputs import OutputSet
@@ -48,6 +48,12 @@ def prepared_pieces(job: MapJob, mf) -> list[Piece]:
 
         V, F, vertex_map, rep = repair_mesh(V, F)
         require_faces(F, rep)
+        if rep.opened_edges and not fill and job.target != "disk":
+            dropped = [line for line in rep.lines() if line.startswith("dropped") and "vertices" not in line]
+            raise NotClosedError(
+                f"the repair {'; '.join(dropped)}, which opened {rep.opened_edges} boundary edges: add "
+                "--fill-holes to close them"
+            )
         changed = rep.changed
         said = [f"repair: {line}" for line in rep.lines()] or ["repair: nothing to repair"]
     handles = job.remove_handles
@@ -62,6 +68,10 @@ def prepared_pieces(job: MapJob, mf) -> list[Piece]:
         keep_loops=1 if job.target in ("disk", "plane") else 0,
         handles=handles,
     )
+    for p in parts:
+        if p.handles_left:
+            subject = p.label or "the surface"
+            raise GenusError(f"{subject}: --remove-handles {handles:g} cut {len(p.handles)} handles; {p.handles_left}")
     if vertex_map is not None:
         for p in parts:
             p.vertices = vertex_map[p.vertices]

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from conformap._exceptions import NonManifoldVertexError, OptionError
+from conformap._exceptions import GenusError, NonManifoldVertexError, OptionError
 from conformap._numeric import fixed_sample
 from conformap.mesh.checks import check_arrays
 from conformap.mesh.topology import (
@@ -98,6 +98,8 @@ class Piece:
     extra : (h,) int array
         For each vertex after the first ``k``: the piece vertex it is a copy of (a handle's cut),
         or -1 for a new one (a hole's or a cap's centre).
+    handles_left : str
+        Why handles are left after :func:`remove_handles` was asked for ("" when none is).
     """
 
     V: np.ndarray
@@ -111,6 +113,7 @@ class Piece:
     faces_changed: bool = False
     handles: list[Handle] = field(default_factory=list)
     extra: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    handles_left: str = ""
 
     @property
     def n_input_vertices(self) -> int:
@@ -335,6 +338,11 @@ def remove_handles(
     >>> validate(V2, F2).valid
     True
     """
+    return _cut_tiny_handles(V, F, max_size, roots)[:4]
+
+
+def _cut_tiny_handles(V, F, max_size, roots):
+    """:func:`remove_handles`, and the shortest handle loop left (a share of the diagonal; None: genus 0)."""
     V, F = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64)
     diag = float(np.linalg.norm(np.ptp(V, axis=0)))
     n0 = len(V)
@@ -343,7 +351,7 @@ def remove_handles(
     while True:
         found = shortest_handle_loop(V, F, roots)
         if found is None or found[0] > max_size * diag:
-            return V, F, extra, handles
+            return V, F, extra, handles, None if found is None else found[0] / diag
         length, cycle = found
         n = len(V)
         F, originals = _cut_along(F, n, cycle)
@@ -496,13 +504,15 @@ def pieces(
                 f"closed {len(holes)} holes ({sum(h.edges for h in holes)} boundary edges; edges per hole: "
                 f"{sizes_}) with {len(holes)} added vertices, left out of the output"
             )
-        extra, cut = np.full(len(holes), -1, np.int64), []
+        extra, cut, left = np.full(len(holes), -1, np.int64), [], ""
         if handles is not None:
-            Vp, Fp2, extra, cut, said = cut_handles(Vp, Fp2, extra, handles)
+            Vp, Fp2, extra, cut, said, left = cut_handles(Vp, Fp2, extra, handles)
             notes += [line.replace("vertices added)", "vertices added, left out of the output)") for line in said]
         label = f"component {k} of {len(sizes)}" if component is not None else ""
         number = k if component is not None else None
-        out.append(Piece(Vp, Fp2, verts, len(Fp), label, number, holes, notes, handles=cut, extra=extra))
+        out.append(
+            Piece(Vp, Fp2, verts, len(Fp), label, number, holes, notes, handles=cut, extra=extra, handles_left=left)
+        )
     return out
 
 
@@ -524,22 +534,34 @@ def cut_handles(V, F, extra, max_size):
     extra : (k2,) int array
     cut : list of the handles cut
     said : list of str, the report's lines
+    left : str
+        Why handles were left ("" when none is), with the size that would cut the shortest.
     """
     from conformap.mesh.checks import validate
 
     problems = validate(V, F).problems
-    if problems and problems[0].error.__name__ != "GenusError":
-        return V, F, extra, [], [f"handles not looked for: {problems[0].message}"]
+    if problems and problems[0].error is not GenusError:
+        return V, F, extra, [], [f"handles not looked for: {problems[0].message}"], ""
     if not problems:
-        return V, F, extra, [], []
-    V2, F2, more, cut = remove_handles(V, F, max_size)
+        return V, F, extra, [], [], ""
+    V2, F2, more, cut, left = _cut_tiny_handles(V, F, max_size, HANDLE_ROOTS)
     said = []
     if cut:
         said.append(
             f"cut {len(cut)} tiny handles (loops of {', '.join(f'{h.length:.3g}' for h in cut)} of the "
             f"bounding box's diagonal; {len(more)} vertices added)"
         )
-    genus = validate(V2, F2).genus
-    if genus:
-        said.append(f"handles longer than {max_size:g} of the bounding box's diagonal were left (genus still {genus})")
-    return V2, F2, np.concatenate([extra, more]), cut, said
+    why = ""
+    if left is not None:
+        why = (
+            f"genus {validate(V2, F2).genus} is left: the shortest loop around a handle is {left:.3g} of the "
+            f"bounding box's diagonal, so --remove-handles {_ceil(left):g} would cut it (if a handle that "
+            "long is an artefact and not part of the shape)"
+        )
+    return V2, F2, np.concatenate([extra, more]), cut, said, why
+
+
+def _ceil(x: float) -> float:
+    """``x`` rounded up to two significant digits (an option value that covers it)."""
+    scale = 10.0 ** (np.floor(np.log10(x)) - 1)
+    return float(np.ceil(x / scale * (1 - 1e-12)) * scale)

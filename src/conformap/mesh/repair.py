@@ -3,7 +3,7 @@
 :func:`repair_mesh` merges duplicate vertices (within a tolerance relative to the mesh's size),
 drops faces that cannot be part of a surface (indices out of range, vertices with NaN or inf
 coordinates, repeated indices, zero area, duplicates), detaches faces beyond the second at
-non-manifold edges, makes each piece's orientation consistent, splits pinched vertices (one copy
+non-manifold edges (fins first), makes each piece's orientation consistent, splits pinched vertices (one copy
 per extra fan) and drops vertices no face uses; on request it keeps only the largest piece. The
 output keeps the input's vertices in their order (merged ones by their first), the copies of
 split vertices after them, and ``vertex_map`` names the input vertex of every output vertex.
@@ -62,6 +62,7 @@ class RepairReport:
     unreferenced_vertices: int = 0
     removed_pieces: int = 0
     removed_piece_faces: int = 0
+    opened_edges: int = 0
     vertices_out: int = 0
     faces_out: int = 0
     tolerance: float = 0.0
@@ -85,13 +86,17 @@ class RepairReport:
             (self.duplicate_faces, f"dropped {self.duplicate_faces} duplicate faces"),
             (
                 self.nonmanifold_edge_faces,
-                f"dropped {self.nonmanifold_edge_faces} faces beyond the second at non-manifold edges",
+                f"dropped {self.nonmanifold_edge_faces} faces at edges shared by more than two (fins first)",
             ),
             (self.reoriented_faces, f"reversed {self.reoriented_faces} faces to orient each piece consistently"),
             (self.nonorientable_pieces, f"{self.nonorientable_pieces} pieces are not orientable (left as they were)"),
             (
                 self.split_vertices,
                 f"split {self.split_vertices} pinched vertices ({self.vertex_copies} copies added after the input's)",
+            ),
+            (
+                self.opened_edges,
+                f"the faces dropped opened {self.opened_edges} boundary edges (holes; --fill-holes closes them)",
             ),
             (self.unreferenced_vertices, f"dropped {self.unreferenced_vertices} vertices that no face uses"),
             (
@@ -126,8 +131,20 @@ def _merge(V: np.ndarray, tol: float) -> np.ndarray:
     return rep
 
 
+def _free_edges(F: np.ndarray, n: int) -> np.ndarray:
+    """The edges of ``F`` that one face alone uses, as sorted keys ``lo * n + hi``."""
+    if not len(F):
+        return np.zeros(0, np.int64)
+    E, _, count = edges(F)
+    return np.sort(E[count == 1, 0] * np.int64(n) + E[count == 1, 1])
+
+
 def _drop_nonmanifold_edge_faces(F: np.ndarray) -> np.ndarray:
-    """Mask of faces to keep: at an edge with more than two faces, the first two (by index)."""
+    """Mask of faces to keep: at an edge with more than two faces, the two with the fewest free edges.
+
+    A fin (a stray face on a surface's edge) has free edges of its own where the surface's faces
+    have none, so the surface is kept whole; among faces alike, the first by index stay.
+    """
     keep = np.ones(len(F), bool)
     while True:
         Fk = F[keep]
@@ -135,8 +152,10 @@ def _drop_nonmanifold_edge_faces(F: np.ndarray) -> np.ndarray:
         bad = count[he_edge] > 2  # (per half-edge)
         if not bad.any():
             return keep
-        # rank of each half-edge among those of its edge, by face index
-        order = np.argsort(he_edge, kind="stable")
+        free = (count[he_edge] == 1).reshape(-1, 3).sum(axis=1)  # (each face's edges no other face shares)
+        face = np.arange(len(he_edge)) // 3
+        # rank of each half-edge among those of its edge, by its face's free edges, then index
+        order = np.lexsort((face, free[face], he_edge))
         starts = np.concatenate([[0], np.cumsum(count)[:-1]])
         rank = np.empty(len(he_edge), np.int64)
         rank[order] = np.arange(len(he_edge)) - starts[he_edge[order]]
@@ -217,7 +236,9 @@ def repair_mesh(
     V, F = as_mesh_arrays(V, F)
     n = len(V)
     rep = RepairReport(vertices_in=n, faces_in=len(F))
-    inside = np.all((F >= 0) & (F < n), axis=1)
+    in_range = (F >= 0) & (F < n)
+    given = np.where(in_range, F, n)  # (every face as given, for the edges it used; n: a vertex out of range)
+    inside = np.all(in_range, axis=1)
     rep.out_of_range_faces = int((~inside).sum())
     F = F[inside]
     finite = np.all(np.isfinite(V), axis=1)
@@ -246,6 +267,8 @@ def repair_mesh(
     keep = _drop_nonmanifold_edge_faces(F) if len(F) else np.zeros(0, bool)
     rep.nonmanifold_edge_faces = int((~keep).sum())
     F = F[keep]
+    free_before = _free_edges(np.append(rp, n)[given], n + 1)
+    rep.opened_edges = int(np.setdiff1d(_free_edges(F, n + 1), free_before, assume_unique=True).size)
     if len(F):
         F, rep.reoriented_faces, rep.nonorientable_pieces = _orient(F)
     F, originals = split_fans(F, n)
