@@ -212,3 +212,85 @@ def test_without_dask_the_command_says_how_to_install(monkeypatch, tmp_path, cap
         map_many([DATA / "spot.obj"], tmp_path)
     assert main(["batch", str(DATA / "spot.obj"), "-o", str(tmp_path)]) == 2
     assert "pip install 'conformap[batch]'" in capsys.readouterr().err
+
+
+def _batch_process(args, tmp_path):
+    import subprocess
+    import sys
+
+    return subprocess.Popen(
+        [sys.executable, "-m", "conformap", "batch", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.3, 0.8, 1.5, 3.0])
+def test_ctrl_c_while_dask_starts_is_one_line_and_exit_130(tmp_path, delay):
+    import time
+
+    proc = _batch_process([str(DATA / "spot.obj"), "-o", str(tmp_path / "o"), "--workers", "1"], tmp_path)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:  # (done before the signal came: a whole batch)
+        assert read_manifest(tmp_path / "o" / "manifest.csv")[0]["status"] == "ok"
+        return
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
+
+
+@pytest.mark.slow
+def test_a_batch_stopped_says_how_many_surfaces_are_done(tmp_path):
+    import time
+
+    src = tmp_path / "in"
+    src.mkdir()
+    for k in range(8):
+        write_mesh(src / f"b{k}.obj", *gallery.bumpy_sphere(4, amplitude=0.2 + 0.02 * k))
+    out = tmp_path / "o"
+    proc = _batch_process([str(src), "-o", str(out), "--workers", "1", "--quality", "fast", "-q"], tmp_path)
+    deadline = time.monotonic() + 60
+    while len(read_manifest(out / "manifest.csv")) < 1 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    done = read_manifest(out / "manifest.csv")
+    assert proc.returncode == 130 and 1 <= len(done) < 8 and len(err.strip().splitlines()) == 1, err
+    assert f"{len(done)} of 8 surfaces done" in err and "--resume" in err
+
+
+def test_batch_options_that_cannot_work_are_one_line_before_any_work(tmp_path, capsys):
+    spot = str(DATA / "spot.obj")
+    (tmp_path / "afile").write_text("")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "manifest.csv").write_bytes(bytes(range(256)))
+    cases = [
+        (["-o", str(tmp_path / "afile")], "is a file"),
+        (["-o", "/proc/conformap-batch"], "cannot make the output folder"),
+        (["-o", str(bad), "--resume"], "is not a batch manifest"),
+        (["-o", str(tmp_path / "s"), "--scheduler", "notanaddress"], "--scheduler notanaddress"),
+    ]
+    for args, said in cases:
+        assert main(["batch", spot, *args]) == 2, args
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and said in err and "OptionError" in err, err
+    assert (bad / "manifest.csv").read_bytes() == bytes(range(256))  # (left as it was)
+
+
+def test_a_full_disk_leaves_no_empty_manifest(tmp_path, monkeypatch):
+    import errno
+
+    import conformap.batch as batch
+
+    def full(self, *a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(batch.csv.DictWriter, "writeheader", full)
+    with pytest.raises(OSError, match="No space"):
+        batch._Manifest(tmp_path / "manifest.csv", [])
+    assert not (tmp_path / "manifest.csv").exists()

@@ -415,14 +415,19 @@ def test_ctrl_c_while_starting_is_one_line_and_130(monkeypatch, capsys):
 def test_the_entry_point_returns_mains_code_and_skips_the_last_collection(monkeypatch):
     # (the console script and python -m conformap: Python's exit then leaves the frozen objects alone)
     import gc
+    import signal
 
     import conformap.cli as cli
 
     monkeypatch.setattr(cli, "main", lambda: 7)
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         assert cli.entry() == 7 and gc.get_freeze_count() > 0
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # (the work done: a late Ctrl-C changes nothing)
     finally:
         gc.unfreeze()
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
 
 
 def test_python_m_conformap_runs_the_entry_point(tmp_path):
@@ -473,3 +478,16 @@ def test_with_json_an_error_is_json_on_stdout_too(command, torus, tmp_path, caps
     assert captured.err.count("\n") == 1
     assert main(["map", str(torus), "--json"]) == 2
     assert json.loads(capsys.readouterr().out)["error"]["type"] == "GenusError"
+
+
+def test_signals_held_in_native_code_arrive_after_it():
+    import signal
+
+    from conformap._optional import held_signals
+
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        with held_signals():
+            signal.raise_signal(signal.SIGINT)  # (as if Ctrl-C came while VTK loads)
+            reached.append("the block ran to its end")
+    assert reached and signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -226,3 +226,20 @@ def test_inside_view_caps_the_cut_with_its_section():
         cap = _cut_cap(pv, rim)
         assert cap is not None
         assert cap.area == pytest.approx(area, rel=0.02)
+
+
+@needs_renderer
+@pytest.mark.slow
+def test_ctrl_c_at_any_moment_of_a_render_is_one_line(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    for k in range(16):  # (from the start through VTK's loading and the panels: once a segfault or an ImportError)
+        p = subprocess.Popen([sys.executable, "-m", "conformap", "render", str(DATA / "spot.obj"), "-o",
+                              str(tmp_path / "r.png")], stderr=subprocess.PIPE, text=True)  # fmt: skip
+        time.sleep(0.4 + 0.12 * k)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+        assert p.returncode in (0, 130) and len(err.strip().splitlines()) <= 1 and "Traceback" not in err, (k, err)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import glob
 import json
+import logging
 import os
 import time
 from collections import Counter
@@ -248,12 +249,25 @@ def _worker_name() -> str:
 
 
 def read_manifest(path: str | os.PathLike) -> list[dict[str, str]]:
-    """The rows of a manifest (a row cut short by a crash is left out); ``[]`` if there is none."""
+    """The rows of a manifest (a row cut short by a crash is left out); ``[]`` if there is none.
+
+    Raises
+    ------
+    OptionError
+        For a file that is not a manifest (not text, or without the manifest's columns).
+    """
     p = Path(path)
-    if not p.exists():
+    if not p.exists() or p.stat().st_size == 0:
         return []
-    with open(p, newline="") as f:
-        rows = list(csv.DictReader(f))
+    try:
+        with open(p, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            columns = reader.fieldnames or []
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise OptionError(f"{p} is not a batch manifest ({exc}): move it away to start afresh") from None
+    if not {"input", "status", "options", "output"} <= set(columns):
+        raise OptionError(f"{p} is not a batch manifest (its columns: {columns[:6]}): move it away to start afresh")
     return [r for r in rows if r.get("status") in ("ok", "failed", "skipped") and r.get("options") is not None]
 
 
@@ -268,11 +282,17 @@ class _Manifest:
     def __init__(self, path: Path, keep: list[dict]):
         self.path = path
         self.rows: dict[str, dict] = {r["input"]: r for r in keep}
-        new = not path.exists()
+        new = not path.exists() or path.stat().st_size == 0
         self.f = open(path, "a", newline="")  # noqa: SIM115 (held open across results)
         self.writer = csv.DictWriter(self.f, fieldnames=MANIFEST_FIELDS, extrasaction="ignore")
         if new:
-            self.writer.writeheader()
+            try:
+                self.writer.writeheader()
+                self.f.flush()
+            except OSError:  # (a full disk: no empty manifest is left)
+                self.f.close()
+                path.unlink(missing_ok=True)
+                raise
 
     def add(self, row: dict) -> None:
         self.rows[row["input"]] = row
@@ -333,6 +353,7 @@ def local_cluster(workers: int | None = None):
     with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": MALLOC_TRIM}):
         return distributed.LocalCluster(
             n_workers=workers or most,
+            silence_logs=logging.ERROR,  # (a cancelled task's warning is no news to a user who stopped it)
             threads_per_worker=1,
             processes=True,
             dashboard_address="127.0.0.1:0",
@@ -425,8 +446,7 @@ def map_many(
     found = find_inputs(inputs, exclude=outdir)
     if not found:
         raise OptionError("no surface found in the inputs")
-    out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_folder(outdir)
     job = dict(job or {})
     previous = {r["input"]: r for r in read_manifest(out / "manifest.csv")} if resume else {}
     if not resume and (out / "manifest.csv").exists():
@@ -441,10 +461,13 @@ def map_many(
             progress(row, count, total)
     own = client is None and bool(jobs)
     cluster, futures = None, []
+    before = _clusters()
     try:
         if own:
             cluster = local_cluster(workers)
             client = distributed.Client(cluster)
+        elif client is None and jobs:
+            raise OptionError("no client to run the batch on")
         futures = [client.submit(map_one, *job, pure=False, key=f"conformap-map-{i}") for i, job in enumerate(jobs)]
         job_of = {f.key: job for f, job in zip(futures, jobs, strict=True)}
         for fut in distributed.as_completed(futures):
@@ -458,11 +481,60 @@ def map_many(
             count += 1
             if progress:
                 progress(row, count, total)
+    except BaseException as exc:  # (Ctrl-C, a signal, a failing progress callback: what is done is kept)
+        exc.left = f"{count} of {total} surfaces done, in {out / 'manifest.csv'} (--resume goes on)"  # type: ignore[attr-defined]
+        raise
     finally:
-        if own:
-            client.close()
-            cluster.close()
-        elif jobs and client is not None:
-            client.cancel(futures)  # (a batch stopped early leaves nothing running on the user's cluster)
+        _stop(client, cluster, futures, own)
+        _forget_half_started(before)
         rows = manifest.close([str(b.path) for b in found])
     return rows
+
+
+def _output_folder(outdir: str | os.PathLike) -> Path:
+    """The batch's output folder, made if missing; an OptionError for a file or a folder that cannot be made."""
+    out = Path(outdir)
+    if out.exists() and not out.is_dir():
+        raise OptionError(f"{out} is a file: a batch writes into a folder (-o OUTDIR)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OptionError(f"cannot make the output folder {out}: {exc.strerror or exc}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise OptionError(f"cannot write into the output folder {out}")
+    return out
+
+
+def _clusters() -> set:
+    """The Dask clusters of this process (distributed closes them at exit)."""
+    from distributed.deploy.spec import SpecCluster
+
+    return set(SpecCluster._instances)
+
+
+def _forget_half_started(before: set) -> None:
+    """Close the clusters made since ``before`` and take them off distributed's list to close at
+    exit: one stopped while it started cannot be closed, and at exit it would print a traceback."""
+    from distributed.deploy.spec import SpecCluster
+
+    for c in _clusters() - before:
+        try:
+            c.close()
+        except Exception:  # noqa: BLE001, S110 (AssertionError: Status.init)
+            pass
+        SpecCluster._instances.discard(c)
+
+
+def _stop(client: Any, cluster: Any, futures: list, own: bool) -> None:
+    """Close the batch's own client and cluster (either may be missing: stopped while Dask
+    started), or cancel its tasks on the user's cluster. A Dask stopped half-started may fail to
+    close (distributed's ``AssertionError: Status.init``): that is not the batch's error."""
+    steps = [getattr(client, "close", None), getattr(cluster, "close", None)] if own else []
+    if not own and client is not None and futures:
+        steps.append(lambda: client.cancel(futures))  # (nothing left running on the user's cluster)
+    for step in steps:
+        if step is not None:
+            try:
+                step()
+            except Exception:  # noqa: BLE001, S110
+                pass

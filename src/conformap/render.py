@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from conformap._optional import require
+from conformap._optional import held_signals, require
 from conformap.mesh.projection import up_rotation
 
 __all__ = [
@@ -110,12 +110,14 @@ def pyvista():
     (``vtkXOpenGLRenderWindow ... bad X server connection``) before it renders with EGL or OSMesa
     all the same: noise on every command's stderr. Real errors still show.
     """
-    pv = require("pyvista", extra="render", feature="rendering")
-    try:
-        from vtkmodules.vtkCommonCore import vtkLogger
-    except ImportError:  # (a VTK without its logger: nothing to quieten)
-        return pv
-    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_ERROR)
+    with held_signals():  # (and VTK's logger, which sets handlers of its own, set up inside: ours are put back)
+        pv = require("pyvista", extra="render", feature="rendering")
+        require("pyvista.plotting", extra="render", feature="rendering")  # (VTK's rendering, loaded lazily)
+        try:
+            from vtkmodules.vtkCommonCore import vtkLogger
+        except ImportError:  # (a VTK without its logger: nothing to quieten)
+            return pv
+        vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_ERROR)
     return pv
 
 
@@ -205,7 +207,8 @@ def render_surface(
         look["bar"] = scalar_bar and i == len(views) - 1  # one colour bar per figure: in the last panel
         look["label"] = view_label(view) if labels else None
         angles = VIEWS[view] if isinstance(view, str) else view
-        panels.append(_panel(pv, mesh, angles, size, inside, look, title if i == 0 else None))
+        with held_signals():  # (a signal inside VTK's native code crashed the process)
+            panels.append(_panel(pv, mesh, angles, size, inside, look, title if i == 0 else None))
     img = tile(panels)
     if path is not None:
         from conformap.texture.export import write_png
@@ -465,11 +468,10 @@ def flat_figure(
     """
     import io as _io
 
-    import matplotlib
-
+    matplotlib = require("matplotlib", extra="render", feature="flat maps")
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import Normalize
+    plt = require("matplotlib.pyplot", extra="render", feature="flat maps")
+    Normalize = require("matplotlib.colors", extra="render").Normalize
 
     from conformap.texture.flatten import flat_raster
 

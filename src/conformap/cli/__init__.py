@@ -150,7 +150,11 @@ def _quiet_stdout() -> None:
 
 def _what_was_written(exc: BaseException) -> str:
     """What a signal left: the output set's files already in place (an exception's ``written``,
-    :class:`conformap.io.outputs.OutputSet`), or nothing; never a partial file."""
+    :class:`conformap.io.outputs.OutputSet`), a batch's surfaces done (its ``left``), or nothing;
+    never a partial file."""
+    left = getattr(exc, "left", None)  # (a batch: how many surfaces are done)
+    if left:
+        return left
     written = getattr(exc, "written", None)
     if written:
         return f"{len(written)} file{'s' if len(written) > 1 else ''} written, complete: {', '.join(written)}"
@@ -165,7 +169,24 @@ def entry() -> int:
     them, which takes a noticeable part of a short command's time. The objects frozen
     here are the process's own, its output already written and closed; their memory goes back with
     the process. (Not in :func:`main`, which tests and other Python code call and go on after.)
+
+    After a Ctrl-C the process ends here with 130 once the exit handlers have run: CPython ends a
+    process by SIGINT instead when the interrupt came inside an import's C code, however it was
+    handled. Once :func:`main` has returned, a late Ctrl-C or SIGTERM is ignored: what it did is
+    complete, and its exit status stands.
     """
     code = main()
     gc.freeze()
+    for sig in (signal.SIGINT, signal.SIGTERM):  # (the work is done: a late Ctrl-C changes no exit status)
+        signal.signal(sig, signal.SIG_IGN)
+    if code == 130:
+        import atexit
+
+        atexit._run_exitfuncs()
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(130)
     return code

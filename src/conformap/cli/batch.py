@@ -74,6 +74,10 @@ class _Bar:
             print(f"\r{head}", end="\n" if done == total else "", file=sys.stderr, flush=True)
 
 
+#: How long ``--scheduler`` waits for the scheduler to answer.
+SCHEDULER_TIMEOUT = "10s"
+
+
 def run(args: argparse.Namespace) -> int:
     from conformap._exceptions import OptionError
     from conformap._ranges import in_range
@@ -94,7 +98,13 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler:
         from conformap.batch import needs_dask
 
-        client = needs_dask().Client(args.scheduler)
+        try:
+            client = needs_dask().Client(args.scheduler, timeout=SCHEDULER_TIMEOUT)
+        except (OSError, ValueError, TypeError) as exc:  # (no scheduler there, or no address at all)
+            raise OptionError(
+                f"--scheduler {args.scheduler}: no Dask scheduler to connect to in {SCHEDULER_TIMEOUT} "
+                f"({type(exc).__name__}: {exc})"
+            ) from None
     bar = _Bar(args)
     t0 = time.perf_counter()
     try:
