@@ -132,6 +132,29 @@ def test_demo_writes_glb_and_png(tmp_path, capsys):
     assert "degree:            +1.0" in text and "texture:" in text and "wrote:" in text
 
 
+@needs_renderer
+def test_render_of_a_textured_gltf_shows_the_files_own_texture(tmp_path, capsys):
+    pytest.importorskip("trimesh")
+    from conformap.texture.export import write_png
+
+    green = np.zeros((64, 128, 3), np.uint8)
+    green[..., 1] = 200
+    write_png(tmp_path / "green.png", green)
+    glb = tmp_path / "spot.glb"
+    assert main(["texture", str(DATA / "spot.obj"), "-o", str(glb), "--image", str(tmp_path / "green.png"), "-q",
+                 "--quality", "fast"]) == 0  # fmt: skip
+    assert main(["render", str(glb), "-o", str(tmp_path / "own.png"), "--json", "--size", "200", "160"]) == 0
+    assert json.loads(capsys.readouterr().out)["texture"] == "own"
+    assert main(["render", str(glb), "-o", str(tmp_path / "mapped.png"), "--map", "-q", "--size", "200", "160"]) == 0
+
+    def green_share(path):  # (of the surface's pixels)
+        r, g, b = np.moveaxis(load_image(path).astype(int), 2, 0)
+        surface = (r < 245) | (g < 245) | (b < 245)
+        return float(np.mean(((g > r + 40) & (g > b + 40))[surface]))
+
+    assert green_share(tmp_path / "own.png") > 0.5 > 0.1 > green_share(tmp_path / "mapped.png")  # (the photograph)
+
+
 @pytest.mark.slow
 @needs_renderer
 def test_gallery_regenerates_the_seven_experiments(tmp_path, capsys):

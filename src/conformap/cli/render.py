@@ -61,6 +61,12 @@ def add_args(p: argparse.ArgumentParser) -> None:
         "--inside", action="store_true", help="cut away the near half to show the inside (its section see-through grey)"
     )
     p.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"), help="pixels per view")
+    p.add_argument(
+        "--map",
+        action="store_true",
+        help="map and texture the surface even where the file (glTF) holds a texture of its own, which is "
+        "shown otherwise",
+    )
     p.add_argument("--json", action="store_true", help="print the report (the map's, when it maps) as JSON")
     add_progress_args(p)
 
@@ -73,30 +79,50 @@ def run(args: argparse.Namespace) -> int:
     progress("read")
     mf = read_surface(job)
     up, up_why = resolved_up(job, mf)
+    own = _own_texture(args)
     if args.scalar:
         rep = _render_scalars(args, mf, up, progress)
+    elif own is not None:
+        rep = _render_own_texture(args, own, up, progress)
     else:
         rep = _render_texture(args, job, mf, up, progress)
     progress.finish()
     rep.update(up=up, up_reason=up_why, output=[str(args.output)])
-    if not args.scalar:
+    if not args.scalar and own is None:
         print_map_report(rep, args.json, args.quiet)
     elif args.json:
         print(json_text(rep))
-    else:
-        print(
-            "\n".join(
-                [
-                    f"vertices:          {rep['vertices']}",
-                    f"faces:             {rep['faces']}",
-                    f"coloured by:       {rep['scalar']} (from {rep['range'][0]:.4g} to {rep['range'][1]:.4g})",
-                    f"views:             {', '.join(rep['views'])}",
-                    f"up axis:           {up} ({up_why})",
-                    f"wrote:             {args.output}",
-                ]
-            )
+    elif not args.quiet:
+        shown = (
+            f"coloured by:       {rep['scalar']} (from {rep['range'][0]:.4g} to {rep['range'][1]:.4g})"
+            if args.scalar
+            else "texture:           the file's own (--map maps the surface and textures it anew)"
         )
+        lines = [f"vertices:          {rep['vertices']}", f"faces:             {rep['faces']}", shown]
+        lines += [f"views:             {', '.join(rep['views'])}", f"up axis:           {up} ({up_why})"]
+        print("\n".join([*lines, f"wrote:             {args.output}"]))
     return 0
+
+
+def _own_texture(args: argparse.Namespace):
+    """The input's own texture, ``(V, F, UV, image)``, where it is a textured glTF and no other texture
+    or map was asked for; else None."""
+    from conformap.io import GLTF_SUFFIXES, gltf_texture
+
+    asked = args.map or args.scalar or args.image or args.grid or args.checker
+    if asked or Path(args.input).suffix.lower() not in GLTF_SUFFIXES:
+        return None
+    return gltf_texture(args.input, args.scene_mesh)
+
+
+def _render_own_texture(args: argparse.Namespace, own, up: str, progress) -> dict:
+    """The file's own textured mesh, rendered as stored; its report."""
+    V, F, UV, image = own
+    progress("rendering")
+    render_surface(
+        V, F, uv=UV, image=image, views=args.view, size=tuple(args.size), inside=args.inside, path=args.output, up=up
+    )
+    return {"vertices": int(len(V)), "faces": int(len(F)), "texture": "own", "views": [str(v) for v in args.view]}
 
 
 def _render_scalars(args: argparse.Namespace, mf, up: str, progress) -> dict:

@@ -198,6 +198,33 @@ def _read_gltf(p: Path, name: str | None) -> MeshFile:
     return out
 
 
+def gltf_texture(path: str | os.PathLike, mesh: str | None = None):
+    """The texture a glTF file holds on its mesh: ``(V, F, UV, image)`` as stored (vertices split at
+    seams, placed by the node), or None when the file's mesh has no texture coordinates and image.
+
+    A scene of several meshes counts only when one of them is textured, or ``mesh`` names it.
+    """
+    trimesh = require("trimesh", extra="texture", feature="reading glTF")
+    p = Path(path)
+    try:
+        scene = trimesh.load(str(p), force="scene", process=False)
+        found = []
+        for node in scene.graph.nodes_geometry:
+            transform, geom = scene.graph[node]
+            g = scene.geometry[geom]
+            uv = getattr(g.visual, "uv", None)
+            material = getattr(g.visual, "material", None)
+            image = getattr(material, "baseColorTexture", None) or getattr(material, "image", None)
+            if mesh in (None, node, geom) and uv is not None and image is not None and len(g.faces):
+                V = trimesh.transform_points(np.asarray(g.vertices), transform)
+                found.append(
+                    (V, np.asarray(g.faces, np.int64), np.asarray(uv, float), np.asarray(image.convert("RGB")))
+                )
+    except Exception as exc:  # trimesh's loaders raise many types on a damaged file
+        raise unreadable(p, "glTF", exc) from None
+    return found[0] if len(found) == 1 else None
+
+
 def _read_with_meshio(p: Path, fmt: str) -> MeshFile:
     """PLY, OFF and STL through meshio's reader for the format, after the checks it needs (a binary PLY
     of triangles alone through :func:`_read_binary_ply_triangles`)."""
