@@ -150,3 +150,20 @@ def test_the_report_glosses_are_the_same_in_help_and_the_guide(capsys):
         build_parser().parse_args(["map", "--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert all(" ".join(text.split()) in out for text in GLOSSES.values())
+
+
+def test_the_permissive_extra_is_all_but_the_gpl_one():
+    import re
+
+    import tomllib
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+
+    def flat(name):  # (an extra's requirements with the extras it names expanded, by package name)
+        out = set()
+        for req in extras[name]:
+            m = re.match(r"conformap\[(.*)\]", req)
+            out |= set().union(*(flat(e) for e in m.group(1).split(","))) if m else {re.split(r"[<>=\[]", req)[0]}
+        return out
+
+    assert flat("permissive") == flat("all") - {"cvxopt"} and "cvxopt" in flat("all")
