@@ -47,6 +47,7 @@ def test_export_round_trips_in_trimesh(spot_uv, tmp_path, suffix):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
 
 
+@pytest.mark.needs("trimesh", "PIL")
 @pytest.mark.parametrize("up", ["y", "z", "x"])
 def test_a_gltf_texture_stands_upright_facing_the_viewer(up, tmp_path, capsys):
     # glTF's viewers look from +Z with +Y up: the photograph's top at +Y, its middle at +Z

@@ -137,7 +137,7 @@ def test_flatten_bad_overlay_or_pole_is_one_line_and_writes_nothing(spot, tmp_pa
 
 @pytest.mark.parametrize("up, axis", [("y", 1), ("z", 2)])
 def test_flatten_up_axis_is_the_flat_maps_north(spot, tmp_path, capsys, up, axis):
-    # spot is y-up: with --up y its height runs up the flat map, with --up z (the brains' default) its length
+    # spot is y-up: with --up y its height runs up the flat map, with --up z its length
     pytest.importorskip("pyvista", reason="the flat map's figure needs the render extra")
     from conformap.render import offscreen_available
 
@@ -151,3 +151,39 @@ def test_flatten_up_axis_is_the_flat_maps_north(spot, tmp_path, capsys, up, axis
     V = read_mesh(spot).V
     latitude = read_mesh(mesh).V[: len(V), 1]
     assert np.corrcoef(V[:, axis], latitude)[0, 1] > 0.75
+
+
+def test_the_up_axis_comes_from_the_format_or_the_meshs_shape():
+    from conformap.render import up_axis
+
+    V = gallery.bumpy_sphere(2)[0]
+    assert up_axis("auto", "obj", V * [1, 1, 1.5])[0] == "z" and up_axis("auto", "stl", V * [1, 1.5, 1])[0] == "y"
+    assert up_axis("auto", "obj", V)[0] == "y" and up_axis("auto", "stl", V)[0] == "z"  # (no shape says: the habit)
+    assert up_axis("auto", "gltf", V * [1, 1, 3])[0] == "y" and up_axis("auto", "gifti", V * [1, 3, 1])[0] == "z"
+    assert up_axis("x", "gltf", V) == ("x", "given")
+
+
+@pytest.mark.parametrize("name, up", [("vaselion_choi", "z"), ("david_choi", "z"), ("spot", "y"), ("elephant", "y"),
+                                      ("armadillo", "y"), ("decimated_max", "y"), ("bunny_closed", "y")])  # fmt: skip
+def test_the_shared_statues_stand_up_by_default(name, up):
+    from _common import SHARED
+    from conformap.render import up_axis
+
+    path = SHARED / f"{name}.obj"
+    if not path.exists():
+        pytest.skip(f"{path} is not here (../shared/meshes)")
+    assert up_axis("auto", "obj", read_mesh(path).V)[0] == up  # (as each model was made: checked by eye)
+
+
+def test_flatten_takes_the_up_axis_as_texture_and_render_do(tmp_path, capsys):
+    from conformap.job import FlattenJob, TextureJob, resolved_up
+
+    V, F = gallery.bumpy_sphere(2)
+    path = tmp_path / "tall.obj"
+    from conformap import write_mesh
+
+    write_mesh(path, V * [1, 1, 2], F)
+    mf = read_mesh(path)
+    flat = resolved_up(FlattenJob(input=str(path), output="f.png"), mf)
+    tex = resolved_up(TextureJob(input=str(path), output="t.glb"), mf)
+    assert flat == tex and flat[0] == "z" and "2x as long along z" in flat[1]

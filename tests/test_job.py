@@ -66,6 +66,7 @@ def test_a_default_map_of_a_good_mesh_has_no_warning(tmp_path):
     assert map_warnings(dict(typical, flipped=3))[0] == "3 triangles are still flipped"
 
 
+@pytest.mark.needs("trimesh", "PIL")
 def test_a_changed_input_and_a_crowded_texture_warn(tmp_path):
     from conformap.job import TextureJob, run_texture
 
@@ -73,7 +74,7 @@ def test_a_changed_input_and_a_crowded_texture_warn(tmp_path):
     (rep,) = run_map(MapJob(input=str(src), target="sphere", fill_holes=-1))
     assert any("changed before its map" in w for w in rep["warnings"])
     V, F = gallery.bumpy_sphere(3)
-    V = V * [1.0, 1.0, 6.0]  # (a long spindle: the conformal map crowds its tips)
+    V = V * [6.0, 1.0, 1.0]  # (a long spindle, lying: the conformal map crowds its tips)
     spindle = write_mesh(tmp_path / "s.obj", V, F)
     rep = run_texture(TextureJob(input=str(spindle), output=str(tmp_path / "s.obj.glb"), image=None, checker=True))
     assert any("texture cannot show it" in w for w in rep["warnings"]), rep["warnings"]

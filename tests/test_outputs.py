@@ -32,6 +32,7 @@ def test_map_of_all_pieces_refuses_a_piece_named_as_its_input(tmp_path, capsys):
     assert _files(tmp_path) == before
 
 
+@pytest.mark.needs("nibabel")
 def test_distortion_overlays_never_overwrite_the_input(tmp_path, capsys):
     # FreeSurfer names have no suffix: an input called lh.areal is the prefix lh's areal overlay
     src = write_mesh(tmp_path / "lh.areal", *gallery.bumpy_sphere(2), format="freesurfer")
@@ -51,6 +52,7 @@ def test_a_missing_overlay_folder_fails_before_any_work(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b.obj"]
 
 
+@pytest.mark.needs("PIL")
 def test_render_refuses_to_overwrite_its_image(tmp_path, capsys):
     from conformap.texture import grid_texture
     from conformap.texture.export import write_png
@@ -130,6 +132,7 @@ def test_a_signal_during_the_commit_waits_for_it_and_says_what_was_written(tmp_p
     assert _files(tmp_path) == {n: f"new {n}\n".encode() for n in names}
 
 
+@pytest.mark.needs("nibabel")
 def test_an_interrupted_command_names_what_it_wrote(tmp_path, monkeypatch, capsys):
     import conformap.io.outputs as outputs
 

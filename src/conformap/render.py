@@ -36,9 +36,10 @@ __all__ = [
 #: (0, 0) looks along -y at the xz-plane (front), (90, 0) from the side, (0, 90) from above.
 View = tuple[float, float]
 
-#: The up axis ``--up auto`` takes for each file format, and why: glTF is y-up by its specification;
-#: OBJ and PLY most often come y-up (Blender's and Maya's exports, the Stanford scans, spot and the
-#: armadillo); STL (CAD and 3D printing) and the neuroimaging formats (RAS: superior is +z) z-up.
+#: The up axis ``--up auto`` takes for each file format, and why: glTF is y-up by its specification,
+#: the neuroimaging formats are RAS (superior is +z); OBJ and PLY most often come y-up (Blender's
+#: and Maya's exports, the Stanford scans, spot and the armadillo), STL (CAD, 3D printing) z-up,
+#: but these four say nothing, so their conventions yield to the mesh's shape (:func:`up_axis`).
 UP_BY_FORMAT = {
     "gltf": ("y", "glTF is y-up by its specification"),
     "obj": ("y", "OBJ files are most often y-up"),
@@ -48,6 +49,16 @@ UP_BY_FORMAT = {
     "freesurfer": ("z", "FreeSurfer surfaces are RAS: superior is +z"),
     "gifti": ("z", "GIFTI surfaces are RAS: superior is +z"),
 }
+
+#: Formats whose up axis is part of their definition (else the mesh's shape may overrule the habit).
+UP_BY_SPECIFICATION = ("gltf", "freesurfer", "gifti")
+
+#: ``auto`` takes the longer of y and z as up where it is longer than the other by this factor:
+#: statues, vases and busts stand on their long axis (the Choi vase and David are z-up, 1.67x and
+#: 1.22x as long along z as along y; spot, 0.98x, stays y as OBJ's habit says).
+UP_BY_LENGTH = 1.1
+
+
 UP_AXES = ("x", "y", "z")
 VIEWS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "back": (180.0, 0.0), "top": (0.0, 89.0), "bottom": (0.0, -89.0)}
 #: The camera sits this many bounding radii from the centre (before the view is fitted), and views
@@ -84,8 +95,13 @@ def offscreen_available() -> tuple[bool, str]:
     return True, "ok"
 
 
-def up_axis(up: str, fmt: str | None = None) -> tuple[str, str]:
-    """The up axis for ``up`` (``"x"``, ``"y"``, ``"z"`` or ``"auto"``, by the file format ``fmt``) and why.
+def up_axis(up: str, fmt: str | None = None, V: np.ndarray | None = None) -> tuple[str, str]:
+    """The up axis for ``up`` (``"x"``, ``"y"``, ``"z"`` or ``"auto"``) and why.
+
+    ``auto`` takes the axis the file format defines (glTF, FreeSurfer, GIFTI); for the formats
+    that say nothing (OBJ, PLY, OFF, STL) the longer of y and z where the mesh ``V`` is
+    :data:`UP_BY_LENGTH` times as long along it as along the other, else the format's habit
+    (:data:`UP_BY_FORMAT`). A brain hemisphere stored as OBJ is longest front to back: give ``z``.
 
     Examples
     --------
@@ -93,13 +109,26 @@ def up_axis(up: str, fmt: str | None = None) -> tuple[str, str]:
     ('y', 'auto: glTF is y-up by its specification')
     >>> up_axis("z", "obj")
     ('z', 'given')
+    >>> import numpy as np
+    >>> up_axis("auto", "obj", np.array([[0.0, 0, 0], [1, 1, 3]]))
+    ('z', 'auto: the mesh is 3x as long along z as along y (OBJ files say nothing)')
     """
-    if up == "auto":
-        axis, why = UP_BY_FORMAT.get(fmt or "", ("z", "the format says nothing; z taken"))
-        return axis, f"auto: {why}"
-    if up not in UP_AXES:
-        raise ValueError(f"up must be x, y, z or auto, not {up!r}")
-    return up, "given"
+    if up != "auto":
+        if up not in UP_AXES:
+            raise ValueError(f"up must be x, y, z or auto, not {up!r}")
+        return up, "given"
+    axis, why = UP_BY_FORMAT.get(fmt or "", ("z", "the format says nothing; z taken"))
+    if fmt not in UP_BY_SPECIFICATION and V is not None and len(V):
+        y, z = np.ptp(np.asarray(V, dtype=float)[:, 1:3], axis=0)
+        longer, ratio = ("z", z / y) if z >= y else ("y", y / z if z else np.inf)
+        if ratio >= UP_BY_LENGTH:
+            other = "y" if longer == "z" else "z"
+            said = (fmt or "the format").upper() + " files" if fmt else "the format"
+            return (
+                longer,
+                f"auto: the mesh is {ratio:.3g}x as long along {longer} as along {other} ({said} say nothing)",
+            )
+    return axis, f"auto: {why}"
 
 
 @functools.cache

@@ -36,18 +36,13 @@ def _finite(text: str) -> float:
     return value
 
 
-def add_up_arg(
-    p: argparse.ArgumentParser,
-    purpose: str = "for the views and the default pole",
-    default: tuple[str, str] | None = None,
-) -> None:
-    """``--up``; ``default``: an axis and why, for a command whose inputs have a usual one (else ``auto``)."""
-    said = f"default {default[0]}: {default[1]}; auto" if default else "auto (the default)"
+def add_up_arg(p: argparse.ArgumentParser, purpose: str = "for the views and the default pole") -> None:
+    """``--up``, the same in every command (:func:`conformap.render.up_axis`)."""
     p.add_argument(
         "--up",
         choices=("x", "y", "z", "auto"),
         default=None,
-        help=f"the model's up axis, {purpose} ({said}: by the file format, y for glTF, OBJ and PLY, z for STL, OFF "
-        "and neuroimaging formats; the report says which)",
+        help=f"the model's up axis, {purpose} (auto, the default: y for glTF and z for FreeSurfer and GIFTI, as "
+        "they define; for OBJ, PLY, OFF and STL the longer of y and z where it is 10%% longer, else y for OBJ "
+        "and PLY, z for STL and OFF; the report says which and why)",
     )
-    p.set_defaults(up_default=default)

@@ -43,7 +43,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
         metavar="V",
         help="turn the sphere so vertex V is the flat map's north (top or centre), the map itself unchanged",
     )
-    add_up_arg(p, "for the views and the flat map's north", default=("z", "brains' RAS coordinates put superior at +z"))
+    add_up_arg(p, "for the views and the flat map's north")
     p.add_argument(
         "--mesh",
         metavar="FILE",

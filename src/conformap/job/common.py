@@ -92,8 +92,8 @@ class TextureJob(SurfaceJob):
     """``conformap texture``: texture coordinates from the map, written as glTF, OBJ + MTL + PNG or PLY.
 
     The image: ``image`` (a file), ``grid``, ``checker`` or the built-in photograph; ``uv_*``: the
-    affine change of the texture coordinates; ``up``: the model's up axis (``auto`` by the format,
-    None: ``up_default``'s axis where given, else ``auto``), whose highest vertex is the default
+    affine change of the texture coordinates; ``up``: the model's up axis (None or ``auto``: by the
+    format or the mesh, :func:`conformap.render.up_axis`), whose highest vertex is the default
     north pole; ``keep_attributes``: write the coordinates into a copy of an OBJ input.
     """
 
@@ -105,7 +105,6 @@ class TextureJob(SurfaceJob):
     uv_rotate: float = 0.0
     uv_shift: tuple[float, float] = (0.0, 0.0)
     up: str | None = None
-    up_default: tuple[str, str] | None = None
     keep_attributes: bool = False
 
     def __post_init__(self):
@@ -132,7 +131,6 @@ class FlattenJob(SurfaceJob):
     mesh: str | None = None
     size: tuple[int, int] = (480, 420)
     up: str | None = None
-    up_default: tuple[str, str] | None = ("z", "brains' RAS coordinates put superior at +z")
 
     def __post_init__(self):
         image_size("--size", self.size)

@@ -31,12 +31,10 @@ from conformap.mesh.projection import front_axis
 
 
 def resolved_up(job: TextureJob | FlattenJob, mf) -> tuple[str, str]:
-    """The job's up axis for a file read (``auto`` by its format; not given: the job's default) and why."""
+    """The job's up axis for a file read (``auto`` or not given: by its format or its shape) and why."""
     from conformap.render import up_axis
 
-    if job.up is None and job.up_default is not None:
-        return job.up_default[0], f"the default: {job.up_default[1]}"
-    return up_axis(job.up or "auto", mf.format)
+    return up_axis(job.up or "auto", mf.format, mf.V)
 
 
 def pole_map(job: SurfaceJob, V, F, progress: Progress = None, up: str = "z") -> SphereMap | DiskMap:
