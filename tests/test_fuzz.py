@@ -356,3 +356,43 @@ def test_numeric_options_are_checked_with_one_line(case, tmp_path, capsys):
     assert code in (0, 2), err
     if code == 2:  # (a usage error the top parser finds, such as a value read as a flag, names no command)
         assert err.count("\n") == 1 and err.startswith("conformap") and ": error: " in err, err
+
+
+#: Arrays of any shape and kind: what a caller might pass where (n, 3) vertices and (m, 3) faces go.
+_any_arrays = st.tuples(
+    st.sampled_from([np.float64, np.float32, np.int64, np.bool_, np.complex128]),
+    st.lists(st.integers(0, 5), min_size=1, max_size=3),
+    st.sampled_from([np.int64, np.int32, np.float64, np.uint8]),
+    st.lists(st.integers(0, 5), min_size=1, max_size=3),
+    st.integers(0, 2**31 - 1),
+)
+
+
+def _arrays_of(case):
+    vdtype, vshape, fdtype, fshape, seed = case
+    rng = np.random.default_rng(seed)
+    V = (rng.standard_normal(vshape) * 3).astype(vdtype)
+    F = rng.integers(-1, 8, fshape).astype(fdtype)
+    return V, F
+
+
+@QUICK
+@given(case=_any_arrays)
+def test_the_api_takes_any_arrays_with_its_own_errors(case, tmp_path_factory):
+    import conformap
+
+    V, F = _arrays_of(case)
+    out = tmp_path_factory.mktemp("w") / "m.obj"
+    calls = [
+        lambda: conformap.validate(V, F),
+        lambda: conformap.cotangent_laplacian(V, F),
+        lambda: repair_mesh(V, F),
+        lambda: conformap.sphere_map(V, F, quality="fast"),
+        lambda: conformap.disk_map(V, F),
+        lambda: write_mesh(out, V, F),
+    ]
+    for call in calls:
+        try:
+            call()
+        except ConformapError:
+            pass  # (documented; any other exception fails the test)

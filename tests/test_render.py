@@ -166,6 +166,12 @@ def test_gallery_regenerates_the_seven_experiments(tmp_path, capsys):
         _not_blank(load_image(tmp_path / name))
     html = (tmp_path / "index.html").read_text()
     assert all(n in html for n in names) and html.count("<figcaption>") == 7 and "flipped 0" in html
+
+    def middle(name):  # (the mean colour where the first 200x180 panel shows the tooth's crown)
+        return load_image(tmp_path / name)[40:70, 85:115].reshape(-1, 3).mean(axis=0)
+
+    # figure 6's front shows what figure 2's does (the photograph's middle), not a sliver of it
+    assert np.abs(middle("fig6_resolutions.png") - middle("fig2_tooth.png")).max() < 40
     assert "32512 triangles" in html or "32512, " in html
 
 

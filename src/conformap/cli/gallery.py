@@ -24,6 +24,7 @@ from conformap._exceptions import MeshWriteError
 from conformap._ranges import image_size
 from conformap.cli._report import Progress, add_progress_args
 from conformap.io.files import write_bytes
+from conformap.job.texture import upright_poles
 from conformap.maps.sphere import sphere_map
 
 HELP = "regenerate the paper's experiments as images and an index.html"
@@ -46,8 +47,10 @@ def _figure1(kit: _Kit):
     m, t = mapped(V, F)
     img = tile(
         [
-            render_surface(t.V, t.F, uv=t.UV, image=kit.checker, views=[(30, 20)], size=size),
-            render_surface(m.S[t.vertex_map], t.F, uv=t.UV, image=kit.checker, views=[(30, 20)], size=size),
+            render_surface(t.V, t.F, uv=t.UV, image=kit.checker, views=[(30, 20)], size=size, title="the surface"),
+            render_surface(
+                m.S[t.vertex_map], t.F, uv=t.UV, image=kit.checker, views=[(30, 20)], size=size, title="its sphere"
+            ),
         ]
     )
     return (
@@ -66,8 +69,9 @@ def _figure2(kit: _Kit):
 
     size, mapped = kit.size, kit.mapped
     V, F = surfaces.tooth(5)
-    m, t = mapped(V, F, normalize="area")
-    img = render_surface(t.V, t.F, uv=t.UV, image=kit.photo, views=["front", (90, 10), (200, -25)], size=size)
+    m, t = mapped(V, F, normalize="area", **upright_poles(V, "z"))  # (the photograph's middle at the front)
+    views = ["front", (90, 10), (200, -25)]
+    img = render_surface(t.V, t.F, uv=t.UV, image=kit.photo, views=views, size=size, title="three sides")
     return (
         "fig2_tooth.png",
         img,
@@ -87,8 +91,10 @@ def _figure3(kit: _Kit):
     m, t = mapped(V, F, north=0, south=len(V) - 1, normalize="area")  # base and inner-floor centres
     img = tile(
         [
-            render_surface(t.V, t.F, uv=t.UV, image=kit.checker, views=[(0, 15)], size=size),
-            render_surface(t.V, t.F, uv=t.UV, image=kit.checker, views=[(0, 25)], size=size, inside=True),
+            render_surface(t.V, t.F, uv=t.UV, image=kit.checker, views=[(0, 15)], size=size, title="outside"),
+            render_surface(
+                t.V, t.F, uv=t.UV, image=kit.checker, views=[(0, 25)], size=size, inside=True, title="cut open: inside"
+            ),
         ]
     )
     return (
@@ -140,10 +146,10 @@ def _figure5(kit: _Kit):
     top, side = int(np.argmax(V[:, 2])), int(np.argmax(V[:, 0]))
     panels = []
     first = None
-    for north in (top, side):
+    for north, title in ((top, "north at the top"), (side, "north at one end")):
         m, t = mapped(V, F, north=north)
         first = first or m
-        panels.append(render_surface(t.V, t.F, uv=t.UV, image=kit.grid, views=[(35, 25)], size=size))
+        panels.append(render_surface(t.V, t.F, uv=t.UV, image=kit.grid, views=[(35, 25)], size=size, title=title))
     return (
         "fig5_poles.png",
         tile(panels),
@@ -162,7 +168,8 @@ def _figure6(kit: _Kit):
     size, mapped = kit.size, kit.mapped
     panels, sizes, first = [], [], None
     for V, F in _decimated(surfaces.tooth(6), DECIMATION_TARGETS):
-        anchors = [np.array([0.0, 0.0, 2.0]), np.array([0.0, 0.0, -5.0]), np.array([5.0, 0.0, 0.0])]
+        # (the meridian, the image's seam, at the back: the photograph's middle faces the front, as in figure 2)
+        anchors = [np.array([0.0, 0.0, 2.0]), np.array([0.0, 0.0, -5.0]), np.array([0.0, 5.0, 0.0])]
         north, south, meridian = (int(np.argmin(np.linalg.norm(V - a, axis=1))) for a in anchors)
         m, t = mapped(V, F, north=north, south=south, meridian=meridian, normalize="area")
         first = first or m
