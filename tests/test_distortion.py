@@ -111,3 +111,20 @@ def test_summary_figures_are_those_of_the_per_face_functions():
     la = np.abs(log_area_ratio(unit_scale(V), V / np.linalg.norm(V, axis=1, keepdims=True), F))
     assert finite["log_area_mean_abs"] == pytest.approx(float(la.mean()), rel=1e-12)
     assert finite["log_area_p99_abs"] == pytest.approx(float(np.percentile(la, 99)), rel=1e-12)
+
+
+def test_length_error_is_the_mean_relative_edge_error_at_equal_area():
+    from conformap import sphere_map
+    from conformap.mesh.distortion import distortion_summary, length_error, log_area_ratio
+    from conformap.mesh.geometry import face_areas
+
+    V, F = gallery.bumpy_sphere(3)
+    m = sphere_map(V, F, quality="fast")
+    nxt = np.roll(m.F, -1, axis=1)
+    lv = np.linalg.norm(V[nxt] - V[m.F], axis=2)
+    ls = np.linalg.norm(m.S[nxt] - m.S[m.F], axis=2)
+    scale = np.sqrt(face_areas(V, m.F).sum() / face_areas(m.S, m.F).sum())
+    d = distortion_summary(V, m.S, m.F)
+    assert d["length_error"] == pytest.approx(np.abs(scale * ls / lv - 1).mean(), rel=1e-9)
+    assert d["log_area_std_abs"] == pytest.approx(np.abs(log_area_ratio(V, m.S, m.F)).std(), rel=1e-9)
+    assert length_error(V, 7.0 * V, F) < 1e-12 < length_error(V, V * [1, 1, 2], F)  # (scale alone is no error)

@@ -63,6 +63,7 @@ MANIFEST_FIELDS = (
     "angle_mean",
     "angle_max",
     "log_area_mean_abs",
+    "length_error",
     "worker",
     "conformap_version",
     "options",
@@ -211,6 +212,7 @@ def map_one(path: str, output: str, job: Mapping[str, Any] | None = None, extra:
             angle_mean=d["angle_mean"],
             angle_max=d["angle_max"],
             log_area_mean_abs=d["log_area_mean_abs"],
+            length_error=d["length_error"],
         )
         for kind, out, fields in extra:
             if kind == "texture":

@@ -111,6 +111,10 @@ GLOSSES = {
     "area distortion": "|log (a triangle's share of the image's area / its share of the surface's)|: 0 keeps "
     "every share. A conformal map must trade area for angles: 0.1-0.5 is usual for blob-like shapes, several "
     "units where long protrusions (limbs, ears) shrink; --normalize area lowers it",
+    "length distortion": "|an edge's length on the image / on the surface - 1|, the image scaled to the "
+    "surface's total area, averaged over the triangles' edges (FreeSurfer's distance error in spirit). 0 keeps "
+    "every length; no map to the sphere keeps them all, and a conformal map's error grows with its area "
+    "distortion: about 0.3 on a brain hemisphere, 0.4-0.6 for the bunny and spot",
     "texture vertices": "(texture, render) the textured mesh's vertices: the input's, then a copy wherever a "
     "vertex needs a second (u, v), along the date-line seam and at the poles (the index map names each copy's "
     "vertex); seam and pole triangles are those that needed copies, 'with a pole inside' those no "
@@ -187,6 +191,7 @@ def _distortion_lines(dist: dict[str, Any]) -> list[str]:
         f"angle distortion:  mean {dist['angle_mean']:.2f}, p99 {dist['angle_p99']:.2f}, "
         f"max {dist['angle_max']:.2f} degrees",
         f"area distortion:   mean |log area ratio| {dist['log_area_mean_abs']:.3f}, p99 {dist['log_area_p99_abs']:.3f}",
+        f"length distortion: mean relative edge length error {dist['length_error']:.3f} (at equal total area)",
     ]
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "flipped_faces",
     "angle_distortion",
     "log_area_ratio",
+    "length_error",
     "distortion_summary",
     "planar_areas",
     "winding_number",
@@ -249,7 +250,9 @@ def distortion_summary(V: np.ndarray, S: np.ndarray, F: np.ndarray) -> dict:
     summary : dict
         ``degree``, ``flipped`` (count), ``flipped_area`` and ``sphere_covered`` (see
         :func:`coverage`), ``angle_mean``, ``angle_p99``, ``angle_max`` (degrees),
-        ``log_area_mean_abs``, ``log_area_p99_abs``, ``max_radius_error``.
+        ``log_area_mean_abs``, ``log_area_std_abs`` (the std of Choi's measure, whose mean is
+        the mean), ``log_area_p99_abs``, ``length_error`` (:func:`length_error`),
+        ``max_radius_error``.
     """
     omega = solid_angles(S, F)
     flipped = orientation(S, F) <= 0
@@ -278,8 +281,50 @@ def _angle_and_area(V: np.ndarray, P: np.ndarray, F: np.ndarray) -> dict:
         "angle_p99": _p99(ang),
         "angle_max": float(ang.max()),
         "log_area_mean_abs": float(la.mean()),
+        "log_area_std_abs": float(la.std()) if np.isfinite(la).all() else float("inf"),
         "log_area_p99_abs": _p99(la),
+        "length_error": _length_error(dv, cv, dp, cp),
     }
+
+
+def _length_error(dv, cv, dp, cp) -> float:
+    """:func:`length_error` from the corner products of the surface and the image (no gathers).
+
+    A corner's ``hypot(dot, cross)`` is the product of its two edges' lengths, ``|e_k| |e_k-1|`` at
+    corner ``k``, so edge ``k``'s length is ``sqrt(c_k c_k+1 / c_k+2)``: its image's over its own
+    follows from the corners' ratios alone.
+    """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        R = np.hypot(dp, cp) / np.hypot(dv, cv)
+        ratio = np.sqrt(R * np.roll(R, -1, axis=1) / np.roll(R, -2, axis=1))
+        scale = np.sqrt(cv[:, 0].sum() / cp[:, 0].sum())  # (to equal total area)
+        err = np.abs(scale * ratio - 1.0)
+    ok = np.isfinite(err)  # (edges of zero length on the surface or a collapsed image corner: left out)
+    return float(err[ok].mean()) if ok.any() and np.isfinite(scale) else float("inf")
+
+
+def length_error(V: np.ndarray, P: np.ndarray, F: np.ndarray) -> float:
+    """The mean relative error of the edge lengths of the image ``P`` of ``V``, scaled to equal total area.
+
+    FreeSurfer's "distance error" in spirit: each triangle edge's ``|s l_P / l_V - 1|`` with
+    ``s = sqrt(area_V / area_P)``, averaged over the faces' edges (an inner edge counts once per
+    face, like every other); edges of zero length on the input are left out.
+
+    Parameters
+    ----------
+    V, P : (n, 3) float arrays
+    F : (m, 3) int array
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from conformap import gallery
+    >>> V, F = gallery.icosphere(1)
+    >>> round(length_error(V, 3 * V, F), 12), round(length_error(V, V * [1, 1, 2], F), 3)
+    (0.0, 0.189)
+    """
+    (dv, cv), (dp, cp) = corner_products(unit_scale(V), F), corner_products(P, F)
+    return _length_error(dv, cv, dp, cp)
 
 
 def _p99(x: np.ndarray) -> float:
