@@ -42,6 +42,14 @@ def client():
         yield c
 
 
+def _bumpy_folder(src, count):
+    """A folder of ``count`` bumpy spheres, each a little bumpier."""
+    src.mkdir()
+    for k in range(count):
+        write_mesh(src / f"bumpy{k}.obj", *gallery.bumpy_sphere(4, amplitude=0.2 + 0.02 * k))
+    return src
+
+
 def _check_sphere(path, source):
     out, mf = read_mesh(path), read_mesh(source)
     assert out.V.shape == mf.V.shape and np.array_equal(out.F, mf.F)
@@ -122,10 +130,7 @@ def test_an_interrupted_batch_resumes_without_redoing(folder, tmp_path, client):
 
 @pytest.mark.slow
 def test_a_killed_worker_loses_no_surface(tmp_path):
-    src = tmp_path / "in"
-    src.mkdir()
-    for k in range(6):
-        write_mesh(src / f"bumpy{k}.obj", *gallery.bumpy_sphere(4, amplitude=0.2 + 0.02 * k))
+    src = _bumpy_folder(tmp_path / "in", 6)
     killed = []
     with local_cluster(2) as cluster, distributed.Client(cluster) as c:
         pids = c.run(os.getpid)
@@ -247,10 +252,7 @@ def test_ctrl_c_while_dask_starts_is_one_line_and_exit_130(tmp_path, delay):
 def test_a_batch_stopped_says_how_many_surfaces_are_done(tmp_path):
     import time
 
-    src = tmp_path / "in"
-    src.mkdir()
-    for k in range(8):
-        write_mesh(src / f"b{k}.obj", *gallery.bumpy_sphere(4, amplitude=0.2 + 0.02 * k))
+    src = _bumpy_folder(tmp_path / "in", 8)
     out = tmp_path / "o"
     proc = _batch_process([str(src), "-o", str(out), "--workers", "1", "--quality", "fast", "-q"], tmp_path)
     deadline = time.monotonic() + 60

@@ -1,0 +1,153 @@
+"""Angle against area and length on the shared meshes: the conformal map, the anchors, and what
+the refinement's area term reaches from the conformal map (the measurements issue 38 plans on).
+
+Run: python benchmarks/tradeoff.py [MESH ...] [--weights 1,10,100] [--iterations N] [--json F]
+     [--plot PREFIX]
+
+MESH is a name in ../shared/meshes (default: spot, screwdriver, elephant, homer, armadillo,
+bunny_closed, brain_lh_white_fsaverage5). Per mesh, one row each:
+
+* ``conformal``: ``sphere_map(V, F)`` (balanced), the map ``balance=0`` must stay;
+* ``cll+moebius``: Choi-Lam-Lui's map with its Moebius area correction as LaPy 1.7 runs them
+  (``pip install lapy``; skipped without it), the anchor the trade-off curve must pass below;
+* ``area wW``: :func:`conformap.refine.refine_angles` from the conformal map with
+  ``area_weight=W`` for ``--iterations`` steps: the existing descent with its area term, flip-free
+  by its barrier, a point on the curve (not yet the authalic end: it stalls where the conformal
+  start crowds).
+
+Columns: seconds (of that row's own work), flipped triangles (the exact orientation test), degree,
+angle mean, mean and std of |log area ratio| (Choi's measure), p99, mean relative edge length
+error at equal area, and the share of the sphere the smallest tenth of the faces holds beside
+the share the smallest tenth holds on the surface (the ideal). ``--plot PREFIX`` writes
+``PREFIX_MESH.png``: angle mean against mean |log area| and against length error. Nothing is
+asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from conformap import read_mesh, sphere_map
+from conformap.mesh.distortion import distortion_summary
+from conformap.mesh.geometry import face_areas
+from conformap.refine import refine_angles
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+MESHES = ["spot", "screwdriver", "elephant", "homer", "armadillo", "bunny_closed", "brain_lh_white_fsaverage5"]
+
+
+def smallest_tenth(a: np.ndarray) -> float:
+    """The share of ``a``'s total that its smallest tenth of entries holds."""
+    a = np.sort(a)
+    return float(a[: max(1, len(a) // 10)].sum() / a.sum())
+
+
+def figures(V, S, F, seconds: float) -> dict:
+    d = distortion_summary(V, S, F)
+    return {
+        "seconds": seconds,
+        "flipped": d["flipped"],
+        "degree": d["degree"],
+        "angle_mean": d["angle_mean"],
+        "log_area_mean_abs": d["log_area_mean_abs"],
+        "log_area_std_abs": d["log_area_std_abs"],
+        "log_area_p99_abs": d["log_area_p99_abs"],
+        "length_error": d["length_error"],
+        "smallest_tenth": smallest_tenth(face_areas(S, F)),
+        "smallest_tenth_ideal": smallest_tenth(face_areas(V, F)),
+    }
+
+
+def anchor(V, F):
+    """LaPy's Choi-Lam-Lui map and its Moebius area correction, or None without LaPy."""
+    try:
+        import lapy
+        import lapy.conformal as lc
+    except ImportError:
+        return None
+
+    def exact_zero_only(values, name):  # (as the original: LaPy 1.7 refuses tiny areas too)
+        if np.any(np.asarray(values) == 0):
+            raise ValueError(f"{name} contains exact zeros")
+
+    lc._ensure_nonzero_array = exact_zero_only
+    t0 = time.perf_counter()
+    tria = lapy.TriaMesh(V, F)
+    S = lc.spherical_conformal_map(tria)
+    S, _ = lc.mobius_area_correction_spherical(tria, S)
+    return S / np.linalg.norm(S, axis=1, keepdims=True), time.perf_counter() - t0
+
+
+def rows_for(name: str, weights: list[float], iterations: int) -> list[tuple[str, dict]]:
+    mf = read_mesh(SHARED / f"{name}.obj")
+    V, F = mf.V, mf.F
+    t0 = time.perf_counter()
+    m = sphere_map(V, F)
+    rows = [("conformal", figures(V, m.S, m.F, time.perf_counter() - t0))]
+    peer = anchor(V, F)
+    if peer is not None:
+        rows.append(("cll+moebius", figures(V, peer[0], F, peer[1])))
+    for w in weights:
+        t0 = time.perf_counter()
+        T, _ = refine_angles(V, m.F, m.S, iterations=iterations, area_weight=w, rtol=0.0)
+        rows.append((f"area w{w:g}", figures(V, T, m.F, time.perf_counter() - t0)))
+    return rows
+
+
+def plot(prefix: str, name: str, rows) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    for ax, key, label in zip(
+        axes, ("log_area_mean_abs", "length_error"), ("mean |log area ratio|", "length error"), strict=True
+    ):
+        for method, r in rows:
+            ax.plot(r[key], r["angle_mean"], "s" if method == "cll+moebius" else "o")
+            ax.annotate(method, (r[key], r["angle_mean"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        ax.set_xlabel(label)
+        ax.set_ylabel("angle mean (degrees)")
+    fig.suptitle(name)
+    fig.tight_layout()
+    fig.savefig(f"{prefix}_{name}.png", dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("meshes", nargs="*", default=MESHES)
+    ap.add_argument("--weights", default="1,10,100", help="area weights, comma-separated")
+    ap.add_argument("--iterations", type=int, default=300)
+    ap.add_argument("--json", help="write every row here")
+    ap.add_argument("--plot", metavar="PREFIX", help="write PREFIX_MESH.png per mesh")
+    args = ap.parse_args()
+    weights = [float(w) for w in args.weights.split(",") if w]
+    head = f"{'mesh':26s} {'method':12s} {'s':>7s} {'flips':>5s} {'degree':>7s} {'angle':>6s} "
+    print(head + f"{'log area':>9s} {'std':>6s} {'p99':>6s} {'length':>7s} {'tenth (ideal)':>18s}")
+    out = {}
+    for name in args.meshes:
+        rows = rows_for(name, weights, args.iterations)
+        out[name] = dict(rows)
+        for method, r in rows:
+            print(
+                f"{name:26s} {method:12s} {r['seconds']:7.2f} {r['flipped']:5d} {r['degree']:7.4f} "
+                f"{r['angle_mean']:6.2f} {r['log_area_mean_abs']:9.3f} {r['log_area_std_abs']:6.3f} "
+                f"{r['log_area_p99_abs']:6.2f} {r['length_error']:7.3f} "
+                f"{r['smallest_tenth']:8.1e} ({r['smallest_tenth_ideal']:.3f})",
+                flush=True,
+            )
+        if args.plot:
+            plot(args.plot, name, rows)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
