@@ -11,9 +11,10 @@ bunny_closed, brain_lh_white_fsaverage5). Per mesh, one row each:
 * ``cll+moebius``: Choi-Lam-Lui's map with its Moebius area correction as LaPy 1.7 runs them
   (``pip install lapy``; skipped without it), the anchor the trade-off curve must pass below;
 * ``area wW``: :func:`conformap.refine.refine_angles` from the conformal map with
-  ``area_weight=W`` for ``--iterations`` steps: the existing descent with its area term, flip-free
-  by its barrier, a point on the curve (not yet the authalic end: it stalls where the conformal
-  start crowds).
+  ``area_weight=W`` for ``--iterations`` steps: the angle descent with its area term, flip-free
+  by its barrier (it stalls where the conformal start crowds);
+* ``trade B``: :func:`conformap.refine.trade_angle_for_area` from the conformal map at balance
+  ``B`` (``--balances``): Gauss-Newton on the angle and log-area errors together.
 
 Columns: seconds (of that row's own work), flipped triangles (the exact orientation test), degree,
 angle mean, mean and std of |log area ratio| (Choi's measure), p99, mean relative edge length
@@ -35,7 +36,7 @@ import numpy as np
 from conformap import read_mesh, sphere_map
 from conformap.mesh.distortion import distortion_summary
 from conformap.mesh.geometry import face_areas
-from conformap.refine import refine_angles
+from conformap.refine import refine_angles, trade_angle_for_area
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 MESHES = ["spot", "screwdriver", "elephant", "homer", "armadillo", "bunny_closed", "brain_lh_white_fsaverage5"]
@@ -83,7 +84,7 @@ def anchor(V, F):
     return S / np.linalg.norm(S, axis=1, keepdims=True), time.perf_counter() - t0
 
 
-def rows_for(name: str, weights: list[float], iterations: int) -> list[tuple[str, dict]]:
+def rows_for(name: str, weights: list[float], iterations: int, balances: list[float]) -> list[tuple[str, dict]]:
     mf = read_mesh(SHARED / f"{name}.obj")
     V, F = mf.V, mf.F
     t0 = time.perf_counter()
@@ -96,6 +97,9 @@ def rows_for(name: str, weights: list[float], iterations: int) -> list[tuple[str
         t0 = time.perf_counter()
         T, _ = refine_angles(V, m.F, m.S, iterations=iterations, area_weight=w, rtol=0.0)
         rows.append((f"area w{w:g}", figures(V, T, m.F, time.perf_counter() - t0)))
+    for b in balances:
+        T, info = trade_angle_for_area(V, m.F, m.S, b)
+        rows.append((f"trade {b:g}", figures(V, T, m.F, info.seconds)))
     return rows
 
 
@@ -125,15 +129,17 @@ def main() -> None:
     ap.add_argument("meshes", nargs="*", default=MESHES)
     ap.add_argument("--weights", default="1,10,100", help="area weights, comma-separated")
     ap.add_argument("--iterations", type=int, default=300)
+    ap.add_argument("--balances", default="0.25,0.5,0.75,1", help="trade_angle_for_area balances, comma-separated")
     ap.add_argument("--json", help="write every row here")
     ap.add_argument("--plot", metavar="PREFIX", help="write PREFIX_MESH.png per mesh")
     args = ap.parse_args()
     weights = [float(w) for w in args.weights.split(",") if w]
+    balances = [float(b) for b in args.balances.split(",") if b]
     head = f"{'mesh':26s} {'method':12s} {'s':>7s} {'flips':>5s} {'degree':>7s} {'angle':>6s} "
     print(head + f"{'log area':>9s} {'std':>6s} {'p99':>6s} {'length':>7s} {'tenth (ideal)':>18s}")
     out = {}
     for name in args.meshes:
-        rows = rows_for(name, weights, args.iterations)
+        rows = rows_for(name, weights, args.iterations, balances)
         out[name] = dict(rows)
         for method, r in rows:
             print(

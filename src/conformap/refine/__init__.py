@@ -18,6 +18,9 @@ Two steps fix that, both working on the sphere positions directly:
   blocks a step, the step is also tried with that triangle's corners held still,
   which keeps input slivers from stalling the whole descent. ``loss`` replaces the
   squared error, e.g. by :func:`mean_error_loss` to lower the mean error itself.
+
+:func:`trade_angle_for_area` goes the other way, from a bijective map towards equal areas by
+Gauss-Newton steps on the angle and log-area errors together (the paper's 5.3).
 """
 
 from conformap.refine.descent import RefineInfo, refine_angles
@@ -26,6 +29,7 @@ from conformap.refine.flips import RepairInfo, repair_flips
 from conformap.refine.polish import PolishInfo, polish_worst
 from conformap.refine.preconditioner import PreconditionerSlot
 from conformap.refine.spaces import SPHERE, PatchSpace, SphereSpace
+from conformap.refine.tradeoff import TradeInfo, trade_angle_for_area
 
 __all__ = [
     "PolishInfo",
@@ -41,4 +45,6 @@ __all__ = [
     "PatchSpace",
     "PreconditionerSlot",
     "SPHERE",
+    "TradeInfo",
+    "trade_angle_for_area",
 ]

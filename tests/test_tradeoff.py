@@ -1,0 +1,47 @@
+"""Trading angle for area (the paper's 5.3): every balance keeps the map bijective, and more
+balance gives less area error."""
+
+import numpy as np
+import pytest
+
+from _common import DATA, SHARED
+from conformap import read_mesh, sphere_map
+from conformap.mesh.distortion import degree, distortion_summary
+from conformap.mesh.geometry import orientation
+from conformap.refine.tradeoff import area_ratio, trade_angle_for_area
+
+
+def _figures(V, S, F):
+    d = distortion_summary(V, S, F)
+    return d["log_area_mean_abs"], d["angle_mean"]
+
+
+def test_balance_0_is_the_map_itself_and_the_range_is_checked():
+    mf = read_mesh(DATA / "spot.obj")
+    m = sphere_map(mf.V, mf.F, quality="fast")
+    S2, info = trade_angle_for_area(mf.V, m.F, m.S, 0.0)
+    assert np.array_equal(S2, m.S) and info.iterations == 0
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="balance"):
+            area_ratio(bad)
+
+
+@pytest.mark.parametrize(
+    "path",
+    [DATA / "spot.obj", pytest.param(SHARED / "screwdriver.obj", marks=pytest.mark.slow)],
+    ids=["spot", "screwdriver"],
+)
+def test_more_balance_is_less_area_error_and_every_map_stays_bijective(path):
+    if not path.exists():
+        pytest.skip(f"{path} is not here (../shared/meshes)")
+    mf = read_mesh(path)
+    m = sphere_map(mf.V, mf.F)
+    area0, angle0 = _figures(mf.V, m.S, m.F)
+    areas = []
+    for balance in (0.5, 1.0):
+        S2, info = trade_angle_for_area(mf.V, m.F, m.S, balance)
+        assert np.count_nonzero(orientation(S2, m.F) <= 0) == 0 and info.stopped != "blocked"
+        assert degree(S2, m.F) == pytest.approx(1.0, abs=1e-9)
+        assert np.abs(np.linalg.norm(S2, axis=1) - 1).max() < 1e-12
+        areas.append(_figures(mf.V, S2, m.F)[0])
+    assert max(areas) < area0 and areas[-1] == min(areas) and areas[-1] < 0.1 * area0
