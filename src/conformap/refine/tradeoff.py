@@ -100,8 +100,9 @@ def _tangent_basis(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, cross_rows(P, e1)
 
 
-def _jacobian(s: _State, F: np.ndarray, n: int, wa: float, wl: float, basis) -> sp.csr_matrix:
-    """The weighted residuals' Jacobian in the tangent coordinates: ``3m`` angle rows, ``m`` area rows."""
+def _jacobian_values(s: _State, F: np.ndarray, wa: float, wl: float, basis) -> tuple[list, list, list]:
+    """The weighted residuals' Jacobian in the tangent coordinates as rows, columns and values:
+    ``3m`` angle rows (none where ``wa`` is 0), then ``m`` area rows."""
     m = len(F)
     e1, e2 = basis
     rows, cols, vals = [], [], []
@@ -126,25 +127,48 @@ def _jacobian(s: _State, F: np.ndarray, n: int, wa: float, wl: float, basis) -> 
     p = s.p
     for k, d in enumerate((cross_rows(p[1], p[2]), cross_rows(p[2], p[0]), cross_rows(p[0], p[1]))):
         add(3 * m + face, k, (w / s.det)[:, None] * d)  # d log det / d p_k
-    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(4 * m, 2 * n))
+    return rows, cols, vals
 
 
-def _step(s: _State, F: np.ndarray, wa: float, wl: float, cholesky: str) -> np.ndarray:
-    """The Gauss-Newton step at ``s``, (n, 3) tangent vectors."""
-    n, m = len(s.P), len(F)
-    basis = _tangent_basis(s.P)
-    J = _jacobian(s, F, n, wa, wl, basis)
-    r = np.concatenate([np.sqrt(wa) * s.angle.ravel(), np.sqrt(wl) * s.area])
-    H = (J.T @ J).tocsc()
-    d = H.diagonal()
-    H = H + sp.diags(DAMPING * d + 1e-12 * d.mean())
-    factor = SPDFactor.from_lower(lower_triangle(H), "the trade-off's normal equations", cholesky)
-    g = J.T @ r
-    # the area rows are centred: their mean direction u is taken out (H - u u^T, Sherman-Morrison)
-    u = np.asarray(J[3 * m :].sum(axis=0)).ravel() / np.sqrt(m)
-    Hg, Hu = factor.solve(g), factor.solve(u)
-    x = -(Hg + Hu * (u @ Hg) / (1.0 - u @ Hu))
-    return x[0::2, None] * basis[0] + x[1::2, None] * basis[1]
+class _NormalEquations:
+    """The Gauss-Newton steps of one descent: the Jacobian's pattern is the mesh's, so it is laid
+    out once (each step only writes its values), and the sparse Cholesky's analysis of ``J^T J``
+    is kept for every later step (CHOLMOD refactorises the numbers alone)."""
+
+    def __init__(self, F: np.ndarray, n: int, wa: float, wl: float, cholesky: str):
+        self.F, self.n, self.wa, self.wl, self.cholesky = F, n, wa, wl, cholesky
+        self.order = self.J = self.factor = None
+
+    def _matrix(self, s: _State, basis) -> sp.csr_matrix:
+        rows, cols, vals = _jacobian_values(s, self.F, self.wa, self.wl, basis)
+        data = np.concatenate(vals)
+        if self.J is None:  # (the CSR layout of the pattern, and where each value goes in it)
+            slots = np.arange(len(data), dtype=float)
+            shape = (4 * len(self.F), 2 * self.n)
+            self.J = sp.csr_matrix((slots, (np.concatenate(rows), np.concatenate(cols))), shape=shape)
+            self.order = self.J.data.astype(np.int64)
+        self.J.data = data[self.order]
+        return self.J
+
+    def step(self, s: _State) -> np.ndarray:
+        """The Gauss-Newton step at ``s``, (n, 3) tangent vectors."""
+        m = len(self.F)
+        basis = _tangent_basis(s.P)
+        J = self._matrix(s, basis)
+        r = np.concatenate([np.sqrt(self.wa) * s.angle.ravel(), np.sqrt(self.wl) * s.area])
+        H = (J.T @ J).tocsc()
+        d = H.diagonal()
+        L = lower_triangle(H + sp.diags(DAMPING * d + 1e-12 * d.mean()))
+        if self.factor is None:
+            self.factor = SPDFactor.from_lower(L, "the trade-off's normal equations", self.cholesky)
+        else:
+            self.factor.refactor_lower(L)
+        g = J.T @ r
+        # the area rows are centred: their mean direction u is taken out (H - u u^T, Sherman-Morrison)
+        u = np.asarray(J[3 * m :].sum(axis=0)).ravel() / np.sqrt(m)
+        Hg, Hu = self.factor.solve(g), self.factor.solve(u)
+        x = -(Hg + Hu * (u @ Hg) / (1.0 - u @ Hu))
+        return x[0::2, None] * basis[0] + x[1::2, None] * basis[1]
 
 
 def trade_angle_for_area(
@@ -203,10 +227,10 @@ def trade_angle_for_area(
     log_share, theta0 = np.log(share / share.sum()), corner_angles(V, F)
     s = _state(P, F, theta0, log_share)
     E0 = E = _objective(s, wa, wl)
-    cholesky = (resolve_backend() if backend is None else backend).cholesky
+    normal = _NormalEquations(F, len(P), wa, wl, (resolve_backend() if backend is None else backend).cholesky)
     stopped, it = "iterations", 0
     for it in range(1, iterations + 1):
-        D, t, found = _step(s, F, wa, wl, cholesky), 1.0, None
+        D, t, found = normal.step(s), 1.0, None
         for _ in range(HALVINGS):
             Q = s.P + t * D
             Q /= np.linalg.norm(Q, axis=1, keepdims=True)
