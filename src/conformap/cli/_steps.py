@@ -22,9 +22,18 @@ def _change(st: Record, key: str, unit: str = "") -> str:
     return f"{st['before'][key]:.4g} -> {st['after'][key]:.4g}{unit}"
 
 
-def _refinement(label: str) -> Callable[[Record], str]:
+#: A refinement's figure: its words, its key in ``before`` and ``after``, its unit.
+ENERGY = ("energy", "energy", "")
+ANGLE_MEAN = ("mean angle error", "angle_mean_deg", " deg")
+LOG_AREA_MEAN = ("mean |log area ratio|", "log_area_mean_abs", "")
+
+
+def _refinement(label: str, *figures: tuple[str, str, str]) -> Callable[[Record], str]:
+    """The line of a descent: its steps, each figure before -> after, why it stopped, whether kept."""
+
     def line(st: Record) -> str:
-        return f"{label}: {st['iterations']} steps, energy {_change(st, 'energy')} ({st['stopped']})"
+        changes = ", ".join(f"{words} {_change(st, key, unit)}" for words, key, unit in figures)
+        return f"{label}: {st['iterations']} steps, {changes} ({st['stopped']}){_not_kept(st)}"
 
     return line
 
@@ -57,13 +66,6 @@ def _angle_gauge(st: Record) -> str | None:
     return f"angle gauge: {chosen}, energy {_change(st, 'energy')} on {where}"
 
 
-def _mean_error(st: Record) -> str:
-    return (
-        f"mean-error refinement: {st['iterations']} steps, mean angle error "
-        f"{_change(st, 'angle_mean_deg', ' deg')} ({st['stopped']}){_not_kept(st)}"
-    )
-
-
 def _polish(st: Record) -> str:
     d = st["detail"]
     head = f"worst-corner polish: {d['faces']} faces off by more than {d['threshold_deg']:g} deg, "
@@ -72,13 +74,6 @@ def _polish(st: Record) -> str:
     return head + (
         f"{d['vertices']} vertices around them refined in {d['steps']} steps, max angle error "
         f"{_change(st, 'angle_max_deg', ' deg')}{_not_kept(st)}"
-    )
-
-
-def _area_refinement(st: Record) -> str:
-    return (
-        f"area refinement: {st['iterations']} steps, mean |log area ratio| {_change(st, 'log_area_mean_abs')}, "
-        f"mean angle error {_change(st, 'angle_mean_deg', ' deg')} ({st['stopped']}){_not_kept(st)}"
     )
 
 
@@ -132,11 +127,11 @@ FORMATS: dict[StepKind, Callable[[Record], str | None]] = {
     StepKind.FLIP_REPAIR: _repair,
     StepKind.FINAL_REPAIR: _repair,
     StepKind.REFINEMENT_SKIPPED: lambda st: "refinement skipped: the map still has flipped triangles",
-    StepKind.ANGLE_REFINEMENT: _refinement("angle refinement"),
+    StepKind.ANGLE_REFINEMENT: _refinement("angle refinement", ENERGY),
     StepKind.ANGLE_GAUGE: _angle_gauge,
-    StepKind.GAUGE_REFINEMENT: _refinement("refinement after the gauge"),
-    StepKind.MEAN_ERROR_REFINEMENT: _mean_error,
-    StepKind.AREA_REFINEMENT: _area_refinement,
+    StepKind.GAUGE_REFINEMENT: _refinement("refinement after the gauge", ENERGY),
+    StepKind.MEAN_ERROR_REFINEMENT: _refinement("mean-error refinement", ANGLE_MEAN),
+    StepKind.AREA_REFINEMENT: _refinement("area refinement", LOG_AREA_MEAN, ANGLE_MEAN),
     StepKind.POLISH: _polish,
     StepKind.ANGLE_NORMALISATION: lambda st: f"angle normalisation: angle energy {_change(st, 'energy')} (Moebius)",
     StepKind.AREA_NORMALISATION: lambda st: (
