@@ -49,9 +49,8 @@ def prepared_pieces(job: MapJob, mf) -> list[Piece]:
         V, F, vertex_map, rep = repair_mesh(V, F)
         require_faces(F, rep)
         if rep.opened_edges and not fill and job.target != "disk":
-            dropped = [line for line in rep.lines() if line.startswith("dropped") and "vertices" not in line]
             raise NotClosedError(
-                f"the repair {'; '.join(dropped)}, which opened {rep.opened_edges} boundary edges: add "
+                f"the repair {'; '.join(rep.dropped_faces())}, which opened {rep.opened_edges} boundary edges: add "
                 "--fill-holes to close them"
             )
         changed = rep.changed

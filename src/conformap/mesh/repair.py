@@ -72,39 +72,67 @@ class RepairReport:
     def changed(self) -> bool:
         return bool(self.lines())
 
-    def lines(self) -> list[str]:
-        """One line per kind of change made (none for a mesh left as it was)."""
-        said = [
+    def _said(self) -> list[tuple[int, str, bool]]:
+        """Each kind of change: its count, its words, and whether it dropped input faces."""
+        return [
             (
                 self.merged_vertices,
                 f"merged {self.merged_vertices} duplicate vertices (closer than {self.tolerance:.3g})",
+                False,
             ),
-            (self.out_of_range_faces, f"dropped {self.out_of_range_faces} faces with vertex indices out of range"),
-            (self.nonfinite_faces, f"dropped {self.nonfinite_faces} faces on vertices with NaN or inf coordinates"),
-            (self.repeated_index_faces, f"dropped {self.repeated_index_faces} faces repeating a vertex"),
-            (self.zero_area_faces, f"dropped {self.zero_area_faces} faces of zero area"),
-            (self.duplicate_faces, f"dropped {self.duplicate_faces} duplicate faces"),
+            (
+                self.out_of_range_faces,
+                f"dropped {self.out_of_range_faces} faces with vertex indices out of range",
+                True,
+            ),
+            (
+                self.nonfinite_faces,
+                f"dropped {self.nonfinite_faces} faces on vertices with NaN or inf coordinates",
+                True,
+            ),
+            (self.repeated_index_faces, f"dropped {self.repeated_index_faces} faces repeating a vertex", True),
+            (self.zero_area_faces, f"dropped {self.zero_area_faces} faces of zero area", True),
+            (self.duplicate_faces, f"dropped {self.duplicate_faces} duplicate faces", True),
             (
                 self.nonmanifold_edge_faces,
                 f"dropped {self.nonmanifold_edge_faces} faces at edges shared by more than two (fins first)",
+                True,
             ),
-            (self.reoriented_faces, f"reversed {self.reoriented_faces} faces to orient each piece consistently"),
-            (self.nonorientable_pieces, f"{self.nonorientable_pieces} pieces are not orientable (left as they were)"),
+            (
+                self.reoriented_faces,
+                f"reversed {self.reoriented_faces} faces to orient each piece consistently",
+                False,
+            ),
+            (
+                self.nonorientable_pieces,
+                f"{self.nonorientable_pieces} pieces are not orientable (left as they were)",
+                False,
+            ),
             (
                 self.split_vertices,
                 f"split {self.split_vertices} pinched vertices ({self.vertex_copies} copies added after the input's)",
+                False,
             ),
             (
                 self.opened_edges,
                 f"the faces dropped opened {self.opened_edges} boundary edges (holes; --fill-holes closes them)",
+                False,
             ),
-            (self.unreferenced_vertices, f"dropped {self.unreferenced_vertices} vertices that no face uses"),
+            (self.unreferenced_vertices, f"dropped {self.unreferenced_vertices} vertices that no face uses", False),
             (
                 self.removed_pieces,
                 f"dropped {self.removed_pieces} pieces other than the largest ({self.removed_piece_faces} faces)",
+                True,
             ),
         ]
-        return [text for count, text in said if count]
+
+    def lines(self) -> list[str]:
+        """One line per kind of change made (none for a mesh left as it was)."""
+        return [text for count, text, _ in self._said() if count]
+
+    def dropped_faces(self) -> list[str]:
+        """The lines of the changes that dropped input faces (what may open holes)."""
+        return [text for count, text, drops in self._said() if count and drops]
 
     def to_dict(self) -> dict[str, Any]:
         d = {k: v for k, v in self.__dict__.items() if k != "changes"}
