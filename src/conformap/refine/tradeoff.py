@@ -27,6 +27,7 @@ from conformap.backend import Backend, resolve_backend
 from conformap.linalg.factor import SPDFactor, lower_triangle
 from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.geometry import face_areas
+from conformap.refine.energies import _corner_terms
 
 __all__ = ["TradeInfo", "trade_angle_for_area", "RATIO_LOW", "RATIO_HIGH"]
 
@@ -76,16 +77,13 @@ class _State:
 
 def _state(P: np.ndarray, F: np.ndarray, theta0: np.ndarray, log_share: np.ndarray) -> _State | None:
     """The residuals at ``P``, or None where a triangle is flipped (``det <= 0``)."""
-    p = [P[F[:, k]] for k in range(3)]
-    cross = cross_rows(p[1] - p[0], p[2] - p[0])
-    det = dot_rows(cross, p[0])
+    p, normal, c2, det = _corner_terms(P, F)
     if not np.all(det > 0):
         return None
-    c2 = np.sqrt(dot_rows(cross, cross))
     edges = [p[1] - p[0], p[2] - p[1], p[0] - p[2]]  # edge k from corner k to k + 1
     theta = np.stack([np.arctan2(c2, -dot_rows(edges[k], edges[(k + 2) % 3])) for k in range(3)], axis=1)
     la = np.log(det) - log_share
-    return _State(P, p, det, cross / c2[:, None], edges, theta - theta0, la - la.mean())
+    return _State(P, p, det, normal, edges, theta - theta0, la - la.mean())
 
 
 def _objective(s: _State, wa: float, wl: float) -> float:
@@ -235,14 +233,14 @@ def trade_angle_for_area(
             Q = s.P + t * D
             Q /= np.linalg.norm(Q, axis=1, keepdims=True)
             q = _state(Q, F, theta0, log_share)
-            if q is not None and _objective(q, wa, wl) < E:
+            E2 = np.inf if q is None else _objective(q, wa, wl)
+            if E2 < E:
                 found = q
                 break
             t *= 0.5
         if found is None:
             stopped, it = "blocked", it - 1
             break
-        E2 = _objective(found, wa, wl)
         s, gain, E = found, (E - E2) / E, E2
         if gain < TRADE_RTOL:
             stopped = "converged"
