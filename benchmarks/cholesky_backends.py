@@ -2,7 +2,7 @@
 
 Run: python benchmarks/cholesky_backends.py [MESH ...]   (default: the pycortex brain, icosphere:8)
 
-MESH is a name in ../shared/meshes or ``icosphere:K``. The matrix is the cotangent matrix with
+MESH is a name in ../shared/meshes or ``icosphere:K`` (``speed.load``). The matrix is the cotangent matrix with
 three vertices fixed (the identity's rows there), as :func:`conformap.linalg.solve.solve_dirichlet`
 factorises it; two right-hand sides are solved. Backends: conformap's own (CHOLMOD through cvxopt
 where installed, SuperLU) and, where installed, QDLDL (``pip install qdldl``, Apache-2.0) and MKL
@@ -14,24 +14,15 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
 
-from conformap import cotangent_laplacian, gallery, read_mesh
+from conformap import cotangent_laplacian
 from conformap._optional import installed
 from conformap.linalg.factor import SPDFactor, from_lower_triangle
 from conformap.linalg.solve import _identity_rows, lower_triangle
-
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
-
-
-def _mesh(name: str):
-    if name.startswith("icosphere:"):
-        return gallery.icosphere(int(name.split(":")[1]))
-    mf = read_mesh(SHARED / f"{name}.obj")
-    return mf.V, mf.F
+from speed import load  # (this folder is on sys.path when run as a script)
 
 
 def _timed(factor, solve):
@@ -44,7 +35,7 @@ def _timed(factor, solve):
 
 def compare(name: str) -> None:
     """Print each backend's seconds on ``name``'s matrix."""
-    V, F = _mesh(name)
+    V, F = load(name)
     D = sp.csr_matrix(cotangent_laplacian(V, F))
     A, _ = _identity_rows(lower_triangle(D), np.array([0, 1, 2]))
     M = from_lower_triangle(A).tocsc()

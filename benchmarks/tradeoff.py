@@ -4,8 +4,9 @@ the refinement's area term reaches from the conformal map (the measurements issu
 Run: python benchmarks/tradeoff.py [MESH ...] [--weights 1,10,100] [--iterations N] [--json F]
      [--plot PREFIX]
 
-MESH is a name in ../shared/meshes (default: spot, screwdriver, elephant, homer, armadillo,
-bunny_closed, brain_lh_white_fsaverage5). Per mesh, one row each:
+MESH is a name in ../shared/meshes or ``icosphere:K`` (``speed.load``; default: spot,
+screwdriver, elephant, homer, armadillo, bunny_closed, brain_lh_white_fsaverage5). Per mesh, one
+row each:
 
 * ``conformal``: ``sphere_map(V, F)`` (balanced), the map ``balance=0`` must stay;
 * ``cll+moebius``: Choi-Lam-Lui's map with its Moebius area correction as LaPy 1.7 runs them
@@ -33,12 +34,13 @@ from pathlib import Path
 
 import numpy as np
 
-from conformap import read_mesh, sphere_map
+from accuracy import _lapy  # (this folder is on sys.path when run as a script)
+from conformap import sphere_map
 from conformap.mesh.distortion import distortion_summary
 from conformap.mesh.geometry import face_areas
 from conformap.refine import refine_angles, trade_angle_for_area
+from speed import load
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 MESHES = ["spot", "screwdriver", "elephant", "homer", "armadillo", "bunny_closed", "brain_lh_white_fsaverage5"]
 
 
@@ -65,28 +67,19 @@ def figures(V, S, F, seconds: float) -> dict:
 
 
 def anchor(V, F):
-    """LaPy's Choi-Lam-Lui map and its Moebius area correction, or None without LaPy."""
+    """LaPy's Choi-Lam-Lui map and its Moebius area correction (``accuracy._lapy``, relaxed to exact
+    zeros as the original), or None without LaPy."""
     try:
-        import lapy
-        import lapy.conformal as lc
+        import lapy  # noqa: F401
     except ImportError:
         return None
-
-    def exact_zero_only(values, name):  # (as the original: LaPy 1.7 refuses tiny areas too)
-        if np.any(np.asarray(values) == 0):
-            raise ValueError(f"{name} contains exact zeros")
-
-    lc._ensure_nonzero_array = exact_zero_only
     t0 = time.perf_counter()
-    tria = lapy.TriaMesh(V, F)
-    S = lc.spherical_conformal_map(tria)
-    S, _ = lc.mobius_area_correction_spherical(tria, S)
+    S = _lapy(V, F, True, True)
     return S / np.linalg.norm(S, axis=1, keepdims=True), time.perf_counter() - t0
 
 
 def rows_for(name: str, weights: list[float], iterations: int, balances: list[float]) -> list[tuple[str, dict]]:
-    mf = read_mesh(SHARED / f"{name}.obj")
-    V, F = mf.V, mf.F
+    V, F = load(name)
     t0 = time.perf_counter()
     m = sphere_map(V, F)
     rows = [("conformal", figures(V, m.S, m.F, time.perf_counter() - t0))]
