@@ -28,7 +28,7 @@ from conformap.job import (
     textured,
 )
 from conformap.maps.disk import DiskMap
-from conformap.render import VIEWS, colour_range, render_surface
+from conformap.render import VIEWS, colour_range, render_surface, up_axis
 from conformap.texture import load_image
 
 #: --help ends with the glosses of the report's figures.
@@ -77,9 +77,12 @@ def run(args: argparse.Namespace) -> int:
     job = job_from_args(TextureJob, args)
     progress = Progress.from_args(args)
     progress("read")
-    mf = read_surface(job)
-    up, up_why = resolved_up(job, mf)
     own = _own_texture(args)
+    if own is None:
+        mf = read_surface(job)
+        up, up_why = resolved_up(job, mf)
+    else:  # (the file's own textured mesh is all a render of it needs: no second reading)
+        up, up_why = up_axis(job.up or "auto", "gltf")
     if args.scalar:
         rep = _render_scalars(args, mf, up, progress)
     elif own is not None:

@@ -160,18 +160,7 @@ def read_mesh(path: str | os.PathLike, *, mesh: str | None = None) -> MeshFile:
 
 def _read_gltf(p: Path, name: str | None) -> MeshFile:
     """A glTF scene's triangle meshes through trimesh, placed by their nodes, merged or the one named."""
-    trimesh = require("trimesh", extra="texture", feature="reading glTF")
-    try:
-        scene = trimesh.load(str(p), force="scene", process=False)
-        nodes = list(scene.graph.nodes_geometry)
-        parts = []
-        for node in nodes:
-            transform, geom = scene.graph[node]
-            g = scene.geometry[geom]
-            if isinstance(g, trimesh.Trimesh) and len(g.faces):
-                parts.append((node, geom, trimesh.transform_points(np.asarray(g.vertices), transform), g.faces))
-    except Exception as exc:  # trimesh's loaders raise many types on a damaged file
-        raise unreadable(p, "glTF", exc) from None
+    parts = [(node, geom, V, g.faces) for node, geom, g, V in _scene_meshes(p)]
     if name is not None:
         chosen = [q for q in parts if name in (q[0], q[1])]
         if not chosen:
@@ -198,30 +187,40 @@ def _read_gltf(p: Path, name: str | None) -> MeshFile:
     return out
 
 
+def _scene_meshes(p: Path) -> list:
+    """A glTF scene's triangle meshes through trimesh, ``(node, geometry name, trimesh, vertices
+    placed by the node's transform)`` each, in the scene's order."""
+    trimesh = require("trimesh", extra="texture", feature="reading glTF")
+    try:
+        scene = trimesh.load(str(p), force="scene", process=False)
+        out = []
+        for node in scene.graph.nodes_geometry:
+            transform, geom = scene.graph[node]
+            g = scene.geometry[geom]
+            if isinstance(g, trimesh.Trimesh) and len(g.faces):
+                out.append((node, geom, g, trimesh.transform_points(np.asarray(g.vertices), transform)))
+        return out
+    except Exception as exc:  # trimesh's loaders raise many types on a damaged file
+        raise unreadable(p, "glTF", exc) from None
+
+
 def gltf_texture(path: str | os.PathLike, mesh: str | None = None):
     """The texture a glTF file holds on its mesh: ``(V, F, UV, image)`` as stored (vertices split at
     seams, placed by the node), or None when the file's mesh has no texture coordinates and image.
 
     A scene of several meshes counts only when one of them is textured, or ``mesh`` names it.
     """
-    trimesh = require("trimesh", extra="texture", feature="reading glTF")
-    p = Path(path)
-    try:
-        scene = trimesh.load(str(p), force="scene", process=False)
-        found = []
-        for node in scene.graph.nodes_geometry:
-            transform, geom = scene.graph[node]
-            g = scene.geometry[geom]
-            uv = getattr(g.visual, "uv", None)
-            material = getattr(g.visual, "material", None)
-            image = getattr(material, "baseColorTexture", None) or getattr(material, "image", None)
-            if mesh in (None, node, geom) and uv is not None and image is not None and len(g.faces):
-                V = trimesh.transform_points(np.asarray(g.vertices), transform)
-                found.append(
-                    (V, np.asarray(g.faces, np.int64), np.asarray(uv, float), np.asarray(image.convert("RGB")))
-                )
-    except Exception as exc:  # trimesh's loaders raise many types on a damaged file
-        raise unreadable(p, "glTF", exc) from None
+    p, found = Path(path), []
+    for node, geom, g, V in _scene_meshes(p):
+        uv = getattr(g.visual, "uv", None)
+        material = getattr(g.visual, "material", None)
+        image = getattr(material, "baseColorTexture", None) or getattr(material, "image", None)
+        if mesh in (None, node, geom) and uv is not None and image is not None:
+            try:
+                pixels = np.asarray(image.convert("RGB"))
+            except Exception as exc:  # (an embedded image that does not decode)
+                raise unreadable(p, "glTF", exc) from None
+            found.append((V, np.asarray(g.faces, np.int64), np.asarray(uv, float), pixels))
     return found[0] if len(found) == 1 else None
 
 
