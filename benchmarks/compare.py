@@ -21,30 +21,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-SHARED = HERE.parents[1] / "shared" / "meshes"
+from speed import _peer, load  # (this folder is on sys.path when run as a script)
+
 MESHES = [
     "armadillo", "brain_lh_white_fsaverage5", "brain_rh_white_pycortex_S1", "bumpy_cube", "bunny_closed",
     "cheburashka", "cube", "david_choi", "decimated_knight", "decimated_max", "elephant", "fandisk", "homer",
     "screwdriver", "spot", "vaselion_choi",
 ]  # fmt: skip
-
-
-def load(name: str):
-    import conformap
-
-    if name.startswith("icosphere:") or name.startswith("bumpy:"):
-        kind, k = name.split(":")
-        return {"icosphere": conformap.gallery.icosphere, "bumpy": conformap.gallery.bumpy_sphere}[kind](int(k))
-    mf = conformap.read_mesh(SHARED / f"{name}.obj")
-    return mf.V, mf.F
-
-
-def _exact_zero_only(values, name):
-    import numpy as np
-
-    if np.any(np.asarray(values) == 0):
-        raise ValueError(f"{name} contains exact zeros")
 
 
 def worker(name: str, presets: list[str]) -> list[dict]:
@@ -59,17 +42,14 @@ def worker(name: str, presets: list[str]) -> list[dict]:
     for preset in presets:
         if preset == "peer":
             try:
-                import lapy
-                import lapy.conformal as lc
+                import lapy  # noqa: F401
             except ImportError:
                 continue
             from conformap import distortion
 
-            # (its zero-area check relaxed to exact zeros, as Choi's original behaves: see speed.py)
-            lc._ensure_nonzero_array = _exact_zero_only
             t = time.perf_counter()
             try:
-                S = lc.spherical_conformal_map(lapy.TriaMesh(V, F))
+                S = _peer(V, F)  # (its zero-area check relaxed to exact zeros, as Choi's original behaves)
             except Exception:  # (the peer's own failure: no figures for it)
                 continue
             seconds, d = time.perf_counter() - t, distortion.distortion_summary(V, S, F)
