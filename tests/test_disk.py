@@ -120,7 +120,7 @@ def test_texture_of_a_disk_comes_straight_from_the_map(tmp_path, capsys):
     assert len(vt) == len(V) and np.abs(vt - m.uv).max() < 1e-6
     # a sphere's options do not apply to a disk
     assert main(["texture", str(src), "-o", str(out), "--north", "3"]) == 2
-    assert "apply to sphere maps only" in capsys.readouterr().err
+    assert "applies to sphere maps only" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("target", ["disk", "plane"])

@@ -126,7 +126,7 @@ def test_map_each_component(tmp_path, capsys):
         (["--component", "7"], "component 7 does not exist"),
         (["--component", "many"], "--component must be"),
         (["--fill-holes", "2"], "at least 3"),
-        (["--target", "disk", "--north", "3"], "--north apply to sphere maps only"),
+        (["--target", "disk", "--north", "3"], "--north applies to sphere maps only"),
     ],
 )
 def test_surface_option_mistakes_are_one_line(extra, msg, tmp_path, capsys):

@@ -236,6 +236,8 @@ def print_map_report(rep: dict[str, Any], as_json: bool, quiet: bool = False) ->
     its = f" ({solver['backend']}){its}" if solver.get("backend") else its
     quality = (rep.get("options") or {}).get("quality")
     quality = f", quality {quality}" if quality else ""
+    balance = (rep.get("options") or {}).get("balance")
+    quality += f", balance {balance:g}" if balance else ""
     lines = [
         f"vertices:          {rep['vertices']}",
         f"faces:             {rep['faces']}",

@@ -26,6 +26,8 @@ def _change(st: Record, key: str, unit: str = "") -> str:
 ENERGY = ("energy", "energy", "")
 ANGLE_MEAN = ("mean angle error", "angle_mean_deg", " deg")
 LOG_AREA_MEAN = ("mean |log area ratio|", "log_area_mean_abs", "")
+LENGTH_ERROR = ("length error", "length_error", "")
+BALANCE_FIGURES = (LOG_AREA_MEAN, ANGLE_MEAN, LENGTH_ERROR)
 
 
 def _refinement(label: str, *figures: tuple[str, str, str]) -> Callable[[Record], str]:
@@ -144,6 +146,10 @@ FORMATS: dict[StepKind, Callable[[Record], str | None]] = {
     StepKind.DISK_START: _disk_start,
     StepKind.PLANE_START: _plane_start,
     StepKind.MEAN_ERROR_SKIPPED: _mean_error_skipped,
+    StepKind.BALANCE: lambda st: _refinement(f"balance {st['detail']['balance']:g}", *BALANCE_FIGURES)(st),
+    StepKind.BALANCE_SKIPPED: lambda st: (
+        f"balance {st['detail']['balance']:g} skipped: the map still has flipped triangles"
+    ),
 }
 
 

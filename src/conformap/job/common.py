@@ -207,7 +207,8 @@ def sphere_or_disk(job: SurfaceJob, V, F, progress: Progress = None, pole_defaul
 
     given = [CLI_FIELDS[n]["flag"] for n in job.options if n not in DISK_FIELDS]
     if given:
-        raise OptionError(f"{', '.join(given)} apply to sphere maps only, not to --target {target}")
+        verb = "applies" if len(given) == 1 else "apply"
+        raise OptionError(f"{', '.join(given)} {verb} to sphere maps only, not to --target {target}")
     kw = {n: job.options[n] for n in DISK_FIELDS if n in job.options}
     return disk_map(V, F, target=target, boundary=job.boundary or "conformal", progress=progress, **kw)
 

@@ -56,6 +56,8 @@ QUALITY_STEPS = {
 #: gathered meanwhile go round the wall. Not for the presets whose long passes follow the angle
 #: pass, which such an angle pass stalls.
 QUALITY_MAX_PLAIN = {"fast": 3}
+#: The Gauss-Newton steps at most of the trade of angle for area (``balance`` above 0), by preset.
+BALANCE_STEPS = {"fast": 10, "balanced": 30, "best": 100}
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,10 @@ class MapOptions:
     refine_iterations : int, optional
         Most refinement steps over the whole mesh in all (``"conformal"`` only), instead of the
         quality's; 0 skips refinement, the polish too.
+    balance : float in [0, 1]
+        From conformal (0, the default) to area-preserving (1): after the gauge, angle is traded
+        for area (:func:`conformap.refine.trade_angle_for_area`, up to :data:`BALANCE_STEPS`
+        steps), the poles and orientation kept (``"conformal"`` only).
     literal_orientation : bool
         The paper's ``z = x + iy`` verbatim, a mirrored map (``"paper"`` only).
 
@@ -106,6 +112,7 @@ class MapOptions:
     solver: str = "auto"
     quality: str | None = None
     refine_iterations: int | None = None
+    balance: float = 0.0
     literal_orientation: bool = False
 
     def __post_init__(self) -> None:
@@ -121,6 +128,7 @@ class MapOptions:
         if self.literal_orientation and conformal:
             raise OptionError("literal_orientation is only for method='paper'")
         self._resolve_budget()
+        self._check_balance()
 
     def _choose(self, name: str, choices: tuple[str, ...]) -> None:
         value = getattr(self, name)
@@ -175,6 +183,18 @@ class MapOptions:
         if not _whole(value) or value < 0:
             raise OptionError(f"refine_iterations must be an integer >= 0, got {value!r}")
         object.__setattr__(self, "refine_iterations", int(value))
+
+    def _check_balance(self) -> None:
+        value = self.balance
+        try:
+            ok = not isinstance(value, (bool, str)) and 0.0 <= float(value) <= 1.0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise OptionError(f"balance must be a number from 0 (conformal) to 1 (area-preserving), got {value!r}")
+        object.__setattr__(self, "balance", float(value))
+        if self.balance and self.method != "conformal":
+            raise OptionError(f"balance={self.balance:g} trades the conformal method's angles; method='paper' has none")
 
     @property
     def has_poles(self) -> bool:
@@ -267,6 +287,13 @@ CLI_FIELDS: dict[str, dict[str, Any]] = {
         "metavar": "N",
         "help": "most refinement steps in all, --method conformal only, instead of the --quality's "
         "(0 skips the refinement)",
+    },
+    "balance": {
+        "flag": "--balance",
+        "type": float,
+        "metavar": "T",
+        "help": "from conformal (0, the default) to area-preserving (1): trade angle error for even areas and "
+        "lengths, bijective at every value (the poles and orientation kept)",
     },
     "solver": {
         "flag": "--solver",

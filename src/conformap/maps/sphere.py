@@ -35,9 +35,10 @@ from conformap.backend import resolve_backend
 from conformap.linalg.factor import from_lower_triangle
 from conformap.linalg.laplacian import LowerPattern, cotangents, edge_weight_laplacian
 from conformap.linalg.solve import LaplacianSolver, SolveInfo, resolve_solver
+from conformap.maps.balance import balance_stage
 from conformap.maps.context import MapContext, progress_callback
 from conformap.maps.gauge import AreaGauge, PoleGauge, gauge_for, locate_on_surface
-from conformap.maps.options import METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
+from conformap.maps.options import BALANCE_STEPS, METHODS, NORMALIZE, QUALITY_MAX_PLAIN, MapOptions, refine_schedule
 from conformap.maps.stages import (
     angle_gauge_stage,
     area_refine_stage,
@@ -386,10 +387,12 @@ class SphereMapper:
         """The stages after the projection, in order: the conformal method's repair and refinements,
         the gauge (which fixes the freedom it leaves closest to the paper's map), with
         ``normalize="area"`` a refinement of the mean angle error with an area term and the
-        worst-corner polish after it (a polish before would stall it), and a last repair."""
+        worst-corner polish after it (a polish before would stall it), a last repair and, with
+        ``balance`` above 0, the trade of angle for area (which keeps the gauge's choice)."""
         normalise = Stage(f"{gauge.name} normalisation", gauge.apply, paper=True)
         if opts.method != "conformal":
             return [normalise]
+        trade = {"balance": opts.balance, "iterations": BALANCE_STEPS[opts.quality], "gauge": gauge}
         caps = refine_schedule(opts)
         polish = Stage("polish", polish_stage, {"iterations": POLISH_STEPS if opts.refine_iterations else 0})
         area = caps.get("area", 0) if isinstance(gauge, AreaGauge) else 0
@@ -404,6 +407,7 @@ class SphereMapper:
             normalise,
             *([Stage("area refine", area_refine_stage, {"iterations": area}), polish] if area else []),
             Stage("final repair", final_repair_stage),
+            *([Stage("balance", balance_stage, trade)] if opts.balance else []),
         ]
 
     def _options(self, options: MapOptions | None, puncture: int | None, kw: dict[str, Any]) -> MapOptions:

@@ -33,6 +33,8 @@ class StepKind(str, Enum):
     DISK_START = "disk start"
     PLANE_START = "plane start"
     MEAN_ERROR_SKIPPED = "mean-error refinement skipped"
+    BALANCE = "balance"
+    BALANCE_SKIPPED = "balance skipped"
 
 
 @dataclass(frozen=True)

@@ -24,12 +24,12 @@ import scipy.sparse as sp
 
 from conformap._numeric import cross_rows, dot_rows
 from conformap.backend import Backend, resolve_backend
-from conformap.linalg.factor import SPDFactor, lower_triangle
+from conformap.linalg.factor import SPDFactor
 from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.geometry import face_areas
 from conformap.refine.energies import _corner_terms
 
-__all__ = ["TradeInfo", "trade_angle_for_area", "RATIO_LOW", "RATIO_HIGH"]
+__all__ = ["TradeInfo", "trade_angle_for_area", "trade_weights", "RATIO_LOW", "RATIO_HIGH"]
 
 #: The log-area rows' weight over the angle rows' (per row, radians against log units) at a
 #: balance just above 0 and at 1; between them it grows geometrically.
@@ -73,21 +73,66 @@ class _State:
     edges: list
     angle: np.ndarray  # (m, 3) angle errors
     area: np.ndarray  # (m,) centred log area ratios
+    length: np.ndarray | None  # (m, 3) centred log length ratios of edges k -> k + 1 (None: no length rows)
 
 
-def _state(P: np.ndarray, F: np.ndarray, theta0: np.ndarray, log_share: np.ndarray) -> _State | None:
+@dataclass(frozen=True)
+class _Targets:
+    """What the residuals compare against: the surface's corner angles, log area shares and log edge lengths."""
+
+    theta: np.ndarray
+    log_share: np.ndarray
+    log_length: np.ndarray | None
+
+
+def _state(P: np.ndarray, F: np.ndarray, target: _Targets) -> _State | None:
     """The residuals at ``P``, or None where a triangle is flipped (``det <= 0``)."""
     p, normal, c2, det = _corner_terms(P, F)
     if not np.all(det > 0):
         return None
     edges = [p[1] - p[0], p[2] - p[1], p[0] - p[2]]  # edge k from corner k to k + 1
     theta = np.stack([np.arctan2(c2, -dot_rows(edges[k], edges[(k + 2) % 3])) for k in range(3)], axis=1)
-    la = np.log(det) - log_share
-    return _State(P, p, det, normal, edges, theta - theta0, la - la.mean())
+    la = np.log(det) - target.log_share
+    length = None
+    if target.log_length is not None:
+        ll = 0.5 * np.log(np.stack([dot_rows(e, e) for e in edges], axis=1)) - target.log_length
+        length = ll - ll.mean()
+    return _State(P, p, det, normal, edges, theta - target.theta, la - la.mean(), length)
 
 
-def _objective(s: _State, wa: float, wl: float) -> float:
-    return wa * float(np.sum(s.angle**2)) + wl * float(np.sum(s.area**2))
+def _objective(s: _State, w: tuple[float, float, float]) -> float:
+    E = w[0] * float(np.sum(s.angle**2)) + w[1] * float(np.sum(s.area**2))
+    return E if s.length is None else E + w[2] * float(np.sum(s.length**2))
+
+
+def _residual_gradients(s: _State, w: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Each face's weighted residuals (m, R) and their gradients in its corners' points (m, R, 3, 3):
+    three angle rows, the area row, then (with length rows) three edge rows."""
+    m = len(s.det)
+    rows = 4 if s.length is None else 7
+    G = np.zeros((m, rows, 3, 3))
+    r = np.empty((m, rows))
+    wa, wl = np.sqrt(w[0]), np.sqrt(w[1])
+    # d(angle at k)/d p_k+1 = -(n x e_k)/|e_k|^2, d/d p_k+2 = -(n x e_k+2)/|e_k+2|^2, p_k the opposite sum
+    g = [cross_rows(s.normal, e) / dot_rows(e, e)[:, None] for e in s.edges]
+    for k in range(3):
+        after, before = wa * g[k], wa * g[(k + 2) % 3]
+        G[:, k, k] = after + before
+        G[:, k, (k + 1) % 3] = -after
+        G[:, k, (k + 2) % 3] = -before
+    r[:, :3] = wa * s.angle
+    p, scale = s.p, (wl / s.det)[:, None]
+    for k in range(3):  # d log det / d p_k
+        G[:, 3, k] = scale * cross_rows(p[(k + 1) % 3], p[(k + 2) % 3])
+    r[:, 3] = wl * s.area
+    if s.length is not None:
+        wn = np.sqrt(w[2])
+        for k, e in enumerate(s.edges):  # d log |e_k| / d p_k+1 = e_k / |e_k|^2, the opposite at p_k
+            d = wn * e / dot_rows(e, e)[:, None]
+            G[:, 4 + k, (k + 1) % 3] = d
+            G[:, 4 + k, k] = -d
+        r[:, 4:] = wn * s.length
+    return r, G
 
 
 def _tangent_basis(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,94 +143,94 @@ def _tangent_basis(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, cross_rows(P, e1)
 
 
-def _jacobian_values(s: _State, F: np.ndarray, wa: float, wl: float, basis) -> tuple[list, list, list]:
-    """The weighted residuals' Jacobian in the tangent coordinates as rows, columns and values:
-    ``3m`` angle rows (none where ``wa`` is 0), then ``m`` area rows."""
-    m = len(F)
-    e1, e2 = basis
-    rows, cols, vals = [], [], []
-
-    def add(r, k, g):  # d(rows r)/d(corner k's point) = g, (m, 3)
-        v = F[:, k]
-        rows.extend([r, r])
-        cols.extend([2 * v, 2 * v + 1])
-        vals.extend([dot_rows(g, e1[v]), dot_rows(g, e2[v])])
-
-    face = np.arange(m)
-    if wa > 0:
-        w = np.sqrt(wa)
-        # d(angle at k)/d p_k+1 = -(n x e_k)/|e_k|^2, d/d p_k+2 = -(n x e_k+2)/|e_k+2|^2, p_k the opposite sum
-        g = [cross_rows(s.normal, e) / dot_rows(e, e)[:, None] for e in s.edges]
-        for k in range(3):
-            after, before = g[k], g[(k + 2) % 3]
-            add(3 * face + k, k, w * (after + before))
-            add(3 * face + k, (k + 1) % 3, -w * after)
-            add(3 * face + k, (k + 2) % 3, -w * before)
-    w = np.sqrt(wl)
-    p = s.p
-    for k, d in enumerate((cross_rows(p[1], p[2]), cross_rows(p[2], p[0]), cross_rows(p[0], p[1]))):
-        add(3 * m + face, k, (w / s.det)[:, None] * d)  # d log det / d p_k
-    return rows, cols, vals
-
-
 class _NormalEquations:
-    """The Gauss-Newton steps of one descent: the Jacobian's pattern is the mesh's, so it is laid
-    out once (each step only writes its values), and the sparse Cholesky's analysis of ``J^T J``
-    is kept for every later step (CHOLMOD refactorises the numbers alone)."""
+    """The Gauss-Newton steps of one descent. Every residual is one face's, so ``J^T J`` is a sum
+    of 6 x 6 blocks (a face's three points in their tangent planes), added into the mesh's
+    pattern laid out once; the sparse Cholesky's analysis is kept for every later step (CHOLMOD
+    refactorises the numbers alone). ``fixed`` vertices do not move."""
 
-    def __init__(self, F: np.ndarray, n: int, wa: float, wl: float, cholesky: str):
-        self.F, self.n, self.wa, self.wl, self.cholesky = F, n, wa, wl, cholesky
-        self.order = self.J = self.factor = None
+    def __init__(self, F: np.ndarray, n: int, fixed: np.ndarray, cholesky: str):
+        self.F, self.n, self.cholesky = F, n, cholesky
+        self.free = np.ones(n)
+        self.free[fixed] = 0.0
+        dof = (2 * F[:, :, None] + np.arange(2)).reshape(len(F), 6)
+        self.pairs = np.triu_indices(6)  # (a face's 21 pairs of its six unknowns, each in the lower triangle)
+        i, j = dof[:, self.pairs[0]].ravel(), dof[:, self.pairs[1]].ravel()
+        size = 2 * n
+        keys, self.slot = np.unique(np.minimum(i, j) * size + np.maximum(i, j), return_inverse=True)
+        self.indices = keys % size
+        self.indptr = np.searchsorted(keys // size, np.arange(size + 1))
+        self.diagonal = self.indptr[:-1]  # (each column's first row, in the lower triangle, is its own)
+        self.dof = dof
+        self.factor = None
 
-    def _matrix(self, s: _State, basis) -> sp.csr_matrix:
-        rows, cols, vals = _jacobian_values(s, self.F, self.wa, self.wl, basis)
-        data = np.concatenate(vals)
-        if self.J is None:  # (the CSR layout of the pattern, and where each value goes in it)
-            slots = np.arange(len(data), dtype=float)
-            shape = (4 * len(self.F), 2 * self.n)
-            self.J = sp.csr_matrix((slots, (np.concatenate(rows), np.concatenate(cols))), shape=shape)
-            self.order = self.J.data.astype(np.int64)
-        self.J.data = data[self.order]
-        return self.J
-
-    def step(self, s: _State) -> np.ndarray:
+    def step(self, s: _State, w: tuple[float, float, float]) -> np.ndarray:
         """The Gauss-Newton step at ``s``, (n, 3) tangent vectors."""
-        m = len(self.F)
-        basis = _tangent_basis(s.P)
-        J = self._matrix(s, basis)
-        r = np.concatenate([np.sqrt(self.wa) * s.angle.ravel(), np.sqrt(self.wl) * s.area])
-        H = (J.T @ J).tocsc()
-        d = H.diagonal()
-        L = lower_triangle(H + sp.diags(DAMPING * d + 1e-12 * d.mean()))
+        e1, e2 = _tangent_basis(s.P)
+        e1, e2 = e1 * self.free[:, None], e2 * self.free[:, None]
+        r, G = _residual_gradients(s, w)
+        B = np.stack([e1[self.F], e2[self.F]], axis=2)  # (m, 3 corners, 2, 3)
+        J = np.einsum("mrkx,mkcx->mrkc", G, B).reshape(len(self.F), r.shape[1], 6)
+        size = 2 * self.n
+        H = np.einsum("mri,mrj->mij", J, J)[:, self.pairs[0], self.pairs[1]].ravel()
+        data = np.bincount(self.slot, weights=H, minlength=len(self.indices))
+        d = data[self.diagonal]
+        data[self.diagonal] += DAMPING * d + 1e-12 * d.mean() + (d == 0)  # (a fixed point's empty column: 1)
+        L = sp.csc_matrix((data, self.indices, self.indptr), shape=(size, size))
         if self.factor is None:
             self.factor = SPDFactor.from_lower(L, "the trade-off's normal equations", self.cholesky)
         else:
             self.factor.refactor_lower(L)
-        g = J.T @ r
-        # the area rows are centred: their mean direction u is taken out (H - u u^T, Sherman-Morrison)
-        u = np.asarray(J[3 * m :].sum(axis=0)).ravel() / np.sqrt(m)
-        Hg, Hu = self.factor.solve(g), self.factor.solve(u)
-        x = -(Hg + Hu * (u @ Hg) / (1.0 - u @ Hu))
-        return x[0::2, None] * basis[0] + x[1::2, None] * basis[1]
+        g = np.bincount(self.dof.ravel(), weights=(J * r[:, :, None]).sum(axis=1).ravel(), minlength=size)
+        # centred rows: each group's mean direction u is taken out (H - U U^T, Woodbury)
+        groups = [[3]] if r.shape[1] == 4 else [[3], [4, 5, 6]]
+        U = np.stack(
+            [
+                np.bincount(self.dof.ravel(), weights=J[:, rows].sum(axis=1).ravel(), minlength=size)
+                / np.sqrt(len(self.F) * len(rows))
+                for rows in groups
+            ],
+            axis=1,
+        )
+        X = self.factor.solve(np.column_stack([g, U]))
+        Hg, HU = X[:, 0], X[:, 1:]
+        x = -(Hg + HU @ np.linalg.solve(np.eye(U.shape[1]) - U.T @ HU, U.T @ Hg))
+        return x[0::2, None] * e1 + x[1::2, None] * e2
+
+
+def trade_weights(balance: float) -> tuple[float, float, float]:
+    """The angle, area and length weights that ``balance`` stands for (see :func:`trade_angle_for_area`)."""
+    return (1.0, area_ratio(balance), 0.0)
 
 
 def trade_angle_for_area(
     V: np.ndarray,
     F: np.ndarray,
     S: np.ndarray,
-    balance: float,
+    balance: float | None = None,
     *,
+    weights: tuple[float, float, float] | None = None,
+    fixed: np.ndarray | None = None,
     iterations: int = 60,
     backend: Backend | None = None,
 ) -> tuple[np.ndarray, TradeInfo]:
     """Move a bijective sphere map towards equal areas, ``balance`` from 0 (as it is) to 1.
+
+    Gauss-Newton on the mean square corner-angle error (radians), the mean square centred log
+    area ratio and, where weighted, the mean square centred log edge-length ratio, each times
+    its weight; every step keeps every triangle's orientation.
 
     Parameters
     ----------
     V : (n, 3) float array, the surface
     F : (m, 3) int array, outward oriented
     S : (n, 3) float array of unit vectors, no flipped triangle
-    balance : float in [0, 1]
+    balance : float in [0, 1], optional
+        The weights ``(1, area_ratio(balance), 0)`` (:func:`trade_weights`); give this or ``weights``.
+    weights : (3,) floats >= 0, optional
+        The angle, area and length terms' weights, instead of a balance.
+    fixed : int array, optional
+        Vertices that keep their place (the chosen poles).
     iterations : int
         Gauss-Newton steps at most.
     backend : Backend, optional
@@ -199,7 +244,8 @@ def trade_angle_for_area(
     Raises
     ------
     ValueError
-        For a balance outside [0, 1] or a map with flipped triangles.
+        For a balance outside [0, 1], weights that are not three non-negative numbers, both or
+        neither, or a map with flipped triangles.
 
     Examples
     --------
@@ -213,27 +259,33 @@ def trade_angle_for_area(
     (0, True)
     """
     t0 = time.perf_counter()
-    ratio = area_ratio(balance)
+    w = _weights(balance, weights)
     V, F, P = np.asarray(V, dtype=float), np.asarray(F), np.array(S, dtype=float)
     if flipped_faces(P, F).size:
         raise ValueError(f"trade_angle_for_area needs a map without flipped triangles; {flipped_faces(P, F).size} are")
-    if ratio == 0:
+    if w[1] == 0 and w[2] == 0:
         return P, TradeInfo(0, 0.0, 0.0, "balance 0", time.perf_counter() - t0)
     m = len(F)
-    wa, wl = 1.0 / (3 * m), ratio / m
+    w = (w[0] / (3 * m), w[1] / m, w[2] / (3 * m))
     share = face_areas(V, F)
-    log_share, theta0 = np.log(share / share.sum()), corner_angles(V, F)
-    s = _state(P, F, theta0, log_share)
-    E0 = E = _objective(s, wa, wl)
-    normal = _NormalEquations(F, len(P), wa, wl, (resolve_backend() if backend is None else backend).cholesky)
+    log_length = None
+    if w[2] > 0:
+        E = [V[F[:, (k + 1) % 3]] - V[F[:, k]] for k in range(3)]
+        log_length = 0.5 * np.log(np.stack([dot_rows(e, e) for e in E], axis=1))
+    target = _Targets(corner_angles(V, F), np.log(share / share.sum()), log_length)
+    s = _state(P, F, target)
+    E0 = E = _objective(s, w)
+    fixed = np.zeros(0, dtype=np.int64) if fixed is None else np.asarray(fixed, dtype=np.int64)
+    normal = _NormalEquations(F, len(P), fixed, (resolve_backend() if backend is None else backend).cholesky)
     stopped, it = "iterations", 0
     for it in range(1, iterations + 1):
-        D, t, found = normal.step(s), 1.0, None
+        D, t, found = normal.step(s, w), 1.0, None
         for _ in range(HALVINGS):
             Q = s.P + t * D
             Q /= np.linalg.norm(Q, axis=1, keepdims=True)
-            q = _state(Q, F, theta0, log_share)
-            E2 = np.inf if q is None else _objective(q, wa, wl)
+            Q[fixed] = s.P[fixed]  # (unmoved, not renormalised)
+            q = _state(Q, F, target)
+            E2 = np.inf if q is None else _objective(q, w)
             if E2 < E:
                 found = q
                 break
@@ -246,3 +298,18 @@ def trade_angle_for_area(
             stopped = "converged"
             break
     return s.P, TradeInfo(it, E0, E, stopped, time.perf_counter() - t0)
+
+
+def _weights(balance: float | None, weights) -> tuple[float, float, float]:
+    if (balance is None) == (weights is None):
+        raise ValueError("give a balance or weights (angle, area, length), one of them")
+    if weights is None:
+        return trade_weights(balance)
+    w = np.asarray(weights, dtype=float).ravel()
+    if w.shape != (3,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(
+            f"weights must be three numbers >= 0 (angle, area, length), got {np.asarray(weights).tolist()}"
+        )
+    if w[0] == 0 and w[1] > 0:
+        raise ValueError("an area weight needs an angle weight above 0: without it the triangles lose their shapes")
+    return (float(w[0]), float(w[1]), float(w[2]))

@@ -1,0 +1,68 @@
+"""The last stage of a sphere map with ``balance`` above 0: angle traded for area
+(:func:`conformap.refine.trade_angle_for_area`), the gauge's choice kept.
+
+A Moebius gauge chosen after the trade would undo its areas, so the gauge comes first and the
+trade keeps what it fixed: chosen poles stay where they are (the north pole vertex, or the
+triangle holding the north point, and the south pole do not move) and the meridian is turned
+back to longitude 0; without poles, the orientation is fitted again as the gauge fitted it.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from conformap.maps.gauge import MedianGauge, PoleGauge, _rotated
+from conformap.maps.steps import Step, StepKind
+from conformap.mesh.distortion import flipped_faces, length_error
+from conformap.refine.tradeoff import trade_angle_for_area
+
+__all__ = ["balance_stage"]
+
+
+def _figures(ctx, S: np.ndarray) -> dict[str, float]:
+    return {
+        "log_area_mean_abs": ctx.log_area_mean(S),
+        "angle_mean_deg": ctx.angle_mean(S),
+        "length_error": length_error(ctx.V, S, ctx.F),
+    }
+
+
+def _meridian_back(S: np.ndarray, meridian: int) -> np.ndarray:
+    """``S`` turned about the polar axis so that ``meridian`` is at longitude 0."""
+    phi = np.arctan2(S[meridian, 1], S[meridian, 0])
+    c, s = np.cos(phi), np.sin(phi)
+    return S @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def balance_stage(ctx, S: np.ndarray, balance: float, iterations: int, gauge) -> tuple[np.ndarray, list[Step]]:
+    """Trade angle for area at ``balance`` for up to ``iterations`` Gauss-Newton steps, keeping
+    ``gauge``'s poles or orientation. A map that still has flipped triangles is left as it is."""
+    if balance == 0:
+        return S, []
+    if flipped_faces(S, ctx.F).size:
+        return S, [Step(StepKind.BALANCE_SKIPPED, detail={"balance": balance})]
+    before = _figures(ctx, S)
+    fixed = None
+    if isinstance(gauge, PoleGauge):
+        north = [gauge.north] if gauge.point is None else list(ctx.F[gauge.point[0]])
+        fixed = np.array([*north, gauge.south])
+    T, info = trade_angle_for_area(ctx.V, ctx.F, S, balance, fixed=fixed, iterations=iterations, backend=ctx.backend)
+    t0 = time.perf_counter()
+    if isinstance(gauge, PoleGauge):
+        T = _meridian_back(T, gauge.meridian)
+    else:
+        T, _ = _rotated(ctx, T, about_z=isinstance(gauge, MedianGauge))
+    seconds = info.seconds + time.perf_counter() - t0
+    step = Step(
+        StepKind.BALANCE,
+        seconds,
+        before,
+        _figures(ctx, T),
+        iterations=info.iterations,
+        stopped=info.stopped,
+        detail={"balance": balance},
+        info=info,
+    )
+    return T, [step]

@@ -1,0 +1,118 @@
+"""The balance knob of a sphere map (``balance=``, ``--balance``): conformal at 0 to the bit,
+bijective at every value, the gauge's poles kept, its figures in the report."""
+
+import json
+
+import numpy as np
+import pytest
+
+from _common import DATA
+from conformap import MapOptions, OptionError, read_mesh, sphere_map
+from conformap.cli import main
+from conformap.mesh.distortion import degree, distortion_summary, length_error
+from conformap.mesh.geometry import orientation
+from conformap.refine.tradeoff import trade_angle_for_area
+
+
+@pytest.fixture(scope="module")
+def spot():
+    mf = read_mesh(DATA / "spot.obj")
+    return mf.V, mf.F
+
+
+def _bijective(m):
+    assert np.count_nonzero(orientation(m.S, m.F) <= 0) == 0
+    assert degree(m.S, m.F) == pytest.approx(1.0, abs=1e-9)
+    assert np.abs(np.linalg.norm(m.S, axis=1) - 1).max() < 1e-12
+
+
+def test_balance_0_is_the_conformal_map_to_the_bit(spot):
+    m = sphere_map(*spot, quality="fast")
+    assert np.array_equal(sphere_map(*spot, quality="fast", balance=0).S, m.S)
+    assert not any(s.name == "balance" for s in m.steps)
+
+
+def test_more_balance_is_less_area_error_at_every_value_bijective(spot):
+    V, F = spot
+    areas, angles = [], []
+    for balance in (0, 0.5, 1):
+        m = sphere_map(V, F, quality="fast", balance=balance)
+        _bijective(m)
+        d = m.distortion()
+        areas.append(d["log_area_mean_abs"])
+        angles.append(d["angle_mean"])
+    assert areas[0] > areas[1] > areas[2] and areas[1] < 0.5 * areas[0]
+    assert angles[0] < angles[1] < angles[2]
+    step = m.steps[-1]
+    assert step.name == "balance" and step.detail["balance"] == 1.0
+    assert step.after["log_area_mean_abs"] == pytest.approx(areas[2])
+
+
+@pytest.mark.parametrize("poles", [{"north": 10}, {"north": 10, "south": 20, "meridian": 30}])
+def test_balance_keeps_the_chosen_poles(spot, poles):
+    m = sphere_map(*spot, quality="fast", balance=0.5, **poles)
+    _bijective(m)
+    north, south, meridian = m.poles
+    assert m.S[north] == pytest.approx([0, 0, 1], abs=1e-12)
+    assert m.S[south] == pytest.approx([0, 0, -1], abs=1e-12)
+    assert m.lon[meridian] == pytest.approx(0.0, abs=1e-12)
+    assert (
+        m.distortion()["log_area_mean_abs"]
+        < 0.5 * sphere_map(*spot, quality="fast", **poles).distortion()["log_area_mean_abs"]
+    )
+
+
+def test_balance_keeps_a_north_point_on_the_pole(spot):
+    V, F = spot
+    point = V[F[100]].mean(axis=0)
+    m = sphere_map(V, F, quality="fast", balance=0.5, north_point=point)
+    face, bary = m.north_point
+    p = bary @ m.S[m.F[face]]
+    assert p / np.linalg.norm(p) == pytest.approx([0, 0, 1], abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"balance": 1.5}, "balance must be a number from 0"),
+        ({"balance": "half"}, "balance must be a number from 0"),
+        ({"balance": float("nan")}, "balance must be a number from 0"),
+        ({"balance": 0.5, "method": "paper"}, "method='paper'"),
+    ],
+)
+def test_bad_balance_is_an_option_error(kw, words):
+    with pytest.raises(OptionError, match=words):
+        MapOptions(**kw)
+
+
+def test_weights_and_fixed_points_of_the_trade(spot):
+    V, F = spot
+    m = sphere_map(V, F, quality="fast")
+    S_len, _ = trade_angle_for_area(V, m.F, m.S, weights=(1, 0, 3), iterations=10)
+    assert length_error(V, S_len, m.F) < 0.8 * length_error(V, m.S, m.F)
+    assert distortion_summary(V, S_len, m.F)["flipped"] == 0
+    fixed = np.array([0, 5, 77])
+    S_fix, _ = trade_angle_for_area(V, m.F, m.S, 1.0, fixed=fixed, iterations=5)
+    assert np.array_equal(S_fix[fixed], m.S[fixed]) and not np.allclose(S_fix, m.S)
+    for bad in ((1, 2), (1, -1, 0), (0, 1, 0)):
+        with pytest.raises(ValueError, match="weight"):
+            trade_angle_for_area(V, m.F, m.S, weights=bad)
+    with pytest.raises(ValueError, match="one of them"):
+        trade_angle_for_area(V, m.F, m.S, 0.5, weights=(1, 1, 0))
+
+
+def test_cli_balance_in_the_report_and_json(tmp_path, capsys):
+    spot = DATA / "spot.obj"
+    assert main(["map", str(spot), "-o", str(tmp_path / "s.obj"), "--quality", "fast", "--balance", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert "quality fast, balance 0.5" in out and "step:              balance 0.5: 10 steps" in out
+    assert "length error" in out
+    assert (
+        main(["map", str(spot), "-o", str(tmp_path / "t.obj"), "--quality", "fast", "--balance", "0.5", "--json"]) == 0
+    )
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["options"]["balance"] == 0.5 and rep["distortion"]["flipped"] == 0
+    assert rep["steps"][-1]["after"]["length_error"] == pytest.approx(rep["distortion"]["length_error"])
+    assert main(["map", str(spot), "-o", str(tmp_path / "u.obj"), "--balance", "2"]) == 2
+    assert "balance must be a number from 0" in capsys.readouterr().err
+    assert not (tmp_path / "u.obj").exists()
