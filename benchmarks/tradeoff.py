@@ -14,13 +14,17 @@ row each:
 * ``area wW``: :func:`conformap.refine.refine_angles` from the conformal map with
   ``area_weight=W`` for ``--iterations`` steps: the angle descent with its area term, flip-free
   by its barrier (it stalls where the conformal start crowds);
-* ``trade B``: :func:`conformap.refine.trade_angle_for_area` from the conformal map at balance
-  ``B`` (``--balances``): Gauss-Newton on the angle and log-area errors together.
+* ``balance B``: ``sphere_map(V, F, balance=B)`` (``--balances``), the map ``--balance B`` gives:
+  the conformal map, then Gauss-Newton on the angle and log-area errors together; its seconds
+  are the whole map's, and ``x`` is that over the conformal map's.
 
 Columns: seconds (of that row's own work), flipped triangles (the exact orientation test), degree,
 angle mean, mean and std of |log area ratio| (Choi's measure), p99, mean relative edge length
-error at equal area, and the share of the sphere the smallest tenth of the faces holds beside
-the share the smallest tenth holds on the surface (the ideal). ``--plot PREFIX`` writes
+error at equal area, the share of the faces given less than half their share of the area, and the
+share of the sphere the smallest tenth of the faces holds beside the share the smallest tenth
+holds on the surface (the ideal). After each mesh, a ``verdict`` line: whether the curve of the
+balances (angle mean against mean |log area|, piecewise linear) passes below the anchor's point,
+and balance 0.5's area and angle over the conformal map's. ``--plot PREFIX`` writes
 ``PREFIX_MESH.png``: angle mean against mean |log area| and against length error. Nothing is
 asserted.
 """
@@ -38,10 +42,16 @@ from accuracy import _lapy  # (this folder is on sys.path when run as a script)
 from conformap import sphere_map
 from conformap.mesh.distortion import distortion_summary
 from conformap.mesh.geometry import face_areas
-from conformap.refine import refine_angles, trade_angle_for_area
+from conformap.refine import refine_angles
 from speed import load
 
 MESHES = ["spot", "screwdriver", "elephant", "homer", "armadillo", "bunny_closed", "brain_lh_white_fsaverage5"]
+
+
+def under_half(V, S, F) -> float:
+    """The share of the faces whose share of the sphere is under half their share of the surface."""
+    a, b = face_areas(V, F), face_areas(S, F)
+    return float(np.mean(b / b.sum() < 0.5 * a / a.sum()))
 
 
 def smallest_tenth(a: np.ndarray) -> float:
@@ -61,6 +71,7 @@ def figures(V, S, F, seconds: float) -> dict:
         "log_area_std_abs": d["log_area_std_abs"],
         "log_area_p99_abs": d["log_area_p99_abs"],
         "length_error": d["length_error"],
+        "under_half": under_half(V, S, F),
         "smallest_tenth": smallest_tenth(face_areas(S, F)),
         "smallest_tenth_ideal": smallest_tenth(face_areas(V, F)),
     }
@@ -91,9 +102,38 @@ def rows_for(name: str, weights: list[float], iterations: int, balances: list[fl
         T, _ = refine_angles(V, m.F, m.S, iterations=iterations, area_weight=w, rtol=0.0)
         rows.append((f"area w{w:g}", figures(V, T, m.F, time.perf_counter() - t0)))
     for b in balances:
-        T, info = trade_angle_for_area(V, m.F, m.S, b)
-        rows.append((f"trade {b:g}", figures(V, T, m.F, info.seconds)))
+        t0 = time.perf_counter()
+        mb = sphere_map(V, F, balance=b)
+        rows.append((f"balance {b:g}", figures(V, mb.S, mb.F, time.perf_counter() - t0)))
     return rows
+
+
+def below(curve: list[dict], point: dict) -> bool:
+    """Whether the piecewise-linear curve (angle mean against mean |log area|) passes below ``point``:
+    at the point's area error, less angle error (a curve that never gets down to it: no)."""
+    xs = np.array([r["log_area_mean_abs"] for r in curve])
+    ys = np.array([r["angle_mean"] for r in curve])
+    order = np.argsort(xs)
+    x, y = point["log_area_mean_abs"], point["angle_mean"]
+    if x < xs.min():
+        return False
+    return bool(np.interp(x, xs[order], ys[order]) < y)
+
+
+def verdict(rows) -> str:
+    r = dict(rows)
+    curve = [r["conformal"], *[v for k, v in rows if k.startswith("balance ")]]
+    words = []
+    if "cll+moebius" in r:
+        words.append(f"curve below cll+moebius: {'yes' if below(curve, r['cll+moebius']) else 'NO'}")
+    if "balance 0.5" in r:
+        a = r["balance 0.5"]["log_area_mean_abs"] / r["conformal"]["log_area_mean_abs"]
+        g = r["balance 0.5"]["angle_mean"] / r["conformal"]["angle_mean"]
+        words.append(f"balance 0.5 area x{a:.2f} angle x{g:.2f}")
+    if "balance 1" in r:
+        words.append(f"balance 1 area {r['balance 1']['log_area_mean_abs']:.3f}")
+    slow = max((v["seconds"] / r["conformal"]["seconds"] for k, v in rows if k.startswith("balance ")), default=0)
+    return ", ".join([*words, f"slowest balance x{slow:.1f} the conformal map's time"])
 
 
 def plot(prefix: str, name: str, rows) -> None:
@@ -120,16 +160,16 @@ def plot(prefix: str, name: str, rows) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("meshes", nargs="*", default=MESHES)
-    ap.add_argument("--weights", default="1,10,100", help="area weights, comma-separated")
+    ap.add_argument("--weights", default="", help="area weights of the angle refinement's rows, comma-separated")
     ap.add_argument("--iterations", type=int, default=300)
-    ap.add_argument("--balances", default="0.25,0.5,0.75,1", help="trade_angle_for_area balances, comma-separated")
+    ap.add_argument("--balances", default="0.25,0.5,0.75,1", help="balances, comma-separated")
     ap.add_argument("--json", help="write every row here")
     ap.add_argument("--plot", metavar="PREFIX", help="write PREFIX_MESH.png per mesh")
     args = ap.parse_args()
     weights = [float(w) for w in args.weights.split(",") if w]
     balances = [float(b) for b in args.balances.split(",") if b]
     head = f"{'mesh':26s} {'method':12s} {'s':>7s} {'flips':>5s} {'degree':>7s} {'angle':>6s} "
-    print(head + f"{'log area':>9s} {'std':>6s} {'p99':>6s} {'length':>7s} {'tenth (ideal)':>18s}")
+    print(head + f"{'log area':>9s} {'std':>6s} {'p99':>6s} {'length':>7s} {'<half':>6s} {'tenth (ideal)':>18s}")
     out = {}
     for name in args.meshes:
         rows = rows_for(name, weights, args.iterations, balances)
@@ -138,10 +178,11 @@ def main() -> None:
             print(
                 f"{name:26s} {method:12s} {r['seconds']:7.2f} {r['flipped']:5d} {r['degree']:7.4f} "
                 f"{r['angle_mean']:6.2f} {r['log_area_mean_abs']:9.3f} {r['log_area_std_abs']:6.3f} "
-                f"{r['log_area_p99_abs']:6.2f} {r['length_error']:7.3f} "
+                f"{r['log_area_p99_abs']:6.2f} {r['length_error']:7.3f} {r['under_half']:6.3f} "
                 f"{r['smallest_tenth']:8.1e} ({r['smallest_tenth_ideal']:.3f})",
                 flush=True,
             )
+        print(f"{name:26s} verdict: {verdict(rows)}", flush=True)
         if args.plot:
             plot(args.plot, name, rows)
     if args.json:

@@ -8,7 +8,7 @@ from _common import DATA, SHARED
 from conformap import read_mesh, sphere_map
 from conformap.mesh.distortion import degree, distortion_summary
 from conformap.mesh.geometry import orientation
-from conformap.refine.tradeoff import area_ratio, trade_angle_for_area
+from conformap.refine.tradeoff import trade_angle_for_area
 
 
 def _figures(V, S, F):
@@ -23,7 +23,7 @@ def test_balance_0_is_the_map_itself_and_the_range_is_checked():
     assert np.array_equal(S2, m.S) and info.iterations == 0
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(ValueError, match="balance"):
-            area_ratio(bad)
+            trade_angle_for_area(mf.V, m.F, m.S, bad)
 
 
 @pytest.mark.parametrize(

@@ -90,9 +90,10 @@ class MapOptions:
         Most refinement steps over the whole mesh in all (``"conformal"`` only), instead of the
         quality's; 0 skips refinement, the polish too.
     balance : float in [0, 1]
-        From conformal (0, the default) to area-preserving (1): after the gauge, angle is traded
-        for area (:func:`conformap.refine.trade_angle_for_area`, up to :data:`BALANCE_STEPS`
-        steps), the poles and orientation kept (``"conformal"`` only).
+        From conformal (0, the default) to area-preserving (1): the share of the conformal map's
+        mean |log area ratio| to remove at the least angle error, after the gauge
+        (:func:`conformap.refine.trade_angle_for_area`, up to :data:`BALANCE_STEPS` steps), the
+        poles and orientation kept (``"conformal"`` only).
     literal_orientation : bool
         The paper's ``z = x + iy`` verbatim, a mirrored map (``"paper"`` only).
 
@@ -292,8 +293,8 @@ CLI_FIELDS: dict[str, dict[str, Any]] = {
         "flag": "--balance",
         "type": float,
         "metavar": "T",
-        "help": "from conformal (0, the default) to area-preserving (1): trade angle error for even areas and "
-        "lengths, bijective at every value (the poles and orientation kept)",
+        "help": "from conformal (0, the default) to area-preserving (1): the share of the conformal map's area "
+        "distortion to remove, trading angle error for it; bijective at every value, the poles kept",
     },
     "solver": {
         "flag": "--solver",

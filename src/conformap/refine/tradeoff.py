@@ -6,12 +6,15 @@ is the chord tetrahedron's with the centre: positive for every unflipped triangl
 step's line search refuses a fold, and its log changes by ``O(1)`` per step however crowded
 the start (a conformal map's smallest triangles hold 1e-12 of the sphere). Each step solves
 the damped normal equations ``(J^T J + lambda D) u = -J^T r`` in the points' tangent planes
-with the sparse Cholesky of :mod:`conformap.linalg.factor`, the free total by Sherman-Morrison.
+with the sparse Cholesky of :mod:`conformap.linalg.factor`, the free totals by Woodbury.
 
-``balance`` in [0, 1] sets the log-area rows' weight against the angle rows' on a log scale
-from :data:`RATIO_LOW` to :data:`RATIO_HIGH` (0: no change). The angle rows are never dropped:
-they keep the triangles' shapes, without which an area-preserving map grows slivers whose
-planes near the centre, where ``det`` and the chord area part.
+``balance`` in [0, 1] is the share of the start's mean |log area ratio| (of the chord triangles,
+as the reports give it) to remove at the least angle error: the log-area rows' weight against
+the angle rows' starts low and is raised step by step until the area error is at the goal,
+lowered where it overshoots (:data:`AIM_BAND`); at 1 it is :data:`RATIO_HIGH` from the first
+step. The angle rows are never dropped: they keep the triangles' shapes, without which an
+area-preserving map grows slivers whose planes near the centre, where ``det`` and the chord
+area part.
 """
 
 from __future__ import annotations
@@ -29,12 +32,17 @@ from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.geometry import face_areas
 from conformap.refine.energies import _corner_terms
 
-__all__ = ["TradeInfo", "trade_angle_for_area", "trade_weights", "RATIO_LOW", "RATIO_HIGH"]
+__all__ = ["TradeInfo", "trade_angle_for_area", "RATIO_LOW", "RATIO_HIGH"]
 
-#: The log-area rows' weight over the angle rows' (per row, radians against log units) at a
-#: balance just above 0 and at 1; between them it grows geometrically.
+#: The least and the most weight of the log-area rows over the angle rows' (per row, radians
+#: against log units); balance 1 is the most.
 RATIO_LOW = 1e-3
 RATIO_HIGH = 30.0
+#: A balance below 1 aims at its share of the start's mean |log area ratio| removed: the area rows'
+#: weight starts at :data:`RATIO_LOW` and is doubled after each step that leaves more than the upper
+#: end of this band of the goal, halved after one below its lower end.
+AIM_BAND = (0.75, 0.95)
+AIM_GROWTH = 2.0
 #: Levenberg-Marquardt damping, a share of the normal matrix's diagonal.
 DAMPING = 1e-4
 #: A step that lowers the objective by less than this fraction ends the descent.
@@ -55,13 +63,6 @@ class TradeInfo:
     seconds: float
 
 
-def area_ratio(balance: float) -> float:
-    """The log-area rows' weight over the angle rows' for ``balance`` (0 for 0)."""
-    if not 0.0 <= balance <= 1.0:
-        raise ValueError(f"balance must be from 0 to 1, got {balance!r}")
-    return 0.0 if balance == 0 else float(RATIO_LOW ** (1.0 - balance) * RATIO_HIGH**balance)
-
-
 @dataclass
 class _State:
     """The points and what the residuals and their Jacobian need of them."""
@@ -74,6 +75,7 @@ class _State:
     angle: np.ndarray  # (m, 3) angle errors
     area: np.ndarray  # (m,) centred log area ratios
     length: np.ndarray | None  # (m, 3) centred log length ratios of edges k -> k + 1 (None: no length rows)
+    chord: float  # mean |log area ratio| of the chord triangles (the reports' figure)
 
 
 @dataclass(frozen=True)
@@ -97,7 +99,8 @@ def _state(P: np.ndarray, F: np.ndarray, target: _Targets) -> _State | None:
     if target.log_length is not None:
         ll = 0.5 * np.log(np.stack([dot_rows(e, e) for e in edges], axis=1)) - target.log_length
         length = ll - ll.mean()
-    return _State(P, p, det, normal, edges, theta - target.theta, la - la.mean(), length)
+    chord = float(np.abs(np.log(c2 / c2.sum()) - target.log_share).mean())
+    return _State(P, p, det, normal, edges, theta - target.theta, la - la.mean(), length, chord)
 
 
 def _objective(s: _State, w: tuple[float, float, float]) -> float:
@@ -198,11 +201,6 @@ class _NormalEquations:
         return x[0::2, None] * e1 + x[1::2, None] * e2
 
 
-def trade_weights(balance: float) -> tuple[float, float, float]:
-    """The angle, area and length weights that ``balance`` stands for (see :func:`trade_angle_for_area`)."""
-    return (1.0, area_ratio(balance), 0.0)
-
-
 def trade_angle_for_area(
     V: np.ndarray,
     F: np.ndarray,
@@ -226,9 +224,10 @@ def trade_angle_for_area(
     F : (m, 3) int array, outward oriented
     S : (n, 3) float array of unit vectors, no flipped triangle
     balance : float in [0, 1], optional
-        The weights ``(1, area_ratio(balance), 0)`` (:func:`trade_weights`); give this or ``weights``.
+        The share of the start's mean |log area ratio| to remove (the area weight found as the
+        descent goes; 1: :data:`RATIO_HIGH`); give this or ``weights``.
     weights : (3,) floats >= 0, optional
-        The angle, area and length terms' weights, instead of a balance.
+        The angle, area and length terms' weights, held through the descent, instead of a balance.
     fixed : int array, optional
         Vertices that keep their place (the chosen poles).
     iterations : int
@@ -266,7 +265,6 @@ def trade_angle_for_area(
     if w[1] == 0 and w[2] == 0:
         return P, TradeInfo(0, 0.0, 0.0, "balance 0", time.perf_counter() - t0)
     m = len(F)
-    w = (w[0] / (3 * m), w[1] / m, w[2] / (3 * m))
     share = face_areas(V, F)
     log_length = None
     if w[2] > 0:
@@ -274,18 +272,25 @@ def trade_angle_for_area(
         log_length = 0.5 * np.log(np.stack([dot_rows(e, e) for e in E], axis=1))
     target = _Targets(corner_angles(V, F), np.log(share / share.sum()), log_length)
     s = _state(P, F, target)
-    E0 = E = _objective(s, w)
+    goal = None if weights is not None or balance == 1 else (1.0 - balance) * s.chord
+    ratio = w[1] if goal is None else RATIO_LOW
+
+    def scaled(ratio):
+        return (w[0] / (3 * m), ratio / m, w[2] / (3 * m))
+
+    E0 = E = _objective(s, scaled(ratio))
     fixed = np.zeros(0, dtype=np.int64) if fixed is None else np.asarray(fixed, dtype=np.int64)
     normal = _NormalEquations(F, len(P), fixed, (resolve_backend() if backend is None else backend).cholesky)
     stopped, it = "iterations", 0
     for it in range(1, iterations + 1):
-        D, t, found = normal.step(s, w), 1.0, None
+        ws = scaled(ratio)
+        D, t, found = normal.step(s, ws), 1.0, None
         for _ in range(HALVINGS):
             Q = s.P + t * D
             Q /= np.linalg.norm(Q, axis=1, keepdims=True)
             Q[fixed] = s.P[fixed]  # (unmoved, not renormalised)
             q = _state(Q, F, target)
-            E2 = np.inf if q is None else _objective(q, w)
+            E2 = np.inf if q is None else _objective(q, ws)
             if E2 < E:
                 found = q
                 break
@@ -294,6 +299,19 @@ def trade_angle_for_area(
             stopped, it = "blocked", it - 1
             break
         s, gain, E = found, (E - E2) / E, E2
+        if goal is not None:
+            a = s.chord
+            new = (
+                ratio * AIM_GROWTH
+                if a > goal * AIM_BAND[1]
+                else ratio / AIM_GROWTH
+                if a < goal * AIM_BAND[0]
+                else ratio
+            )
+            new = min(max(new, RATIO_LOW), RATIO_HIGH)
+            if new != ratio:
+                ratio, E = new, _objective(s, scaled(new))
+                continue
         if gain < TRADE_RTOL:
             stopped = "converged"
             break
@@ -304,7 +322,9 @@ def _weights(balance: float | None, weights) -> tuple[float, float, float]:
     if (balance is None) == (weights is None):
         raise ValueError("give a balance or weights (angle, area, length), one of them")
     if weights is None:
-        return trade_weights(balance)
+        if not 0.0 <= balance <= 1.0:
+            raise ValueError(f"balance must be from 0 to 1, got {balance!r}")
+        return (1.0, RATIO_HIGH if balance > 0 else 0.0, 0.0)
     w = np.asarray(weights, dtype=float).ravel()
     if w.shape != (3,) or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise ValueError(
