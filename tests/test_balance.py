@@ -116,3 +116,32 @@ def test_cli_balance_in_the_report_and_json(tmp_path, capsys):
     assert main(["map", str(spot), "-o", str(tmp_path / "u.obj"), "--balance", "2"]) == 2
     assert "balance must be a number from 0" in capsys.readouterr().err
     assert not (tmp_path / "u.obj").exists()
+
+
+def test_density_gives_the_weighted_part_its_share_of_the_sphere(spot):
+    from conformap.mesh.geometry import face_areas
+
+    V, F = spot
+    w = np.where(V[:, 0] > np.median(V[:, 0]), 4.0, 1.0)
+    weighted = w[F].mean(axis=1) == 4.0
+    aimed = (face_areas(V, F) * w[F].mean(axis=1))[weighted].sum() / (face_areas(V, F) * w[F].mean(axis=1)).sum()
+    shares = []
+    for density in (None, w):
+        m = sphere_map(V, F, quality="fast", balance=1, density=density)
+        _bijective(m)
+        a = face_areas(m.S, m.F)
+        shares.append(a[weighted].sum() / a.sum())
+    assert shares[0] < 0.5 and shares[1] == pytest.approx(aimed, abs=0.02)
+
+
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"density": np.ones(2930)}, "give balance too"),
+        ({"balance": 1, "density": np.ones(5)}, "one value per vertex \\(2930\\)"),
+        ({"balance": 1, "density": np.r_[np.ones(2928), 0.0, np.nan]}, "2 vertices are not \\(first: 2928, 2929\\)"),
+    ],
+)
+def test_bad_density_is_an_option_error(spot, kw, words):
+    with pytest.raises(OptionError, match=words):
+        sphere_map(*spot, quality="fast", **kw)

@@ -110,7 +110,9 @@ def test_a_stage_can_be_swapped(normalize, monkeypatch):
                  stages.mean_error_stage)  # fmt: skip
     real = mapper.pipeline
     monkeypatch.setattr(
-        mapper, "pipeline", lambda opts, gauge: [s for s in real(opts, gauge) if s.run not in improving]
+        mapper,
+        "pipeline",
+        lambda opts, gauge, *density: [s for s in real(opts, gauge, *density) if s.run not in improving],
     )
     bare = mapper.map(normalize=normalize)
     dropped = {StepKind.CORRECTION, StepKind.FLIP_REPAIR, StepKind.ANGLE_REFINEMENT, StepKind.ANGLE_GAUGE}

@@ -36,9 +36,12 @@ def _meridian_back(S: np.ndarray, meridian: int) -> np.ndarray:
     return S @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def balance_stage(ctx, S: np.ndarray, balance: float, iterations: int, gauge) -> tuple[np.ndarray, list[Step]]:
+def balance_stage(
+    ctx, S: np.ndarray, balance: float, iterations: int, gauge, density: np.ndarray | None = None
+) -> tuple[np.ndarray, list[Step]]:
     """Trade angle for area at ``balance`` for up to ``iterations`` Gauss-Newton steps, keeping
-    ``gauge``'s poles or orientation. A map that still has flipped triangles is left as it is."""
+    ``gauge``'s poles or orientation, the areas in proportion to ``density`` (per vertex of the
+    context, or uniform). A map that still has flipped triangles is left as it is."""
     if balance == 0:
         return S, []
     if flipped_faces(S, ctx.F).size:
@@ -48,7 +51,9 @@ def balance_stage(ctx, S: np.ndarray, balance: float, iterations: int, gauge) ->
     if isinstance(gauge, PoleGauge):
         north = [gauge.north] if gauge.point is None else list(ctx.F[gauge.point[0]])
         fixed = np.array([*north, gauge.south])
-    T, info = trade_angle_for_area(ctx.V, ctx.F, S, balance, fixed=fixed, iterations=iterations, backend=ctx.backend)
+    T, info = trade_angle_for_area(
+        ctx.V, ctx.F, S, balance, fixed=fixed, density=density, iterations=iterations, backend=ctx.backend
+    )
     t0 = time.perf_counter()
     if isinstance(gauge, PoleGauge):
         T = _meridian_back(T, gauge.meridian)

@@ -65,6 +65,7 @@ from conformap.mesh.projection import inverse_stereographic, sphere_to_plane, sp
 from conformap.refine.descent import RefineInfo
 from conformap.refine.flips import RepairInfo
 from conformap.refine.polish import POLISH_STEPS
+from conformap.refine.tradeoff import checked_density
 
 __all__ = [
     "SphereMap",
@@ -317,6 +318,7 @@ class SphereMapper:
         *,
         options: MapOptions | None = None,
         progress: Callable[[str], None] | None = None,
+        density: Any = None,
         **kw: Any,
     ) -> SphereMap:
         """Map the surface to the sphere.
@@ -333,6 +335,9 @@ class SphereMapper:
         progress : callable, optional
             Called with each stage's name as it starts (``"solve"``, ``"project"``,
             ``"correction"``, ``"repair"``, ...), e.g. to print progress or time the stages.
+        density : (n,) float array > 0, optional
+            With ``balance`` above 0: the area each part of the surface gets, in proportion to
+            this per-vertex weight (more texture where it is higher); default uniform.
 
         Returns
         -------
@@ -344,7 +349,12 @@ class SphereMapper:
             For options out of range for this mesh or that contradict each other.
         """
         opts = self._options(options, puncture, kw)
+        if density is not None and not opts.balance:
+            raise OptionError("a density says how a balance above 0 shares out the area: give balance too")
+        density = None if density is None else checked_density(density, len(self.V))
         ctx = self.context.one_map(progress)
+        if density is not None and ctx.vertex_order is not None:
+            density = density[ctx.vertex_order]
         north, point = self._north(opts)
         # (the stages take rows of ctx.F and vertices of ctx.V)
         north, staged = ctx.context_vertex(north), opts
@@ -375,7 +385,7 @@ class SphereMapper:
         if isinstance(gauge, PoleGauge):  # (the default poles, found with the map's own factorisation)
             say("default poles")
             gauge = gauge.resolved(ctx)
-        for stage in self.pipeline(staged, gauge):
+        for stage in self.pipeline(staged, gauge, density):
             say(stage.label)
             S, more = stage(ctx, S, paper)
             steps += more
@@ -383,7 +393,7 @@ class SphereMapper:
             z = sphere_to_plane(S)
         return self._result(opts, ctx.to_input(S), ctx.to_input(z), ctx.input_face(face), c, scale, info, steps)
 
-    def pipeline(self, opts: MapOptions, gauge) -> list[Stage]:
+    def pipeline(self, opts: MapOptions, gauge, density: np.ndarray | None = None) -> list[Stage]:
         """The stages after the projection, in order: the conformal method's repair and refinements,
         the gauge (which fixes the freedom it leaves closest to the paper's map), with
         ``normalize="area"`` a refinement of the mean angle error with an area term and the
@@ -392,7 +402,7 @@ class SphereMapper:
         normalise = Stage(f"{gauge.name} normalisation", gauge.apply, paper=True)
         if opts.method != "conformal":
             return [normalise]
-        trade = {"balance": opts.balance, "iterations": BALANCE_STEPS[opts.quality], "gauge": gauge}
+        trade = {"balance": opts.balance, "iterations": BALANCE_STEPS[opts.quality], "gauge": gauge, "density": density}
         caps = refine_schedule(opts)
         polish = Stage("polish", polish_stage, {"iterations": POLISH_STEPS if opts.refine_iterations else 0})
         area = caps.get("area", 0) if isinstance(gauge, AreaGauge) else 0

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from conformap._exceptions import OptionError
 from conformap._numeric import cross_rows, dot_rows
 from conformap.backend import Backend, resolve_backend
 from conformap.linalg.factor import SPDFactor
@@ -209,6 +210,7 @@ def trade_angle_for_area(
     *,
     weights: tuple[float, float, float] | None = None,
     fixed: np.ndarray | None = None,
+    density: np.ndarray | None = None,
     iterations: int = 60,
     backend: Backend | None = None,
 ) -> tuple[np.ndarray, TradeInfo]:
@@ -230,6 +232,10 @@ def trade_angle_for_area(
         The angle, area and length terms' weights, held through the descent, instead of a balance.
     fixed : int array, optional
         Vertices that keep their place (the chosen poles).
+    density : (n,) float array > 0, optional
+        The area each part of the surface should get, in proportion: a triangle's share of the
+        sphere aims at its share of ``sum(area * density)``, its density the mean of its
+        vertices' (default uniform).
     iterations : int
         Gauss-Newton steps at most.
     backend : Backend, optional
@@ -265,7 +271,7 @@ def trade_angle_for_area(
     if w[1] == 0 and w[2] == 0:
         return P, TradeInfo(0, 0.0, 0.0, "balance 0", time.perf_counter() - t0)
     m = len(F)
-    share = face_areas(V, F)
+    share = face_areas(V, F) if density is None else face_areas(V, F) * checked_density(density, len(V))[F].mean(axis=1)
     log_length = None
     if w[2] > 0:
         E = [V[F[:, (k + 1) % 3]] - V[F[:, k]] for k in range(3)]
@@ -316,6 +322,18 @@ def trade_angle_for_area(
             stopped = "converged"
             break
     return s.P, TradeInfo(it, E0, E, stopped, time.perf_counter() - t0)
+
+
+def checked_density(density, n: int) -> np.ndarray:
+    """Per-vertex density weights as floats, or an OptionError (a ValueError) naming what is wrong."""
+    d = np.asarray(density, dtype=float)
+    if d.shape != (n,):
+        raise OptionError(f"density must have one value per vertex ({n}), got shape {d.shape}")
+    bad = np.flatnonzero(~(np.isfinite(d) & (d > 0)))
+    if bad.size:
+        first = ", ".join(map(str, bad[:5]))
+        raise OptionError(f"density must be finite and above 0; {bad.size} vertices are not (first: {first})")
+    return d
 
 
 def _weights(balance: float | None, weights) -> tuple[float, float, float]:
