@@ -11,10 +11,10 @@ with the sparse Cholesky of :mod:`conformap.linalg.factor`, the free totals by W
 ``balance`` in [0, 1] is the share of the start's mean |log area ratio| (of the chord triangles,
 as the reports give it) to remove at the least angle error: the log-area rows' weight against
 the angle rows' starts low and is raised step by step until the area error is at the goal,
-lowered where it overshoots (:data:`AIM_BAND`); at 1 it is :data:`RATIO_HIGH` from the first
-step. The angle rows are never dropped: they keep the triangles' shapes, without which an
-area-preserving map grows slivers whose planes near the centre, where ``det`` and the chord
-area part.
+lowered where it overshoots (:data:`AIM_BAND`), never above :data:`RATIO_HIGH`; balance 1 aims at
+no area error from a higher start (:data:`FULL_START`). The angle rows are never dropped: they
+keep the triangles' shapes, without which an area-preserving map grows slivers whose planes
+near the centre, where ``det`` and the chord area part.
 """
 
 from __future__ import annotations
@@ -44,6 +44,8 @@ RATIO_HIGH = 30.0
 #: end of this band of the goal, halved after one below its lower end.
 AIM_BAND = (0.75, 0.95)
 AIM_GROWTH = 2.0
+#: Balance 1 aims at no area error, from this weight (doubled each step up to :data:`RATIO_HIGH`).
+FULL_START = 0.1
 #: Levenberg-Marquardt damping, a share of the normal matrix's diagonal.
 DAMPING = 1e-4
 #: A step that lowers the objective by less than this fraction ends the descent.
@@ -227,7 +229,7 @@ def trade_angle_for_area(
     S : (n, 3) float array of unit vectors, no flipped triangle
     balance : float in [0, 1], optional
         The share of the start's mean |log area ratio| to remove (the area weight found as the
-        descent goes; 1: :data:`RATIO_HIGH`); give this or ``weights``.
+        descent goes, up to :data:`RATIO_HIGH`); give this or ``weights``.
     weights : (3,) floats >= 0, optional
         The angle, area and length terms' weights, held through the descent, instead of a balance.
     fixed : int array, optional
@@ -278,8 +280,8 @@ def trade_angle_for_area(
         log_length = 0.5 * np.log(np.stack([dot_rows(e, e) for e in E], axis=1))
     target = _Targets(corner_angles(V, F), np.log(share / share.sum()), log_length)
     s = _state(P, F, target)
-    goal = None if weights is not None or balance == 1 else (1.0 - balance) * s.chord
-    ratio = w[1] if goal is None else RATIO_LOW
+    goal = None if weights is not None else (1.0 - balance) * s.chord
+    ratio = w[1] if goal is None else RATIO_LOW if balance < 1 else FULL_START
 
     def scaled(ratio):
         return (w[0] / (3 * m), ratio / m, w[2] / (3 * m))
