@@ -3,6 +3,8 @@ the refinement's area term reaches from the conformal map (the measurements issu
 
 Run: python benchmarks/tradeoff.py [MESH ...] [--weights 1,10,100] [--iterations N] [--json F]
      [--plot PREFIX]
+     python benchmarks/tradeoff.py --table F.json [G.json ...]   (the documentation's table: the
+     runs' rows merged, a later file's row replacing an earlier one's of the same mesh and map)
 
 MESH is a name in ../shared/meshes or ``icosphere:K`` (``speed.load``; default: spot,
 screwdriver, elephant, homer, armadillo, bunny_closed, brain_lh_white_fsaverage5). Per mesh, one
@@ -157,6 +159,28 @@ def plot(prefix: str, name: str, rows) -> None:
     plt.close(fig)
 
 
+def table(paths: list[str]) -> str:
+    """The documentation's markdown table of the rows in these ``--json`` files."""
+    merged: dict[str, dict] = {}
+    for path in paths:
+        for mesh, rows in json.loads(Path(path).read_text()).items():
+            merged.setdefault(mesh, {}).update(rows)
+    lines = [
+        "| mesh | map | s | x conformal | flipped | angle mean | mean \\|log area\\| | length error "
+        "| faces under half |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for mesh, rows in merged.items():
+        base = rows["conformal"]["seconds"]
+        for method, r in rows.items():
+            lines.append(
+                f"| {mesh} | {method} | {r['seconds']:.2f} | {r['seconds'] / base:.1f} | {r['flipped']} | "
+                f"{r['angle_mean']:.2f} | {r['log_area_mean_abs']:.3f} | {r['length_error']:.3f} | "
+                f"{r['under_half']:.3f} |"
+            )
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("meshes", nargs="*", default=MESHES)
@@ -165,7 +189,11 @@ def main() -> None:
     ap.add_argument("--balances", default="0.25,0.5,0.75,1", help="balances, comma-separated")
     ap.add_argument("--json", help="write every row here")
     ap.add_argument("--plot", metavar="PREFIX", help="write PREFIX_MESH.png per mesh")
+    ap.add_argument("--table", nargs="+", metavar="JSON", help="print the markdown table of these runs and stop")
     args = ap.parse_args()
+    if args.table:
+        print(table(args.table))
+        return
     weights = [float(w) for w in args.weights.split(",") if w]
     balances = [float(b) for b in args.balances.split(",") if b]
     head = f"{'mesh':26s} {'method':12s} {'s':>7s} {'flips':>5s} {'degree':>7s} {'angle':>6s} "

@@ -145,3 +145,47 @@ def test_density_gives_the_weighted_part_its_share_of_the_sphere(spot):
 def test_bad_density_is_an_option_error(spot, kw, words):
     with pytest.raises(OptionError, match=words):
         sphere_map(*spot, quality="fast", **kw)
+
+
+def test_cli_density_shares_out_the_area_and_bad_files_are_one_line(tmp_path, capsys):
+    from conformap.mesh.geometry import face_areas
+
+    mf = read_mesh(DATA / "spot.obj")
+    w = np.where(mf.V[:, 0] > np.median(mf.V[:, 0]), 4.0, 1.0)
+    np.save(tmp_path / "w.npy", w)
+    out = tmp_path / "s.obj"
+    args = ["map", str(DATA / "spot.obj"), "-o", str(out), "--quality", "fast"]
+    assert main([*args, "--balance", "1", "--density", str(tmp_path / "w.npy")]) == 0
+    S = read_mesh(out).V
+    weighted = w[mf.F].mean(axis=1) == 4.0
+    assert face_areas(S, mf.F)[weighted].sum() / face_areas(S, mf.F).sum() > 0.65  # (0.46 without)
+    capsys.readouterr()
+    np.save(tmp_path / "bad.npy", np.r_[np.ones(2928), 0.0, -1.0])
+    for extra, words in (
+        (["--density", str(tmp_path / "w.npy")], "give --balance too"),
+        (["--balance", "1", "--density", str(tmp_path / "bad.npy")], "2 vertices are not (first: 2928, 2929)"),
+    ):
+        target = tmp_path / "never.obj"
+        assert main(["map", str(DATA / "spot.obj"), "-o", str(target), *extra]) == 2
+        err = capsys.readouterr().err
+        assert words in err and len(err.strip().splitlines()) == 1 and not target.exists()
+
+
+def test_density_of_a_filled_hole_comes_from_its_ring(tmp_path, capsys):
+    from conformap.mesh.prepare import pieces
+
+    holes = read_mesh(DATA / "spot_holes.obj")
+    values = np.arange(1.0, len(holes.V) + 1)
+    (piece,) = pieces(holes.V, holes.F, fill=True)
+    d = piece.per_vertex(values)
+    k = len(piece.vertices)
+    assert np.array_equal(d[:k], values[piece.vertices]) and len(d) > k
+    for j in range(k, len(d)):
+        ring = np.setdiff1d(np.unique(piece.F[np.any(piece.F == j, axis=1)]), [j])
+        assert d[j] == pytest.approx(values[piece.vertices[ring]].mean())
+    np.save(tmp_path / "w.npy", np.ones(len(holes.V)))
+    base = ["map", str(DATA / "spot_holes.obj"), "--quality", "fast", "--balance", "1"]
+    assert main([*base, "-o", str(tmp_path / "f.obj"), "--fill-holes", "--density", str(tmp_path / "w.npy")]) == 0
+    capsys.readouterr()
+    assert main([*base, "-o", str(tmp_path / "d.obj"), "--target", "disk", "--density", str(tmp_path / "w.npy")]) == 2
+    assert "--density applies to sphere maps only" in capsys.readouterr().err

@@ -59,6 +59,16 @@ HANDLE_SIZE_DEFAULT = 0.05
 TARGET_CHOICES = ("auto", "sphere", "disk", "plane")
 
 
+def add_density_option(p: argparse.ArgumentParser) -> None:
+    """``--density OVERLAY``, for the commands that map one surface."""
+    p.add_argument(
+        "--density",
+        metavar="OVERLAY",
+        help="with --balance: the area each part of the surface gets, in proportion to this per-vertex file "
+        "(FreeSurfer morphometry, .mgh, .gii, .npy, .txt; values above 0): more texture where it is higher",
+    )
+
+
 def add_surface_options(p: argparse.ArgumentParser, *, pieces: bool = True) -> None:
     """``--target``, ``--boundary`` and (``pieces``) ``--fill-holes``, ``--repair``, ``--component``."""
     g = p.add_argument_group("surface options")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from conformap.cli._options import add_map_options, add_scene_mesh_arg, job_from_args
+from conformap.cli._options import add_density_option, add_map_options, add_scene_mesh_arg, job_from_args
 from conformap.cli._report import Progress, add_progress_args, print_map_report
 from conformap.cli._texture import add_up_arg
 from conformap.io import FORMATS, READABLE
@@ -52,6 +52,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--size", type=int, nargs=2, default=(480, 420), metavar=("W", "H"), help="pixels per 3D panel")
     add_map_options(p)
+    add_density_option(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
 

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from conformap.cli._options import add_map_options, add_scene_mesh_arg, add_surface_options, job_from_args
+from conformap.cli._options import (
+    add_density_option,
+    add_map_options,
+    add_scene_mesh_arg,
+    add_surface_options,
+    job_from_args,
+)
 from conformap.cli._report import Progress, add_progress_args, print_map_report, print_map_reports
 from conformap.io import READABLE, WRITE_FORMATS
 from conformap.job import OVERLAY_SUFFIXES, MapJob, run_map
@@ -37,6 +43,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
         help="GIFTI AnatomicalStructurePrimary (default: the input's, or from an lh./rh. name)",
     )
     add_map_options(p, aliases=True)
+    add_density_option(p)
     add_surface_options(p)
     p.add_argument(
         "--write-distortion",

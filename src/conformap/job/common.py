@@ -16,6 +16,7 @@ from conformap.io.outputs import OutputSet
 from conformap.maps.disk import DiskMap
 from conformap.maps.options import CLI_FIELDS, MapOptions
 from conformap.maps.sphere import SphereMap, SphereMapper
+from conformap.refine.tradeoff import checked_density
 
 #: The map options a disk or plane map takes (the rest place the sphere's puncture, poles and gauge).
 DISK_FIELDS = ("quality", "refine_iterations")
@@ -50,6 +51,9 @@ class SurfaceJob:
     boundary : {"conformal", "arclength"}, optional
         Disk maps: the boundary slides along the circle (conformal, the default), or stays where
         arc length puts it; an error for a surface mapped to the sphere.
+    density : str, optional
+        A per-vertex overlay file: with a balance above 0, the area each part of the surface gets
+        is in proportion to it.
     """
 
     input: str
@@ -57,6 +61,7 @@ class SurfaceJob:
     scene_mesh: str | None = None
     target: str = "auto"
     boundary: str | None = None
+    density: str | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -194,15 +199,32 @@ def resolve_target(target: str, V, F) -> str:
     return "disk" if boundary_loop_count(F) == 1 else "sphere"
 
 
-def sphere_or_disk(job: SurfaceJob, V, F, progress: Progress = None, pole_default=None) -> SphereMap | DiskMap:
-    """Map a mesh onto the job's target with its options: a SphereMap or a DiskMap."""
+def load_density(job: SurfaceJob, n: int) -> np.ndarray | None:
+    """The job's ``--density`` values for a surface of ``n`` vertices (None without one), checked."""
+    if job.density is None:
+        return None
+    if not job.options.get("balance"):
+        raise OptionError("--density shares out the area that a --balance above 0 evens: give --balance too")
+    try:
+        return checked_density(load_scalars(job.density, n), n)
+    except OptionError as exc:
+        raise OptionError(f"--density {job.density}: {exc}") from None
+
+
+def sphere_or_disk(
+    job: SurfaceJob, V, F, progress: Progress = None, pole_default=None, density: np.ndarray | None = None
+) -> SphereMap | DiskMap:
+    """Map a mesh onto the job's target with its options (and ``density``, per vertex of ``V``): a
+    SphereMap or a DiskMap."""
     target = resolve_target(job.target, V, F)
     if target == "sphere" and job.boundary is not None:
         raise OptionError(f"--boundary {job.boundary} applies to disk maps; this surface maps to the sphere")
     if target == "sphere":
         opts = map_options(job, pole_default)
         mapper = SphereMapper(V, F, solver=opts.solver, progress=progress)
-        return mapper.map(options=opts, progress=progress)
+        return mapper.map(options=opts, progress=progress, density=density)
+    if job.density is not None:
+        raise OptionError(f"--density applies to sphere maps only, not to --target {target}")
     from conformap.maps.disk import disk_map
 
     given = [CLI_FIELDS[n]["flag"] for n in job.options if n not in DISK_FIELDS]

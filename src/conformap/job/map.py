@@ -18,6 +18,7 @@ from conformap.job.common import (
     MapJob,
     Progress,
     _say,
+    load_density,
     map_report,
     read_surface,
     resolve_target,
@@ -211,12 +212,13 @@ def run_map(job: MapJob, progress: Progress = None) -> list[dict[str, Any]]:
     fmt = None if job.output is None else output_format(job.output, job.format)
     _say(progress, "read")
     mf = read_surface(job)
+    density = load_density(job, len(mf.V))
     parts = prepared_pieces(job, mf)
     reports = []
     with OutputSet([job.input]) as outs:
         plans = [_plan_piece(outs, job, p, len(parts), p.is_whole(len(mf.V))) for p in parts]
         for piece, files in zip(parts, plans, strict=True):
-            m = sphere_or_disk(job, piece.V, piece.F, progress)
+            m = sphere_or_disk(job, piece.V, piece.F, progress, density=piece.per_vertex(density))
             _say(progress, "measure distortion")
             rep = map_report(m, [*mf.notes, *piece.notes])
             if piece.faces_changed or piece.holes or piece.handles:

@@ -19,6 +19,7 @@ from conformap.job.common import (
     TextureJob,
     _say,
     check_output_path,
+    load_density,
     load_scalars,
     map_options,
     map_report,
@@ -40,7 +41,8 @@ def resolved_up(job: TextureJob | FlattenJob, mf) -> tuple[str, str]:
 def pole_map(job: SurfaceJob, V, F, progress: Progress = None, up: str = "z") -> SphereMap | DiskMap:
     """The job's map: on the sphere, its poles at vertices (default: :func:`upright_poles`), or (its
     target) the disk or plane."""
-    return sphere_or_disk(job, V, F, progress, pole_default=lambda: upright_poles(V, up))
+    density = load_density(job, len(V))
+    return sphere_or_disk(job, V, F, progress, pole_default=lambda: upright_poles(V, up), density=density)
 
 
 def upright_poles(V, up: str) -> dict[str, int]:

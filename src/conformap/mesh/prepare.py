@@ -115,6 +115,22 @@ class Piece:
     extra: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     handles_left: str = ""
 
+    def per_vertex(self, values: np.ndarray | None) -> np.ndarray | None:
+        """Per-vertex ``values`` of the input as the piece's (None for None): a cut's copy takes its
+        vertex's, an added vertex the mean of its neighbours'."""
+        if values is None:
+            return None
+        k = len(self.vertices)
+        out = np.empty(len(self.V))
+        out[:k] = values[self.vertices]
+        copies = np.flatnonzero(self.extra >= 0)
+        out[k + copies] = out[self.extra[copies]]
+        for j in k + np.flatnonzero(self.extra < 0):
+            ring = np.unique(self.F[np.any(self.F == j, axis=1)])
+            ring = ring[(ring < k) | (self.extra[np.maximum(ring - k, 0)] >= 0)]
+            out[j] = out[ring].mean()
+        return out
+
     @property
     def n_input_vertices(self) -> int:
         return len(self.vertices)
