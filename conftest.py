@@ -21,6 +21,7 @@ EXTRA_OF = {
     "nibabel": "neuro",
     "pyamg": "amg",
     "dask": "batch",
+    "numba": "fast",
 }
 
 #: The doctests of src that need an extra, by item name.

@@ -6,6 +6,7 @@ import pytest
 import conformap.linalg.solve as solve_module
 import conformap.refine.descent as descent_module
 import conformap.refine.energies as energies_module
+import conformap.refine.tradeoff as tradeoff_module
 from conformap import SphereMapper, disk_map, gallery
 from conformap.backend import NUMPY, Backend, resolve_backend
 
@@ -34,9 +35,9 @@ def test_a_map_resolves_its_backend_once_before_its_work(monkeypatch):
     def resolved(*a, **k):
         raise AssertionError("resolved again during the map")
 
-    for module in (solve_module, descent_module, energies_module):
+    for module in (solve_module, descent_module, energies_module, tradeoff_module):
         monkeypatch.setattr(module, "resolve_backend", resolved)
-    for options in ({}, {"normalize": "area"}, {"north": 0}, {"quality": "best"}):
+    for options in ({}, {"normalize": "area"}, {"north": 0}, {"quality": "best"}, {"balance": 0.5}):
         m = mapper.map(**options)
         assert m.distortion()["flipped"] == 0
     H, G = gallery.hemisphere(3)

@@ -45,3 +45,22 @@ def test_more_balance_is_less_area_error_and_every_map_stays_bijective(path):
         assert np.abs(np.linalg.norm(S2, axis=1) - 1).max() < 1e-12
         areas.append(_figures(mf.V, S2, m.F)[0])
     assert max(areas) < area0 and areas[-1] == min(areas) and areas[-1] < 0.1 * area0
+
+
+@pytest.mark.needs("numba")
+def test_the_compiled_blocks_are_numpys():
+    import dataclasses
+
+    from conformap.backend import resolve_backend
+
+    mf = read_mesh(DATA / "spot.obj")
+    m = sphere_map(mf.V, mf.F, quality="fast")
+    if resolve_backend().kernels is None:
+        pytest.skip("the compiled kernels are off here (CONFORMAP_NUMBA=0)")
+    built = dataclasses.replace(resolve_backend(), every_size=True)
+    assert built.faces(len(m.F)) is not None
+    plain = dataclasses.replace(built, kernels=None)
+    for kw in ({"balance": 1.0}, {"weights": (1.0, 1.0, 2.0)}):
+        S1, _ = trade_angle_for_area(mf.V, m.F, m.S, iterations=5, backend=built, **kw)
+        S2, _ = trade_angle_for_area(mf.V, m.F, m.S, iterations=5, backend=plain, **kw)
+        assert np.abs(S1 - S2).max() < 1e-10

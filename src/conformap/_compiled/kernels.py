@@ -121,6 +121,7 @@ SIGNATURES = {
     "nested_dissection": "void(f8[:,::1], i8[::1], i8[::1], i8, i8[::1])",
     "corner_sum_codes": "void(f8[:,::1], i8[:,::1], f8[::1], f8, f8, u8[::1])",
     "first_use": "i8(i8[:,::1], b1[::1], i8[::1])",
+    "normal_blocks": "void(f8[:,:,:,::1], f8[:,:,:,::1], f8[:,::1], f8[:,::1], f8[:,::1], f8[:,:,::1])",
 }
 
 
@@ -440,6 +441,39 @@ def triple_products(P, F, det, permanent):
         permanent[f] = ((0.0 + abs(ax) * (abs(p0) + abs(q0))) + abs(ay) * (abs(p1) + abs(q1))) + abs(az) * (
             abs(p2) + abs(q2)
         )
+
+
+def normal_blocks(G, B, r, H, g, U):
+    """The Gauss-Newton blocks of :mod:`conformap.refine.tradeoff` face by face: each face's Jacobian
+    ``J = G B`` (its rows by its corners' six tangent coordinates), into ``H`` (m, 21) the upper
+    triangle of ``J^T J`` row by row, ``g`` (m, 6) ``J^T r`` and ``U`` (m, 2, 6) the area row and
+    the sum of the length rows (rows 4 on)."""
+    rows = r.shape[1]
+    J = np.empty((rows, 6))
+    for f in range(r.shape[0]):
+        for a in range(rows):
+            for k in range(3):
+                for c in range(2):
+                    J[a, 2 * k + c] = (
+                        G[f, a, k, 0] * B[f, k, c, 0] + G[f, a, k, 1] * B[f, k, c, 1] + G[f, a, k, 2] * B[f, k, c, 2]
+                    )
+        q = 0
+        for i in range(6):
+            for j in range(i, 6):
+                acc = 0.0
+                for a in range(rows):
+                    acc += J[a, i] * J[a, j]
+                H[f, q] = acc
+                q += 1
+            acc = 0.0
+            for a in range(rows):
+                acc += J[a, i] * r[f, a]
+            g[f, i] = acc
+            U[f, 0, i] = J[3, i]
+            acc = 0.0
+            for a in range(4, rows):
+                acc += J[a, i]
+            U[f, 1, i] = acc
 
 
 def build_module(outdir: str, name: str) -> None:

@@ -155,8 +155,8 @@ class _NormalEquations:
     pattern laid out once; the sparse Cholesky's analysis is kept for every later step (CHOLMOD
     refactorises the numbers alone). ``fixed`` vertices do not move."""
 
-    def __init__(self, F: np.ndarray, n: int, fixed: np.ndarray, cholesky: str):
-        self.F, self.n, self.cholesky = F, n, cholesky
+    def __init__(self, F: np.ndarray, n: int, fixed: np.ndarray, backend: Backend):
+        self.F, self.n, self.cholesky, self.kernels = F, n, backend.cholesky, backend.faces(len(F))
         self.free = np.ones(n)
         self.free[fixed] = 0.0
         dof = (2 * F[:, :, None] + np.arange(2)).reshape(len(F), 6)
@@ -176,32 +176,49 @@ class _NormalEquations:
         e1, e2 = e1 * self.free[:, None], e2 * self.free[:, None]
         r, G = _residual_gradients(s, w)
         B = np.stack([e1[self.F], e2[self.F]], axis=2)  # (m, 3 corners, 2, 3)
-        J = np.einsum("mrkx,mkcx->mrkc", G, B).reshape(len(self.F), r.shape[1], 6)
+        H, g, U = _blocks(G, B, r, self.pairs, self.kernels)
         size = 2 * self.n
-        H = np.einsum("mri,mrj->mij", J, J)[:, self.pairs[0], self.pairs[1]].ravel()
-        data = np.bincount(self.slot, weights=H, minlength=len(self.indices))
+        data = np.bincount(self.slot, weights=H.ravel(), minlength=len(self.indices))
         d = data[self.diagonal]
         data[self.diagonal] += DAMPING * d + 1e-12 * d.mean() + (d == 0)  # (a fixed point's empty column: 1)
         L = sp.csc_matrix((data, self.indices, self.indptr), shape=(size, size))
+        dof = self.dof.ravel()
+        g = np.bincount(dof, weights=g.ravel(), minlength=size)
+        # centred rows: each group's mean direction u is taken out (H - U U^T, Woodbury)
+        groups = 1 if r.shape[1] == 4 else 2
+        U = np.stack(
+            [
+                np.bincount(dof, weights=U[:, k].ravel(), minlength=size) / np.sqrt(len(self.F) * (1 + 2 * k))
+                for k in range(groups)
+            ],
+            axis=1,
+        )
         if self.factor is None:
             self.factor = SPDFactor.from_lower(L, "the trade-off's normal equations", self.cholesky)
         else:
             self.factor.refactor_lower(L)
-        g = np.bincount(self.dof.ravel(), weights=(J * r[:, :, None]).sum(axis=1).ravel(), minlength=size)
-        # centred rows: each group's mean direction u is taken out (H - U U^T, Woodbury)
-        groups = [[3]] if r.shape[1] == 4 else [[3], [4, 5, 6]]
-        U = np.stack(
-            [
-                np.bincount(self.dof.ravel(), weights=J[:, rows].sum(axis=1).ravel(), minlength=size)
-                / np.sqrt(len(self.F) * len(rows))
-                for rows in groups
-            ],
-            axis=1,
-        )
-        X = self.factor.solve(np.column_stack([g, U]))
-        Hg, HU = X[:, 0], X[:, 1:]
-        x = -(Hg + HU @ np.linalg.solve(np.eye(U.shape[1]) - U.T @ HU, U.T @ Hg))
+        x = -self._woodbury(g, U)
         return x[0::2, None] * e1 + x[1::2, None] * e2
+
+    def _woodbury(self, b: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """``(A - U U^T)^-1 b`` with ``A`` the matrix factorised last."""
+        X = self.factor.solve(np.column_stack([b, U]))
+        Ab, AU = X[:, 0], X[:, 1:]
+        return Ab + AU @ np.linalg.solve(np.eye(U.shape[1]) - U.T @ AU, U.T @ Ab)
+
+
+def _blocks(G: np.ndarray, B: np.ndarray, r: np.ndarray, pairs, kernels) -> tuple[np.ndarray, ...]:
+    """Each face's share of ``J^T J`` (m, 21: the upper triangle of its 6 x 6 block), of ``J^T r``
+    (m, 6) and its area row and summed length rows (m, 2, 6): the compiled kernel's, or numpy's."""
+    m = len(r)
+    if kernels is not None:
+        H, g, U = np.empty((m, 21)), np.empty((m, 6)), np.empty((m, 2, 6))
+        kernels.normal_blocks(G, B, np.ascontiguousarray(r), H, g, U)
+        return H, g, U
+    J = np.einsum("mrkx,mkcx->mrkc", G, B).reshape(m, r.shape[1], 6)
+    H = np.einsum("mri,mrj->mij", J, J)[:, pairs[0], pairs[1]]
+    U = np.stack([J[:, 3], J[:, 4:].sum(axis=1)], axis=1)
+    return H, (J * r[:, :, None]).sum(axis=1), U
 
 
 def trade_angle_for_area(
@@ -288,7 +305,7 @@ def trade_angle_for_area(
 
     E0 = E = _objective(s, scaled(ratio))
     fixed = np.zeros(0, dtype=np.int64) if fixed is None else np.asarray(fixed, dtype=np.int64)
-    normal = _NormalEquations(F, len(P), fixed, (resolve_backend() if backend is None else backend).cholesky)
+    normal = _NormalEquations(F, len(P), fixed, resolve_backend() if backend is None else backend)
     stopped, it = "iterations", 0
     for it in range(1, iterations + 1):
         ws = scaled(ratio)
