@@ -189,3 +189,11 @@ def test_density_of_a_filled_hole_comes_from_its_ring(tmp_path, capsys):
     capsys.readouterr()
     assert main([*base, "-o", str(tmp_path / "d.obj"), "--target", "disk", "--density", str(tmp_path / "w.npy")]) == 2
     assert "--density applies to sphere maps only" in capsys.readouterr().err
+
+
+def test_the_shipped_spot_is_the_test_file():
+    from conformap import gallery
+
+    V, F = gallery.spot()
+    mf = read_mesh(DATA / "spot.obj")
+    assert np.array_equal(V, mf.V) and np.array_equal(F, mf.F)

@@ -329,6 +329,30 @@ def pycortex_brain() -> tuple[np.ndarray, np.ndarray]:
         return data["V"].astype(np.float64), data["F"].astype(np.int64)
 
 
+def spot() -> tuple[np.ndarray, np.ndarray]:
+    """Keenan Crane's Spot, a cow: a closed genus-0 statue with horns, ears, legs and a tail.
+
+    2,930 vertices and 5,856 triangles, y up (CC0 1.0, from Keenan Crane's 3D model repository;
+    ``conformap/data/README.md``).
+
+    Returns
+    -------
+    V : (2930, 3) float array
+    F : (5856, 3) int array, outward
+
+    Examples
+    --------
+    >>> V, F = spot()
+    >>> V.shape, F.shape
+    ((2930, 3), (5856, 3))
+    """
+    from importlib.resources import files
+
+    with files("conformap").joinpath("data/spot.npz").open("rb") as fh:
+        data = np.load(fh)
+        return data["V"].astype(np.float64), data["F"].astype(np.int64)
+
+
 def vase(n_around: int = 96, n_wall: int = 40) -> tuple[np.ndarray, np.ndarray]:
     """A thick-walled vase with sharp edges: outer wall, lip, rim and inner wall as one closed surface.
 

@@ -6,7 +6,9 @@ brain (pycortex's S1, shipped decimated) coloured by mean curvature, its sphere 
 (latitude/longitude) map, one colour bar for the three.
 Figure 5: latitude/longitude grids of two orthogonal pole choices. Figure 6: one
 surface decimated (VTK quadric decimation) to 32512, 8128, 2032 and 508 triangles,
-the texture staying put. Figure 7: affine changes of the texture. Needs the ``all`` extra.
+the texture staying put. Figure 7: affine changes of the texture. Figure 8 (the paper's
+5.3): a statue (Spot) textured at balance 0, 0.5 and 1, from conformal to area-preserving.
+Needs the ``all`` extra.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from conformap.io.files import write_bytes
 from conformap.job.texture import upright_poles
 from conformap.maps.sphere import sphere_map
 
-HELP = "regenerate the paper's experiments as images and an index.html"
+HELP = "regenerate the paper's experiments (and its 5.3's trade-off) as images and an index.html"
 
 DECIMATION_TARGETS = (32512, 8128, 2032, 508)
 
@@ -148,7 +150,7 @@ def _figure5(kit: _Kit):
     first = None
     for north, title in ((top, "north at the top"), (side, "north at one end")):
         m, t = mapped(V, F, north=north)
-        first = first or m
+        first = m if first is None else first
         panels.append(render_surface(t.V, t.F, uv=t.UV, image=kit.grid, views=[(35, 25)], size=size, title=title))
     return (
         "fig5_poles.png",
@@ -172,7 +174,7 @@ def _figure6(kit: _Kit):
         anchors = [np.array([0.0, 0.0, 2.0]), np.array([0.0, 0.0, -5.0]), np.array([0.0, 5.0, 0.0])]
         north, south, meridian = (int(np.argmin(np.linalg.norm(V - a, axis=1))) for a in anchors)
         m, t = mapped(V, F, north=north, south=south, meridian=meridian, normalize="area")
-        first = first or m
+        first = m if first is None else first
         sizes.append(len(F))
         panels.append(
             render_surface(t.V, t.F, uv=t.UV, image=kit.photo, views=["front"], size=size, title=f"{len(F)} triangles")
@@ -214,6 +216,38 @@ def _figure7(kit: _Kit):
     )
 
 
+#: The balances of figure 8, from conformal to area-preserving.
+BALANCES = (0.0, 0.5, 1.0)
+
+
+def _figure8(kit: _Kit):
+    """Figure 8 (the paper's 5.3): a statue textured at three balances."""
+    from conformap.render import render_surface, tile
+
+    V, F = surfaces.spot()
+    panels, first = [], None
+    for balance in BALANCES:
+        m, t = kit.mapped(V, F, balance=balance, **upright_poles(V, "y"))
+        first = m if first is None else first
+        d = m.distortion()
+        title = f"balance {balance:g}: area {d['log_area_mean_abs']:.2f}, angle {d['angle_mean']:.1f} deg"
+        panels.append(
+            render_surface(
+                t.V, t.F, uv=t.UV, image=kit.checker, views=["side"], size=kit.size, up="y", title=title, labels=False
+            )
+        )
+    return (
+        "fig8_balance.png",
+        tile(panels, columns=len(BALANCES)),
+        first,
+        "Figure 8 (the paper's 5.3). Spot (Keenan Crane, CC0) under one checkerboard at balance 0 "
+        "(conformal: square cells, small on the head and large on the body, which the map crowds "
+        "into a small part of the sphere), 0.5 (half the area error removed) and 1 (area-preserving: "
+        "cells of one size, sheared); each title gives the mean |log area ratio| and the mean "
+        "corner-angle error, every map bijective.",
+    )
+
+
 FIGURES = [
     ("figure 1: checkerboard on a bumpy sphere", _figure1),
     ("figure 2: a photograph on a tooth", _figure2),
@@ -222,6 +256,7 @@ FIGURES = [
     ("figure 5: orthogonal grids with two pole choices", _figure5),
     ("figure 6: one surface at four resolutions", _figure6),
     ("figure 7: affine changes of the texture", _figure7),
+    ("figure 8: angle against area, three balances", _figure8),
 ]
 
 
