@@ -27,8 +27,9 @@ share of the sphere the smallest tenth of the faces holds beside the share the s
 holds on the surface (the ideal). After each mesh, a ``verdict`` line: whether the curve of the
 balances (angle mean against mean |log area|, piecewise linear) passes below the anchor's point,
 and balance 0.5's area and angle over the conformal map's. ``--plot PREFIX`` writes
-``PREFIX_MESH.png``: angle mean against mean |log area| and against length error. Nothing is
-asserted.
+``PREFIX_MESH.png``: angle mean against mean |log area| and against length error, the balances'
+curve drawn through, and where it was run, the published SDEM's point (:data:`SDEM_RUN`). Nothing
+is asserted.
 """
 
 from __future__ import annotations
@@ -48,6 +49,18 @@ from conformap.refine import refine_angles
 from speed import load
 
 MESHES = ["spot", "screwdriver", "elephant", "homer", "armadillo", "bunny_closed", "brain_lh_white_fsaverage5"]
+
+
+#: The spherical density-equalizing map (Lyu, Lui and Choi 2024) as published, run under GNU Octave on
+#: these meshes (``../shared/research/tradeoff-anchors.md``): seconds, flipped triangles, angle mean,
+#: mean |log area ratio|. Shown beside the rows measured here, not run by this script.
+SDEM_RUN = {
+    "spot": (7.5, 3, 24.7, 0.118),
+    "screwdriver": (197.0, 0, 3.39, 5.346),
+    "elephant": (330.0, 88, 18.9, 2.018),
+    "homer": (210.0, 0, 7.74, 4.214),
+    "brain_lh_white_fsaverage5": (16.0, 0, 16.8, 0.044),
+}
 
 
 def under_half(V, S, F) -> float:
@@ -148,9 +161,16 @@ def plot(prefix: str, name: str, rows) -> None:
     for ax, key, label in zip(
         axes, ("log_area_mean_abs", "length_error"), ("mean |log area ratio|", "length error"), strict=True
     ):
+        curve = [(r[key], r["angle_mean"]) for method, r in rows if method == "conformal" or "balance" in method]
+        ax.plot(*zip(*sorted(curve), strict=True), "-", color="0.6", zorder=0)
         for method, r in rows:
             ax.plot(r[key], r["angle_mean"], "s" if method == "cll+moebius" else "o")
             ax.annotate(method, (r[key], r["angle_mean"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        if key == "log_area_mean_abs" and name in SDEM_RUN:
+            _, flips, angle, area = SDEM_RUN[name]
+            ax.plot(area, angle, "^", color="k")
+            ax.annotate(f"sdem (Octave run, {flips} flipped)", (area, angle), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")  # fmt: skip
         ax.set_xlabel(label)
         ax.set_ylabel("angle mean (degrees)")
     fig.suptitle(name)
@@ -178,6 +198,9 @@ def table(paths: list[str]) -> str:
                 f"{r['angle_mean']:.2f} | {r['log_area_mean_abs']:.3f} | {r['length_error']:.3f} | "
                 f"{r['under_half']:.3f} |"
             )
+        if mesh in SDEM_RUN:
+            sec, flips, angle, area = SDEM_RUN[mesh]
+            lines.append(f"| {mesh} | sdem (Octave run) | {sec:.1f} | - | {flips} | {angle:.2f} | {area:.3f} | - | - |")
     return "\n".join(lines)
 
 

@@ -91,7 +91,7 @@ class MapOptions:
         quality's; 0 skips refinement, the polish too.
     balance : float in [0, 1]
         From conformal (0, the default) to area-preserving (1): the share of the conformal map's
-        mean |log area ratio| to remove at the least angle error, after the gauge
+        mean absolute log area ratio to remove at the least angle error, after the gauge
         (:func:`conformap.refine.trade_angle_for_area`, up to :data:`BALANCE_STEPS` steps), the
         poles and orientation kept (``"conformal"`` only).
     literal_orientation : bool

@@ -8,7 +8,7 @@ the start (a conformal map's smallest triangles hold 1e-12 of the sphere). Each 
 the damped normal equations ``(J^T J + lambda D) u = -J^T r`` in the points' tangent planes
 with the sparse Cholesky of :mod:`conformap.linalg.factor`, the free totals by Woodbury.
 
-``balance`` in [0, 1] is the share of the start's mean |log area ratio| (of the chord triangles,
+``balance`` in [0, 1] is the share of the start's mean absolute log area ratio (of the chord triangles,
 as the reports give it) to remove at the least angle error: the log-area rows' weight against
 the angle rows' starts low and is raised step by step until the area error is at the goal,
 lowered where it overshoots (:data:`AIM_BAND`), never above :data:`RATIO_HIGH`; balance 1 aims at
@@ -39,7 +39,7 @@ __all__ = ["TradeInfo", "trade_angle_for_area", "RATIO_LOW", "RATIO_HIGH"]
 #: against log units); balance 1 is the most.
 RATIO_LOW = 1e-3
 RATIO_HIGH = 30.0
-#: A balance below 1 aims at its share of the start's mean |log area ratio| removed: the area rows'
+#: A balance below 1 aims at its share of the start's mean absolute log area ratio removed: the area rows'
 #: weight starts at :data:`RATIO_LOW` and is doubled after each step that leaves more than the upper
 #: end of this band of the goal, halved after one below its lower end.
 AIM_BAND = (0.75, 0.95)
@@ -245,7 +245,7 @@ def trade_angle_for_area(
     F : (m, 3) int array, outward oriented
     S : (n, 3) float array of unit vectors, no flipped triangle
     balance : float in [0, 1], optional
-        The share of the start's mean |log area ratio| to remove (the area weight found as the
+        The share of the start's mean absolute log area ratio to remove (the area weight found as the
         descent goes, up to :data:`RATIO_HIGH`); give this or ``weights``.
     weights : (3,) floats >= 0, optional
         The angle, area and length terms' weights, held through the descent, instead of a balance.
