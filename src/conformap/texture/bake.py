@@ -1,0 +1,175 @@
+"""Shading and data computed on the texture grid (the paper's 5.2): baking.
+
+"Given a mapping from 3D geometry to a 2D texture, lighting and interpolation can be performed on
+a regular grid in two dimensional space instead of three dimensions": each texel is taken to its
+point on the surface (:func:`conformap.texture.raster.rasterise`), where the layers are evaluated
+from the vertices' normals and values, then the image is dilated across the seams
+(:func:`conformap.texture.raster.dilate`) so that filtering never reads the background.
+
+Layers: ``"normal"``, the object-space normal map (``(n + 1) / 2`` per channel); ``"lighting"``,
+the texture (or white) lit by directional lights, diffuse, from interpolated normals;
+``"curvature"``, the mean curvature; and any per-vertex values given by name (an overlay).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from conformap.texture.raster import TexelCover, margin_sources, rasterise
+
+__all__ = ["BakedTextures", "bake", "vertex_normals", "LIGHTS", "AMBIENT", "MARGIN"]
+
+#: Texels of margin dilated across the seams by default (Blender's default).
+MARGIN = 16
+#: The default lights: (direction towards the light, intensity); a key light from the upper front
+#: right and a dimmer fill from the left.
+LIGHTS = (((0.4, 0.5, 0.77), 0.8), ((-0.7, 0.2, 0.3), 0.3))
+#: The light every texel gets whatever its normal.
+AMBIENT = 0.15
+#: The layers that are not per-vertex values given by name.
+BUILT_IN = ("lighting", "normal", "curvature")
+
+
+@dataclass(frozen=True)
+class BakedTextures:
+    """The baked images, each ``(height, width)`` or ``(height, width, 3)`` floats, row 0 the top.
+
+    Attributes
+    ----------
+    images : dict of str to array
+        By layer: ``"lighting"`` RGB in [0, 1], ``"normal"`` RGB in [0, 1] (``(n + 1) / 2``), scalar
+        layers (``"curvature"``, overlays) in their own units.
+    covered : (height, width) bool array
+        The texels a triangle covers (the rest hold the margin's or 0).
+    cover : TexelCover
+        Which triangle each texel shows and where.
+    """
+
+    images: dict[str, np.ndarray] = field(default_factory=dict)
+    covered: np.ndarray | None = None
+    cover: TexelCover | None = None
+
+
+def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Unit vertex normals, the sum of the incident faces' area-weighted normals (outward for outward ``F``)."""
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    out = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(out, F[:, k], N)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), np.finfo(float).tiny)
+
+
+def bake(
+    V: np.ndarray,
+    F: np.ndarray,
+    UV: np.ndarray,
+    size: int | tuple[int, int] = 1024,
+    *,
+    layers: Sequence[str] = ("lighting", "normal"),
+    values: Mapping[str, np.ndarray] | None = None,
+    normals: np.ndarray | None = None,
+    image: np.ndarray | None = None,
+    lights=LIGHTS,
+    ambient: float = AMBIENT,
+    margin: int = MARGIN,
+) -> BakedTextures:
+    """Bake layers on the texture grid of a mesh with texture coordinates.
+
+    Parameters
+    ----------
+    V : (k, 3) float array
+        The textured mesh's vertices (seam copies included: a :class:`~conformap.texture.UVMesh`'s).
+    F : (m, 3) int array
+    UV : (k, 2) float array
+    size : int or (width, height)
+        The images' texels (an int: a square).
+    layers : sequence of str
+        ``"lighting"``, ``"normal"``, ``"curvature"`` or a name of ``values``.
+    values : mapping of str to (k,) float arrays, optional
+        Per-vertex layers by name (overlays).
+    normals : (k, 3) float array, optional
+        Unit vertex normals (default :func:`vertex_normals` of ``V, F`` with the seam copies, the
+        vertices of one position, welded back: the normals and curvature do not break at seams).
+    image : (h, w, 3) uint8 array, optional
+        The texture the lighting shades (default white).
+    lights : sequence of (direction (3,), intensity)
+    ambient : float
+    margin : int
+        Texels dilated across the seams.
+
+    Returns
+    -------
+    BakedTextures
+
+    Raises
+    ------
+    ValueError
+        For an unknown layer or a size that is not a positive number of texels.
+
+    Examples
+    --------
+    >>> from conformap import gallery, sphere_map
+    >>> from conformap.texture import texture_coordinates
+    >>> V, F = gallery.icosphere(3)
+    >>> t = texture_coordinates(V, F, sphere_map(V, F).S)
+    >>> b = bake(t.V, t.F, t.UV, 64, layers=["normal", "curvature"])
+    >>> b.images["normal"].shape, bool(b.covered.mean() > 0.9)
+    ((64, 64, 3), True)
+    """
+    width, height = (size, size) if np.isscalar(size) else size
+    if not (1 <= int(width) <= 16384 and 1 <= int(height) <= 16384):
+        raise ValueError(f"a baked image must be 1 to 16384 texels a side, got {width} x {height}")
+    values = dict(values or {})
+    unknown = [name for name in layers if name not in BUILT_IN and name not in values]
+    if unknown:
+        raise ValueError(f"unknown layers {unknown}: choose from {', '.join(BUILT_IN)} or a name of values")
+    V, F, UV = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64), np.asarray(UV, dtype=float)
+    cover = rasterise(UV, F, (int(width), int(height)))
+    # the surface's normals and curvature are those of the mesh with its seam copies welded back
+    Vw, weld = np.unique(V, axis=0, return_inverse=True)
+    weld = weld.ravel()
+    covered = cover.covered
+    n = None
+    if "lighting" in layers or "normal" in layers:
+        N = vertex_normals(Vw, weld[F])[weld] if normals is None else np.asarray(normals, dtype=float)
+        n = cover.interpolate(N, F)
+        n /= np.maximum(np.linalg.norm(n, axis=2, keepdims=True), np.finfo(float).tiny)
+    rows, cols = margin_sources(covered, margin)
+    images = {}
+    for name in layers:
+        if name == "normal":
+            img = np.where(covered[..., None], 0.5 * (n + 1.0), 0.5)
+        elif name == "lighting":
+            img = _lit(n, covered, image, lights, ambient)
+        elif name == "curvature":
+            from conformap.linalg.laplacian import mean_curvature
+
+            img = cover.interpolate(mean_curvature(Vw, weld[F])[weld], F)
+        else:
+            img = cover.interpolate(values[name], F)
+        images[name] = img[rows, cols]
+    return BakedTextures(images, covered, cover)
+
+
+def _lit(n: np.ndarray, covered: np.ndarray, image: np.ndarray | None, lights, ambient: float) -> np.ndarray:
+    """Diffuse shading of the texture (white where none) at each texel, RGB in [0, 1]."""
+    shade = np.full(covered.shape, float(ambient))
+    for direction, intensity in lights:
+        d = np.asarray(direction, dtype=float)
+        d = d / np.linalg.norm(d)
+        shade += float(intensity) * np.clip(n @ d, 0.0, None)
+    h, w = covered.shape
+    albedo = np.ones((h, w, 3)) if image is None else _resampled(image, w, h)
+    return np.clip(albedo * shade[..., None], 0.0, 1.0) * covered[..., None]
+
+
+def _resampled(image: np.ndarray, w: int, h: int) -> np.ndarray:
+    """``image`` (uint8) at the texel centres of a ``w x h`` grid (nearest), as floats in [0, 1]."""
+    H, W = image.shape[:2]
+    cols = np.minimum(((np.arange(w) + 0.5) * W / w).astype(int), W - 1)
+    rows = np.minimum(((np.arange(h) + 0.5) * H / h).astype(int), H - 1)
+    return image[rows][:, cols, :3].astype(float) / 255.0

@@ -1,0 +1,99 @@
+"""Baking on the texture grid (the paper's 5.2): texels find their triangles, layers are the
+surface's values there, and the margin carries them across the seams."""
+
+import numpy as np
+import pytest
+
+from _common import DATA
+from conformap import gallery, read_mesh, sphere_map
+from conformap.linalg.laplacian import mean_curvature
+from conformap.texture import texture_coordinates
+from conformap.texture.bake import bake, vertex_normals
+from conformap.texture.raster import dilate, margin_sources, rasterise
+
+
+def _textured(V, F, **kw):
+    m = sphere_map(V, F, quality="fast", **kw)
+    return texture_coordinates(V, F, m.S)
+
+
+def test_two_triangles_cover_the_square_once_each_texel():
+    UV = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    c = rasterise(UV, np.array([[0, 1, 2], [1, 3, 2]]), (64, 32))
+    assert c.covered.all() and set(np.unique(c.face)) == {0, 1}
+    assert np.allclose(c.bary.sum(axis=2), 1.0) and c.bary.min() >= 0
+    # the texel centres' uv back from the barycentric coordinates
+    uv = c.interpolate(UV, np.array([[0, 1, 2], [1, 3, 2]]))
+    cols, rows = np.meshgrid((np.arange(64) + 0.5) / 64, 1 - (np.arange(32) + 0.5) / 32)
+    assert np.abs(uv[..., 0] - cols).max() < 1e-12 and np.abs(uv[..., 1] - rows).max() < 1e-12
+    # and the same bytes each run
+    again = rasterise(UV, np.array([[0, 1, 2], [1, 3, 2]]), (64, 32))
+    assert np.array_equal(again.face, c.face) and np.array_equal(again.bary, c.bary)
+
+
+def test_a_seam_copy_past_u_1_draws_at_the_left_edge():
+    UV = np.array([[0.9, 0.0], [1.1, 0.0], [1.0, 1.0]])
+    c = rasterise(UV, np.array([[0, 1, 2]]), (100, 10))
+    assert c.covered[:, :5].any() and c.covered[:, 95:].any() and not c.covered[:, 20:80].any()
+
+
+def test_the_margin_fills_from_the_nearest_covered_texel_and_wraps_in_u():
+    covered = np.zeros((8, 16), bool)
+    covered[3:5, 0:2] = True
+    img = np.where(covered, 7.0, 0.0)
+    out = dilate(img, covered, 2)
+    assert out[3, 3] == 7.0 and out[3, 15] == 7.0 and out[3, 14] == 7.0  # (u wraps: column 15 is next to 0)
+    assert out[3, 5] == 0.0 and out[0, 0] == 0.0  # (beyond the margin)
+    rows, cols = margin_sources(covered, 0)
+    assert np.array_equal(rows, np.indices((8, 16))[0])
+
+
+def test_a_spheres_object_space_normals_are_its_radial_directions():
+    V, F = gallery.icosphere(5)
+    t = _textured(V, F)
+    b = bake(t.V, t.F, t.UV, 1024, layers=["normal"], margin=0)
+    n = 2.0 * b.images["normal"] - 1.0
+    p = b.cover.interpolate(t.V, t.F)
+    p /= np.maximum(np.linalg.norm(p, axis=2, keepdims=True), 1e-300)
+    cosine = np.clip((n * p).sum(axis=2)[b.covered] / np.linalg.norm(n, axis=2)[b.covered], -1, 1)
+    assert b.covered.mean() > 0.98 and np.degrees(np.arccos(cosine)).max() < 1.0
+
+
+def test_baked_curvature_read_back_at_the_vertices():
+    mf = read_mesh(DATA / "spot.obj")
+    t = _textured(mf.V, mf.F, balance=1)
+    H = mean_curvature(mf.V, mf.F)
+    b = bake(t.V, t.F, t.UV, 1024, layers=["curvature"])
+    img = b.images["curvature"]
+    col = np.minimum((np.mod(t.UV[:, 0], 1.0) * 1024).astype(int), 1023)
+    row = np.clip(((1.0 - t.UV[:, 1]) * 1024).astype(int), 0, 1023)
+    err = (np.abs(img[row, col] - H[t.vertex_map]) / np.ptp(H))[: len(mf.V)]  # (each input vertex's own uv)
+    # (a triangle smaller than a texel shows its neighbour's values: a few vertices)
+    assert np.median(err) < 1e-3 and np.mean(err < 0.01) > 0.96
+
+
+def test_lighting_is_brighter_facing_the_light_and_the_texture_shades():
+    V, F = gallery.icosphere(4)
+    t = _textured(V, F)
+    b = bake(t.V, t.F, t.UV, 128, layers=["lighting", "normal"], lights=[((0.0, 0.0, 1.0), 1.0)], ambient=0.0)
+    n = 2.0 * b.images["normal"] - 1.0
+    lit = b.images["lighting"].mean(axis=2)
+    up, down = b.covered & (n[..., 2] > 0.8), b.covered & (n[..., 2] < -0.2)
+    assert lit[up].min() > 0.75 and lit[down].max() == 0.0
+    red = np.zeros((8, 8, 3), np.uint8)
+    red[..., 0] = 255
+    tinted = bake(t.V, t.F, t.UV, 128, layers=["lighting"], image=red).images["lighting"]
+    assert tinted[..., 1:].max() == 0.0 and tinted[..., 0].max() > 0.5
+
+
+@pytest.mark.parametrize("kw, words", [({"size": 0}, "1 to 16384"), ({"layers": ["shiny"]}, "unknown layers")])
+def test_bad_bake_arguments_name_the_problem(kw, words):
+    V, F = gallery.icosphere(1)
+    t = _textured(V, F)
+    with pytest.raises(ValueError, match=words):
+        bake(t.V, t.F, t.UV, **{"size": 16, **kw})
+
+
+def test_vertex_normals_of_a_sphere_point_out():
+    V, F = gallery.icosphere(3)
+    assert np.min(np.sum(vertex_normals(V, F) * V, axis=1)) > 0.999
