@@ -3,8 +3,8 @@ the refinement's area term reaches from the conformal map (the measurements issu
 
 Run: python benchmarks/tradeoff.py [MESH ...] [--weights 1,10,100] [--iterations N] [--json F]
      [--plot PREFIX]
-     python benchmarks/tradeoff.py --table F.json [G.json ...]   (the documentation's table: the
-     runs' rows merged, a later file's row replacing an earlier one's of the same mesh and map)
+     python benchmarks/tradeoff.py --table F.json [G.json ...] [--plot PREFIX]   (the documentation's
+     table and plots: the runs' rows merged, a later file's row replacing an earlier one's)
 
 MESH is a name in ../shared/meshes or ``icosphere:K`` (``speed.load``; default: spot,
 screwdriver, elephant, homer, armadillo, bunny_closed, brain_lh_white_fsaverage5). Per mesh, one
@@ -162,7 +162,7 @@ def plot(prefix: str, name: str, rows) -> None:
         axes, ("log_area_mean_abs", "length_error"), ("mean |log area ratio|", "length error"), strict=True
     ):
         curve = [(r[key], r["angle_mean"]) for method, r in rows if method == "conformal" or "balance" in method]
-        ax.plot(*zip(*sorted(curve), strict=True), "-", color="0.6", zorder=0)
+        ax.plot(*zip(*curve, strict=True), "-", color="0.6", zorder=0)  # (in order of balance)
         for method, r in rows:
             ax.plot(r[key], r["angle_mean"], "s" if method == "cll+moebius" else "o")
             ax.annotate(method, (r[key], r["angle_mean"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
@@ -179,12 +179,17 @@ def plot(prefix: str, name: str, rows) -> None:
     plt.close(fig)
 
 
-def table(paths: list[str]) -> str:
-    """The documentation's markdown table of the rows in these ``--json`` files."""
+def merged_runs(paths: list[str]) -> dict[str, dict]:
+    """The rows of these ``--json`` files by mesh, a later file's row replacing an earlier one's."""
     merged: dict[str, dict] = {}
     for path in paths:
         for mesh, rows in json.loads(Path(path).read_text()).items():
             merged.setdefault(mesh, {}).update(rows)
+    return merged
+
+
+def table(merged: dict[str, dict]) -> str:
+    """The documentation's markdown table of these rows."""
     lines = [
         "| mesh | map | s | x conformal | flipped | angle mean | mean \\|log area\\| | length error "
         "| faces under half |",
@@ -215,7 +220,10 @@ def main() -> None:
     ap.add_argument("--table", nargs="+", metavar="JSON", help="print the markdown table of these runs and stop")
     args = ap.parse_args()
     if args.table:
-        print(table(args.table))
+        merged = merged_runs(args.table)
+        print(table(merged))
+        for mesh, rows in merged.items() if args.plot else ():
+            plot(args.plot, mesh, list(rows.items()))
         return
     weights = [float(w) for w in args.weights.split(",") if w]
     balances = [float(b) for b in args.balances.split(",") if b]

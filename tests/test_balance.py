@@ -197,3 +197,17 @@ def test_the_shipped_spot_is_the_test_file():
     V, F = gallery.spot()
     mf = read_mesh(DATA / "spot.obj")
     assert np.array_equal(V, mf.V) and np.array_equal(F, mf.F)
+
+
+def test_a_trade_that_leaves_more_area_error_is_not_kept():
+    # (../shared/meshes/cube.obj: a square prism, nearly authalic already; the descent evens the
+    # det-based areas, which part from the chord areas on these large triangles)
+    V = np.array(
+        [[1, 0, 1], [0, 1, 1], [-1, 0, 1], [0, -1, 1], [1, 0, -1], [0, 1, -1], [-1, 0, -1], [0, -1, -1]], float
+    )
+    F = np.array([[0, 1, 2], [7, 4, 0], [4, 5, 1], [5, 6, 2], [3, 2, 6], [6, 5, 4], [2, 3, 0], [0, 3, 7], [1, 0, 4],
+                  [2, 1, 5], [6, 7, 3], [4, 7, 6]])  # fmt: skip
+    m0, m1 = sphere_map(V, F), sphere_map(V, F, balance=1)
+    step = m1.steps[-1]
+    assert step.name == "balance" and step.after["log_area_mean_abs"] > step.before["log_area_mean_abs"]
+    assert not step.kept and np.array_equal(m1.S, m0.S)

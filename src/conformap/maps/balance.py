@@ -59,15 +59,20 @@ def balance_stage(
         T = _meridian_back(T, gauge.meridian)
     else:
         T, _ = _rotated(ctx, T, about_z=isinstance(gauge, MedianGauge))
+    after = _figures(ctx, T)
+    # (where the start is already nearly authalic, the det-based areas the descent evens can part
+    # from the chord areas the reports measure: a trade that leaves more area error is not kept)
+    kept = after["log_area_mean_abs"] < before["log_area_mean_abs"] or density is not None
     seconds = info.seconds + time.perf_counter() - t0
     step = Step(
         StepKind.BALANCE,
         seconds,
         before,
-        _figures(ctx, T),
+        after,
+        kept=kept,
         iterations=info.iterations,
         stopped=info.stopped,
         detail={"balance": balance},
         info=info,
     )
-    return T, [step]
+    return (T if kept else S), [step]
