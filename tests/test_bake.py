@@ -97,3 +97,74 @@ def test_bad_bake_arguments_name_the_problem(kw, words):
 def test_vertex_normals_of_a_sphere_point_out():
     V, F = gallery.icosphere(3)
     assert np.min(np.sum(vertex_normals(V, F) * V, axis=1)) > 0.999
+
+
+@pytest.mark.needs("PIL", "trimesh")
+def test_bake_command_writes_the_mesh_and_the_layers_at_once(tmp_path, capsys):
+    import json
+
+    from PIL import Image
+
+    from conformap.cli import main
+
+    out = tmp_path / "spot.obj"
+    args = ["bake", str(DATA / "spot.obj"), "-o", str(out), "--layer", "lighting", "normal", "curvature"]
+    assert main([*args, "--size", "256", "256", "--quality", "fast", "--balance", "1", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted(["spot.obj", "spot.mtl", "spot.png", "spot.vertex_map.txt", "spot.normal.png",
+                            "spot.curvature.png", "spot.curvature.16.png"])  # fmt: skip
+    assert rep["bake"]["size"] == [256, 256] and rep["distortion"]["flipped"] == 0
+    # the 16-bit data image gives the curvature back at the vertices, through the report's range
+    layer = rep["bake"]["layers"]["curvature"]
+    data = np.asarray(Image.open(tmp_path / "spot.curvature.16.png"), dtype=float)
+    assert data.dtype == float and data.max() == 65535.0
+    mf = read_mesh(DATA / "spot.obj")
+    vmap = np.loadtxt(tmp_path / "spot.vertex_map.txt", dtype=int)
+    import trimesh
+
+    loaded = trimesh.load(out, process=False)  # (the OBJ + MTL load with their image)
+    assert isinstance(loaded.visual.material.image, Image.Image) and loaded.visual.material.image.size == (256, 256)
+    vt = np.array([ln.split()[1:3] for ln in out.read_text().splitlines() if ln.startswith("vt ")], float)
+    assert len(vt) == len(vmap)
+    UV = vt[: len(mf.V)]
+    col = np.minimum((np.mod(UV[:, 0], 1.0) * 256).astype(int), 255)
+    row = np.clip(((1.0 - UV[:, 1]) * 256).astype(int), 0, 255)
+    back = layer["min"] + (layer["max"] - layer["min"]) * data[row, col] / 65535.0
+    H = mean_curvature(mf.V, mf.F)
+    assert np.median(np.abs(back - H)) < 0.01 * np.ptp(H)
+    normal = np.asarray(Image.open(tmp_path / "spot.normal.png"))
+    assert normal.shape == (256, 256, 3) and normal.std() > 20
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--size", "0", "0"], "--size"),
+        (["--margin", "-1"], "--margin"),
+        (["--overlay", "missing.npy"], "missing.npy"),
+        (["--layer", "curvature", "--overlay", "a/curvature.npy"], "one name"),
+    ],
+)
+def test_bad_bake_input_is_one_line_and_nothing_written(tmp_path, capsys, extra, words):
+    from conformap.cli import main
+
+    if "a/curvature.npy" in extra:
+        (tmp_path / "a").mkdir()
+        np.save(tmp_path / "a" / "curvature.npy", np.ones(2930))
+    extra = [str(tmp_path / e) if e.endswith(".npy") else e for e in extra]
+    out = tmp_path / "o" / "spot.glb"
+    out.parent.mkdir()
+    assert main(["bake", str(DATA / "spot.obj"), "-o", str(out), "--quality", "fast", *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and len(err.splitlines()) == 1 and not any(out.parent.iterdir())
+
+
+@pytest.mark.needs("PIL", "trimesh")
+def test_a_bake_that_cannot_write_one_file_writes_none(tmp_path, capsys):
+    from conformap.cli import main
+
+    (tmp_path / "spot.normal.png").mkdir()  # (a folder where one of the images goes)
+    assert main(["bake", str(DATA / "spot.obj"), "-o", str(tmp_path / "spot.glb"), "--quality", "fast"]) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spot.normal.png"]
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -110,7 +110,7 @@ GLOSSES = {
     "mesh, a few degrees on a coarse one; the max sits at slivers",
     "area distortion": "|log (a triangle's share of the image's area / its share of the surface's)|: 0 keeps "
     "every share. A conformal map must trade area for angles: 0.1-0.5 is usual for blob-like shapes, several "
-    "units where long protrusions (limbs, ears) shrink; --normalize area lowers it",
+    "units where long protrusions (limbs, ears) shrink; --balance evens the areas at a cost in angles",
     "length distortion": "|an edge's length on the image / on the surface - 1|, the image scaled to the "
     "surface's total area, averaged over the triangles' edges (FreeSurfer's distance error in spirit). 0 keeps "
     "every length; no map to the sphere keeps them all, and a conformal map's error grows with its area "
@@ -171,7 +171,23 @@ def _texture_lines(rep: dict[str, Any]) -> list[str]:
     up = []
     if "up" in rep:
         up = [f"up axis:           {rep['up']} ({rep['up_reason']}; the default pole is the highest vertex along it)"]
-    return up + _texture_lines_only(rep)
+    return up + _texture_lines_only(rep) + _bake_lines(rep)
+
+
+def _bake_lines(rep: dict[str, Any]) -> list[str]:
+    if "bake" not in rep:
+        return []
+    b = rep["bake"]
+    said = []
+    for name, layer in b["layers"].items():
+        if "min" in layer:
+            said.append(f"{name} {layer['min']:.4g} to {layer['max']:.4g} (16-bit in {layer['data']})")
+        else:
+            said.append(f"{name} ({layer['as']})")
+    return [
+        f"baked:             {b['size'][0]}x{b['size'][1]} texels, {100 * b['covered']:.1f}% covered, margin "
+        f"{b['margin']}, {b['seconds']:.2f} s: {'; '.join(said)}"
+    ]
 
 
 def _texture_lines_only(rep: dict[str, Any]) -> list[str]:

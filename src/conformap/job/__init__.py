@@ -18,6 +18,7 @@ Examples
 (0, True)
 """
 
+from conformap.job.bake import BakeJob, run_bake
 from conformap.job.common import (
     DISK_FIELDS,
     NEURO,
@@ -54,7 +55,9 @@ __all__ = [
     "MapJob",
     "TextureJob",
     "FlattenJob",
+    "BakeJob",
     "run_map",
+    "run_bake",
     "run_texture",
     "run_flatten",
     "map_report",

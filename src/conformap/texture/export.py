@@ -22,7 +22,7 @@ from conformap.io.outputs import write_all
 from conformap.mesh.projection import gltf_rotation
 from conformap.texture import UVMesh
 
-__all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "write_png", "uv_into_obj"]
+__all__ = ["write_vertex_map", "TEXTURED_FORMATS", "export_textured", "textured_files", "write_png", "uv_into_obj"]
 
 TEXTURED_FORMATS = (".glb", ".gltf", ".obj", ".ply")
 
@@ -43,10 +43,10 @@ def write_png(path: str | os.PathLike, img: np.ndarray) -> Path:
 
 
 def png_bytes(img: np.ndarray) -> bytes:
-    """An RGB(A) uint8 image encoded as PNG."""
+    """An RGB(A) uint8 image, or a (h, w) uint16 one (16-bit grey, for data), encoded as PNG."""
     image = require("PIL.Image", extra="texture", package="pillow", feature="writing PNG images")
     buf = io.BytesIO()
-    image.fromarray(np.ascontiguousarray(img)).save(buf, format="PNG")
+    image.fromarray(np.ascontiguousarray(img)).save(buf, format="PNG")  # (uint16: mode I;16)
     return buf.getvalue()
 
 
@@ -124,6 +124,13 @@ def export_textured(
     ...     [f.name for f in files]
     ['ball.glb', 'ball.vertex_map.txt']
     """
+    # One set: nothing is replaced unless every file was written, and never the user's inputs.
+    return write_all(textured_files(path, t, img, up), keep=tuple(keep))
+
+
+def textured_files(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, up: str = "z") -> list:
+    """The files :func:`export_textured` writes, as ``(path, bytes, what)`` for
+    :func:`conformap.io.outputs.write_all` (a command writing more files adds them to one set)."""
     if not isinstance(t, UVMesh):
         raise OptionError(f"export_textured needs a UVMesh (from conformap.texture_mesh), got {type(t).__name__}")
     p = Path(path)
@@ -164,8 +171,7 @@ def export_textured(
         meshio.ply.write(buf, mesh, binary=True)
         files += [(stem.with_suffix(".png"), png_bytes(img), "PNG"), (p, buf.getvalue(), "PLY")]
     files.append((vertex_map_path(p), _vertex_map_text(t.vertex_map), "index map"))
-    # One set: nothing is replaced unless every file was written, and never the user's inputs.
-    return write_all(files, keep=tuple(keep))
+    return files
 
 
 #: The material the textured OBJ files name (their MTL's one, the PNG beside them its diffuse map).

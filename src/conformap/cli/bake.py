@@ -1,0 +1,73 @@
+"""Map a mesh and bake layers on its texture grid (the paper's 5.2): lighting into the base colour
+of a textured mesh, and the object-space normal map, curvature and overlays as images beside it."""
+
+from __future__ import annotations
+
+import argparse
+
+from conformap.cli._options import (
+    add_density_option,
+    add_map_options,
+    add_scene_mesh_arg,
+    add_surface_options,
+    job_from_args,
+)
+from conformap.cli._report import Progress, add_progress_args, print_map_report
+from conformap.cli._texture import add_image_args, add_up_arg
+from conformap.io import READABLE
+from conformap.job import BakeJob, run_bake
+from conformap.job.bake import LAYERS
+from conformap.texture.export import TEXTURED_FORMATS
+
+REPORTS_A_MAP = True
+HELP = "bake lighting, normals, curvature and overlays on the texture grid (.glb, .obj, .ply + images)"
+
+
+def add_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", help=f"input mesh: {READABLE}")
+    add_scene_mesh_arg(p)
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help=f"the textured mesh ({', '.join(TEXTURED_FORMATS)}), its base colour the lighting bake; the other "
+        "layers beside it as OUT.LAYER.png (and OUT.LAYER.16.png, 16-bit data, for curvature and overlays)",
+    )
+    p.add_argument(
+        "--layer",
+        dest="layers",
+        nargs="+",
+        choices=LAYERS,
+        default=None,
+        help="what to bake (default: lighting normal): lighting (diffuse, into the base colour), normal "
+        "(object space), curvature (mean curvature)",
+    )
+    p.add_argument(
+        "--overlay",
+        nargs="+",
+        default=(),
+        metavar="FILE",
+        help="per-vertex files baked as layers named by their file names (FreeSurfer morphometry, .mgh, .gii, "
+        ".npy, .txt)",
+    )
+    p.add_argument("--size", type=int, nargs=2, default=(1024, 1024), metavar=("W", "H"), help="texels of the images")
+    p.add_argument("--margin", type=int, default=16, metavar="PX", help="texels dilated across the seams (16)")
+    p.add_argument("--plain", action="store_true", help="light a white surface, not the texture")
+    add_image_args(p)
+    add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
+    add_density_option(p)
+    add_up_arg(p)
+    add_surface_options(p, pieces=False)
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    add_progress_args(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    progress = Progress.from_args(args)
+    if args.layers is None:
+        args.layers = ["lighting", "normal"] if not args.overlay else []
+    args.layers, args.overlay, args.size = tuple(args.layers), tuple(args.overlay), tuple(args.size)
+    rep = run_bake(job_from_args(BakeJob, args), progress)
+    progress.finish()
+    print_map_report(rep, args.json, args.quiet)
+    return 0
