@@ -22,6 +22,7 @@ EXTRA_OF = {
     "pyamg": "amg",
     "dask": "batch",
     "numba": "fast",
+    "embreex": "bake",
 }
 
 #: The doctests of src that need an extra, by item name.

@@ -168,3 +168,39 @@ def test_a_bake_that_cannot_write_one_file_writes_none(tmp_path, capsys):
     assert main(["bake", str(DATA / "spot.obj"), "-o", str(tmp_path / "spot.glb"), "--quality", "fast"]) == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["spot.normal.png"]
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+@pytest.mark.needs("embreex", "trimesh")
+def test_occlusion_is_open_on_a_sphere_and_dark_inside_a_vase():
+    V, F = gallery.icosphere(4)
+    t = _textured(V, F)
+    o = bake(t.V, t.F, t.UV, 128, layers=["occlusion"], samples=16).images["occlusion"]
+    assert np.abs(o - 1.0).max() <= 0.01
+    V, F = gallery.vase()
+    t = _textured(V, F, north=0, south=len(V) - 1)
+    b = bake(t.V, t.F, t.UV, 256, layers=["occlusion", "normal"], samples=32)
+    p, n = b.cover.interpolate(t.V, t.F), 2.0 * b.images["normal"] - 1.0
+    radial = p[..., :2] / np.maximum(np.linalg.norm(p[..., :2], axis=2, keepdims=True), 1e-12)
+    facing = (n[..., :2] * radial).sum(axis=2)  # (> 0 on the outer wall, < 0 on the inner)
+    wall = b.covered & (p[..., 2] > 0.3) & (p[..., 2] < 1.8)
+    o = b.images["occlusion"]
+    assert o[wall & (facing > 0.7)].mean() > 0.95 > 0.3 > o[wall & (facing < -0.7)].mean()
+    again = bake(t.V, t.F, t.UV, 256, layers=["occlusion"], samples=32).images["occlusion"]
+    assert np.array_equal(again, o)  # (the same image each run)
+
+
+@pytest.mark.needs("embreex", "trimesh", "PIL")
+def test_a_baked_gltf_binds_its_occlusion(tmp_path, capsys):
+    import json
+    import struct
+
+    from conformap.cli import main
+
+    out = tmp_path / "spot.glb"
+    args = ["bake", str(DATA / "spot.obj"), "-o", str(out), "--layer", "lighting", "occlusion", "--samples", "4"]
+    assert main([*args, "--size", "64", "64", "--quality", "fast", "-q"]) == 0
+    data = out.read_bytes()
+    n = struct.unpack("<I", data[12:16])[0]
+    (material,) = json.loads(data[20 : 20 + n])["materials"]
+    assert material["occlusionTexture"]["index"] != material["pbrMetallicRoughness"]["baseColorTexture"]["index"]
+    assert (tmp_path / "spot.occlusion.png").exists()

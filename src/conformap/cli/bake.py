@@ -40,7 +40,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
         choices=LAYERS,
         default=None,
         help="what to bake (default: lighting normal): lighting (diffuse, into the base colour), normal "
-        "(object space), curvature (mean curvature)",
+        "(object space), occlusion (ambient, by ray casting: the bake extra; glTF binds it), curvature (mean "
+        "curvature)",
     )
     p.add_argument(
         "--overlay",
@@ -52,6 +53,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--size", type=int, nargs=2, default=(1024, 1024), metavar=("W", "H"), help="texels of the images")
     p.add_argument("--margin", type=int, default=16, metavar="PX", help="texels dilated across the seams (16)")
+    p.add_argument("--samples", type=int, default=64, metavar="N", help="rays a texel for occlusion (64)")
     p.add_argument("--plain", action="store_true", help="light a white surface, not the texture")
     add_image_args(p)
     add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)

@@ -2,7 +2,8 @@
 
 The textured mesh (glTF, OBJ + MTL + PNG or PLY + PNG) carries the lighting bake as its base
 colour (or, without a ``lighting`` layer, the texture); every other layer is an image beside it,
-``OUT.LAYER.png``: the object-space normal map as RGB (``(n + 1) / 2``), a scalar layer
+``OUT.LAYER.png``: the object-space normal map as RGB (``(n + 1) / 2``), ambient occlusion as grey
+(glTF's material also binds it as its occlusion texture), a scalar layer
 colour-mapped for viewing and as ``OUT.LAYER.16.png``, 16-bit grey from its least to its
 greatest value on the surface (the report gives both) for analysis.
 """
@@ -24,19 +25,21 @@ from conformap.job.texture import choose_image, pole_map, resolved_up, textured
 from conformap.maps.disk import DiskMap
 
 #: The layers of :func:`conformap.texture.bake.bake` a command names, in the order they are written.
-LAYERS = ("lighting", "normal", "curvature")
+LAYERS = ("lighting", "normal", "occlusion", "curvature")
 
 
 @dataclass(frozen=True, kw_only=True)
 class BakeJob(TextureJob):
     """``conformap bake``: :class:`TextureJob`'s map and texture coordinates, and layers baked on a
     ``size`` grid (``layers`` of :data:`LAYERS`, and one per ``overlay`` file, named by its stem),
-    with a ``margin`` of texels across the seams; ``plain``: the lighting shades white, not the image."""
+    with a ``margin`` of texels across the seams, ``samples`` rays a texel for occlusion; ``plain``:
+    the lighting shades white, not the image."""
 
     layers: tuple[str, ...] = ("lighting", "normal")
     overlay: tuple[str, ...] = ()
     size: tuple[int, int] = (1024, 1024)
     margin: int = 16
+    samples: int = 64
     plain: bool = False
 
     def __post_init__(self):
@@ -47,6 +50,8 @@ class BakeJob(TextureJob):
         unknown = [name for name in self.layers if name not in LAYERS]
         if unknown:
             raise OptionError(f"unknown --layer {', '.join(unknown)}: choose from {', '.join(LAYERS)}")
+        if not 1 <= self.samples <= 4096:
+            raise OptionError(f"--samples must be an integer from 1 to 4096, got {self.samples}")
         if not self.layers and not self.overlay:
             raise OptionError("nothing to bake: give a --layer or an --overlay")
 
@@ -66,7 +71,8 @@ def layer_paths(output: str, layers: list[str]) -> dict[str, list[Path]]:
     for name in layers:
         if name == "lighting":
             continue
-        out[name] = [Path(f"{stem}.{name}.png")] + ([] if name == "normal" else [Path(f"{stem}.{name}.16.png")])
+        data = [] if name in ("normal", "occlusion") else [Path(f"{stem}.{name}.16.png")]
+        out[name] = [Path(f"{stem}.{name}.png"), *data]
     return out
 
 
@@ -95,6 +101,7 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
         values={name: v[t.vertex_map] for name, v in values.items()},
         image=None if job.plain else img,
         margin=job.margin,
+        samples=job.samples,
     )
     seconds = time.perf_counter() - t0
     base = _to_uint8(b.images["lighting"]) if "lighting" in names else img
@@ -102,7 +109,8 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
     if "lighting" in names:
         layers = {"lighting": {"file": str(job.output), "as": "base colour"}, **layers}
     _say(progress, "write")
-    written = write_all([*textured_files(job.output, t, base, up), *files], keep=keep)
+    occlusion = _to_uint8(b.images["occlusion"]) if "occlusion" in names else None
+    written = write_all([*textured_files(job.output, t, base, up, occlusion), *files], keep=keep)
     bake_report = {"size": list(job.size), "margin": job.margin, "covered": float(b.covered.mean())}
     rep.update(
         texture="white" if job.plain else texture,
@@ -142,9 +150,10 @@ def _layer_files(b, names: list[str], extra: dict[str, list[Path]]) -> tuple[lis
         if name == "lighting":
             continue
         data, paths = b.images[name], extra[name]
-        if name == "normal":
+        if name in ("normal", "occlusion"):
             files.append((paths[0], png_bytes(_to_uint8(data)), "PNG"))
-            layers[name] = {"file": str(paths[0]), "as": "object-space normals, (n + 1) / 2"}
+            said = "object-space normals, (n + 1) / 2" if name == "normal" else "ambient occlusion, 1 open"
+            layers[name] = {"file": str(paths[0]), "as": said}
             continue
         lo, hi = _range(data, b.covered)
         files.append((paths[0], png_bytes(_colour_mapped(data, lo, hi)), "PNG"))

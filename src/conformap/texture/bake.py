@@ -30,7 +30,13 @@ LIGHTS = (((0.4, 0.5, 0.77), 0.8), ((-0.7, 0.2, 0.3), 0.3))
 #: The light every texel gets whatever its normal.
 AMBIENT = 0.15
 #: The layers that are not per-vertex values given by name.
-BUILT_IN = ("lighting", "normal", "curvature")
+BUILT_IN = ("lighting", "normal", "curvature", "occlusion")
+#: Rays a texel casts for ``"occlusion"`` by default.
+SAMPLES = 64
+#: Rays cast at once (each about 100 bytes on the way).
+RAY_CHUNK = 1_000_000
+#: How far off the surface a ray starts, a share of the bounding box's diagonal.
+RAY_OFFSET = 1e-5
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,7 @@ def bake(
     lights=LIGHTS,
     ambient: float = AMBIENT,
     margin: int = MARGIN,
+    samples: int = SAMPLES,
 ) -> BakedTextures:
     """Bake layers on the texture grid of a mesh with texture coordinates.
 
@@ -100,6 +107,10 @@ def bake(
     ambient : float
     margin : int
         Texels dilated across the seams.
+    samples : int
+        Rays per texel for ``"occlusion"`` (ambient occlusion: the share of a cosine-weighted
+        hemisphere of rays from the texel's point that leave the surface; 1 open, 0 closed in),
+        cast by Embree through trimesh (the ``bake`` extra).
 
     Returns
     -------
@@ -134,7 +145,7 @@ def bake(
     weld = weld.ravel()
     covered = cover.covered
     n = None
-    if "lighting" in layers or "normal" in layers:
+    if any(name in layers for name in ("lighting", "normal", "occlusion")):
         N = vertex_normals(Vw, weld[F])[weld] if normals is None else np.asarray(normals, dtype=float)
         n = cover.interpolate(N, F)
         n /= np.maximum(np.linalg.norm(n, axis=2, keepdims=True), np.finfo(float).tiny)
@@ -145,6 +156,8 @@ def bake(
             img = np.where(covered[..., None], 0.5 * (n + 1.0), 0.5)
         elif name == "lighting":
             img = _lit(n, covered, image, lights, ambient)
+        elif name == "occlusion":
+            img = _occlusion(V, F, cover, n, samples)
         elif name == "curvature":
             from conformap.linalg.laplacian import mean_curvature
 
@@ -165,6 +178,52 @@ def _lit(n: np.ndarray, covered: np.ndarray, image: np.ndarray | None, lights, a
     h, w = covered.shape
     albedo = np.ones((h, w, 3)) if image is None else _resampled(image, w, h)
     return np.clip(albedo * shade[..., None], 0.0, 1.0) * covered[..., None]
+
+
+def _occlusion(V: np.ndarray, F: np.ndarray, cover: TexelCover, n: np.ndarray, samples: int) -> np.ndarray:
+    """Ambient occlusion at each covered texel (1 where uncovered): the share of ``samples``
+    cosine-weighted rays from its point that hit nothing. The directions are one golden-angle
+    spiral on the hemisphere, turned about each texel's normal by an angle of a seeded generator:
+    the same image each run."""
+    from conformap._optional import require
+
+    require("embreex", extra="bake", feature="baking occlusion")
+    trimesh = require("trimesh", extra="bake", feature="baking occlusion")
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    if not 1 <= samples <= 4096:
+        raise ValueError(f"occlusion takes 1 to 4096 rays a texel, got {samples}")
+    rays = RayMeshIntersector(trimesh.Trimesh(V, F, process=False))
+    covered = cover.covered
+    P = cover.interpolate(V, F)[covered]
+    N = n[covered]
+    offset = RAY_OFFSET * float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    i = np.arange(samples) + 0.5
+    r, phi = np.sqrt(i / samples), i * np.pi * (3.0 - np.sqrt(5.0))
+    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(1.0 - r**2)], axis=1)  # (s, 3), z up
+    turn = np.random.default_rng(0).uniform(0.0, 2.0 * np.pi, len(P))
+    open_share = np.empty(len(P))
+    per = max(1, RAY_CHUNK // samples)
+    for a in range(0, len(P), per):
+        b = min(a + per, len(P))
+        e1, e2 = _frame(N[a:b], turn[a:b])
+        D = local[None, :, 0:1] * e1[:, None] + local[None, :, 1:2] * e2[:, None] + local[None, :, 2:3] * N[a:b, None]
+        O = np.repeat(P[a:b] + offset * N[a:b], samples, axis=0)
+        hit = rays.intersects_any(O, D.reshape(-1, 3))
+        open_share[a:b] = 1.0 - hit.reshape(b - a, samples).mean(axis=1)
+    out = np.ones(covered.shape)
+    out[covered] = open_share
+    return out
+
+
+def _frame(N: np.ndarray, turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents at each normal, turned about it by ``turn`` radians."""
+    helper = np.where(np.abs(N[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = np.cross(N, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(N, t1)
+    c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]
+    return c * t1 + s * t2, c * t2 - s * t1
 
 
 def _resampled(image: np.ndarray, w: int, h: int) -> np.ndarray:

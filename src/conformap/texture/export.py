@@ -50,13 +50,19 @@ def png_bytes(img: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _trimesh(t: UVMesh, img: np.ndarray, name: str, up: str):
-    """The textured mesh as trimesh's, turned to glTF's frame (:func:`conformap.mesh.projection.gltf_rotation`)."""
+def _trimesh(t: UVMesh, img: np.ndarray, name: str, up: str, occlusion: np.ndarray | None = None):
+    """The textured mesh as trimesh's, turned to glTF's frame (:func:`conformap.mesh.projection.gltf_rotation`);
+    with ``occlusion`` (h, w) uint8, a PBR material whose ``occlusionTexture`` (R channel) it is."""
     trimesh = require("trimesh", extra="texture", feature="textured export")
     image = require("PIL.Image", extra="texture", package="pillow", feature="textured export")
-    material = trimesh.visual.material.SimpleMaterial(
-        image=image.fromarray(np.ascontiguousarray(img[..., :3])), diffuse=(255, 255, 255, 255), name=name
-    )
+    base = image.fromarray(np.ascontiguousarray(img[..., :3]))
+    if occlusion is None:
+        material = trimesh.visual.material.SimpleMaterial(image=base, diffuse=(255, 255, 255, 255), name=name)
+    else:
+        occ = image.fromarray(np.ascontiguousarray(np.repeat(occlusion[..., None], 3, axis=2)))
+        material = trimesh.visual.material.PBRMaterial(
+            name=name, baseColorTexture=base, occlusionTexture=occ, metallicFactor=0.0, roughnessFactor=1.0
+        )
     visual = trimesh.visual.TextureVisuals(uv=t.UV, material=material)
     V = np.asarray(t.V, dtype=float) @ gltf_rotation(up).T
     return trimesh.Trimesh(V, t.F, visual=visual, process=False)
@@ -128,9 +134,12 @@ def export_textured(
     return write_all(textured_files(path, t, img, up), keep=tuple(keep))
 
 
-def textured_files(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, up: str = "z") -> list:
+def textured_files(
+    path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, up: str = "z", occlusion=None
+) -> list:
     """The files :func:`export_textured` writes, as ``(path, bytes, what)`` for
-    :func:`conformap.io.outputs.write_all` (a command writing more files adds them to one set)."""
+    :func:`conformap.io.outputs.write_all` (a command writing more files adds them to one set);
+    glTF's material also binds ``occlusion`` ((h, w) uint8) as its occlusion texture, where given."""
     if not isinstance(t, UVMesh):
         raise OptionError(f"export_textured needs a UVMesh (from conformap.texture_mesh), got {type(t).__name__}")
     p = Path(path)
@@ -147,10 +156,13 @@ def textured_files(path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = 
     files: list[tuple[Path, bytes, str]] = []
     if suffix == ".glb":
         trimesh = require("trimesh", extra="texture", feature="textured export")
-        files.append((p, trimesh.exchange.gltf.export_glb(trimesh.Scene(_trimesh(t, img, p.stem, up))), "GLB"))
+        scene = trimesh.Scene(_trimesh(t, img, p.stem, up, occlusion))
+        files.append((p, trimesh.exchange.gltf.export_glb(scene), "GLB"))
     elif suffix == ".gltf":
         trimesh = require("trimesh", extra="texture", feature="textured export")
-        parts = trimesh.exchange.gltf.export_gltf(trimesh.Scene(_trimesh(t, img, p.stem, up)), embed_buffers=True)
+        parts = trimesh.exchange.gltf.export_gltf(
+            trimesh.Scene(_trimesh(t, img, p.stem, up, occlusion)), embed_buffers=True
+        )
         (data,) = (v for k, v in parts.items() if k.endswith(".gltf"))  # (embedded: the JSON is all)
         files.append((p, data, "glTF"))
     elif suffix == ".obj":
