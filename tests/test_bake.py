@@ -204,3 +204,46 @@ def test_a_baked_gltf_binds_its_occlusion(tmp_path, capsys):
     (material,) = json.loads(data[20 : 20 + n])["materials"]
     assert material["occlusionTexture"]["index"] != material["pbrMetallicRoughness"]["baseColorTexture"]["index"]
     assert (tmp_path / "spot.occlusion.png").exists()
+
+
+@pytest.mark.needs("embreex", "trimesh", "pyvista")
+def test_a_coarse_copy_baked_from_its_fine_original_has_its_normals():
+    from scipy.spatial import cKDTree
+
+    from conformap.cli.gallery import _decimated
+
+    Vf, Ff = gallery.bumpy_sphere(5, amplitude=0.25, frequency=5)
+    ((Vc, Fc),) = _decimated((Vf, Ff), [len(Ff) // 20])  # (5% of the faces)
+    t = _textured(Vc, Fc)
+    Nf, tree = vertex_normals(Vf, Ff), cKDTree(Vf)
+
+    def within_10_degrees(source):
+        b = bake(t.V, t.F, t.UV, 512, layers=["normal"], source=source, margin=0)
+        n = 2.0 * b.images["normal"][b.covered] - 1.0
+        _, near = tree.query(b.cover.interpolate(t.V, t.F)[b.covered])  # (the fine surface's normal there)
+        cosine = (n * Nf[near]).sum(axis=1) / np.linalg.norm(n, axis=1)
+        return np.mean(cosine > np.cos(np.radians(10.0)))
+
+    assert within_10_degrees((Vf, Ff)) > 0.95 > within_10_degrees(None)
+
+
+@pytest.mark.needs("embreex", "trimesh", "pyvista", "PIL")
+def test_bake_from_a_finer_mesh_on_the_command_line(tmp_path, capsys):
+    from conformap import write_mesh
+    from conformap.cli import main
+    from conformap.cli.gallery import _decimated
+
+    Vf, Ff = gallery.bumpy_sphere(4)
+    ((Vc, Fc),) = _decimated((Vf, Ff), [len(Ff) // 10])
+    write_mesh(tmp_path / "fine.obj", Vf, Ff[:, ::-1])  # (inward: the source is turned outward)
+    write_mesh(tmp_path / "coarse.obj", Vc, Fc)
+    out = tmp_path / "coarse_baked.glb"
+    args = ["bake", str(tmp_path / "coarse.obj"), "-o", str(out), "--from", str(tmp_path / "fine.obj")]
+    assert main([*args, "--layer", "normal", "--size", "128", "128", "--quality", "fast", "-q"]) == 0
+    assert (tmp_path / "coarse_baked.normal.png").exists()
+    from conformap.job.bake import _source
+    from conformap.mesh.geometry import signed_volume
+
+    assert signed_volume(*_source(str(tmp_path / "fine.obj"))) > 0
+    assert main([*args, "--cage", "0", "--quality", "fast"]) == 2
+    assert "--cage" in capsys.readouterr().err

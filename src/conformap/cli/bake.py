@@ -54,6 +54,21 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--size", type=int, nargs=2, default=(1024, 1024), metavar=("W", "H"), help="texels of the images")
     p.add_argument("--margin", type=int, default=16, metavar="PX", help="texels dilated across the seams (16)")
     p.add_argument("--samples", type=int, default=64, metavar="N", help="rays a texel for occlusion (64)")
+    p.add_argument(
+        "--from",
+        dest="source",
+        metavar="FINE",
+        help="a finer mesh of the same shape: its normals, lighting and occlusion baked onto this one's texture "
+        "(each texel carried along its normal to the finer surface; the bake extra)",
+    )
+    p.add_argument(
+        "--cage",
+        type=float,
+        default=0.02,
+        metavar="D",
+        help="with --from: how far outside the mesh the ray towards the finer one starts, a share of the "
+        "bounding box's diagonal (0.02; it looks twice as far)",
+    )
     p.add_argument("--plain", action="store_true", help="light a white surface, not the texture")
     add_image_args(p)
     add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)

@@ -32,14 +32,18 @@ LAYERS = ("lighting", "normal", "occlusion", "curvature")
 class BakeJob(TextureJob):
     """``conformap bake``: :class:`TextureJob`'s map and texture coordinates, and layers baked on a
     ``size`` grid (``layers`` of :data:`LAYERS`, and one per ``overlay`` file, named by its stem),
-    with a ``margin`` of texels across the seams, ``samples`` rays a texel for occlusion; ``plain``:
-    the lighting shades white, not the image."""
+    with a ``margin`` of texels across the seams, ``samples`` rays a texel for occlusion; ``source``: a
+    finer mesh of the same shape whose normals, lighting and occlusion are baked (``cage``: how far
+    outside a ray towards it starts, a share of the bounding box's diagonal); ``plain``: the
+    lighting shades white, not the image."""
 
     layers: tuple[str, ...] = ("lighting", "normal")
     overlay: tuple[str, ...] = ()
     size: tuple[int, int] = (1024, 1024)
     margin: int = 16
     samples: int = 64
+    source: str | None = None
+    cage: float = 0.02
     plain: bool = False
 
     def __post_init__(self):
@@ -50,6 +54,8 @@ class BakeJob(TextureJob):
         unknown = [name for name in self.layers if name not in LAYERS]
         if unknown:
             raise OptionError(f"unknown --layer {', '.join(unknown)}: choose from {', '.join(LAYERS)}")
+        if not 0 < self.cage <= 1:
+            raise OptionError(f"--cage must be above 0 and at most 1 (a share of the diagonal), got {self.cage}")
         if not 1 <= self.samples <= 4096:
             raise OptionError(f"--samples must be an integer from 1 to 4096, got {self.samples}")
         if not self.layers and not self.overlay:
@@ -85,6 +91,7 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
     _say(progress, "read")
     mf = read_surface(job)
     values = {overlay_name(p): load_scalars(p, len(mf.V)) for p in job.overlay}
+    source = None if job.source is None else _source(job.source)
     up, up_why = resolved_up(job, mf)
     m = pole_map(job, mf.V, mf.F, progress, up)
     img, texture = choose_image(job, square=isinstance(m, DiskMap))
@@ -102,6 +109,8 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
         image=None if job.plain else img,
         margin=job.margin,
         samples=job.samples,
+        source=source,
+        cage=job.cage,
     )
     seconds = time.perf_counter() - t0
     base = _to_uint8(b.images["lighting"]) if "lighting" in names else img
@@ -123,18 +132,28 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
     return rep
 
 
+def _source(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """The finer mesh to bake from, its faces turned outward (the sign of its enclosed volume)."""
+    from conformap.io import read_mesh
+    from conformap.mesh.geometry import signed_volume
+
+    fine = read_mesh(path)
+    F = np.asarray(fine.F)
+    return np.asarray(fine.V, dtype=float), (F if signed_volume(fine.V, F) >= 0 else F[:, ::-1])
+
+
 def _planned(job: BakeJob) -> tuple[list[str], dict[str, list[Path]], tuple[str, ...]]:
     """The layers' names, the images beside the mesh by layer, and the inputs no output may be:
     checked before any work."""
     from conformap.texture.export import TEXTURED_FORMATS, textured_paths
 
-    check_output_path(job.output, [job.input, job.image, *job.overlay], TEXTURED_FORMATS)
+    check_output_path(job.output, [job.input, job.image, job.source, *job.overlay], TEXTURED_FORMATS)
     names = [*job.layers, *(overlay_name(p) for p in job.overlay)]
     if len(set(names)) < len(names):
         raise OptionError(f"two layers would have one name: {names}; rename an overlay file")
     extra = layer_paths(job.output, names)
     planned = [*textured_paths(job.output), *(p for ps in extra.values() for p in ps)]
-    keep = {Path(p).resolve() for p in (job.input, job.image, *job.overlay) if p}
+    keep = {Path(p).resolve() for p in (job.input, job.image, job.source, *job.overlay) if p}
     clash = [str(p) for p in planned if p.resolve() in keep]
     if clash:
         raise MeshWriteError(f"{clash[0]}: an output of bake is one of its inputs; choose another -o")

@@ -37,6 +37,9 @@ SAMPLES = 64
 RAY_CHUNK = 1_000_000
 #: How far off the surface a ray starts, a share of the bounding box's diagonal.
 RAY_OFFSET = 1e-5
+#: How far outside the mesh a ray towards a finer source starts (``source``), a share of the
+#: bounding box's diagonal (Blender's cage extrusion).
+CAGE = 0.02
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,8 @@ def bake(
     ambient: float = AMBIENT,
     margin: int = MARGIN,
     samples: int = SAMPLES,
+    source: tuple[np.ndarray, np.ndarray] | None = None,
+    cage: float = CAGE,
 ) -> BakedTextures:
     """Bake layers on the texture grid of a mesh with texture coordinates.
 
@@ -111,6 +116,12 @@ def bake(
         Rays per texel for ``"occlusion"`` (ambient occlusion: the share of a cosine-weighted
         hemisphere of rays from the texel's point that leave the surface; 1 open, 0 closed in),
         cast by Embree through trimesh (the ``bake`` extra).
+    source : (V, F) of a finer mesh of the same shape, optional
+        Detail from it (the ``bake`` extra): each texel's point is carried along its normal to the
+        source's surface (a ray from ``cage`` outside, the first hit within twice that), where the
+        normal, lighting and occlusion layers are evaluated; a texel whose ray misses keeps its own.
+    cage : float
+        That distance, a share of the bounding box's diagonal.
 
     Returns
     -------
@@ -144,11 +155,14 @@ def bake(
     Vw, weld = np.unique(V, axis=0, return_inverse=True)
     weld = weld.ravel()
     covered = cover.covered
-    n = None
+    n = P = None
+    rays_on = (V, F)
     if any(name in layers for name in ("lighting", "normal", "occlusion")):
         N = vertex_normals(Vw, weld[F])[weld] if normals is None else np.asarray(normals, dtype=float)
-        n = cover.interpolate(N, F)
-        n /= np.maximum(np.linalg.norm(n, axis=2, keepdims=True), np.finfo(float).tiny)
+        n, P = _unit_rows(cover.interpolate(N, F)), cover.interpolate(V, F)
+        if source is not None:
+            rays_on = tuple(np.asarray(a) for a in source)
+            P, n = _onto(rays_on, P, n, covered, cage * float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))))
     rows, cols = margin_sources(covered, margin)
     images = {}
     for name in layers:
@@ -157,7 +171,7 @@ def bake(
         elif name == "lighting":
             img = _lit(n, covered, image, lights, ambient)
         elif name == "occlusion":
-            img = _occlusion(V, F, cover, n, samples)
+            img = _occlusion(*rays_on, P, n, covered, samples)
         elif name == "curvature":
             from conformap.linalg.laplacian import mean_curvature
 
@@ -180,24 +194,55 @@ def _lit(n: np.ndarray, covered: np.ndarray, image: np.ndarray | None, lights, a
     return np.clip(albedo * shade[..., None], 0.0, 1.0) * covered[..., None]
 
 
-def _occlusion(V: np.ndarray, F: np.ndarray, cover: TexelCover, n: np.ndarray, samples: int) -> np.ndarray:
-    """Ambient occlusion at each covered texel (1 where uncovered): the share of ``samples``
-    cosine-weighted rays from its point that hit nothing. The directions are one golden-angle
-    spiral on the hemisphere, turned about each texel's normal by an angle of a seeded generator:
-    the same image each run."""
+def _rays(V: np.ndarray, F: np.ndarray, feature: str):
+    """Embree's ray queries on a mesh, through trimesh (the ``bake`` extra)."""
     from conformap._optional import require
 
-    require("embreex", extra="bake", feature="baking occlusion")
-    trimesh = require("trimesh", extra="bake", feature="baking occlusion")
+    require("embreex", extra="bake", feature=feature)
+    trimesh = require("trimesh", extra="bake", feature=feature)
     from trimesh.ray.ray_pyembree import RayMeshIntersector
 
+    return RayMeshIntersector(trimesh.Trimesh(np.asarray(V, float), np.asarray(F), process=False))
+
+
+def _unit_rows(x: np.ndarray) -> np.ndarray:
+    return x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), np.finfo(float).tiny)
+
+
+def _onto(source, P: np.ndarray, n: np.ndarray, covered: np.ndarray, reach: float):
+    """Each covered texel's point and normal carried to the ``source`` surface: the first hit of a
+    ray from ``reach`` outside along ``-n``, within ``2 reach``, and the source's interpolated
+    normal there; a texel whose ray misses keeps its own."""
+    Vs, Fs = source
+    rays = _rays(Vs, Fs, "baking from a finer mesh")
+    idx = np.flatnonzero(covered.ravel())
+    Pc, nc = P.reshape(-1, 3)[idx], n.reshape(-1, 3)[idx]
+    origins = Pc + reach * nc
+    tri, ray, loc = rays.intersects_id(origins, -nc, multiple_hits=False, return_locations=True)
+    near = np.linalg.norm(loc - origins[ray], axis=1) <= 2.0 * reach
+    tri, ray, loc = tri[near], ray[near], loc[near]
+    from trimesh.triangles import points_to_barycentric
+
+    bary = points_to_barycentric(Vs[Fs[tri]], loc)
+    Ns = vertex_normals(Vs, Fs)
+    P, n = P.copy().reshape(-1, 3), n.copy().reshape(-1, 3)
+    P[idx[ray]] = loc
+    n[idx[ray]] = _unit_rows(np.einsum("ij,ijk->ik", bary, Ns[Fs[tri]]))
+    return P.reshape(covered.shape + (3,)), n.reshape(covered.shape + (3,))
+
+
+def _occlusion(
+    V: np.ndarray, F: np.ndarray, P: np.ndarray, n: np.ndarray, covered: np.ndarray, samples: int
+) -> np.ndarray:
+    """Ambient occlusion at each covered texel (1 where uncovered): the share of ``samples``
+    cosine-weighted rays from its point ``P`` about its normal ``n`` that hit nothing of ``V, F``.
+    The directions are one golden-angle spiral on the hemisphere, turned about each texel's normal
+    by an angle of a seeded generator: the same image each run."""
     if not 1 <= samples <= 4096:
         raise ValueError(f"occlusion takes 1 to 4096 rays a texel, got {samples}")
-    rays = RayMeshIntersector(trimesh.Trimesh(V, F, process=False))
-    covered = cover.covered
-    P = cover.interpolate(V, F)[covered]
-    N = n[covered]
-    offset = RAY_OFFSET * float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    rays = _rays(V, F, "baking occlusion")
+    P, N = P[covered], n[covered]
+    offset = RAY_OFFSET * float(np.linalg.norm(np.asarray(V).max(axis=0) - np.asarray(V).min(axis=0)))
     i = np.arange(samples) + 0.5
     r, phi = np.sqrt(i / samples), i * np.pi * (3.0 - np.sqrt(5.0))
     local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(1.0 - r**2)], axis=1)  # (s, 3), z up
