@@ -161,11 +161,11 @@ def test_gallery_regenerates_the_seven_experiments_and_the_trade_off(tmp_path, c
     assert main(["gallery", "-o", str(tmp_path), "--size", "200", "180"]) == 0
     names = sorted(p.name for p in tmp_path.glob("fig*.png"))
     assert names == ["fig1_synthetic.png", "fig2_tooth.png", "fig3_vase.png", "fig4_brain.png", "fig5_poles.png",
-                     "fig6_resolutions.png", "fig7_affine.png", "fig8_balance.png"]  # fmt: skip
+                     "fig6_resolutions.png", "fig7_affine.png", "fig8_balance.png", "fig9_baked.png"]  # fmt: skip
     for name in names:
         _not_blank(load_image(tmp_path / name))
     html = (tmp_path / "index.html").read_text()
-    assert all(n in html for n in names) and html.count("<figcaption>") == 8 and "flipped 0" in html
+    assert all(n in html for n in names) and html.count("<figcaption>") == 9 and "flipped 0" in html
 
     def middle(name):  # (the mean colour where the first 200x180 panel shows the tooth's crown)
         return load_image(tmp_path / name)[40:70, 85:115].reshape(-1, 3).mean(axis=0)

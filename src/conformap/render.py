@@ -174,6 +174,7 @@ def render_surface(
     scalar_bar: bool = True,
     up: str = "z",
     labels: bool = True,
+    lit: bool = True,
 ) -> np.ndarray:
     """Render a surface offscreen from one or more views, side by side, each filling its panel.
 
@@ -205,6 +206,8 @@ def render_surface(
         so ``top`` looks down on it.
     labels : bool
         Name each panel's view in its lower left corner.
+    lit : bool
+        Light the surface (False: a texture shows as it is, e.g. one with baked lighting).
 
     Returns
     -------
@@ -228,6 +231,7 @@ def render_surface(
         "cmap": cmap,
         "clim": clim,
         "bar": scalar_bar,
+        "lit": lit,
     }
     centre = np.asarray(V, dtype=float).mean(axis=0)
     look["frame"] = (centre, float(np.linalg.norm(np.asarray(V) - centre, axis=1).max()))
@@ -318,7 +322,7 @@ def _panel(pv, mesh, view: View, size, inside: bool, look: dict, title: str | No
     shown = mesh.clip(normal=direction, origin=centre, invert=True) if inside else mesh
     p = pv.Plotter(off_screen=True, window_size=size)
     p.set_background("white")
-    kw = {"smooth_shading": True, "specular": 0.2}
+    kw = {"smooth_shading": True, "specular": 0.2} if look.get("lit", True) else {"lighting": False}
     if look["texture"] is not None:
         p.add_mesh(shown, texture=look["texture"], **kw)
     elif look["scalars"] is not None:

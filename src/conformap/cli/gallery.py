@@ -8,7 +8,8 @@ Figure 5: latitude/longitude grids of two orthogonal pole choices. Figure 6: one
 surface decimated (VTK quadric decimation) to 32512, 8128, 2032 and 508 triangles,
 the texture staying put. Figure 7: affine changes of the texture. Figure 8 (the paper's
 5.3): a statue (Spot) textured at balance 0, 0.5 and 1, from conformal to area-preserving.
-Needs the ``all`` extra.
+Figure 9 (its 5.2): a coarse brain, plain and with the shading of its fine original baked in.
+Needs the ``all`` extra (and ``bake``).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from conformap.io.files import write_bytes
 from conformap.job.texture import upright_poles
 from conformap.maps.sphere import sphere_map
 
-HELP = "regenerate the paper's experiments (and its 5.3's trade-off) as images and an index.html"
+HELP = "regenerate the paper's experiments (and its 5.2's baking and 5.3's trade-off) as images and an index.html"
 
 DECIMATION_TARGETS = (32512, 8128, 2032, 508)
 
@@ -248,6 +249,41 @@ def _figure8(kit: _Kit):
     )
 
 
+#: Figure 9's coarse copy of the brain: this many triangles (of its 20,000).
+COARSE_FACES = 2000
+#: Figure 9's lights, from the side its panels look at (-y) and above: (direction, intensity).
+FIGURE9_LIGHTS = (((0.3, -1.0, 0.6), 0.75), ((-0.6, -0.6, -0.2), 0.25))
+
+
+def _figure9(kit: _Kit):
+    """Figure 9 (the paper's 5.2): a coarse mesh, plain and with shading baked from its fine original."""
+    from conformap.render import render_surface, tile
+    from conformap.texture.bake import bake
+
+    V, F = surfaces.pycortex_brain()
+    ((Vc, Fc),) = _decimated((V, F), [COARSE_FACES])
+    m, t = kit.mapped(Vc, Fc, balance=1.0)  # (even areas: every part of the surface gets its texels)
+    lit = bake(t.V, t.F, t.UV, 1024, layers=["lighting"], source=(V, F), lights=FIGURE9_LIGHTS).images["lighting"]
+    image = np.round(lit * 255).astype(np.uint8)
+    view, size = [(0, 0)], kit.size  # (the lateral side)
+    panels = [
+        render_surface(Vc, Fc, views=view, size=size, title=f"coarse: {len(Fc)} triangles", labels=False),
+        render_surface(
+            t.V, t.F, uv=t.UV, image=image, views=view, size=size, lit=False, title="shading baked", labels=False
+        ),
+        render_surface(V, F, views=view, size=size, title=f"the original: {len(F)}", labels=False),
+    ]
+    return (
+        "fig9_baked.png",
+        tile(panels, columns=3),
+        m,
+        f"Figure 9 (the paper's 5.2). Shading computed on the texture grid: the real brain of figure 4 "
+        f"decimated to {len(Fc)} triangles (left), the same coarse mesh with the lighting of its "
+        f"{len(F)}-triangle original baked into a 1024 x 1024 texture through its map (balance 1, "
+        "so that every part gets its texels), shown unlit (middle), and the original (right).",
+    )
+
+
 FIGURES = [
     ("figure 1: checkerboard on a bumpy sphere", _figure1),
     ("figure 2: a photograph on a tooth", _figure2),
@@ -257,6 +293,7 @@ FIGURES = [
     ("figure 6: one surface at four resolutions", _figure6),
     ("figure 7: affine changes of the texture", _figure7),
     ("figure 8: angle against area, three balances", _figure8),
+    ("figure 9: shading baked from a fine mesh onto a coarse one", _figure9),
 ]
 
 
