@@ -247,3 +247,41 @@ def test_bake_from_a_finer_mesh_on_the_command_line(tmp_path, capsys):
     assert signed_volume(*_source(str(tmp_path / "fine.obj"))) > 0
     assert main([*args, "--cage", "0", "--quality", "fast"]) == 2
     assert "--cage" in capsys.readouterr().err
+
+
+def _footprints(UV, F, size):
+    """The four texels bilinear filtering reads at points inside every triangle (its centre and near
+    each corner), u repeating."""
+    w, h = size
+    weights = np.array([[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.1, 0.1, 0.8]])
+    pts = np.einsum("kj,fjc->fkc", weights, UV[F]).reshape(-1, 2)
+    x, y = pts[:, 0] * w - 0.5, (1.0 - pts[:, 1]) * h - 0.5
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    cols = np.mod(np.stack([x0, x0 + 1, x0, x0 + 1], axis=1), w)
+    rows = np.clip(np.stack([y0, y0, y0 + 1, y0 + 1], axis=1), 0, h - 1)
+    return rows, cols
+
+
+def test_bilinear_filtering_across_the_seams_reads_no_background():
+    mf = read_mesh(DATA / "spot.obj")
+    t = _textured(mf.V, mf.F)
+    ones = {"one": np.ones(len(t.V))}
+    rows, cols = _footprints(t.UV, t.F, (256, 128))
+    for margin, background in ((16, 0), (0, 1)):
+        img = bake(t.V, t.F, t.UV, (256, 128), layers=["one"], values=ones, margin=margin).images["one"]
+        read = img[rows, cols]
+        assert np.count_nonzero(read == 0) == 0 if background == 0 else np.count_nonzero(read == 0) > 0
+
+
+@pytest.mark.needs("PIL", "trimesh")
+def test_a_bake_writes_the_same_bytes_each_run_and_its_mask(tmp_path, capsys):
+    from conformap.cli import main
+
+    runs = []
+    for k in range(2):
+        out = tmp_path / str(k) / "spot.obj"
+        out.parent.mkdir()
+        args = ["bake", str(DATA / "spot.obj"), "-o", str(out), "--layer", "lighting", "normal", "curvature"]
+        assert main([*args, "--mask", "--size", "128", "64", "--quality", "fast", "-q"]) == 0
+        runs.append({p.name: p.read_bytes() for p in out.parent.iterdir()})
+    assert runs[0] == runs[1] and "spot.mask.png" in runs[0]

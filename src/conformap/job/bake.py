@@ -42,6 +42,7 @@ class BakeJob(TextureJob):
     size: tuple[int, int] = (1024, 1024)
     margin: int = 16
     samples: int = 64
+    mask: bool = False
     source: str | None = None
     cage: float = 0.02
     plain: bool = False
@@ -77,7 +78,7 @@ def layer_paths(output: str, layers: list[str]) -> dict[str, list[Path]]:
     for name in layers:
         if name == "lighting":
             continue
-        data = [] if name in ("normal", "occlusion") else [Path(f"{stem}.{name}.16.png")]
+        data = [] if name in ("normal", "occlusion", "mask") else [Path(f"{stem}.{name}.16.png")]
         out[name] = [Path(f"{stem}.{name}.png"), *data]
     return out
 
@@ -85,7 +86,7 @@ def layer_paths(output: str, layers: list[str]) -> dict[str, list[Path]]:
 def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
     """Run a :class:`BakeJob`: every file written at once (none if any fails), and the report."""
     from conformap.texture.bake import bake
-    from conformap.texture.export import textured_files
+    from conformap.texture.export import png_bytes, textured_files
 
     names, extra, keep = _planned(job)
     _say(progress, "read")
@@ -98,7 +99,7 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
     t, trep = textured(mf.V, mf.F, m, job)
     rep = map_report(m, mf.notes)
     t0 = time.perf_counter()
-    _say(progress, "bake " + ", ".join(names))
+    _say(progress, "rasterise")
     b = bake(
         t.V,
         t.F,
@@ -111,10 +112,14 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
         samples=job.samples,
         source=source,
         cage=job.cage,
+        progress=progress,
     )
     seconds = time.perf_counter() - t0
     base = _to_uint8(b.images["lighting"]) if "lighting" in names else img
     files, layers = _layer_files(b, names, extra)
+    if job.mask:
+        files.append((extra["mask"][0], png_bytes(np.where(b.covered, 255, 0).astype(np.uint8)), "PNG"))
+        layers["mask"] = {"file": str(extra["mask"][0]), "as": "the covered texels, white"}
     if "lighting" in names:
         layers = {"lighting": {"file": str(job.output), "as": "base colour"}, **layers}
     _say(progress, "write")
@@ -151,7 +156,7 @@ def _planned(job: BakeJob) -> tuple[list[str], dict[str, list[Path]], tuple[str,
     names = [*job.layers, *(overlay_name(p) for p in job.overlay)]
     if len(set(names)) < len(names):
         raise OptionError(f"two layers would have one name: {names}; rename an overlay file")
-    extra = layer_paths(job.output, names)
+    extra = layer_paths(job.output, [*names, *(["mask"] if job.mask else [])])
     planned = [*textured_paths(job.output), *(p for ps in extra.values() for p in ps)]
     keep = {Path(p).resolve() for p in (job.input, job.image, job.source, *job.overlay) if p}
     clash = [str(p) for p in planned if p.resolve() in keep]

@@ -88,6 +88,7 @@ def bake(
     samples: int = SAMPLES,
     source: tuple[np.ndarray, np.ndarray] | None = None,
     cage: float = CAGE,
+    progress=None,
 ) -> BakedTextures:
     """Bake layers on the texture grid of a mesh with texture coordinates.
 
@@ -122,6 +123,8 @@ def bake(
         normal, lighting and occlusion layers are evaluated; a texel whose ray misses keeps its own.
     cage : float
         That distance, a share of the bounding box's diagonal.
+    progress : callable, optional
+        Called with ``"bake LAYER"`` as each layer starts.
 
     Returns
     -------
@@ -166,6 +169,8 @@ def bake(
     rows, cols = margin_sources(covered, margin)
     images = {}
     for name in layers:
+        if progress is not None:
+            progress(f"bake {name}")
         if name == "normal":
             img = np.where(covered[..., None], 0.5 * (n + 1.0), 0.5)
         elif name == "lighting":
