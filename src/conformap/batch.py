@@ -484,7 +484,10 @@ def map_many(
             if progress:
                 progress(row, count, total)
     except BaseException as exc:  # (Ctrl-C, a signal, a failing progress callback: what is done is kept)
-        exc.left = f"{count} of {total} surfaces done, in {out / 'manifest.csv'} (--resume goes on)"  # type: ignore[attr-defined]
+        # (counted from the rows the manifest is rewritten with below: an interrupt between a row and
+        # the count must not make the two disagree)
+        done = sum(str(b.path) in manifest.rows for b in found)
+        exc.left = f"{done} of {total} surfaces done, in {out / 'manifest.csv'} (--resume goes on)"  # type: ignore[attr-defined]
         raise
     finally:
         _stop(client, cluster, futures, own)
