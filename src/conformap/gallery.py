@@ -322,9 +322,14 @@ def pycortex_brain() -> tuple[np.ndarray, np.ndarray]:
     >>> V.shape, F.shape
     ((10002, 3), (20000, 3))
     """
+    return _shipped("brain_rh_white_S1_20k.npz")
+
+
+def _shipped(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """A mesh shipped in ``conformap/data`` (``V`` and ``F`` of an ``.npz``) as float64 and int64."""
     from importlib.resources import files
 
-    with files("conformap").joinpath("data/brain_rh_white_S1_20k.npz").open("rb") as fh:
+    with files("conformap").joinpath(f"data/{name}").open("rb") as fh:
         data = np.load(fh)
         return data["V"].astype(np.float64), data["F"].astype(np.int64)
 
@@ -346,11 +351,7 @@ def spot() -> tuple[np.ndarray, np.ndarray]:
     >>> V.shape, F.shape
     ((2930, 3), (5856, 3))
     """
-    from importlib.resources import files
-
-    with files("conformap").joinpath("data/spot.npz").open("rb") as fh:
-        data = np.load(fh)
-        return data["V"].astype(np.float64), data["F"].astype(np.int64)
+    return _shipped("spot.npz")
 
 
 def vase(n_around: int = 96, n_wall: int = 40) -> tuple[np.ndarray, np.ndarray]:
