@@ -42,7 +42,7 @@ def test_cli_examples_run_on_the_core(workdir, capsys):
     assert (workdir / "spot_sphere.obj").exists() and (workdir / "spot_disk.obj").exists()
 
 
-@pytest.mark.needs("pyvista", "trimesh", "PIL", "matplotlib")
+@pytest.mark.needs("pyvista", "trimesh", "PIL", "matplotlib", "embreex")
 def test_extras_examples_run(workdir, capsys):
     from conformap.render import offscreen_available
 
@@ -55,6 +55,7 @@ def test_extras_examples_run(workdir, capsys):
         assert main(shlex.split(cmd)[1:]) == 0, cmd
     capsys.readouterr()
     assert (workdir / "spot_views.png").exists() and (workdir / "spot_flat.png").exists()
+    assert (workdir / "spot_baked.glb").exists() and (workdir / "spot_baked.occlusion.png").exists()
 
 
 def test_the_commands_listed_are_the_parsers():
