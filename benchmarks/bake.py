@@ -18,8 +18,9 @@ import time
 import numpy as np
 
 from conformap import sphere_map
+from conformap.mesh.geometry import vertex_normals
 from conformap.texture import texture_coordinates
-from conformap.texture.bake import bake, vertex_normals
+from conformap.texture.bake import bake
 from conformap.texture.raster import rasterise
 from speed import load  # (this folder is on sys.path when run as a script)
 

@@ -7,8 +7,9 @@ import pytest
 from _common import DATA
 from conformap import gallery, read_mesh, sphere_map
 from conformap.linalg.laplacian import mean_curvature
+from conformap.mesh.geometry import vertex_normals
 from conformap.texture import texture_coordinates
-from conformap.texture.bake import bake, vertex_normals
+from conformap.texture.bake import bake
 from conformap.texture.raster import dilate, margin_sources, rasterise
 
 

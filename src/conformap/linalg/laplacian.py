@@ -7,7 +7,7 @@ import scipy.sparse as sp
 
 from conformap.backend import resolve_backend
 from conformap.mesh.checks import check_arrays
-from conformap.mesh.geometry import corner_products, vertex_areas
+from conformap.mesh.geometry import corner_products, vertex_areas, vertex_normals
 from conformap.mesh.topology import distinct_pairs
 
 __all__ = ["cotangents", "cotangent_laplacian", "edge_weight_laplacian", "mean_curvature"]
@@ -192,8 +192,6 @@ def mean_curvature(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """
     V = np.asarray(V, dtype=float)
     F = np.asarray(F)
-    cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # area-weighted face normals
-    N = np.stack([np.bincount(F.ravel(), np.repeat(cross[:, d], 3), len(V)) for d in range(3)], axis=1)
-    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), np.finfo(float).tiny)
+    N = vertex_normals(V, F)
     DV = cotangent_laplacian(V, F) @ V
     return np.einsum("ij,ij->i", DV, N) / (2.0 * vertex_areas(V, F))

@@ -125,6 +125,31 @@ def corner_products(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return dot, np.broadcast_to(cross[:, None], dot.shape).copy()
 
 
+def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Unit vertex normals: the sum of the incident faces' area-weighted normals (outward for outward ``F``).
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+
+    Returns
+    -------
+    N : (n, 3) float array (0 at a vertex of no face)
+
+    Examples
+    --------
+    >>> from conformap import gallery
+    >>> V, F = gallery.icosphere(3)
+    >>> bool(np.min(np.sum(vertex_normals(V, F) * V, axis=1)) > 0.999)
+    True
+    """
+    V, F = np.asarray(V, dtype=float), np.asarray(F)
+    cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # area-weighted face normals
+    N = np.stack([np.bincount(F.ravel(), np.repeat(cross[:, d], 3), len(V)) for d in range(3)], axis=1)
+    return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), np.finfo(float).tiny)
+
+
 def face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Areas of the triangles.
 

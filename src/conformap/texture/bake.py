@@ -18,9 +18,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from conformap.mesh.geometry import vertex_normals
 from conformap.texture.raster import TexelCover, margin_sources, rasterise
 
-__all__ = ["BakedTextures", "bake", "vertex_normals", "LIGHTS", "AMBIENT", "MARGIN"]
+__all__ = ["BakedTextures", "bake", "LIGHTS", "AMBIENT", "MARGIN"]
 
 #: Texels of margin dilated across the seams by default (Blender's default).
 MARGIN = 16
@@ -62,16 +63,6 @@ class BakedTextures:
     cover: TexelCover | None = None
 
 
-def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Unit vertex normals, the sum of the incident faces' area-weighted normals (outward for outward ``F``)."""
-    V, F = np.asarray(V, dtype=float), np.asarray(F)
-    N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    out = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(out, F[:, k], N)
-    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), np.finfo(float).tiny)
-
-
 def bake(
     V: np.ndarray,
     F: np.ndarray,
@@ -105,8 +96,9 @@ def bake(
     values : mapping of str to (k,) float arrays, optional
         Per-vertex layers by name (overlays).
     normals : (k, 3) float array, optional
-        Unit vertex normals (default :func:`vertex_normals` of ``V, F`` with the seam copies, the
-        vertices of one position, welded back: the normals and curvature do not break at seams).
+        Unit vertex normals (default :func:`conformap.mesh.geometry.vertex_normals` of ``V, F``
+        with the seam copies, the vertices of one position, welded back: the normals and
+        curvature do not break at seams).
     image : (h, w, 3) uint8 array, optional
         The texture the lighting shades (default white).
     lights : sequence of (direction (3,), intensity)
