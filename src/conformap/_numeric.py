@@ -83,6 +83,15 @@ def dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
 
 
+def tangent_frame(N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors at right angles to each unit row of ``N`` (n, 3) and to each other, ``(e1, e2)``
+    with ``e1 x e2 = N``: ``e1`` from ``N x`` the x axis, or the y axis where ``N`` is near x."""
+    helper = np.where(np.abs(N[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = cross_rows(N, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    return e1, cross_rows(N, e1)
+
+
 def as_float64(x) -> np.ndarray:
     """``x`` as float64, for values read from a file.
 

@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from conformap._exceptions import OptionError
-from conformap._numeric import cross_rows, dot_rows
+from conformap._numeric import cross_rows, dot_rows, tangent_frame
 from conformap.backend import Backend, resolve_backend
 from conformap.linalg.factor import SPDFactor
 from conformap.mesh.distortion import corner_angles, flipped_faces
@@ -141,14 +141,6 @@ def _residual_gradients(s: _State, w: tuple[float, float, float]) -> tuple[np.nd
     return r, G
 
 
-def _tangent_basis(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two orthonormal tangent vectors at each point."""
-    helper = np.where(np.abs(P[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    e1 = cross_rows(P, helper)
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    return e1, cross_rows(P, e1)
-
-
 class _NormalEquations:
     """The Gauss-Newton steps of one descent. Every residual is one face's, so ``J^T J`` is a sum
     of 6 x 6 blocks (a face's three points in their tangent planes), added into the mesh's
@@ -172,7 +164,7 @@ class _NormalEquations:
 
     def step(self, s: _State, w: tuple[float, float, float]) -> np.ndarray:
         """The Gauss-Newton step at ``s``, (n, 3) tangent vectors."""
-        e1, e2 = _tangent_basis(s.P)
+        e1, e2 = tangent_frame(s.P)
         e1, e2 = e1 * self.free[:, None], e2 * self.free[:, None]
         r, G = _residual_gradients(s, w)
         B = np.stack([e1[self.F], e2[self.F]], axis=2)  # (m, 3 corners, 2, 3)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from conformap._numeric import tangent_frame
 from conformap.mesh.geometry import vertex_normals
 from conformap.texture.raster import TexelCover, margin_sources, rasterise
 
@@ -260,10 +261,7 @@ def _occlusion(
 
 def _frame(N: np.ndarray, turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit tangents at each normal, turned about it by ``turn`` radians."""
-    helper = np.where(np.abs(N[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    t1 = np.cross(N, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(N, t1)
+    t1, t2 = tangent_frame(N)
     c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]
     return c * t1 + s * t2, c * t2 - s * t1
 
