@@ -147,14 +147,11 @@ def bake(
         raise ValueError(f"unknown layers {unknown}: choose from {', '.join(BUILT_IN)} or a name of values")
     V, F, UV = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64), np.asarray(UV, dtype=float)
     cover = rasterise(UV, F, (int(width), int(height)))
-    # the surface's normals and curvature are those of the mesh with its seam copies welded back
-    Vw, weld = np.unique(V, axis=0, return_inverse=True)
-    weld = weld.ravel()
     covered = cover.covered
     n = P = None
     rays_on = (V, F)
     if any(name in layers for name in ("lighting", "normal", "occlusion")):
-        N = vertex_normals(Vw, weld[F])[weld] if normals is None else np.asarray(normals, dtype=float)
+        N = _welded(vertex_normals, V, F) if normals is None else np.asarray(normals, dtype=float)
         n, P = _unit_rows(cover.interpolate(N, F)), cover.interpolate(V, F)
         if source is not None:
             rays_on = tuple(np.asarray(a) for a in source)
@@ -173,11 +170,19 @@ def bake(
         elif name == "curvature":
             from conformap.linalg.laplacian import mean_curvature
 
-            img = cover.interpolate(mean_curvature(Vw, weld[F])[weld], F)
+            img = cover.interpolate(_welded(mean_curvature, V, F), F)
         else:
             img = cover.interpolate(values[name], F)
         images[name] = img[rows, cols]
     return BakedTextures(images, covered, cover)
+
+
+def _welded(per_vertex, V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``per_vertex(V, F)`` of the surface with its seam copies (the vertices of one position)
+    welded back, given to each copy: normals and curvature that do not break at the seams."""
+    Vw, weld = np.unique(V, axis=0, return_inverse=True)
+    weld = weld.ravel()
+    return per_vertex(Vw, weld[F])[weld]
 
 
 def _lit(n: np.ndarray, covered: np.ndarray, image: np.ndarray | None, lights, ambient: float) -> np.ndarray:
@@ -267,8 +272,10 @@ def _frame(N: np.ndarray, turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _resampled(image: np.ndarray, w: int, h: int) -> np.ndarray:
-    """``image`` (uint8) at the texel centres of a ``w x h`` grid (nearest), as floats in [0, 1]."""
-    H, W = image.shape[:2]
-    cols = np.minimum(((np.arange(w) + 0.5) * W / w).astype(int), W - 1)
-    rows = np.minimum(((np.arange(h) + 0.5) * H / h).astype(int), H - 1)
-    return image[rows][:, cols, :3].astype(float) / 255.0
+    """``image`` (uint8) at the texel centres of a ``w x h`` grid (:func:`conformap.texture.sample_texture`),
+    as floats in [0, 1]."""
+    from conformap.texture import sample_texture
+
+    u, v = np.meshgrid((np.arange(w) + 0.5) / w, 1.0 - (np.arange(h) + 0.5) / h)
+    rgb = sample_texture(np.asarray(image), np.stack([u.ravel(), v.ravel()], axis=1))
+    return rgb.reshape(h, w, 3).astype(float) / 255.0
