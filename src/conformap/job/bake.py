@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from conformap._exceptions import MeshWriteError, OptionError
+from conformap._exceptions import OptionError
 from conformap._ranges import image_size
-from conformap.io.outputs import write_all
+from conformap.io.outputs import OutputSet, write_all
 from conformap.job.common import Progress, TextureJob, _say, check_output_path, load_scalars, map_report, read_surface
 from conformap.job.texture import choose_image, pole_map, resolved_up, textured
 from conformap.maps.disk import DiskMap
@@ -149,20 +149,19 @@ def _source(path: str) -> tuple[np.ndarray, np.ndarray]:
 
 def _planned(job: BakeJob) -> tuple[list[str], dict[str, list[Path]], tuple[str, ...]]:
     """The layers' names, the images beside the mesh by layer, and the inputs no output may be:
-    checked before any work."""
+    every file of the set checked before any work (:class:`conformap.io.outputs.OutputSet`)."""
     from conformap.texture.export import TEXTURED_FORMATS, textured_paths
 
-    check_output_path(job.output, [job.input, job.image, job.source, *job.overlay], TEXTURED_FORMATS)
+    inputs = tuple(str(p) for p in (job.input, job.image, job.source, *job.overlay) if p)
+    check_output_path(job.output, list(inputs), TEXTURED_FORMATS)
     names = [*job.layers, *(overlay_name(p) for p in job.overlay)]
     if len(set(names)) < len(names):
         raise OptionError(f"two layers would have one name: {names}; rename an overlay file")
     extra = layer_paths(job.output, [*names, *(["mask"] if job.mask else [])])
-    planned = [*textured_paths(job.output), *(p for ps in extra.values() for p in ps)]
-    keep = {Path(p).resolve() for p in (job.input, job.image, job.source, *job.overlay) if p}
-    clash = [str(p) for p in planned if p.resolve() in keep]
-    if clash:
-        raise MeshWriteError(f"{clash[0]}: an output of bake is one of its inputs; choose another -o")
-    return names, extra, tuple(str(k) for k in keep)
+    planned = OutputSet(inputs)
+    for path in [*textured_paths(job.output), *(p for ps in extra.values() for p in ps)]:
+        planned.plan(path)
+    return names, extra, inputs
 
 
 def _layer_files(b, names: list[str], extra: dict[str, list[Path]]) -> tuple[list, dict[str, dict]]:
