@@ -1,6 +1,7 @@
 """Baking's cost on the texture grid: each stage's seconds, per mesh and size.
 
 Run: python benchmarks/bake.py [MESH ...] [--size 2048] [--occlusion-size 1024] [--samples 64]
+[--layout latlong|octahedral]
 
 MESH is a name in ../shared/meshes or ``icosphere:K`` (``speed.load``; default the 151k-vertex
 brain). Per mesh: the map (balanced) and its texture coordinates, then, timed apart, the
@@ -51,15 +52,17 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=2048)
     ap.add_argument("--occlusion-size", type=int, default=1024)
     ap.add_argument("--samples", type=int, default=64)
+    ap.add_argument("--layout", choices=("latlong", "octahedral"), default="latlong")
     args = ap.parse_args()
     for name in args.meshes:
         V, F = load(name)
         m, s_map = _timed(sphere_map, V, F)
-        t, s_uv = _timed(texture_coordinates, V, F, m.S)
+        t, s_uv = _timed(texture_coordinates, V, F, m.S, layout=args.layout)
+        lay = {"layout": args.layout, "border": t.border}
         N = vertex_normals(V, F)[t.vertex_map]
         _, s_raster = _timed(rasterise, t.UV, t.F, (args.size, args.size))
-        _, s_light = _timed(bake, t.V, t.F, t.UV, args.size, layers=["lighting", "normal"], normals=N)
-        print(f"{name}: {len(V)} vertices; map {s_map:.2f} s, texture coordinates {s_uv:.2f} s", flush=True)
+        _, s_light = _timed(bake, t.V, t.F, t.UV, args.size, layers=["lighting", "normal"], normals=N, **lay)
+        print(f"{name}: {len(V)} vertices; map {s_map:.2f} s, {args.layout} texture coordinates {s_uv:.2f} s")
         print(f"  {args.size}^2: rasterise {s_raster:.2f} s; lighting + normal bake {s_light:.2f} s", flush=True)
         try:
             import embreex  # noqa: F401
@@ -67,7 +70,7 @@ def main() -> None:
             print("  occlusion: skipped (pip install '.[bake]')")
         else:
             size, k = args.occlusion_size, args.samples
-            _, s_occ = _timed(bake, t.V, t.F, t.UV, size, layers=["occlusion"], normals=N, samples=k)
+            _, s_occ = _timed(bake, t.V, t.F, t.UV, size, layers=["occlusion"], normals=N, samples=k, **lay)
             print(f"  {size}^2, {k} rays a texel: occlusion bake {s_occ:.2f} s", flush=True)
         s_o3d = _open3d(t, args.size)
         print(f"  Open3D bake_vertex_attr_textures (normals, {args.size}^2): "

@@ -250,28 +250,36 @@ def test_bake_from_a_finer_mesh_on_the_command_line(tmp_path, capsys):
     assert "--cage" in capsys.readouterr().err
 
 
-def _footprints(UV, F, size):
+def _footprints(UV, F, size, wrap=True):
     """The four texels bilinear filtering reads at points inside every triangle (its centre and near
-    each corner), u repeating."""
+    each corner), u repeating if ``wrap`` (else clamped, as v is)."""
     w, h = size
     weights = np.array([[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.1, 0.1, 0.8]])
     pts = np.einsum("kj,fjc->fkc", weights, UV[F]).reshape(-1, 2)
     x, y = pts[:, 0] * w - 0.5, (1.0 - pts[:, 1]) * h - 0.5
     x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
-    cols = np.mod(np.stack([x0, x0 + 1, x0, x0 + 1], axis=1), w)
+    cols = np.stack([x0, x0 + 1, x0, x0 + 1], axis=1)
+    cols = np.mod(cols, w) if wrap else np.clip(cols, 0, w - 1)
     rows = np.clip(np.stack([y0, y0, y0 + 1, y0 + 1], axis=1), 0, h - 1)
     return rows, cols
 
 
-def test_bilinear_filtering_across_the_seams_reads_no_background():
+@pytest.mark.parametrize("layout, size", [("latlong", (256, 128)), ("octahedral", (256, 256))])
+@pytest.mark.parametrize("name", ["spot", "icosphere"])
+def test_bilinear_filtering_across_the_seams_reads_no_background(layout, size, name):
     mf = read_mesh(DATA / "spot.obj")
-    t = _textured(mf.V, mf.F)
+    V, F = gallery.icosphere(3) if name == "icosphere" else (mf.V, mf.F)
+    m = sphere_map(V, F, quality="fast")
+    t = texture_coordinates(V, F, m.S, layout=layout)
     ones = {"one": np.ones(len(t.V))}
-    rows, cols = _footprints(t.UV, t.F, (256, 128))
-    for margin, background in ((16, 0), (0, 1)):
-        img = bake(t.V, t.F, t.UV, (256, 128), layers=["one"], values=ones, margin=margin).images["one"]
-        read = img[rows, cols]
-        assert np.count_nonzero(read == 0) == 0 if background == 0 else np.count_nonzero(read == 0) > 0
+    rows, cols = _footprints(t.UV, t.F, size, wrap=layout == "latlong")
+    for margin in (16, 0):
+        b = bake(t.V, t.F, t.UV, size, layers=["one"], values=ones, margin=margin, layout=layout, border=t.border)
+        read = b.images["one"][rows, cols]
+        if margin:
+            assert np.count_nonzero(read == 0) == 0
+        elif layout == "latlong":  # (without the margin the date line does: the test can fail)
+            assert np.count_nonzero(read == 0) > 0
 
 
 @pytest.mark.needs("PIL", "trimesh")

@@ -43,7 +43,12 @@ def test_texture_and_refine_use_these_projections_not_the_pipeline():
     import conformap
 
     src = Path(conformap.__file__).parent
-    texture = {"conformap.mesh.projection", "conformap._optional", "conformap._exceptions"}
+    texture = {
+        "conformap.mesh.projection",
+        "conformap._optional",
+        "conformap._exceptions",
+        "conformap.texture.octahedral",
+    }
     for paths, allowed in (([src / "texture" / "__init__.py"], texture), (sorted((src / "refine").glob("*.py")), None)):
         trees = [ast.parse(path.read_text()) for path in paths]
         used = {n.module for t in trees for n in ast.walk(t) if isinstance(n, ast.ImportFrom)}

@@ -193,10 +193,17 @@ def _bake_lines(rep: dict[str, Any]) -> list[str]:
 def _texture_lines_only(rep: dict[str, Any]) -> list[str]:
     if rep.get("target") in ("disk", "plane"):
         return [f"texture:           {rep['texture']} (coordinates straight from the {rep['target']} map, no seam)"]
+    copies = rep["output_vertices"] - rep["vertices"]
+    if rep.get("layout") == "octahedral":
+        return [
+            f"texture:           {rep['texture']} (octahedral layout)",
+            f"texture vertices:  {rep['output_vertices']} ({copies} seam copies; {rep['seam_faces']} seam "
+            f"triangles, {rep['pole_inside']} around the layout's four singular points)",
+        ]
     return [
         f"texture:           {rep['texture']}",
         f"texture vertices:  {rep['output_vertices']} "
-        f"({rep['output_vertices'] - rep['vertices']} seam/pole copies; "
+        f"({copies} seam/pole copies; "
         f"{rep['seam_faces']} seam, {rep['pole_faces']} pole triangles, {rep['pole_inside']} with a pole inside; "
         f"max u-span {rep['max_u_span']:.3f})",
     ]

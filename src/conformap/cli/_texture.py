@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 
-def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False) -> None:
+def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False, layout: bool = False) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--image", metavar="IMG", help="texture image (PNG, JPEG); default: a built-in photograph")
     g.add_argument("--grid", action="store_true", help="latitude/longitude grid lines")
@@ -18,6 +18,14 @@ def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False) -> None:
             metavar="FILE",
             help="colour by per-vertex values instead: FreeSurfer morphometry (lh.curv, "
             "lh.thickness), .mgh/.mgz, GIFTI shape (.gii), .npy or text, one per line",
+        )
+    if layout:
+        p.add_argument(
+            "--layout",
+            choices=("latlong", "octahedral"),
+            default="latlong",
+            help="the sphere on the image: latlong (longitude across, latitude up; the image given is one) or "
+            "octahedral (one square without pole fans; the image given, latitude/longitude, is redrawn in it)",
         )
     p.add_argument("--uv-scale", type=_finite, default=1.0, metavar="S", help="repeat the image S times (default 1)")
     p.add_argument("--uv-rotate", type=_finite, default=0.0, metavar="DEG", help="rotate the image (degrees)")

@@ -71,7 +71,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--plain", action="store_true", help="light a white surface, not the texture")
     p.add_argument("--mask", action="store_true", help="also write OUT.mask.png: the texels a triangle covers, white")
-    add_image_args(p)
+    add_image_args(p, layout=True)
     add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
     add_density_option(p)
     add_up_arg(p)

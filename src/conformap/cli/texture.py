@@ -31,7 +31,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help=f"input mesh: {READABLE}")
     add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help=f"output ({', '.join(TEXTURED_FORMATS)})")
-    add_image_args(p)
+    add_image_args(p, layout=True)
     add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
     add_density_option(p)
     add_up_arg(p)

@@ -21,7 +21,7 @@ from conformap._exceptions import OptionError
 from conformap._ranges import image_size
 from conformap.io.outputs import OutputSet, write_all
 from conformap.job.common import Progress, TextureJob, _say, check_output_path, load_scalars, map_report, read_surface
-from conformap.job.texture import choose_image, pole_map, resolved_up, textured
+from conformap.job.texture import choose_image, in_layout, pole_map, resolved_up, textured
 from conformap.maps.disk import DiskMap
 
 #: The layers of :func:`conformap.texture.bake.bake` a command names, in the order they are written.
@@ -97,6 +97,7 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
     m = pole_map(job, mf.V, mf.F, progress, up)
     img, texture = choose_image(job, square=isinstance(m, DiskMap))
     t, trep = textured(mf.V, mf.F, m, job)
+    img = in_layout(img, t)
     rep = map_report(m, mf.notes)
     t0 = time.perf_counter()
     _say(progress, "rasterise")
@@ -112,6 +113,8 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
         samples=job.samples,
         source=source,
         cage=job.cage,
+        layout=t.layout,
+        border=t.border,
         progress=progress,
     )
     seconds = time.perf_counter() - t0

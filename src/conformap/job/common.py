@@ -99,7 +99,8 @@ class TextureJob(SurfaceJob):
     The image: ``image`` (a file), ``grid``, ``checker`` or the built-in photograph; ``uv_*``: the
     affine change of the texture coordinates; ``up``: the model's up axis (None or ``auto``: by the
     format or the mesh, :func:`conformap.render.up_axis`), whose highest vertex is the default
-    north pole; ``keep_attributes``: write the coordinates into a copy of an OBJ input.
+    north pole; ``keep_attributes``: write the coordinates into a copy of an OBJ input; ``layout``:
+    the sphere's layout on the image (:data:`conformap.texture.LAYOUTS`).
     """
 
     output: str
@@ -111,8 +112,15 @@ class TextureJob(SurfaceJob):
     uv_shift: tuple[float, float] = (0.0, 0.0)
     up: str | None = None
     keep_attributes: bool = False
+    layout: str = "latlong"
 
     def __post_init__(self):
+        if self.layout not in ("latlong", "octahedral"):
+            raise OptionError(f"unknown --layout {self.layout}: choose from latlong, octahedral")
+        if self.layout == "octahedral" and (self.uv_scale != 1 or self.uv_rotate or any(self.uv_shift)):
+            raise OptionError(
+                "--uv-scale, --uv-rotate and --uv-shift change a latlong texture: not with --layout octahedral"
+            )
         in_range("--uv-scale", self.uv_scale, -UV_SCALE, UV_SCALE, nonzero=True)
         in_range("--uv-rotate", self.uv_rotate)
         for shift in self.uv_shift:

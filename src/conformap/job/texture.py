@@ -71,20 +71,28 @@ def choose_image(job: TextureJob, square: bool = False, loaded: np.ndarray | Non
 def textured(V, F, m: SphereMap | DiskMap, job: TextureJob) -> tuple[tx.UVMesh, dict[str, Any]]:
     """Texture coordinates of the map, with the job's affine change, and their report.
 
-    A sphere map's are its longitude and latitude (split at the date line and the poles); a disk
-    or plane map's come straight from it, no vertex split.
+    A sphere map's are in the job's layout (split at its seams); a disk or plane map's come
+    straight from it, no vertex split.
     """
     if isinstance(m, DiskMap):
+        if job.layout != "latlong":
+            raise OptionError(f"--layout {job.layout} lays out a sphere: this map is a {m.target}'s")
         t = tx.UVMesh(np.asarray(V, dtype=float), np.asarray(F), m.uv, np.arange(len(V)))
     else:
-        t = tx.texture_coordinates(V, F, m.S)
+        t = tx.texture_coordinates(V, F, m.S, layout=job.layout)
     t.UV = tx.affine_uv(t.UV, scale=job.uv_scale, rotate=job.uv_rotate, shift=tuple(job.uv_shift))
     return t, texture_report(t)
+
+
+def in_layout(img: np.ndarray, t: tx.UVMesh) -> np.ndarray:
+    """The job's (latitude/longitude) image redrawn in ``t``'s layout."""
+    return tx.octahedral_image(img, t.border) if t.layout == "octahedral" else img
 
 
 def texture_report(t: tx.UVMesh) -> dict[str, Any]:
     """The seam and pole figures of a textured mesh, for the map report."""
     return {
+        "layout": t.layout,
         "output_vertices": int(len(t.V)),
         "seam_faces": t.seam_faces,
         "pole_faces": t.pole_faces,
@@ -134,6 +142,7 @@ def run_texture(job: TextureJob, progress: Progress = None) -> dict[str, Any]:
     img, name = choose_image(job, square=isinstance(m, DiskMap), loaded=image)
     _say(progress, "texture coordinates")
     t, trep = textured(mf.V, mf.F, m, job)
+    img = in_layout(img, t)
     _say(progress, "write")
     keep = [p for p in (job.input, job.image) if p]
     if job.keep_attributes:

@@ -28,6 +28,7 @@ import numpy as np
 from conformap.mesh.projection import spherical_coordinates
 
 __all__ = [
+    "LAYOUTS",
     "UVMesh",
     "spherical_uv",
     "texture_coordinates",
@@ -36,6 +37,7 @@ __all__ = [
     "grid_texture",
     "photo_texture",
     "sample_texture",
+    "octahedral_image",
     "load_image",
 ]
 
@@ -65,7 +67,12 @@ class UVMesh:
         Triangles around a pole vertex that were given pole copies.
     pole_inside : int
         Triangles with a pole strictly inside; each shows a single column of the
-        image (no latitude/longitude texture can draw them without cutting them).
+        image (no latitude/longitude texture can draw them without cutting them). In the
+        octahedral layout: triangles around one of its four singular points.
+    layout : str
+        ``"latlong"`` or ``"octahedral"`` (:mod:`conformap.texture.octahedral`), the image's layout.
+    border : float
+        The octahedral image's border around its square, a share of the square's side (0 for latlong).
     """
 
     V: np.ndarray
@@ -75,6 +82,8 @@ class UVMesh:
     seam_faces: int = 0
     pole_faces: int = 0
     pole_inside: int = 0
+    layout: str = "latlong"
+    border: float = 0.0
 
     def u_span(self) -> np.ndarray:
         """Per-face spread of ``u`` (max - min), ``(m,)``."""
@@ -109,7 +118,11 @@ def _wrap(d: np.ndarray) -> np.ndarray:
     return (d + 0.5) % 1.0 - 0.5
 
 
-def texture_coordinates(V: np.ndarray, F: np.ndarray, S: np.ndarray) -> UVMesh:
+#: The layouts of the sphere on an image :func:`texture_coordinates` makes.
+LAYOUTS = ("latlong", "octahedral")
+
+
+def texture_coordinates(V: np.ndarray, F: np.ndarray, S: np.ndarray, layout: str = "latlong") -> UVMesh:
     """Per-corner texture coordinates of a sphere map, split at the date line and the poles.
 
     Parameters
@@ -117,6 +130,9 @@ def texture_coordinates(V: np.ndarray, F: np.ndarray, S: np.ndarray) -> UVMesh:
     V : (n, 3) float array, the input surface
     F : (m, 3) int array
     S : (n, 3) float array, its map to the unit sphere
+    layout : {"latlong", "octahedral"}
+        Latitude and longitude (this module), or one square without pole fans
+        (:func:`conformap.texture.octahedral.octahedral_coordinates`).
 
     Returns
     -------
@@ -130,6 +146,14 @@ def texture_coordinates(V: np.ndarray, F: np.ndarray, S: np.ndarray) -> UVMesh:
     >>> bool(t.u_span().max() <= 0.5), t.pole_inside, bool((t.V == V[t.vertex_map]).all())
     (True, 0, True)
     """
+    if layout == "octahedral":
+        from conformap.texture.octahedral import octahedral_coordinates
+
+        c = octahedral_coordinates(F, S)
+        V = np.asarray(V, dtype=float)[c.vertex_map]
+        return UVMesh(V, c.F, c.UV, c.vertex_map, c.seam_faces, 0, c.singular, "octahedral", c.border)
+    if layout != "latlong":
+        raise ValueError(f"unknown layout {layout!r}: choose from {', '.join(LAYOUTS)}")
     V = np.asarray(V, dtype=float)
     F = np.asarray(F)
     S = np.asarray(S, dtype=float)
@@ -311,6 +335,31 @@ def sample_texture(img: np.ndarray, UV: np.ndarray) -> np.ndarray:
     x = np.floor(np.mod(UV[:, 0], 1.0) * w).astype(int) % w
     y = np.clip(np.floor((1.0 - np.mod(UV[:, 1], 1.0 + UV_EPS)) * h).astype(int), 0, h - 1)  # (v = 1 is the top row)
     return img[y, x, :3]
+
+
+def octahedral_image(image: np.ndarray, border: float, side: int | None = None) -> np.ndarray:
+    """A latitude/longitude image (an equirectangular picture, a grid) redrawn in the octahedral
+    layout with a ``border`` (nearest pixel, as :func:`conformap.texture.sample_texture`).
+
+    Parameters
+    ----------
+    image : (h, w, 3) uint8 array
+    border : float, the image's border (:attr:`conformap.texture.UVMesh.border`)
+    side : int, optional
+        The square image's side in pixels (default: as many pixels as ``image`` has).
+
+    Returns
+    -------
+    img : (side, side, 3) uint8 array
+    """
+    from conformap.texture.octahedral import octahedral_points, square_uv
+
+    image = np.asarray(image)
+    side = int(side or round(np.sqrt(image.shape[0] * image.shape[1])))
+    c = (np.arange(side) + 0.5) / side
+    u, v = np.meshgrid(c, 1.0 - c)
+    S = octahedral_points(square_uv(np.stack([u.ravel(), v.ravel()], axis=1), border))
+    return sample_texture(image, spherical_uv(S)).reshape(side, side, -1)
 
 
 def load_image(path) -> np.ndarray:

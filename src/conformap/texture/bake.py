@@ -80,6 +80,8 @@ def bake(
     samples: int = SAMPLES,
     source: tuple[np.ndarray, np.ndarray] | None = None,
     cage: float = CAGE,
+    layout: str = "latlong",
+    border: float = 0.0,
     progress=None,
 ) -> BakedTextures:
     """Bake layers on the texture grid of a mesh with texture coordinates.
@@ -116,6 +118,12 @@ def bake(
         normal, lighting and occlusion layers are evaluated; a texel whose ray misses keeps its own.
     cage : float
         That distance, a share of the bounding box's diagonal.
+    layout : {"latlong", "octahedral"}
+        The layout of ``UV`` (:attr:`conformap.texture.UVMesh.layout`): latitude/longitude
+        repeats in ``u``; the octahedral image's border is drawn from the copies of the square
+        beside it (:func:`conformap.texture.octahedral.tiled`), and ``image`` must be in it.
+    border : float
+        The octahedral image's border (:attr:`conformap.texture.UVMesh.border`).
     progress : callable, optional
         Called with ``"bake LAYER"`` as each layer starts.
 
@@ -146,7 +154,7 @@ def bake(
     if unknown:
         raise ValueError(f"unknown layers {unknown}: choose from {', '.join(BUILT_IN)} or a name of values")
     V, F, UV = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64), np.asarray(UV, dtype=float)
-    cover = rasterise(UV, F, (int(width), int(height)))
+    cover = _cover(UV, F, (int(width), int(height)), layout, border)
     covered = cover.covered
     n = P = None
     rays_on = (V, F)
@@ -156,7 +164,7 @@ def bake(
         if source is not None:
             rays_on = tuple(np.asarray(a) for a in source)
             P, n = _onto(rays_on, P, n, covered, cage * float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))))
-    rows, cols = margin_sources(covered, margin)
+    rows, cols = margin_sources(covered, margin, wrap=layout == "latlong")
     images = {}
     for name in layers:
         if progress is not None:
@@ -175,6 +183,19 @@ def bake(
             img = cover.interpolate(values[name], F)
         images[name] = img[rows, cols]
     return BakedTextures(images, covered, cover)
+
+
+def _cover(UV: np.ndarray, F: np.ndarray, size: tuple[int, int], layout: str, border: float) -> TexelCover:
+    """Which face each texel shows, in the layout's way (see :func:`bake`)."""
+    if layout == "latlong":
+        return rasterise(UV, F, size)
+    if layout != "octahedral":
+        raise ValueError(f"unknown layout {layout!r}: choose from latlong, octahedral")
+    from conformap.texture.octahedral import tiled
+
+    UV2, F2, face = tiled(UV, F, border)
+    c = rasterise(UV2, F2, size, wrap=False)
+    return TexelCover(np.where(c.covered, face[np.maximum(c.face, 0)], -1), c.bary)
 
 
 def _welded(per_vertex, V: np.ndarray, F: np.ndarray) -> np.ndarray:

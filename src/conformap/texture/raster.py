@@ -58,7 +58,7 @@ class TexelCover:
         return np.where(mask, out, 0.0)
 
 
-def rasterise(UV: np.ndarray, F: np.ndarray, size: tuple[int, int]) -> TexelCover:
+def rasterise(UV: np.ndarray, F: np.ndarray, size: tuple[int, int], wrap: bool = True) -> TexelCover:
     """The triangle under each texel centre of a ``size = (width, height)`` grid.
 
     Parameters
@@ -68,6 +68,8 @@ def rasterise(UV: np.ndarray, F: np.ndarray, size: tuple[int, int]) -> TexelCove
     F : (m, 3) int array
         Triangles into ``UV``.
     size : (width, height) ints
+    wrap : bool
+        ``u`` repeats (the latitude/longitude layout); else what lies outside [0, 1] is not drawn.
 
     Returns
     -------
@@ -87,6 +89,8 @@ def rasterise(UV: np.ndarray, F: np.ndarray, size: tuple[int, int]) -> TexelCove
     P = X[F]  # (m, 3, 2)
     lo, hi = np.ceil(P.min(axis=1)).astype(np.int64), np.floor(P.max(axis=1)).astype(np.int64)
     lo[:, 1], hi[:, 1] = np.maximum(lo[:, 1], 0), np.minimum(hi[:, 1], height - 1)
+    if not wrap:
+        lo[:, 0], hi[:, 0] = np.maximum(lo[:, 0], 0), np.minimum(hi[:, 0], width - 1)
     nx, ny = np.maximum(hi[:, 0] - lo[:, 0] + 1, 0), np.maximum(hi[:, 1] - lo[:, 1] + 1, 0)
     count = nx * ny
     inverse = _barycentric_inverse(P)
@@ -142,14 +146,16 @@ def _chunk(faces, P, lo, nx, count, inverse, width, best, face, bary) -> None:
     best[texel], face[texel], bary[texel] = depth[better], f[better], np.clip(lam[better], 0.0, 1.0)
 
 
-def margin_sources(covered: np.ndarray, margin: int) -> tuple[np.ndarray, np.ndarray]:
+def margin_sources(covered: np.ndarray, margin: int, wrap: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """For each texel, the covered texel whose value it shows: itself where covered, else the
-    nearest covered one within ``margin`` texels (the columns wrap, as ``u`` does), else itself.
+    nearest covered one within ``margin`` texels (the columns wrap, as ``u`` does, if ``wrap``),
+    else itself.
 
     Parameters
     ----------
     covered : (h, w) bool array
     margin : int >= 0
+    wrap : bool
 
     Returns
     -------
@@ -162,7 +168,7 @@ def margin_sources(covered: np.ndarray, margin: int) -> tuple[np.ndarray, np.nda
     rows, cols = np.indices((h, w))
     if margin <= 0 or covered.all() or not covered.any():
         return rows, cols
-    pad = min(int(margin), w)
+    pad = min(int(margin), w) if wrap else 0
     wrapped = np.concatenate([covered[:, w - pad :], covered, covered[:, :pad]], axis=1)
     dist, (r, c) = distance_transform_edt(~wrapped, return_indices=True)
     dist, r, c = dist[:, pad : pad + w], r[:, pad : pad + w], np.mod(c[:, pad : pad + w] - pad, w)
@@ -170,7 +176,7 @@ def margin_sources(covered: np.ndarray, margin: int) -> tuple[np.ndarray, np.nda
     return np.where(near, r, rows), np.where(near, c, cols)
 
 
-def dilate(image: np.ndarray, covered: np.ndarray, margin: int) -> np.ndarray:
+def dilate(image: np.ndarray, covered: np.ndarray, margin: int, wrap: bool = True) -> np.ndarray:
     """``image`` with the texels within ``margin`` of the covered ones given the nearest covered
     texel's value (:func:`margin_sources`), so that bilinear filtering and mipmaps across a seam
     read the triangles' colours on either side, not the background.
@@ -180,10 +186,12 @@ def dilate(image: np.ndarray, covered: np.ndarray, margin: int) -> np.ndarray:
     image : (h, w) or (h, w, c) array
     covered : (h, w) bool array
     margin : int >= 0
+    wrap : bool
+        The columns wrap (as ``u`` does in the latitude/longitude layout).
 
     Returns
     -------
     array of ``image``'s shape
     """
-    rows, cols = margin_sources(covered, margin)
+    rows, cols = margin_sources(covered, margin, wrap)
     return np.asarray(image)[rows, cols]
