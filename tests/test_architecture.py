@@ -16,7 +16,7 @@ LAYERS = {
     "refine": 3,
     "maps": 4,
     "texture": 5,
-    "render": 6,
+    "render": 6, "view": 6,
     "job": 7,
     "batch": 8,
     "cli": 9, "__main__": 9,

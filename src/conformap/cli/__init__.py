@@ -23,7 +23,9 @@ __all__ = ["main", "entry"]
 #: The subcommands in the order --help lists them, each a module of this package. They are imported
 #: by :func:`build_parser`, inside :func:`main`'s handlers: the entry point itself loads no numpy,
 #: so Ctrl-C while the command starts is one line and exit 130, not a traceback.
-SUBCOMMAND_NAMES = ("map", "check", "repair", "batch", "texture", "bake", "render", "flatten", "demo", "gallery")
+SUBCOMMAND_NAMES = (
+    "map", "check", "repair", "batch", "texture", "bake", "render", "flatten", "view", "demo", "gallery",
+)  # fmt: skip
 
 
 def subcommands() -> dict:

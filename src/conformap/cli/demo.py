@@ -2,8 +2,9 @@
 
 Without ``-o`` it maps and reports (numpy and scipy only). With ``-o DIR`` it also
 writes ``DIR/demo.glb`` (the textured surface, image embedded), ``DIR/demo.png``
-(rendered offscreen from three views) and ``DIR/demo_sphere.ply`` (the sphere map,
-same vertex order), which needs the ``all`` extra.
+(rendered offscreen from three views), ``DIR/demo_sphere.ply`` (the sphere map,
+same vertex order) and ``DIR/view.html`` (a viewer that morphs the surface into its
+sphere and flat map, opened in any browser), which needs the ``all`` extra.
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ HELP = "map, texture and render a built-in surface"
 
 def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--subdivisions", type=int, default=4, help="icosphere level of the surface (4: 2,562 vertices)")
-    p.add_argument("-o", "--output", metavar="DIR", help="write demo.glb, demo.png and demo_sphere.ply into DIR")
+    p.add_argument(
+        "-o", "--output", metavar="DIR", help="write demo.glb, demo.png, demo_sphere.ply and view.html into DIR"
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)
 
@@ -44,10 +47,12 @@ def run(args: argparse.Namespace) -> int:
         rep = map_report(sphere_map(V, F), notes)
         print_map_report(rep, args.json, args.quiet)
         return 0
+    from conformap.io.outputs import write_all
     from conformap.job import PHOTO, texture_report, upright_poles
+    from conformap.job.view import viewer_page
     from conformap.render import render_surface
     from conformap.texture import photo_texture, texture_coordinates
-    from conformap.texture.export import export_textured
+    from conformap.texture.export import export_textured, png_bytes
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -74,6 +79,11 @@ def run(args: argparse.Namespace) -> int:
     )
     files.append(out / "demo.png")
     rep = map_report(m, notes)
+    progress("writing view.html")
+    page = viewer_page(
+        V, m.S, t, rep, up="z", image_png=png_bytes(img), texture_name=PHOTO, flat=True, title="conformap demo"
+    )
+    files += write_all([(out / "view.html", page.encode("utf-8"), "HTML")])
     rep.update(texture=PHOTO, **texture_report(t), output=[str(f) for f in files])
     print_map_report(rep, args.json, args.quiet)
     return 0

@@ -1,0 +1,197 @@
+"""``conformap view``'s job: a mesh mapped (or its sphere read), written as one HTML viewer."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from conformap import texture as tx
+from conformap._exceptions import MeshReadError, OptionError
+from conformap._optional import installed
+from conformap.io import read_mesh
+from conformap.io.outputs import write_all
+from conformap.job.common import Progress, TextureJob, _say, check_output_path, load_scalars, map_report, read_surface
+from conformap.job.texture import choose_image, pole_map, resolved_up, textured
+from conformap.maps.disk import DiskMap
+from conformap.mesh.projection import front_axis, up_rotation
+
+#: What the viewer writes.
+VIEW_SUFFIXES = (".html", ".htm")
+#: The flat map's width and height in the viewer, beside the unit sphere.
+FLAT_SIZE = (3.2, 1.6)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ViewJob(TextureJob):
+    """``conformap view``: the surface, its sphere map (``sphere``: read from a file of the same
+    faces instead, e.g. FreeSurfer's ``lh.sphere``) and, with ``flat``, its flat latitude/longitude
+    map, in one HTML page; coloured by the texture (the grid unless an image is given; shown first
+    where asked for), the mean curvature (else first), the map's angle and areal distortion and
+    each ``overlay`` file; ``title`` (default: the input's name)."""
+
+    sphere: str | None = None
+    flat: bool = False
+    overlay: tuple[str, ...] = ()
+    title: str | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.layout != "latlong":
+            raise OptionError("the viewer shows the latlong layout: --layout is not an option of view")
+
+
+def _summary(rep: dict[str, Any]) -> list[str]:
+    """The report's lines the page shows under its title."""
+    d, options = rep["distortion"], rep.get("options") or {}
+    how = rep.get("method", rep.get("target", "conformal"))
+    lines = [f"{how} map" + (f", {options['quality']} preset" if options.get("quality") else "")]
+    if options.get("balance"):
+        lines[0] += f", balance {options['balance']}"
+    if "angle_mean" in d:
+        lines.append(f"angle error: mean {d['angle_mean']:.2f}, max {d['angle_max']:.1f} degrees")
+    if "log_area_mean_abs" in d:
+        lines.append(f"area: mean |log area ratio| {d['log_area_mean_abs']:.3f}")
+    if "length_error" in d:
+        lines.append(f"length: mean relative edge error {d['length_error']:.3f}")
+    if "flipped" in d:
+        lines.append(f"{d['flipped']} flipped triangles")
+    return lines
+
+
+def _read_sphere(path: str, F: np.ndarray, n: int) -> np.ndarray:
+    """A sphere map read from a file: the same faces as the surface, its points made unit."""
+    sf = read_mesh(path)
+    if len(sf.V) != n or not np.array_equal(np.asarray(sf.F), np.asarray(F)):
+        raise MeshReadError(
+            f"{path}: {len(sf.V)} vertices and {len(sf.F)} faces, not the surface's {n} and {len(F)} faces "
+            "in the same order: not its sphere"
+        )
+    S = np.asarray(sf.V, dtype=float)
+    S = S - S.mean(axis=0)
+    r = np.linalg.norm(S, axis=1)
+    if not np.all(r > 0):
+        bad = np.flatnonzero(r == 0)
+        raise MeshReadError(f"{path}: {bad.size} points at the centre (first vertex {int(bad[0])}): not a sphere")
+    return S / r[:, None]
+
+
+def run_view(job: ViewJob, progress: Progress = None) -> dict[str, Any]:
+    """Run a :class:`ViewJob`: the page written (nothing on any failure), and the report."""
+    from conformap.mesh.distortion import distortion_summary
+
+    inputs = [p for p in (job.input, job.image, job.sphere, *job.overlay) if p]
+    check_output_path(job.output, inputs, VIEW_SUFFIXES)
+    _say(progress, "read")
+    mf = read_surface(job)
+    V, F = np.asarray(mf.V, dtype=float), np.asarray(mf.F)
+    loaded = {p: load_scalars(p, len(V)) for p in job.overlay}
+    up, _ = resolved_up(job, mf)
+    disk = False
+    if job.sphere is not None:
+        S = _read_sphere(job.sphere, F, len(V))
+        rep = {"method": f"read ({job.sphere})", "distortion": distortion_summary(V, S, F), "notes": []}
+        t = tx.texture_coordinates(V, F, S)
+    else:
+        m = pole_map(job, V, F, progress, up)
+        rep = map_report(m, mf.notes)
+        t, _ = textured(V, F, m, job)
+        disk = isinstance(m, DiskMap)
+        S = np.c_[m.uv, np.zeros(len(V))] if disk else m.S
+    _say(progress, "viewer")
+    page = viewer_page(
+        V,
+        S,
+        t,
+        rep,
+        up=up,
+        image_png=_texture_png(job, disk, rep),
+        texture_name=_texture_name(job),
+        overlays=loaded,
+        shown=None if job.image or job.grid or job.checker else "mean curvature",
+        flat=job.flat and not disk,
+        title=job.title or mf.path.name,
+    )
+    written = write_all([(job.output, page.encode("utf-8"), "HTML")], keep=tuple(inputs))
+    rep.update(output=[str(p) for p in written], up=up, summary=_summary(rep), viewer_bytes=len(page.encode("utf-8")))
+    return rep
+
+
+def viewer_page(
+    V: np.ndarray,
+    S: np.ndarray,
+    t: tx.UVMesh,
+    rep: dict[str, Any],
+    *,
+    up: str,
+    image_png: bytes | None,
+    texture_name: str,
+    overlays: dict[str, np.ndarray] | None = None,
+    shown: str | None = None,
+    flat: bool = False,
+    title: str = "conformap",
+) -> str:
+    """The page of a surface ``V`` (input order), its map ``S`` (a disk's with ``z = 0``), its
+    texture coordinates ``t`` and report ``rep``: coloured by the texture, the mean curvature, the
+    map's distortion (a sphere's) and ``overlays`` (per input vertex), in the ``up`` axis' frame."""
+    from conformap.linalg.laplacian import mean_curvature
+    from conformap.mesh.distortion import vertex_distortion
+    from conformap.view import view_html
+
+    F = _input_faces(t)
+    layers = {"mean curvature": mean_curvature(V, F)}
+    if not np.allclose(S[:, 2], 0):
+        d = vertex_distortion(V, S, F)
+        layers.update({"angle distortion (degrees)": d["angle"], "areal distortion (log2)": d["areal"]})
+    layers.update(overlays or {})
+    R = up_rotation(up)
+    return view_html(
+        t.V,
+        t.F,
+        (S @ R)[t.vertex_map],
+        UV=t.UV,
+        vertex_map=t.vertex_map,
+        image_png=image_png,
+        texture_name=texture_name,
+        overlays={name: v[t.vertex_map] for name, v in layers.items()},
+        flat=_flat(t.UV, R) if flat else None,
+        shown=shown,
+        title=title,
+        summary=_summary(rep),
+        up=R.T @ np.array([0.0, 0.0, 1.0]),
+        front=front_axis(up),
+    )
+
+
+def _input_faces(t: tx.UVMesh) -> np.ndarray:
+    """The faces of ``t`` on the input's vertices (its seam copies taken back)."""
+    return t.vertex_map[t.F]
+
+
+def _texture_png(job: ViewJob, square: bool, rep: dict) -> bytes | None:
+    """The job's image as PNG, or None (with a note) where Pillow is missing."""
+    if installed("PIL.Image") is None:
+        rep["notes"].append("no texture in the viewer: Pillow is missing (pip install 'conformap[texture]')")
+        return None
+    from conformap.texture.export import png_bytes
+
+    if job.image or job.checker:
+        img, _ = choose_image(job, square=square)
+    else:
+        img = tx.grid_texture()
+    return png_bytes(img)
+
+
+def _texture_name(job: ViewJob) -> str:
+    if job.image:
+        return str(job.image)
+    return "checkerboard" if job.checker else "grid"
+
+
+def _flat(UV: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """The flat latitude/longitude map in the model's frame, facing the front view."""
+    w, h = FLAT_SIZE
+    x, y = (UV[:, 0] - 0.5) * w, (UV[:, 1] - 0.5) * h
+    # in the z-up frame the front view looks from -y: the map in the x-z plane, then turned back
+    return np.c_[x, np.zeros_like(x), y] @ R
