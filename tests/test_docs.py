@@ -61,6 +61,9 @@ def test_rendering_examples_run(workdir, capsys):
         assert main(argv[1:]) == 0, cmd
     capsys.readouterr()
     assert (workdir / "spot_views.png").exists() and (workdir / "gallery" / "index.html").exists()
+    index = (workdir / "gallery" / "index.html").read_text()
+    views = sorted(p.name for p in (workdir / "gallery").glob("*.view.html"))
+    assert len(views) == 9 and all(f'href="{v}"' in index for v in views)
     assert (workdir / "spot_flat.png").exists() and (workdir / "spot_flat.vertex_map.txt").exists()
 
 

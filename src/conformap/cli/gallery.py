@@ -330,7 +330,23 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
         progress(label)
         file, img, m, caption = make(kit)
         figs.append({"file": file, "img": img, "stats": _stats(m), "caption": caption, "writer": write_png})
+        figs[-1]["view"] = _viewer(m, kit, caption.split(".")[0])
     return figs
+
+
+def _viewer(m, kit: _Kit, title: str) -> bytes:
+    """The page of :mod:`conformap.view` for a figure's (first) surface, the grid on it."""
+    from conformap.job import map_report
+    from conformap.job.view import viewer_page
+    from conformap.render import up_axis
+    from conformap.texture import texture_coordinates
+    from conformap.texture.export import png_bytes
+
+    t = texture_coordinates(m.V, m.F, m.S)
+    up = up_axis("auto", None, m.V)[0]
+    page = viewer_page(m.V, m.S, t, map_report(m), up=up, image_png=png_bytes(kit.grid), texture_name="grid",
+                       flat=True, title=title)  # fmt: skip
+    return page.encode("utf-8")
 
 
 def _decimated(mesh: tuple[np.ndarray, np.ndarray], targets) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -351,6 +367,11 @@ def _decimated(mesh: tuple[np.ndarray, np.ndarray], targets) -> list[tuple[np.nd
     return out
 
 
+def _view_file(image: str) -> str:
+    """The viewer page beside a figure's image: ``fig1_synthetic.png`` -> ``fig1_synthetic.view.html``."""
+    return image.rsplit(".", 1)[0] + ".view.html"
+
+
 def _index_html(figs: list[dict[str, Any]], seconds: float) -> str:
     rows = []
     for f in figs:
@@ -360,9 +381,11 @@ def _index_html(figs: list[dict[str, Any]], seconds: float) -> str:
             f"{s['angle_mean']:.2f}, max {s['angle_max']:.2f} degrees; "
             f"mean |log area ratio| {s['log_area_mean_abs']:.3f}"
         )
+        view = f'<a href="{html.escape(_view_file(f["file"]))}">the surface in the viewer</a>'
         rows.append(
             f'<figure><img src="{html.escape(f["file"])}" alt="{html.escape(f["caption"])}">'
-            f"<figcaption>{html.escape(f['caption'])}<br><small>{html.escape(figures)}</small></figcaption></figure>"
+            f"<figcaption>{html.escape(f['caption'])} ({view})<br><small>{html.escape(figures)}</small>"
+            "</figcaption></figure>"
         )
     body = "\n".join(rows)
     return (
@@ -387,7 +410,8 @@ def run(args: argparse.Namespace) -> int:
     figs = _figures(tuple(args.size), progress)
     for f in figs:
         f["writer"](out / f["file"], f["img"])
-        print(f"wrote {out / f['file']}")
+        write_bytes(out / _view_file(f["file"]), f["view"], what="HTML")
+        print(f"wrote {out / f['file']} and {out / _view_file(f['file'])}")
     write_bytes(out / "index.html", _index_html(figs, time.perf_counter() - t0).encode(), what="HTML")
     print(f"wrote {out / 'index.html'}")
     return 0
