@@ -119,6 +119,20 @@ def test_a_sphere_file_is_shown_as_given(tmp_path, capsys):
     assert np.abs(np.linalg.norm(shown, axis=1) - 1).max() < 1e-3
 
 
+@pytest.mark.needs("PIL", "trimesh")
+def test_a_textured_gltf_shows_its_own_texture(tmp_path, capsys):
+    from conformap.cli import main
+
+    glb = tmp_path / "spot.glb"
+    assert main(["texture", str(DATA / "spot.obj"), "-o", str(glb), "--checker", "--quality", "fast", "-q"]) == 0
+    out = tmp_path / "view.html"
+    assert main(["view", str(glb), "-o", str(out), "--quality", "fast"]) == 0
+    d = _data(out.read_text())
+    assert d["texture_name"] == "the file's own texture" and d["shown"] is None
+    n = len(read_mesh(glb).V)
+    assert d["input_vertices"] == n < d["vertices"]  # (the file's seam copies, drawn as stored)
+
+
 # --- in a real browser -----------------------------------------------------------------------
 
 

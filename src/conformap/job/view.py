@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -100,16 +101,21 @@ def run_view(job: ViewJob, progress: Progress = None) -> dict[str, Any]:
         disk = isinstance(m, DiskMap)
         S = np.c_[m.uv, np.zeros(len(V))] if disk else m.S
     _say(progress, "viewer")
+    own = _own_texture(job, V)
+    if own is not None:  # (a textured glTF shows its own texture on its own split vertices)
+        t, image_png, name = own[0], own[1], "the file's own texture"
+    else:
+        image_png, name = _texture_png(job, disk, rep), _texture_name(job)
     page = viewer_page(
         V,
         S,
         t,
         rep,
         up=up,
-        image_png=_texture_png(job, disk, rep),
-        texture_name=_texture_name(job),
+        image_png=image_png,
+        texture_name=name,
         overlays=loaded,
-        shown=None if job.image or job.grid or job.checker else "mean curvature",
+        shown=None if job.image or job.grid or job.checker or own else "mean curvature",
         flat=job.flat and not disk,
         title=job.title or mf.path.name,
     )
@@ -167,6 +173,26 @@ def viewer_page(
 def _input_faces(t: tx.UVMesh) -> np.ndarray:
     """The faces of ``t`` on the input's vertices (its seam copies taken back)."""
     return t.vertex_map[t.F]
+
+
+def _own_texture(job: ViewJob, V: np.ndarray) -> tuple[tx.UVMesh, bytes] | None:
+    """A textured glTF's own texture (where no texture option is given): its split vertices as a
+    UVMesh onto ``V`` (the reader merged them by exact position) and its image as PNG; else None."""
+    from conformap.io import GLTF_SUFFIXES, gltf_texture
+
+    if job.image or job.grid or job.checker or Path(job.input).suffix.lower() not in GLTF_SUFFIXES:
+        return None
+    own = gltf_texture(job.input, job.scene_mesh)
+    if own is None:
+        return None
+    Vs, Fs, UV, img = own
+    index = {row.tobytes(): i for i, row in enumerate(np.ascontiguousarray(V, dtype=float))}
+    vertex_map = np.array([index.get(row.tobytes(), -1) for row in np.ascontiguousarray(Vs, dtype=float)])
+    if (vertex_map < 0).any():
+        return None
+    from conformap.texture.export import png_bytes
+
+    return tx.UVMesh(np.asarray(Vs, dtype=float), Fs, UV, vertex_map), png_bytes(img)
 
 
 def _texture_png(job: ViewJob, square: bool, rep: dict) -> bytes | None:
