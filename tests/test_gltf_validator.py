@@ -41,8 +41,9 @@ def _validated(path: Path) -> dict:
         ["texture", "{spot}", "-o", "{out}", "--grid"],
         ["bake", "{spot}", "-o", "{out}", "--layer", "lighting", "occlusion", "normal", "--samples", "4"],
         ["bake", "{spot}", "-o", "{out}", "--layer", "curvature", "--size", "64", "64"],
+        ["bake", "{spot}", "-o", "{out}", "--layer", "lighting", "tangent", "--size", "128", "128"],
     ],
-    ids=["texture", "bake-occlusion", "bake-curvature"],
+    ids=["texture", "bake-occlusion", "bake-curvature", "bake-tangent"],
 )
 def test_the_gltf_written_passes_the_khronos_validator(tmp_path, capsys, args):
     out = tmp_path / "spot.glb"

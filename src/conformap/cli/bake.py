@@ -40,7 +40,8 @@ def add_args(p: argparse.ArgumentParser) -> None:
         choices=LAYERS,
         default=None,
         help="what to bake (default: lighting normal): lighting (diffuse, into the base colour), normal "
-        "(object space), occlusion (ambient, by ray casting: the bake extra; glTF binds it), curvature (mean "
+        "(object space), tangent (tangent space, MikkTSpace's frames: glTF binds it as the normal texture), "
+        "occlusion (ambient, by ray casting: the bake extra; glTF binds it), curvature (mean "
         "curvature)",
     )
     p.add_argument(

@@ -2,8 +2,10 @@
 
 The textured mesh (glTF, OBJ + MTL + PNG or PLY + PNG) carries the lighting bake as its base
 colour (or, without a ``lighting`` layer, the texture); every other layer is an image beside it,
-``OUT.LAYER.png``: the object-space normal map as RGB (``(n + 1) / 2``), ambient occlusion as grey
-(glTF's material also binds it as its occlusion texture), a scalar layer
+``OUT.LAYER.png``: the object-space normal map as RGB (``(n + 1) / 2``), the tangent-space one
+(glTF's material binds it as its normal texture, and the file stores the vertex normals it was
+baked with), ambient occlusion as grey (glTF's material also binds it as its occlusion texture), a
+scalar layer
 colour-mapped for viewing and as ``OUT.LAYER.16.png``, 16-bit grey from its least to its
 greatest value on the surface (the report gives both) for analysis.
 """
@@ -25,7 +27,7 @@ from conformap.job.texture import choose_image, in_layout, pole_map, resolved_up
 from conformap.maps.disk import DiskMap
 
 #: The layers of :func:`conformap.texture.bake.bake` a command names, in the order they are written.
-LAYERS = ("lighting", "normal", "occlusion", "curvature")
+LAYERS = ("lighting", "normal", "tangent", "occlusion", "curvature")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -78,7 +80,7 @@ def layer_paths(output: str, layers: list[str]) -> dict[str, list[Path]]:
     for name in layers:
         if name == "lighting":
             continue
-        data = [] if name in ("normal", "occlusion", "mask") else [Path(f"{stem}.{name}.16.png")]
+        data = [] if name in ("normal", "tangent", "occlusion", "mask") else [Path(f"{stem}.{name}.16.png")]
         out[name] = [Path(f"{stem}.{name}.png"), *data]
     return out
 
@@ -126,8 +128,10 @@ def run_bake(job: BakeJob, progress: Progress = None) -> dict[str, Any]:
     if "lighting" in names:
         layers = {"lighting": {"file": str(job.output), "as": "base colour"}, **layers}
     _say(progress, "write")
-    occlusion = _to_uint8(b.images["occlusion"]) if "occlusion" in names else None
-    written = write_all([*textured_files(job.output, t, base, up, occlusion), *files], keep=keep)
+    maps = {"occlusion": _to_uint8(b.images["occlusion"])} if "occlusion" in names else {}
+    if "tangent" in names:
+        maps.update(normal=_to_uint8(b.images["tangent"]), normals=b.normals)
+    written = write_all([*textured_files(job.output, t, base, up, maps), *files], keep=keep)
     bake_report = {"size": list(job.size), "margin": job.margin, "covered": float(b.covered.mean())}
     rep.update(
         texture="white" if job.plain else texture,
@@ -167,6 +171,14 @@ def _planned(job: BakeJob) -> tuple[list[str], dict[str, list[Path]], tuple[str,
     return names, extra, inputs
 
 
+#: The layers written as images of their own, not colour-mapped data, and what they hold.
+RGB_LAYERS = {
+    "normal": "object-space normals, (n + 1) / 2",
+    "tangent": "tangent-space normals (MikkTSpace frames), (n + 1) / 2, glTF's normal texture",
+    "occlusion": "ambient occlusion, 1 open",
+}
+
+
 def _layer_files(b, names: list[str], extra: dict[str, list[Path]]) -> tuple[list, dict[str, dict]]:
     """The images of the layers other than the base colour, as ``(path, bytes, what)``, and their report."""
     from conformap.texture.export import png_bytes
@@ -176,10 +188,9 @@ def _layer_files(b, names: list[str], extra: dict[str, list[Path]]) -> tuple[lis
         if name == "lighting":
             continue
         data, paths = b.images[name], extra[name]
-        if name in ("normal", "occlusion"):
+        if name in RGB_LAYERS:
             files.append((paths[0], png_bytes(_to_uint8(data)), "PNG"))
-            said = "object-space normals, (n + 1) / 2" if name == "normal" else "ambient occlusion, 1 open"
-            layers[name] = {"file": str(paths[0]), "as": said}
+            layers[name] = {"file": str(paths[0]), "as": RGB_LAYERS[name]}
             continue
         lo, hi = _range(data, b.covered)
         files.append((paths[0], png_bytes(_colour_mapped(data, lo, hi)), "PNG"))

@@ -6,7 +6,9 @@ point on the surface (:func:`conformap.texture.raster.rasterise`), where the lay
 from the vertices' normals and values, then the image is dilated across the seams
 (:func:`conformap.texture.raster.dilate`) so that filtering never reads the background.
 
-Layers: ``"normal"``, the object-space normal map (``(n + 1) / 2`` per channel); ``"lighting"``,
+Layers: ``"normal"``, the object-space normal map (``(n + 1) / 2`` per channel); ``"tangent"``,
+the tangent-space one (glTF's ``normalTexture``: in each texel's frame of MikkTSpace's tangent,
+bitangent and normal, :mod:`conformap.texture.tangents`); ``"lighting"``,
 the texture (or white) lit by directional lights, diffuse, from interpolated normals;
 ``"curvature"``, the mean curvature; and any per-vertex values given by name (an overlay).
 """
@@ -21,6 +23,7 @@ import numpy as np
 from conformap._numeric import tangent_frame
 from conformap.mesh.geometry import vertex_normals
 from conformap.texture.raster import TexelCover, margin_sources, rasterise
+from conformap.texture.tangents import corner_tangents
 
 __all__ = ["BakedTextures", "bake", "LIGHTS", "AMBIENT", "MARGIN"]
 
@@ -32,7 +35,7 @@ LIGHTS = (((0.4, 0.5, 0.77), 0.8), ((-0.7, 0.2, 0.3), 0.3))
 #: The light every texel gets whatever its normal.
 AMBIENT = 0.15
 #: The layers that are not per-vertex values given by name.
-BUILT_IN = ("lighting", "normal", "curvature", "occlusion")
+BUILT_IN = ("lighting", "normal", "tangent", "curvature", "occlusion")
 #: Rays a texel casts for ``"occlusion"`` by default.
 SAMPLES = 64
 #: Rays cast at once (each about 100 bytes on the way).
@@ -57,11 +60,15 @@ class BakedTextures:
         The texels a triangle covers (the rest hold the margin's or 0).
     cover : TexelCover
         Which triangle each texel shows and where.
+    normals : (k, 3) float array or None
+        The vertex normals the layers were baked with (a viewer of a tangent-space normal map
+        must shade with them: a glTF written with the bake stores them).
     """
 
     images: dict[str, np.ndarray] = field(default_factory=dict)
     covered: np.ndarray | None = None
     cover: TexelCover | None = None
+    normals: np.ndarray | None = None
 
 
 def bake(
@@ -158,9 +165,11 @@ def bake(
     covered = cover.covered
     n = P = None
     rays_on = (V, F)
-    if any(name in layers for name in ("lighting", "normal", "occlusion")):
+    N = own = None
+    if any(name in layers for name in ("lighting", "normal", "tangent", "occlusion")):
         N = _welded(vertex_normals, V, F) if normals is None else np.asarray(normals, dtype=float)
         n, P = _unit_rows(cover.interpolate(N, F)), cover.interpolate(V, F)
+        own = n
         if source is not None:
             rays_on = tuple(np.asarray(a) for a in source)
             P, n = _onto(rays_on, P, n, covered, cage * float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))))
@@ -171,6 +180,8 @@ def bake(
             progress(f"bake {name}")
         if name == "normal":
             img = np.where(covered[..., None], 0.5 * (n + 1.0), 0.5)
+        elif name == "tangent":
+            img = _tangent_space(cover, F, corner_tangents(V, F, N, UV), own, n)
         elif name == "lighting":
             img = _lit(n, covered, image, lights, ambient)
         elif name == "occlusion":
@@ -182,7 +193,7 @@ def bake(
         else:
             img = cover.interpolate(values[name], F)
         images[name] = img[rows, cols]
-    return BakedTextures(images, covered, cover)
+    return BakedTextures(images, covered, cover, N)
 
 
 def _cover(UV: np.ndarray, F: np.ndarray, size: tuple[int, int], layout: str, border: float) -> TexelCover:
@@ -196,6 +207,21 @@ def _cover(UV: np.ndarray, F: np.ndarray, size: tuple[int, int], layout: str, bo
     UV2, F2, face = tiled(UV, F, border)
     c = rasterise(UV2, F2, size, wrap=False)
     return TexelCover(np.where(c.covered, face[np.maximum(c.face, 0)], -1), c.bary)
+
+
+def _tangent_space(cover: TexelCover, F: np.ndarray, T: np.ndarray, own: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """The normals ``n`` in each texel's tangent frame, ``(x, y, z + 1) / 2``-encoded as glTF's
+    normal textures are ((0.5, 0.5, 1) where the surface's own normal, and uncovered): the frame
+    of the corners' tangents ``T`` (m, 3, 4) interpolated, made orthogonal to the mesh's own
+    interpolated normal ``own``, and the bitangent ``w * cross(own, t)``, as glTF's viewers build it."""
+    covered = cover.covered
+    f = np.where(covered, cover.face, 0)
+    t = np.einsum("hwk,hwkc->hwc", cover.bary, T[f][..., :3])
+    w = np.where(np.einsum("hwk,hwk->hw", cover.bary, T[f][..., 3]) < 0, -1.0, 1.0)
+    t = _unit_rows(t - np.sum(t * own, axis=-1, keepdims=True) * own)
+    b = w[..., None] * np.cross(own, t)
+    local = np.stack([np.sum(n * t, axis=-1), np.sum(n * b, axis=-1), np.sum(n * own, axis=-1)], axis=-1)
+    return np.where(covered[..., None], 0.5 * (_unit_rows(local) + 1.0), np.array([0.5, 0.5, 1.0]))
 
 
 def _welded(per_vertex, V: np.ndarray, F: np.ndarray) -> np.ndarray:

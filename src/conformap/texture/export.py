@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -50,22 +51,33 @@ def png_bytes(img: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _trimesh(t: UVMesh, img: np.ndarray, name: str, up: str, occlusion: np.ndarray | None = None):
+def _trimesh(t: UVMesh, img: np.ndarray, name: str, up: str, extra: Mapping[str, np.ndarray] | None = None):
     """The textured mesh as trimesh's, turned to glTF's frame (:func:`conformap.mesh.projection.gltf_rotation`);
-    with ``occlusion`` (h, w) uint8, a PBR material whose ``occlusionTexture`` (R channel) it is."""
+    with ``extra`` maps (``"occlusion"`` (h, w) uint8, the R channel of ``occlusionTexture``;
+    ``"normal"`` (h, w, 3) uint8, ``normalTexture`` in tangent space, with ``"normals"`` (k, 3), the
+    vertex normals it was baked with), a PBR material binding them."""
     trimesh = require("trimesh", extra="texture", feature="textured export")
     image = require("PIL.Image", extra="texture", package="pillow", feature="textured export")
     base = image.fromarray(np.ascontiguousarray(img[..., :3]))
-    if occlusion is None:
+    extra = dict(extra or {})
+    R = gltf_rotation(up)
+    if "occlusion" not in extra and "normal" not in extra:
         material = trimesh.visual.material.SimpleMaterial(image=base, diffuse=(255, 255, 255, 255), name=name)
     else:
-        occ = image.fromarray(np.ascontiguousarray(np.repeat(occlusion[..., None], 3, axis=2)))
+        bound = {}
+        if "occlusion" in extra:
+            occlusion = np.repeat(extra["occlusion"][..., None], 3, axis=2)
+            bound["occlusionTexture"] = image.fromarray(np.ascontiguousarray(occlusion))
+        if "normal" in extra:
+            bound["normalTexture"] = image.fromarray(np.ascontiguousarray(extra["normal"]))
         material = trimesh.visual.material.PBRMaterial(
-            name=name, baseColorTexture=base, occlusionTexture=occ, metallicFactor=0.0, roughnessFactor=1.0
+            name=name, baseColorTexture=base, metallicFactor=0.0, roughnessFactor=1.0, **bound
         )
     visual = trimesh.visual.TextureVisuals(uv=t.UV, material=material)
-    V = np.asarray(t.V, dtype=float) @ gltf_rotation(up).T
-    return trimesh.Trimesh(V, t.F, visual=visual, process=False)
+    V = np.asarray(t.V, dtype=float) @ R.T
+    normals = extra.get("normals")
+    normals = None if normals is None else np.asarray(normals, dtype=float) @ R.T
+    return trimesh.Trimesh(V, t.F, visual=visual, vertex_normals=normals, process=False)
 
 
 def textured_paths(path: str | os.PathLike, copy: bool = False) -> list[Path]:
@@ -135,11 +147,16 @@ def export_textured(
 
 
 def textured_files(
-    path: str | os.PathLike, t: UVMesh, img: np.ndarray | None = None, up: str = "z", occlusion=None
+    path: str | os.PathLike,
+    t: UVMesh,
+    img: np.ndarray | None = None,
+    up: str = "z",
+    extra: Mapping[str, np.ndarray] | None = None,
 ) -> list:
     """The files :func:`export_textured` writes, as ``(path, bytes, what)`` for
     :func:`conformap.io.outputs.write_all` (a command writing more files adds them to one set);
-    glTF's material also binds ``occlusion`` ((h, w) uint8) as its occlusion texture, where given."""
+    glTF's material also binds the ``extra`` maps (:func:`_trimesh`: occlusion, a tangent-space
+    normal map and the vertex normals it needs), where given."""
     if not isinstance(t, UVMesh):
         raise OptionError(f"export_textured needs a UVMesh (from conformap.texture_mesh), got {type(t).__name__}")
     p = Path(path)
@@ -156,12 +173,14 @@ def textured_files(
     files: list[tuple[Path, bytes, str]] = []
     if suffix == ".glb":
         trimesh = require("trimesh", extra="texture", feature="textured export")
-        scene = trimesh.Scene(_trimesh(t, img, p.stem, up, occlusion))
-        files.append((p, trimesh.exchange.gltf.export_glb(scene), "GLB"))
+        scene = trimesh.Scene(_trimesh(t, img, p.stem, up, extra))
+        normals = extra is not None and "normals" in extra
+        files.append((p, trimesh.exchange.gltf.export_glb(scene, include_normals=normals), "GLB"))
     elif suffix == ".gltf":
         trimesh = require("trimesh", extra="texture", feature="textured export")
+        normals = extra is not None and "normals" in extra
         parts = trimesh.exchange.gltf.export_gltf(
-            trimesh.Scene(_trimesh(t, img, p.stem, up, occlusion)), embed_buffers=True
+            trimesh.Scene(_trimesh(t, img, p.stem, up, extra)), embed_buffers=True, include_normals=normals
         )
         (data,) = (v for k, v in parts.items() if k.endswith(".gltf"))  # (embedded: the JSON is all)
         files.append((p, data, "glTF"))
