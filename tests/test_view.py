@@ -75,6 +75,19 @@ def test_the_pages_arrays_are_the_maps():
     assert np.linalg.norm(surface, axis=1).max() <= 1 + 1e-4
 
 
+@pytest.mark.needs("PIL")
+def test_write_viewer_maps_the_surface_when_no_map_is_given(tmp_path):
+    import conformap
+
+    V, F = gallery.bumpy_sphere(2)
+    path = conformap.write_viewer(tmp_path / "ball.html", V, F, flat=True, overlays={"x": V[:, 0]})
+    d = _data(path.read_text())
+    assert set(d["states"]) == {"surface", "sphere", "flat"} and d["input_vertices"] == len(V)
+    labels = [o["label"] for o in d["overlays"]]
+    assert labels == ["mean curvature", "angle distortion (degrees)", "areal distortion (log2)", "x"]
+    assert "0 flipped triangles" in path.read_text()
+
+
 def _torus_file(tmp_path):
     path = tmp_path / "torus.obj"
     write_mesh(path, *gallery.torus())

@@ -59,6 +59,7 @@ _SUBMODULES = {
     "refine": "refine",
     "render": "render",
     "texture": "texture",
+    "view": "view",
 }
 #: The top-level names and the module each comes from.
 _NAMES = {
@@ -83,6 +84,7 @@ _NAMES = {
     "UVMesh": "texture",
     "export_textured": "texture.export",
     "render_mesh": "render",
+    "write_viewer": "view",
 }
 
 
@@ -112,6 +114,7 @@ __all__ = [
     "UVMesh",
     "export_textured",
     "render_mesh",
+    "write_viewer",
     "MapOptions",
     "Step",
     "StepKind",

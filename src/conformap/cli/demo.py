@@ -49,10 +49,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from conformap.io.outputs import write_all
     from conformap.job import PHOTO, texture_report, upright_poles
-    from conformap.job.view import viewer_page
     from conformap.render import render_surface
     from conformap.texture import photo_texture, texture_coordinates
-    from conformap.texture.export import export_textured, png_bytes
+    from conformap.texture.export import export_textured
+    from conformap.view import report_lines, viewer_page
 
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     rep = map_report(m, notes)
     progress("writing view.html")
     page = viewer_page(
-        V, m.S, t, rep, up="z", image_png=png_bytes(img), texture_name=PHOTO, flat=True, title="conformap demo"
+        V, F, m.S, uv=t, image=img, texture_name=PHOTO, flat=True, title="conformap demo", summary=report_lines(rep)
     )
     files += write_all([(out / "view.html", page.encode("utf-8"), "HTML")])
     rep.update(texture=PHOTO, **texture_report(t), output=[str(f) for f in files])

@@ -337,15 +337,14 @@ def _figures(size: tuple[int, int], progress) -> list[dict[str, Any]]:
 def _viewer(m, kit: _Kit, title: str) -> bytes:
     """The page of :mod:`conformap.view` for a figure's (first) surface, the grid on it."""
     from conformap.job import map_report
-    from conformap.job.view import viewer_page
     from conformap.render import up_axis
     from conformap.texture import texture_coordinates
-    from conformap.texture.export import png_bytes
+    from conformap.view import report_lines, viewer_page
 
     t = texture_coordinates(m.V, m.F, m.S)
     up = up_axis("auto", None, m.V)[0]
-    page = viewer_page(m.V, m.S, t, map_report(m), up=up, image_png=png_bytes(kit.grid), texture_name="grid",
-                       flat=True, title=title)  # fmt: skip
+    page = viewer_page(m.V, m.F, m.S, uv=t, image=kit.grid, flat=True, title=title,
+                       summary=report_lines(map_report(m)), up=up)  # fmt: skip
     return page.encode("utf-8")
 
 

@@ -16,12 +16,10 @@ from conformap.io.outputs import write_all
 from conformap.job.common import Progress, TextureJob, _say, check_output_path, load_scalars, map_report, read_surface
 from conformap.job.texture import choose_image, pole_map, resolved_up, textured
 from conformap.maps.disk import DiskMap
-from conformap.mesh.projection import front_axis, up_rotation
+from conformap.view import report_lines, viewer_page
 
 #: What the viewer writes.
 VIEW_SUFFIXES = (".html", ".htm")
-#: The flat map's width and height in the viewer, beside the unit sphere.
-FLAT_SIZE = (3.2, 1.6)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -41,24 +39,6 @@ class ViewJob(TextureJob):
         super().__post_init__()
         if self.layout != "latlong":
             raise OptionError("the viewer shows the latlong layout: --layout is not an option of view")
-
-
-def _summary(rep: dict[str, Any]) -> list[str]:
-    """The report's lines the page shows under its title."""
-    d, options = rep["distortion"], rep.get("options") or {}
-    how = rep.get("method", rep.get("target", "conformal"))
-    lines = [f"{how} map" + (f", {options['quality']} preset" if options.get("quality") else "")]
-    if options.get("balance"):
-        lines[0] += f", balance {options['balance']}"
-    if "angle_mean" in d:
-        lines.append(f"angle error: mean {d['angle_mean']:.2f}, max {d['angle_max']:.1f} degrees")
-    if "log_area_mean_abs" in d:
-        lines.append(f"area: mean |log area ratio| {d['log_area_mean_abs']:.3f}")
-    if "length_error" in d:
-        lines.append(f"length: mean relative edge error {d['length_error']:.3f}")
-    if "flipped" in d:
-        lines.append(f"{d['flipped']} flipped triangles")
-    return lines
 
 
 def _read_sphere(path: str, F: np.ndarray, n: int) -> np.ndarray:
@@ -108,71 +88,22 @@ def run_view(job: ViewJob, progress: Progress = None) -> dict[str, Any]:
         image_png, name = _texture_png(job, disk, rep), _texture_name(job)
     page = viewer_page(
         V,
+        F,
         S,
-        t,
-        rep,
-        up=up,
-        image_png=image_png,
+        uv=t,
+        image_png=image_png or b"",
         texture_name=name,
         overlays=loaded,
         shown=None if job.image or job.grid or job.checker or own else "mean curvature",
-        flat=job.flat and not disk,
+        flat=job.flat,
         title=job.title or mf.path.name,
+        summary=report_lines(rep),
+        up=up,
     )
     written = write_all([(job.output, page.encode("utf-8"), "HTML")], keep=tuple(inputs))
-    rep.update(output=[str(p) for p in written], up=up, summary=_summary(rep), viewer_bytes=len(page.encode("utf-8")))
+    size = len(page.encode("utf-8"))
+    rep.update(output=[str(p) for p in written], up=up, summary=report_lines(rep), viewer_bytes=size)
     return rep
-
-
-def viewer_page(
-    V: np.ndarray,
-    S: np.ndarray,
-    t: tx.UVMesh,
-    rep: dict[str, Any],
-    *,
-    up: str,
-    image_png: bytes | None,
-    texture_name: str,
-    overlays: dict[str, np.ndarray] | None = None,
-    shown: str | None = None,
-    flat: bool = False,
-    title: str = "conformap",
-) -> str:
-    """The page of a surface ``V`` (input order), its map ``S`` (a disk's with ``z = 0``), its
-    texture coordinates ``t`` and report ``rep``: coloured by the texture, the mean curvature, the
-    map's distortion (a sphere's) and ``overlays`` (per input vertex), in the ``up`` axis' frame."""
-    from conformap.linalg.laplacian import mean_curvature
-    from conformap.mesh.distortion import vertex_distortion
-    from conformap.view import view_html
-
-    F = _input_faces(t)
-    layers = {"mean curvature": mean_curvature(V, F)}
-    if not np.allclose(S[:, 2], 0):
-        d = vertex_distortion(V, S, F)
-        layers.update({"angle distortion (degrees)": d["angle"], "areal distortion (log2)": d["areal"]})
-    layers.update(overlays or {})
-    R = up_rotation(up)
-    return view_html(
-        t.V,
-        t.F,
-        (S @ R)[t.vertex_map],
-        UV=t.UV,
-        vertex_map=t.vertex_map,
-        image_png=image_png,
-        texture_name=texture_name,
-        overlays={name: v[t.vertex_map] for name, v in layers.items()},
-        flat=_flat(t.UV, R) if flat else None,
-        shown=shown,
-        title=title,
-        summary=_summary(rep),
-        up=R.T @ np.array([0.0, 0.0, 1.0]),
-        front=front_axis(up),
-    )
-
-
-def _input_faces(t: tx.UVMesh) -> np.ndarray:
-    """The faces of ``t`` on the input's vertices (its seam copies taken back)."""
-    return t.vertex_map[t.F]
 
 
 def _own_texture(job: ViewJob, V: np.ndarray) -> tuple[tx.UVMesh, bytes] | None:
@@ -213,11 +144,3 @@ def _texture_name(job: ViewJob) -> str:
     if job.image:
         return str(job.image)
     return "checkerboard" if job.checker else "grid"
-
-
-def _flat(UV: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """The flat latitude/longitude map in the model's frame, facing the front view."""
-    w, h = FLAT_SIZE
-    x, y = (UV[:, 0] - 0.5) * w, (UV[:, 1] - 0.5) * h
-    # in the z-up frame the front view looks from -y: the map in the x-z plane, then turned back
-    return np.c_[x, np.zeros_like(x), y] @ R

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["view_html", "vendor_files", "THREE_VERSION"]
+__all__ = ["view_html", "viewer_page", "write_viewer", "report_lines", "vendor_files", "THREE_VERSION"]
 
 VENDOR = Path(__file__).parent / "vendor"
 
@@ -177,3 +177,152 @@ def view_html(
     for key in ("__TITLE__", "__SUMMARY__", "__IMPORTMAP__", "__VIEWER__", "__DATA__"):
         page = page.replace(key, parts[key])
     return page
+
+
+def report_lines(rep: Mapping) -> list[str]:
+    """The lines of a map's report (:func:`conformap.job.map_report`'s dict) a page shows under its title."""
+    d, options = rep["distortion"], rep.get("options") or {}
+    how = rep.get("method", rep.get("target", "conformal"))
+    lines = [f"{how} map" + (f", {options['quality']} preset" if options.get("quality") else "")]
+    if options.get("balance"):
+        lines[0] += f", balance {options['balance']}"
+    if "angle_mean" in d:
+        lines.append(f"angle error: mean {d['angle_mean']:.2f}, max {d['angle_max']:.1f} degrees")
+    if "log_area_mean_abs" in d:
+        lines.append(f"area: mean |log area ratio| {d['log_area_mean_abs']:.3f}")
+    if "length_error" in d:
+        lines.append(f"length: mean relative edge error {d['length_error']:.3f}")
+    if "flipped" in d:
+        lines.append(f"{d['flipped']} flipped triangles")
+    return lines
+
+
+#: The flat map's width and height in the viewer, beside the unit sphere.
+FLAT_SIZE = (3.2, 1.6)
+
+
+def viewer_page(
+    V: np.ndarray,
+    F: np.ndarray,
+    S: np.ndarray,
+    *,
+    uv=None,
+    image: np.ndarray | None = None,
+    image_png: bytes | None = None,
+    texture_name: str = "grid",
+    overlays: Mapping[str, np.ndarray] | None = None,
+    shown: str | None = None,
+    flat: bool = False,
+    title: str = "conformap",
+    summary: Sequence[str] = (),
+    up: str = "z",
+) -> str:
+    """The page of a surface and its map, as ``conformap view`` writes it: coloured by the texture,
+    the mean curvature, the map's angle and areal distortion (a sphere map's) and ``overlays``.
+
+    Parameters
+    ----------
+    V : (n, 3) float array
+    F : (m, 3) int array
+    S : (n, 3) float array
+        The map: on the unit sphere, or a disk's or plane's ``(u, v, 0)``.
+    uv : UVMesh, optional
+        Texture coordinates (default: :func:`conformap.texture.texture_coordinates` of a sphere
+        map, a disk's own coordinates).
+    image : (h, w, 3) uint8 array, optional
+        The texture (default: the latitude/longitude grid); or ``image_png``, its PNG bytes.
+    texture_name : str
+    overlays : mapping of str to (n,) float arrays, optional
+        More per-vertex values to colour by, by label.
+    shown : str, optional
+        The label of the colouring the page opens with (default: the texture).
+    flat : bool
+        The slider goes on to the flat map (the texture coordinates laid out flat).
+    title : str
+    summary : sequence of str
+        Lines under the title (:func:`report_lines`).
+    up : {"x", "y", "z"}
+        The model's up axis: the views stand it up and the sphere's north points along it.
+
+    Returns
+    -------
+    str, the HTML page
+
+    Examples
+    --------
+    >>> from conformap import gallery, sphere_map
+    >>> V, F = gallery.bumpy_sphere(2)
+    >>> page = viewer_page(V, F, sphere_map(V, F).S, image_png=b"", shown="mean curvature")
+    >>> '"label": "angle distortion (degrees)"' in page
+    True
+    """
+    from conformap.linalg.laplacian import mean_curvature
+    from conformap.mesh.distortion import vertex_distortion
+    from conformap.mesh.projection import front_axis, up_rotation
+    from conformap.texture import UVMesh, texture_coordinates
+
+    V, F, S = np.asarray(V, dtype=float), np.asarray(F), np.asarray(S, dtype=float)
+    disk = bool(np.allclose(S[:, 2], 0))
+    if uv is None:
+        uv = UVMesh(V, F, S[:, :2], np.arange(len(V))) if disk else texture_coordinates(V, F, S)
+    layers = {"mean curvature": mean_curvature(V, F)}
+    if not disk:
+        d = vertex_distortion(V, S, F)
+        layers.update({"angle distortion (degrees)": d["angle"], "areal distortion (log2)": d["areal"]})
+    layers.update(overlays or {})
+    if image_png is None:
+        from conformap.texture import grid_texture
+        from conformap.texture.export import png_bytes
+
+        image_png = png_bytes(grid_texture() if image is None else image)
+    R = up_rotation(up)
+    return view_html(
+        uv.V,
+        uv.F,
+        (S @ R)[uv.vertex_map],
+        UV=uv.UV,
+        vertex_map=uv.vertex_map,
+        image_png=image_png or None,
+        texture_name=texture_name,
+        overlays={name: np.asarray(v, dtype=float)[uv.vertex_map] for name, v in layers.items()},
+        flat=_flat(uv.UV, R) if flat and not disk else None,
+        shown=shown,
+        title=title,
+        summary=summary,
+        up=R.T @ np.array([0.0, 0.0, 1.0]),
+        front=front_axis(up),
+    )
+
+
+def _flat(UV: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """The flat latitude/longitude map in the model's frame, facing the front view."""
+    w, h = FLAT_SIZE
+    x, y = (UV[:, 0] - 0.5) * w, (UV[:, 1] - 0.5) * h
+    # in the z-up frame the front view looks from -y: the map in the x-z plane, then turned back
+    return np.c_[x, np.zeros_like(x), y] @ R
+
+
+def write_viewer(path, V: np.ndarray, F: np.ndarray, S: np.ndarray | None = None, **kw) -> Path:
+    """Write :func:`viewer_page` of a surface to ``path`` (all of it, or nothing); without ``S``,
+    the surface's sphere map (:func:`conformap.sphere_map`) first.
+
+    Parameters
+    ----------
+    path : str or path-like, the ``.html`` file
+    V, F : the surface
+    S : (n, 3) float array, optional, its map
+    **kw : :func:`viewer_page`'s options
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from conformap.io.files import write_bytes
+
+    if S is None:
+        from conformap.maps.sphere import sphere_map
+
+        m = sphere_map(V, F)
+        S = m.S
+        kw.setdefault("summary", report_lines({**m.to_dict(), "distortion": m.distortion()}))
+    return write_bytes(path, viewer_page(V, F, S, **kw).encode("utf-8"), what="HTML")
