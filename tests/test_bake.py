@@ -32,6 +32,22 @@ def test_two_triangles_cover_the_square_once_each_texel():
     assert np.array_equal(again.face, c.face) and np.array_equal(again.bary, c.bary)
 
 
+@pytest.mark.needs("numba")
+@pytest.mark.parametrize("wrap", [True, False])
+def test_the_compiled_rasteriser_draws_the_same_texels(wrap):
+    from conformap.backend import NUMPY, resolve_backend
+
+    backend = resolve_backend()
+    if backend.kernels is None:
+        pytest.skip("CONFORMAP_NUMBA=0: the compiled kernels are off")
+    mf = read_mesh(DATA / "spot.obj")
+    t = _textured(mf.V, mf.F)
+    ours = rasterise(t.UV, t.F, (300, 200), wrap=wrap, backend=NUMPY)
+    compiled = rasterise(t.UV, t.F, (300, 200), wrap=wrap, backend=backend)
+    assert np.array_equal(compiled.face, ours.face) and np.array_equal(compiled.bary, ours.bary)
+    assert ours.covered.mean() > 0.9  # (without wrapping, the date line's copies past u = 1 are cut)
+
+
 def test_a_seam_copy_past_u_1_draws_at_the_left_edge():
     UV = np.array([[0.9, 0.0], [1.1, 0.0], [1.0, 1.0]])
     c = rasterise(UV, np.array([[0, 1, 2]]), (100, 10))

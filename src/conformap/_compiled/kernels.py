@@ -122,6 +122,7 @@ SIGNATURES = {
     "corner_sum_codes": "void(f8[:,::1], i8[:,::1], f8[::1], f8, f8, u8[::1])",
     "first_use": "i8(i8[:,::1], b1[::1], i8[::1])",
     "normal_blocks": "void(f8[:,:,:,::1], f8[:,:,:,::1], f8[:,::1], f8[:,::1], f8[:,::1], f8[:,:,::1])",
+    "rasterise": "void(f8[:,::1], i8[:,::1], i8, i8, b1, f8, i8[::1], f8[:,::1], f8[::1])",
 }
 
 
@@ -474,6 +475,44 @@ def normal_blocks(G, B, r, H, g, U):
             for a in range(4, rows):
                 acc += J[a, i]
             U[f, 1, i] = acc
+
+
+def rasterise(X, F, width, height, wrap, slack, face, bary, best):
+    """:func:`conformap.texture.raster.rasterise` triangle by triangle: ``X`` (k, 2) the texel-index
+    coordinates, into ``face`` (h w,), ``bary`` (h w, 3) and ``best`` (h w,) the deepest cover of
+    each texel (ties: the lower face), the same arithmetic as the numpy code's."""
+    for f in range(F.shape[0]):
+        a, b, c = F[f, 0], F[f, 1], F[f, 2]
+        ax, ay = X[a, 0], X[a, 1]
+        e00, e01 = X[b, 0] - ax, X[c, 0] - ax
+        e10, e11 = X[b, 1] - ay, X[c, 1] - ay
+        det = e00 * e11 - e01 * e10
+        if not abs(det) > 1e-300:
+            continue
+        i00, i01, i10, i11 = e11 / det, -e01 / det, -e10 / det, e00 / det
+        x0 = int(np.ceil(min(ax, X[b, 0], X[c, 0])))
+        x1 = int(np.floor(max(ax, X[b, 0], X[c, 0])))
+        y0 = max(int(np.ceil(min(ay, X[b, 1], X[c, 1]))), 0)
+        y1 = min(int(np.floor(max(ay, X[b, 1], X[c, 1]))), height - 1)
+        if not wrap:
+            x0, x1 = max(x0, 0), min(x1, width - 1)
+        for row in range(y0, y1 + 1):
+            dy = row - ay
+            for col in range(x0, x1 + 1):
+                dx = col - ax
+                l1 = i00 * dx + i01 * dy
+                l2 = i10 * dx + i11 * dy
+                l0 = 1.0 - (l1 + l2)
+                depth = min(l0, min(l1, l2))
+                if depth < -slack:
+                    continue
+                t = row * width + (col % width)
+                if depth > best[t] or (depth == best[t] and f < face[t]):
+                    best[t] = depth
+                    face[t] = f
+                    bary[t, 0] = min(max(l0, 0.0), 1.0)
+                    bary[t, 1] = min(max(l1, 0.0), 1.0)
+                    bary[t, 2] = min(max(l2, 0.0), 1.0)
 
 
 def build_module(outdir: str, name: str) -> None:

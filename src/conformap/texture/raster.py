@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from conformap.backend import Backend, resolve_backend
+
 __all__ = ["TexelCover", "rasterise", "dilate", "margin_sources"]
 
 #: Texel-triangle pairs tested at once (memory: about 80 bytes each).
@@ -58,7 +60,9 @@ class TexelCover:
         return np.where(mask, out, 0.0)
 
 
-def rasterise(UV: np.ndarray, F: np.ndarray, size: tuple[int, int], wrap: bool = True) -> TexelCover:
+def rasterise(
+    UV: np.ndarray, F: np.ndarray, size: tuple[int, int], wrap: bool = True, backend: Backend | None = None
+) -> TexelCover:
     """The triangle under each texel centre of a ``size = (width, height)`` grid.
 
     Parameters
@@ -70,6 +74,9 @@ def rasterise(UV: np.ndarray, F: np.ndarray, size: tuple[int, int], wrap: bool =
     size : (width, height) ints
     wrap : bool
         ``u`` repeats (the latitude/longitude layout); else what lies outside [0, 1] is not drawn.
+    backend : Backend, optional
+        The compiled kernel (the ``fast`` extra) or numpy, the same texels either way (default:
+        :func:`conformap.backend.resolve_backend`'s).
 
     Returns
     -------
@@ -83,9 +90,14 @@ def rasterise(UV: np.ndarray, F: np.ndarray, size: tuple[int, int], wrap: bool =
     (16, [0, 1])
     """
     width, height = int(size[0]), int(size[1])
-    UV, F = np.asarray(UV, dtype=float), np.asarray(F, dtype=np.int64)
+    UV, F = np.asarray(UV, dtype=float), np.ascontiguousarray(F, dtype=np.int64)
     # texel-index coordinates: x = u w - 0.5 (column), y = (1 - v) h - 0.5 (row)
     X = np.stack([UV[:, 0] * width - 0.5, (1.0 - UV[:, 1]) * height - 0.5], axis=1)
+    kernels = (resolve_backend() if backend is None else backend).faces(len(F))
+    if kernels is not None:
+        face, bary, best = np.full(height * width, -1), np.zeros((height * width, 3)), np.full(height * width, -np.inf)
+        kernels.rasterise(X, F, width, height, bool(wrap), EDGE_SLACK, face, bary, best)
+        return TexelCover(face.reshape(height, width), bary.reshape(height, width, 3))
     P = X[F]  # (m, 3, 2)
     lo, hi = np.ceil(P.min(axis=1)).astype(np.int64), np.floor(P.max(axis=1)).astype(np.int64)
     lo[:, 1], hi[:, 1] = np.maximum(lo[:, 1], 0), np.minimum(hi[:, 1], height - 1)
