@@ -34,7 +34,7 @@ def test_two_triangles_cover_the_square_once_each_texel():
 
 @pytest.mark.needs("numba")
 @pytest.mark.parametrize("wrap", [True, False])
-def test_the_compiled_rasteriser_draws_the_same_texels(wrap):
+def test_the_compiled_rasteriser_draws_the_same_texels_and_values(wrap):
     from conformap.backend import NUMPY, resolve_backend
 
     backend = resolve_backend()
@@ -46,6 +46,8 @@ def test_the_compiled_rasteriser_draws_the_same_texels(wrap):
     compiled = rasterise(t.UV, t.F, (300, 200), wrap=wrap, backend=backend)
     assert np.array_equal(compiled.face, ours.face) and np.array_equal(compiled.bary, ours.bary)
     assert ours.covered.mean() > 0.9  # (without wrapping, the date line's copies past u = 1 are cut)
+    for values in (t.V, t.V[:, 1]):  # (and the values there, vectors and scalars)
+        assert np.array_equal(ours.interpolate(values, t.F, NUMPY), ours.interpolate(values, t.F, backend))
 
 
 def test_a_seam_copy_past_u_1_draws_at_the_left_edge():

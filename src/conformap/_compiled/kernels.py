@@ -123,6 +123,7 @@ SIGNATURES = {
     "first_use": "i8(i8[:,::1], b1[::1], i8[::1])",
     "normal_blocks": "void(f8[:,:,:,::1], f8[:,:,:,::1], f8[:,::1], f8[:,::1], f8[:,::1], f8[:,:,::1])",
     "rasterise": "void(f8[:,::1], i8[:,::1], i8, i8, b1, f8, i8[::1], f8[:,::1], f8[::1])",
+    "texel_values": "void(i8[::1], f8[:,::1], i8[:,::1], f8[:,::1], f8[:,::1])",
 }
 
 
@@ -513,6 +514,19 @@ def rasterise(X, F, width, height, wrap, slack, face, bary, best):
                     bary[t, 0] = min(max(l0, 0.0), 1.0)
                     bary[t, 1] = min(max(l1, 0.0), 1.0)
                     bary[t, 2] = min(max(l2, 0.0), 1.0)
+
+
+def texel_values(face, bary, F, values, out):
+    """:meth:`conformap.texture.raster.TexelCover.interpolate` texel by texel: the rows of ``values``
+    (k, c) at each texel of ``face`` (t,) (-1: none, left 0) by its ``bary`` (t, 3), into ``out`` (t, c)."""
+    for t in range(face.shape[0]):
+        f = face[t]
+        if f < 0:
+            continue
+        a, b, c = F[f, 0], F[f, 1], F[f, 2]
+        w0, w1, w2 = bary[t, 0], bary[t, 1], bary[t, 2]
+        for j in range(values.shape[1]):
+            out[t, j] = w0 * values[a, j] + w1 * values[b, j] + w2 * values[c, j]
 
 
 def build_module(outdir: str, name: str) -> None:

@@ -48,16 +48,28 @@ class TexelCover:
         """(height, width) bool: the texels some triangle covers."""
         return self.face >= 0
 
-    def interpolate(self, values: np.ndarray, F: np.ndarray) -> np.ndarray:
+    def interpolate(self, values: np.ndarray, F: np.ndarray, backend: Backend | None = None) -> np.ndarray:
         """Per-vertex ``values`` (k,) or (k, c) at each covered texel, by its barycentric coordinates:
-        (height, width) or (height, width, c), 0 where uncovered."""
+        (height, width) or (height, width, c), 0 where uncovered (a compiled kernel where the
+        backend has one, the same sums)."""
         values = np.asarray(values, dtype=float)
-        f = np.where(self.covered, self.face, 0)
-        corners = values[F[f]]  # (h, w, 3) or (h, w, 3, c)
-        w = self.bary if corners.ndim == 3 else self.bary[..., None]
-        out = (corners * w).sum(axis=2)
-        mask = self.covered if out.ndim == 2 else self.covered[..., None]
-        return np.where(mask, out, 0.0)
+        flat = np.ascontiguousarray(values.reshape(len(values), -1))
+        kernels = (resolve_backend() if backend is None else backend).faces(self.face.size)
+        if kernels is not None:
+            out = np.zeros((self.face.size, flat.shape[1]))
+            face = np.ascontiguousarray(self.face.ravel(), dtype=np.int64)
+            bary = np.ascontiguousarray(self.bary.reshape(-1, 3))
+            kernels.texel_values(face, bary, np.ascontiguousarray(F, dtype=np.int64), flat, out)
+            return out.reshape(self.face.shape + values.shape[1:])
+        covered = self.covered
+        f, w = self.face[covered], self.bary[covered]
+        corners = np.asarray(F)[f]
+        acc = w[:, :1] * flat[corners[:, 0]]
+        for k in (1, 2):  # (a corner at a time: no (texels, 3, c) temporary)
+            acc += w[:, k : k + 1] * flat[corners[:, k]]
+        out = np.zeros(covered.shape + values.shape[1:])
+        out[covered] = acc.reshape((-1,) + values.shape[1:])
+        return out
 
 
 def rasterise(
