@@ -5,8 +5,8 @@ Run: python benchmarks/view.py [MESH ...] [--browser PATH]
 
 MESH is a name in ../shared/meshes (default: all of them). Per mesh: vertices, the page's size in
 MB, the seconds to write it (map included), and the milliseconds from the page's start to its
-first drawn frame (``performance.now()`` when it is ready), median of three loads. Nothing is
-asserted.
+first drawn frame (``performance.now()`` when it is ready), median of three loads: a markdown
+table (the documentation's benchmarks page holds one). Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -31,7 +31,8 @@ def main() -> None:
     from conformap.cli import main as cli
 
     names = args.meshes or sorted(p.stem for p in SHARED.glob("*.obj"))
-    print(f"{'mesh':28s} {'vertices':>9s} {'MB':>6s} {'write s':>8s} {'open ms':>8s}", flush=True)
+    print("| mesh | vertices | page MB | written in s | opened and drawn in ms |", flush=True)
+    print("|---|---|---|---|---|", flush=True)
     with tempfile.TemporaryDirectory() as d, sync_playwright() as p:
         browser = p.chromium.launch(
             executable_path=args.browser, args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
@@ -50,7 +51,7 @@ def main() -> None:
                 page.close()
             vertices = sum(1 for line in (SHARED / f"{name}.obj").open() if line.startswith("v "))
             mb = out.stat().st_size / 1e6
-            print(f"{name:28s} {vertices:9d} {mb:6.1f} {written:8.2f} {statistics.median(opened):8.0f}", flush=True)
+            print(f"| {name} | {vertices} | {mb:.1f} | {written:.2f} | {statistics.median(opened):.0f} |", flush=True)
         browser.close()
 
 
