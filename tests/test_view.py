@@ -88,6 +88,21 @@ def test_write_viewer_maps_the_surface_when_no_map_is_given(tmp_path):
     assert "0 flipped triangles" in path.read_text()
 
 
+@pytest.mark.needs("PIL")
+def test_the_page_turns_the_sphere_up_and_knows_the_maps_own_frame(tmp_path):
+    from conformap.cli import main
+
+    out = tmp_path / "spot.html"
+    assert main(["view", str(DATA / "spot.obj"), "-o", str(out), "--up", "y", "--quality", "fast", "-q"]) == 0
+    d = _data(out.read_text())
+    drawn = _state(d["states"]["sphere"])
+    S = drawn @ np.asarray(d["frame"]).T  # (what a click reads: the map's own point)
+    V = read_mesh(DATA / "spot.obj").V
+    top = int(np.argmax(V[:, 1]))  # (the default north pole: the highest vertex along up)
+    assert S[top, 2] > 1 - 1e-4 and drawn[top, 1] > 1 - 1e-4  # (north in the map, up on the screen)
+    assert d["target"] == "sphere" and d["state_names"] == ["surface", "sphere"]
+
+
 def _torus_file(tmp_path):
     path = tmp_path / "torus.obj"
     write_mesh(path, *gallery.torus())
@@ -226,7 +241,7 @@ def spot_view(browser, tmp_path_factory):
     page, t, m, overlay = _spot_page(image_png=png_bytes(grid_texture()), up=(0, 1, 0), front=(0, 0, 1))
     (folder / "spot view.html").write_text(page, encoding="utf-8")
     opened = Opened(browser, folder / "spot view.html")
-    yield opened, t, overlay
+    yield opened, t, overlay, m
     opened.page.close()
 
 
@@ -253,7 +268,7 @@ def test_the_slider_turns_the_surface_into_a_round_sphere(spot_view):
 
 
 def test_a_click_names_the_vertex_under_the_cursor(spot_view):
-    opened, t, _ = spot_view
+    opened, t, _, m = spot_view
     opened.morph(0)
     rows, cols = np.nonzero(_mesh_pixels(opened.shot(bare=True)))
     opened.page.reload()
@@ -263,12 +278,14 @@ def test_a_click_names_the_vertex_under_the_cursor(spot_view):
     pick = opened.page.locator("#pick")
     vertex, output = int(pick.get_attribute("data-vertex")), int(pick.get_attribute("data-output"))
     assert f"vertex {vertex}" in pick.text_content() and t.vertex_map[output] == vertex
+    latitude = float(re.search(r"latitude (-?[0-9.]+)°", pick.text_content()).group(1))
+    assert latitude == pytest.approx(np.degrees(np.arcsin(m.S[vertex, 2])), abs=0.01)
     sx, sy = opened.page.evaluate(f"window.conformapView.screenOf({output})")
     assert np.hypot(sx - x, sy - y) < 20  # (a corner of the triangle under the cursor)
 
 
 def test_the_colour_bar_gives_the_overlays_range(spot_view):
-    opened, t, overlay = spot_view
+    opened, t, overlay, _ = spot_view
     opened.page.select_option("#colour", "overlay0")
     (lo, hi), _ = colour_range(overlay[t.vertex_map])
     assert float(opened.page.locator("#bar-lo").text_content()) == pytest.approx(lo, rel=1e-3)

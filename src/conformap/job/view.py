@@ -99,6 +99,7 @@ def run_view(job: ViewJob, progress: Progress = None) -> dict[str, Any]:
         title=job.title or mf.path.name,
         summary=report_lines(rep),
         up=up,
+        target=m.target if disk else None,
     )
     written = write_all([(job.output, page.encode("utf-8"), "HTML")], keep=tuple(inputs))
     size = len(page.encode("utf-8"))

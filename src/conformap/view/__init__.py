@@ -87,6 +87,8 @@ def view_html(
     summary: Sequence[str] = (),
     up: Sequence[float] = (0.0, 0.0, 1.0),
     front: Sequence[float] = (0.0, -1.0, 0.0),
+    frame: np.ndarray | None = None,
+    target: str = "sphere",
 ) -> str:
     """The viewer's page for a surface and its map.
 
@@ -117,6 +119,11 @@ def view_html(
         Lines under the title (the map's report).
     up, front : (3,) float
         The model's up axis and the side the first view looks at.
+    frame : (3, 3) float array, optional
+        The rotation ``S`` was turned by (the map's point is ``frame @ s``): a click gives the
+        map's own coordinates (default: the identity).
+    target : {"sphere", "disk", "plane"}
+        What ``S`` lies on: a click gives latitude and longitude on the sphere, else ``(u, v)``.
 
     Returns
     -------
@@ -149,7 +156,9 @@ def view_html(
         "vertices": len(V),
         "input_vertices": int(vertex_map.max()) + 1,
         "states": states,
-        "state_names": list(states),
+        "state_names": ["surface", target if target == "sphere" else f"{target} map", "flat map"][: len(states)],
+        "frame": (np.eye(3) if frame is None else np.asarray(frame, dtype=float)).tolist(),
+        "target": target,
         "faces": _b64(F.astype("<u4")),
         "copies": _b64(vertex_map[len(vertex_map) - _copies(vertex_map) :].astype("<u4")),
         "seams": _b64(_seam_edges(F).astype("<u4")),
@@ -216,6 +225,7 @@ def viewer_page(
     title: str = "conformap",
     summary: Sequence[str] = (),
     up: str = "z",
+    target: str | None = None,
 ) -> str:
     """The page of a surface and its map, as ``conformap view`` writes it: coloured by the texture,
     the mean curvature, the map's angle and areal distortion (a sphere map's) and ``overlays``.
@@ -243,6 +253,8 @@ def viewer_page(
         Lines under the title (:func:`report_lines`).
     up : {"x", "y", "z"}
         The model's up axis: the views stand it up and the sphere's north points along it.
+    target : {"sphere", "disk", "plane"}, optional
+        What the map lies on (default: the sphere, or the disk where ``S`` has ``z = 0``).
 
     Returns
     -------
@@ -291,6 +303,8 @@ def viewer_page(
         summary=summary,
         up=R.T @ np.array([0.0, 0.0, 1.0]),
         front=front_axis(up),
+        frame=R,
+        target=target or ("disk" if disk else "sphere"),
     )
 
 

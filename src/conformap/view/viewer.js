@@ -185,13 +185,17 @@ async function main() {
     const corners = [hit.face.a, hit.face.b, hit.face.c];
     const dist = corners.map((k) => new THREE.Vector3().fromBufferAttribute(position, k).distanceTo(hit.point));
     const k = corners[dist.indexOf(Math.min(...dist))];
-    const s = states[1], x = s[3 * k], y = s[3 * k + 1], z = s[3 * k + 2];
-    const lat = (Math.atan2(z, Math.hypot(x, y)) * 180) / Math.PI, lon = (Math.atan2(y, x) * 180) / Math.PI;
+    // the map's own coordinates: the drawn state turned back into the map's frame (rows of data.frame)
+    const s = states[1], R = data.frame, p = [s[3 * k], s[3 * k + 1], s[3 * k + 2]];
+    const [x, y, z] = R.map((row) => row[0] * p[0] + row[1] * p[1] + row[2] * p[2]);
+    const where = data.target === "sphere"
+      ? [`latitude ${((Math.atan2(z, Math.hypot(x, y)) * 180) / Math.PI).toFixed(2)}°`,
+        `longitude ${((Math.atan2(y, x) * 180) / Math.PI).toFixed(2)}°`]
+      : [`${data.target} (${x.toFixed(4)}, ${y.toFixed(4)})`];
     const figures = Object.values(overlays).map((o) => `${o.label} ${format(o.values[k])}`);
     out.dataset.vertex = String(source[k]);
     out.dataset.output = String(k);
-    out.textContent = [`vertex ${source[k]}`, `latitude ${lat.toFixed(2)}°`, `longitude ${lon.toFixed(2)}°`,
-      ...figures].join(" · ");
+    out.textContent = [`vertex ${source[k]}`, ...where, ...figures].join(" · ");
   }
   let down = null;
   renderer.domElement.addEventListener("pointerdown", (e) => { down = [e.clientX, e.clientY]; });
