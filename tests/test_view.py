@@ -103,6 +103,19 @@ def test_the_page_turns_the_sphere_up_and_knows_the_maps_own_frame(tmp_path):
     assert d["target"] == "sphere" and d["state_names"] == ["surface", "sphere"]
 
 
+def test_an_open_surface_morphs_into_its_disk(tmp_path):
+    from conformap.cli import main
+
+    write_mesh(tmp_path / "face.obj", *gallery.face_patch())
+    out = tmp_path / "face.html"
+    assert main(["view", str(tmp_path / "face.obj"), "-o", str(out), "--flat", "-q"]) == 0
+    d = _data(out.read_text())
+    P = _state(d["states"]["sphere"]) @ np.asarray(d["frame"]).T
+    assert d["target"] == "disk" and d["state_names"] == ["surface", "disk map"]  # (no flat map: it is one)
+    assert np.abs(P[:, 2]).max() < 1e-4 and np.linalg.norm(P[:, :2], axis=1).max() < 1 + 1e-4
+    assert [o["label"] for o in d["overlays"]] == ["mean curvature"]
+
+
 def _torus_file(tmp_path):
     path = tmp_path / "torus.obj"
     write_mesh(path, *gallery.torus())

@@ -79,7 +79,7 @@ def run_view(job: ViewJob, progress: Progress = None) -> dict[str, Any]:
         rep = map_report(m, mf.notes)
         t, _ = textured(V, F, m, job)
         disk = isinstance(m, DiskMap)
-        S = np.c_[m.uv, np.zeros(len(V))] if disk else m.S
+        S = np.asarray(m.P, dtype=float) if disk else m.S
     _say(progress, "viewer")
     own = _own_texture(job, V)
     if own is not None:  # (a textured glTF shows its own texture on its own split vertices)
