@@ -122,7 +122,7 @@ def _torus_file(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("case", ["overlay", "genus", "suffix", "sphere"])
+@pytest.mark.parametrize("case", ["overlay", "twins", "genus", "suffix", "sphere"])
 def test_bad_view_input_is_one_line_and_no_file(tmp_path, capsys, case):
     from conformap.cli import main
 
@@ -131,6 +131,12 @@ def test_bad_view_input_is_one_line_and_no_file(tmp_path, capsys, case):
     if case == "overlay":
         np.save(tmp_path / "short.npy", np.zeros(10))
         args += ["--overlay", str(tmp_path / "short.npy")]
+    elif case == "twins":  # (two overlays the page would name alike)
+        n = len(read_mesh(DATA / "spot.obj").V)
+        for d in ("a", "b"):
+            (tmp_path / d).mkdir()
+            np.save(tmp_path / d / "sulc.npy", np.zeros(n))
+        args += ["--overlay", str(tmp_path / "a" / "sulc.npy"), str(tmp_path / "b" / "sulc.npy")]
     elif case == "genus":
         args[1] = str(_torus_file(tmp_path))
     elif case == "suffix":
@@ -153,11 +159,13 @@ def test_a_sphere_file_is_shown_as_given(tmp_path, capsys):
     write_mesh(tmp_path / "bumpy.obj", V, F)
     write_mesh(tmp_path / "bumpy.sphere.obj", 100 * S + 5, F)  # (any centre and radius)
     out = tmp_path / "view.html"
+    np.save(tmp_path / "height.npy", V[:, 2])
     args = ["view", str(tmp_path / "bumpy.obj"), "--sphere", str(tmp_path / "bumpy.sphere.obj"), "-o", str(out)]
-    assert main(args) == 0
+    assert main([*args, "--overlay", str(tmp_path / "height.npy")]) == 0
     d = _data(out.read_text())
     shown = _state(d["states"]["sphere"])[: len(V)]
     assert np.abs(np.linalg.norm(shown, axis=1) - 1).max() < 1e-3
+    assert d["overlays"][-1]["label"] == "height.npy"  # (an overlay file is named by its name)
 
 
 @pytest.mark.needs("PIL", "trimesh")

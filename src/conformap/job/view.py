@@ -67,7 +67,9 @@ def run_view(job: ViewJob, progress: Progress = None) -> dict[str, Any]:
     _say(progress, "read")
     mf = read_surface(job)
     V, F = np.asarray(mf.V, dtype=float), np.asarray(mf.F)
-    loaded = {p: load_scalars(p, len(V)) for p in job.overlay}
+    loaded = {Path(p).name: load_scalars(p, len(V)) for p in job.overlay}
+    if len(loaded) < len(job.overlay):
+        raise OptionError(f"two overlays have one file name: {', '.join(job.overlay)}; rename one")
     up, _ = resolved_up(job, mf)
     disk = False
     if job.sphere is not None:
