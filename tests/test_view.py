@@ -2,6 +2,7 @@
 Chromium, driven by Playwright through the system's browser) it draws, morphs, picks and labels."""
 
 import base64
+import gzip
 import json
 import os
 import re
@@ -29,7 +30,7 @@ def _data(page: str) -> dict:
 
 
 def _array(b64: str, dtype) -> np.ndarray:
-    return np.frombuffer(base64.b64decode(b64), dtype=dtype)
+    return np.frombuffer(gzip.decompress(base64.b64decode(b64)), dtype=dtype)
 
 
 def _state(s: dict, width: int = 3) -> np.ndarray:

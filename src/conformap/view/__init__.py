@@ -6,7 +6,7 @@ from the surface (centred, scaled into the unit ball) to the sphere map and, whe
 flat latitude/longitude map, each vertex with its texture coordinates and colours. Per-vertex
 arrays travel as base64 of 16-bit quantised positions and texture coordinates (the bounding box's
 65536th: far below a pixel or a texel), 32-bit faces and overlays, and the input vertex of each
-seam copy (the vertices before the copies are the input's, in order). The page has orbit, pan,
+seam copy (the vertices before the copies are the input's, in order), each gzipped. The page has orbit, pan,
 zoom and reset, a slider, the texture or an overlay with a colour bar, wireframe and seam
 toggles, and a click that names the vertex under the cursor with its latitude, longitude and
 overlay values.
@@ -15,6 +15,7 @@ overlay values.
 from __future__ import annotations
 
 import base64
+import gzip
 import html
 import json
 from collections.abc import Mapping, Sequence
@@ -25,6 +26,8 @@ import numpy as np
 __all__ = ["view_html", "viewer_page", "write_viewer", "report_lines", "vendor_files", "THREE_VERSION"]
 
 VENDOR = Path(__file__).parent / "vendor"
+#: gzip's level for the page's arrays: faces shrink to about a third, positions little.
+GZIP_LEVEL = 6
 
 
 def _version() -> str:
@@ -47,7 +50,8 @@ def vendor_files() -> dict[str, Path]:
 
 
 def _b64(a: np.ndarray) -> str:
-    return base64.b64encode(np.ascontiguousarray(a).tobytes()).decode("ascii")
+    """An array's bytes gzipped (the page's browser unpacks them with DecompressionStream), as base64."""
+    return base64.b64encode(gzip.compress(np.ascontiguousarray(a).tobytes(), GZIP_LEVEL, mtime=0)).decode("ascii")
 
 
 def _quantised(P: np.ndarray) -> dict:

@@ -17,8 +17,9 @@ const MAPS = {
 const data = JSON.parse(document.getElementById("conformap-data").textContent);
 
 async function bytes(b64) {
-  const response = await fetch("data:application/octet-stream;base64," + b64);
-  return response.arrayBuffer();
+  // base64 of gzipped bytes: the browser's own fetch and DecompressionStream unpack them
+  const packed = await fetch("data:application/octet-stream;base64," + b64);
+  return new Response(packed.body.pipeThrough(new DecompressionStream("gzip"))).arrayBuffer();
 }
 
 function dequantise(q, lo, hi, width) {
