@@ -17,6 +17,7 @@ from conformap.maps.disk import DiskMap
 from conformap.maps.options import CLI_FIELDS, MapOptions
 from conformap.maps.sphere import SphereMap, SphereMapper
 from conformap.refine.tradeoff import checked_density
+from conformap.texture import LAYOUTS
 
 #: The map options a disk or plane map takes (the rest place the sphere's puncture, poles and gauge).
 DISK_FIELDS = ("quality", "refine_iterations")
@@ -115,8 +116,8 @@ class TextureJob(SurfaceJob):
     layout: str = "latlong"
 
     def __post_init__(self):
-        if self.layout not in ("latlong", "octahedral"):
-            raise OptionError(f"unknown --layout {self.layout}: choose from latlong, octahedral")
+        if self.layout not in LAYOUTS:
+            raise OptionError(f"unknown --layout {self.layout}: choose from {', '.join(LAYOUTS)}")
         if self.layout == "octahedral" and (self.uv_scale != 1 or self.uv_rotate or any(self.uv_shift)):
             raise OptionError(
                 "--uv-scale, --uv-rotate and --uv-shift change a latlong texture: not with --layout octahedral"

@@ -22,6 +22,7 @@ import numpy as np
 
 from conformap._numeric import tangent_frame
 from conformap.mesh.geometry import vertex_normals
+from conformap.texture import LAYOUTS
 from conformap.texture.raster import TexelCover, margin_sources, rasterise
 from conformap.texture.tangents import corner_tangents
 
@@ -201,7 +202,7 @@ def _cover(UV: np.ndarray, F: np.ndarray, size: tuple[int, int], layout: str, bo
     if layout == "latlong":
         return rasterise(UV, F, size)
     if layout != "octahedral":
-        raise ValueError(f"unknown layout {layout!r}: choose from latlong, octahedral")
+        raise ValueError(f"unknown layout {layout!r}: choose from {', '.join(LAYOUTS)}")
     from conformap.texture.octahedral import tiled
 
     UV2, F2, face = tiled(UV, F, border)

@@ -193,7 +193,7 @@ def octahedral_coordinates(F: np.ndarray, S: np.ndarray) -> OctahedralCoordinate
     corners = Q[F]  # (m, 3, 2)
     uu = corners.copy()
     # A triangle within one face of the octahedron is drawn as it is; one across faces takes, for
-    # each corner, the copy of the square (of nine) where the segment from its first corner
+    # each corner, the copy of the square (of nine) where the segment from a reference corner
     # follows the edge on the sphere: its midpoint, taken to the sphere, nearest the arc's.
     octant = (S[F] >= 0) @ np.array([1, 2, 4])
     across = np.flatnonzero((octant != octant[:, :1]).any(axis=1))
@@ -211,14 +211,17 @@ def octahedral_coordinates(F: np.ndarray, S: np.ndarray) -> OctahedralCoordinate
     # (the four corners are one point, the south pole: there the nearest copy in the image)
     nearest = np.argmin(miss + NEAR_WEIGHT * np.linalg.norm(images - c0[None], axis=3), axis=0)  # (j, 3)
     uu[across] = np.take_along_axis(images, nearest[None, ..., None], axis=0)[0]
+    # each triangle then on the copy that puts most of it inside the square
     outside = np.stack([_excess(_tile(uu, k)) for k in range(len(_TILES))], axis=0)  # (9, m)
     best = np.argmin(outside, axis=0)
-    uu = np.take_along_axis(np.stack([_tile(uu, k) for k in range(len(_TILES))]), best[None, :, None, None], axis=0)[0]
-    folded = len(singular_faces(S, F))
+    for k in range(1, len(_TILES)):
+        moved = best == k
+        uu[moved] = _tile(uu[moved], k)
     own = np.abs(uu - corners).max(axis=2) <= 10.0**-UV_ROUND
-    border = BORDER_STEP * max(1.0, float(np.ceil(outside[best, np.arange(len(F))].max(initial=0.0) / BORDER_STEP)))
+    border = BORDER_STEP * max(1.0, float(np.ceil(outside.min(axis=0).max(initial=0.0) / BORDER_STEP)))
     new_F, UV, vertex_map = _split(F, image_uv(Q, border), image_uv(uu, border), own)
-    return OctahedralCoordinates(new_F, UV, vertex_map, int(np.sum(~own.all(axis=1))), folded, border)
+    singular = len(singular_faces(S, F))
+    return OctahedralCoordinates(new_F, UV, vertex_map, int(np.sum(~own.all(axis=1))), singular, border)
 
 
 def _excess(uu: np.ndarray) -> np.ndarray:
