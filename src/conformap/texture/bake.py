@@ -216,9 +216,9 @@ def _tangent_space(cover: TexelCover, F: np.ndarray, T: np.ndarray, own: np.ndar
     of the corners' tangents ``T`` (m, 3, 4) interpolated, made orthogonal to the mesh's own
     interpolated normal ``own``, and the bitangent ``w * cross(own, t)``, as glTF's viewers build it."""
     covered = cover.covered
-    f = np.where(covered, cover.face, 0)
-    t = np.einsum("hwk,hwkc->hwc", cover.bary, T[f][..., :3])
-    w = np.where(np.einsum("hwk,hwk->hw", cover.bary, T[f][..., 3]) < 0, -1.0, 1.0)
+    corners = np.arange(3 * len(F)).reshape(-1, 3)  # (the tangents are per corner: each its own "vertex")
+    tw = cover.interpolate(T.reshape(-1, 4), corners)
+    t, w = tw[..., :3], np.where(tw[..., 3] < 0, -1.0, 1.0)
     t = _unit_rows(t - np.sum(t * own, axis=-1, keepdims=True) * own)
     b = w[..., None] * np.cross(own, t)
     local = np.stack([np.sum(n * t, axis=-1), np.sum(n * b, axis=-1), np.sum(n * own, axis=-1)], axis=-1)

@@ -171,14 +171,13 @@ def textured_files(
         )
     stem = p.with_suffix("")
     files: list[tuple[Path, bytes, str]] = []
+    normals = extra is not None and "normals" in extra  # (glTF stores them where a normal map needs them)
     if suffix == ".glb":
         trimesh = require("trimesh", extra="texture", feature="textured export")
         scene = trimesh.Scene(_trimesh(t, img, p.stem, up, extra))
-        normals = extra is not None and "normals" in extra
         files.append((p, trimesh.exchange.gltf.export_glb(scene, include_normals=normals), "GLB"))
     elif suffix == ".gltf":
         trimesh = require("trimesh", extra="texture", feature="textured export")
-        normals = extra is not None and "normals" in extra
         parts = trimesh.exchange.gltf.export_gltf(
             trimesh.Scene(_trimesh(t, img, p.stem, up, extra)), embed_buffers=True, include_normals=normals
         )
