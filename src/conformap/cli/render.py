@@ -117,12 +117,10 @@ def run(args: argparse.Namespace) -> int:
 def _own_texture(args: argparse.Namespace):
     """The input's own texture, ``(V, F, UV, image)``, where it is a textured glTF and no other texture
     or map was asked for; else None."""
-    from conformap.io import GLTF_SUFFIXES, gltf_texture
+    from conformap.io import gltf_texture
 
     asked = args.map or args.scalar or args.image or args.grid or args.checker
-    if asked or Path(args.input).suffix.lower() not in GLTF_SUFFIXES:
-        return None
-    return gltf_texture(args.input, args.scene_mesh)
+    return None if asked else gltf_texture(args.input, args.scene_mesh)
 
 
 def _render_own_texture(args: argparse.Namespace, own, up: str, progress) -> dict:

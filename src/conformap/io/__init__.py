@@ -206,11 +206,14 @@ def _scene_meshes(p: Path) -> list:
 
 def gltf_texture(path: str | os.PathLike, mesh: str | None = None):
     """The texture a glTF file holds on its mesh: ``(V, F, UV, image)`` as stored (vertices split at
-    seams, placed by the node), or None when the file's mesh has no texture coordinates and image.
+    seams, placed by the node), or None when the file's mesh has no texture coordinates and image,
+    or the file is not glTF (by its suffix, :data:`GLTF_SUFFIXES`).
 
     A scene of several meshes counts only when one of them is textured, or ``mesh`` names it.
     """
     p, found = Path(path), []
+    if p.suffix.lower() not in GLTF_SUFFIXES:
+        return None
     for node, geom, g, V in _scene_meshes(p):
         uv = getattr(g.visual, "uv", None)
         material = getattr(g.visual, "material", None)

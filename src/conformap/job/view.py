@@ -83,11 +83,12 @@ def run_view(job: ViewJob, progress: Progress = None) -> dict[str, Any]:
         disk = isinstance(m, DiskMap)
         S = np.asarray(m.P, dtype=float) if disk else m.S
     _say(progress, "viewer")
+    summary = report_lines(rep)
     own = _own_texture(job, V)
     if own is not None:  # (a textured glTF shows its own texture on its own split vertices)
         t, image_png, name = own[0], own[1], "the file's own texture"
     else:
-        image_png, name = _texture_png(job, disk, rep), _texture_name(job)
+        image_png, name = _texture_png(job, disk, rep)
     page = viewer_page(
         V,
         F,
@@ -99,24 +100,21 @@ def run_view(job: ViewJob, progress: Progress = None) -> dict[str, Any]:
         shown=None if job.image or job.grid or job.checker or own else "mean curvature",
         flat=job.flat,
         title=job.title or mf.path.name,
-        summary=report_lines(rep),
+        summary=summary,
         up=up,
         target=m.target if disk else None,
-    )
-    written = write_all([(job.output, page.encode("utf-8"), "HTML")], keep=tuple(inputs))
-    size = len(page.encode("utf-8"))
-    rep.update(output=[str(p) for p in written], up=up, summary=report_lines(rep), viewer_bytes=size)
+    ).encode("utf-8")
+    written = write_all([(job.output, page, "HTML")], keep=tuple(inputs))
+    rep.update(output=[str(p) for p in written], up=up, summary=summary, viewer_bytes=len(page))
     return rep
 
 
 def _own_texture(job: ViewJob, V: np.ndarray) -> tuple[tx.UVMesh, bytes] | None:
     """A textured glTF's own texture (where no texture option is given): its split vertices as a
     UVMesh onto ``V`` (the reader merged them by exact position) and its image as PNG; else None."""
-    from conformap.io import GLTF_SUFFIXES, gltf_texture
+    from conformap.io import gltf_texture
 
-    if job.image or job.grid or job.checker or Path(job.input).suffix.lower() not in GLTF_SUFFIXES:
-        return None
-    own = gltf_texture(job.input, job.scene_mesh)
+    own = None if job.image or job.grid or job.checker else gltf_texture(job.input, job.scene_mesh)
     if own is None:
         return None
     Vs, Fs, UV, img = own
@@ -129,21 +127,13 @@ def _own_texture(job: ViewJob, V: np.ndarray) -> tuple[tx.UVMesh, bytes] | None:
     return tx.UVMesh(np.asarray(Vs, dtype=float), Fs, UV, vertex_map), png_bytes(img)
 
 
-def _texture_png(job: ViewJob, square: bool, rep: dict) -> bytes | None:
-    """The job's image as PNG, or None (with a note) where Pillow is missing."""
+def _texture_png(job: ViewJob, square: bool, rep: dict) -> tuple[bytes | None, str]:
+    """The job's image as PNG (the grid unless an image or the checkerboard is asked for) and its
+    name; no image (with a note) where Pillow is missing."""
     if installed("PIL.Image") is None:
         rep["notes"].append("no texture in the viewer: Pillow is missing (pip install 'conformap[texture]')")
-        return None
+        return None, "no texture"
     from conformap.texture.export import png_bytes
 
-    if job.image or job.checker:
-        img, _ = choose_image(job, square=square)
-    else:
-        img = tx.grid_texture()
-    return png_bytes(img)
-
-
-def _texture_name(job: ViewJob) -> str:
-    if job.image:
-        return str(job.image)
-    return "checkerboard" if job.checker else "grid"
+    img, name = choose_image(job, square=square) if job.image or job.checker else (tx.grid_texture(), "grid")
+    return png_bytes(img), name
