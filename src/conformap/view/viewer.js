@@ -117,8 +117,8 @@ async function main() {
       const ux = p[b] - p[a], uy = p[b + 1] - p[a + 1], uz = p[b + 2] - p[a + 2];
       const vx = p[c] - p[a], vy = p[c + 1] - p[a + 1], vz = p[c + 2] - p[a + 2];
       const nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
-      for (const k of [faces[f], faces[f + 1], faces[f + 2]]) {
-        const w = 3 * source[k];
+      for (let j = f; j < f + 3; j++) {
+        const w = 3 * source[faces[j]];
         welded[w] += nx; welded[w + 1] += ny; welded[w + 2] += nz;
       }
     }
