@@ -6,6 +6,8 @@ import argparse
 
 import numpy as np
 
+from conformap.cli._options import add_density_option, add_map_options
+
 
 def add_image_args(p: argparse.ArgumentParser, *, scalar: bool = False, layout: bool = False) -> None:
     g = p.add_mutually_exclusive_group()
@@ -42,6 +44,15 @@ def _finite(text: str) -> float:
     if not np.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return value
+
+
+def add_upright_map_args(p: argparse.ArgumentParser) -> None:
+    """The map options of a command that maps with the poles upright (texture, bake, render, view:
+    :func:`conformap.job.pole_map`): the north pole by default the highest vertex along ``--up``,
+    ``--density`` and ``--up``."""
+    add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
+    add_density_option(p)
+    add_up_arg(p)
 
 
 def add_up_arg(p: argparse.ArgumentParser, purpose: str = "for the views and the default pole") -> None:

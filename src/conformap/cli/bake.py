@@ -6,14 +6,12 @@ from __future__ import annotations
 import argparse
 
 from conformap.cli._options import (
-    add_density_option,
-    add_map_options,
     add_scene_mesh_arg,
     add_surface_options,
     job_from_args,
 )
 from conformap.cli._report import Progress, add_progress_args, print_map_report
-from conformap.cli._texture import add_image_args, add_up_arg
+from conformap.cli._texture import add_image_args, add_upright_map_args
 from conformap.io import READABLE
 from conformap.job import BakeJob, run_bake
 from conformap.job.bake import LAYERS
@@ -73,9 +71,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plain", action="store_true", help="light a white surface, not the texture")
     p.add_argument("--mask", action="store_true", help="also write OUT.mask.png: the texels a triangle covers, white")
     add_image_args(p, layout=True)
-    add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
-    add_density_option(p)
-    add_up_arg(p)
+    add_upright_map_args(p)
     add_surface_options(p, pieces=False)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     add_progress_args(p)

@@ -12,14 +12,12 @@ from pathlib import Path
 
 from conformap._ranges import image_size
 from conformap.cli._options import (
-    add_density_option,
-    add_map_options,
     add_scene_mesh_arg,
     add_surface_options,
     job_from_args,
 )
 from conformap.cli._report import Progress, add_progress_args, print_map_report
-from conformap.cli._texture import add_image_args, add_up_arg
+from conformap.cli._texture import add_image_args, add_upright_map_args
 from conformap.io import READABLE
 from conformap.io.files import json_text
 from conformap.job import (
@@ -59,9 +57,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help="output PNG")
     add_image_args(p, scalar=True)
-    add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
-    add_density_option(p)
-    add_up_arg(p)
+    add_upright_map_args(p)
     add_surface_options(p, pieces=False)
     p.add_argument("--view", type=parse_view, nargs="+", default=["front"], help="views (default: front)")
     p.add_argument(

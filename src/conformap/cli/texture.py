@@ -10,14 +10,12 @@ from __future__ import annotations
 import argparse
 
 from conformap.cli._options import (
-    add_density_option,
-    add_map_options,
     add_scene_mesh_arg,
     add_surface_options,
     job_from_args,
 )
 from conformap.cli._report import Progress, add_progress_args, print_map_report
-from conformap.cli._texture import add_image_args, add_up_arg
+from conformap.cli._texture import add_image_args, add_upright_map_args
 from conformap.io import READABLE
 from conformap.job import TextureJob, run_texture
 from conformap.texture.export import TEXTURED_FORMATS
@@ -32,9 +30,7 @@ def add_args(p: argparse.ArgumentParser) -> None:
     add_scene_mesh_arg(p)
     p.add_argument("-o", "--output", required=True, help=f"output ({', '.join(TEXTURED_FORMATS)})")
     add_image_args(p, layout=True)
-    add_map_options(p, north_default="the highest vertex (along --up)", aliases=True)
-    add_density_option(p)
-    add_up_arg(p)
+    add_upright_map_args(p)
     p.add_argument(
         "--keep-attributes",
         action="store_true",
