@@ -26,6 +26,10 @@ def _bijective(m):
     assert np.abs(np.linalg.norm(m.S, axis=1) - 1).max() < 1e-12
 
 
+def _area(figures):
+    return figures["log_area_mean_abs"]
+
+
 def test_balance_0_is_the_conformal_map_to_the_bit(spot):
     m = sphere_map(*spot, quality="fast")
     assert np.array_equal(sphere_map(*spot, quality="fast", balance=0).S, m.S)
@@ -199,7 +203,7 @@ def test_the_shipped_spot_is_the_test_file():
     assert np.array_equal(V, mf.V) and np.array_equal(F, mf.F)
 
 
-def test_a_trade_that_leaves_more_area_error_is_not_kept():
+def test_a_coarse_prism_keeps_the_lesser_area_error_at_every_balance():
     # (../shared/meshes/cube.obj: a square prism, nearly authalic already; the descent evens the
     # det-based areas, which part from the chord areas on these large triangles)
     V = np.array(
@@ -207,7 +211,12 @@ def test_a_trade_that_leaves_more_area_error_is_not_kept():
     )
     F = np.array([[0, 1, 2], [7, 4, 0], [4, 5, 1], [5, 6, 2], [3, 2, 6], [6, 5, 4], [2, 3, 0], [0, 3, 7], [1, 0, 4],
                   [2, 1, 5], [6, 7, 3], [4, 7, 6]])  # fmt: skip
-    m0, m1 = sphere_map(V, F), sphere_map(V, F, balance=1)
-    step = m1.steps[-1]
-    assert step.name == "balance" and step.after["log_area_mean_abs"] > step.before["log_area_mean_abs"]
-    assert not step.kept and np.array_equal(m1.S, m0.S)
+    for balance in (0.5, 1.0):
+        m = sphere_map(V, F, balance=balance)
+        _bijective(m)
+        step = m.steps[-1]
+        kept = step.after["log_area_mean_abs"] < step.before["log_area_mean_abs"]
+        assert step.name == "balance" and step.kept == kept
+        assert m.distortion()["log_area_mean_abs"] == pytest.approx(
+            min(step.before, step.after, key=_area)["log_area_mean_abs"]
+        )

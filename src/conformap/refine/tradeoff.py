@@ -44,8 +44,13 @@ RATIO_HIGH = 30.0
 #: end of this band of the goal, halved after one below its lower end.
 AIM_BAND = (0.75, 0.95)
 AIM_GROWTH = 2.0
-#: Balance 1 aims at no area error, from this weight (doubled each step up to :data:`RATIO_HIGH`).
-FULL_START = 0.1
+#: Balance 1 aims at no area error, from this weight (doubled each step up to :data:`RATIO_FULL`),
+#: and keeps the least area error it meets: it stops once that is below :data:`AREA_TOL`, or after
+#: :data:`STALL` steps that do not lower it.
+FULL_START = 0.3
+RATIO_FULL = 300.0
+AREA_TOL = 0.02
+STALL = 3
 #: Levenberg-Marquardt damping, a share of the normal matrix's diagonal.
 DAMPING = 1e-4
 #: A step that lowers the objective by less than this fraction ends the descent.
@@ -298,41 +303,57 @@ def trade_angle_for_area(
     E0 = E = _objective(s, scaled(ratio))
     fixed = np.zeros(0, dtype=np.int64) if fixed is None else np.asarray(fixed, dtype=np.int64)
     normal = _NormalEquations(F, len(P), fixed, resolve_backend() if backend is None else backend)
+    high = RATIO_FULL if balance == 1 else RATIO_HIGH
+    best, since = s, 0  # (balance 1: the least area error met, and the steps since)
     stopped, it = "iterations", 0
     for it in range(1, iterations + 1):
         ws = scaled(ratio)
-        D, t, found = normal.step(s, ws), 1.0, None
-        for _ in range(HALVINGS):
-            Q = s.P + t * D
-            Q /= np.linalg.norm(Q, axis=1, keepdims=True)
-            Q[fixed] = s.P[fixed]  # (unmoved, not renormalised)
-            q = _state(Q, F, target)
-            E2 = np.inf if q is None else _objective(q, ws)
-            if E2 < E:
-                found = q
-                break
-            t *= 0.5
+        found, E2 = _line_search(s, normal.step(s, ws), E, ws, F, fixed, target)
         if found is None:
             stopped, it = "blocked", it - 1
             break
         s, gain, E = found, (E - E2) / E, E2
+        if balance == 1:
+            best, since = (s, 0) if s.chord < best.chord else (best, since + 1)
+            if best.chord < AREA_TOL or since >= STALL:
+                stopped = "converged"
+                break
         if goal is not None:
-            a = s.chord
-            new = (
-                ratio * AIM_GROWTH
-                if a > goal * AIM_BAND[1]
-                else ratio / AIM_GROWTH
-                if a < goal * AIM_BAND[0]
-                else ratio
-            )
-            new = min(max(new, RATIO_LOW), RATIO_HIGH)
+            new = _next_ratio(ratio, s.chord, goal, high)
             if new != ratio:
                 ratio, E = new, _objective(s, scaled(new))
                 continue
         if gain < TRADE_RTOL:
             stopped = "converged"
             break
-    return s.P, TradeInfo(it, E0, E, stopped, time.perf_counter() - t0)
+    s = best if balance == 1 else s
+    return s.P, TradeInfo(it, E0, _objective(s, scaled(ratio)), stopped, time.perf_counter() - t0)
+
+
+def _line_search(s: _State, D: np.ndarray, E: float, ws, F: np.ndarray, fixed: np.ndarray, target: _Targets):
+    """The first of the step ``D``'s halvings that lowers the objective below ``E`` (no triangle flipped),
+    and its objective; ``(None, E)`` if none does."""
+    t = 1.0
+    for _ in range(HALVINGS):
+        Q = s.P + t * D
+        Q /= np.linalg.norm(Q, axis=1, keepdims=True)
+        Q[fixed] = s.P[fixed]  # (unmoved, not renormalised)
+        q = _state(Q, F, target)
+        E2 = np.inf if q is None else _objective(q, ws)
+        if E2 < E:
+            return q, E2
+        t *= 0.5
+    return None, E
+
+
+def _next_ratio(ratio: float, area: float, goal: float, high: float) -> float:
+    """The area rows' next weight: raised while ``area`` is above the goal's band, lowered below it."""
+    new = ratio
+    if area > goal * AIM_BAND[1]:
+        new = ratio * AIM_GROWTH
+    elif area < goal * AIM_BAND[0]:
+        new = ratio / AIM_GROWTH
+    return min(max(new, RATIO_LOW), high)
 
 
 def checked_density(density, n: int) -> np.ndarray:
