@@ -20,7 +20,9 @@ Two steps fix that, both working on the sphere positions directly:
   squared error, e.g. by :func:`mean_error_loss` to lower the mean error itself.
 
 :func:`trade_angle_for_area` goes the other way, from a bijective map towards equal areas by
-Gauss-Newton steps on the angle and log-area errors together (the paper's 5.3).
+Gauss-Newton steps on the angle and log-area errors together (the paper's 5.3);
+:func:`stretch_to_area`'s stretch-energy steps bring a conformal map near equal areas first for
+the authalic end.
 """
 
 from conformap.refine.descent import RefineInfo, refine_angles
@@ -29,6 +31,7 @@ from conformap.refine.flips import RepairInfo, repair_flips
 from conformap.refine.polish import PolishInfo, polish_worst
 from conformap.refine.preconditioner import PreconditionerSlot
 from conformap.refine.spaces import SPHERE, PatchSpace, SphereSpace
+from conformap.refine.stretch import StretchInfo, stretch_to_area
 from conformap.refine.tradeoff import TradeInfo, trade_angle_for_area
 
 __all__ = [
@@ -47,4 +50,6 @@ __all__ = [
     "SPHERE",
     "TradeInfo",
     "trade_angle_for_area",
+    "StretchInfo",
+    "stretch_to_area",
 ]
