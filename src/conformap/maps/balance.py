@@ -17,7 +17,7 @@ from conformap.maps.gauge import MedianGauge, PoleGauge, _rotated
 from conformap.maps.steps import Step, StepKind
 from conformap.mesh.distortion import flipped_faces, length_error
 from conformap.refine.stretch import stretch_to_area
-from conformap.refine.tradeoff import checked_density, trade_angle_for_area
+from conformap.refine.tradeoff import area_shares, trade_angle_for_area
 
 __all__ = ["balance_stage", "STRETCH_STEPS"]
 
@@ -58,9 +58,7 @@ def balance_stage(
         fixed = np.array([*north, gauge.south])
     start, stretch = S, None
     if balance == 1:
-        share = ctx.face_areas
-        if density is not None:
-            share = share * checked_density(density, len(ctx.V))[ctx.F].mean(axis=1)
+        share = area_shares(ctx.face_areas, ctx.F, len(ctx.V), density)
         factor = None if ctx.solver is None else ctx.solver.factor
         start, stretch = stretch_to_area(
             ctx.F, S, share, STRETCH_STEPS, fixed=fixed, pattern=ctx.pattern, factor=factor, backend=ctx.backend

@@ -33,7 +33,7 @@ from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.geometry import face_areas
 from conformap.refine.energies import _corner_terms
 
-__all__ = ["TradeInfo", "trade_angle_for_area", "RATIO_LOW", "RATIO_HIGH"]
+__all__ = ["TradeInfo", "trade_angle_for_area", "area_shares", "RATIO_LOW", "RATIO_HIGH"]
 
 #: The least and the most weight of the log-area rows over the angle rows' (per row, radians
 #: against log units); balance 1 is the most.
@@ -287,7 +287,7 @@ def trade_angle_for_area(
     if w[1] == 0 and w[2] == 0:
         return P, TradeInfo(0, 0.0, 0.0, "balance 0", time.perf_counter() - t0)
     m = len(F)
-    share = face_areas(V, F) if density is None else face_areas(V, F) * checked_density(density, len(V))[F].mean(axis=1)
+    share = area_shares(face_areas(V, F), F, len(V), density)
     log_length = None
     if w[2] > 0:
         E = [V[F[:, (k + 1) % 3]] - V[F[:, k]] for k in range(3)]
@@ -326,8 +326,8 @@ def trade_angle_for_area(
         if gain < TRADE_RTOL:
             stopped = "converged"
             break
-    s = best if balance == 1 else s
-    return s.P, TradeInfo(it, E0, _objective(s, scaled(ratio)), stopped, time.perf_counter() - t0)
+    s, E = (best, _objective(best, scaled(ratio))) if balance == 1 else (s, E)
+    return s.P, TradeInfo(it, E0, E, stopped, time.perf_counter() - t0)
 
 
 def _line_search(s: _State, D: np.ndarray, E: float, ws, F: np.ndarray, fixed: np.ndarray, target: _Targets):
@@ -354,6 +354,12 @@ def _next_ratio(ratio: float, area: float, goal: float, high: float) -> float:
     elif area < goal * AIM_BAND[0]:
         new = ratio / AIM_GROWTH
     return min(max(new, RATIO_LOW), high)
+
+
+def area_shares(areas: np.ndarray, F: np.ndarray, n: int, density=None) -> np.ndarray:
+    """The area each triangle should get, in proportion: its ``areas`` entry times the mean of its
+    vertices' ``density`` (checked), or ``areas`` itself without one."""
+    return areas if density is None else areas * checked_density(density, n)[F].mean(axis=1)
 
 
 def checked_density(density, n: int) -> np.ndarray:
