@@ -47,6 +47,22 @@ def test_more_balance_is_less_area_error_and_every_map_stays_bijective(path):
     assert max(areas) < area0 and areas[-1] == min(areas) and areas[-1] < 0.1 * area0
 
 
+def test_the_normal_equations_pattern_is_the_sorted_pairs_of_every_face():
+    from conformap.linalg.laplacian import LowerPattern
+    from conformap.refine.tradeoff import _block_pattern
+
+    mf = read_mesh(DATA / "spot.obj")
+    F, n = mf.F, len(mf.V)
+    pairs = np.triu_indices(6)
+    dof = (2 * F[:, :, None] + np.arange(2)).reshape(len(F), 6)
+    i, j = dof[:, pairs[0]].ravel(), dof[:, pairs[1]].ravel()
+    keys, slot = np.unique(np.minimum(i, j) * 2 * n + np.maximum(i, j), return_inverse=True)
+    indptr, indices, slots = _block_pattern(F, n, LowerPattern(F, n), pairs)
+    assert np.array_equal(indices, keys % (2 * n))
+    assert np.array_equal(indptr, np.searchsorted(keys // (2 * n), np.arange(2 * n + 1)))
+    assert np.array_equal(slots.ravel(), slot.ravel())
+
+
 @pytest.mark.needs("numba")
 def test_the_compiled_blocks_are_numpys():
     import dataclasses

@@ -157,6 +157,10 @@ class LowerPattern:
         indices[slot] = ur
         self.indices, self.indptr = indices, indptr.astype(np.int32)
 
+    def edge_slots(self) -> np.ndarray:
+        """(m, 3): where in ``indices`` each face's edge opposite corner k sits (its lower entry)."""
+        return self._edge.reshape(3, -1).T
+
     def lower(self, w: np.ndarray, shift: float = 0.0) -> sp.csc_matrix:
         """The lower triangle of ``edge_weight_laplacian(F, w, n)``, its diagonal times ``1 + shift``."""
         w = np.asarray(w, dtype=float).T.ravel()

@@ -63,9 +63,8 @@ def balance_stage(
         start, stretch = stretch_to_area(
             ctx.F, S, share, STRETCH_STEPS, fixed=fixed, pattern=ctx.pattern, factor=factor, backend=ctx.backend
         )
-    T, info = trade_angle_for_area(
-        ctx.V, ctx.F, start, balance, fixed=fixed, density=density, iterations=iterations, backend=ctx.backend
-    )
+    kw = {"fixed": fixed, "density": density, "iterations": iterations, "pattern": ctx.pattern, "backend": ctx.backend}
+    T, info = trade_angle_for_area(ctx.V, ctx.F, start, balance, **kw)
     t0 = time.perf_counter()
     if isinstance(gauge, PoleGauge):
         T = _meridian_back(T, gauge.meridian)

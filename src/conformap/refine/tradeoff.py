@@ -29,6 +29,7 @@ from conformap._exceptions import OptionError
 from conformap._numeric import cross_rows, dot_rows, tangent_frame
 from conformap.backend import Backend, resolve_backend
 from conformap.linalg.factor import SPDFactor
+from conformap.linalg.laplacian import LowerPattern
 from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.geometry import face_areas
 from conformap.refine.energies import _corner_terms
@@ -152,19 +153,14 @@ class _NormalEquations:
     pattern laid out once; the sparse Cholesky's analysis is kept for every later step (CHOLMOD
     refactorises the numbers alone). ``fixed`` vertices do not move."""
 
-    def __init__(self, F: np.ndarray, n: int, fixed: np.ndarray, backend: Backend):
+    def __init__(self, F: np.ndarray, n: int, fixed: np.ndarray, backend: Backend, pattern: LowerPattern):
         self.F, self.n, self.cholesky, self.kernels = F, n, backend.cholesky, backend.faces(len(F))
         self.free = np.ones(n)
         self.free[fixed] = 0.0
-        dof = (2 * F[:, :, None] + np.arange(2)).reshape(len(F), 6)
-        self.pairs = np.triu_indices(6)  # (a face's 21 pairs of its six unknowns, each in the lower triangle)
-        i, j = dof[:, self.pairs[0]].ravel(), dof[:, self.pairs[1]].ravel()
-        size = 2 * n
-        keys, self.slot = np.unique(np.minimum(i, j) * size + np.maximum(i, j), return_inverse=True)
-        self.indices = keys % size
-        self.indptr = np.searchsorted(keys // size, np.arange(size + 1))
+        self.dof = (2 * F[:, :, None] + np.arange(2)).reshape(len(F), 6)
+        self.pairs = np.triu_indices(6)  # (a face's 21 pairs of its six unknowns)
+        self.indptr, self.indices, self.slot = _block_pattern(F, n, pattern, self.pairs)
         self.diagonal = self.indptr[:-1]  # (each column's first row, in the lower triangle, is its own)
-        self.dof = dof
         self.factor = None
 
     def step(self, s: _State, w: tuple[float, float, float]) -> np.ndarray:
@@ -175,7 +171,7 @@ class _NormalEquations:
         B = np.stack([e1[self.F], e2[self.F]], axis=2)  # (m, 3 corners, 2, 3)
         H, g, U = _blocks(G, B, r, self.pairs, self.kernels)
         size = 2 * self.n
-        data = np.bincount(self.slot, weights=H.ravel(), minlength=len(self.indices))
+        data = np.bincount(self.slot.ravel(), weights=H.ravel(), minlength=len(self.indices))
         d = data[self.diagonal]
         data[self.diagonal] += DAMPING * d + 1e-12 * d.mean() + (d == 0)  # (a fixed point's empty column: 1)
         L = sp.csc_matrix((data, self.indices, self.indptr), shape=(size, size))
@@ -204,6 +200,41 @@ class _NormalEquations:
         return Ab + AU @ np.linalg.solve(np.eye(U.shape[1]) - U.T @ AU, U.T @ Ab)
 
 
+def _block_pattern(F: np.ndarray, n: int, pattern: LowerPattern, pairs) -> tuple[np.ndarray, ...]:
+    """The lower triangle's pattern (CSC) of a matrix on each vertex's two tangent unknowns
+    (``2 v``, ``2 v + 1``) with the mesh's vertex ``pattern`` in 2 x 2 blocks, and each face's
+    slot (m, 21) for the ``pairs`` of its six unknowns. A vertex column's rows ``[v, i, j, ...]``
+    become ``[2v, 2v + 1, 2i, 2i + 1, ...]`` in column ``2v`` and ``[2v + 1, 2i, 2i + 1, ...]`` in
+    ``2v + 1``, so every slot follows from the vertex pattern's, with no sort."""
+    ip, ix = pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64)
+    off = np.diff(ip) - 1  # (each vertex column's rows below the diagonal)
+    indptr = np.zeros(2 * n + 1, dtype=np.int64)
+    indptr[1::2], indptr[2::2] = 2 + 2 * off, 1 + 2 * off
+    indptr = np.cumsum(indptr)
+    even, odd = indptr[:-1:2], indptr[1::2]
+    v = np.arange(n)
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    indices[even], indices[even + 1], indices[odd] = 2 * v, 2 * v + 1, 2 * v + 1
+    col = np.repeat(v, np.diff(ip))
+    below = np.flatnonzero(np.arange(len(ix)) != ip[col])
+    k = below - ip[col[below]] - 1
+    for start in (even + 2, odd + 1):
+        at = start[col[below]] + 2 * k
+        indices[at], indices[at + 1] = 2 * ix[below], 2 * ix[below] + 1
+    slots, edge = np.empty((len(F), len(pairs[0])), dtype=np.int64), pattern.edge_slots()
+    for p, (a, b) in enumerate(zip(*pairs, strict=True)):
+        ka, kb, ca, cb = a // 2, b // 2, a % 2, b % 2
+        if ka == kb:  # (a vertex's own 2 x 2 block: (0, 0), (1, 0), (1, 1))
+            slots[:, p] = (even if ca == 0 else odd)[F[:, ka]] + (cb - ca if ca == 0 else 0)
+            continue
+        va, vb = F[:, ka], F[:, kb]
+        first = va < vb
+        vc, cc, cr = np.where(first, va, vb), np.where(first, ca, cb), np.where(first, cb, ca)
+        at = edge[:, 3 - ka - kb] - ip[vc] - 1
+        slots[:, p] = np.where(cc == 0, even[vc] + 2, odd[vc] + 1) + 2 * at + cr
+    return indptr, indices, slots
+
+
 def _blocks(G: np.ndarray, B: np.ndarray, r: np.ndarray, pairs, kernels) -> tuple[np.ndarray, ...]:
     """Each face's share of ``J^T J`` (m, 21: the upper triangle of its 6 x 6 block), of ``J^T r``
     (m, 6) and its area row and summed length rows (m, 2, 6): the compiled kernel's, or numpy's."""
@@ -228,6 +259,7 @@ def trade_angle_for_area(
     fixed: np.ndarray | None = None,
     density: np.ndarray | None = None,
     iterations: int = 60,
+    pattern: LowerPattern | None = None,
     backend: Backend | None = None,
 ) -> tuple[np.ndarray, TradeInfo]:
     """Move a bijective sphere map towards equal areas, ``balance`` from 0 (as it is) to 1.
@@ -254,6 +286,8 @@ def trade_angle_for_area(
         vertices' (default uniform).
     iterations : int
         Gauss-Newton steps at most.
+    pattern : LowerPattern, optional
+        The mesh's Laplacian pattern, where the caller has it (the normal equations' follows from it).
     backend : Backend, optional
         Whose sparse Cholesky the steps use (default the environment's).
 
@@ -302,7 +336,8 @@ def trade_angle_for_area(
 
     E0 = E = _objective(s, scaled(ratio))
     fixed = np.zeros(0, dtype=np.int64) if fixed is None else np.asarray(fixed, dtype=np.int64)
-    normal = _NormalEquations(F, len(P), fixed, resolve_backend() if backend is None else backend)
+    pattern = LowerPattern(F, len(P)) if pattern is None else pattern
+    normal = _NormalEquations(F, len(P), fixed, resolve_backend() if backend is None else backend, pattern)
     high = RATIO_FULL if balance == 1 else RATIO_HIGH
     best, since = s, 0  # (balance 1: the least area error met, and the steps since)
     stopped, it = "iterations", 0
