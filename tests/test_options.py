@@ -30,6 +30,17 @@ def test_quality_sets_the_budget_unless_one_is_given():
     assert o.quality == "fast" and o.refine_iterations == 19
 
 
+def test_balance_1_refines_its_start_as_fast_does_unless_a_budget_is_given():
+    # (its stretch-energy steps replace the start's angles: a longer refinement would be lost)
+    for q in ("fast", "balanced", "best"):
+        o = MapOptions(quality=q, balance=1)
+        assert o.quality == q and o.refine_preset == "fast" and refine_schedule(o) == {"angle": 4}
+    assert MapOptions(balance=0.5).refine_preset == "balanced" and MapOptions(balance=0.5).refine_iterations == 50
+    o = MapOptions(balance=1, refine_iterations=30)
+    assert o.refine_iterations == 30 and refine_schedule(o) == {"angle": 30}
+    assert o.replace(balance=0).refine_iterations == 50 and MapOptions().refine_preset == "balanced"
+
+
 @pytest.mark.parametrize(
     "kw, match",
     [

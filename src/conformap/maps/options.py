@@ -85,7 +85,9 @@ class MapOptions:
         pass in :data:`QUALITY_STEPS` (``fast`` 4 steps in all, in one pass, ``balanced`` 50,
         ``best`` 250; with ``normalize="area"`` 19, 70, 350), then the worst-corner polish
         (:func:`conformap.refine.polish_worst`: up to its own 20 steps on the patches around
-        corners off by more than 40 degrees, not counted here). Not for ``"paper"``.
+        corners off by more than 40 degrees, not counted here). At balance 1 the conformal start
+        is refined as ``fast`` refines (the stretch-energy steps replace its angles) and the
+        quality gives the trade's steps. Not for ``"paper"``.
     refine_iterations : int, optional
         Most refinement steps over the whole mesh in all (``"conformal"`` only), instead of the
         quality's; 0 skips refinement, the polish too.
@@ -128,8 +130,8 @@ class MapOptions:
         self._check_poles()
         if self.literal_orientation and conformal:
             raise OptionError("literal_orientation is only for method='paper'")
-        self._resolve_budget()
         self._check_balance()
+        self._resolve_budget()
 
     def _choose(self, name: str, choices: tuple[str, ...]) -> None:
         value = getattr(self, name)
@@ -178,7 +180,7 @@ class MapOptions:
             object.__setattr__(self, "quality", "balanced")
         self._choose("quality", QUALITIES)
         if self.refine_iterations is None:
-            steps = sum(QUALITY_STEPS[self.quality][name] for name in self.refine_passes)
+            steps = sum(QUALITY_STEPS[self.refine_preset][name] for name in self.refine_passes)
             object.__setattr__(self, "refine_iterations", steps)
         value = self.refine_iterations
         if not _whole(value) or value < 0:
@@ -203,12 +205,18 @@ class MapOptions:
         return self.north is not None or self.north_point is not None
 
     @property
+    def refine_preset(self) -> str:
+        """Whose passes and steps refine the conformal map: the quality's, or at balance 1 ``fast``'s
+        (its stretch-energy start replaces the angles a longer refinement would give)."""
+        return "fast" if self.balance == 1 else self.quality
+
+    @property
     def refine_passes(self) -> tuple[str, ...]:
         """The refinement passes this map runs, in order (keys of :data:`QUALITY_STEPS`)."""
         if self.method != "conformal":
             return ()
         area = self.normalize == "area" and not self.has_poles
-        passes = [p for p in QUALITY_STEPS[self.quality] if p != "area"]
+        passes = [p for p in QUALITY_STEPS[self.refine_preset] if p != "area"]
         return (*passes, *(("area",) if area else ()))
 
     def check_mesh(self, n_vertices: int, n_faces: int) -> None:
@@ -238,7 +246,7 @@ class MapOptions:
         for dependent, on in (
             ("normalize", {"method"}),
             ("quality", {"method"}),
-            ("refine_iterations", {"method", "normalize", "north", "north_point", "quality"}),
+            ("refine_iterations", {"method", "normalize", "north", "north_point", "quality", "balance"}),
         ):
             if on & set(changes) and dependent not in changes:
                 values[dependent] = None
@@ -355,7 +363,7 @@ def refine_schedule(options: MapOptions) -> dict[str, int]:
     total = options.refine_iterations
     if not passes:
         return {}
-    shares = QUALITY_STEPS[options.quality]
+    shares = QUALITY_STEPS[options.refine_preset]
     weight = sum(shares[p] for p in passes)
     caps = {p: total * shares[p] // weight for p in passes}
     caps[passes[0]] += total - sum(caps.values())

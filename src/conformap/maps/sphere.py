@@ -403,8 +403,7 @@ class SphereMapper:
         if opts.method != "conformal":
             return [normalise]
         trade = {"balance": opts.balance, "iterations": BALANCE_STEPS[opts.quality], "gauge": gauge, "density": density}
-        # (balance 1's stretch step replaces the conformal map's angles: its start is refined as `fast` does)
-        caps = refine_schedule(opts.replace(quality="fast") if opts.balance == 1 else opts)
+        caps = refine_schedule(opts)
         polish = Stage("polish", polish_stage, {"iterations": POLISH_STEPS if opts.refine_iterations else 0})
         area = caps.get("area", 0) if isinstance(gauge, AreaGauge) else 0
         plain = {"iterations": caps.get("angle", 0), "max_plain": QUALITY_MAX_PLAIN.get(opts.quality)}
