@@ -39,6 +39,20 @@ def test_every_step_is_bijective_and_lowers_the_area_error(spot, steps):
     assert _log_area(V, S2, F) < {1: 0.7, 2: 0.5, 6: 0.35}[steps] * _log_area(V, S, F)
 
 
+def test_the_least_area_error_met_is_returned():
+    # (a prism of 12 large triangles: every step raises the error, so the start comes back)
+    V = np.array(
+        [[1, 0, 1], [0, 1, 1], [-1, 0, 1], [0, -1, 1], [1, 0, -1], [0, 1, -1], [-1, 0, -1], [0, -1, -1]], float
+    )
+    F = np.array([[0, 1, 2], [7, 4, 0], [4, 5, 1], [5, 6, 2], [3, 2, 6], [6, 5, 4], [2, 3, 0], [0, 3, 7], [1, 0, 4],
+                  [2, 1, 5], [6, 7, 3], [4, 7, 6]])  # fmt: skip
+    m = sphere_map(V, F, quality="fast")
+    errors = [_log_area(V, stretch_to_area(m.F, m.S, face_areas(V, m.F), k)[0], m.F) for k in range(7)]
+    S6, info = stretch_to_area(m.F, m.S, face_areas(V, m.F), 6)
+    _bijective(S6, m.F)
+    assert _log_area(V, S6, m.F) == min(errors) and errors[info.iterations] == min(errors)
+
+
 def test_held_vertices_stay_and_a_share_is_followed(spot):
     V, F, S = spot
     held = np.array([0, 100, 2000])

@@ -10,7 +10,9 @@ Too large a triangle gets heavy weights and shrinks, too small a one grows.
 
 Kept bijective: the weights are clamped at :data:`WEIGHT_FLOOR` (a positive-weight harmonic map of a
 disk does not fold, Tutte, Floater) and each step is halved until no triangle is flipped by the
-exact orientation test; a step that cannot be made so ends the iteration.
+exact orientation test; a step that cannot be made so ends the iteration. The map of the least mean
+absolute log area ratio met is returned: a step can raise it (on a mesh as coarse as the cube's 12
+triangles, every step does).
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ HALVINGS = 20
 
 @dataclass(frozen=True)
 class StretchInfo:
-    """What :func:`stretch_to_area` did: the steps taken, why it stopped (``"iterations"`` or
-    ``"blocked"``) and seconds."""
+    """What :func:`stretch_to_area` did: the steps to the map it returns, why it stopped
+    (``"iterations"`` or ``"blocked"``) and seconds."""
 
     iterations: int
     stopped: str
@@ -107,9 +109,10 @@ def stretch_to_area(
     if fixed is not None:
         held[np.asarray(fixed, dtype=np.int64)] = True
     stopped, done = "iterations", 0
+    area = face_areas(P, F)
+    best = (P, _area_error(area, target), 0)  # (the least area error met, kept: a step can raise it)
     for it in range(iterations):
         turn = HALF_TURN if it % 2 else np.eye(3)  # (the other pole's chart every other step)
-        area = face_areas(P, F)
         w = 0.5 * np.maximum(cotangents(P, F), WEIGHT_FLOOR) * (area / area.sum() / target)[:, None]
         L = pattern.lower(w)
         z = sphere_to_plane(P @ turn)
@@ -121,8 +124,15 @@ def stretch_to_area(
         if moved is None:
             stopped = "blocked"
             break
-        P, done = moved, it + 1
-    return P, StretchInfo(done, stopped, time.perf_counter() - t0)
+        P, area, done = moved, face_areas(moved, F), it + 1
+        if _area_error(area, target) < best[1]:
+            best = (P, _area_error(area, target), done)
+    return best[0], StretchInfo(best[2], stopped, time.perf_counter() - t0)
+
+
+def _area_error(area: np.ndarray, target: np.ndarray) -> float:
+    """Mean absolute log ratio of the triangles' shares of ``area`` to their ``target`` shares."""
+    return float(np.abs(np.log(area / area.sum() / target)).mean())
 
 
 def _guarded(F: np.ndarray, P: np.ndarray, u: np.ndarray, z: np.ndarray, turn: np.ndarray) -> np.ndarray | None:
