@@ -4,7 +4,9 @@ the refinement's area term reaches from the conformal map (the measurements issu
 Run: python benchmarks/tradeoff.py [MESH ...] [--weights 1,10,100] [--iterations N] [--json F]
      [--plot PREFIX]
      python benchmarks/tradeoff.py --table F.json [G.json ...] [--plot PREFIX]   (the documentation's
-     table and plots: the runs' rows merged, a later file's row replacing an earlier one's)
+     tables and plots: the runs' rows merged, a later file's row replacing an earlier one's; the
+     fixed-weight rows go to a table of their own, the least angle error they reach at half the
+     conformal map's area error)
 
 MESH is a name in ../shared/meshes or ``icosphere:K`` (``speed.load``; default: spot,
 screwdriver, elephant, homer, armadillo, bunny_closed, brain_lh_white_fsaverage5). Per mesh, one
@@ -13,9 +15,9 @@ row each:
 * ``conformal``: ``sphere_map(V, F)`` (balanced), the map ``balance=0`` must stay;
 * ``cll+moebius``: Choi-Lam-Lui's map with its Moebius area correction as LaPy 1.7 runs them
   (``pip install lapy``; skipped without it), the anchor the trade-off curve must pass below;
-* ``area wW``: :func:`conformap.refine.refine_angles` from the conformal map with
-  ``area_weight=W`` for ``--iterations`` steps: the angle descent with its area term, flip-free
-  by its barrier (it stalls where the conformal start crowds);
+* ``trade wW`` (``--weights``): :func:`conformap.refine.trade_angle_for_area` from the conformal
+  map with the weights (angle 1, area W) held, up to ``--iterations`` steps: the front the
+  trade's own energy gives, each point the least of angle plus W times area it reaches;
 * ``balance B``: ``sphere_map(V, F, balance=B)`` (``--balances``), the map ``--balance B`` gives:
   the conformal map, then Gauss-Newton on the angle and log-area errors together; its seconds
   are the whole map's, and ``x`` is that over the conformal map's.
@@ -26,7 +28,8 @@ error at equal area, the share of the faces given less than half their share of 
 share of the sphere the smallest tenth of the faces holds beside the share the smallest tenth
 holds on the surface (the ideal). After each mesh, a ``verdict`` line: whether the curve of the
 balances (angle mean against mean |log area|, piecewise linear) passes below the anchor's point,
-and balance 0.5's area and angle over the conformal map's. ``--plot PREFIX`` writes
+balance 0.5's area and angle over the conformal map's, and the least angle error of any row
+with at most half the conformal map's area error, over the conformal map's. ``--plot PREFIX`` writes
 ``PREFIX_MESH.png``: angle mean against mean |log area| and against length error, the balances'
 curve drawn through, and where it was run, the published SDEM's point (:data:`SDEM_RUN`). Nothing
 is asserted.
@@ -45,7 +48,7 @@ from accuracy import _lapy  # (this folder is on sys.path when run as a script)
 from conformap import sphere_map
 from conformap.mesh.distortion import distortion_summary
 from conformap.mesh.geometry import face_areas
-from conformap.refine import refine_angles
+from conformap.refine import trade_angle_for_area
 from speed import load
 
 MESHES = ["spot", "screwdriver", "elephant", "homer", "armadillo", "bunny_closed", "brain_lh_white_fsaverage5"]
@@ -114,8 +117,8 @@ def rows_for(name: str, weights: list[float], iterations: int, balances: list[fl
         rows.append(("cll+moebius", figures(V, peer[0], F, peer[1])))
     for w in weights:
         t0 = time.perf_counter()
-        T, _ = refine_angles(V, m.F, m.S, iterations=iterations, area_weight=w, rtol=0.0)
-        rows.append((f"area w{w:g}", figures(V, T, m.F, time.perf_counter() - t0)))
+        T, _ = trade_angle_for_area(V, m.F, m.S, weights=(1.0, w, 0.0), iterations=iterations)
+        rows.append((f"trade w{w:g}", figures(V, T, m.F, time.perf_counter() - t0)))
     for b in balances:
         t0 = time.perf_counter()
         mb = sphere_map(V, F, balance=b)
@@ -147,6 +150,10 @@ def verdict(rows) -> str:
         words.append(f"balance 0.5 area x{a:.2f} angle x{g:.2f}")
     if "balance 1" in r:
         words.append(f"balance 1 area {r['balance 1']['log_area_mean_abs']:.3f}")
+    goal = 0.5 * r["conformal"]["log_area_mean_abs"]
+    half = [v["angle_mean"] for k, v in rows if k != "cll+moebius" and v["log_area_mean_abs"] <= goal]
+    if half:
+        words.append(f"least angle at half the area x{min(half) / r['conformal']['angle_mean']:.2f}")
     slow = max((v["seconds"] / r["conformal"]["seconds"] for k, v in rows if k.startswith("balance ")), default=0)
     return ", ".join([*words, f"slowest balance x{slow:.1f} the conformal map's time"])
 
@@ -188,6 +195,16 @@ def merged_runs(paths: list[str]) -> dict[str, dict]:
     return merged
 
 
+def _order(method: str) -> tuple:
+    """Rows in the order conformal, anchor, fixed weights, balances (each by its number)."""
+    kind, _, value = method.partition(" ")
+    try:
+        number = float(value.lstrip("w"))
+    except ValueError:
+        number = 0.0
+    return {"conformal": 0, "cll+moebius": 1, "trade": 2, "balance": 3}.get(kind, 4), number
+
+
 def table(merged: dict[str, dict]) -> str:
     """The documentation's markdown table of these rows."""
     lines = [
@@ -197,7 +214,7 @@ def table(merged: dict[str, dict]) -> str:
     ]
     for mesh, rows in merged.items():
         base = rows["conformal"]["seconds"]
-        for method, r in rows.items():
+        for method, r in sorted(rows.items(), key=lambda kv: _order(kv[0])):
             lines.append(
                 f"| {mesh} | {method} | {r['seconds']:.2f} | {r['seconds'] / base:.1f} | {r['flipped']} | "
                 f"{r['angle_mean']:.2f} | {r['log_area_mean_abs']:.3f} | {r['length_error']:.3f} | "
@@ -209,11 +226,34 @@ def table(merged: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def front_table(merged: dict[str, dict]) -> str:
+    """The markdown table of the meshes run with ``--weights``: the conformal map's figures, balance
+    0.5's, and the least angle error of the trade's fixed-weight rows at most at half the area error."""
+    lines = [
+        "| mesh | conformal angle / area | balance 0.5 | the front's least angle at half the area | x conformal |",
+        "|---|---|---|---|---|",
+    ]
+    for mesh, rows in merged.items():
+        front = {k: v for k, v in rows.items() if k.startswith("trade w")}
+        if not front or "balance 0.5" not in rows:
+            continue
+        c, b = rows["conformal"], rows["balance 0.5"]
+        half = [v for v in front.values() if v["log_area_mean_abs"] <= 0.5 * c["log_area_mean_abs"]]
+        least = min(half, key=lambda v: v["angle_mean"], default=None)
+        shown = "none" if least is None else f"{least['angle_mean']:.2f} (area {least['log_area_mean_abs']:.3f})"
+        ratio = "-" if least is None else f"{least['angle_mean'] / c['angle_mean']:.1f}"
+        lines.append(
+            f"| {mesh} | {c['angle_mean']:.2f} / {c['log_area_mean_abs']:.3f} | "
+            f"{b['angle_mean']:.2f} / {b['log_area_mean_abs']:.3f} | {shown} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("meshes", nargs="*", default=MESHES)
-    ap.add_argument("--weights", default="", help="area weights of the angle refinement's rows, comma-separated")
-    ap.add_argument("--iterations", type=int, default=300)
+    ap.add_argument("--weights", default="", help="area weights of the trade's fixed-weight rows, comma-separated")
+    ap.add_argument("--iterations", type=int, default=60, help="the fixed-weight rows' steps at most")
     ap.add_argument("--balances", default="0.25,0.5,0.75,1", help="balances, comma-separated")
     ap.add_argument("--json", help="write every row here")
     ap.add_argument("--plot", metavar="PREFIX", help="write PREFIX_MESH.png per mesh")
@@ -221,7 +261,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.table:
         merged = merged_runs(args.table)
-        print(table(merged))
+        print(table({m: {k: v for k, v in rows.items() if not k.startswith("trade w")} for m, rows in merged.items()}))
+        print()
+        print(front_table(merged))
         for mesh, rows in merged.items() if args.plot else ():
             plot(args.plot, mesh, list(rows.items()))
         return
