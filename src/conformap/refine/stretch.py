@@ -108,7 +108,7 @@ def stretch_to_area(
     held = np.zeros(n, dtype=bool)
     if fixed is not None:
         held[np.asarray(fixed, dtype=np.int64)] = True
-    stopped, done = "iterations", 0
+    stopped = "iterations"
     area = face_areas(P, F)
     best = (P, _area_error(area, target), 0)  # (the least area error met, kept: a step can raise it)
     for it in range(iterations):
@@ -124,9 +124,10 @@ def stretch_to_area(
         if moved is None:
             stopped = "blocked"
             break
-        P, area, done = moved, face_areas(moved, F), it + 1
-        if _area_error(area, target) < best[1]:
-            best = (P, _area_error(area, target), done)
+        P, area = moved, face_areas(moved, F)
+        error = _area_error(area, target)
+        if error < best[1]:
+            best = (P, error, it + 1)
     return best[0], StretchInfo(best[2], stopped, time.perf_counter() - t0)
 
 
