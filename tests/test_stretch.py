@@ -1,4 +1,4 @@
-"""The stretch-energy step (balance 1's start): bijective after every step, towards the target areas,
+"""The stretch-energy step (the trade's start at every balance): bijective after every step, towards the target areas,
 held vertices unmoved; and balance 1 reaching equal areas on meshes the trade alone could not."""
 
 import numpy as np
@@ -77,3 +77,18 @@ def test_balance_1_is_nearly_area_preserving_where_the_trade_alone_stalled(name)
     a, b = face_areas(mf.V, m.F), face_areas(m.S, m.F)
     assert d["log_area_mean_abs"] <= 0.05
     assert np.mean(b / b.sum() < 0.5 * a / a.sum()) <= 0.01
+
+
+def test_a_point_held_at_a_charts_infinity_stays_and_the_rest_moves(spot):
+    # (a pole the gauge put exactly at (0, 0, 1): the first chart's point at infinity)
+    V, F, S = spot
+    a = S[10]
+    k = np.cross(a, [0.0, 0.0, 1.0])
+    s, c = np.linalg.norm(k), a[2]
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]]) / s
+    S = S @ (np.eye(3) + s * K + (1 - c) * K @ K).T
+    S[10] = [0.0, 0.0, 1.0]
+    S2, info = stretch_to_area(F, S, face_areas(V, F), 2, fixed=np.array([10]))
+    _bijective(S2, F)
+    assert np.array_equal(S2[10], [0.0, 0.0, 1.0]) and info.iterations > 0
+    assert _log_area(V, S2, F) < _log_area(V, S, F)

@@ -47,6 +47,29 @@ def test_more_balance_is_less_area_error_and_every_map_stays_bijective(path):
     assert max(areas) < area0 and areas[-1] == min(areas) and areas[-1] < 0.1 * area0
 
 
+def test_a_balance_starts_from_stretch_steps_towards_its_own_areas():
+    mf = read_mesh(DATA / "spot.obj")
+    m = sphere_map(mf.V, mf.F, quality="fast")
+    _, info = trade_angle_for_area(mf.V, m.F, m.S, 0.5, iterations=2)
+    assert info.stretch is not None and info.stretch.iterations > 0
+    _, fixed = trade_angle_for_area(mf.V, m.F, m.S, weights=(1.0, 1.0, 0.0), iterations=2)
+    assert fixed.stretch is None  # (explicit weights descend from the map as it is)
+
+
+@pytest.mark.slow
+def test_half_the_area_error_at_most_twice_the_angle_error_where_the_map_crowds():
+    # (cheburashka's ears: from the conformal map alone the trade's steps were cut by folds, 4.7x)
+    path = SHARED / "cheburashka.obj"
+    if not path.exists():
+        pytest.skip(f"{path} is not here (../shared/meshes)")
+    mf = read_mesh(path)
+    m0, m = sphere_map(mf.V, mf.F), sphere_map(mf.V, mf.F, balance=0.5)
+    area0, angle0 = _figures(mf.V, m0.S, m0.F)
+    assert np.count_nonzero(orientation(m.S, m.F) <= 0) == 0
+    area, angle = _figures(mf.V, m.S, m.F)
+    assert area <= 0.5 * area0 and angle <= 2.0 * angle0
+
+
 def test_the_normal_equations_pattern_is_the_sorted_pairs_of_every_face():
     from conformap.linalg.laplacian import LowerPattern
     from conformap.refine.tradeoff import _block_pattern

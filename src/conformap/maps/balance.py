@@ -16,14 +16,9 @@ import numpy as np
 from conformap.maps.gauge import MedianGauge, PoleGauge, _rotated
 from conformap.maps.steps import Step, StepKind
 from conformap.mesh.distortion import flipped_faces, length_error
-from conformap.refine.stretch import stretch_to_area
-from conformap.refine.tradeoff import area_shares, trade_angle_for_area
+from conformap.refine.tradeoff import trade_angle_for_area
 
-__all__ = ["balance_stage", "STRETCH_STEPS"]
-
-#: Balance 1's steps of stretch-energy minimisation before the trade: the trade alone cannot grow
-#: a conformal map's most crowded triangles (1e-12 of the sphere) without folding their neighbours.
-STRETCH_STEPS = 6
+__all__ = ["balance_stage"]
 
 
 def _figures(ctx, S: np.ndarray) -> dict[str, float]:
@@ -56,15 +51,9 @@ def balance_stage(
     if isinstance(gauge, PoleGauge):
         north = [gauge.north] if gauge.point is None else list(ctx.F[gauge.point[0]])
         fixed = np.array([*north, gauge.south])
-    start, stretch = S, None
-    if balance == 1:
-        share = area_shares(ctx.face_areas, ctx.F, len(ctx.V), density)
-        factor = None if ctx.solver is None else ctx.solver.factor
-        start, stretch = stretch_to_area(
-            ctx.F, S, share, STRETCH_STEPS, fixed=fixed, pattern=ctx.pattern, factor=factor, backend=ctx.backend
-        )
     kw = {"fixed": fixed, "density": density, "iterations": iterations, "pattern": ctx.pattern, "backend": ctx.backend}
-    T, info = trade_angle_for_area(ctx.V, ctx.F, start, balance, **kw)
+    factor = None if ctx.solver is None else ctx.solver.factor
+    T, info = trade_angle_for_area(ctx.V, ctx.F, S, balance, factor=factor, **kw)
     t0 = time.perf_counter()
     if isinstance(gauge, PoleGauge):
         T = _meridian_back(T, gauge.meridian)
@@ -74,7 +63,7 @@ def balance_stage(
     # (where the start is already nearly authalic, the det-based areas the descent evens can part
     # from the chord areas the reports measure: a trade that leaves more area error is not kept)
     kept = after["log_area_mean_abs"] < before["log_area_mean_abs"] or density is not None
-    seconds = info.seconds + time.perf_counter() - t0 + (0.0 if stretch is None else stretch.seconds)
+    seconds = info.seconds + time.perf_counter() - t0
     step = Step(
         StepKind.BALANCE,
         seconds,

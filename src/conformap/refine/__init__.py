@@ -21,8 +21,8 @@ Two steps fix that, both working on the sphere positions directly:
 
 :func:`trade_angle_for_area` goes the other way, from a bijective map towards equal areas by
 Gauss-Newton steps on the angle and log-area errors together (the paper's 5.3);
-:func:`stretch_to_area`'s stretch-energy steps bring a conformal map near equal areas first for
-the authalic end.
+:func:`stretch_to_area`'s stretch-energy steps move the areas towards the balance's first, which
+the Gauss-Newton steps cannot do where the conformal map crowds.
 """
 
 from conformap.refine.descent import RefineInfo, refine_angles

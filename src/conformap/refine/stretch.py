@@ -117,9 +117,11 @@ def stretch_to_area(
         L = pattern.lower(w)
         z = sphere_to_plane(P @ turn)
         out = np.flatnonzero(held | ~(np.abs(z) < RADIUS))
-        if out.size == n:
+        D = from_lower_triangle(L)
+        values = _chart_values(D, out, z[out], n)
+        if out.size == n or values is None:
             continue
-        u, _ = solve_dirichlet(from_lower_triangle(L), out, z[out], lower=L, share=factor, backend=backend)
+        u, _ = solve_dirichlet(D, out, values, lower=L, share=factor, backend=backend)
         moved = _guarded(F, P, u, z, turn)
         if moved is None:
             stopped = "blocked"
@@ -131,6 +133,20 @@ def stretch_to_area(
     return best[0], StretchInfo(best[2], stopped, time.perf_counter() - t0)
 
 
+def _chart_values(D, out: np.ndarray, z: np.ndarray, n: int) -> np.ndarray | None:
+    """The held points' chart positions ``z`` for the Dirichlet solve: a point at the chart's
+    infinity (a pole held exactly there) is given 0 where no free point neighbours it (no free row
+    sees its value); None where one does (this chart cannot take the step)."""
+    far = ~np.isfinite(z)
+    if not far.any():
+        return z
+    free = np.ones(n, dtype=bool)
+    free[out] = False
+    if free[D[:, out[far]].tocoo().row].any():
+        return None
+    return np.where(far, 0.0, z)
+
+
 def _area_error(area: np.ndarray, target: np.ndarray) -> float:
     """Mean absolute log ratio of the triangles' shares of ``area`` to their ``target`` shares."""
     return float(np.abs(np.log(area / area.sum() / target)).mean())
@@ -139,7 +155,7 @@ def _area_error(area: np.ndarray, target: np.ndarray) -> float:
 def _guarded(F: np.ndarray, P: np.ndarray, u: np.ndarray, z: np.ndarray, turn: np.ndarray) -> np.ndarray | None:
     """The points moved from chart position ``z`` towards ``u``, the step halved until no triangle is
     flipped, or None."""
-    free = np.flatnonzero(u != z)
+    free = np.flatnonzero((u != z) & np.isfinite(z))  # (a held point at the chart's infinity stays)
     t = 1.0
     for _ in range(HALVINGS):
         Q = P.copy()

@@ -8,8 +8,12 @@ the start (a conformal map's smallest triangles hold 1e-12 of the sphere). Each 
 the damped normal equations ``(J^T J + lambda D) u = -J^T r`` in the points' tangent planes
 with the sparse Cholesky of :mod:`conformap.linalg.factor`, the free totals by Woodbury.
 
-``balance`` in [0, 1] is the share of the start's mean absolute log area ratio (of the chord triangles,
-as the reports give it) to remove at the least angle error: the log-area rows' weight against
+``balance`` in [0, 1] is the share of the start's mean absolute log area ratio (of the chord
+triangles, as the reports give it) to remove at the least angle error. The Gauss-Newton steps
+cannot make large area changes where a step would fold a crowded neighbour, so the balance's
+areas are reached first by :data:`STRETCH_STEPS` steps of :func:`~conformap.refine.stretch_to_area`
+towards them: each triangle's log area moved the balance's share of the way from the start's to
+its target. The descent then gives the angles back at the goal: the log-area rows' weight against
 the angle rows' starts low and is raised step by step until the area error is at the goal,
 lowered where it overshoots (:data:`AIM_BAND`), never above :data:`RATIO_HIGH`; balance 1 aims at
 no area error from a higher start (:data:`FULL_START`). The angle rows are never dropped: they
@@ -33,8 +37,13 @@ from conformap.linalg.laplacian import LowerPattern
 from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.geometry import face_areas
 from conformap.refine.energies import _corner_terms
+from conformap.refine.stretch import StretchInfo, stretch_to_area
 
-__all__ = ["TradeInfo", "trade_angle_for_area", "area_shares", "RATIO_LOW", "RATIO_HIGH"]
+__all__ = ["TradeInfo", "trade_angle_for_area", "area_shares", "RATIO_LOW", "RATIO_HIGH", "STRETCH_STEPS"]
+
+#: Steps of the stretch-energy iteration towards the balance's areas before the Gauss-Newton
+#: descent (none for explicit weights).
+STRETCH_STEPS = 6
 
 #: The least and the most weight of the log-area rows over the angle rows' (per row, radians
 #: against log units); balance 1 is the most.
@@ -62,14 +71,16 @@ HALVINGS = 30
 
 @dataclass(frozen=True)
 class TradeInfo:
-    """What :func:`trade_angle_for_area` did: steps, the objective before and after, why it
-    stopped (``"converged"``, ``"iterations"``, ``"blocked"`` or ``"balance 0"``) and seconds."""
+    """What :func:`trade_angle_for_area` did: Gauss-Newton steps, the objective before and after,
+    why it stopped (``"converged"``, ``"iterations"``, ``"blocked"`` or ``"balance 0"``), seconds
+    in all and what the stretch-energy start did (None for explicit weights)."""
 
     iterations: int
     objective_start: float
     objective_end: float
     stopped: str
     seconds: float
+    stretch: StretchInfo | None = None
 
 
 @dataclass
@@ -94,6 +105,16 @@ class _Targets:
     theta: np.ndarray
     log_share: np.ndarray
     log_length: np.ndarray | None
+
+
+def _targets(V: np.ndarray, F: np.ndarray, share: np.ndarray, lengths: bool) -> _Targets:
+    """The surface's corner angles, the log of each triangle's ``share`` of the total and, with
+    ``lengths``, its log edge lengths."""
+    log_length = None
+    if lengths:
+        E = [V[F[:, (k + 1) % 3]] - V[F[:, k]] for k in range(3)]
+        log_length = 0.5 * np.log(np.stack([dot_rows(e, e) for e in E], axis=1))
+    return _Targets(corner_angles(V, F), np.log(share / share.sum()), log_length)
 
 
 def _state(P: np.ndarray, F: np.ndarray, target: _Targets) -> _State | None:
@@ -260,13 +281,15 @@ def trade_angle_for_area(
     density: np.ndarray | None = None,
     iterations: int = 60,
     pattern: LowerPattern | None = None,
+    factor: SPDFactor | None = None,
     backend: Backend | None = None,
 ) -> tuple[np.ndarray, TradeInfo]:
     """Move a bijective sphere map towards equal areas, ``balance`` from 0 (as it is) to 1.
 
     Gauss-Newton on the mean square corner-angle error (radians), the mean square centred log
     area ratio and, where weighted, the mean square centred log edge-length ratio, each times
-    its weight; every step keeps every triangle's orientation.
+    its weight; every step keeps every triangle's orientation. With a ``balance``, a few
+    stretch-energy steps towards the balance's areas come first (:data:`STRETCH_STEPS`).
 
     Parameters
     ----------
@@ -288,6 +311,8 @@ def trade_angle_for_area(
         Gauss-Newton steps at most.
     pattern : LowerPattern, optional
         The mesh's Laplacian pattern, where the caller has it (the normal equations' follows from it).
+    factor : SPDFactor, optional
+        A factorisation of that pattern whose analysis the stretch-energy steps reuse.
     backend : Backend, optional
         Whose sparse Cholesky the steps use (default the environment's).
 
@@ -322,22 +347,24 @@ def trade_angle_for_area(
         return P, TradeInfo(0, 0.0, 0.0, "balance 0", time.perf_counter() - t0)
     m = len(F)
     share = area_shares(face_areas(V, F), F, len(V), density)
-    log_length = None
-    if w[2] > 0:
-        E = [V[F[:, (k + 1) % 3]] - V[F[:, k]] for k in range(3)]
-        log_length = 0.5 * np.log(np.stack([dot_rows(e, e) for e in E], axis=1))
-    target = _Targets(corner_angles(V, F), np.log(share / share.sum()), log_length)
-    s = _state(P, F, target)
-    goal = None if weights is not None else (1.0 - balance) * s.chord
+    target = _targets(V, F, share, w[2] > 0)
+    fixed = np.zeros(0, dtype=np.int64) if fixed is None else np.asarray(fixed, dtype=np.int64)
+    pattern = LowerPattern(F, len(P)) if pattern is None else pattern
+    backend = resolve_backend() if backend is None else backend
+    s, goal, stretch = _state(P, F, target), None, None
+    if weights is None:
+        goal = (1.0 - balance) * s.chord
+        aim = share * (face_areas(P, F) / share) ** (1.0 - balance)  # (balance 1: share itself)
+        kw = {"fixed": fixed, "pattern": pattern, "factor": factor, "backend": backend}
+        P, stretch = stretch_to_area(F, P, aim, STRETCH_STEPS, **kw)
+        s = _state(P, F, target)
     ratio = w[1] if goal is None else RATIO_LOW if balance < 1 else FULL_START
 
     def scaled(ratio):
         return (w[0] / (3 * m), ratio / m, w[2] / (3 * m))
 
     E0 = E = _objective(s, scaled(ratio))
-    fixed = np.zeros(0, dtype=np.int64) if fixed is None else np.asarray(fixed, dtype=np.int64)
-    pattern = LowerPattern(F, len(P)) if pattern is None else pattern
-    normal = _NormalEquations(F, len(P), fixed, resolve_backend() if backend is None else backend, pattern)
+    normal = _NormalEquations(F, len(P), fixed, backend, pattern)
     high = RATIO_FULL if balance == 1 else RATIO_HIGH
     best, since = s, 0  # (balance 1: the least area error met, and the steps since)
     stopped, it = "iterations", 0
@@ -362,7 +389,7 @@ def trade_angle_for_area(
             stopped = "converged"
             break
     s, E = (best, _objective(best, scaled(ratio))) if balance == 1 else (s, E)
-    return s.P, TradeInfo(it, E0, E, stopped, time.perf_counter() - t0)
+    return s.P, TradeInfo(it, E0, E, stopped, time.perf_counter() - t0, stretch)
 
 
 def _line_search(s: _State, D: np.ndarray, E: float, ws, F: np.ndarray, fixed: np.ndarray, target: _Targets):
