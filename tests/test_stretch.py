@@ -8,6 +8,7 @@ from _common import DATA, SHARED
 from conformap import read_mesh, sphere_map
 from conformap.mesh.distortion import degree, distortion_summary
 from conformap.mesh.geometry import face_areas, orientation
+from conformap.mesh.projection import rotation_to_south
 from conformap.refine.stretch import stretch_to_area
 
 
@@ -82,11 +83,7 @@ def test_balance_1_is_nearly_area_preserving_where_the_trade_alone_stalled(name)
 def test_a_point_held_at_a_charts_infinity_stays_and_the_rest_moves(spot):
     # (a pole the gauge put exactly at (0, 0, 1): the first chart's point at infinity)
     V, F, S = spot
-    a = S[10]
-    k = np.cross(a, [0.0, 0.0, 1.0])
-    s, c = np.linalg.norm(k), a[2]
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]]) / s
-    S = S @ (np.eye(3) + s * K + (1 - c) * K @ K).T
+    S = S @ rotation_to_south(-S[10]).T
     S[10] = [0.0, 0.0, 1.0]
     S2, info = stretch_to_area(F, S, face_areas(V, F), 2, fixed=np.array([10]))
     _bijective(S2, F)

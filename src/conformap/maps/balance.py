@@ -51,9 +51,9 @@ def balance_stage(
     if isinstance(gauge, PoleGauge):
         north = [gauge.north] if gauge.point is None else list(ctx.F[gauge.point[0]])
         fixed = np.array([*north, gauge.south])
-    kw = {"fixed": fixed, "density": density, "iterations": iterations, "pattern": ctx.pattern, "backend": ctx.backend}
     factor = None if ctx.solver is None else ctx.solver.factor
-    T, info = trade_angle_for_area(ctx.V, ctx.F, S, balance, factor=factor, **kw)
+    kw = {"fixed": fixed, "density": density, "iterations": iterations, "pattern": ctx.pattern, "factor": factor}
+    T, info = trade_angle_for_area(ctx.V, ctx.F, S, balance, backend=ctx.backend, **kw)
     t0 = time.perf_counter()
     if isinstance(gauge, PoleGauge):
         T = _meridian_back(T, gauge.meridian)

@@ -117,11 +117,13 @@ def stretch_to_area(
         L = pattern.lower(w)
         z = sphere_to_plane(P @ turn)
         out = np.flatnonzero(held | ~(np.abs(z) < RADIUS))
-        D = from_lower_triangle(L)
-        values = _chart_values(D, out, z[out], n)
-        if out.size == n or values is None:
+        if out.size == n:
             continue
-        u, _ = solve_dirichlet(D, out, values, lower=L, share=factor, backend=backend)
+        D = from_lower_triangle(L)
+        z = _finite_chart(D, z, out)
+        if z is None:
+            continue
+        u, _ = solve_dirichlet(D, out, z[out], lower=L, share=factor, backend=backend)
         moved = _guarded(F, P, u, z, turn)
         if moved is None:
             stopped = "blocked"
@@ -133,18 +135,21 @@ def stretch_to_area(
     return best[0], StretchInfo(best[2], stopped, time.perf_counter() - t0)
 
 
-def _chart_values(D, out: np.ndarray, z: np.ndarray, n: int) -> np.ndarray | None:
-    """The held points' chart positions ``z`` for the Dirichlet solve: a point at the chart's
-    infinity (a pole held exactly there) is given 0 where no free point neighbours it (no free row
-    sees its value); None where one does (this chart cannot take the step)."""
-    far = ~np.isfinite(z)
-    if not far.any():
+def _finite_chart(D, z: np.ndarray, out: np.ndarray) -> np.ndarray | None:
+    """The chart positions ``z`` with a held point at the chart's infinity (a pole held exactly
+    there) put at 0 where no free point neighbours it: no free row of the Dirichlet solve sees a
+    held value, and the solve gives it back, so no step moves it. None where one does (this chart
+    cannot take the step)."""
+    far = out[~np.isfinite(z[out])]
+    if far.size == 0:
         return z
-    free = np.ones(n, dtype=bool)
+    free = np.ones(len(z), dtype=bool)
     free[out] = False
-    if free[D[:, out[far]].tocoo().row].any():
+    if free[D[:, far].tocoo().row].any():
         return None
-    return np.where(far, 0.0, z)
+    z = z.copy()
+    z[far] = 0.0
+    return z
 
 
 def _area_error(area: np.ndarray, target: np.ndarray) -> float:
@@ -155,7 +160,7 @@ def _area_error(area: np.ndarray, target: np.ndarray) -> float:
 def _guarded(F: np.ndarray, P: np.ndarray, u: np.ndarray, z: np.ndarray, turn: np.ndarray) -> np.ndarray | None:
     """The points moved from chart position ``z`` towards ``u``, the step halved until no triangle is
     flipped, or None."""
-    free = np.flatnonzero((u != z) & np.isfinite(z))  # (a held point at the chart's infinity stays)
+    free = np.flatnonzero(u != z)
     t = 1.0
     for _ in range(HALVINGS):
         Q = P.copy()
