@@ -121,7 +121,8 @@ SIGNATURES = {
     "nested_dissection": "void(f8[:,::1], i8[::1], i8[::1], i8, i8[::1])",
     "corner_sum_codes": "void(f8[:,::1], i8[:,::1], f8[::1], f8, f8, u8[::1])",
     "first_use": "i8(i8[:,::1], b1[::1], i8[::1])",
-    "normal_blocks": "void(f8[:,:,:,::1], f8[:,:,:,::1], f8[:,::1], f8[:,::1], f8[:,::1], f8[:,:,::1])",
+    "trade_gradients": "void(f8[:,::1], i8[:,::1], f8[::1], f8[:,:,:,::1])",
+    "normal_blocks": "void(f8[:,:,:,::1], i8[:,::1], f8[:,:,::1], f8[:,::1], f8[:,::1], f8[:,::1], f8[:,:,::1])",
     "rasterise": "void(f8[:,::1], i8[:,::1], i8, i8, b1, f8, i8[::1], f8[:,::1], f8[::1])",
     "texel_values": "void(i8[::1], f8[:,::1], i8[:,::1], f8[:,::1], f8[:,::1])",
 }
@@ -445,20 +446,67 @@ def triple_products(P, F, det, permanent):
         )
 
 
-def normal_blocks(G, B, r, H, g, U):
+def trade_gradients(P, F, w, G):
+    """The gradients of the trade's residual rows in each face's corners' points into ``G`` (m, R, 3, 3),
+    ``_gradients``' formulas in :mod:`conformap.refine.tradeoff`: three corner angles, the log area,
+    then (``R`` 7) three edge lengths; ``w`` the square roots of their weights."""
+    tiny = np.finfo(np.float64).tiny
+    p = np.empty((3, 3))
+    e = np.empty((3, 3))
+    for f in range(F.shape[0]):
+        for k in range(3):
+            for x in range(3):
+                p[k, x] = P[F[f, k], x]
+        for k in range(3):  # edge k from corner k to k + 1
+            for x in range(3):
+                e[k, x] = p[(k + 1) % 3, x] - p[k, x]
+        # the normal (p1 - p0) x (p2 - p0) = e0 x (-e2), over its length
+        cx = e[0, 2] * e[2, 1] - e[0, 1] * e[2, 2]
+        cy = e[0, 0] * e[2, 2] - e[0, 2] * e[2, 0]
+        cz = e[0, 1] * e[2, 0] - e[0, 0] * e[2, 1]
+        c2 = max(np.sqrt(cx * cx + cy * cy + cz * cz), tiny)
+        n = (cx / c2, cy / c2, cz / c2)
+        G[f] = 0.0
+        for k in range(3):  # edge k: (n x e_k) / |e_k|^2 in angle k (after it) and angle k + 1 (before it)
+            a, b = k, (k + 1) % 3
+            s = w[0] / (e[k, 0] * e[k, 0] + e[k, 1] * e[k, 1] + e[k, 2] * e[k, 2])
+            gk = (
+                s * (n[1] * e[k, 2] - n[2] * e[k, 1]),
+                s * (n[2] * e[k, 0] - n[0] * e[k, 2]),
+                s * (n[0] * e[k, 1] - n[1] * e[k, 0]),
+            )
+            for x in range(3):
+                G[f, a, a, x] += gk[x]
+                G[f, a, b, x] -= gk[x]
+                G[f, b, b, x] += gk[x]
+                G[f, b, a, x] -= gk[x]
+        s = w[1] / (cx * p[0, 0] + cy * p[0, 1] + cz * p[0, 2])
+        for k in range(3):  # d log det / d p_k = p_k+1 x p_k+2 / det
+            u, v = (k + 1) % 3, (k + 2) % 3
+            G[f, 3, k, 0] = s * (p[u, 1] * p[v, 2] - p[u, 2] * p[v, 1])
+            G[f, 3, k, 1] = s * (p[u, 2] * p[v, 0] - p[u, 0] * p[v, 2])
+            G[f, 3, k, 2] = s * (p[u, 0] * p[v, 1] - p[u, 1] * p[v, 0])
+        for k in range(G.shape[1] - 4):  # d log |e_k| / d p_k+1 = e_k / |e_k|^2, the opposite at p_k
+            s = w[2] / (e[k, 0] * e[k, 0] + e[k, 1] * e[k, 1] + e[k, 2] * e[k, 2])
+            for x in range(3):
+                G[f, 4 + k, (k + 1) % 3, x] = s * e[k, x]
+                G[f, 4 + k, k, x] = -s * e[k, x]
+
+
+def normal_blocks(G, F, T, r, H, g, U):
     """The Gauss-Newton blocks of :mod:`conformap.refine.tradeoff` face by face: each face's Jacobian
-    ``J = G B`` (its rows by its corners' six tangent coordinates), into ``H`` (m, 21) the upper
-    triangle of ``J^T J`` row by row, ``g`` (m, 6) ``J^T r`` and ``U`` (m, 2, 6) the area row and
-    the sum of the length rows (rows 4 on)."""
+    ``J``, its rows' gradients ``G`` (m, R, 3, 3) in its corners' tangent frames ``T`` (n, 2, 3),
+    into ``H`` (m, 21) the upper triangle of ``J^T J`` row by row, ``g`` (m, 6) ``J^T r`` and ``U``
+    (m, 2, 6) the area row and the sum of the length rows (rows 4 on)."""
     rows = r.shape[1]
     J = np.empty((rows, 6))
     for f in range(r.shape[0]):
         for a in range(rows):
             for k in range(3):
+                v = F[f, k]
                 for c in range(2):
-                    J[a, 2 * k + c] = (
-                        G[f, a, k, 0] * B[f, k, c, 0] + G[f, a, k, 1] * B[f, k, c, 1] + G[f, a, k, 2] * B[f, k, c, 2]
-                    )
+                    t = T[v, c]
+                    J[a, 2 * k + c] = G[f, a, k, 0] * t[0] + G[f, a, k, 1] * t[1] + G[f, a, k, 2] * t[2]
         q = 0
         for i in range(6):
             for j in range(i, 6):

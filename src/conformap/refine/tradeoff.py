@@ -138,13 +138,17 @@ def _objective(s: _State, w: tuple[float, float, float]) -> float:
     return E if s.length is None else E + w[2] * float(np.sum(s.length**2))
 
 
-def _residual_gradients(s: _State, w: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Each face's weighted residuals (m, R) and their gradients in its corners' points (m, R, 3, 3):
-    three angle rows, the area row, then (with length rows) three edge rows."""
+def _residuals(s: _State, w: tuple[float, float, float]) -> np.ndarray:
+    """Each face's weighted residuals (m, R): three angle rows, the area row, then (with length rows)
+    three edge rows."""
+    parts = [np.sqrt(w[0]) * s.angle, np.sqrt(w[1]) * s.area[:, None]]
+    return np.hstack(parts if s.length is None else [*parts, np.sqrt(w[2]) * s.length])
+
+
+def _gradients(s: _State, w: tuple[float, float, float]) -> np.ndarray:
+    """The gradients of :func:`_residuals` in each face's corners' points (m, R, 3, 3)."""
     m = len(s.det)
-    rows = 4 if s.length is None else 7
-    G = np.zeros((m, rows, 3, 3))
-    r = np.empty((m, rows))
+    G = np.zeros((m, 4 if s.length is None else 7, 3, 3))
     wa, wl = np.sqrt(w[0]), np.sqrt(w[1])
     # d(angle at k)/d p_k+1 = -(n x e_k)/|e_k|^2, d/d p_k+2 = -(n x e_k+2)/|e_k+2|^2, p_k the opposite sum
     g = [cross_rows(s.normal, e) / dot_rows(e, e)[:, None] for e in s.edges]
@@ -153,19 +157,16 @@ def _residual_gradients(s: _State, w: tuple[float, float, float]) -> tuple[np.nd
         G[:, k, k] = after + before
         G[:, k, (k + 1) % 3] = -after
         G[:, k, (k + 2) % 3] = -before
-    r[:, :3] = wa * s.angle
     p, scale = s.p, (wl / s.det)[:, None]
     for k in range(3):  # d log det / d p_k
         G[:, 3, k] = scale * cross_rows(p[(k + 1) % 3], p[(k + 2) % 3])
-    r[:, 3] = wl * s.area
     if s.length is not None:
         wn = np.sqrt(w[2])
         for k, e in enumerate(s.edges):  # d log |e_k| / d p_k+1 = e_k / |e_k|^2, the opposite at p_k
             d = wn * e / dot_rows(e, e)[:, None]
             G[:, 4 + k, (k + 1) % 3] = d
             G[:, 4 + k, k] = -d
-        r[:, 4:] = wn * s.length
-    return r, G
+    return G
 
 
 class _NormalEquations:
@@ -175,7 +176,8 @@ class _NormalEquations:
     refactorises the numbers alone). ``fixed`` vertices do not move."""
 
     def __init__(self, F: np.ndarray, n: int, fixed: np.ndarray, backend: Backend, pattern: LowerPattern):
-        self.F, self.n, self.cholesky, self.kernels = F, n, backend.cholesky, backend.faces(len(F))
+        self.F, self.n = np.ascontiguousarray(F, dtype=np.int64), n
+        self.cholesky, self.kernels = backend.cholesky, backend.faces(len(F))
         self.free = np.ones(n)
         self.free[fixed] = 0.0
         self.dof = (2 * F[:, :, None] + np.arange(2)).reshape(len(F), 6)
@@ -187,10 +189,9 @@ class _NormalEquations:
     def step(self, s: _State, w: tuple[float, float, float]) -> np.ndarray:
         """The Gauss-Newton step at ``s``, (n, 3) tangent vectors."""
         e1, e2 = tangent_frame(s.P)
-        e1, e2 = e1 * self.free[:, None], e2 * self.free[:, None]
-        r, G = _residual_gradients(s, w)
-        B = np.stack([e1[self.F], e2[self.F]], axis=2)  # (m, 3 corners, 2, 3)
-        H, g, U = _blocks(G, B, r, self.pairs, self.kernels)
+        T = np.stack([e1, e2], axis=1) * self.free[:, None, None]  # (n, 2, 3)
+        r = _residuals(s, w)
+        H, g, U = _blocks(s, w, r, T, self.F, self.pairs, self.kernels)
         size = 2 * self.n
         data = np.bincount(self.slot.ravel(), weights=H.ravel(), minlength=len(self.indices))
         d = data[self.diagonal]
@@ -212,7 +213,7 @@ class _NormalEquations:
         else:
             self.factor.refactor_lower(L)
         x = -self._woodbury(g, U)
-        return x[0::2, None] * e1 + x[1::2, None] * e2
+        return x[0::2, None] * T[:, 0] + x[1::2, None] * T[:, 1]
 
     def _woodbury(self, b: np.ndarray, U: np.ndarray) -> np.ndarray:
         """``(A - U U^T)^-1 b`` with ``A`` the matrix factorised last."""
@@ -256,15 +257,18 @@ def _block_pattern(F: np.ndarray, n: int, pattern: LowerPattern, pairs) -> tuple
     return indptr, indices, slots
 
 
-def _blocks(G: np.ndarray, B: np.ndarray, r: np.ndarray, pairs, kernels) -> tuple[np.ndarray, ...]:
+def _blocks(s: _State, w, r: np.ndarray, T: np.ndarray, F: np.ndarray, pairs, kernels) -> tuple[np.ndarray, ...]:
     """Each face's share of ``J^T J`` (m, 21: the upper triangle of its 6 x 6 block), of ``J^T r``
-    (m, 6) and its area row and summed length rows (m, 2, 6): the compiled kernel's, or numpy's."""
+    (m, 6) and its area row and summed length rows (m, 2, 6), ``J`` the gradients of the residuals
+    ``r`` in the points' tangent frames ``T`` (n, 2, 3): the compiled kernel's, or numpy's."""
     m = len(r)
     if kernels is not None:
+        G = np.empty((m, r.shape[1], 3, 3))
+        kernels.trade_gradients(np.ascontiguousarray(s.P), F, np.sqrt(np.asarray(w, dtype=float)), G)
         H, g, U = np.empty((m, 21)), np.empty((m, 6)), np.empty((m, 2, 6))
-        kernels.normal_blocks(G, B, np.ascontiguousarray(r), H, g, U)
+        kernels.normal_blocks(G, F, np.ascontiguousarray(T), np.ascontiguousarray(r), H, g, U)
         return H, g, U
-    J = np.einsum("mrkx,mkcx->mrkc", G, B).reshape(m, r.shape[1], 6)
+    J = np.einsum("mrkx,mkcx->mrkc", _gradients(s, w), T[F]).reshape(m, r.shape[1], 6)
     H = np.einsum("mri,mrj->mij", J, J)[:, pairs[0], pairs[1]]
     U = np.stack([J[:, 3], J[:, 4:].sum(axis=1)], axis=1)
     return H, (J * r[:, :, None]).sum(axis=1), U
