@@ -37,7 +37,7 @@ from conformap.linalg.laplacian import LowerPattern
 from conformap.mesh.distortion import corner_angles, flipped_faces
 from conformap.mesh.geometry import face_areas
 from conformap.refine.energies import _corner_terms
-from conformap.refine.stretch import StretchInfo, stretch_to_area
+from conformap.refine.stretch import StretchInfo, _area_error, stretch_to_area
 
 __all__ = ["TradeInfo", "trade_angle_for_area", "area_shares", "RATIO_LOW", "RATIO_HIGH", "STRETCH_STEPS"]
 
@@ -355,13 +355,14 @@ def trade_angle_for_area(
     fixed = np.zeros(0, dtype=np.int64) if fixed is None else np.asarray(fixed, dtype=np.int64)
     pattern = LowerPattern(F, len(P)) if pattern is None else pattern
     backend = resolve_backend() if backend is None else backend
-    s, goal, stretch = _state(P, F, target), None, None
+    goal = stretch = None
     if weights is None:
-        goal = (1.0 - balance) * s.chord
-        aim = share * (face_areas(P, F) / share) ** (1.0 - balance)  # (balance 1: share itself)
+        area = face_areas(P, F)
+        goal = (1.0 - balance) * _area_error(area, share / share.sum())  # (the start's chord area error)
+        aim = share * (area / share) ** (1.0 - balance)  # (balance 1: share itself)
         kw = {"fixed": fixed, "pattern": pattern, "factor": factor, "backend": backend}
         P, stretch = stretch_to_area(F, P, aim, STRETCH_STEPS, **kw)
-        s = _state(P, F, target)
+    s = _state(P, F, target)
     ratio = w[1] if goal is None else RATIO_LOW if balance < 1 else FULL_START
 
     def scaled(ratio):
