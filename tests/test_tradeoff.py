@@ -70,6 +70,43 @@ def test_half_the_area_error_at_most_twice_the_angle_error_where_the_map_crowds(
     assert area <= 0.5 * area0 and angle <= 2.0 * angle0
 
 
+def test_a_proximal_step_is_the_least_of_its_model_and_damps_the_log_areas():
+    from conformap.backend import resolve_backend
+    from conformap.linalg.laplacian import LowerPattern
+    from conformap.mesh.geometry import face_areas
+    from conformap.refine import tradeoff as t
+
+    mf = read_mesh(DATA / "spot.obj")
+    m = sphere_map(mf.V, mf.F, quality="fast")
+    F, n = m.F, len(mf.V)
+    s = t._state(m.S, F, t._targets(mf.V, F, face_areas(mf.V, F), False))
+    w = (1.0 / (3 * len(F)), 0.01 / len(F), 0.0)
+    r, G = t._residuals(s, w), t._gradients(s, w)
+
+    def rows(u):  # (each residual row's first-order change along u, the area row centred)
+        d = np.einsum("mrkx,mkx->mr", G, u[F])
+        d[:, 3] -= d[:, 3].mean()
+        return d
+
+    def model(u, proximal):  # (Gauss-Newton's model of the objective, and the proximal term)
+        d = rows(u)
+        return np.sum((d + r) ** 2) + proximal / w[1] * np.sum(d[:, 3] ** 2)
+
+    steps = {}
+    for proximal in (0.0, 1.0 / len(F), 10.0 / len(F)):
+        normal = t._NormalEquations(F, n, np.zeros(0, dtype=np.int64), resolve_backend(), LowerPattern(F, n))
+        steps[proximal] = normal.step(s, w, proximal)
+    for proximal, u in steps.items():
+        assert model(u, 0.0) < model(0 * u, 0.0)  # (downhill in the objective's own model)
+        if proximal:  # (the least of its model along its ray and a random one, up to the damping, which
+            # without the term holds the Moebius motions the angles leave free)
+            for v in (u, np.random.default_rng(0).normal(size=u.shape) * np.abs(u).mean()):
+                slope = (model(u + 1e-6 * v, proximal) - model(u - 1e-6 * v, proximal)) / 2e-6
+                assert abs(slope) < 0.05 * abs(model(1e-6 * v, proximal) - model(-1e-6 * v, proximal)) / 2e-6
+    change = [np.linalg.norm(rows(u)[:, 3]) for u in steps.values()]
+    assert change[0] > change[1] > change[2]
+
+
 def test_the_normal_equations_pattern_is_the_sorted_pairs_of_every_face():
     from conformap.linalg.laplacian import LowerPattern
     from conformap.refine.tradeoff import _block_pattern

@@ -18,7 +18,10 @@ the angle rows' starts low and is raised step by step until the area error is at
 lowered where it overshoots (:data:`AIM_BAND`), never above :data:`RATIO_HIGH`; balance 1 aims at
 no area error from a higher start (:data:`FULL_START`). The angle rows are never dropped: they
 keep the triangles' shapes, without which an area-preserving map grows slivers whose planes
-near the centre, where ``det`` and the chord area part.
+near the centre, where ``det`` and the chord area part. Below balance 1 the area rows weigh
+:data:`PROXIMAL` more in the normal matrix (a proximal term in the log areas, zero at the point):
+a step then changes each triangle's area in proportion to its own, and the fold guard, which cut
+the low weights' steps to an eighth or less where the map crowds, cuts them less.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ from conformap.mesh.geometry import face_areas
 from conformap.refine.energies import _corner_terms
 from conformap.refine.stretch import StretchInfo, _area_error, stretch_to_area
 
-__all__ = ["TradeInfo", "trade_angle_for_area", "area_shares", "RATIO_LOW", "RATIO_HIGH", "STRETCH_STEPS"]
+__all__ = ["TradeInfo", "trade_angle_for_area", "area_shares", "RATIO_LOW", "RATIO_HIGH", "STRETCH_STEPS", "PROXIMAL"]
 
 #: Steps of the stretch-energy iteration towards the balance's areas before the Gauss-Newton
 #: descent (none for explicit weights).
@@ -63,6 +66,10 @@ AREA_TOL = 0.02
 STALL = 3
 #: Levenberg-Marquardt damping, a share of the normal matrix's diagonal.
 DAMPING = 1e-4
+#: A balance below 1 weighs the log-area rows this much more in the normal matrix than in the
+#: objective: a proximal term in each triangle's log area, which damps every step in the
+#: triangles' own scale, so that a crowded triangle's share of a step does not fold it.
+PROXIMAL = 0.1
 #: A step that lowers the objective by less than this fraction ends the descent.
 TRADE_RTOL = 1e-4
 #: Halvings of a step before the descent gives up.
@@ -186,11 +193,15 @@ class _NormalEquations:
         self.diagonal = self.indptr[:-1]  # (each column's first row, in the lower triangle, is its own)
         self.factor = None
 
-    def step(self, s: _State, w: tuple[float, float, float]) -> np.ndarray:
-        """The Gauss-Newton step at ``s``, (n, 3) tangent vectors."""
+    def step(self, s: _State, w: tuple[float, float, float], proximal: float = 0.0) -> np.ndarray:
+        """The Gauss-Newton step at ``s``, (n, 3) tangent vectors, the area rows weighing
+        ``proximal`` more in ``J^T J`` than in ``J^T r`` (a proximal term, zero at ``s``)."""
         e1, e2 = tangent_frame(s.P)
         T = np.stack([e1, e2], axis=1) * self.free[:, None, None]  # (n, 2, 3)
         r = _residuals(s, w)
+        if proximal:  # (the area rows' gradients at the larger weight, their residuals scaled back)
+            r[:, 3] *= np.sqrt(w[1] / (w[1] + proximal))
+            w = (w[0], w[1] + proximal, w[2])
         H, g, U = _blocks(s, w, r, T, self.F, self.pairs, self.kernels)
         size = 2 * self.n
         data = np.bincount(self.slot.ravel(), weights=H.ravel(), minlength=len(self.indices))
@@ -370,12 +381,13 @@ def trade_angle_for_area(
 
     E0 = E = _objective(s, scaled(ratio))
     normal = _NormalEquations(F, len(P), fixed, backend, pattern)
+    proximal = PROXIMAL / m if goal is not None and balance < 1 else 0.0
     high = RATIO_FULL if balance == 1 else RATIO_HIGH
     best, since = s, 0  # (balance 1: the least area error met, and the steps since)
     stopped, it = "iterations", 0
     for it in range(1, iterations + 1):
         ws = scaled(ratio)
-        found, E2 = _line_search(s, normal.step(s, ws), E, ws, F, fixed, target)
+        found, E2 = _line_search(s, normal.step(s, ws, proximal), E, ws, F, fixed, target)
         if found is None:
             stopped, it = "blocked", it - 1
             break
