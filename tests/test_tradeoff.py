@@ -107,6 +107,47 @@ def test_a_proximal_step_is_the_least_of_its_model_and_damps_the_log_areas():
     assert change[0] > change[1] > change[2]
 
 
+def _prism():
+    """A square prism with its eight corners on one sphere (the shared meshes' ``cube``): the
+    radial projection is exact, so balance 1 can even every chord triangle."""
+    V = np.array([[1, 0, 1], [0, 1, 1], [-1, 0, 1], [0, -1, 1], [1, 0, -1], [0, 1, -1], [-1, 0, -1], [0, -1, -1]])
+    F = [[0, 1, 2], [7, 4, 0], [4, 5, 1], [5, 6, 2], [3, 2, 6], [6, 5, 4]]
+    F += [[2, 3, 0], [0, 3, 7], [1, 0, 4], [2, 1, 5], [6, 7, 3], [4, 7, 6]]
+    return V.astype(float), np.array(F)
+
+
+def test_balance_1_evens_the_chord_areas_where_det_parts_from_them():
+    # (the prism's large triangles: with det's rows alone balance 1 ended at 13x the conformal map's error)
+    V, F = _prism()
+    m0, m = sphere_map(V, F), sphere_map(V, F, balance=1.0)
+    assert np.count_nonzero(orientation(m.S, m.F) <= 0) == 0
+    assert degree(m.S, m.F) == pytest.approx(1.0, abs=1e-9)
+    (area0, _), (area, angle) = _figures(V, m0.S, m0.F), _figures(V, m.S, m.F)
+    assert area <= 0.1 * area0 and angle < 0.1
+
+
+def test_the_chord_area_rows_gradients_are_their_derivatives():
+    from conformap import gallery
+    from conformap.mesh.geometry import face_areas
+    from conformap.refine import tradeoff as t
+
+    V, F = gallery.bumpy_sphere(2)
+    m = sphere_map(V, F, quality="fast")
+    target = t.replace(t._targets(V, m.F, face_areas(V, m.F), False), chord=True)
+    w, s = (1.0, 4.0, 0.0), t._state(m.S, m.F, target)
+    G = t._gradients(s, w)[:, 3]  # (m, 3, 3): the area rows', uncentred
+    u = np.random.default_rng(1).normal(size=m.S.shape)
+    h = 1e-6
+
+    def rows(P):  # (each face's weighted log chord area, before centring)
+        c2 = t._state(P, m.F, target).c2
+        return np.sqrt(w[1]) * np.log(c2)
+
+    numeric = (rows(m.S + h * u) - rows(m.S - h * u)) / (2 * h)
+    analytic = np.einsum("mkx,mkx->m", G, u[m.F])
+    assert np.abs(numeric - analytic).max() < 1e-6 * np.abs(analytic).max()
+
+
 def test_the_normal_equations_pattern_is_the_sorted_pairs_of_every_face():
     from conformap.linalg.laplacian import LowerPattern
     from conformap.refine.tradeoff import _block_pattern
@@ -136,7 +177,10 @@ def test_the_compiled_blocks_are_numpys():
     built = dataclasses.replace(resolve_backend(), every_size=True)
     assert built.faces(len(m.F)) is not None
     plain = dataclasses.replace(built, kernels=None)
-    for kw in ({"balance": 1.0}, {"weights": (1.0, 1.0, 2.0)}):
-        S1, _ = trade_angle_for_area(mf.V, m.F, m.S, iterations=5, backend=built, **kw)
-        S2, _ = trade_angle_for_area(mf.V, m.F, m.S, iterations=5, backend=plain, **kw)
+    V, F = _prism()  # (whose balance 1 reaches the chord area rows)
+    prism = sphere_map(V, F, quality="fast")
+    cases = [(mf.V, m, {"balance": 1.0}), (mf.V, m, {"weights": (1.0, 1.0, 2.0)}), (V, prism, {"balance": 1.0})]
+    for X, start, kw in cases:
+        S1, _ = trade_angle_for_area(X, start.F, start.S, iterations=5, backend=built, **kw)
+        S2, _ = trade_angle_for_area(X, start.F, start.S, iterations=5, backend=plain, **kw)
         assert np.abs(S1 - S2).max() < 1e-10

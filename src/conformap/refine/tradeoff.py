@@ -16,7 +16,8 @@ towards them: each triangle's log area moved the balance's share of the way from
 its target. The descent then gives the angles back at the goal: the log-area rows' weight against
 the angle rows' starts low and is raised step by step until the area error is at the goal,
 lowered where it overshoots (:data:`AIM_BAND`), never above :data:`RATIO_HIGH`; balance 1 aims at
-no area error from a higher start (:data:`FULL_START`). The angle rows are never dropped: they
+no area error from a higher start (:data:`FULL_START`), on the chord triangles' own areas once it is
+nearly there (:data:`AREA_FALL`). The angle rows are never dropped: they
 keep the triangles' shapes, without which an area-preserving map grows slivers whose planes
 near the centre, where ``det`` and the chord area part. Below balance 1 the area rows weigh
 :data:`PROXIMAL` more in the normal matrix (a proximal term in the log areas, zero at the point):
@@ -27,7 +28,7 @@ the low weights' steps to an eighth or less where the map crowds, cuts them less
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -58,11 +59,16 @@ RATIO_HIGH = 30.0
 AIM_BAND = (0.75, 0.95)
 AIM_GROWTH = 2.0
 #: Balance 1 aims at no area error, from this weight (doubled each step up to :data:`RATIO_FULL`),
-#: and keeps the least area error it meets: it stops once that is below :data:`AREA_TOL`, or after
-#: :data:`STALL` steps that do not lower it.
+#: and keeps the least area error it meets: it stops once that is below :data:`AREA_TOL` and the
+#: last step took less than :data:`AREA_FALL` of it away, or after :data:`STALL` steps that do not
+#: lower it. A map still halving its error below :data:`AREA_TOL` goes on with the area rows on the
+#: chord triangles' areas, the reports' measure: ``det`` is that area times the distance of the
+#: triangle's plane from the centre, which a coarse mesh's few large triangles spread enough to
+#: stall on; ``det`` comes first because, unlike the chord area, it bars folds.
 FULL_START = 0.3
 RATIO_FULL = 300.0
 AREA_TOL = 0.02
+AREA_FALL = 0.5
 STALL = 3
 #: Levenberg-Marquardt damping, a share of the normal matrix's diagonal.
 DAMPING = 1e-4
@@ -97,21 +103,25 @@ class _State:
     P: np.ndarray
     p: list
     det: np.ndarray
+    c2: np.ndarray  # (m,) twice the chord triangles' areas
     normal: np.ndarray
     edges: list
     angle: np.ndarray  # (m, 3) angle errors
     area: np.ndarray  # (m,) centred log area ratios
     length: np.ndarray | None  # (m, 3) centred log length ratios of edges k -> k + 1 (None: no length rows)
     chord: float  # mean |log area ratio| of the chord triangles (the reports' figure)
+    chord_rows: bool  # the area rows compare the chord triangles' areas, not det
 
 
 @dataclass(frozen=True)
 class _Targets:
-    """What the residuals compare against: the surface's corner angles, log area shares and log edge lengths."""
+    """What the residuals compare against: the surface's corner angles, log area shares and log edge
+    lengths, and whether the area rows take the chord triangles' areas instead of ``det``."""
 
     theta: np.ndarray
     log_share: np.ndarray
     log_length: np.ndarray | None
+    chord: bool = False
 
 
 def _targets(V: np.ndarray, F: np.ndarray, share: np.ndarray, lengths: bool) -> _Targets:
@@ -131,13 +141,14 @@ def _state(P: np.ndarray, F: np.ndarray, target: _Targets) -> _State | None:
         return None
     edges = [p[1] - p[0], p[2] - p[1], p[0] - p[2]]  # edge k from corner k to k + 1
     theta = np.stack([np.arctan2(c2, -dot_rows(edges[k], edges[(k + 2) % 3])) for k in range(3)], axis=1)
-    la = np.log(det) - target.log_share
+    la = np.log(c2 if target.chord else det) - target.log_share
     length = None
     if target.log_length is not None:
         ll = 0.5 * np.log(np.stack([dot_rows(e, e) for e in edges], axis=1)) - target.log_length
         length = ll - ll.mean()
     chord = float(np.abs(np.log(c2 / c2.sum()) - target.log_share).mean())
-    return _State(P, p, det, normal, edges, theta - target.theta, la - la.mean(), length, chord)
+    angle, area = theta - target.theta, la - la.mean()
+    return _State(P, p, det, c2, normal, edges, angle, area, length, chord, target.chord)
 
 
 def _objective(s: _State, w: tuple[float, float, float]) -> float:
@@ -167,6 +178,8 @@ def _gradients(s: _State, w: tuple[float, float, float]) -> np.ndarray:
     p, scale = s.p, (wl / s.det)[:, None]
     for k in range(3):  # d log det / d p_k
         G[:, 3, k] = scale * cross_rows(p[(k + 1) % 3], p[(k + 2) % 3])
+    if s.chord_rows:
+        _chord_gradients(s, w, G)
     if s.length is not None:
         wn = np.sqrt(w[2])
         for k, e in enumerate(s.edges):  # d log |e_k| / d p_k+1 = e_k / |e_k|^2, the opposite at p_k
@@ -174,6 +187,14 @@ def _gradients(s: _State, w: tuple[float, float, float]) -> np.ndarray:
             G[:, 4 + k, (k + 1) % 3] = d
             G[:, 4 + k, k] = -d
     return G
+
+
+def _chord_gradients(s: _State, w: tuple[float, float, float], G: np.ndarray) -> None:
+    """The area rows' gradients (``G[:, 3]``) where they compare the chord triangles' areas:
+    d log |c| / d p_k = n x (p_k+2 - p_k+1) / |c|, ``c`` the chord triangle's normal times twice its area."""
+    p, scale = s.p, (np.sqrt(w[1]) / s.c2)[:, None]
+    for k in range(3):
+        G[:, 3, k] = scale * cross_rows(s.normal, p[(k + 2) % 3] - p[(k + 1) % 3])
 
 
 class _NormalEquations:
@@ -276,6 +297,8 @@ def _blocks(s: _State, w, r: np.ndarray, T: np.ndarray, F: np.ndarray, pairs, ke
     if kernels is not None:
         G = np.empty((m, r.shape[1], 3, 3))
         kernels.trade_gradients(np.ascontiguousarray(s.P), F, np.sqrt(np.asarray(w, dtype=float)), G)
+        if s.chord_rows:
+            _chord_gradients(s, w, G)
         H, g, U = np.empty((m, 21)), np.empty((m, 6)), np.empty((m, 2, 6))
         kernels.normal_blocks(G, F, np.ascontiguousarray(T), np.ascontiguousarray(r), H, g, U)
         return H, g, U
@@ -383,7 +406,7 @@ def trade_angle_for_area(
     normal = _NormalEquations(F, len(P), fixed, backend, pattern)
     proximal = PROXIMAL / m if goal is not None and balance < 1 else 0.0
     high = RATIO_FULL if balance == 1 else RATIO_HIGH
-    best, since = s, 0  # (balance 1: the least area error met, and the steps since)
+    least = _Least(s)
     stopped, it = "iterations", 0
     for it in range(1, iterations + 1):
         ws = scaled(ratio)
@@ -391,12 +414,13 @@ def trade_angle_for_area(
         if found is None:
             stopped, it = "blocked", it - 1
             break
-        s, gain, E = found, (E - E2) / E, E2
+        before, s, gain, E = s.chord, found, (E - E2) / E, E2
         if balance == 1:
-            best, since = (s, 0) if s.chord < best.chord else (best, since + 1)
-            if best.chord < AREA_TOL or since >= STALL:
+            done, s, target = least.after(before, s, target, F)
+            if done:
                 stopped = "converged"
                 break
+            E = _objective(s, scaled(ratio))  # (the same, or on the chord areas from here)
         if goal is not None:
             new = _next_ratio(ratio, s.chord, goal, high)
             if new != ratio:
@@ -405,8 +429,28 @@ def trade_angle_for_area(
         if gain < TRADE_RTOL:
             stopped = "converged"
             break
-    s, E = (best, _objective(best, scaled(ratio))) if balance == 1 else (s, E)
+    s, E = (least.best, _objective(least.best, scaled(ratio))) if balance == 1 else (s, E)
     return s.P, TradeInfo(it, E0, E, stopped, time.perf_counter() - t0, stretch)
+
+
+class _Least:
+    """Balance 1's stop: the least area error met, the steps since, and the switch of the area rows
+    to the chord triangles' areas while a step below :data:`AREA_TOL` still halves it."""
+
+    def __init__(self, s: _State):
+        self.best, self.since = s, 0
+
+    def after(self, before: float, s: _State, target: _Targets, F: np.ndarray) -> tuple[bool, _State, _Targets]:
+        """Whether to stop after a step from area error ``before`` to ``s``, and the state and
+        targets to go on with."""
+        self.best, self.since = (s, 0) if s.chord < self.best.chord else (self.best, self.since + 1)
+        below = self.best.chord < AREA_TOL
+        if self.since >= STALL or (below and s.chord > AREA_FALL * before):
+            return True, s, target
+        if below and not target.chord:
+            target = replace(target, chord=True)
+            s = _state(s.P, F, target)
+        return False, s, target
 
 
 def _line_search(s: _State, D: np.ndarray, E: float, ws, F: np.ndarray, fixed: np.ndarray, target: _Targets):
