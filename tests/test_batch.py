@@ -248,6 +248,25 @@ def test_ctrl_c_while_dask_starts_is_one_line_and_exit_130(tmp_path, delay):
     assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
 
 
+def test_the_command_keeps_dask_info_lines_off_the_terminal():
+    # (a stream closing after a Ctrl-C once printed at INFO below the batch's one line)
+    import subprocess
+    import sys
+
+    code = (
+        "import logging\n"
+        "import distributed\n"
+        "from conformap.cli.batch import quiet_dask\n"
+        "log = logging.getLogger('distributed.core')\n"
+        "log.info('before: shown')\n"
+        "quiet_dask()\n"
+        "log.info('Received close-stream; closing.')\n"
+        "log.error('an error: shown')\n"
+    )
+    err = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stderr
+    assert "before: shown" in err and "an error: shown" in err and "close-stream" not in err
+
+
 @pytest.mark.slow
 def test_a_batch_stopped_says_how_many_surfaces_are_done(tmp_path):
     import time

@@ -105,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
                 f"--scheduler {args.scheduler}: no Dask scheduler to connect to in {SCHEDULER_TIMEOUT} "
                 f"({type(exc).__name__}: {exc})"
             ) from None
+    quiet_dask()
     bar = _Bar(args)
     t0 = time.perf_counter()
     try:
@@ -129,6 +130,20 @@ def run(args: argparse.Namespace) -> int:
     else:
         print_summary(rows, seconds, args.output)
     return 0 if all(r["status"] != "failed" for r in rows) else 1
+
+
+def quiet_dask() -> None:
+    """Dask's own terminal lines below its errors off for the rest of the command's process. Its
+    cluster silences them only while it is open: a stream closing after a Ctrl-C said so at INFO
+    below the batch's one line."""
+    import logging
+
+    from conformap.batch import needs_dask
+
+    needs_dask()  # (distributed's handlers are made as it is imported)
+    for handler in logging.getLogger("distributed").handlers:
+        if isinstance(handler, logging.StreamHandler):
+            handler.setLevel(logging.ERROR)
 
 
 def print_summary(rows: list[dict], seconds: float, outdir: str) -> None:
