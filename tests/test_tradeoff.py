@@ -165,10 +165,15 @@ def test_the_normal_equations_pattern_is_the_sorted_pairs_of_every_face():
 
 
 @pytest.mark.needs("numba")
-def test_the_compiled_blocks_are_numpys():
+@pytest.mark.parametrize("threads", [1, 3])
+def test_the_compiled_blocks_are_numpys(threads, monkeypatch):
     import dataclasses
 
+    from conformap._compiled import kernels
     from conformap.backend import resolve_backend
+
+    monkeypatch.setattr(kernels, "THREAD_FACES", 0 if threads > 1 else kernels.THREAD_FACES)
+    monkeypatch.setattr(kernels, "threads", lambda: threads)  # (3: slices of the faces in threads)
 
     mf = read_mesh(DATA / "spot.obj")
     m = sphere_map(mf.V, mf.F, quality="fast")

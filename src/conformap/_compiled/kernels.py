@@ -58,36 +58,52 @@ def threads() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def angle_loss_threaded(kernels, P, F, theta0, spec, gradient, G, det, c2) -> float:
-    """:func:`angle_loss` over slices of the faces in threads, each with its own gradient (summed).
+def slice_cuts(m: int) -> np.ndarray:
+    """Where to cut ``m`` faces, a slice a thread (at most :data:`MAX_THREADS`; one below :data:`THREAD_FACES`)."""
+    parts = min(threads(), MAX_THREADS) if m >= THREAD_FACES else 1
+    return np.linspace(0, m, parts + 1).astype(int)
+
+
+def in_threads(run, cuts: np.ndarray) -> list:
+    """``run(a, b, k)`` for each slice ``k`` (faces ``a:b``) of ``cuts``, a thread each, and their
+    results in slice order; an error in a thread is raised here (it must not become a wrong result).
 
     Python threads, not numba's parallel loops: numba's workqueue layer (where OpenMP and TBB
     are missing) aborts the process when two threads call a parallel kernel at once (a Dask
     worker's threads would), and a thread per slice costs about 0.1 ms.
     """
-    parts = min(threads(), MAX_THREADS) if len(F) >= THREAD_FACES else 1
-    if parts == 1:
-        return kernels.angle_loss(P, F, theta0, *spec, gradient, G, det, c2)
-    cuts = np.linspace(0, len(F), parts + 1).astype(int)
-    Gs = [G] + [np.zeros_like(G) for _ in range(parts - 1)]
-    totals: list[float] = [0.0] * parts
-    errors: list[BaseException] = []
+    if len(cuts) == 2:
+        return [run(cuts[0], cuts[1], 0)]
+    results, errors = [None] * (len(cuts) - 1), []
 
-    def run(k: int) -> None:
-        a, b = cuts[k], cuts[k + 1]
+    def one(k: int) -> None:
         try:
-            totals[k] = kernels.angle_loss(P, F[a:b], theta0[a:b], *spec, gradient, Gs[k], det[a:b], c2[a:b])
-        except BaseException as exc:  # (raised again below: a thread's error must not become a wrong sum)
+            results[k] = run(cuts[k], cuts[k + 1], k)
+        except BaseException as exc:  # noqa: BLE001 (raised again below)
             errors.append(exc)
 
-    workers = [threading.Thread(target=run, args=(k,)) for k in range(1, parts)]
+    workers = [threading.Thread(target=one, args=(k,)) for k in range(1, len(results))]
     for w in workers:
         w.start()
-    run(0)
+    one(0)
     for w in workers:
         w.join()
     if errors:
         raise errors[0]
+    return results
+
+
+def angle_loss_threaded(kernels, P, F, theta0, spec, gradient, G, det, c2) -> float:
+    """:func:`angle_loss` in threads (:func:`in_threads`), each slice with its own gradient, summed."""
+    cuts = slice_cuts(len(F))
+    if len(cuts) == 2:
+        return kernels.angle_loss(P, F, theta0, *spec, gradient, G, det, c2)
+    Gs = [G] + [np.zeros_like(G) for _ in range(len(cuts) - 2)]
+
+    def run(a: int, b: int, k: int) -> float:
+        return kernels.angle_loss(P, F[a:b], theta0[a:b], *spec, gradient, Gs[k], det[a:b], c2[a:b])
+
+    totals = in_threads(run, cuts)
     for Gk in Gs[1:]:
         G += Gk
     return sum(totals)

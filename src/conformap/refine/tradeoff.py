@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse as sp
 
+from conformap._compiled.kernels import in_threads, slice_cuts
 from conformap._exceptions import OptionError
 from conformap._numeric import cross_rows, dot_rows, tangent_frame
 from conformap.backend import Backend, resolve_backend
@@ -294,13 +295,15 @@ def _blocks(s: _State, w, r: np.ndarray, T: np.ndarray, F: np.ndarray, pairs, ke
     (m, 6) and its area row and summed length rows (m, 2, 6), ``J`` the gradients of the residuals
     ``r`` in the points' tangent frames ``T`` (n, 2, 3): the compiled kernel's, or numpy's."""
     m = len(r)
-    if kernels is not None:
+    if kernels is not None:  # (each face's rows its own: in threads over slices of the faces)
+        P, T, r, cuts = np.ascontiguousarray(s.P), np.ascontiguousarray(T), np.ascontiguousarray(r), slice_cuts(m)
+        sw = np.sqrt(np.asarray(w, dtype=float))
         G = np.empty((m, r.shape[1], 3, 3))
-        kernels.trade_gradients(np.ascontiguousarray(s.P), F, np.sqrt(np.asarray(w, dtype=float)), G)
+        in_threads(lambda a, b, _: kernels.trade_gradients(P, F[a:b], sw, G[a:b]), cuts)
         if s.chord_rows:
             _chord_gradients(s, w, G)
         H, g, U = np.empty((m, 21)), np.empty((m, 6)), np.empty((m, 2, 6))
-        kernels.normal_blocks(G, F, np.ascontiguousarray(T), np.ascontiguousarray(r), H, g, U)
+        in_threads(lambda a, b, _: kernels.normal_blocks(G[a:b], F[a:b], T, r[a:b], H[a:b], g[a:b], U[a:b]), cuts)
         return H, g, U
     J = np.einsum("mrkx,mkcx->mrkc", _gradients(s, w), T[F]).reshape(m, r.shape[1], 6)
     H = np.einsum("mri,mrj->mij", J, J)[:, pairs[0], pairs[1]]
