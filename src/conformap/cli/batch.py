@@ -133,9 +133,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def quiet_dask() -> None:
-    """Dask's own terminal lines below its errors off for the rest of the command's process. Its
-    cluster silences them only while it is open: a stream closing after a Ctrl-C said so at INFO
-    below the batch's one line."""
+    """Turn Dask's terminal lines below error level off for the rest of the command's process: its
+    cluster silences them only while it is open, and a stream closing after a Ctrl-C printed an
+    INFO line below the batch's one line."""
     import logging
 
     from conformap.batch import needs_dask
