@@ -126,6 +126,16 @@ def test_balance_1_evens_the_chord_areas_where_det_parts_from_them():
     assert area <= 0.1 * area0 and angle < 0.1
 
 
+def test_balance_1_goes_on_while_its_steps_still_bring_the_error_down():
+    # (david_choi's stretch start is nearly authalic: the first steps, at low area weights, raise the
+    # error and bring it down again; counted as stalled, balance 1 stopped at the start's 0.032)
+    mf = read_mesh(DATA / "david_choi.obj")
+    m = sphere_map(mf.V, mf.F, balance=1.0)
+    assert np.count_nonzero(orientation(m.S, m.F) <= 0) == 0
+    assert degree(m.S, m.F) == pytest.approx(1.0, abs=1e-9)
+    assert _figures(mf.V, m.S, m.F)[0] < 0.02
+
+
 def test_the_chord_area_rows_gradients_are_their_derivatives():
     from conformap import gallery
     from conformap.mesh.geometry import face_areas

@@ -62,15 +62,18 @@ AIM_GROWTH = 2.0
 #: Balance 1 aims at no area error, from this weight (doubled each step up to :data:`RATIO_FULL`),
 #: and keeps the least area error it meets: it stops once that is below :data:`AREA_TOL` and the
 #: last step took less than :data:`AREA_FALL` of it away, or after :data:`STALL` steps that do not
-#: lower it. A map still halving its error below :data:`AREA_TOL` goes on with the area rows on the
-#: chord triangles' areas, the reports' measure: ``det`` is that area times the distance of the
-#: triangle's plane from the centre, which a coarse mesh's few large triangles spread enough to
-#: stall on; ``det`` comes first because, unlike the chord area, it bars folds.
+#: lower it, none of them leaving less than :data:`PROGRESS` of the step before's (a descent still
+#: coming down from above a start that was nearly there is not stalled). A map still halving its
+#: error below :data:`AREA_TOL` goes on with the area rows on the chord triangles' areas, the
+#: reports' measure: ``det`` is that area times the distance of the triangle's plane from the
+#: centre, which a coarse mesh's few large triangles spread enough to stall on; ``det`` comes
+#: first because, unlike the chord area, it bars folds.
 FULL_START = 0.3
 RATIO_FULL = 300.0
 AREA_TOL = 0.02
 AREA_FALL = 0.5
 STALL = 3
+PROGRESS = 0.9
 #: Levenberg-Marquardt damping, a share of the normal matrix's diagonal.
 DAMPING = 1e-4
 #: A balance below 1 weighs the log-area rows this much more in the normal matrix than in the
@@ -446,7 +449,8 @@ class _Least:
     def after(self, before: float, s: _State, target: _Targets, F: np.ndarray) -> tuple[bool, _State, _Targets]:
         """Whether to stop after a step from area error ``before`` to ``s``, and the state and
         targets to go on with."""
-        self.best, self.since = (s, 0) if s.chord < self.best.chord else (self.best, self.since + 1)
+        stalled = 0 if s.chord < PROGRESS * before else self.since + 1  # (still coming down: no stall)
+        self.best, self.since = (s, 0) if s.chord < self.best.chord else (self.best, stalled)
         below = self.best.chord < AREA_TOL
         if self.since >= STALL or (below and s.chord > AREA_FALL * before):
             return True, s, target
