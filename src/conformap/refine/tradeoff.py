@@ -179,11 +179,12 @@ def _gradients(s: _State, w: tuple[float, float, float]) -> np.ndarray:
         G[:, k, k] = after + before
         G[:, k, (k + 1) % 3] = -after
         G[:, k, (k + 2) % 3] = -before
-    p, scale = s.p, (wl / s.det)[:, None]
-    for k in range(3):  # d log det / d p_k
-        G[:, 3, k] = scale * cross_rows(p[(k + 1) % 3], p[(k + 2) % 3])
     if s.chord_rows:
         _chord_gradients(s, w, G)
+    else:
+        p, scale = s.p, (wl / s.det)[:, None]
+        for k in range(3):  # d log det / d p_k
+            G[:, 3, k] = scale * cross_rows(p[(k + 1) % 3], p[(k + 2) % 3])
     if s.length is not None:
         wn = np.sqrt(w[2])
         for k, e in enumerate(s.edges):  # d log |e_k| / d p_k+1 = e_k / |e_k|^2, the opposite at p_k
