@@ -218,6 +218,7 @@ class _NormalEquations:
         self.indptr, self.indices, self.slot = _block_pattern(F, n, pattern, self.pairs)
         self.diagonal = self.indptr[:-1]  # (each column's first row, in the lower triangle, is its own)
         self.factor = None
+        self.work: dict[str, np.ndarray] = {}  # (the kernels' output arrays, kept: fresh ones cost page faults)
 
     def step(self, s: _State, w: tuple[float, float, float], proximal: float = 0.0) -> np.ndarray:
         """The Gauss-Newton step at ``s``, (n, 3) tangent vectors, the area rows weighing
@@ -228,7 +229,7 @@ class _NormalEquations:
         if proximal:  # (the area rows' gradients at the larger weight, their residuals scaled back)
             r[:, 3] *= np.sqrt(w[1] / (w[1] + proximal))
             w = (w[0], w[1] + proximal, w[2])
-        H, g, U = _blocks(s, w, r, T, self.F, self.pairs, self.kernels)
+        H, g, U = _blocks(s, w, r, T, self.F, self.pairs, self.kernels, self.work)
         size = 2 * self.n
         data = np.bincount(self.slot.ravel(), weights=H.ravel(), minlength=len(self.indices))
         d = data[self.diagonal]
@@ -294,19 +295,23 @@ def _block_pattern(F: np.ndarray, n: int, pattern: LowerPattern, pairs) -> tuple
     return indptr, indices, slots
 
 
-def _blocks(s: _State, w, r: np.ndarray, T: np.ndarray, F: np.ndarray, pairs, kernels) -> tuple[np.ndarray, ...]:
+def _blocks(s: _State, w, r: np.ndarray, T: np.ndarray, F: np.ndarray, pairs, kernels, work) -> tuple[np.ndarray, ...]:
     """Each face's share of ``J^T J`` (m, 21: the upper triangle of its 6 x 6 block), of ``J^T r``
     (m, 6) and its area row and summed length rows (m, 2, 6), ``J`` the gradients of the residuals
-    ``r`` in the points' tangent frames ``T`` (n, 2, 3): the compiled kernel's, or numpy's."""
+    ``r`` in the points' tangent frames ``T`` (n, 2, 3): the compiled kernel's, into the arrays of
+    ``work`` (made there on the first call), or numpy's."""
     m = len(r)
     if kernels is not None:  # (each face's rows its own: in threads over slices of the faces)
         P, T, r, cuts = np.ascontiguousarray(s.P), np.ascontiguousarray(T), np.ascontiguousarray(r), slice_cuts(m)
         sw = np.sqrt(np.asarray(w, dtype=float))
-        G = np.empty((m, r.shape[1], 3, 3))
+        shapes = {"G": (m, r.shape[1], 3, 3), "H": (m, 21), "g": (m, 6), "U": (m, 2, 6)}
+        for k, shape in shapes.items():
+            if k not in work or work[k].shape != shape:
+                work[k] = np.empty(shape)
+        G, H, g, U = (work[k] for k in shapes)
         in_threads(lambda a, b, _: kernels.trade_gradients(P, F[a:b], sw, G[a:b]), cuts)
         if s.chord_rows:
             _chord_gradients(s, w, G)
-        H, g, U = np.empty((m, 21)), np.empty((m, 6)), np.empty((m, 2, 6))
         in_threads(lambda a, b, _: kernels.normal_blocks(G[a:b], F[a:b], T, r[a:b], H[a:b], g[a:b], U[a:b]), cuts)
         return H, g, U
     J = np.einsum("mrkx,mkcx->mrkc", _gradients(s, w), T[F]).reshape(m, r.shape[1], 6)
