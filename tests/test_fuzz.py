@@ -29,7 +29,11 @@ REPAIR_LEAVES = {"NotClosedError", "DisconnectedError", "GenusError", "Orientati
 
 FORMATS = (".obj", ".ply", ".off", ".stl")
 QUICK = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-LONG = settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+#: CI's long runs draw the same examples every time (a seed from each test's own code): its time
+#: and any failure repeat from run to run.
+LONG = settings(
+    max_examples=3000, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 
 
 @functools.cache
