@@ -1,7 +1,9 @@
-"""Shared helpers: where the meshes are, and small mesh builders for bad input."""
+"""Shared helpers: where the meshes are, small mesh builders for bad input, and a hang's alarm."""
 
 from __future__ import annotations
 
+import contextlib
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +34,27 @@ SHARED_INVALID = {
 #: more tightly; their figures (mean angle error) agree to REFINED_RTOL.
 REFINED_ATOL = 3e-3
 REFINED_RTOL = 1e-3
+
+
+class Hung(BaseException):
+    """Raised by :func:`within`'s alarm: a BaseException, so that no handler of the code under test
+    (the CLI's for OSError, a reader's for Exception) turns a hang into a documented error."""
+
+
+@contextlib.contextmanager
+def within(seconds: int):
+    """Fail with :class:`Hung` where the body runs longer than ``seconds`` (main thread, POSIX)."""
+
+    def hung(signum, frame):
+        raise Hung(f"took more than {seconds} s: hung")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def shared_mesh(name: str) -> Path:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import conformap.io as cio
-from _common import DATA
+from _common import DATA, within
 from conformap import MeshReadError, MeshWriteError, NotTriangleMeshError, gallery, read_mesh, sphere_map, write_mesh
 from conformap._optional import installed
 from conformap.cli import main
@@ -301,6 +301,16 @@ def test_quads_are_not_triangles_in_every_format(tmp_path):
     for name in ("q.off", "q.obj", "q.ply"):
         with pytest.raises(NotTriangleMeshError):
             read_mesh(tmp_path / name)
+
+
+@pytest.mark.needs("meshio")
+def test_an_off_file_cut_after_its_first_line_says_so(tmp_path):
+    for i, text in enumerate(("OFF\n", "OFF\n\n# a comment\n  \t\n", "OFF")):
+        (tmp_path / f"{i}.off").write_text(text)
+        with within(20), pytest.raises(MeshReadError, match="no counts line"):  # (meshio's reader: forever)
+            read_mesh(tmp_path / f"{i}.off")
+    (tmp_path / "ok.off").write_text("OFF\n# counts next\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    assert read_mesh(tmp_path / "ok.off").F.tolist() == [[0, 1, 2]]
 
 
 @pytest.mark.needs("meshio")

@@ -417,8 +417,20 @@ def _check_binary_stl(p: Path) -> None:
         )
 
 
+def _check_off_counts(p: Path) -> None:
+    """An OFF file whose ``OFF`` line is followed by no counts line (blank and ``#`` lines alone) is
+    an error (meshio's reader waited for that line forever). Read as meshio reads it, as text."""
+    with open(p, errors="replace") as fh:
+        if fh.readline().strip() != "OFF":
+            return  # (meshio's reader names that itself)
+        for line in fh:
+            if line.strip() and line.strip()[0] != "#":
+                return
+    raise MeshReadError(f"{p}: cannot read as OFF: no counts line (vertices faces edges) after OFF: truncated")
+
+
 #: Checks before meshio reads a format: what its reader would misread or hang on.
-_PRECHECKS = {"stl": _check_binary_stl, "ply": _check_ply_header}
+_PRECHECKS = {"stl": _check_binary_stl, "ply": _check_ply_header, "off": _check_off_counts}
 
 
 def _checked_arrays(p: Path, V: Any, F: Any, point_data: dict | None) -> tuple[np.ndarray, np.ndarray]:
