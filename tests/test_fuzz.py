@@ -8,7 +8,6 @@ cases; ``-m slow`` tries thousands.
 
 import functools
 import itertools
-import signal
 import tempfile
 import warnings
 from pathlib import Path
@@ -20,6 +19,7 @@ hypothesis = pytest.importorskip("hypothesis", reason="property-based tests need
 from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
+from _common import within  # noqa: E402
 from conformap import ConformapError, gallery, sphere_map, validate, write_mesh  # noqa: E402
 from conformap.cli import main  # noqa: E402
 from conformap.mesh.repair import repair_mesh  # noqa: E402
@@ -55,25 +55,15 @@ def _mutate(data: bytes, cut: float, flips: list[tuple[float, int]], junk: bytes
     return bytes(out) + junk
 
 
-#: Seconds a command may take on a case before it counts as hung (meshio's PLY reader once looped
-#: forever on a header cut short).
+#: Seconds a command may take on a case before it counts as hung (meshio's PLY and OFF readers
+#: looped forever on a header cut short).
 HANG_SECONDS = 30
 
 
-def _hung(signum, frame):
-    raise TimeoutError(f"a command took more than {HANG_SECONDS} s: hung")
-
-
 def _run(argv, capsys):
-    previous = signal.signal(signal.SIGALRM, _hung)
-    signal.alarm(HANG_SECONDS)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", RuntimeWarning)  # numpy's warnings must not reach stderr either
-            code = main(argv)
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, previous)
+    with within(HANG_SECONDS), warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # numpy's warnings must not reach stderr either
+        code = main(argv)
     return code, capsys.readouterr().err
 
 
